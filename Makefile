@@ -1,0 +1,111 @@
+# libdeform — make [all|deps|demo|test|perf|install|clean] [config=release|debug|sanitize]
+config ?= release
+PREFIX ?= /usr/local
+BUILD := build/$(config)
+
+CC ?= cc
+CXX ?= c++
+CPPFLAGS := -Ihost -Icl -I$(BUILD)/gen -D_DEFAULT_SOURCE -DCL_TARGET_OPENCL_VERSION=120
+CSTD := -std=c11 -Wall -Wextra -Wshadow -Wstrict-prototypes -fPIC
+ifeq ($(config),release)
+  OPT := -O2 -g
+else ifeq ($(config),debug)
+  OPT := -O0 -g3
+else ifeq ($(config),sanitize)
+  OPT := -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined
+else
+  $(error config must be release, debug or sanitize)
+endif
+CFLAGS_ALL := $(CSTD) $(OPT) $(CFLAGS)
+LDFLAGS_ALL := $(OPT) $(LDFLAGS)
+LIBS := -lOpenCL -lm
+
+LIB_SRC := cl/dfcl.c host/context.c host/skin.c host/procedural.c host/ref/xform.c host/ref/skin.c
+KERNELS := $(sort $(wildcard kernels/*.clh)) $(sort $(wildcard kernels/*.cl))
+LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/obj/%.o) $(BUILD)/obj/gen/kernels_embedded.o
+CLI_SRC := $(wildcard host/cli/*.c)
+CLI_OBJ := $(CLI_SRC:%.c=$(BUILD)/obj/%.o)
+TEST_SRC := $(filter-out tests/test_util.c,$(wildcard tests/test_*.c))
+TESTS := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
+PERF_SRC := $(wildcard perf/bench_*.c)
+PERFS := $(PERF_SRC:perf/%.c=$(BUILD)/perf/%)
+
+STATIC := $(BUILD)/libdeform.a
+SHARED := $(BUILD)/libdeform.so.$(shell sed -n 's/^#define DF_VERSION_MAJOR //p' host/deform.h)
+DEFORM := $(BUILD)/deform
+
+.PHONY: all deps demo test test-run perf install clean fuzz
+all: $(STATIC) $(SHARED) $(DEFORM) $(TESTS) $(PERFS)
+
+deps:
+	@sh .ci/deps
+
+$(BUILD)/embed: cl/embed.c
+	@mkdir -p $(@D)
+	$(CC) -std=c11 -O1 -Wall -Wextra -o $@ $<
+
+$(BUILD)/gen/kernels_embedded.c: $(BUILD)/embed $(KERNELS)
+	@mkdir -p $(@D)
+	$(BUILD)/embed $@ $(KERNELS)
+
+$(BUILD)/obj/gen/kernels_embedded.o: $(BUILD)/gen/kernels_embedded.c
+	@mkdir -p $(@D)
+	$(CC) $(CPPFLAGS) $(CFLAGS_ALL) -c -o $@ $<
+
+$(BUILD)/obj/%.o: %.c
+	@mkdir -p $(@D)
+	$(CC) $(CPPFLAGS) $(CFLAGS_ALL) -MMD -MP -c -o $@ $<
+
+$(STATIC): $(LIB_OBJ)
+	@rm -f $@
+	ar rcs $@ $^
+
+$(SHARED): $(LIB_OBJ)
+	$(CC) -shared -Wl,-soname,$(notdir $@) $(LDFLAGS_ALL) -o $@ $^ $(LIBS)
+	ln -sf $(notdir $@) $(BUILD)/libdeform.so
+
+$(DEFORM): $(CLI_OBJ) $(STATIC)
+	$(CC) $(LDFLAGS_ALL) -o $@ $(CLI_OBJ) $(STATIC) $(LIBS)
+
+$(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(BUILD)/obj/tests/test_util.o $(STATIC)
+	@mkdir -p $(@D)
+	$(CC) $(LDFLAGS_ALL) -o $@ $< $(BUILD)/obj/tests/test_util.o $(STATIC) -lcmocka $(LIBS)
+
+$(BUILD)/perf/%: $(BUILD)/obj/perf/%.o $(STATIC)
+	@mkdir -p $(@D)
+	$(CC) $(LDFLAGS_ALL) -o $@ $< $(STATIC) $(LIBS)
+
+# The README's commands: each installs missing packages first.
+demo:
+	@$(MAKE) --no-print-directory deps
+	@$(MAKE) --no-print-directory $(DEFORM)
+	$(DEFORM) demo --out out
+
+test:
+	@$(MAKE) --no-print-directory deps
+	@$(MAKE) --no-print-directory all
+	@$(MAKE) --no-print-directory test-run
+
+test-run:
+	@BUILD=$(BUILD) sh tests/run.sh
+
+perf:
+	@$(MAKE) --no-print-directory deps
+	@$(MAKE) --no-print-directory $(PERFS)
+	@mkdir -p out/perf
+	$(BUILD)/perf/bench_skin --csv out/perf/skin.csv
+
+install: $(STATIC) $(SHARED) $(DEFORM)
+	install -d $(DESTDIR)$(PREFIX)/lib $(DESTDIR)$(PREFIX)/include $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(PREFIX)/lib/pkgconfig
+	install -m 644 $(STATIC) $(DESTDIR)$(PREFIX)/lib/
+	install -m 755 $(SHARED) $(DESTDIR)$(PREFIX)/lib/
+	ln -sf $(notdir $(SHARED)) $(DESTDIR)$(PREFIX)/lib/libdeform.so
+	install -m 644 host/deform.h $(DESTDIR)$(PREFIX)/include/
+	install -m 755 $(DEFORM) $(DESTDIR)$(PREFIX)/bin/
+	sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@VERSION@|$(shell sed -n 's/^#define DF_VERSION_\(MAJOR\|MINOR\|PATCH\) //p' host/deform.h | paste -sd.)|' \
+	  .ci/libdeform.pc.in > $(DESTDIR)$(PREFIX)/lib/pkgconfig/libdeform.pc
+
+clean:
+	rm -rf build out
+
+-include $(shell find build/$(config)/obj -name '*.d' 2>/dev/null)

@@ -1,0 +1,29 @@
+/* Shared by the `deform` subcommands. */
+#ifndef DEFORM_CLI_H
+#define DEFORM_CLI_H
+
+#include "deform.h"
+
+typedef struct cli_common {
+  df_context_options options;
+  int quiet;
+} cli_common;
+
+/* Exit status for a library status: 1 bad input, 3 device failure. */
+int cli_exit_code(df_status st);
+
+/* Consumes a common option at argv[*i] (--backend, --device, --check,
+ * --quiet). Returns 1 when consumed, 0 when not a common option, -1 on a bad
+ * value (message printed). */
+int cli_parse_common(int argc, char **argv, int *i, cli_common *c);
+
+/* Writes a triangle mesh as OBJ (positions, optional normals) through a
+ * temporary file renamed into place. Returns 0 or -1 with errno-style
+ * message printed. */
+int cli_write_obj(const char *path, const float *positions, const float *normals, size_t vertex_count,
+                  const uint32_t *triangles, size_t triangle_count);
+
+int cli_demo(int argc, char **argv);
+int cli_devices(int argc, char **argv);
+
+#endif

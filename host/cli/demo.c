@@ -1,0 +1,193 @@
+/* deform demo: a procedural two-bone cylinder twists 180 degrees and bends
+ * over a short animation; skinned with LBS and DQS, each frame checked
+ * against the reference; OBJ frames under --out; a short report. */
+#include "cli.h"
+
+#include <errno.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+
+static void demo_usage(FILE *f) {
+  fprintf(f, "usage: deform demo [--out DIR] [--frames N] [--no-write] [common options]\n"
+             "Skins a procedural two-bone cylinder (65 rings x 48 segments) that twists to 180\n"
+             "degrees while bending, with LBS and DQS, checking every frame against the reference\n"
+             "path. Writes DIR/demo_lbs_NNNN.obj and DIR/demo_dqs_NNNN.obj (default DIR: out).\n"
+             "Common options: --backend auto|opencl|reference, --device P:D|NAME, --quiet.\n");
+}
+
+static int cmp_double(const void *a, const void *b) {
+  double x = *(const double *)a, y = *(const double *)b;
+  return (x > y) - (x < y);
+}
+
+/* Pose of frame t in [0,1]: bone 0 fixed; bone 1 twisted by pi*t about the
+ * axis and bent by 0.6*sin(pi t) rad about z through the joint. */
+static void pose(const df_cylinder *c, double t, float *mats) {
+  static const float identity[12] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
+  memcpy(mats, identity, sizeof identity);
+  float twist[12], bend[12];
+  const float yaxis[3] = {0, 1, 0}, zaxis[3] = {0, 0, 1};
+  const float *joint = c->bone_origins + 3;
+  df_affine_rotation(twist, yaxis, (float)(M_PI * t), joint);
+  df_affine_rotation(bend, zaxis, (float)(0.6 * sin(M_PI * t)), joint);
+  /* mats[1] = bend * twist (twist first) */
+  float *m = mats + 12;
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 4; ++j) {
+      double s = (j == 3) ? bend[4 * i + 3] : 0.0;
+      for (int k = 0; k < 3; ++k) s += (double)bend[4 * i + k] * twist[4 * k + j];
+      m[4 * i + j] = (float)s;
+    }
+  }
+}
+
+/* Mean and minimum distance from the y axis over ring `ring`. */
+static void ring_radius(const float *p, const df_cylinder *c, uint32_t segments, uint32_t ring, double *mean,
+                        double *min) {
+  double s = 0, mn = INFINITY;
+  for (uint32_t k = 0; k < segments; ++k) {
+    const float *q = p + 3 * ((size_t)ring * segments + k);
+    double r = sqrt((double)q[0] * q[0] + (double)q[2] * q[2]);
+    s += r;
+    if (r < mn) mn = r;
+  }
+  (void)c;
+  *mean = s / segments;
+  *min = mn;
+}
+
+int cli_demo(int argc, char **argv) {
+  cli_common common = {0};
+  const char *outdir = "out";
+  int frames = 24, write = 1;
+  for (int i = 1; i < argc; ++i) {
+    int r = cli_parse_common(argc, argv, &i, &common);
+    if (r < 0) return 2;
+    if (r > 0) continue;
+    if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
+      demo_usage(stdout);
+      return 0;
+    } else if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {
+      outdir = argv[++i];
+    } else if (strcmp(argv[i], "--frames") == 0 && i + 1 < argc) {
+      char *end;
+      long f = strtol(argv[++i], &end, 10);
+      if (*end || f < 2 || f > 10000) {
+        fprintf(stderr, "deform demo: --frames '%s': expected a whole number 2..10000\n", argv[i]);
+        return 2;
+      }
+      frames = (int)f;
+    } else if (strcmp(argv[i], "--no-write") == 0) {
+      write = 0;
+    } else {
+      fprintf(stderr, "deform demo: unknown option '%s'\n", argv[i]);
+      demo_usage(stderr);
+      return 2;
+    }
+  }
+  /* The demo always compares against the reference. */
+  common.options.flags |= DF_CONTEXT_CHECK;
+  df_context *ctx = NULL;
+  df_status st = df_context_create(&common.options, &ctx);
+  if (st) {
+    fprintf(stderr, "deform demo: %s: %s\n", df_status_string(st), df_last_error(NULL));
+    return cli_exit_code(st);
+  }
+  const uint32_t rings = 65, segments = 48;
+  df_cylinder cyl;
+  if ((st = df_cylinder_create(rings, segments, 0.25f, 2.0f, 2, 0.25f, &cyl))) {
+    fprintf(stderr, "deform demo: cannot build the cylinder: %s\n", df_status_string(st));
+    df_context_destroy(ctx);
+    return 1;
+  }
+  size_t n = cyl.vertex_count;
+  df_skin_desc desc = {
+      .vertex_count = n,
+      .influences = 2,
+      .joint_count = 2,
+      .positions = {cyl.positions, n * 12, 0},
+      .normals = {cyl.normals, n * 12, 0},
+      .joints = {cyl.joints, n * 4, 0},
+      .weights = {cyl.weights, n * 8, 0},
+      .method = DF_SKIN_LBS,
+  };
+  df_skin *skin = NULL;
+  float *pos = malloc(n * 12), *nrm = malloc(n * 12);
+  double *ms = malloc(sizeof(double) * 2 * (size_t)frames);
+  int rc = 0;
+  if (!pos || !nrm || !ms) {
+    fprintf(stderr, "deform demo: out of memory\n");
+    rc = 1;
+    goto done;
+  }
+  if ((st = df_skin_create(ctx, &desc, &skin))) {
+    fprintf(stderr, "deform demo: %s: %s\n", df_status_string(st), df_last_error(ctx));
+    rc = cli_exit_code(st);
+    goto done;
+  }
+  if (write && mkdir(outdir, 0777) != 0 && errno != EEXIST) {
+    fprintf(stderr, "deform demo: cannot create %s: %s\n", outdir, strerror(errno));
+    rc = 1;
+    goto done;
+  }
+  double max_err[2] = {0, 0}, radius_mean[2] = {0, 0}, radius_min[2] = {0, 0};
+  int check = df_context_check_enabled(ctx);
+  const char *names[2] = {"lbs", "dqs"};
+  float mats[24];
+  for (int m = 0; m < 2; ++m) {
+    df_skin_set_method(skin, m == 0 ? DF_SKIN_LBS : DF_SKIN_DQS);
+    for (int f = 0; f < frames; ++f) {
+      pose(&cyl, (double)f / (frames - 1), mats);
+      df_skin_output out = {{pos, n * 12, 0}, {nrm, n * 12, 0}, {NULL, 0, 0}};
+      if ((st = df_skin_run(skin, mats, &out))) {
+        fprintf(stderr, "deform demo: %s frame %d: %s: %s\n", names[m], f, df_status_string(st), df_last_error(ctx));
+        rc = cli_exit_code(st);
+        goto done;
+      }
+      df_skin_info info;
+      df_skin_get_info(skin, &info);
+      if (info.last_check_error > max_err[m]) max_err[m] = info.last_check_error;
+      ms[m * frames + f] = info.last_run_ms;
+      if (write) {
+        char path[4096];
+        snprintf(path, sizeof path, "%s/demo_%s_%04d.obj", outdir, names[m], f);
+        if (cli_write_obj(path, pos, nrm, n, cyl.triangles, cyl.triangle_count)) {
+          rc = 1;
+          goto done;
+        }
+      }
+    }
+    /* The last frame is the pure 180-degree twist (the bend is back to 0). */
+    ring_radius(pos, &cyl, segments, rings / 2, &radius_mean[m], &radius_min[m]);
+  }
+  printf("libdeform demo: two-bone cylinder, 180-degree twist + bend, %d frames\n", frames);
+  printf("  device      %s\n", df_context_device_name(ctx));
+  printf("  vertices    %zu (%zu triangles), 2 influences\n", n, cyl.triangle_count);
+  for (int m = 0; m < 2; ++m) {
+    /* Median over frames after the first (which builds the kernel). */
+    qsort(ms + m * frames + 1, (size_t)frames - 1, sizeof(double), cmp_double);
+    double med = ms[m * frames + 1 + (frames - 1) / 2];
+    printf("  %s         %.3f ms/frame (median, transfers included); first frame %.1f ms", m == 0 ? "LBS" : "DQS",
+           med, ms[m * frames]);
+    if (check) printf("; max error vs reference %.2e", max_err[m]);
+    printf("\n");
+  }
+  if (!check) printf("  (reference backend: nothing to check against)\n");
+  printf("  middle cross-section radius at 180 degrees (rest %.3f):\n", cyl.radius);
+  printf("    LBS mean %.4f (%.1f%% of rest), min %.4f  <- candy-wrapper collapse\n", radius_mean[0],
+         100.0 * radius_mean[0] / cyl.radius, radius_min[0]);
+  printf("    DQS mean %.4f (%.1f%% of rest), min %.4f\n", radius_mean[1], 100.0 * radius_mean[1] / cyl.radius,
+         radius_min[1]);
+  if (write) printf("  wrote %s/demo_{lbs,dqs}_0000..%04d.obj\n", outdir, frames - 1);
+done:
+  free(pos);
+  free(nrm);
+  free(ms);
+  df_skin_destroy(skin);
+  df_cylinder_free(&cyl);
+  df_context_destroy(ctx);
+  return rc;
+}

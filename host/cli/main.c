@@ -1,0 +1,83 @@
+/* The `deform` command. Exit status: 0 success, 1 bad input, 2 usage,
+ * 3 device (OpenCL) failure. */
+#include "cli.h"
+
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+int cli_exit_code(df_status st) {
+  switch (st) {
+    case DF_OK: return 0;
+    case DF_ERR_NO_DEVICE:
+    case DF_ERR_OPENCL:
+    case DF_ERR_KERNEL_BUILD:
+    case DF_ERR_CHECK_MISMATCH: return 3;
+    default: return 1;
+  }
+}
+
+int cli_parse_common(int argc, char **argv, int *i, cli_common *c) {
+  const char *a = argv[*i];
+  if (strcmp(a, "--backend") == 0 && *i + 1 < argc) {
+    const char *b = argv[++*i];
+    if (strcmp(b, "auto") == 0) c->options.backend = DF_BACKEND_AUTO;
+    else if (strcmp(b, "opencl") == 0) c->options.backend = DF_BACKEND_OPENCL;
+    else if (strcmp(b, "reference") == 0) c->options.backend = DF_BACKEND_REFERENCE;
+    else {
+      fprintf(stderr, "deform: --backend '%s': expected auto, opencl or reference\n", b);
+      return -1;
+    }
+    return 1;
+  }
+  if (strcmp(a, "--device") == 0 && *i + 1 < argc) {
+    c->options.device = argv[++*i];
+    return 1;
+  }
+  if (strcmp(a, "--check") == 0) {
+    c->options.flags |= DF_CONTEXT_CHECK;
+    return 1;
+  }
+  if (strcmp(a, "--quiet") == 0 || strcmp(a, "-q") == 0) {
+    c->quiet = 1;
+    c->options.flags |= DF_CONTEXT_QUIET;
+    return 1;
+  }
+  return 0;
+}
+
+static void usage(FILE *f) {
+  fprintf(f,
+          "usage: deform COMMAND [OPTIONS]\n"
+          "\n"
+          "commands:\n"
+          "  demo      skin a procedural cylinder rig with LBS and DQS, check against the reference,\n"
+          "            write OBJ frames and print a report\n"
+          "  devices   list OpenCL platforms and devices and say which one would be chosen\n"
+          "  version   print the library version\n"
+          "\n"
+          "common options: --backend auto|opencl|reference, --device P:D|NAME, --check, --quiet\n"
+          "environment: DF_BACKEND, DF_DEVICE, DF_CHECK=1, DF_KERNEL_DIR\n"
+          "'deform COMMAND --help' describes one command.\n");
+}
+
+int main(int argc, char **argv) {
+  if (argc < 2) {
+    usage(stderr);
+    return 2;
+  }
+  const char *cmd = argv[1];
+  if (strcmp(cmd, "--help") == 0 || strcmp(cmd, "-h") == 0 || strcmp(cmd, "help") == 0) {
+    usage(stdout);
+    return 0;
+  }
+  if (strcmp(cmd, "version") == 0 || strcmp(cmd, "--version") == 0) {
+    printf("libdeform %d.%d.%d\n", DF_VERSION_MAJOR, DF_VERSION_MINOR, DF_VERSION_PATCH);
+    return 0;
+  }
+  if (strcmp(cmd, "demo") == 0) return cli_demo(argc - 1, argv + 1);
+  if (strcmp(cmd, "devices") == 0) return cli_devices(argc - 1, argv + 1);
+  fprintf(stderr, "deform: unknown command '%s'\n", cmd);
+  usage(stderr);
+  return 2;
+}

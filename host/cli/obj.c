@@ -1,0 +1,40 @@
+/* Minimal OBJ writer for the demo (the full mesh I/O goes through OpenMesh). */
+#include "cli.h"
+
+#include <errno.h>
+#include <stdio.h>
+#include <string.h>
+
+int cli_write_obj(const char *path, const float *p, const float *n, size_t vc, const uint32_t *tri, size_t tc) {
+  char tmp[4096];
+  if (snprintf(tmp, sizeof tmp, "%s.tmp", path) >= (int)sizeof tmp) {
+    fprintf(stderr, "deform: output path too long: %s\n", path);
+    return -1;
+  }
+  FILE *f = fopen(tmp, "w");
+  if (!f) {
+    fprintf(stderr, "deform: cannot write %s: %s\n", tmp, strerror(errno));
+    return -1;
+  }
+  fprintf(f, "# written by libdeform\n");
+  for (size_t v = 0; v < vc; ++v) fprintf(f, "v %.7g %.7g %.7g\n", p[3 * v], p[3 * v + 1], p[3 * v + 2]);
+  if (n)
+    for (size_t v = 0; v < vc; ++v) fprintf(f, "vn %.6g %.6g %.6g\n", n[3 * v], n[3 * v + 1], n[3 * v + 2]);
+  for (size_t t = 0; t < tc; ++t) {
+    uint32_t a = tri[3 * t] + 1, b = tri[3 * t + 1] + 1, c = tri[3 * t + 2] + 1;
+    if (n) fprintf(f, "f %u//%u %u//%u %u//%u\n", a, a, b, b, c, c);
+    else fprintf(f, "f %u %u %u\n", a, b, c);
+  }
+  int bad = ferror(f);
+  if (fclose(f) != 0 || bad) {
+    fprintf(stderr, "deform: writing %s failed: %s\n", tmp, strerror(errno));
+    remove(tmp);
+    return -1;
+  }
+  if (rename(tmp, path) != 0) {
+    fprintf(stderr, "deform: cannot rename %s to %s: %s\n", tmp, path, strerror(errno));
+    remove(tmp);
+    return -1;
+  }
+  return 0;
+}

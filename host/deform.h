@@ -1,0 +1,226 @@
+/* libdeform — mesh deformation on OpenCL with a reference CPU path.
+ *
+ * The one public header. Conventions (docs/architecture.md):
+ *  - column vectors, x' = M x;
+ *  - an affine transform is 12 floats, a 3x4 matrix in row-major order:
+ *      m[0] m[1] m[2]  m[3]      x' = m[0]x + m[1]y + m[2]z + m[3]
+ *      m[4] m[5] m[6]  m[7]      y' = ...
+ *      m[8] m[9] m[10] m[11]     (the implicit last row is 0 0 0 1);
+ *  - quaternions are (x, y, z, w), w last, as in glTF; a dual quaternion is
+ *    (real xyzw, dual xyzw), 8 floats;
+ *  - strides are in bytes; a stride of 0 means tightly packed;
+ *  - every buffer is described by a view with its size in bytes, so the
+ *    library can check `size >= stride*(count-1) + element_size`;
+ *  - the caller owns its buffers; create copies what it keeps.
+ *
+ * Every function returns a df_status. When it is not DF_OK, df_last_error()
+ * says which check failed and names the field and index.
+ */
+#ifndef LIBDEFORM_DEFORM_H
+#define LIBDEFORM_DEFORM_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+#ifdef __cplusplus
+extern "C" {
+#endif
+
+#define DF_VERSION_MAJOR 0
+#define DF_VERSION_MINOR 1
+#define DF_VERSION_PATCH 0
+
+/* ------------------------------------------------------------------ status */
+
+typedef enum df_status {
+  DF_OK = 0,
+  DF_ERR_INVALID_ARGUMENT,   /* NULL where not allowed, unknown enum value, bad count */
+  DF_ERR_OUT_OF_MEMORY,      /* host allocation failed */
+  DF_ERR_SIZE_OVERFLOW,      /* a count x stride product does not fit in size_t / the device */
+  DF_ERR_STRIDE_TOO_SMALL,   /* a stride is smaller than its element */
+  DF_ERR_BUFFER_TOO_SMALL,   /* a view's size is below stride*(count-1) + element */
+  DF_ERR_NON_FINITE,         /* NaN or Inf in an input */
+  DF_ERR_JOINT_INDEX,        /* a joint index >= joint count */
+  DF_ERR_NEGATIVE_WEIGHT,    /* a skinning weight < 0 */
+  DF_ERR_ZERO_WEIGHTS,       /* every weight of a vertex is 0 */
+  DF_ERR_DUPLICATE_JOINT,    /* one joint named twice with non-zero weight in one vertex */
+  DF_ERR_UNSUPPORTED,        /* valid input this version does not handle */
+  DF_ERR_NO_DEVICE,          /* OpenCL requested but no device / DF_DEVICE matched none */
+  DF_ERR_OPENCL,             /* an OpenCL call failed (message has the call and the CL error) */
+  DF_ERR_KERNEL_BUILD,       /* a kernel failed to compile (message has options + build log) */
+  DF_ERR_CHECK_MISMATCH,     /* check mode: OpenCL and reference differ beyond tolerance */
+  DF_ERR_IO,                 /* a file could not be read or written */
+  DF_STATUS_COUNT_
+} df_status;
+
+/* Name of a status ("DF_ERR_JOINT_INDEX"). Never NULL. */
+const char *df_status_string(df_status status);
+
+typedef struct df_context df_context;
+
+/* The message of the last failed call on `ctx` (or, with ctx NULL, of the
+ * last failed df_context_create on this thread). "" when there is none. */
+const char *df_last_error(const df_context *ctx);
+
+/* ----------------------------------------------------------------- context */
+
+typedef enum df_backend {
+  DF_BACKEND_AUTO = 0,   /* OpenCL when a device exists, else the reference path (one-line notice) */
+  DF_BACKEND_OPENCL,     /* OpenCL; no device is an error (DF_ERR_NO_DEVICE) */
+  DF_BACKEND_REFERENCE   /* the plain-C double-precision reference path */
+} df_backend;
+
+enum {
+  DF_CONTEXT_CHECK = 1u << 0, /* every run also runs the reference and compares (also DF_CHECK=1) */
+  DF_CONTEXT_QUIET = 1u << 1  /* no notices on stderr */
+};
+
+/* Zero means default for every field. */
+typedef struct df_context_options {
+  df_backend backend;  /* overridden by DF_BACKEND=auto|opencl|reference when set */
+  const char *device;  /* "P:D" or a name substring; NULL: DF_DEVICE, else first GPU, else first CPU */
+  uint32_t flags;      /* DF_CONTEXT_* */
+} df_context_options;
+
+/* Creates a context. `options` may be NULL (all defaults). On failure *out is
+ * NULL and df_last_error(NULL) has the message. */
+df_status df_context_create(const df_context_options *options, df_context **out);
+void df_context_destroy(df_context *ctx);
+
+/* The backend actually in use (never AUTO), and the device's name
+ * ("reference (CPU, double)" for the reference backend). */
+df_backend df_context_backend(const df_context *ctx);
+const char *df_context_device_name(const df_context *ctx);
+int df_context_check_enabled(const df_context *ctx);
+
+/* ------------------------------------------------------------------- views */
+
+/* A read-only strided array: `size` bytes at `data`, elements `stride`
+ * bytes apart (0: tightly packed). */
+typedef struct df_view {
+  const void *data;
+  size_t size;
+  size_t stride;
+} df_view;
+
+/* A writable strided array. */
+typedef struct df_view_mut {
+  void *data;
+  size_t size;
+  size_t stride;
+} df_view_mut;
+
+/* --------------------------------------------------------------- skinning */
+
+typedef enum df_skin_method {
+  DF_SKIN_LBS = 0, /* linear blend skinning: x' = (sum_j w_j T_j) x */
+  DF_SKIN_DQS      /* dual quaternion skinning (Kavan et al. 2008), two-phase for scale/shear */
+} df_skin_method;
+
+/* Describes a skinned mesh. Copied and validated by df_skin_create.
+ *
+ * positions: vertex_count x 3 floats (rest pose).            required
+ * normals:   vertex_count x 3 floats.                        optional (data NULL)
+ * tangents:  vertex_count x 4 floats, xyz + handedness w.   optional (data NULL)
+ * joints:    vertex_count x influences uint16 joint indices. required
+ * weights:   vertex_count x influences floats.               required
+ *
+ * Weight rules: each weight >= 0 (else DF_ERR_NEGATIVE_WEIGHT), finite
+ * (DF_ERR_NON_FINITE), at least one > 0 per vertex (DF_ERR_ZERO_WEIGHTS),
+ * a joint may appear twice in a vertex only with weight 0 there
+ * (DF_ERR_DUPLICATE_JOINT), every joint index < joint_count, whatever its
+ * weight (DF_ERR_JOINT_INDEX). Weights are normalised to sum 1; vertices
+ * whose sum was off by more than 1e-4 are counted in df_skin_info.
+ * influences 1..8 use a fixed layout specialised at compile time; more use
+ * a variable-length (CSR) layout with zero weights dropped. */
+typedef struct df_skin_desc {
+  size_t vertex_count;
+  uint32_t influences;  /* per vertex, >= 1 */
+  uint32_t joint_count; /* 1..65536 */
+  df_view positions;
+  df_view normals;
+  df_view tangents;
+  df_view joints;
+  df_view weights;
+  df_skin_method method;
+} df_skin_desc;
+
+typedef struct df_skin df_skin;
+
+df_status df_skin_create(df_context *ctx, const df_skin_desc *desc, df_skin **out);
+void df_skin_destroy(df_skin *skin);
+
+/* Outputs of one run. positions is required; normals / tangents are written
+ * when their view's data is non-NULL (asking for an attribute the rest mesh
+ * lacks is DF_ERR_INVALID_ARGUMENT). Elements as in df_skin_desc. */
+typedef struct df_skin_output {
+  df_view_mut positions;
+  df_view_mut normals;
+  df_view_mut tangents;
+} df_skin_output;
+
+/* Skins one frame. `joint_matrices` holds joint_count 3x4 row-major affine
+ * transforms (joint_count*12 floats), each mapping rest space to posed
+ * space. Normals go through the blended matrix's inverse transpose (LBS) or
+ * the blended rotation (DQS) and are renormalised; a degenerate blended
+ * matrix gives a zero normal, never NaN. With DQS, when any joint has scale
+ * or shear (|A^T A - I| > 1e-5) the run uses the two-phase method: blend
+ * the scale/shear parts linearly, then DQS of the rigid parts.
+ * Non-finite matrices fail with DF_ERR_NON_FINITE and write nothing.
+ * In check mode the reference runs too; the run fails with
+ * DF_ERR_CHECK_MISMATCH when a position differs by more than
+ * 1e-4 * max(1, largest |coordinate| of the reference output), or a unit
+ * normal / tangent by more than 1e-3; the message names the worst vertex. */
+df_status df_skin_run(df_skin *skin, const float *joint_matrices, const df_skin_output *out);
+
+/* Changes the method for later runs (no re-upload). */
+df_status df_skin_set_method(df_skin *skin, df_skin_method method);
+
+typedef struct df_skin_info {
+  size_t vertex_count;
+  uint32_t influences;
+  uint32_t joint_count;
+  int variable_length;              /* 1 when the CSR layout is used (influences > 8) */
+  size_t renormalized_vertices;     /* weight sums off 1 by > 1e-4 */
+  size_t first_renormalized_vertex; /* valid when renormalized_vertices > 0 */
+  int last_run_two_phase;           /* DQS: the last run used the scale/shear path */
+  double last_kernel_ms;            /* OpenCL: kernel time from profiling events */
+  double last_run_ms;               /* wall time of the last run, transfers included */
+  double last_check_error;          /* check mode: max position error of the last run */
+  size_t last_check_worst_vertex;
+} df_skin_info;
+
+df_status df_skin_get_info(const df_skin *skin, df_skin_info *info);
+
+/* -------------------------------------------------------- procedural rigs */
+
+/* A cylinder along +y with `rings` x `segments` vertices (rings >= 2,
+ * segments >= 3), radius r, height h, skinned to a chain of `bones` bones
+ * (1..8) that split the height evenly; each vertex has two influences with
+ * weights blending linearly across each joint over +-blend*h/bones.
+ * Arrays are malloc'ed; free with df_cylinder_free. Used by the demo, the
+ * tests and the benchmarks. */
+typedef struct df_cylinder {
+  size_t vertex_count, triangle_count;
+  uint32_t bones;
+  float radius, height;
+  float *positions;   /* vertex_count x 3 */
+  float *normals;     /* vertex_count x 3 */
+  uint16_t *joints;   /* vertex_count x 2 */
+  float *weights;     /* vertex_count x 2 */
+  uint32_t *triangles; /* triangle_count x 3 */
+  float *bone_origins; /* bones x 3: where each bone starts (its joint), on the axis */
+} df_cylinder;
+
+df_status df_cylinder_create(uint32_t rings, uint32_t segments, float radius, float height, uint32_t bones,
+                             float blend, df_cylinder *out);
+void df_cylinder_free(df_cylinder *cyl);
+
+/* 3x4 row-major rotation by `angle` radians about the axis through `origin`
+ * with direction `axis` (normalised inside). */
+void df_affine_rotation(float out[12], const float axis[3], float angle, const float origin[3]);
+
+#ifdef __cplusplus
+}
+#endif
+#endif

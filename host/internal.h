@@ -1,0 +1,41 @@
+/* libdeform internals shared by the host modules. Not installed. */
+#ifndef LIBDEFORM_INTERNAL_H
+#define LIBDEFORM_INTERNAL_H
+
+#include "deform.h"
+#include "../cl/dfcl.h"
+
+#include <stddef.h>
+
+#define DF_ERROR_CAPACITY 4096
+
+struct df_context {
+  df_backend backend;       /* OPENCL or REFERENCE, never AUTO */
+  uint32_t flags;
+  dfcl_runtime *cl;         /* NULL on the reference backend */
+  char device_name[300];
+  char error[DF_ERROR_CAPACITY];
+};
+
+/* Records a message on ctx (or the thread's creation error when ctx is NULL)
+ * and returns `status`, so call sites read `return df_fail(ctx, DF_ERR_X, ...)`. */
+df_status df_fail(df_context *ctx, df_status status, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 3, 4)))
+#endif
+    ;
+
+/* Checks a strided view for `count` elements of `elem` bytes:
+ * stride 0 means `elem`; stride < elem -> DF_ERR_STRIDE_TOO_SMALL;
+ * stride*(count-1)+elem overflowing -> DF_ERR_SIZE_OVERFLOW;
+ * size too small -> DF_ERR_BUFFER_TOO_SMALL. On success *stride_out is the
+ * effective stride. `name` names the field in the message. */
+df_status df_check_view(df_context *ctx, const char *name, const void *data, size_t size, size_t stride,
+                        size_t count, size_t elem, size_t *stride_out);
+
+/* a*b into *out; 0 when it overflows. */
+int df_mul_ok(size_t a, size_t b, size_t *out);
+
+double df_now_ms(void);
+
+#endif

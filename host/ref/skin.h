@@ -1,0 +1,46 @@
+/* Reference skinning: LBS and DQS in double precision, written straight
+ * from the equations (docs/algorithms.md). Checks every kernel. */
+#ifndef LIBDEFORM_REF_SKIN_H
+#define LIBDEFORM_REF_SKIN_H
+
+#include <stddef.h>
+#include <stdint.h>
+
+/* Rest data, tightly packed. Influences of vertex v are the slots
+ * [offsets[v], offsets[v+1]) when offsets is non-NULL, else [v*K, v*K+K). */
+typedef struct df_ref_skin_data {
+  size_t vertex_count;
+  uint32_t influences; /* K, for the fixed layout */
+  const uint32_t *offsets;
+  const uint16_t *joints;
+  const float *weights; /* normalised to sum 1 */
+  const float *positions;  /* n x 3 */
+  const float *normals;    /* n x 3 or NULL */
+  const float *tangents;   /* n x 4 or NULL */
+} df_ref_skin_data;
+
+/* Output arrays with byte strides; a NULL pointer skips that attribute. */
+typedef struct df_ref_skin_out {
+  float *positions;
+  size_t position_stride;
+  float *normals;
+  size_t normal_stride;
+  float *tangents;
+  size_t tangent_stride;
+} df_ref_skin_out;
+
+/* x' = (sum_j w_j M_j) x; n' = normalize(A^-T n) with A the blended 3x3;
+ * t' = normalize(A t), w kept. `mats`: joint_count 3x4 row-major. */
+void df_ref_skin_lbs(const df_ref_skin_data *d, const float *mats, const df_ref_skin_out *out);
+
+/* Kavan et al. 2008 DQS. When any joint's linear part is not a rotation
+ * (|A^T A - I| > 1e-5) the two-phase method is used: M_j = [R_j|t_j] S_j by
+ * polar decomposition, x_s = (sum w_j S_j) x, then DQS of the [R_j|t_j].
+ * Returns 0, or -1 when out of memory; *two_phase says which path ran. */
+int df_ref_skin_dqs(const df_ref_skin_data *d, const float *mats, uint32_t joint_count, const df_ref_skin_out *out,
+                    int *two_phase);
+
+/* Decides the DQS path: 1 when some joint has scale or shear. */
+int df_ref_needs_two_phase(const float *mats, uint32_t joint_count);
+
+#endif

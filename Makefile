@@ -81,13 +81,16 @@ demo:
 	@$(MAKE) --no-print-directory $(DEFORM)
 	$(DEFORM) demo --out out
 
+# make test runs the suite on the release build and again under ASan/UBSan.
+TEST_BUILDS ?= build/release build/sanitize
 test:
 	@$(MAKE) --no-print-directory deps
-	@$(MAKE) --no-print-directory all
+	@$(MAKE) --no-print-directory all config=release
+	@$(MAKE) --no-print-directory all config=sanitize
 	@$(MAKE) --no-print-directory test-run
 
 test-run:
-	@BUILD=$(BUILD) sh tests/run.sh
+	@sh tests/run.sh $(TEST_BUILDS)
 
 perf:
 	@$(MAKE) --no-print-directory deps

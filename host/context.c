@@ -112,7 +112,7 @@ df_status df_context_create(const df_context_options *options, df_context **out)
       return df_fail(NULL, st, "OpenCL backend: %s", err);
     } else {
       if (!(opt.flags & DF_CONTEXT_QUIET))
-        fprintf(stderr, "libdeform: no OpenCL device (%s); using the reference backend\n", err);
+        fprintf(stderr, "libdeform: %s; using the reference backend\n", err);
     }
   }
   if (!ctx->cl) {

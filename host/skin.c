@@ -90,6 +90,9 @@ static void sort_influences(influence *a, uint32_t k) {
 static df_status pack_influences(df_skin *s, const df_skin_desc *d, size_t jstride, size_t wstride) {
   df_context *ctx = s->ctx;
   uint32_t K = s->influences;
+  size_t cap;
+  if (!df_mul_ok(s->n, K, &cap) || cap > UINT32_MAX)
+    return df_fail(ctx, DF_ERR_SIZE_OVERFLOW, "vertex_count %zu x influences %u exceeds 2^32 slots", s->n, K);
   influence *tmp = malloc(sizeof *tmp * K);
   if (!tmp) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "out of memory");
   size_t slots = 0;
@@ -99,11 +102,6 @@ static df_status pack_influences(df_skin *s, const df_skin_desc *d, size_t jstri
       free(tmp);
       return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "out of memory for %zu influence offsets", s->n + 1);
     }
-  }
-  size_t cap;
-  if (!df_mul_ok(s->n, K, &cap) || cap > UINT32_MAX) {
-    free(tmp);
-    return df_fail(ctx, DF_ERR_SIZE_OVERFLOW, "vertex_count %zu x influences %u exceeds 2^32 slots", s->n, K);
   }
   s->joints = malloc(sizeof(uint16_t) * (cap ? cap : 1));
   s->weights = malloc(sizeof(float) * (cap ? cap : 1));

@@ -25,16 +25,12 @@ __kernel void skin_dqs(uint vertex_count, __global const float *restrict rest_po
                        OFFSETS_PARAM NORMALS_PARAM TANGENTS_PARAM SCALE_PARAM) {
   uint v = get_global_id(0);
   if (v >= vertex_count) return;
-  uint begin = SLOT_BEGIN(v), end = SLOT_END(v);
-  float4 q0 = dq[2u * joints[begin]];
+  float4 q0 = dq[2u * joints[SLOT_BEGIN(v)]];
   float4 br = (float4)(0.0f), bd = (float4)(0.0f);
 #if TWO_PHASE
   float4 s0 = (float4)(0.0f), s1 = (float4)(0.0f), s2 = (float4)(0.0f);
 #endif
-#if INFLUENCES > 0
-#pragma unroll
-#endif
-  for (uint k = begin; k < end; ++k) {
+  SLOT_LOOP(k, v) {
     uint j = joints[k];
     float w = weights[k];
     float4 qr = dq[2u * j];
@@ -69,11 +65,11 @@ __kernel void skin_dqs(uint vertex_count, __global const float *restrict rest_po
   vstore3(safe_normalize(quat_rotate(br.xyz, br.w, n)), v, out_normals);
 #endif
 #if HAS_TANGENTS
-  float4 tg = rest_tangents[v];
+  float4 tg = vload4(v, rest_tangents);
   float3 tv = tg.xyz;
 #if TWO_PHASE
   tv = linear_vec(s0, s1, s2, tv);
 #endif
-  out_tangents[v] = (float4)(safe_normalize(quat_rotate(br.xyz, br.w, tv)), tg.w);
+  store_tangent(quat_rotate(br.xyz, br.w, tv), tg.w, v, out_tangents);
 #endif
 }

@@ -8,11 +8,7 @@ __kernel void skin_lbs(uint vertex_count, __global const float *restrict rest_po
   uint v = get_global_id(0);
   if (v >= vertex_count) return;
   float4 r0 = (float4)(0.0f), r1 = (float4)(0.0f), r2 = (float4)(0.0f);
-  uint end = SLOT_END(v);
-#if INFLUENCES > 0
-#pragma unroll
-#endif
-  for (uint k = SLOT_BEGIN(v); k < end; ++k) {
+  SLOT_LOOP(k, v) {
     uint j = 3u * joints[k];
     float w = weights[k];
     r0 += w * joint_rows[j];
@@ -24,7 +20,7 @@ __kernel void skin_lbs(uint vertex_count, __global const float *restrict rest_po
   vstore3(safe_normalize(normal_vec(r0, r1, r2, vload3(v, rest_normals))), v, out_normals);
 #endif
 #if HAS_TANGENTS
-  float4 t = rest_tangents[v];
-  out_tangents[v] = (float4)(safe_normalize(linear_vec(r0, r1, r2, t.xyz)), t.w);
+  float4 t = vload4(v, rest_tangents);
+  store_tangent(linear_vec(r0, r1, r2, t.xyz), t.w, v, out_tangents);
 #endif
 }

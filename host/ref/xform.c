@@ -99,28 +99,26 @@ void df_polar3(const double a[9], double r[9], double s[9]) {
     for (int j = 0; j < 3; ++j) ata[i * 3 + j] = a[0 * 3 + i] * a[0 * 3 + j] + a[1 * 3 + i] * a[1 * 3 + j] + a[2 * 3 + i] * a[2 * 3 + j];
   double lam[3], v[9];
   df_sym3_eigen(ata, lam, v);
-  double sigma0 = sqrt(lam[0] > 0 ? lam[0] : 0);
+  /* u_c = a v_c / |a v_c| for the two largest singular values. |a v_c| is
+   * the singular value, computed more accurately than sqrt(lambda_c) (which
+   * carries an error of about sqrt(eps) sigma_0 from squaring). */
+  double amax = 0;
+  for (int i = 0; i < 9; ++i) amax = fmax(amax, fabs(a[i]));
   double u[3][3]; /* u[c] = column c */
   int rank = 0;
-  for (int c = 0; c < 3; ++c) {
-    double sig = sqrt(lam[c] > 0 ? lam[c] : 0);
-    if (c == 2 || sigma0 == 0 || sig <= 1e-12 * sigma0) break; /* u2 comes from u0 x u1 */
-    for (int i = 0; i < 3; ++i)
-      u[c][i] = (a[i * 3 + 0] * v[0 * 3 + c] + a[i * 3 + 1] * v[1 * 3 + c] + a[i * 3 + 2] * v[2 * 3 + c]) / sig;
+  for (int c = 0; c < 2; ++c) {
+    for (int i = 0; i < 3; ++i) u[c][i] = a[i * 3 + 0] * v[0 * 3 + c] + a[i * 3 + 1] * v[1 * 3 + c] + a[i * 3 + 2] * v[2 * 3 + c];
+    if (c == 1) { /* Gram-Schmidt against u0 */
+      double d01 = u[1][0] * u[0][0] + u[1][1] * u[0][1] + u[1][2] * u[0][2];
+      for (int i = 0; i < 3; ++i) u[1][i] -= d01 * u[0][i];
+    }
     double n = norm3(u[c]);
+    if (!(n > 1e-9 * amax)) break;
     for (int i = 0; i < 3; ++i) u[c][i] /= n;
     rank++;
   }
-  if (rank == 0) {
-    u[0][0] = 1, u[0][1] = 0, u[0][2] = 0;
-    rank = 1;
-  }
-  if (rank == 1) orthogonal3(u[0], u[1]);
-  /* Re-orthogonalise u1 against u0 (round-off in the eigenvectors). */
-  double d01 = u[1][0] * u[0][0] + u[1][1] * u[0][1] + u[1][2] * u[0][2];
-  for (int i = 0; i < 3; ++i) u[1][i] -= d01 * u[0][i];
-  double n1 = norm3(u[1]);
-  for (int i = 0; i < 3; ++i) u[1][i] /= n1;
+  if (rank == 0) u[0][0] = 1, u[0][1] = 0, u[0][2] = 0;
+  if (rank < 2) orthogonal3(u[0], u[1]);
   /* r = U V^T must be a rotation: choose u2 = sign(det V) (u0 x u1) so that
    * det U = det V. Any reflection in `a` then lands in s = r^T a as a
    * negative eigenvalue (for the smallest singular value). */

@@ -1,0 +1,114 @@
+#!/bin/sh
+# The test runner behind `make test`:  sh tests/run.sh BUILD_DIR...
+# For each build directory (release, sanitize, ...): every test binary on
+# PoCL, the kernel tests again under Oclgrind (small sizes, zero errors
+# allowed), and the CLI tests. Prints one closing line "N passed, N failed".
+set -u
+[ $# -ge 1 ] || { echo "usage: sh tests/run.sh BUILD_DIR..." >&2; exit 2; }
+passed=0
+failed=0
+failures=""
+# ASan must not insist on coming first when Oclgrind preloads its runtime.
+export ASAN_OPTIONS="${ASAN_OPTIONS:-}${ASAN_OPTIONS:+:}verify_asan_link_order=0"
+export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1}"
+
+# Adds the counts of one cmocka run ($1: log file, $2: label, $3: exit status).
+count_cmocka() {
+  p=$(sed -n 's/^\[  PASSED  \] \([0-9]*\) test(s)\./\1/p' "$1" | tail -n 1)
+  f=$(sed -n 's/^\[  FAILED  \] \([0-9]*\) test(s), listed below:/\1/p' "$1" | tail -n 1)
+  p=${p:-0}
+  f=${f:-0}
+  if [ "$3" -ne 0 ] && [ "$f" -eq 0 ]; then f=1; fi # crashed before its summary
+  passed=$((passed + p))
+  failed=$((failed + f))
+  if [ "$f" -ne 0 ]; then
+    failures="$failures $2"
+    echo "---- $2 failed (exit $3); log: $1"
+    grep -E "ERROR|FAILED|error|Assertion|Sanitizer" "$1" | head -n 40
+  fi
+  echo "$2: $p passed, $f failed"
+}
+
+run_build() {
+BUILD=$1
+export BUILD
+tag=$(basename "$BUILD")
+logdir="$BUILD/test-logs"
+mkdir -p "$logdir"
+for t in "$BUILD"/tests/test_*; do
+  [ -x "$t" ] || continue
+  name=$(basename "$t")
+  CMOCKA_MESSAGE_OUTPUT=stdout "$t" > "$logdir/$name.log" 2>&1
+  count_cmocka "$logdir/$name.log" "$tag/$name" $?
+done
+
+# Oclgrind: the kernel tests on small sizes, with API checks, data-race and
+# uninitialised-value detection. Any line in Oclgrind's log is a failure.
+if command -v oclgrind > /dev/null 2>&1; then
+  # First make sure the harness can fail: a kernel that writes one element
+  # past its buffer must be reported.
+  bad="$BUILD/test-logs/oob-kernels"
+  rm -rf "$bad" && mkdir -p "$bad" && cp kernels/* "$bad/"
+  sed -i 's/vstore3(affine_point(r0, r1, r2, vload3(v, rest_positions)), v, out_positions);/vstore3(affine_point(r0, r1, r2, vload3(v, rest_positions)), v + 1u, out_positions);/' "$bad/skin_lbs.cl"
+  ASAN_OPTIONS="$ASAN_OPTIONS:detect_leaks=0" DF_KERNEL_DIR="$bad" oclgrind --log "$logdir/oclgrind-oob.log" "$BUILD/deform" demo --no-write --frames 2 --quiet > /dev/null 2>&1
+  if grep -q "Invalid write" "$logdir/oclgrind-oob.log" 2> /dev/null; then
+    passed=$((passed + 1))
+    echo "oclgrind-detects-oob: 1 passed, 0 failed"
+  else
+    failed=$((failed + 1))
+    failures="$failures $tag/oclgrind-detects-oob"
+    echo "oclgrind-detects-oob: Oclgrind did not report a deliberate out-of-bounds write"
+  fi
+  # The runs below count only if OpenCL under oclgrind really is Oclgrind's device.
+  if ! ASAN_OPTIONS="$ASAN_OPTIONS:detect_leaks=0" oclgrind "$BUILD/deform" devices 2>&1 | grep -q "Oclgrind Simulator"; then
+    failed=$((failed + 1))
+    failures="$failures $tag/oclgrind-device"
+    echo "oclgrind-device: under oclgrind the selected device is not the Oclgrind simulator"
+  fi
+  for t in test_skin test_cl test_validation; do
+    [ -x "$BUILD/tests/$t" ] || continue
+    log="$logdir/oclgrind-$t.log"
+    rm -f "$log"
+    ASAN_OPTIONS="$ASAN_OPTIONS:detect_leaks=0" DF_TEST_SMALL=1 CMOCKA_MESSAGE_OUTPUT=stdout oclgrind --log "$log" --check-api --data-races --uninitialized \
+      "$BUILD/tests/$t" > "$logdir/oclgrind-$t.out" 2>&1
+    status=$?
+    if [ -s "$log" ]; then
+      echo "---- Oclgrind reported errors for $t:"
+      head -n 40 "$log"
+      status=1
+      echo "[  FAILED  ] 1 test(s), listed below:" >> "$logdir/oclgrind-$t.out"
+    fi
+    count_cmocka "$logdir/oclgrind-$t.out" "$tag/oclgrind-$t" $status
+  done
+else
+  failed=$((failed + 1))
+  failures="$failures $tag/oclgrind-missing"
+  echo "oclgrind is not installed (make deps installs it)"
+fi
+
+# CLI tests.
+sh tests/cli.sh > "$logdir/cli.log" 2>&1
+status=$?
+p=$(sed -n 's/^cli: \([0-9]*\) passed, \([0-9]*\) failed$/\1/p' "$logdir/cli.log")
+f=$(sed -n 's/^cli: \([0-9]*\) passed, \([0-9]*\) failed$/\2/p' "$logdir/cli.log")
+p=${p:-0}
+f=${f:-1}
+[ "$status" -ne 0 ] && [ "$f" -eq 0 ] && f=1
+passed=$((passed + p))
+failed=$((failed + f))
+if [ "$f" -ne 0 ]; then
+  failures="$failures $tag/cli"
+  grep "^FAIL" "$logdir/cli.log"
+fi
+echo "$tag/cli: $p passed, $f failed"
+
+}
+
+for b in "$@"; do
+  echo "== $b"
+  run_build "$b"
+done
+
+[ -n "$failures" ] && echo "failed:$failures"
+echo "$passed passed, $failed failed"
+[ "$failed" -eq 0 ]

@@ -1,0 +1,220 @@
+/* The OpenCL runtime layer (cl/), DF_KERNEL_DIR, and check mode catching a
+ * wrong kernel. */
+#include "test_util.h"
+
+#include "../cl/dfcl.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+static void test_error_strings(void **state) {
+  (void)state;
+  for (cl_int c = 0; c >= -72; --c) {
+    const char *s = dfcl_error_string(c);
+    assert_non_null(s);
+    /* -20..-29 and -69.. are unassigned in OpenCL 1.2 */
+    if ((c > -20 || c < -29) && c >= -68) assert_true(strncmp(s, "CL_", 3) == 0);
+  }
+  assert_string_equal(dfcl_error_string(CL_OUT_OF_RESOURCES), "CL_OUT_OF_RESOURCES");
+  assert_string_equal(dfcl_error_string(DFCL_NO_DEVICE), "DFCL_NO_DEVICE");
+  assert_string_equal(dfcl_error_string(12345), "unknown OpenCL error");
+}
+
+static void test_device_selection(void **state) {
+  (void)state;
+  unsigned n = dfcl_list_devices(NULL, 0);
+  assert_true(n >= 1);
+  dfcl_device_desc d;
+  char err[512];
+  assert_int_equal(dfcl_select_device(NULL, &d, err, sizeof err), CL_SUCCESS);
+  assert_int_equal(dfcl_select_device("0:0", &d, err, sizeof err), CL_SUCCESS);
+  assert_int_equal(d.platform_index, 0);
+  assert_int_equal(d.device_index, 0);
+  /* a case-insensitive substring of the platform or device name */
+  char sub[8] = {0};
+  memcpy(sub, d.device_name, 4);
+  for (char *p = sub; *p; ++p) *p = (char)((*p >= 'a' && *p <= 'z') ? *p - 32 : (*p >= 'A' && *p <= 'Z') ? *p + 32 : *p);
+  dfcl_device_desc e;
+  assert_int_equal(dfcl_select_device(sub, &e, err, sizeof err), CL_SUCCESS);
+  assert_int_equal(dfcl_select_device("9:9", &e, err, sizeof err), DFCL_NO_DEVICE);
+  assert_non_null(strstr(err, "no device 9 on platform 9"));
+  assert_int_equal(dfcl_select_device("no-such-device-xyz", &e, err, sizeof err), DFCL_NO_DEVICE);
+  assert_non_null(strstr(err, "no-such-device-xyz"));
+  assert_int_equal(dfcl_select_device("1:x", &e, err, sizeof err), DFCL_BAD_DEVICE_SPEC);
+}
+
+static void test_context_device_errors(void **state) {
+  (void)state;
+  df_context *ctx = NULL;
+  df_context_options o = {.backend = DF_BACKEND_OPENCL, .device = "no-such-device-xyz", .flags = DF_CONTEXT_QUIET};
+  assert_int_equal(df_context_create(&o, &ctx), DF_ERR_NO_DEVICE);
+  assert_null(ctx);
+  assert_non_null(strstr(df_last_error(NULL), "no-such-device-xyz"));
+  o.backend = DF_BACKEND_AUTO; /* an explicit device that cannot be had is an error under AUTO too */
+  assert_int_equal(df_context_create(&o, &ctx), DF_ERR_NO_DEVICE);
+  o.backend = (df_backend)42;
+  assert_int_equal(df_context_create(&o, &ctx), DF_ERR_INVALID_ARGUMENT);
+  assert_int_equal(df_context_create(NULL, NULL), DF_ERR_INVALID_ARGUMENT);
+  o = (df_context_options){.backend = DF_BACKEND_REFERENCE};
+  assert_int_equal(df_context_create(&o, &ctx), DF_OK);
+  assert_int_equal(df_context_backend(ctx), DF_BACKEND_REFERENCE);
+  df_context_destroy(ctx);
+}
+
+static void test_program_cache_and_build_log(void **state) {
+  (void)state;
+  dfcl_device_desc d;
+  char err[8192];
+  assert_int_equal(dfcl_select_device(NULL, &d, err, sizeof err), CL_SUCCESS);
+  dfcl_runtime *rt;
+  assert_int_equal(dfcl_runtime_create(&d, &rt, err, sizeof err), CL_SUCCESS);
+  const char *names[2] = {"skin_common.clh", "skin_lbs.cl"};
+  cl_program a, b, c;
+  assert_int_equal(dfcl_program(rt, names, 2, "-DINFLUENCES=3", &a, err, sizeof err), CL_SUCCESS);
+  assert_int_equal(dfcl_program(rt, names, 2, "-DINFLUENCES=3", &b, err, sizeof err), CL_SUCCESS);
+  assert_ptr_equal(a, b);
+  assert_int_equal(dfcl_program(rt, names, 2, "-DINFLUENCES=5", &c, err, sizeof err), CL_SUCCESS);
+  assert_ptr_not_equal(a, c);
+  unsigned builds, hits;
+  dfcl_program_cache_stats(rt, &builds, &hits);
+  assert_int_equal(builds, 2);
+  assert_int_equal(hits, 1);
+  /* A build failure names the options and carries the log. */
+  assert_int_equal(dfcl_program(rt, names, 2, "-DINFLUENCES=4+", &c, err, sizeof err), CL_BUILD_PROGRAM_FAILURE);
+  assert_non_null(strstr(err, "options \"-DINFLUENCES=4+\""));
+  assert_non_null(strstr(err, "error")); /* the compiler's own words, from the build log */
+  const char *missing[1] = {"no_such_kernel.cl"};
+  assert_int_equal(dfcl_program(rt, missing, 1, "", &c, err, sizeof err), DFCL_SOURCE_NOT_FOUND);
+  assert_non_null(strstr(err, "no_such_kernel.cl"));
+  dfcl_runtime_destroy(rt);
+}
+
+static void test_event_timing(void **state) {
+  (void)state;
+  dfcl_device_desc d;
+  char err[512];
+  assert_int_equal(dfcl_select_device(NULL, &d, err, sizeof err), CL_SUCCESS);
+  dfcl_runtime *rt;
+  assert_int_equal(dfcl_runtime_create(&d, &rt, err, sizeof err), CL_SUCCESS);
+  cl_int rc;
+  cl_mem m = clCreateBuffer(dfcl_context(rt), CL_MEM_READ_WRITE, 1 << 20, NULL, &rc);
+  assert_int_equal(rc, CL_SUCCESS);
+  float pattern = 1.0f;
+  cl_event ev;
+  assert_int_equal(clEnqueueFillBuffer(dfcl_queue(rt), m, &pattern, 4, 0, 1 << 20, 0, NULL, &ev), CL_SUCCESS);
+  clFinish(dfcl_queue(rt));
+  assert_true(dfcl_event_ms(ev) >= 0.0);
+  assert_true(dfcl_event_ms(NULL) < 0.0);
+  clReleaseEvent(ev);
+  clReleaseMemObject(m);
+  dfcl_runtime_destroy(rt);
+}
+
+/* Copies kernels/ into a temp dir with `from` replaced by `to` in `file`. */
+static void sabotaged_kernel_dir(char *dir, size_t size, const char *file, const char *from, const char *to) {
+  snprintf(dir, size, "/tmp/libdeform-test-kernels-XXXXXX");
+  assert_non_null(mkdtemp(dir));
+  const char *names[] = {"skin_common.clh", "skin_lbs.cl", "skin_dqs.cl"};
+  for (size_t i = 0; i < 3; ++i) {
+    char src[512], dst[512];
+    snprintf(src, sizeof src, "kernels/%s", names[i]);
+    snprintf(dst, sizeof dst, "%s/%s", dir, names[i]);
+    FILE *f = fopen(src, "rb");
+    assert_non_null(f);
+    static char buf[1 << 16];
+    size_t len = fread(buf, 1, sizeof buf - 1, f);
+    buf[len] = 0;
+    fclose(f);
+    FILE *g = fopen(dst, "wb");
+    assert_non_null(g);
+    char *hit = strcmp(names[i], file) == 0 ? strstr(buf, from) : NULL;
+    if (strcmp(names[i], file) == 0) assert_non_null(hit);
+    if (hit) {
+      fwrite(buf, 1, (size_t)(hit - buf), g);
+      fputs(to, g);
+      fputs(hit + strlen(from), g);
+    } else {
+      fputs(buf, g);
+    }
+    fclose(g);
+  }
+}
+
+static void remove_dir(const char *dir) {
+  const char *names[] = {"skin_common.clh", "skin_lbs.cl", "skin_dqs.cl"};
+  char p[512];
+  for (size_t i = 0; i < 3; ++i) {
+    snprintf(p, sizeof p, "%s/%s", dir, names[i]);
+    unlink(p);
+  }
+  rmdir(dir);
+}
+
+/* A kernel that is wrong for one vertex is caught by check mode, which
+ * names that vertex. Also exercises DF_KERNEL_DIR. */
+static void test_check_mode_catches_wrong_kernel(void **state) {
+  (void)state;
+  if (access("kernels/skin_lbs.cl", R_OK) != 0) skip(); /* needs the source tree as cwd */
+  char dir[256];
+  sabotaged_kernel_dir(dir, sizeof dir, "skin_lbs.cl", "vstore3(affine_point(r0, r1, r2, vload3(v, rest_positions)), v, out_positions);",
+                       "vstore3(affine_point(r0, r1, r2, vload3(v, rest_positions)) + (v == 5u ? 0.01f : 0.0f), v, out_positions);");
+  setenv("DF_KERNEL_DIR", dir, 1);
+  df_context *ctx = tu_context(DF_BACKEND_OPENCL, DF_CONTEXT_CHECK);
+  tu_rig rig;
+  tu_rig_random(&rig, 64, 2, 4);
+  float mats[48];
+  tu_random_pose(mats, 4, 0);
+  df_skin_desc d = tu_rig_desc(&rig, DF_SKIN_LBS, 0, 0);
+  df_skin *s;
+  assert_int_equal(df_skin_create(ctx, &d, &s), DF_OK);
+  float *out = tu_poisoned(3 * 64);
+  df_skin_output o = {{out, 64 * 12, 0}, {0}, {0}};
+  assert_int_equal(df_skin_run(s, mats, &o), DF_ERR_CHECK_MISMATCH);
+  assert_non_null(strstr(df_last_error(ctx), "vertex 5 "));
+  df_skin_info info;
+  df_skin_get_info(s, &info);
+  assert_int_equal(info.last_check_worst_vertex, 5);
+  assert_true(fabs(info.last_check_error - 0.01 * sqrt(3.0)) < 1e-4);
+  /* DQS from the same (untouched) directory passes. */
+  assert_int_equal(df_skin_set_method(s, DF_SKIN_DQS), DF_OK);
+  assert_int_equal(df_skin_run(s, mats, &o), DF_OK);
+  df_skin_destroy(s);
+  free(out);
+  tu_rig_free(&rig);
+  df_context_destroy(ctx);
+  /* A broken kernel source gives DF_ERR_KERNEL_BUILD with the log. */
+  remove_dir(dir);
+  sabotaged_kernel_dir(dir, sizeof dir, "skin_lbs.cl", "float w = weights[k];", "float w = weights[k] +;");
+  setenv("DF_KERNEL_DIR", dir, 1);
+  ctx = tu_context(DF_BACKEND_OPENCL, 0);
+  tu_rig_random(&rig, 8, 2, 4);
+  d = tu_rig_desc(&rig, DF_SKIN_LBS, 0, 0);
+  assert_int_equal(df_skin_create(ctx, &d, &s), DF_OK);
+  out = tu_poisoned(3 * 8);
+  o.positions = (df_view_mut){out, 8 * 12, 0};
+  assert_int_equal(df_skin_run(s, mats, &o), DF_ERR_KERNEL_BUILD);
+  assert_non_null(strstr(df_last_error(ctx), "-DINFLUENCES=2"));
+  df_skin_destroy(s);
+  free(out);
+  tu_rig_free(&rig);
+  df_context_destroy(ctx);
+  unsetenv("DF_KERNEL_DIR");
+  remove_dir(dir);
+}
+
+int main(void) {
+  tu_seed_init();
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_error_strings),
+      cmocka_unit_test(test_device_selection),
+      cmocka_unit_test(test_context_device_errors),
+      cmocka_unit_test(test_program_cache_and_build_log),
+      cmocka_unit_test(test_event_timing),
+      cmocka_unit_test(test_check_mode_catches_wrong_kernel),
+  };
+  return cmocka_run_group_tests_name("cl", tests, NULL, NULL);
+}

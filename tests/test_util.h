@@ -1,0 +1,51 @@
+/* Helpers shared by the tests: seeded randomness, random rigs and poses,
+ * poisoned outputs, error norms, contexts per backend. */
+#ifndef DF_TEST_UTIL_H
+#define DF_TEST_UTIL_H
+
+#include <stdarg.h>
+#include <stddef.h>
+#include <setjmp.h>
+#include <stdint.h>
+#include <cmocka.h>
+
+#include "deform.h"
+
+/* The seed is DF_TEST_SEED when set, else fresh per process (printed once). */
+void tu_seed_init(void);
+uint64_t tu_next(void);
+double tu_uniform(double lo, double hi);
+uint32_t tu_below(uint32_t n);
+
+/* 1 when DF_TEST_SMALL is set (e.g. under Oclgrind): tests shrink their sizes. */
+int tu_small(void);
+
+typedef struct tu_rig {
+  size_t n;
+  uint32_t influences, joints_count;
+  float *positions, *normals, *tangents, *weights;
+  uint16_t *joints;
+} tu_rig;
+
+/* Random rig: positions in [-1,1]^3, unit normals and tangents (w = +-1),
+ * distinct joints per vertex, positive weights normalised to 1 (about one
+ * vertex in eight with a zero weight in its last slot when K > 1). */
+void tu_rig_random(tu_rig *rig, size_t n, uint32_t influences, uint32_t joint_count);
+void tu_rig_free(tu_rig *rig);
+df_skin_desc tu_rig_desc(const tu_rig *rig, df_skin_method method, int normals, int tangents);
+
+/* Random uniform rotation (row-major 3x3). */
+void tu_random_rotation(double r[9]);
+/* joint_count random 3x4 transforms: rotation, translation in [-2,2]^3,
+ * and with `scale` a symmetric positive scale/shear with eigenvalues in
+ * [0.5, 2] applied first (A = R S). */
+void tu_random_pose(float *mats, uint32_t joint_count, int scale);
+
+float *tu_poisoned(size_t floats); /* malloc'ed, every float NaN */
+/* ||a - b||_2 / max(||b||_2, tiny); NaN in a gives NaN. */
+double tu_rel_l2(const float *a, const float *b, size_t count);
+
+/* A context for the backend, quiet; NULL (test fails) when it cannot be had. */
+df_context *tu_context(df_backend backend, uint32_t flags);
+
+#endif

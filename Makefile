@@ -73,7 +73,7 @@ $(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(BUILD)/obj/tests/test_util.o $(STATIC
 
 $(BUILD)/perf/%: $(BUILD)/obj/perf/%.o $(STATIC)
 	@mkdir -p $(@D)
-	$(CC) $(LDFLAGS_ALL) -o $@ $< $(STATIC) $(LIBS)
+	$(CC) $(LDFLAGS_ALL) -o $@ $< $(STATIC) $(LIBS) -lpthread
 
 # The README's commands: each installs missing packages first.
 demo:

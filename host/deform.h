@@ -184,6 +184,10 @@ typedef struct df_skin_info {
   size_t renormalized_vertices;     /* weight sums off 1 by > 1e-4 */
   size_t first_renormalized_vertex; /* valid when renormalized_vertices > 0 */
   int last_run_two_phase;           /* DQS: the last run used the scale/shear path */
+  uint32_t dqs_pairs;               /* OpenCL DQS: distinct (dominant joint, joint) pairs whose
+                                       hemisphere the host fixes per frame; 0 before the first
+                                       DQS run or when over 65536 (the kernel then checks each
+                                       influence itself) */
   double last_kernel_ms;            /* OpenCL: kernel time from profiling events */
   double last_run_ms;               /* wall time of the last run, transfers included */
   double last_check_error;          /* check mode: max position error of the last run */

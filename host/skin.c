@@ -29,11 +29,21 @@ struct df_skin {
   float *weights;
   uint32_t *offsets;   /* csr only: n + 1 */
   df_skin_info info;
-  float *joint_scratch;  /* joint_count * 12: per-frame kernel data */
-  float *scale_scratch;  /* joint_count * 12: two-phase scale rows */
   float *check_buf;      /* check mode: n * (3 + 3 + 4) floats */
+  /* DQS dominant-joint pairs (built on the first DQS run on OpenCL): slot k
+   * of a vertex indexes pair (its dominant joint, its joint k). */
+  int pairs_state;        /* 0 not built, 1 paired, -1 too many pairs: kernel flips itself */
+  uint32_t pair_count;
+  uint16_t *pair_slots;   /* slot_count */
+  uint16_t *pair_dominant, *pair_joint; /* pair_count each */
+  /* Per-frame kernel tables (host side), sized for max(joint_count, pair_count). */
+  float *table;           /* LBS: 16 floats per joint; DQS: 8 per entry */
+  float *scale_table;     /* two-phase: 16 floats per entry */
+  double *frame_dq;       /* 8 per joint */
+  double *frame_scale;    /* 9 per joint */
   /* OpenCL */
-  cl_mem b_pos, b_nrm, b_tan, b_joints, b_weights, b_offsets, b_joint_data, b_scale;
+  cl_mem b_pos, b_nrm, b_tan, b_joints, b_weights, b_offsets, b_pair_slots, b_table, b_scale;
+  size_t b_table_size, b_scale_size;
   cl_mem b_out_pos, b_out_nrm, b_out_tan;
   cl_kernel kernels[VARIANT_COUNT][2][2]; /* [variant][normals][tangents] */
 };
@@ -186,8 +196,6 @@ static df_status upload(df_skin *s) {
   s->b_joints = make_buffer(s, ro, s->slot_count * 2, s->joints, &rc);
   s->b_weights = make_buffer(s, ro, s->slot_count * 4, s->weights, &rc);
   if (s->csr) s->b_offsets = make_buffer(s, ro, (n + 1) * 4, s->offsets, &rc);
-  s->b_joint_data = make_buffer(s, ro, (size_t)s->joint_count * 48, NULL, &rc);
-  s->b_scale = make_buffer(s, ro, (size_t)s->joint_count * 48, NULL, &rc);
   s->b_out_pos = make_buffer(s, CL_MEM_WRITE_ONLY, n * 12, NULL, &rc);
   if (s->nrm) s->b_out_nrm = make_buffer(s, CL_MEM_WRITE_ONLY, n * 12, NULL, &rc);
   if (s->tan) s->b_out_tan = make_buffer(s, CL_MEM_WRITE_ONLY, n * 16, NULL, &rc);
@@ -240,9 +248,10 @@ df_status df_skin_create(df_context *ctx, const df_skin_desc *d, df_skin **out) 
   if (d->normals.data && (st = pack_floats(ctx, "desc.normals", &d->normals, ns, n, 3, &s->nrm))) goto fail;
   if (d->tangents.data && (st = pack_floats(ctx, "desc.tangents", &d->tangents, ts, n, 4, &s->tan))) goto fail;
   if ((st = pack_influences(s, d, js, ws))) goto fail;
-  s->joint_scratch = malloc(sizeof(float) * 12 * s->joint_count);
-  s->scale_scratch = malloc(sizeof(float) * 12 * s->joint_count);
-  if (!s->joint_scratch || !s->scale_scratch) {
+  s->table = malloc(sizeof(float) * 16 * s->joint_count);
+  s->frame_dq = malloc(sizeof(double) * 8 * s->joint_count);
+  s->frame_scale = malloc(sizeof(double) * 9 * s->joint_count);
+  if (!s->table || !s->frame_dq || !s->frame_scale) {
     st = df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_skin_create: out of memory for %u joints", s->joint_count);
     goto fail;
   }
@@ -260,8 +269,8 @@ void df_skin_destroy(df_skin *s) {
     for (int b = 0; b < 2; ++b)
       for (int c = 0; c < 2; ++c)
         if (s->kernels[a][b][c]) clReleaseKernel(s->kernels[a][b][c]);
-  cl_mem bufs[] = {s->b_pos, s->b_nrm, s->b_tan, s->b_joints, s->b_weights, s->b_offsets,
-                   s->b_joint_data, s->b_scale, s->b_out_pos, s->b_out_nrm, s->b_out_tan};
+  cl_mem bufs[] = {s->b_pos,     s->b_nrm,   s->b_tan,   s->b_joints,  s->b_weights,  s->b_offsets,
+                   s->b_pair_slots, s->b_table, s->b_scale, s->b_out_pos, s->b_out_nrm, s->b_out_tan};
   for (size_t i = 0; i < sizeof bufs / sizeof bufs[0]; ++i)
     if (bufs[i]) clReleaseMemObject(bufs[i]);
   free(s->pos);
@@ -270,8 +279,13 @@ void df_skin_destroy(df_skin *s) {
   free(s->joints);
   free(s->weights);
   free(s->offsets);
-  free(s->joint_scratch);
-  free(s->scale_scratch);
+  free(s->pair_slots);
+  free(s->pair_dominant);
+  free(s->pair_joint);
+  free(s->table);
+  free(s->scale_table);
+  free(s->frame_dq);
+  free(s->frame_scale);
   free(s->check_buf);
   free(s);
 }
@@ -297,29 +311,124 @@ static df_ref_skin_data ref_data(const df_skin *s) {
   return d;
 }
 
-/* Per-frame joint data for the kernels: LBS rows, or unit DQs (+ scale rows). */
-static void prepare_joints(df_skin *s, int variant, const float *mats) {
-  uint32_t J = s->joint_count;
-  if (variant == VARIANT_LBS) {
-    memcpy(s->joint_scratch, mats, sizeof(float) * 12 * J);
-    return;
+/* Distinct (dominant joint, joint) pairs over all influence slots, so the
+ * host can flip each dual quaternion into its dominant joint's hemisphere
+ * once per pair and frame instead of the kernel doing it per slot. More
+ * than 65536 pairs (uint16 slot indices) leaves the kernel to do it. */
+static df_status build_pairs(df_skin *s) {
+  size_t cap = 16;
+  size_t want = s->slot_count < 65537 ? s->slot_count : 65537;
+  while (cap < 2 * want) cap *= 2;
+  uint64_t *keys = malloc(sizeof(uint64_t) * cap);
+  uint16_t *vals = malloc(sizeof(uint16_t) * cap);
+  s->pair_slots = malloc(sizeof(uint16_t) * (s->slot_count ? s->slot_count : 1));
+  s->pair_dominant = malloc(sizeof(uint16_t) * 65536);
+  s->pair_joint = malloc(sizeof(uint16_t) * 65536);
+  if (!keys || !vals || !s->pair_slots || !s->pair_dominant || !s->pair_joint) {
+    free(keys);
+    free(vals);
+    return df_fail(s->ctx, DF_ERR_OUT_OF_MEMORY, "skin: out of memory building DQS joint pairs");
   }
-  for (uint32_t j = 0; j < J; ++j) {
-    double a[9], t[3], r[9], sc[9], dq[8];
-    df_affine_split(mats + 12 * (size_t)j, a, t);
-    if (variant == VARIANT_DQS_TWO_PHASE) {
-      df_polar3(a, r, sc);
-      df_dq_from_rigid(r, t, dq);
-      float *row = s->scale_scratch + 12 * (size_t)j;
-      for (int i = 0; i < 3; ++i) {
-        for (int c = 0; c < 3; ++c) row[4 * i + c] = (float)sc[3 * i + c];
-        row[4 * i + 3] = 0.0f;
+  memset(keys, 0xff, sizeof(uint64_t) * cap); /* UINT64_MAX: empty (keys are below 2^32) */
+  uint32_t count = 0;
+  int overflow = 0;
+  for (size_t v = 0; v < s->n && !overflow; ++v) {
+    size_t b = s->csr ? s->offsets[v] : v * s->influences;
+    size_t e = s->csr ? s->offsets[v + 1] : b + s->influences;
+    uint16_t dom = s->joints[b];
+    for (size_t k = b; k < e; ++k) {
+      uint64_t key = ((uint64_t)dom << 16) | s->joints[k];
+      size_t h = (size_t)((key * 0x9E3779B97F4A7C15ull) >> 40) & (cap - 1);
+      while (keys[h] != UINT64_MAX && keys[h] != key) h = (h + 1) & (cap - 1);
+      if (keys[h] != key) {
+        if (count == 65536) {
+          overflow = 1;
+          break;
+        }
+        keys[h] = key;
+        vals[h] = (uint16_t)count;
+        s->pair_dominant[count] = dom;
+        s->pair_joint[count] = s->joints[k];
+        count++;
       }
-    } else {
-      df_dq_from_rigid(a, t, dq);
+      s->pair_slots[k] = vals[h];
     }
-    for (int i = 0; i < 8; ++i) s->joint_scratch[8 * (size_t)j + i] = (float)dq[i];
   }
+  free(keys);
+  free(vals);
+  if (overflow) {
+    free(s->pair_slots);
+    s->pair_slots = NULL;
+    s->pairs_state = -1;
+    return DF_OK;
+  }
+  s->pair_count = count;
+  s->pairs_state = 1;
+  s->info.dqs_pairs = count;
+  float *t = realloc(s->table, sizeof(float) * 16 * (count > s->joint_count ? count : s->joint_count));
+  if (!t) return df_fail(s->ctx, DF_ERR_OUT_OF_MEMORY, "skin: out of memory for %u DQS pairs", count);
+  s->table = t;
+  cl_int rc = CL_SUCCESS;
+  s->b_pair_slots = make_buffer(s, CL_MEM_READ_ONLY, s->slot_count * 2, s->pair_slots, &rc);
+  if (rc != CL_SUCCESS) return cl_fail(s, rc, "clCreateBuffer (DQS pair slots)");
+  return DF_OK;
+}
+
+/* A 3x3 (row-major, double) and a translation as a float16 of columns. */
+static void store_columns(float *dst, const double a[9], const double t[3]) {
+  for (int c = 0; c < 3; ++c) {
+    for (int r = 0; r < 3; ++r) dst[4 * c + r] = (float)a[3 * r + c];
+    dst[4 * c + 3] = 0.0f;
+  }
+  for (int r = 0; r < 3; ++r) dst[12 + r] = t ? (float)t[r] : 0.0f;
+  dst[15] = 0.0f;
+}
+
+/* Fills the per-frame kernel tables; returns their entry count. */
+static uint32_t prepare_tables(df_skin *s, int variant, const float *mats) {
+  uint32_t J = s->joint_count;
+  for (uint32_t j = 0; j < J; ++j) {
+    double a[9], t[3], r[9];
+    df_affine_split(mats + 12 * (size_t)j, a, t);
+    if (variant == VARIANT_LBS) {
+      store_columns(s->table + 16 * (size_t)j, a, t);
+    } else if (variant == VARIANT_DQS_TWO_PHASE) {
+      df_polar3(a, r, s->frame_scale + 9 * (size_t)j);
+      df_dq_from_rigid(r, t, s->frame_dq + 8 * (size_t)j);
+    } else {
+      df_dq_from_rigid(a, t, s->frame_dq + 8 * (size_t)j);
+    }
+  }
+  if (variant == VARIANT_LBS) return J;
+  uint32_t entries = s->pairs_state == 1 ? s->pair_count : J;
+  for (uint32_t p = 0; p < entries; ++p) {
+    uint32_t j = s->pairs_state == 1 ? s->pair_joint[p] : p;
+    const double *q = s->frame_dq + 8 * (size_t)j;
+    double sign = 1.0;
+    if (s->pairs_state == 1) {
+      const double *q0 = s->frame_dq + 8 * (size_t)s->pair_dominant[p];
+      /* the reference's test, in double */
+      if (q0[0] * q[0] + q0[1] * q[1] + q0[2] * q[2] + q0[3] * q[3] < 0.0) sign = -1.0;
+    }
+    for (int i = 0; i < 8; ++i) s->table[8 * (size_t)p + i] = (float)(sign * q[i]);
+    if (variant == VARIANT_DQS_TWO_PHASE) store_columns(s->scale_table + 16 * (size_t)p, s->frame_scale + 9 * (size_t)j, NULL);
+  }
+  return entries;
+}
+
+/* Grows a device buffer to at least `bytes`. */
+static df_status ensure_buffer(df_skin *s, cl_mem *buf, size_t *cap, size_t bytes) {
+  if (*buf && *cap >= bytes) return DF_OK;
+  if (*buf) clReleaseMemObject(*buf);
+  cl_int rc = CL_SUCCESS;
+  *buf = make_buffer(s, CL_MEM_READ_ONLY, bytes, NULL, &rc);
+  *cap = bytes;
+  if (rc != CL_SUCCESS) {
+    *buf = NULL;
+    *cap = 0;
+    return cl_fail(s, rc, "clCreateBuffer (per-frame joint table)");
+  }
+  return DF_OK;
 }
 
 static df_status get_kernel(df_skin *s, int variant, int normals, int tangents, cl_kernel *out) {
@@ -329,8 +438,10 @@ static df_status get_kernel(df_skin *s, int variant, int normals, int tangents, 
     return DF_OK;
   }
   char opts[256];
-  snprintf(opts, sizeof opts, "-cl-std=CL1.2 -DINFLUENCES=%u -DHAS_NORMALS=%d -DHAS_TANGENTS=%d -DTWO_PHASE=%d",
-           s->csr ? 0u : s->influences, normals, tangents, variant == VARIANT_DQS_TWO_PHASE);
+  snprintf(opts, sizeof opts,
+           "-cl-std=CL1.2 -DINFLUENCES=%u -DHAS_NORMALS=%d -DHAS_TANGENTS=%d -DTWO_PHASE=%d -DPAIRED=%d",
+           s->csr ? 0u : s->influences, normals, tangents, variant == VARIANT_DQS_TWO_PHASE,
+           variant != VARIANT_LBS && s->pairs_state == 1);
   const char *names[2] = {"skin_common.clh", variant == VARIANT_LBS ? "skin_lbs.cl" : "skin_dqs.cl"};
   char err[DF_ERROR_CAPACITY - 64];
   cl_program prog;
@@ -357,23 +468,32 @@ static cl_int read_strided(df_skin *s, cl_mem buf, size_t elem, const df_view_mu
 
 static df_status run_opencl(df_skin *s, int variant, const float *mats, int normals, int tangents,
                             const df_skin_output *o, size_t ps, size_t nst, size_t tst) {
+  df_status st;
+  if (variant != VARIANT_LBS && s->pairs_state == 0 && (st = build_pairs(s))) return st;
+  if (variant == VARIANT_DQS_TWO_PHASE && !s->scale_table) {
+    uint32_t m = s->pair_count > s->joint_count ? s->pair_count : s->joint_count;
+    if (!(s->scale_table = malloc(sizeof(float) * 16 * m)))
+      return df_fail(s->ctx, DF_ERR_OUT_OF_MEMORY, "skin: out of memory for the scale table");
+  }
   cl_kernel k;
-  df_status st = get_kernel(s, variant, normals, tangents, &k);
-  if (st) return st;
+  if ((st = get_kernel(s, variant, normals, tangents, &k))) return st;
   cl_command_queue q = dfcl_queue(s->ctx->cl);
-  prepare_joints(s, variant, mats);
-  size_t jbytes = (size_t)s->joint_count * (variant == VARIANT_LBS ? 48 : 32);
-  cl_int rc = clEnqueueWriteBuffer(q, s->b_joint_data, CL_FALSE, 0, jbytes, s->joint_scratch, 0, NULL, NULL);
+  uint32_t entries = prepare_tables(s, variant, mats);
+  size_t tbytes = (size_t)entries * (variant == VARIANT_LBS ? 64 : 32), sbytes = (size_t)entries * 64;
+  if ((st = ensure_buffer(s, &s->b_table, &s->b_table_size, tbytes))) return st;
+  if (variant == VARIANT_DQS_TWO_PHASE && (st = ensure_buffer(s, &s->b_scale, &s->b_scale_size, sbytes))) return st;
+  cl_int rc = clEnqueueWriteBuffer(q, s->b_table, CL_FALSE, 0, tbytes, s->table, 0, NULL, NULL);
   if (rc == CL_SUCCESS && variant == VARIANT_DQS_TWO_PHASE)
-    rc = clEnqueueWriteBuffer(q, s->b_scale, CL_FALSE, 0, (size_t)s->joint_count * 48, s->scale_scratch, 0, NULL, NULL);
+    rc = clEnqueueWriteBuffer(q, s->b_scale, CL_FALSE, 0, sbytes, s->scale_table, 0, NULL, NULL);
   if (rc != CL_SUCCESS) return cl_fail(s, rc, "clEnqueueWriteBuffer (joint data)");
+  cl_mem slots = (variant != VARIANT_LBS && s->pairs_state == 1) ? s->b_pair_slots : s->b_joints;
   cl_uint arg = 0;
   cl_uint n32 = (cl_uint)s->n;
   rc = clSetKernelArg(k, arg++, sizeof n32, &n32);
   rc |= clSetKernelArg(k, arg++, sizeof(cl_mem), &s->b_pos);
-  rc |= clSetKernelArg(k, arg++, sizeof(cl_mem), &s->b_joints);
+  rc |= clSetKernelArg(k, arg++, sizeof(cl_mem), &slots);
   rc |= clSetKernelArg(k, arg++, sizeof(cl_mem), &s->b_weights);
-  rc |= clSetKernelArg(k, arg++, sizeof(cl_mem), &s->b_joint_data);
+  rc |= clSetKernelArg(k, arg++, sizeof(cl_mem), &s->b_table);
   rc |= clSetKernelArg(k, arg++, sizeof(cl_mem), &s->b_out_pos);
   if (s->csr) rc |= clSetKernelArg(k, arg++, sizeof(cl_mem), &s->b_offsets);
   if (normals) {
@@ -386,9 +506,12 @@ static df_status run_opencl(df_skin *s, int variant, const float *mats, int norm
   }
   if (variant == VARIANT_DQS_TWO_PHASE) rc |= clSetKernelArg(k, arg++, sizeof(cl_mem), &s->b_scale);
   if (rc != CL_SUCCESS) return cl_fail(s, rc, "clSetKernelArg");
-  size_t global = s->n;
+  size_t global = s->n, local = 0;
+  const char *ls = getenv("DF_LOCAL_SIZE");
+  if (ls && *ls) local = (size_t)strtoul(ls, NULL, 10);
+  if (local) global = (global + local - 1) / local * local;
   cl_event ev = NULL;
-  rc = clEnqueueNDRangeKernel(q, k, 1, NULL, &global, NULL, 0, NULL, &ev);
+  rc = clEnqueueNDRangeKernel(q, k, 1, NULL, &global, local ? &local : NULL, 0, NULL, &ev);
   if (rc != CL_SUCCESS) return cl_fail(s, rc, "clEnqueueNDRangeKernel (skin)");
   rc = read_strided(s, s->b_out_pos, 12, &o->positions, ps);
   if (rc == CL_SUCCESS && normals) rc = read_strided(s, s->b_out_nrm, 12, &o->normals, nst);

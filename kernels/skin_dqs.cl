@@ -1,23 +1,31 @@
-/* Dual quaternion skinning (Kavan et al. 2008), skin_common.clh for the
- * macros, plus:
- *   TWO_PHASE 0/1: joints carry scale/shear; x_s = (sum w_j S_j) x first
- *                  (S_j as 3 float4 rows in `scale_rows`), then DQS.
- * dq: per joint (real xyzw, dual xyzw) as 2 float4, unit, from the rigid
- * part. The dominant influence of each vertex is its first slot (the host
- * sorts influences by weight). */
+/* Dual quaternion skinning (Kavan et al. 2008); skin_common.clh for the
+ * shared macros, plus:
+ *   PAIRED    1: `joints` holds, per slot, an index into a per-frame table
+ *                of dual quaternions already flipped into the hemisphere of
+ *                the vertex's dominant joint (one entry per distinct
+ *                (dominant joint, joint) pair, built by the host), so the
+ *                blend is a plain weighted sum;
+ *             0: `joints` holds joint indices and the kernel flips each
+ *                dual quaternion against the dominant one itself.
+ *   TWO_PHASE 1: joints carry scale/shear; x_s = (sum w_j S_j) x first
+ *                (S_j as four float4 columns in `scales`, indexed like `dq`),
+ *                then DQS of the rigid parts.
+ * dq entries: two float4s, (real xyzw, dual xyzw) of a unit dual quaternion. */
+#ifndef PAIRED
+#define PAIRED 0
+#endif
 #ifndef TWO_PHASE
 #define TWO_PHASE 0
 #endif
 #if TWO_PHASE
-#define SCALE_PARAM , __global const float4 *restrict scale_rows
+#define SCALE_PARAM , __global const float4 *restrict scales
 #else
 #define SCALE_PARAM
 #endif
 
-/* Rotation of x by unit quaternion (qv, qw): x + 2 qv x (qv x x + qw x). */
-inline float3 quat_rotate(float3 qv, float qw, float3 x) {
-  return x + 2.0f * cross(qv, cross(qv, x) + qw * x);
-}
+/* Rotation of x (w = 0) by the unit quaternion r: x + 2 r x (r x x + r.w x).
+ * cross4 ignores r.w, so r can be passed whole. */
+DF_INLINE float4 quat_rotate(float4 r, float4 x) { return x + 2.0f * cross4(r, cross4(r, x) + r.w * x); }
 
 __kernel void skin_dqs(uint vertex_count, __global const float *restrict rest_positions,
                        __global const ushort *restrict joints, __global const float *restrict weights,
@@ -25,51 +33,54 @@ __kernel void skin_dqs(uint vertex_count, __global const float *restrict rest_po
                        OFFSETS_PARAM NORMALS_PARAM TANGENTS_PARAM SCALE_PARAM) {
   uint v = get_global_id(0);
   if (v >= vertex_count) return;
-  float4 q0 = dq[2u * joints[SLOT_BEGIN(v)]];
-  float4 br = (float4)(0.0f), bd = (float4)(0.0f);
-#if TWO_PHASE
-  float4 s0 = (float4)(0.0f), s1 = (float4)(0.0f), s2 = (float4)(0.0f);
-#endif
+  float4 r = (float4)(0.0f), d = (float4)(0.0f);
+#if PAIRED
   SLOT_LOOP(k, v) {
-    uint j = joints[k];
+    __global const float4 *q = dq + 2 * (size_t)joints[k];
     float w = weights[k];
-    float4 qr = dq[2u * j];
-    /* Antipodality: blend in the hemisphere of the dominant influence. */
-    float ws = dot(qr, q0) < 0.0f ? -w : w;
-    br += ws * qr;
-    bd += ws * dq[2u * j + 1u];
-#if TWO_PHASE
-    s0 += w * scale_rows[3u * j];
-    s1 += w * scale_rows[3u * j + 1u];
-    s2 += w * scale_rows[3u * j + 2u];
-#endif
+    r += w * q[0];
+    d += w * q[1];
   }
-  /* br . q0 >= w_dominant > 0, so the norm never vanishes. */
-  float inv = rsqrt(dot(br, br));
-  br *= inv;
-  bd *= inv;
-  float3 x = vload3(v, rest_positions);
-#if TWO_PHASE
-  x = linear_vec(s0, s1, s2, x);
+#else
+  /* Antipodality: blend in the hemisphere of the dominant influence. */
+  float4 q0 = dq[2 * (size_t)joints[SLOT_BEGIN(v)]];
+  SLOT_LOOP(k, v) {
+    __global const float4 *q = dq + 2 * (size_t)joints[k];
+    float w = weights[k];
+    float4 qr = q[0];
+    w = dot(qr, q0) < 0.0f ? -w : w;
+    r += w * qr;
+    d += w * q[1];
+  }
 #endif
-  /* Translation 2 vec(d r*) = 2 (rw dv - dw rv + rv x dv); the component of
-   * bd along br drops out of it, so dividing by |br| is the full unit
-   * dual-quaternion normalisation for this formula. */
-  float3 t = 2.0f * (br.w * bd.xyz - bd.w * br.xyz + cross(br.xyz, bd.xyz));
-  vstore3(quat_rotate(br.xyz, br.w, x) + t, v, out_positions);
+  /* r . q_dominant >= w_dominant > 0, so the norm never vanishes. The
+   * translation 2 vec(d r*) = 2 (rw dv - dw rv + rv x dv) ignores the part
+   * of d along r, so dividing by |r| is the whole unit normalisation here. */
+  float inv = rsqrt(dot(r, r));
+  r *= inv;
+  d *= inv;
+  /* w lane: 2 (rw dw - dw rw + 0) = 0 */
+  float4 t = 2.0f * (r.w * d - d.w * r + cross4(r, d));
+  float4 x = load_vec3(v, rest_positions);
+#if TWO_PHASE
+  cols4 s = cols_zero();
+  SLOT_LOOP(k, v) { s = cols_madd(s, weights[k], scales + 4 * (size_t)joints[k]); }
+  x = linear_apply(s, x);
+#endif
+  vstore3((quat_rotate(r, x) + t).xyz, v, out_positions);
 #if HAS_NORMALS
-  float3 n = vload3(v, rest_normals);
+  float4 n = load_vec3(v, rest_normals);
 #if TWO_PHASE
-  n = normal_vec(s0, s1, s2, n);
+  n = normal_apply(s, n);
 #endif
-  vstore3(safe_normalize(quat_rotate(br.xyz, br.w, n)), v, out_normals);
+  vstore3(safe_normalize(quat_rotate(r, n)).xyz, v, out_normals);
 #endif
 #if HAS_TANGENTS
   float4 tg = vload4(v, rest_tangents);
-  float3 tv = tg.xyz;
+  float4 tv = (float4)(tg.xyz, 0.0f);
 #if TWO_PHASE
-  tv = linear_vec(s0, s1, s2, tv);
+  tv = linear_apply(s, tv);
 #endif
-  store_tangent(quat_rotate(br.xyz, br.w, tv), tg.w, v, out_tangents);
+  store_tangent(quat_rotate(r, tv), tg.w, v, out_tangents);
 #endif
 }

@@ -49,7 +49,8 @@ if command -v oclgrind > /dev/null 2>&1; then
   # past its buffer must be reported.
   bad="$BUILD/test-logs/oob-kernels"
   rm -rf "$bad" && mkdir -p "$bad" && cp kernels/* "$bad/"
-  sed -i 's/vstore3(affine_point(r0, r1, r2, vload3(v, rest_positions)), v, out_positions);/vstore3(affine_point(r0, r1, r2, vload3(v, rest_positions)), v + 1u, out_positions);/' "$bad/skin_lbs.cl"
+  sed -i 's/\.xyz, v, out_positions);/.xyz, v + 1u, out_positions);/' "$bad/skin_lbs.cl"
+  grep -q "v + 1u, out_positions" "$bad/skin_lbs.cl" || echo "oclgrind-detects-oob: the sabotage no longer matches kernels/skin_lbs.cl"
   ASAN_OPTIONS="$ASAN_OPTIONS:detect_leaks=0" DF_KERNEL_DIR="$bad" oclgrind --log "$logdir/oclgrind-oob.log" "$BUILD/deform" demo --no-write --frames 2 --quiet > /dev/null 2>&1
   if grep -q "Invalid write" "$logdir/oclgrind-oob.log" 2> /dev/null; then
     passed=$((passed + 1))
@@ -65,20 +66,32 @@ if command -v oclgrind > /dev/null 2>&1; then
     failures="$failures $tag/oclgrind-device"
     echo "oclgrind-device: under oclgrind the selected device is not the Oclgrind simulator"
   fi
-  for t in test_skin test_cl test_validation; do
+  # Two passes: every kernel with API and data-race checks, then with the
+  # uninitialised-value checker too, minus DQS, on which Oclgrind 21.10's
+  # checker itself segfaults (docs/architecture.md, "Testing").
+  for run in "test_skin:full" "test_cl:full" "test_validation:full" "test_skin:uninit" "test_cl:uninit" "test_validation:uninit"; do
+    t=${run%%:*}
+    pass=${run#*:}
     [ -x "$BUILD/tests/$t" ] || continue
-    log="$logdir/oclgrind-$t.log"
+    log="$logdir/oclgrind-$t-$pass.log"
     rm -f "$log"
-    ASAN_OPTIONS="$ASAN_OPTIONS:detect_leaks=0" DF_TEST_SMALL=1 CMOCKA_MESSAGE_OUTPUT=stdout oclgrind --log "$log" --check-api --data-races --uninitialized \
-      "$BUILD/tests/$t" > "$logdir/oclgrind-$t.out" 2>&1
+    if [ "$pass" = uninit ]; then
+      extra="--uninitialized"
+      nodqs=1
+    else
+      extra=""
+      nodqs=0
+    fi
+    ASAN_OPTIONS="$ASAN_OPTIONS:detect_leaks=0" DF_TEST_SMALL=1 DF_TEST_NO_DQS=$nodqs CMOCKA_MESSAGE_OUTPUT=stdout \
+      oclgrind --log "$log" --check-api --data-races $extra "$BUILD/tests/$t" > "$logdir/oclgrind-$t-$pass.out" 2>&1
     status=$?
     if [ -s "$log" ]; then
-      echo "---- Oclgrind reported errors for $t:"
+      echo "---- Oclgrind ($pass) reported errors for $t:"
       head -n 40 "$log"
       status=1
-      echo "[  FAILED  ] 1 test(s), listed below:" >> "$logdir/oclgrind-$t.out"
+      echo "[  FAILED  ] 1 test(s), listed below:" >> "$logdir/oclgrind-$t-$pass.out"
     fi
-    count_cmocka "$logdir/oclgrind-$t.out" "$tag/oclgrind-$t" $status
+    count_cmocka "$logdir/oclgrind-$t-$pass.out" "$tag/oclgrind-$t-$pass" $status
   done
 else
   failed=$((failed + 1))

@@ -160,8 +160,8 @@ static void test_check_mode_catches_wrong_kernel(void **state) {
   (void)state;
   if (access("kernels/skin_lbs.cl", R_OK) != 0) skip(); /* needs the source tree as cwd */
   char dir[256];
-  sabotaged_kernel_dir(dir, sizeof dir, "skin_lbs.cl", "vstore3(affine_point(r0, r1, r2, vload3(v, rest_positions)), v, out_positions);",
-                       "vstore3(affine_point(r0, r1, r2, vload3(v, rest_positions)) + (v == 5u ? 0.01f : 0.0f), v, out_positions);");
+  sabotaged_kernel_dir(dir, sizeof dir, "skin_lbs.cl", "vstore3(affine_apply(a, load_vec3(v, rest_positions)).xyz,",
+                       "vstore3(affine_apply(a, load_vec3(v, rest_positions)).xyz + (v == 5u ? 0.01f : 0.0f),");
   setenv("DF_KERNEL_DIR", dir, 1);
   df_context *ctx = tu_context(DF_BACKEND_OPENCL, DF_CONTEXT_CHECK);
   tu_rig rig;
@@ -180,15 +180,17 @@ static void test_check_mode_catches_wrong_kernel(void **state) {
   assert_int_equal(info.last_check_worst_vertex, 5);
   assert_true(fabs(info.last_check_error - 0.01 * sqrt(3.0)) < 1e-4);
   /* DQS from the same (untouched) directory passes. */
-  assert_int_equal(df_skin_set_method(s, DF_SKIN_DQS), DF_OK);
-  assert_int_equal(df_skin_run(s, mats, &o), DF_OK);
+  if (!tu_no_dqs()) {
+    assert_int_equal(df_skin_set_method(s, DF_SKIN_DQS), DF_OK);
+    assert_int_equal(df_skin_run(s, mats, &o), DF_OK);
+  }
   df_skin_destroy(s);
   free(out);
   tu_rig_free(&rig);
   df_context_destroy(ctx);
   /* A broken kernel source gives DF_ERR_KERNEL_BUILD with the log. */
   remove_dir(dir);
-  sabotaged_kernel_dir(dir, sizeof dir, "skin_lbs.cl", "float w = weights[k];", "float w = weights[k] +;");
+  sabotaged_kernel_dir(dir, sizeof dir, "skin_lbs.cl", "a = cols_madd(a, weights[k],", "a = cols_madd(a, weights[k] +,");
   setenv("DF_KERNEL_DIR", dir, 1);
   ctx = tu_context(DF_BACKEND_OPENCL, 0);
   tu_rig_random(&rig, 8, 2, 4);

@@ -92,6 +92,7 @@ static const uint32_t influences_all[] = {1, 2, 3, 4, 5, 6, 7, 8, 12};
 static const uint32_t influences_small[] = {1, 4, 8, 12};
 
 static void sweep(df_skin_method method, int scale) {
+  if (method == DF_SKIN_DQS && tu_no_dqs()) skip();
   const size_t *sizes = tu_small() ? sizes_small : sizes_full;
   size_t ns = tu_small() ? 3 : 4;
   const uint32_t *ks = tu_small() ? influences_small : influences_all;
@@ -115,6 +116,57 @@ static void test_dqs_kernel_vs_reference(void **state) {
 static void test_dqs_two_phase_kernel_vs_reference(void **state) {
   (void)state;
   sweep(DF_SKIN_DQS, 1);
+}
+
+/* DQS with more than 65536 distinct (dominant, joint) pairs: the kernel
+ * checks each influence's hemisphere itself instead of the host. */
+static void test_dqs_unpaired_kernel_vs_reference(void **state) {
+  (void)state;
+  if (tu_no_dqs()) skip();
+  const size_t n = tu_small() ? 24000 : 60000;
+  const uint32_t J = 1000;
+  df_skin_method m = DF_SKIN_DQS;
+  for (int scale = 0; scale < 2; ++scale) {
+    tu_rig rig;
+    tu_rig_random(&rig, n, 4, J);
+    float *mats = malloc(sizeof(float) * 12 * J);
+    tu_random_pose(mats, J, scale);
+    df_skin_desc d = tu_rig_desc(&rig, m, 1, 1);
+    outputs a = outputs_poisoned(n), b = outputs_poisoned(n);
+    df_skin *s;
+    assert_int_equal(df_skin_create(cl_ctx, &d, &s), DF_OK);
+    df_skin_output out = as_output(&a, n, 1, 1);
+    assert_int_equal(df_skin_run(s, mats, &out), DF_OK);
+    df_skin_info info;
+    df_skin_get_info(s, &info);
+    assert_int_equal(info.dqs_pairs, 0); /* over 65536 pairs: unpaired kernel */
+    df_skin_destroy(s);
+    run_one(ref_ctx, &d, mats, &b, 1, 1);
+    assert_true(tu_rel_l2(a.p, b.p, 3 * n) <= TOL_POSITIONS);
+    assert_true(tu_rel_l2(a.n, b.n, 3 * n) <= TOL_UNIT);
+    assert_true(tu_rel_l2(a.t, b.t, 4 * n) <= TOL_UNIT);
+    outputs_free(&a);
+    outputs_free(&b);
+    free(mats);
+    tu_rig_free(&rig);
+  }
+  /* and the small random rigs of the sweeps do use the pair table */
+  tu_rig rig;
+  tu_rig_random(&rig, 100, 3, 7);
+  float mats[84];
+  tu_random_pose(mats, 7, 0);
+  df_skin_desc d = tu_rig_desc(&rig, m, 0, 0);
+  df_skin *s;
+  assert_int_equal(df_skin_create(cl_ctx, &d, &s), DF_OK);
+  float *p = tu_poisoned(300);
+  df_skin_output out = {{p, 1200, 0}, {0}, {0}};
+  assert_int_equal(df_skin_run(s, mats, &out), DF_OK);
+  df_skin_info info;
+  df_skin_get_info(s, &info);
+  assert_true(info.dqs_pairs > 0 && info.dqs_pairs <= 7 * 7);
+  free(p);
+  df_skin_destroy(s);
+  tu_rig_free(&rig);
 }
 
 /* Strided outputs are written element by element, the gaps untouched. */
@@ -158,7 +210,7 @@ static void for_each_backend_method(void (*fn)(df_context *, df_skin_method)) {
   df_context *ctxs[2] = {cl_ctx, ref_ctx};
   for (int c = 0; c < 2; ++c) {
     fn(ctxs[c], DF_SKIN_LBS);
-    fn(ctxs[c], DF_SKIN_DQS);
+    if (!tu_no_dqs()) fn(ctxs[c], DF_SKIN_DQS);
   }
 }
 
@@ -324,6 +376,7 @@ static void antipodal(df_context *ctx, df_skin_method m) {
 }
 static void test_dqs_antipodality(void **state) {
   (void)state;
+  if (tu_no_dqs()) skip();
   for_each_backend_method(antipodal);
 }
 
@@ -336,7 +389,7 @@ static void test_check_mode_passes(void **state) {
   tu_rig_random(&rig, 999, 4, 10);
   float mats[120];
   tu_random_pose(mats, 10, 1);
-  for (int m = 0; m < 2; ++m) {
+  for (int m = 0; m < (tu_no_dqs() ? 1 : 2); ++m) {
     df_skin_desc d = tu_rig_desc(&rig, m ? DF_SKIN_DQS : DF_SKIN_LBS, 1, 1);
     outputs o = outputs_poisoned(999);
     run_one(ctx, &d, mats, &o, 1, 1);
@@ -352,6 +405,7 @@ int main(void) {
       cmocka_unit_test(test_lbs_kernel_vs_reference_scaled),
       cmocka_unit_test(test_dqs_kernel_vs_reference),
       cmocka_unit_test(test_dqs_two_phase_kernel_vs_reference),
+      cmocka_unit_test(test_dqs_unpaired_kernel_vs_reference),
       cmocka_unit_test(test_strided_output),
       cmocka_unit_test(test_identity_pose_gives_rest),
       cmocka_unit_test(test_rigid_motion_reproduced),

@@ -31,10 +31,13 @@ uint64_t tu_next(void) {
 double tu_uniform(double lo, double hi) { return lo + (hi - lo) * ((double)(tu_next() >> 11) / 9007199254740992.0); }
 uint32_t tu_below(uint32_t n) { return (uint32_t)(tu_next() % n); }
 
-int tu_small(void) {
-  const char *s = getenv("DF_TEST_SMALL");
+static int env_set(const char *name) {
+  const char *s = getenv(name);
   return s && *s && strcmp(s, "0") != 0;
 }
+
+int tu_small(void) { return env_set("DF_TEST_SMALL"); }
+int tu_no_dqs(void) { return env_set("DF_TEST_NO_DQS"); }
 
 static void random_unit(float *v) {
   double x, y, z, n;

@@ -19,6 +19,9 @@ uint32_t tu_below(uint32_t n);
 
 /* 1 when DF_TEST_SMALL is set (e.g. under Oclgrind): tests shrink their sizes. */
 int tu_small(void);
+/* 1 when DF_TEST_NO_DQS is set: DQS cases are skipped (the Oclgrind run
+ * with --uninitialized, whose checker segfaults on the DQS kernel). */
+int tu_no_dqs(void);
 
 typedef struct tu_rig {
   size_t n;

@@ -71,6 +71,9 @@ $(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(BUILD)/obj/tests/test_util.o $(STATIC
 	@mkdir -p $(@D)
 	$(CC) $(LDFLAGS_ALL) -o $@ $< $(BUILD)/obj/tests/test_util.o $(STATIC) -lcmocka $(LIBS)
 
+# Benchmarks run where they are built: let the triad use the whole machine.
+$(BUILD)/obj/perf/%.o: CFLAGS_ALL += -O3 -march=native
+
 $(BUILD)/perf/%: $(BUILD)/obj/perf/%.o $(STATIC)
 	@mkdir -p $(@D)
 	$(CC) $(LDFLAGS_ALL) -o $@ $< $(STATIC) $(LIBS) -lpthread
@@ -97,6 +100,9 @@ perf:
 	@$(MAKE) --no-print-directory $(PERFS)
 	@mkdir -p out/perf
 	$(BUILD)/perf/bench_skin --csv out/perf/skin.csv
+	@if /usr/bin/python3 -c 'import matplotlib' 2> /dev/null; then \
+	  /usr/bin/python3 perf/plot.py out/perf/skin.csv out/perf/skin.png && echo "plot: out/perf/skin.png"; \
+	else echo "plot skipped: apt-get install python3-matplotlib"; fi
 
 install: $(STATIC) $(SHARED) $(DEFORM)
 	install -d $(DESTDIR)$(PREFIX)/lib $(DESTDIR)$(PREFIX)/include $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(PREFIX)/lib/pkgconfig

@@ -5,6 +5,10 @@
  *   bench_skin [--csv FILE] [--sizes N,N,...] [--influences K,K,...]
  *              [--reps R] [--no-reference] [--threads T]
  *
+ * The triad (a[i] = b[i] + 3 c[i] over three 128 MiB double arrays, best of
+ * 10, T threads) runs again before each configuration; its GB/s is in the
+ * triad_gbps column.
+ *
  * Positions only (no normals): bytes moved per vertex = 12 (rest position)
  * + 2K (uint16 joints) + 4K (float weights) + 12 (output) = 24 + 6K; the
  * floor is that over the triad bandwidth. Kernel time comes from OpenCL
@@ -258,6 +262,9 @@ int main(int argc, char **argv) {
         fprintf(stderr, "bench_skin: out of memory for %zu vertices\n", sizes[si]);
         return 1;
       }
+      /* The floor is re-measured next to each configuration: on a shared
+       * machine bandwidth drifts by tens of percent within a minute. */
+      triad = triad_gbps(threads, (size_t)1 << 24);
       double bytes = (double)r.n * (24.0 + 6.0 * r.k);
       double floor_ms = bytes / (triad * 1e9) * 1e3;
       for (int m = 0; m < 2; ++m) {

@@ -115,6 +115,25 @@ if [ "$f" -ne 0 ]; then
 fi
 echo "$tag/cli: $p passed, $f failed"
 
+# Installing and building the README example against the install (release
+# only: the sanitize library needs the sanitizer runtimes at link time).
+if [ "$tag" = release ]; then
+  sh tests/install.sh > "$logdir/install.log" 2>&1
+  status=$?
+  p=$(sed -n 's/^install: \([0-9]*\) passed, \([0-9]*\) failed$/\1/p' "$logdir/install.log")
+  f=$(sed -n 's/^install: \([0-9]*\) passed, \([0-9]*\) failed$/\2/p' "$logdir/install.log")
+  p=${p:-0}
+  f=${f:-1}
+  [ "$status" -ne 0 ] && [ "$f" -eq 0 ] && f=1
+  passed=$((passed + p))
+  failed=$((failed + f))
+  if [ "$f" -ne 0 ]; then
+    failures="$failures $tag/install"
+    grep "^FAIL" "$logdir/install.log"
+  fi
+  echo "$tag/install: $p passed, $f failed"
+fi
+
 }
 
 for b in "$@"; do

@@ -251,7 +251,7 @@ int main(int argc, char **argv) {
       perror(csv_path);
       return 1;
     }
-    fprintf(csv, "method,backend,vertices,influences,kernel_ms,wall_ms,bytes,gbps,floor_ms,x_floor,triad_gbps\n");
+    fprintf(csv, "method,backend,vertices,influences,kernel_ms,wall_ms,bytes,gbps,floor_ms,x_floor,fraction_of_triad,triad_gbps\n");
   }
   printf("%-4s %-9s %9s %3s %10s %10s %8s %9s %7s\n", "meth", "backend", "vertices", "K", "kernel_ms", "wall_ms",
          "GB/s", "floor_ms", "x_floor");
@@ -277,8 +277,8 @@ int main(int argc, char **argv) {
           printf("%-4s %-9s %9zu %3u %10.3f %10.3f %8.1f %9.3f %7.2f\n", mn, bn, r.n, r.k, res.kernel_ms, res.wall_ms,
                  gbps, floor_ms, res.kernel_ms / floor_ms);
           if (csv)
-            fprintf(csv, "%s,%s,%zu,%u,%.4f,%.4f,%.0f,%.2f,%.4f,%.3f,%.2f\n", mn, bn, r.n, r.k, res.kernel_ms,
-                    res.wall_ms, bytes, gbps, floor_ms, res.kernel_ms / floor_ms, triad);
+            fprintf(csv, "%s,%s,%zu,%u,%.4f,%.4f,%.0f,%.2f,%.4f,%.3f,%.3f,%.2f\n", mn, bn, r.n, r.k, res.kernel_ms,
+                    res.wall_ms, bytes, gbps, floor_ms, res.kernel_ms / floor_ms, gbps / triad, triad);
           fflush(stdout);
         }
       }

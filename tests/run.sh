@@ -29,6 +29,25 @@ count_cmocka() {
   echo "$2: $p passed, $f failed"
 }
 
+# Runs a shell test script ($2) whose closing line is "$1: N passed, N failed".
+run_script() {
+  log="$logdir/$1.log"
+  sh "$2" > "$log" 2>&1
+  status=$?
+  p=$(sed -n "s/^$1: \([0-9]*\) passed, \([0-9]*\) failed\$/\1/p" "$log")
+  f=$(sed -n "s/^$1: \([0-9]*\) passed, \([0-9]*\) failed\$/\2/p" "$log")
+  p=${p:-0}
+  f=${f:-1}
+  [ "$status" -ne 0 ] && [ "$f" -eq 0 ] && f=1
+  passed=$((passed + p))
+  failed=$((failed + f))
+  if [ "$f" -ne 0 ]; then
+    failures="$failures $tag/$1"
+    grep "^FAIL" "$log"
+  fi
+  echo "$tag/$1: $p passed, $f failed"
+}
+
 run_build() {
 BUILD=$1
 export BUILD
@@ -100,39 +119,11 @@ else
 fi
 
 # CLI tests.
-sh tests/cli.sh > "$logdir/cli.log" 2>&1
-status=$?
-p=$(sed -n 's/^cli: \([0-9]*\) passed, \([0-9]*\) failed$/\1/p' "$logdir/cli.log")
-f=$(sed -n 's/^cli: \([0-9]*\) passed, \([0-9]*\) failed$/\2/p' "$logdir/cli.log")
-p=${p:-0}
-f=${f:-1}
-[ "$status" -ne 0 ] && [ "$f" -eq 0 ] && f=1
-passed=$((passed + p))
-failed=$((failed + f))
-if [ "$f" -ne 0 ]; then
-  failures="$failures $tag/cli"
-  grep "^FAIL" "$logdir/cli.log"
-fi
-echo "$tag/cli: $p passed, $f failed"
+run_script cli tests/cli.sh
 
 # Installing and building the README example against the install (release
 # only: the sanitize library needs the sanitizer runtimes at link time).
-if [ "$tag" = release ]; then
-  sh tests/install.sh > "$logdir/install.log" 2>&1
-  status=$?
-  p=$(sed -n 's/^install: \([0-9]*\) passed, \([0-9]*\) failed$/\1/p' "$logdir/install.log")
-  f=$(sed -n 's/^install: \([0-9]*\) passed, \([0-9]*\) failed$/\2/p' "$logdir/install.log")
-  p=${p:-0}
-  f=${f:-1}
-  [ "$status" -ne 0 ] && [ "$f" -eq 0 ] && f=1
-  passed=$((passed + p))
-  failed=$((failed + f))
-  if [ "$f" -ne 0 ]; then
-    failures="$failures $tag/install"
-    grep "^FAIL" "$logdir/install.log"
-  fi
-  echo "$tag/install: $p passed, $f failed"
-fi
+[ "$tag" = release ] && run_script install tests/install.sh
 
 }
 

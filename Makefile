@@ -19,10 +19,15 @@ endif
 CFLAGS_ALL := $(CSTD) $(OPT) $(CFLAGS)
 LDFLAGS_ALL := $(OPT) $(LDFLAGS)
 LIBS := -lOpenCL -lm
+# C++17 only for the shims in host/io/; OpenMesh's own headers trip
+# -Wmaybe-uninitialized inside std::vector, so that one warning is off there.
+CXXFLAGS_ALL := -std=c++17 -Wall -Wextra -Wno-maybe-uninitialized -fPIC $(OPT) $(CXXFLAGS)
 
-LIB_SRC := cl/dfcl.c host/context.c host/skin.c host/procedural.c host/ref/xform.c host/ref/skin.c
+LIB_SRC := cl/dfcl.c host/context.c host/skin.c host/mesh.c host/topology.c host/procedural.c \
+           host/ref/xform.c host/ref/skin.c
+LIB_CXX :=
 KERNELS := $(sort $(wildcard kernels/*.clh)) $(sort $(wildcard kernels/*.cl))
-LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/obj/%.o) $(BUILD)/obj/gen/kernels_embedded.o
+LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/obj/%.o) $(LIB_CXX:%.cpp=$(BUILD)/obj/%.o) $(BUILD)/obj/gen/kernels_embedded.o
 CLI_SRC := $(wildcard host/cli/*.c)
 CLI_OBJ := $(CLI_SRC:%.c=$(BUILD)/obj/%.o)
 TEST_SRC := $(filter-out tests/test_util.c,$(wildcard tests/test_*.c))
@@ -55,6 +60,10 @@ $(BUILD)/obj/gen/kernels_embedded.o: $(BUILD)/gen/kernels_embedded.c
 $(BUILD)/obj/%.o: %.c
 	@mkdir -p $(@D)
 	$(CC) $(CPPFLAGS) $(CFLAGS_ALL) -MMD -MP -c -o $@ $<
+
+$(BUILD)/obj/%.o: %.cpp
+	@mkdir -p $(@D)
+	$(CXX) $(CPPFLAGS) $(CXXFLAGS_ALL) -MMD -MP -c -o $@ $<
 
 $(STATIC): $(LIB_OBJ)
 	@rm -f $@

@@ -196,6 +196,53 @@ typedef struct df_skin_info {
 
 df_status df_skin_get_info(const df_skin *skin, df_skin_info *info);
 
+/* ------------------------------------------------------------------ meshes */
+
+/* A polygon mesh. Face f has the vertices
+ * face_indices[face_offsets[f] .. face_offsets[f+1]). The arrays are
+ * malloc'ed; df_mesh_free frees them. (Reading and writing files through
+ * OpenMesh comes with the I/O work; `ctx` may be NULL in every mesh
+ * function, messages then go to df_last_error(NULL).) */
+typedef struct df_mesh {
+  size_t vertex_count;
+  size_t face_count;
+  float *positions;       /* vertex_count x 3 */
+  float *normals;         /* vertex_count x 3, or NULL when the file has none */
+  uint32_t *face_offsets; /* face_count + 1 */
+  uint32_t *face_indices; /* face_offsets[face_count] entries */
+} df_mesh;
+
+/* Splits every polygon of `mesh` into a fan of triangles, in place;
+ * *split (may be NULL) receives the number of polygons that were split. */
+df_status df_mesh_triangulate(df_context *ctx, df_mesh *mesh, size_t *split);
+
+/* Merges vertices with bit-identical positions, in place (the lowest index
+ * of each group survives with its normal; order is kept); *removed (may be
+ * NULL) receives the number of vertices merged away. */
+df_status df_mesh_weld(df_context *ctx, df_mesh *mesh, size_t *removed);
+
+/* Frees the arrays (allocated with malloc, by the library or the caller). */
+void df_mesh_free(df_mesh *mesh);
+
+/* Topology for the solvers: one-rings (CSR, neighbours ascending), unique
+ * edges (a < b), boundary vertices, and a report of what would trouble a
+ * solver. Works on any face list, manifold or not. */
+typedef struct df_topology {
+  size_t vertex_count, edge_count;
+  uint32_t *ring_offsets; /* vertex_count + 1 */
+  uint32_t *ring;         /* ring_offsets[vertex_count] neighbour indices */
+  uint32_t *edges;        /* edge_count x 2 */
+  uint8_t *boundary;      /* vertex_count: 1 when on a boundary edge */
+  size_t boundary_edges;
+  size_t nonmanifold_edges, first_nonmanifold_edge;       /* edges in > 2 faces; index into edges */
+  size_t nonmanifold_vertices, first_nonmanifold_vertex;  /* faces around it are not one fan */
+  size_t isolated_vertices, first_isolated_vertex;        /* in no face */
+  size_t degenerate_faces, first_degenerate_face;         /* < 3 distinct vertices or zero area */
+} df_topology;
+
+df_status df_mesh_topology(df_context *ctx, const df_mesh *mesh, df_topology *out);
+void df_topology_free(df_topology *topology);
+
 /* -------------------------------------------------------- procedural rigs */
 
 /* A cylinder along +y with `rings` x `segments` vertices (rings >= 2,

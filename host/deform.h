@@ -200,9 +200,8 @@ df_status df_skin_get_info(const df_skin *skin, df_skin_info *info);
 
 /* A polygon mesh. Face f has the vertices
  * face_indices[face_offsets[f] .. face_offsets[f+1]). The arrays are
- * malloc'ed; df_mesh_free frees them. (Reading and writing files through
- * OpenMesh comes with the I/O work; `ctx` may be NULL in every mesh
- * function, messages then go to df_last_error(NULL).) */
+ * malloc'ed; df_mesh_free frees them. `ctx` may be NULL in every mesh
+ * function; messages then go to df_last_error(NULL). */
 typedef struct df_mesh {
   size_t vertex_count;
   size_t face_count;
@@ -211,6 +210,34 @@ typedef struct df_mesh {
   uint32_t *face_offsets; /* face_count + 1 */
   uint32_t *face_indices; /* face_offsets[face_count] entries */
 } df_mesh;
+
+enum {
+  DF_MESH_TRIANGULATE = 1u << 0, /* read: split polygons into triangle fans */
+  DF_MESH_WELD = 1u << 1,        /* read: merge vertices with bit-identical positions */
+  DF_MESH_BINARY = 1u << 2       /* write: binary PLY / STL (ASCII otherwise) */
+};
+
+typedef struct df_mesh_read_stats {
+  size_t welded_vertices;    /* merged away by DF_MESH_WELD */
+  size_t triangulated_faces; /* polygons split by DF_MESH_TRIANGULATE */
+} df_mesh_read_stats;
+
+/* Reads an OBJ, OFF, PLY or STL file (ASCII or binary; the format from the
+ * extension) with OpenMesh's readers: positions, vertex normals when the
+ * file has them, and every face as stored (non-manifold ones included; see
+ * df_mesh_topology). The file is checked before and after OpenMesh parses
+ * it: DF_ERR_IO for a missing or unreadable file, an unknown extension, or
+ * a malformed file (the message gives the line or byte offset where it
+ * could tell), DF_ERR_NON_FINITE for a NaN/Inf coordinate,
+ * DF_ERR_INVALID_ARGUMENT for a face index out of range or a file without
+ * vertices. `stats` may be NULL. */
+df_status df_mesh_read(df_context *ctx, const char *path, uint32_t flags, df_mesh *out, df_mesh_read_stats *stats);
+
+/* Writes OBJ, OFF, PLY or STL (by extension; DF_MESH_BINARY for binary PLY /
+ * STL) with OpenMesh's writers, to a temporary file in the same folder that
+ * is renamed into place: a failure never leaves a partial file. STL holds
+ * triangles only; OpenMesh's writers need a manifold mesh. */
+df_status df_mesh_write(df_context *ctx, const char *path, const df_mesh *mesh, uint32_t flags);
 
 /* Splits every polygon of `mesh` into a fan of triangles, in place;
  * *split (may be NULL) receives the number of polygons that were split. */

@@ -508,7 +508,13 @@ static df_status run_opencl(df_skin *s, int variant, const float *mats, int norm
   if (rc != CL_SUCCESS) return cl_fail(s, rc, "clSetKernelArg");
   size_t global = s->n, local = 0;
   const char *ls = getenv("DF_LOCAL_SIZE");
-  if (ls && *ls) local = (size_t)strtoul(ls, NULL, 10);
+  if (ls && *ls) {
+    char *end;
+    unsigned long l = strtoul(ls, &end, 10);
+    if (*end || l > 65536)
+      return df_fail(s->ctx, DF_ERR_INVALID_ARGUMENT, "DF_LOCAL_SIZE='%s': expected a work-group size 0..65536", ls);
+    local = (size_t)l;
+  }
   if (local) global = (global + local - 1) / local * local;
   cl_event ev = NULL;
   rc = clEnqueueNDRangeKernel(q, k, 1, NULL, &global, local ? &local : NULL, 0, NULL, &ev);

@@ -74,5 +74,13 @@ expect auto-quiet-no-notice 0 "" -- env OCL_ICD_VENDORS="$noicd" "$D" demo --no-
 check auto-quiet-silent-stderr -- test -z "$(OCL_ICD_VENDORS="$noicd" "$D" demo --no-write --frames 2 --quiet 2>&1 >/dev/null)"
 expect opencl-without-device 3 "DF_ERR_NO_DEVICE" -- env OCL_ICD_VENDORS="$noicd" "$D" demo --no-write --backend opencl
 
+expect demo-bad-local-size 1 "DF_LOCAL_SIZE='abc'" -- env DF_LOCAL_SIZE=abc "$D" demo --no-write --frames 2 --backend opencl
+expect demo-local-size 0 "max error vs reference" -- env DF_LOCAL_SIZE=64 "$D" demo --no-write --frames 2 --backend opencl
+
+# The benchmark still runs (tiny sizes; its numbers are not checked).
+expect bench-smoke 0 "lbs +opencl +1000 +4" -- "$BUILD/perf/bench_skin" --sizes 1000 --influences 4 --reps 2 --csv "$tmp/bench.csv"
+check bench-csv -- test "$(head -n 1 "$tmp/bench.csv" | cut -d, -f1-4)" = "method,backend,vertices,influences"
+expect bench-bad-args 2 "usage: bench_skin" -- "$BUILD/perf/bench_skin" --bogus
+
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

@@ -1,0 +1,268 @@
+/* Mesh files through OpenMesh: round trips, flags, and bad files. */
+#include "test_util.h"
+
+#include <dirent.h>
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+static char dir[256];
+
+static int setup(void **state) {
+  (void)state;
+  snprintf(dir, sizeof dir, "/tmp/libdeform-meshfile-XXXXXX");
+  return mkdtemp(dir) ? 0 : -1;
+}
+
+static int teardown(void **state) {
+  (void)state;
+  DIR *d = opendir(dir);
+  struct dirent *e;
+  char p[600];
+  while (d && (e = readdir(d)))
+    if (e->d_name[0] != '.' || (e->d_name[1] && e->d_name[1] != '.')) {
+      snprintf(p, sizeof p, "%s/%s", dir, e->d_name);
+      unlink(p);
+    }
+  if (d) closedir(d);
+  rmdir(dir);
+  return 0;
+}
+
+static const char *path_of(const char *name) {
+  static char p[600];
+  snprintf(p, sizeof p, "%s/%s", dir, name);
+  return p;
+}
+
+static void write_file(const char *name, const void *data, size_t size) {
+  FILE *f = fopen(path_of(name), "wb");
+  assert_non_null(f);
+  assert_int_equal(fwrite(data, 1, size, f), size);
+  fclose(f);
+}
+
+/* Files in dir other than the named ones (a temporary left behind, say). */
+static int stray_files(void) {
+  DIR *d = opendir(dir);
+  struct dirent *e;
+  int n = 0;
+  while (d && (e = readdir(d)))
+    if (strstr(e->d_name, ".tmp")) ++n;
+  if (d) closedir(d);
+  return n;
+}
+
+/* A cube of 6 quads with exactly representable coordinates and normals. */
+static df_mesh cube(int normals) {
+  static const float pos[] = {0, 0, 0, 1.5f, 0, 0, 1.5f, 1.25f, 0, 0, 1.25f, 0, 0, 0, 2, 1.5f, 0, 2, 1.5f, 1.25f, 2, 0, 1.25f, 2};
+  static const uint32_t idx[] = {0, 3, 2, 1, 4, 5, 6, 7, 0, 1, 5, 4, 1, 2, 6, 5, 2, 3, 7, 6, 3, 0, 4, 7};
+  df_mesh m = {0};
+  m.vertex_count = 8;
+  m.face_count = 6;
+  m.positions = malloc(sizeof pos);
+  memcpy(m.positions, pos, sizeof pos);
+  if (normals) {
+    m.normals = malloc(sizeof pos);
+    for (int v = 0; v < 8; ++v) { /* (+-0.6, +-0.8, 0): exact in decimal to 1 digit */
+      m.normals[3 * v] = pos[3 * v] > 0 ? 0.6f : -0.6f;
+      m.normals[3 * v + 1] = pos[3 * v + 1] > 0 ? 0.8f : -0.8f;
+      m.normals[3 * v + 2] = 0;
+    }
+  }
+  m.face_offsets = malloc(sizeof(uint32_t) * 7);
+  for (int f = 0; f <= 6; ++f) m.face_offsets[f] = (uint32_t)(4 * f);
+  m.face_indices = malloc(sizeof idx);
+  memcpy(m.face_indices, idx, sizeof idx);
+  return m;
+}
+
+static void assert_same_mesh(const df_mesh *a, const df_mesh *b, int normals) {
+  assert_int_equal(a->vertex_count, b->vertex_count);
+  assert_int_equal(a->face_count, b->face_count);
+  for (size_t i = 0; i < 3 * a->vertex_count; ++i) assert_true(fabsf(a->positions[i] - b->positions[i]) < 1e-6f);
+  if (normals) {
+    assert_non_null(b->normals);
+    for (size_t i = 0; i < 3 * a->vertex_count; ++i) assert_true(fabsf(a->normals[i] - b->normals[i]) < 1e-5f);
+  }
+  for (size_t f = 0; f <= a->face_count; ++f) assert_int_equal(a->face_offsets[f], b->face_offsets[f]);
+  for (size_t i = 0; i < a->face_offsets[a->face_count]; ++i) assert_int_equal(a->face_indices[i], b->face_indices[i]);
+}
+
+static void round_trip(const char *name, uint32_t flags, int normals) {
+  df_mesh m = cube(normals), r;
+  df_status st = df_mesh_write(NULL, path_of(name), &m, flags);
+  if (st) print_error("write %s: %s\n", name, df_last_error(NULL));
+  assert_int_equal(st, DF_OK);
+  st = df_mesh_read(NULL, path_of(name), 0, &r, NULL);
+  if (st) print_error("read %s: %s\n", name, df_last_error(NULL));
+  assert_int_equal(st, DF_OK);
+  assert_same_mesh(&m, &r, normals);
+  df_mesh_free(&r);
+  df_mesh_free(&m);
+  assert_int_equal(stray_files(), 0);
+}
+
+static void test_round_trip_obj(void **state) {
+  (void)state;
+  round_trip("cube.obj", 0, 1);
+  round_trip("cube_nonormals.obj", 0, 0);
+}
+static void test_round_trip_off(void **state) {
+  (void)state;
+  round_trip("cube.off", 0, 1);
+}
+static void test_round_trip_ply(void **state) {
+  (void)state;
+  round_trip("cube.ply", 0, 1);
+  round_trip("cube_bin.ply", DF_MESH_BINARY, 1);
+}
+
+/* STL stores triangles; OpenMesh's reader merges their repeated corners. */
+static void test_round_trip_stl(void **state) {
+  (void)state;
+  const uint32_t flags[2] = {0, DF_MESH_BINARY};
+  for (int b = 0; b < 2; ++b) {
+    df_mesh m = cube(0), r;
+    const char *name = b ? "cube_bin.stl" : "cube.stl";
+    assert_int_equal(df_mesh_write(NULL, path_of(name), &m, flags[b]), DF_ERR_INVALID_ARGUMENT); /* quads */
+    assert_non_null(strstr(df_last_error(NULL), "STL holds triangles only"));
+    assert_int_equal(access(path_of(name), F_OK), -1);
+    assert_int_equal(df_mesh_triangulate(NULL, &m, NULL), DF_OK);
+    assert_int_equal(df_mesh_write(NULL, path_of(name), &m, flags[b]), DF_OK);
+    df_mesh_read_stats stats;
+    assert_int_equal(df_mesh_read(NULL, path_of(name), DF_MESH_WELD, &r, &stats), DF_OK);
+    assert_int_equal(r.face_count, 12);
+    assert_int_equal(r.vertex_count, 8);
+    df_topology t;
+    assert_int_equal(df_mesh_topology(NULL, &r, &t), DF_OK);
+    assert_int_equal(t.edge_count, 18);
+    assert_int_equal(t.boundary_edges, 0);
+    df_topology_free(&t);
+    df_mesh_free(&r);
+    df_mesh_free(&m);
+  }
+}
+
+/* Reading keeps faces a halfedge mesh could not hold, and applies the flags. */
+static void test_read_keeps_nonmanifold_and_flags(void **state) {
+  (void)state;
+  const char fin[] = "# three triangles on edge 1-2, and a quad\n"
+                     "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 5 0 0\nv 6 0 0\nv 6 1 0\nv 5 1 0\nv 0 1 0\n"
+                     "f 1 2 3\nf 2 1 4\nf 1 2 5\nf 6 7 8 9\n";
+  write_file("fin.obj", fin, sizeof fin - 1);
+  df_mesh r;
+  df_mesh_read_stats stats;
+  assert_int_equal(df_mesh_read(NULL, path_of("fin.obj"), 0, &r, &stats), DF_OK);
+  assert_int_equal(r.vertex_count, 10);
+  assert_int_equal(r.face_count, 4);
+  assert_null(r.normals);
+  df_topology t;
+  assert_int_equal(df_mesh_topology(NULL, &r, &t), DF_OK);
+  assert_int_equal(t.nonmanifold_edges, 1);
+  assert_int_equal(t.isolated_vertices, 1); /* vertex 9, a duplicate of vertex 2 used by no face */
+  df_topology_free(&t);
+  df_mesh_free(&r);
+  assert_int_equal(df_mesh_read(NULL, path_of("fin.obj"), DF_MESH_WELD | DF_MESH_TRIANGULATE, &r, &stats), DF_OK);
+  assert_int_equal(stats.welded_vertices, 1);
+  assert_int_equal(stats.triangulated_faces, 1);
+  assert_int_equal(r.vertex_count, 9);
+  assert_int_equal(r.face_count, 5);
+  df_mesh_free(&r);
+}
+
+/* One bad file each: status, a message naming the place, nothing returned. */
+static void expect_read_error(const char *name, const void *data, size_t size, df_status want, const char *needle) {
+  if (data) write_file(name, data, size);
+  df_mesh r = {(size_t)-1, 0, (float *)1, NULL, NULL, NULL};
+  df_status st = df_mesh_read(NULL, path_of(name), 0, &r, NULL);
+  if (st != want || !strstr(df_last_error(NULL), needle))
+    print_error("%s: got %s '%s', want %s with '%s'\n", name, df_status_string(st), df_last_error(NULL),
+                df_status_string(want), needle);
+  assert_int_equal(st, want);
+  assert_non_null(strstr(df_last_error(NULL), needle));
+  assert_int_equal(r.vertex_count, 0);
+  assert_null(r.positions);
+}
+
+static void test_bad_files(void **state) {
+  (void)state;
+  expect_read_error("missing.obj", NULL, 0, DF_ERR_IO, "cannot open");
+  expect_read_error("mesh.xyz", "v 0 0 0\n", 8, DF_ERR_IO, "unknown mesh extension '.xyz'");
+  expect_read_error("empty.obj", "", 0, DF_ERR_IO, "the file is empty");
+  expect_read_error("garbage.obj", "\x01\x02garbage\n", 10, DF_ERR_INVALID_ARGUMENT, "no vertices");
+  const char oob[] = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 9\n";
+  expect_read_error("oob.obj", oob, sizeof oob - 1, DF_ERR_INVALID_ARGUMENT,
+                    "oob.obj:5: face corner 2 refers to vertex 9; 3 vertices are defined by then");
+  const char zero[] = "v 0 0 0\nv 1 0 0\nv 0 1 0\nf 0 1 2\n";
+  expect_read_error("zero.obj", zero, sizeof zero - 1, DF_ERR_INVALID_ARGUMENT, "zero.obj:4: face corner 0 refers to vertex 0");
+  const char nan[] = "v 0 0 0\nv nan 0 0\nv 0 1 0\nf 1 2 3\n";
+  expect_read_error("nan.obj", nan, sizeof nan - 1, DF_ERR_NON_FINITE, "nan.obj:2: vertex 1 coordinate 0 is not finite");
+  const char two[] = "v 0 0\n";
+  expect_read_error("two.obj", two, sizeof two - 1, DF_ERR_IO, "two.obj:1: vertex 0 needs 3 coordinates");
+  const char badvn[] = "v 0 0 0\nvn 0 inf 0\n";
+  expect_read_error("vn.obj", badvn, sizeof badvn - 1, DF_ERR_NON_FINITE, "vn.obj:2: normal coordinate 1 is not finite");
+  const char trunc[] = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\n";
+  expect_read_error("trunc.ply", trunc, sizeof trunc - 1, DF_ERR_IO, "no 'end_header'");
+  const char badtype[] = "ply\nformat ascii 1.0\nelement vertex 1\nproperty quaternion x\nend_header\n0\n";
+  expect_read_error("type.ply", badtype, sizeof badtype - 1, DF_ERR_IO, "type.ply:4: unknown PLY property type 'quaternion'");
+  const char huge[] = "ply\nformat ascii 1.0\nelement vertex 999999999\nproperty float x\nend_header\n";
+  expect_read_error("huge.ply", huge, sizeof huge - 1, DF_ERR_IO, "claims 999999999 entries");
+  const char shortbin[] = "ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
+                          "property float z\nend_header\n0123456789ab";
+  expect_read_error("short.ply", shortbin, sizeof shortbin - 1, DF_ERR_IO, "truncated: 4 vertices of 12 bytes");
+  const char notply[] = "plywood\n";
+  expect_read_error("wood.ply", notply, sizeof notply - 1, DF_ERR_IO, "not a PLY file");
+  const char off[] = "OFF\n99999999 1 0\n0 0 0\n";
+  expect_read_error("huge.off", off, sizeof off - 1, DF_ERR_IO, "claims 99999999 vertices");
+  const char notoff[] = "HELLO\n";
+  expect_read_error("hello.off", notoff, sizeof notoff - 1, DF_ERR_IO, "not an OFF file");
+  char stl[134] = {0};
+  uint32_t two_tris = 2; /* header says 2 triangles (184 bytes); the file has 1 */
+  memcpy(stl + 80, &two_tris, 4);
+  expect_read_error("short.stl", stl, sizeof stl, DF_ERR_IO, "header says 2 triangles (184 bytes), the file has 134");
+  expect_read_error("tiny.stl", "solid", 5, DF_ERR_IO, "not an STL file");
+}
+
+static void test_write_errors_leave_nothing(void **state) {
+  (void)state;
+  df_mesh m = cube(1);
+  m.positions[4] = NAN;
+  assert_int_equal(df_mesh_write(NULL, path_of("nan_out.obj"), &m, 0), DF_ERR_NON_FINITE);
+  assert_non_null(strstr(df_last_error(NULL), "vertex 1 has a non-finite position; nothing written"));
+  assert_int_equal(access(path_of("nan_out.obj"), F_OK), -1);
+  m.positions[4] = 0;
+  assert_int_equal(df_mesh_write(NULL, "/proc/libdeform-no-such-dir/cube.obj", &m, 0), DF_ERR_IO);
+  assert_int_equal(df_mesh_write(NULL, path_of("cube.dae"), &m, 0), DF_ERR_IO);
+  m.face_indices[5] = 99;
+  assert_int_equal(df_mesh_write(NULL, path_of("bad.obj"), &m, 0), DF_ERR_INVALID_ARGUMENT);
+  assert_non_null(strstr(df_last_error(NULL), "face 1: vertex index 99 is not below vertex_count 8"));
+  df_mesh_free(&m);
+  /* OpenMesh cannot store a non-manifold edge: an error, and no partial file */
+  df_mesh fin;
+  const char text[] = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n";
+  write_file("fin3.obj", text, sizeof text - 1);
+  assert_int_equal(df_mesh_read(NULL, path_of("fin3.obj"), 0, &fin, NULL), DF_OK);
+  assert_int_equal(df_mesh_write(NULL, path_of("fin_out.ply"), &fin, 0), DF_ERR_IO);
+  assert_non_null(strstr(df_last_error(NULL), "face 2 cannot be written"));
+  assert_int_equal(access(path_of("fin_out.ply"), F_OK), -1);
+  assert_int_equal(stray_files(), 0);
+  df_mesh_free(&fin);
+}
+
+int main(void) {
+  tu_seed_init();
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_round_trip_obj),
+      cmocka_unit_test(test_round_trip_off),
+      cmocka_unit_test(test_round_trip_ply),
+      cmocka_unit_test(test_round_trip_stl),
+      cmocka_unit_test(test_read_keeps_nonmanifold_and_flags),
+      cmocka_unit_test(test_bad_files),
+      cmocka_unit_test(test_write_errors_leave_nothing),
+  };
+  return cmocka_run_group_tests_name("meshfile", tests, setup, teardown);
+}

@@ -5,7 +5,7 @@ BUILD := build/$(config)
 
 CC ?= cc
 CXX ?= c++
-CPPFLAGS := -Ihost -Icl -I$(BUILD)/gen -D_DEFAULT_SOURCE -DCL_TARGET_OPENCL_VERSION=120
+CPPFLAGS := -Ihost -Icl -Itests -I$(BUILD)/gen -D_DEFAULT_SOURCE -DCL_TARGET_OPENCL_VERSION=120
 CSTD := -std=c11 -Wall -Wextra -Wshadow -Wstrict-prototypes -fPIC
 ifeq ($(config),release)
   OPT := -O2 -g
@@ -13,8 +13,12 @@ else ifeq ($(config),debug)
   OPT := -O0 -g3
 else ifeq ($(config),sanitize)
   OPT := -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined
+else ifeq ($(config),fuzz)
+  CC := clang
+  CXX := clang++
+  OPT := -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined,fuzzer-no-link -fno-sanitize-recover=undefined
 else
-  $(error config must be release, debug or sanitize)
+  $(error config must be release, debug, sanitize or fuzz)
 endif
 CFLAGS_ALL := $(CSTD) $(OPT) $(CFLAGS)
 LDFLAGS_ALL := $(OPT) $(LDFLAGS)
@@ -122,6 +126,28 @@ install: $(STATIC) $(SHARED) $(DEFORM)
 	install -m 755 $(DEFORM) $(DESTDIR)$(PREFIX)/bin/
 	sed -e 's|@PREFIX@|$(PREFIX)|' -e 's|@VERSION@|$(shell sed -n 's/^#define DF_VERSION_\(MAJOR\|MINOR\|PATCH\) //p' host/deform.h | paste -sd.)|' \
 	  .ci/libdeform.pc.in > $(DESTDIR)$(PREFIX)/lib/pkgconfig/libdeform.pc
+
+# make fuzz: each libFuzzer target for FUZZ_SECONDS (default 60) from its
+# seed corpus in tests/fuzz/; crashes land in build/fuzz/crashes/ and become
+# regression tests (tests/fuzz/regressions/, replayed by make test).
+FUZZ_SECONDS ?= 60
+FUZZERS := $(patsubst tests/fuzz/%.c,build/fuzz/%,$(wildcard tests/fuzz/fuzz_*.c))
+fuzz:
+	@sh .ci/deps fuzz
+	@$(MAKE) --no-print-directory config=fuzz build/fuzz/libdeform.a
+	@$(MAKE) --no-print-directory config=fuzz $(FUZZERS)
+	@mkdir -p build/fuzz/crashes
+	@for f in $(FUZZERS); do \
+	  name=$$(basename $$f | sed 's/^fuzz_//'); \
+	  mkdir -p build/fuzz/corpus_$$name; \
+	  echo "== $$f for $(FUZZ_SECONDS) s"; \
+	  $$f -max_total_time=$(FUZZ_SECONDS) -max_len=65536 -timeout=10 -rss_limit_mb=2048 \
+	    -artifact_prefix=build/fuzz/crashes/ build/fuzz/corpus_$$name tests/fuzz/corpus_$$name || exit 1; \
+	done
+
+build/fuzz/fuzz_%: tests/fuzz/fuzz_%.c build/fuzz/libdeform.a
+	clang $(CPPFLAGS) -std=c11 -O1 -g -fsanitize=address,undefined -fsanitize=fuzzer-no-link -c -o $@.o $<
+	clang++ -O1 -g -fsanitize=address,undefined,fuzzer -o $@ $@.o build/fuzz/libdeform.a $(LIBS)
 
 clean:
 	rm -rf build out

@@ -77,61 +77,6 @@ static int parse_numbers(const char *s, const char *end, int count) {
   return 0;
 }
 
-static df_status scan_obj(df_context *ctx, const char *path, const char *data, size_t size) {
-  const char *p = data, *end = data + size, *line;
-  size_t len, lineno = 0, vertices = 0;
-  while ((line = next_line(&p, end, &len))) {
-    ++lineno;
-    const char *e = line + len;
-    while (line < e && (*line == ' ' || *line == '\t')) ++line;
-    if (e - line >= 2 && (line[0] == 'v' && (line[1] == ' ' || line[1] == '\t'))) {
-      int bad = parse_numbers(line + 2, e, 3);
-      if (bad < 0)
-        return df_fail(ctx, DF_ERR_NON_FINITE, "%s:%zu: vertex %zu coordinate %d is not finite", path, lineno,
-                       vertices, -bad - 1);
-      if (bad > 0) return df_fail(ctx, DF_ERR_IO, "%s:%zu: vertex %zu needs 3 coordinates", path, lineno, vertices);
-      ++vertices;
-    } else if (e - line >= 3 && line[0] == 'v' && line[1] == 'n' && (line[2] == ' ' || line[2] == '\t')) {
-      int bad = parse_numbers(line + 3, e, 3);
-      if (bad < 0) return df_fail(ctx, DF_ERR_NON_FINITE, "%s:%zu: normal coordinate %d is not finite", path, lineno, -bad - 1);
-      if (bad > 0) return df_fail(ctx, DF_ERR_IO, "%s:%zu: a normal needs 3 coordinates", path, lineno);
-    } else if (e - line >= 2 && line[0] == 'f' && (line[1] == ' ' || line[1] == '\t')) {
-      const char *s = line + 2;
-      int corners = 0;
-      while (s < e) {
-        while (s < e && (*s == ' ' || *s == '\t' || *s == '\r')) ++s;
-        if (s >= e) break;
-        char *stop;
-        long idx = strtol(s, &stop, 10);
-        if (stop == s)
-          return df_fail(ctx, DF_ERR_IO, "%s:%zu: face corner %d is not a vertex index", path, lineno, corners);
-        long resolved = idx < 0 ? (long)vertices + idx + 1 : idx;
-        if (idx == 0 || resolved < 1 || resolved > (long)vertices)
-          return df_fail(ctx, DF_ERR_INVALID_ARGUMENT,
-                         "%s:%zu: face corner %d refers to vertex %ld; %zu vertices are defined by then", path, lineno,
-                         corners, idx, vertices);
-        ++corners;
-        s = stop;
-        while (s < e && *s != ' ' && *s != '\t') ++s; /* skip /vt/vn */
-      }
-      if (corners < 3) return df_fail(ctx, DF_ERR_IO, "%s:%zu: a face needs 3 corners, has %d", path, lineno, corners);
-    }
-  }
-  return DF_OK;
-}
-
-static int ply_type_size(const char *t, size_t n) {
-  static const struct {
-    const char *name;
-    int size;
-  } types[] = {{"char", 1},   {"uchar", 1},  {"int8", 1},    {"uint8", 1},  {"short", 2},   {"ushort", 2},
-               {"int16", 2},  {"uint16", 2}, {"int", 4},     {"uint", 4},   {"int32", 4},   {"uint32", 4},
-               {"float", 4},  {"float32", 4}, {"double", 8}, {"float64", 8}};
-  for (size_t i = 0; i < sizeof types / sizeof types[0]; ++i)
-    if (strlen(types[i].name) == n && strncmp(types[i].name, t, n) == 0) return types[i].size;
-  return 0;
-}
-
 /* The word at s (up to whitespace/end); returns its length, *next after it. */
 static size_t word(const char *s, const char *e, const char **start, const char **next) {
   while (s < e && isspace((unsigned char)*s)) ++s;
@@ -142,20 +87,129 @@ static size_t word(const char *s, const char *e, const char **start, const char 
   return (size_t)(s - b);
 }
 
+/* OBJ, tokenised the way OpenMesh's reader does (any isspace() separates):
+ * vertices need 3 finite coordinates, normals likewise, face corners must
+ * start with a vertex index that exists by then (negative: relative). */
+static df_status scan_obj(df_context *ctx, const char *path, const char *data, size_t size) {
+  const char *p = data, *end = data + size, *line;
+  size_t len, lineno = 0, vertices = 0;
+  while ((line = next_line(&p, end, &len))) {
+    ++lineno;
+    const char *e = line + len, *kw, *nx;
+    size_t kl = word(line, e, &kw, &nx);
+    if (kl == 1 && kw[0] == 'v') {
+      int bad = parse_numbers(nx, e, 3);
+      if (bad < 0)
+        return df_fail(ctx, DF_ERR_NON_FINITE, "%s:%zu: vertex %zu coordinate %d is not finite", path, lineno,
+                       vertices, -bad - 1);
+      if (bad > 0) return df_fail(ctx, DF_ERR_IO, "%s:%zu: vertex %zu needs 3 coordinates", path, lineno, vertices);
+      ++vertices;
+    } else if (kl == 2 && kw[0] == 'v' && kw[1] == 'n') {
+      int bad = parse_numbers(nx, e, 3);
+      if (bad < 0) return df_fail(ctx, DF_ERR_NON_FINITE, "%s:%zu: normal coordinate %d is not finite", path, lineno, -bad - 1);
+      if (bad > 0) return df_fail(ctx, DF_ERR_IO, "%s:%zu: a normal needs 3 coordinates", path, lineno);
+    } else if (kl == 1 && kw[0] == 'f') {
+      int corners = 0;
+      const char *tok;
+      size_t tl;
+      while ((tl = word(nx, e, &tok, &nx)) != 0) {
+        char *stop;
+        long idx = strtol(tok, &stop, 10);
+        if (stop == tok || (stop < tok + tl && *stop != '/'))
+          return df_fail(ctx, DF_ERR_IO, "%s:%zu: face corner %d is not a vertex index", path, lineno, corners);
+        long resolved = idx < 0 ? (long)vertices + idx + 1 : idx;
+        if (idx == 0 || resolved < 1 || resolved > (long)vertices)
+          return df_fail(ctx, DF_ERR_INVALID_ARGUMENT,
+                         "%s:%zu: face corner %d refers to vertex %ld; %zu vertices are defined by then", path, lineno,
+                         corners, idx, vertices);
+        ++corners;
+      }
+      if (corners < 3) return df_fail(ctx, DF_ERR_IO, "%s:%zu: a face needs 3 corners, has %d", path, lineno, corners);
+    }
+  }
+  return DF_OK;
+}
+
+/* Size in bytes of a PLY type (0: unknown); *kind: 0 unsigned, 1 signed, 2 float. */
+static int ply_type_size(const char *t, size_t n, int *kind) {
+  static const struct {
+    const char *name;
+    int size, kind;
+  } types[] = {{"char", 1, 1},   {"uchar", 1, 0},   {"int8", 1, 1},   {"uint8", 1, 0},   {"short", 2, 1},
+               {"ushort", 2, 0}, {"int16", 2, 1},   {"uint16", 2, 0}, {"int", 4, 1},     {"uint", 4, 0},
+               {"int32", 4, 1},  {"uint32", 4, 0},  {"float", 4, 2},  {"float32", 4, 2}, {"double", 8, 2},
+               {"float64", 8, 2}};
+  for (size_t i = 0; i < sizeof types / sizeof types[0]; ++i)
+    if (strlen(types[i].name) == n && strncmp(types[i].name, t, n) == 0) {
+      *kind = types[i].kind;
+      return types[i].size;
+    }
+  return 0;
+}
+
+
+#define PLY_MAX_PROPS 64
+#define PLY_MAX_ELEMENTS 16
+
+typedef struct ply_prop {
+  int list;              /* 1: list (count type `size`, item type `item`) */
+  int size, kind;        /* scalar: the value's type; list: the count's (kind as ply_type_size) */
+  int item, item_kind;   /* list items */
+  int is_index_list;     /* vertex_indices / vertex_index of the face element */
+} ply_prop;
+
+typedef struct ply_element {
+  char name[32];
+  unsigned long long count;
+  int nprops;
+  ply_prop props[PLY_MAX_PROPS];
+} ply_element;
+
+/* Reads one binary value of `size` bytes and kind (see ply_type_size);
+ * returns 0 past the end. */
+static int ply_read_bin(const unsigned char **p, const unsigned char *end, int size, int kind, int big, double *out) {
+  if ((size_t)(end - *p) < (size_t)size) return 0;
+  unsigned char b[8];
+  for (int i = 0; i < size; ++i) b[i] = (*p)[big ? size - 1 - i : i];
+  *p += size;
+  if (kind == 2) {
+    if (size == 4) {
+      float f;
+      memcpy(&f, b, 4);
+      *out = f;
+    } else {
+      memcpy(out, b, 8);
+    }
+    return 1;
+  }
+  uint64_t u = 0;
+  memcpy(&u, b, (size_t)size); /* little-endian host (x86-64, aarch64) */
+  if (kind == 1 && ((u >> (8 * size - 1)) & 1)) *out = (double)(int64_t)(u | (~(uint64_t)0 << (8 * size)));
+  else *out = (double)u;
+  return 1;
+}
+
+/* Strict PLY header grammar, then a walk over the body checking counts,
+ * finite coordinates and face indices: OpenMesh's reader crashes on
+ * malformed headers and reads past the end of short bodies. */
 static df_status scan_ply(df_context *ctx, const char *path, const char *data, size_t size) {
+  if (size < 4 || memcmp(data, "ply", 3) != 0 || (data[3] != '\n' && data[3] != '\r'))
+    return df_fail(ctx, DF_ERR_IO, "%s: not a PLY file (it does not start with 'ply')", path);
   const char *hdr_end = NULL;
   for (const char *q = data; q + 10 <= data + size && q < data + (1 << 20); ++q)
-    if (memcmp(q, "end_header", 10) == 0 && (q == data || q[-1] == '\n')) {
+    if (memcmp(q, "end_header", 10) == 0 && q[-1] == '\n' &&
+        (q + 10 == data + size || q[10] == '\n' || (q[10] == '\r' && q + 11 < data + size && q[11] == '\n'))) {
       hdr_end = q;
       break;
     }
-  if (size < 4 || memcmp(data, "ply", 3) != 0 || (data[3] != '\n' && data[3] != '\r'))
-    return df_fail(ctx, DF_ERR_IO, "%s: not a PLY file (it does not start with 'ply')", path);
   if (!hdr_end) return df_fail(ctx, DF_ERR_IO, "%s: no 'end_header' line in the first 1 MiB (truncated header?)", path);
+  for (const char *q = data; q < hdr_end; ++q)
+    if ((unsigned char)*q >= 127 || ((unsigned char)*q < 32 && *q != '\n' && *q != '\r' && *q != '\t'))
+      return df_fail(ctx, DF_ERR_IO, "%s: byte %zu of the PLY header is not printable ASCII", path, (size_t)(q - data));
+  static ply_element el[PLY_MAX_ELEMENTS]; /* static: ~20 KiB; mesh I/O is not thread-safe anyway (OpenMesh) */
+  int nel = 0, format = -1; /* 0 ascii, 1 little, 2 big */
   const char *p = data, *line;
   size_t len, lineno = 0;
-  int binary = -1, in_vertex = 0, vertex_scalar = 1;
-  size_t vertex_count = 0, vertex_stride = 0, first_element = 1;
   while ((line = next_line(&p, hdr_end, &len))) {
     ++lineno;
     const char *e = line + len, *w, *nx;
@@ -163,81 +217,247 @@ static df_status scan_ply(df_context *ctx, const char *path, const char *data, s
     if (lineno == 1 || wl == 0 || (wl == 7 && !strncmp(w, "comment", 7)) || (wl == 8 && !strncmp(w, "obj_info", 8)))
       continue;
     if (wl == 6 && !strncmp(w, "format", 6)) {
+      const char *v;
       wl = word(nx, e, &w, &nx);
-      if (wl == 5 && !strncmp(w, "ascii", 5)) binary = 0;
-      else if ((wl == 20 && !strncmp(w, "binary_little_endian", 20)) || (wl == 17 && !strncmp(w, "binary_big_endian", 17)))
-        binary = 1;
+      size_t vl = word(nx, e, &v, &nx);
+      if (wl == 5 && !strncmp(w, "ascii", 5)) format = 0;
+      else if (wl == 20 && !strncmp(w, "binary_little_endian", 20)) format = 1;
+      else if (wl == 17 && !strncmp(w, "binary_big_endian", 17)) format = 2;
       else return df_fail(ctx, DF_ERR_IO, "%s:%zu: unknown PLY format '%.*s'", path, lineno, (int)wl, w);
+      if (vl != 3 || strncmp(v, "1.0", 3))
+        return df_fail(ctx, DF_ERR_IO, "%s:%zu: unsupported PLY version '%.*s' (expected 1.0)", path, lineno, (int)vl, v);
     } else if (wl == 7 && !strncmp(w, "element", 7)) {
       const char *name;
       size_t nl = word(nx, e, &name, &nx);
       char *stop;
       unsigned long long count = strtoull(nx, &stop, 10);
-      if (nl == 0 || stop == nx)
+      const char *rest;
+      if (nl == 0 || nl >= sizeof el[0].name || stop == nx || word(stop, e, &rest, &nx) != 0)
         return df_fail(ctx, DF_ERR_IO, "%s:%zu: expected 'element NAME COUNT'", path, lineno);
       if (count > size)
         return df_fail(ctx, DF_ERR_IO, "%s:%zu: element '%.*s' claims %llu entries, more than the file's %zu bytes",
                        path, lineno, (int)nl, name, count, size);
-      in_vertex = nl == 6 && !strncmp(name, "vertex", 6);
-      if (in_vertex) {
-        vertex_count = (size_t)count;
-        if (!first_element) vertex_scalar = 0; /* size check below assumes vertices come first */
-      }
-      first_element = 0;
+      if (nel == PLY_MAX_ELEMENTS) return df_fail(ctx, DF_ERR_IO, "%s:%zu: more than %d PLY elements", path, lineno, PLY_MAX_ELEMENTS);
+      /* OpenMesh's PLY reader loops on elements it does not know */
+      if (!((nl == 6 && !strncmp(name, "vertex", 6)) || (nl == 4 && !strncmp(name, "face", 4))))
+        return df_fail(ctx, DF_ERR_UNSUPPORTED, "%s:%zu: PLY element '%.*s' is not supported (vertex and face only)", path,
+                       lineno, (int)nl, name);
+      memset(&el[nel], 0, sizeof el[nel]);
+      memcpy(el[nel].name, name, nl);
+      el[nel].count = count;
+      nel++;
     } else if (wl == 8 && !strncmp(w, "property", 8)) {
-      const char *t;
+      if (nel == 0) return df_fail(ctx, DF_ERR_IO, "%s:%zu: a property before any element", path, lineno);
+      ply_element *cur = &el[nel - 1];
+      if (cur->nprops == PLY_MAX_PROPS)
+        return df_fail(ctx, DF_ERR_IO, "%s:%zu: more than %d properties", path, lineno, PLY_MAX_PROPS);
+      ply_prop *pr = &cur->props[cur->nprops];
+      memset(pr, 0, sizeof *pr);
+      const char *t, *name;
       size_t tl = word(nx, e, &t, &nx);
       if (tl == 4 && !strncmp(t, "list", 4)) {
         const char *t1, *t2;
         size_t l1 = word(nx, e, &t1, &nx), l2 = word(nx, e, &t2, &nx);
-        if (!ply_type_size(t1, l1) || !ply_type_size(t2, l2))
-          return df_fail(ctx, DF_ERR_IO, "%s:%zu: unknown PLY list types '%.*s %.*s'", path, lineno, (int)l1, t1,
-                         (int)l2, t2);
-        if (in_vertex) vertex_scalar = 0;
+        pr->list = 1;
+        pr->size = ply_type_size(t1, l1, &pr->kind);
+        pr->item = ply_type_size(t2, l2, &pr->item_kind);
+        if (!pr->size || !pr->item || pr->kind == 2)
+          return df_fail(ctx, DF_ERR_IO, "%s:%zu: bad PLY list types '%.*s %.*s'", path, lineno, (int)l1, t1, (int)l2, t2);
       } else {
-        int ts = ply_type_size(t, tl);
-        if (!ts) return df_fail(ctx, DF_ERR_IO, "%s:%zu: unknown PLY property type '%.*s'", path, lineno, (int)tl, t);
-        if (in_vertex) vertex_stride += (size_t)ts;
+        pr->size = ply_type_size(t, tl, &pr->kind);
+        if (!pr->size) return df_fail(ctx, DF_ERR_IO, "%s:%zu: unknown PLY property type '%.*s'", path, lineno, (int)tl, t);
       }
+      size_t nml = word(nx, e, &name, &nx);
+      const char *extra;
+      if (nml == 0) return df_fail(ctx, DF_ERR_IO, "%s:%zu: a property without a name", path, lineno);
+      if (word(nx, e, &extra, &nx) != 0)
+        return df_fail(ctx, DF_ERR_IO, "%s:%zu: unexpected words after the property name", path, lineno);
+      if (!strcmp(cur->name, "vertex") && cur->nprops < 3 && (nml != 1 || *name != "xyz"[cur->nprops]))
+        return df_fail(ctx, DF_ERR_IO, "%s:%zu: vertex property %d must be '%c'", path, lineno, cur->nprops,
+                       "xyz"[cur->nprops]);
+      pr->is_index_list = pr->list && !strcmp(cur->name, "face") &&
+                          ((nml == 14 && !strncmp(name, "vertex_indices", 14)) || (nml == 12 && !strncmp(name, "vertex_index", 12)));
+      cur->nprops++;
     } else {
       return df_fail(ctx, DF_ERR_IO, "%s:%zu: unexpected PLY header line '%.*s'", path, lineno, (int)(len > 40 ? 40 : len),
                      line);
     }
   }
-  if (binary < 0) return df_fail(ctx, DF_ERR_IO, "%s: the PLY header has no 'format' line", path);
+  if (format < 0) return df_fail(ctx, DF_ERR_IO, "%s: the PLY header has no 'format' line", path);
+  if (nel == 0 || strcmp(el[0].name, "vertex") != 0 || el[0].nprops < 3)
+    return df_fail(ctx, DF_ERR_IO, "%s: the first PLY element must be 'vertex' with x, y, z", path);
+  for (int i = 0; i < 3; ++i)
+    if (el[0].props[i].list || el[0].props[i].kind != 2)
+      return df_fail(ctx, DF_ERR_IO, "%s: vertex property %d must be a float or double coordinate", path, i);
+  unsigned long long nv = el[0].count;
+  /* body */
   const char *body = memchr(hdr_end, '\n', (size_t)(data + size - hdr_end));
-  size_t body_offset = body ? (size_t)(body + 1 - data) : size;
-  if (binary && vertex_scalar && vertex_count && vertex_stride && (size - body_offset) / vertex_stride < vertex_count)
-    return df_fail(ctx, DF_ERR_IO, "%s: truncated: %zu vertices of %zu bytes need %zu bytes after the header at offset %zu, the file has %zu",
-                   path, vertex_count, vertex_stride, vertex_count * vertex_stride, body_offset, size - body_offset);
+  body = body ? body + 1 : data + size;
+  const char *end = data + size;
+  const unsigned char *bp = (const unsigned char *)body, *bend = (const unsigned char *)end;
+  const char *tp = body;
+  for (int ei = 0; ei < nel; ++ei) {
+    for (unsigned long long r = 0; r < el[ei].count; ++r) {
+      for (int pi = 0; pi < el[ei].nprops; ++pi) {
+        const ply_prop *pr = &el[ei].props[pi];
+        long long n = 1;
+        int is_count = pr->list;
+        for (long long c = 0; c < (is_count ? 1 : n); ++c) {
+          double v;
+          if (format == 0) {
+            char *stop;
+            v = strtod(tp, &stop);
+            if (stop == tp)
+              return df_fail(ctx, DF_ERR_IO, "%s: truncated or malformed ASCII PLY body in element '%s' %llu at byte %zu",
+                             path, el[ei].name, r, (size_t)(tp - data));
+            tp = stop;
+          } else if (!ply_read_bin(&bp, bend, pr->size, pr->kind, format == 2, &v)) {
+            return df_fail(ctx, DF_ERR_IO, "%s: truncated: binary PLY body ends in element '%s' %llu at byte %zu", path,
+                           el[ei].name, r, size);
+          }
+          if (!pr->list && !isfinite(v))
+            return df_fail(ctx, DF_ERR_NON_FINITE, "%s: element '%s' %llu property %d is not finite", path, el[ei].name, r, pi);
+          if (pr->list) {
+            if (!(v >= 0 && v <= 1000000) || (pr->is_index_list && v < 3))
+              return df_fail(ctx, DF_ERR_IO, "%s: element '%s' %llu has a list of %g entries", path, el[ei].name, r, v);
+            n = (long long)v;
+          }
+        }
+        if (!pr->list) continue;
+        for (long long c = 0; c < n; ++c) {
+          double v;
+          if (format == 0) {
+            char *stop;
+            v = strtod(tp, &stop);
+            if (stop == tp)
+              return df_fail(ctx, DF_ERR_IO, "%s: truncated ASCII PLY body in element '%s' %llu at byte %zu", path,
+                             el[ei].name, r, (size_t)(tp - data));
+            tp = stop;
+          } else if (!ply_read_bin(&bp, bend, pr->item, pr->item_kind, format == 2, &v)) {
+            return df_fail(ctx, DF_ERR_IO, "%s: truncated: binary PLY body ends in element '%s' %llu", path, el[ei].name, r);
+          }
+          if (pr->is_index_list && !(v >= 0 && v < (double)nv))
+            return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: face %llu corner %lld refers to vertex %g of %llu", path, r,
+                           c, v, nv);
+        }
+      }
+    }
+  }
   return DF_OK;
 }
 
-static df_status scan_off(df_context *ctx, const char *path, const char *data, size_t size) {
-  const char *p = data, *w, *nx, *e = data + size;
-  size_t wl = word(p, e, &w, &nx);
-  if (wl < 3 || wl > 8 || strncmp(w + wl - 3, "OFF", 3) != 0)
-    return df_fail(ctx, DF_ERR_IO, "%s: not an OFF file (the first word is not *OFF)", path);
-  /* skip comments to the counts */
-  p = nx;
+/* OFF: the header word, the counts, then one vertex per line and one face
+ * per line (the layout every OFF writer uses; OpenMesh's reader runs past
+ * the end of a file whose counts overstate its content). */
+/* 1 when [s, e) holds only numbers separated by blanks (and a trailing \r). */
+static int only_numbers(const char *s, const char *e) {
   for (;;) {
-    while (p < e && isspace((unsigned char)*p)) ++p;
-    if (p < e && *p == '#') {
-      while (p < e && *p != '\n') ++p;
+    while (s < e && (*s == ' ' || *s == '\t' || *s == '\r')) ++s;
+    if (s >= e) return 1;
+    char *stop;
+    strtod(s, &stop);
+    if (stop == s || stop > e) return 0;
+    s = stop;
+    if (s < e && *s != ' ' && *s != '\t' && *s != '\r') return 0;
+  }
+}
+
+/* How many numbers [s, e) holds (call only_numbers first). */
+static long count_numbers(const char *s, const char *e) {
+  long n = 0;
+  for (;;) {
+    while (s < e && isspace((unsigned char)*s)) ++s;
+    if (s >= e) return n;
+    char *stop;
+    strtod(s, &stop);
+    if (stop == s) return n;
+    s = stop;
+    ++n;
+  }
+}
+
+static df_status scan_off(df_context *ctx, const char *path, const char *data, size_t size) {
+  for (size_t i = 0; i < size; ++i)
+    if ((unsigned char)data[i] >= 127 || ((unsigned char)data[i] < 32 && !isspace((unsigned char)data[i])))
+      return df_fail(ctx, DF_ERR_IO, "%s: byte %zu is not printable ASCII (binary OFF is not supported)", path, i);
+  const char *p = data, *end = data + size, *line, *w, *nx;
+  size_t len, lineno = 0;
+  unsigned long long counts[2] = {0, 0};
+  int have_header = 0, have_counts = 0, per_vertex = 3;
+  unsigned long long vertices = 0, faces = 0;
+  while ((line = next_line(&p, end, &len))) {
+    ++lineno;
+    const char *e = line + len;
+    size_t wl = word(line, e, &w, &nx);
+    if (wl == 0 || *w == '#') continue;
+    if (!have_header) {
+      if (wl < 3 || wl > 8 || strncmp(w + wl - 3, "OFF", 3) != 0)
+        return df_fail(ctx, DF_ERR_IO, "%s:%zu: not an OFF file (the first word is not *OFF)", path, lineno);
+      if (wl == 3) per_vertex = 3;
+      else if (wl == 4 && w[0] == 'N') per_vertex = 6;
+      else /* colours, texture coordinates, 4D / nD: OpenMesh's reader is unreliable on them */
+        return df_fail(ctx, DF_ERR_UNSUPPORTED, "%s:%zu: '%.*s' files are not supported (OFF and NOFF only)", path,
+                       lineno, (int)wl, w);
+      have_header = 1;
+      const char *w2;
+      size_t l2 = word(nx, e, &w2, &nx);
+      if (l2 == 6 && !strncmp(w2, "BINARY", 6))
+        return df_fail(ctx, DF_ERR_UNSUPPORTED, "%s: binary OFF is not supported (use ASCII OFF, PLY or OBJ)", path);
+      if (l2 != 0) /* OpenMesh's reader misreads them (and can then loop) */
+        return df_fail(ctx, DF_ERR_UNSUPPORTED, "%s:%zu: the counts must be on the line after '%.*s'", path, lineno,
+                       (int)wl, w);
       continue;
     }
-    break;
+    if (!only_numbers(w, e))
+      return df_fail(ctx, DF_ERR_IO, "%s:%zu: expected only numbers on this line", path, lineno);
+    if (!have_counts) {
+      char *stop;
+      counts[0] = strtoull(w, &stop, 10);
+      if (stop == w) return df_fail(ctx, DF_ERR_IO, "%s:%zu: expected the vertex and face counts", path, lineno);
+      const char *q = stop;
+      counts[1] = strtoull(q, &stop, 10);
+      if (stop == q) return df_fail(ctx, DF_ERR_IO, "%s:%zu: expected the face count after the vertex count", path, lineno);
+      if (counts[0] > size || counts[1] > size)
+        return df_fail(ctx, DF_ERR_IO, "%s:%zu: OFF header claims %llu vertices and %llu faces, more than the file's %zu bytes",
+                       path, lineno, counts[0], counts[1], size);
+      have_counts = 1;
+      continue;
+    }
+    if (vertices < counts[0]) {
+      int bad = parse_numbers(w, e, per_vertex);
+      if (bad < 0)
+        return df_fail(ctx, DF_ERR_NON_FINITE, "%s:%zu: vertex %llu number %d is not finite", path, lineno, vertices, -bad - 1);
+      if (bad > 0 || count_numbers(w, e) != per_vertex)
+        return df_fail(ctx, DF_ERR_IO, "%s:%zu: vertex %llu needs exactly %d numbers", path, lineno, vertices, per_vertex);
+      ++vertices;
+    } else if (faces < counts[1]) {
+      char *stop;
+      long k = strtol(w, &stop, 10);
+      if (stop == w || k < 3 || k > 1000000)
+        return df_fail(ctx, DF_ERR_IO, "%s:%zu: face %llu: expected a corner count of at least 3", path, lineno, faces);
+      const char *q = stop;
+      for (long c = 0; c < k; ++c) {
+        long idx = strtol(q, &stop, 10);
+        if (stop == q || stop > e)
+          return df_fail(ctx, DF_ERR_IO, "%s:%zu: face %llu has %ld of its %ld corners", path, lineno, faces, c, k);
+        if (idx < 0 || (unsigned long long)idx >= counts[0])
+          return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s:%zu: face %llu corner %ld refers to vertex %ld of %llu", path,
+                         lineno, faces, c, idx, counts[0]);
+        q = stop;
+      }
+      if (count_numbers(w, e) != k + 1)
+        return df_fail(ctx, DF_ERR_UNSUPPORTED, "%s:%zu: face %llu has numbers after its %ld corners (face colours are not supported)",
+                       path, lineno, faces, k);
+      ++faces;
+    } else {
+      return df_fail(ctx, DF_ERR_IO, "%s:%zu: data after the %llu declared faces", path, lineno, counts[1]);
+    }
   }
-  if ((size_t)(e - p) >= 6 && !strncmp(p, "BINARY", 6)) return DF_OK; /* binary OFF: counts follow in binary */
-  char *stop;
-  unsigned long long nv = strtoull(p, &stop, 10), nf;
-  if (stop == p) return df_fail(ctx, DF_ERR_IO, "%s: missing vertex count after the OFF header", path);
-  p = stop;
-  nf = strtoull(p, &stop, 10);
-  if (stop == p) return df_fail(ctx, DF_ERR_IO, "%s: missing face count after the OFF header", path);
-  if (nv > size || nf > size)
-    return df_fail(ctx, DF_ERR_IO, "%s: OFF header claims %llu vertices and %llu faces, more than the file's %zu bytes",
-                   path, nv, nf, size);
+  if (!have_header) return df_fail(ctx, DF_ERR_IO, "%s: not an OFF file", path);
+  if (!have_counts) return df_fail(ctx, DF_ERR_IO, "%s: missing the vertex and face counts", path);
+  if (vertices < counts[0] || faces < counts[1])
+    return df_fail(ctx, DF_ERR_IO, "%s: truncated: %llu of %llu vertices and %llu of %llu faces present", path, vertices,
+                   counts[0], faces, counts[1]);
   return DF_OK;
 }
 
@@ -328,10 +548,16 @@ df_status df_mesh_write(df_context *ctx, const char *path, const df_mesh *mesh, 
     if (!strcasecmp(ext, "stl") && e != b + 3)
       return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: STL holds triangles only; face %zu has %u vertices", path, f,
                      e - b);
-    for (uint32_t k = b; k < e; ++k)
+    for (uint32_t k = b; k < e; ++k) {
       if (mesh->face_indices[k] >= mesh->vertex_count)
         return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "face %zu: vertex index %u is not below vertex_count %zu", f,
                        mesh->face_indices[k], mesh->vertex_count);
+      /* OpenMesh's halfedge mesh cannot hold it (its add_face asserts) */
+      for (uint32_t j = b; j < k; ++j)
+        if (mesh->face_indices[j] == mesh->face_indices[k])
+          return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "face %zu uses vertex %u twice; nothing written", f,
+                         mesh->face_indices[k]);
+    }
   }
   /* Temporary file in the same folder with the same extension (OpenMesh
    * picks the format from it), renamed into place. */

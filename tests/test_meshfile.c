@@ -213,11 +213,37 @@ static void test_bad_files(void **state) {
   expect_read_error("huge.ply", huge, sizeof huge - 1, DF_ERR_IO, "claims 999999999 entries");
   const char shortbin[] = "ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
                           "property float z\nend_header\n0123456789ab";
-  expect_read_error("short.ply", shortbin, sizeof shortbin - 1, DF_ERR_IO, "truncated: 4 vertices of 12 bytes");
+  expect_read_error("short.ply", shortbin, sizeof shortbin - 1, DF_ERR_IO, "truncated: binary PLY body ends in element 'vertex' 1");
+  const char edge[] = "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
+                      "element edge 0\nproperty int vertex1\nend_header\n0 0 0\n";
+  expect_read_error("edge.ply", edge, sizeof edge - 1, DF_ERR_UNSUPPORTED, "edge.ply:7: PLY element 'edge' is not supported");
+  const char before[] = "ply\nformat ascii 1.0\nproperty float x\nelement vertex 1\nend_header\n0\n";
+  expect_read_error("before.ply", before, sizeof before - 1, DF_ERR_IO, "before.ply:3: a property before any element");
+  const char oobply[] = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                        "element face 1\nproperty list uchar int vertex_indices\nend_header\n0 0 0\n1 0 0\n0 1 0\n3 0 1 5\n";
+  expect_read_error("oob.ply", oobply, sizeof oobply - 1, DF_ERR_INVALID_ARGUMENT, "face 0 corner 2 refers to vertex 5 of 3");
+  const char shortply[] = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
+                          "end_header\n0 0 0\n1 0 0\n";
+  expect_read_error("shortascii.ply", shortply, sizeof shortply - 1, DF_ERR_IO, "in element 'vertex' 2");
   const char notply[] = "plywood\n";
   expect_read_error("wood.ply", notply, sizeof notply - 1, DF_ERR_IO, "not a PLY file");
   const char off[] = "OFF\n99999999 1 0\n0 0 0\n";
   expect_read_error("huge.off", off, sizeof off - 1, DF_ERR_IO, "claims 99999999 vertices");
+  const char shortoff[] = "OFF\n3 10 1 4\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+  expect_read_error("short.off", shortoff, sizeof shortoff - 1, DF_ERR_IO, "truncated: 3 of 3 vertices and 1 of 10 faces");
+  const char oboff[] = "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 3\n";
+  expect_read_error("oob.off", oboff, sizeof oboff - 1, DF_ERR_INVALID_ARGUMENT, "oob.off:6: face 0 corner 2 refers to vertex 3 of 3");
+  expect_read_error("bin.off", "OFF BINARY\n", 11, DF_ERR_UNSUPPORTED, "binary OFF is not supported");
+  const char oneline[] = "OFF 3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n";
+  expect_read_error("oneline.off", oneline, sizeof oneline - 1, DF_ERR_UNSUPPORTED, "the counts must be on the line after");
+  const char trailing[] = "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2\n7 7\n";
+  expect_read_error("trailing.off", trailing, sizeof trailing - 1, DF_ERR_IO, "trailing.off:7: data after the 1 declared faces");
+  const char colours[] = "OFF\n3 1 0\n0 0 0\n1 0 0\n0 1 0\n3 0 1 2 255\n";
+  expect_read_error("colour.off", colours, sizeof colours - 1, DF_ERR_UNSUPPORTED, "face colours are not supported");
+  const char coff[] = "COFF\n1 0 0\n0 0 0 1 1 1 1\n";
+  expect_read_error("c.off", coff, sizeof coff - 1, DF_ERR_UNSUPPORTED, "'COFF' files are not supported");
+  const char junk[] = "OFF\n3 1 0\n0 0 0 x\n1 0 0\n0 1 0\n3 0 1 2\n";
+  expect_read_error("junk.off", junk, sizeof junk - 1, DF_ERR_IO, "junk.off:3: expected only numbers on this line");
   const char notoff[] = "HELLO\n";
   expect_read_error("hello.off", notoff, sizeof notoff - 1, DF_ERR_IO, "not an OFF file");
   char stl[134] = {0};

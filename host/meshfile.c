@@ -189,6 +189,18 @@ static int ply_read_bin(const unsigned char **p, const unsigned char *end, int s
   return 1;
 }
 
+/* Next value of the body: a number from the ASCII text at *tp, or a binary
+ * value at *bp (format 1 little, 2 big endian). 0 when truncated/malformed. */
+static int ply_value(int format, const char **tp, const unsigned char **bp, const unsigned char *bend, int size, int kind,
+                     double *v) {
+  if (format) return ply_read_bin(bp, bend, size, kind, format == 2, v);
+  char *stop;
+  *v = strtod(*tp, &stop);
+  if (stop == *tp) return 0;
+  *tp = stop;
+  return 1;
+}
+
 /* Strict PLY header grammar, then a walk over the body checking counts,
  * finite coordinates and face indices: OpenMesh's reader crashes on
  * malformed headers and reads past the end of short bodies. */
@@ -300,42 +312,22 @@ static df_status scan_ply(df_context *ctx, const char *path, const char *data, s
     for (unsigned long long r = 0; r < el[ei].count; ++r) {
       for (int pi = 0; pi < el[ei].nprops; ++pi) {
         const ply_prop *pr = &el[ei].props[pi];
-        long long n = 1;
-        int is_count = pr->list;
-        for (long long c = 0; c < (is_count ? 1 : n); ++c) {
-          double v;
-          if (format == 0) {
-            char *stop;
-            v = strtod(tp, &stop);
-            if (stop == tp)
-              return df_fail(ctx, DF_ERR_IO, "%s: truncated or malformed ASCII PLY body in element '%s' %llu at byte %zu",
-                             path, el[ei].name, r, (size_t)(tp - data));
-            tp = stop;
-          } else if (!ply_read_bin(&bp, bend, pr->size, pr->kind, format == 2, &v)) {
-            return df_fail(ctx, DF_ERR_IO, "%s: truncated: binary PLY body ends in element '%s' %llu at byte %zu", path,
-                           el[ei].name, r, size);
-          }
-          if (!pr->list && !isfinite(v))
+        double v;
+        if (!ply_value(format, &tp, &bp, bend, pr->size, pr->kind, &v))
+          return df_fail(ctx, DF_ERR_IO, "%s: truncated or malformed PLY body in element '%s' %llu near byte %zu", path,
+                         el[ei].name, r, (size_t)(format ? (const char *)bp - data : tp - data));
+        if (!pr->list) {
+          if (!isfinite(v))
             return df_fail(ctx, DF_ERR_NON_FINITE, "%s: element '%s' %llu property %d is not finite", path, el[ei].name, r, pi);
-          if (pr->list) {
-            if (!(v >= 0 && v <= 1000000) || (pr->is_index_list && v < 3))
-              return df_fail(ctx, DF_ERR_IO, "%s: element '%s' %llu has a list of %g entries", path, el[ei].name, r, v);
-            n = (long long)v;
-          }
+          continue;
         }
-        if (!pr->list) continue;
+        if (!(v >= 0 && v <= 1000000) || (pr->is_index_list && v < 3))
+          return df_fail(ctx, DF_ERR_IO, "%s: element '%s' %llu has a list of %g entries", path, el[ei].name, r, v);
+        long long n = (long long)v;
         for (long long c = 0; c < n; ++c) {
-          double v;
-          if (format == 0) {
-            char *stop;
-            v = strtod(tp, &stop);
-            if (stop == tp)
-              return df_fail(ctx, DF_ERR_IO, "%s: truncated ASCII PLY body in element '%s' %llu at byte %zu", path,
-                             el[ei].name, r, (size_t)(tp - data));
-            tp = stop;
-          } else if (!ply_read_bin(&bp, bend, pr->item, pr->item_kind, format == 2, &v)) {
-            return df_fail(ctx, DF_ERR_IO, "%s: truncated: binary PLY body ends in element '%s' %llu", path, el[ei].name, r);
-          }
+          if (!ply_value(format, &tp, &bp, bend, pr->item, pr->item_kind, &v))
+            return df_fail(ctx, DF_ERR_IO, "%s: truncated or malformed PLY body in element '%s' %llu near byte %zu", path,
+                           el[ei].name, r, (size_t)(format ? (const char *)bp - data : tp - data));
           if (pr->is_index_list && !(v >= 0 && v < (double)nv))
             return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: face %llu corner %lld refers to vertex %g of %llu", path, r,
                            c, v, nv);

@@ -213,7 +213,7 @@ static void test_bad_files(void **state) {
   expect_read_error("huge.ply", huge, sizeof huge - 1, DF_ERR_IO, "claims 999999999 entries");
   const char shortbin[] = "ply\nformat binary_little_endian 1.0\nelement vertex 4\nproperty float x\nproperty float y\n"
                           "property float z\nend_header\n0123456789ab";
-  expect_read_error("short.ply", shortbin, sizeof shortbin - 1, DF_ERR_IO, "truncated: binary PLY body ends in element 'vertex' 1");
+  expect_read_error("short.ply", shortbin, sizeof shortbin - 1, DF_ERR_IO, "truncated or malformed PLY body in element 'vertex' 1");
   const char edge[] = "ply\nformat ascii 1.0\nelement vertex 1\nproperty float x\nproperty float y\nproperty float z\n"
                       "element edge 0\nproperty int vertex1\nend_header\n0 0 0\n";
   expect_read_error("edge.ply", edge, sizeof edge - 1, DF_ERR_UNSUPPORTED, "edge.ply:7: PLY element 'edge' is not supported");

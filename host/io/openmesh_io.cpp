@@ -149,11 +149,32 @@ T *copy_out(const std::vector<T> &v) {
   return p;
 }
 
+void free_mesh(dfio_mesh *m) {
+  std::free(m->positions);
+  std::free(m->normals);
+  std::free(m->face_offsets);
+  std::free(m->face_indices);
+  std::memset(m, 0, sizeof *m);
+}
+
+// Runs body() and turns any exception into -1 with a message.
+template <class Body>
+int guarded(const char *path, char *err, size_t err_size, Body &&body) {
+  try {
+    return body();
+  } catch (const std::exception &e) {
+    set_err(err, err_size, "%s: OpenMesh failed: %s", path, e.what());
+  } catch (...) {
+    set_err(err, err_size, "%s: OpenMesh failed with an unknown exception", path);
+  }
+  return -1;
+}
+
 }  // namespace
 
 extern "C" int dfio_openmesh_read(const char *path, dfio_mesh *out, char *err, size_t err_size) {
   std::memset(out, 0, sizeof *out);
-  try {
+  int rc = guarded(path, err, err_size, [&]() -> int {
     SilenceOpenMesh quiet;
     RawImporter raw;
     IO::Options opt = IO::Options::VertexNormal;
@@ -173,25 +194,17 @@ extern "C" int dfio_openmesh_read(const char *path, dfio_mesh *out, char *err, s
     out->face_offsets = copy_out(raw.offsets);
     out->face_indices = copy_out(raw.indices);
     if (!out->positions || (raw.have_normals && !out->normals) || !out->face_offsets || !out->face_indices) {
-      std::free(out->positions);
-      std::free(out->normals);
-      std::free(out->face_offsets);
-      std::free(out->face_indices);
-      std::memset(out, 0, sizeof *out);
       set_err(err, err_size, "%s: out of memory", path);
       return -1;
     }
     return 0;
-  } catch (const std::exception &e) {
-    set_err(err, err_size, "%s: OpenMesh failed: %s", path, e.what());
-  } catch (...) {
-    set_err(err, err_size, "%s: OpenMesh failed with an unknown exception", path);
-  }
-  return -1;
+  });
+  if (rc) free_mesh(out);
+  return rc;
 }
 
 extern "C" int dfio_openmesh_write(const char *path, const dfio_mesh *m, int binary, char *err, size_t err_size) {
-  try {
+  return guarded(path, err, err_size, [&]() -> int {
     SilenceOpenMesh quiet;
     Mesh mesh;
     if (m->normals) mesh.request_vertex_normals();
@@ -219,10 +232,5 @@ extern "C" int dfio_openmesh_write(const char *path, const dfio_mesh *m, int bin
       return -1;
     }
     return 0;
-  } catch (const std::exception &e) {
-    set_err(err, err_size, "%s: OpenMesh failed: %s", path, e.what());
-  } catch (...) {
-    set_err(err, err_size, "%s: OpenMesh failed with an unknown exception", path);
-  }
-  return -1;
+  });
 }

@@ -77,6 +77,18 @@ expect opencl-without-device 3 "DF_ERR_NO_DEVICE" -- env OCL_ICD_VENDORS="$noicd
 expect demo-bad-local-size 1 "DF_LOCAL_SIZE='abc'" -- env DF_LOCAL_SIZE=abc "$D" demo --no-write --frames 2 --backend opencl
 expect demo-local-size 0 "max error vs reference" -- env DF_LOCAL_SIZE=64 "$D" demo --no-write --frames 2 --backend opencl
 
+# deform info on mesh files
+printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nv 7 7 7\nf 1 2 3\nf 2 1 4\nf 1 2 5\n' > "$tmp/fin.obj"
+printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\nf 1 2 9\n' > "$tmp/oob.obj"
+expect info-help 0 "usage: deform info" -- "$D" info --help
+expect info-no-file 2 "usage: deform info" -- "$D" info
+expect info-demo-mesh 0 "edges +9264 \(96 on a boundary\)" -- "$D" info "$tmp/demo/demo_lbs_0000.obj"
+expect info-defects 0 "non-manifold edges +1 \(first: edge 0-1\)" -- "$D" info "$tmp/fin.obj"
+expect info-isolated 0 "isolated vertices +1 \(first: vertex 5\)" -- "$D" info "$tmp/fin.obj"
+expect info-bad-index 1 "oob.obj:5: face corner 2 refers to vertex 9" -- "$D" info "$tmp/oob.obj"
+expect info-missing 1 "cannot open" -- "$D" info "$tmp/missing.ply"
+expect info-unknown-ext 1 "unknown mesh extension" -- "$D" info "$tmp/demo"
+
 # The benchmark still runs (tiny sizes; its numbers are not checked).
 expect bench-smoke 0 "lbs +opencl +1000 +4" -- "$BUILD/perf/bench_skin" --sizes 1000 --influences 4 --reps 2 --csv "$tmp/bench.csv"
 check bench-csv -- test "$(head -n 1 "$tmp/bench.csv" | cut -d, -f1-4)" = "method,backend,vertices,influences"

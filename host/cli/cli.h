@@ -25,5 +25,6 @@ int cli_write_obj(const char *path, const float *positions, const float *normals
 
 int cli_demo(int argc, char **argv);
 int cli_devices(int argc, char **argv);
+int cli_info(int argc, char **argv);
 
 #endif

@@ -270,6 +270,53 @@ typedef struct df_topology {
 df_status df_mesh_topology(df_context *ctx, const df_mesh *mesh, df_topology *out);
 void df_topology_free(df_topology *topology);
 
+/* --------------------------------------------------- differential operators */
+
+/* A sparse matrix in compressed sparse rows, double precision; columns
+ * ascending within each row. Free with df_csr_free. */
+typedef struct df_csr {
+  size_t rows, cols;
+  uint32_t *row_offsets; /* rows + 1 */
+  uint32_t *col_indices; /* row_offsets[rows] */
+  double *values;        /* row_offsets[rows] */
+} df_csr;
+
+void df_csr_free(df_csr *m);
+
+typedef enum df_laplacian_kind {
+  DF_LAPLACIAN_UNIFORM = 0, /* w_ij = 1 per edge (graph Laplacian; the "umbrella" operator is D^-1 L) */
+  DF_LAPLACIAN_COTAN        /* w_ij = (cot a_ij + cot b_ij) / 2 (Pinkall & Polthier 1993) */
+} df_laplacian_kind;
+
+typedef struct df_laplacian_stats {
+  size_t clamped_cotangents;   /* cotangents clamped to [-DF_COT_MAX, DF_COT_MAX] */
+  size_t degenerate_triangles; /* zero-area triangles (their cotangents are clamped) */
+} df_laplacian_stats;
+
+/* Cotangents are clamped to this magnitude (about cot 0.001 rad): a sliver
+ * or zero-area triangle gives a large but finite weight, never Inf/NaN. */
+#define DF_COT_MAX 1000.0
+
+/* The Laplacian of a triangle mesh as a symmetric positive semi-definite
+ * matrix L = D - W: L_ij = -w_ij for each edge ij, L_ii = sum_j w_ij, so
+ * L 1 = 0 and x^T L x = sum_edges w_ij |x_i - x_j|^2. For cotan weights that
+ * is the Dirichlet energy of the piecewise-linear interpolant, >= 0 on any
+ * mesh although single weights are negative across obtuse angles (unless
+ * clamping was needed). Needs triangles
+ * (df_mesh_triangulate) with finite positions; isolated vertices give
+ * empty rows. `stats` may be NULL. */
+df_status df_laplacian(df_context *ctx, const df_mesh *mesh, df_laplacian_kind kind, df_csr *out,
+                       df_laplacian_stats *stats);
+
+typedef enum df_mass_kind {
+  DF_MASS_BARYCENTRIC = 0, /* a third of each incident triangle's area */
+  DF_MASS_VORONOI_MIXED    /* Meyer et al. 2003: Voronoi areas, obtuse triangles split 1/2, 1/4, 1/4 */
+} df_mass_kind;
+
+/* The lumped (diagonal) mass matrix: `mass` receives vertex_count areas
+ * that sum to the surface area. */
+df_status df_mass_matrix(df_context *ctx, const df_mesh *mesh, df_mass_kind kind, double *mass);
+
 /* -------------------------------------------------------- procedural rigs */
 
 /* A cylinder along +y with `rings` x `segments` vertices (rings >= 2,

@@ -33,6 +33,11 @@ df_status df_fail(df_context *ctx, df_status status, const char *fmt, ...)
 df_status df_check_view(df_context *ctx, const char *name, const void *data, size_t size, size_t stride,
                         size_t count, size_t elem, size_t *stride_out);
 
+/* Checks a df_mesh before an operation reads it: arrays present, offsets
+ * from 0 and non-decreasing, indices below vertex_count; with `triangles`
+ * every face has 3 corners, with `finite` every position is finite. */
+df_status df_check_mesh(df_context *ctx, const char *what, const df_mesh *m, int triangles, int finite);
+
 /* a*b into *out; 0 when it overflows. */
 int df_mul_ok(size_t a, size_t b, size_t *out);
 

@@ -15,25 +15,6 @@ void df_csr_free(df_csr *m) {
   memset(m, 0, sizeof *m);
 }
 
-/* Checks a triangle mesh: faces of 3 valid indices, finite positions. */
-static df_status check_triangles(df_context *ctx, const char *what, const df_mesh *m) {
-  if (!m) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: mesh is NULL", what);
-  if ((m->vertex_count && !m->positions) || (m->face_count && (!m->face_offsets || !m->face_indices)))
-    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: mesh arrays are NULL", what);
-  for (size_t f = 0; f < m->face_count; ++f) {
-    if (m->face_offsets[f] != 3 * f || m->face_offsets[f + 1] != 3 * f + 3)
-      return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: face %zu is not a triangle (df_mesh_triangulate first)", what, f);
-    for (int k = 0; k < 3; ++k)
-      if (m->face_indices[3 * f + k] >= m->vertex_count)
-        return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: face %zu: vertex index %u is not below vertex_count %zu", what,
-                       f, m->face_indices[3 * f + k], m->vertex_count);
-  }
-  for (size_t i = 0; i < 3 * m->vertex_count; ++i)
-    if (!isfinite(m->positions[i]))
-      return df_fail(ctx, DF_ERR_NON_FINITE, "%s: vertex %zu position[%zu] is not finite", what, i / 3, i % 3);
-  return DF_OK;
-}
-
 static void sub3(const float *a, const float *b, double o[3]) {
   for (int i = 0; i < 3; ++i) o[i] = (double)a[i] - b[i];
 }
@@ -70,7 +51,7 @@ df_status df_laplacian(df_context *ctx, const df_mesh *m, df_laplacian_kind kind
   if (stats) memset(stats, 0, sizeof *stats);
   if (kind != DF_LAPLACIAN_UNIFORM && kind != DF_LAPLACIAN_COTAN)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_laplacian: unknown kind %d", (int)kind);
-  df_status st = check_triangles(ctx, "df_laplacian", m);
+  df_status st = df_check_mesh(ctx, "df_laplacian", m, 1, 1);
   if (st) return st;
   size_t n = m->vertex_count, nf = m->face_count;
   /* 6 off-diagonal contributions per triangle (each half-edge twice) + n diagonal */
@@ -153,7 +134,7 @@ df_status df_mass_matrix(df_context *ctx, const df_mesh *m, df_mass_kind kind, d
   if (!mass) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_mass_matrix: mass is NULL");
   if (kind != DF_MASS_BARYCENTRIC && kind != DF_MASS_VORONOI_MIXED)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_mass_matrix: unknown kind %d", (int)kind);
-  df_status st = check_triangles(ctx, "df_mass_matrix", m);
+  df_status st = df_check_mesh(ctx, "df_mass_matrix", m, 1, 1);
   if (st) return st;
   memset(mass, 0, sizeof(double) * m->vertex_count);
   for (size_t f = 0; f < m->face_count; ++f) {

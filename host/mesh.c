@@ -1,6 +1,7 @@
 /* In-memory mesh operations: triangulation and welding. */
 #include "internal.h"
 
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -13,8 +14,7 @@ void df_mesh_free(df_mesh *m) {
   memset(m, 0, sizeof *m);
 }
 
-/* Checks the face arrays before an operation reads them. */
-static df_status check_faces(df_context *ctx, const char *what, const df_mesh *m) {
+df_status df_check_mesh(df_context *ctx, const char *what, const df_mesh *m, int triangles, int finite) {
   if (!m) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: mesh is NULL", what);
   if (m->vertex_count && !m->positions) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: positions is NULL", what);
   if (m->face_count && (!m->face_offsets || !m->face_indices))
@@ -25,16 +25,22 @@ static df_status check_faces(df_context *ctx, const char *what, const df_mesh *m
     if (m->face_offsets[f + 1] < m->face_offsets[f])
       return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: face_offsets[%zu] = %u is below face_offsets[%zu] = %u", what,
                      f + 1, m->face_offsets[f + 1], f, m->face_offsets[f]);
+    if (triangles && m->face_offsets[f + 1] - m->face_offsets[f] != 3)
+      return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: face %zu is not a triangle (df_mesh_triangulate first)", what, f);
     for (uint32_t k = m->face_offsets[f]; k < m->face_offsets[f + 1]; ++k)
       if (m->face_indices[k] >= m->vertex_count)
         return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: face %zu: vertex index %u is not below vertex_count %zu",
                        what, f, m->face_indices[k], m->vertex_count);
   }
+  if (finite)
+    for (size_t i = 0; i < 3 * m->vertex_count; ++i)
+      if (!isfinite(m->positions[i]))
+        return df_fail(ctx, DF_ERR_NON_FINITE, "%s: vertex %zu position[%zu] is not finite", what, i / 3, i % 3);
   return DF_OK;
 }
 
 df_status df_mesh_triangulate(df_context *ctx, df_mesh *m, size_t *split_out) {
-  df_status st = check_faces(ctx, "df_mesh_triangulate", m);
+  df_status st = df_check_mesh(ctx, "df_mesh_triangulate", m, 0, 0);
   if (st) return st;
   size_t tris = 0, dummy, *split = split_out ? split_out : &dummy;
   *split = 0;
@@ -82,7 +88,7 @@ static int cmp_keyed(const void *a, const void *b) {
 }
 
 df_status df_mesh_weld(df_context *ctx, df_mesh *m, size_t *removed) {
-  df_status st = check_faces(ctx, "df_mesh_weld", m);
+  df_status st = df_check_mesh(ctx, "df_mesh_weld", m, 0, 0);
   if (st) return st;
   size_t n = m->vertex_count;
   keyed *k = malloc(sizeof *k * (n ? n : 1));

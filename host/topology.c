@@ -54,14 +54,12 @@ static int degenerate(const df_mesh *m, size_t f) {
 }
 
 df_status df_mesh_topology(df_context *ctx, const df_mesh *m, df_topology *t) {
-  if (!m || !t) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_mesh_topology: %s is NULL", m ? "out" : "mesh");
+  if (!t) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_mesh_topology: out is NULL");
   memset(t, 0, sizeof *t);
+  df_status st = df_check_mesh(ctx, "df_mesh_topology", m, 0, 0);
+  if (st) return st;
   size_t n = m->vertex_count, nf = m->face_count;
   size_t nh = nf ? m->face_offsets[nf] : 0;
-  for (size_t i = 0; i < nh; ++i)
-    if (m->face_indices[i] >= n)
-      return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "face index %zu = %u is not below vertex_count %zu", i,
-                     m->face_indices[i], n);
   half *h = malloc(sizeof *h * (nh ? nh : 1));
   t->vertex_count = n;
   t->ring_offsets = calloc(n + 1, sizeof(uint32_t));

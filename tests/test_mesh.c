@@ -110,7 +110,7 @@ static void test_topology_bad_input(void **state) {
   m.vertex_count = 3;
   df_topology t;
   assert_int_equal(df_mesh_topology(NULL, &m, &t), DF_ERR_INVALID_ARGUMENT);
-  assert_non_null(strstr(df_last_error(NULL), "= 7 is not below vertex_count 3"));
+  assert_non_null(strstr(df_last_error(NULL), "df_mesh_topology: face 0: vertex index 7 is not below vertex_count 3"));
   assert_int_equal(df_mesh_topology(NULL, NULL, &t), DF_ERR_INVALID_ARGUMENT);
   assert_int_equal(df_mesh_triangulate(NULL, &m, NULL), DF_ERR_INVALID_ARGUMENT);
   assert_non_null(strstr(df_last_error(NULL), "face 0: vertex index 7 is not below vertex_count 3"));

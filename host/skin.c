@@ -182,7 +182,10 @@ static df_status cl_fail(df_skin *s, cl_int rc, const char *what) {
 
 static cl_mem make_buffer(df_skin *s, cl_mem_flags flags, size_t bytes, void *host, cl_int *rc) {
   if (*rc != CL_SUCCESS) return NULL;
-  if (bytes == 0) bytes = 16;
+  if (bytes == 0) { /* an empty array: a small placeholder, nothing to copy */
+    bytes = 16;
+    host = NULL;
+  }
   return clCreateBuffer(dfcl_context(s->ctx->cl), flags | (host ? CL_MEM_COPY_HOST_PTR : 0), bytes, host, rc);
 }
 

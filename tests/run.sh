@@ -88,7 +88,8 @@ if command -v oclgrind > /dev/null 2>&1; then
   # Two passes: every kernel with API and data-race checks, then with the
   # uninitialised-value checker too, minus DQS, on which Oclgrind 21.10's
   # checker itself segfaults (docs/architecture.md, "Testing").
-  for run in "test_skin:full" "test_cl:full" "test_validation:full" "test_skin:uninit" "test_cl:uninit" "test_validation:uninit"; do
+  for run in "test_skin:full" "test_cl:full" "test_validation:full" "test_sparse:full" \
+    "test_skin:uninit" "test_cl:uninit" "test_validation:uninit" "test_sparse:uninit"; do
     t=${run%%:*}
     pass=${run#*:}
     [ -x "$BUILD/tests/$t" ] || continue

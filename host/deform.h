@@ -50,6 +50,7 @@ typedef enum df_status {
   DF_ERR_KERNEL_BUILD,       /* a kernel failed to compile (message has options + build log) */
   DF_ERR_CHECK_MISMATCH,     /* check mode: OpenCL and reference differ beyond tolerance */
   DF_ERR_IO,                 /* a file could not be read or written */
+  DF_ERR_NOT_CONVERGED,      /* an iterative solve hit its iteration cap above tolerance */
   DF_STATUS_COUNT_
 } df_status;
 

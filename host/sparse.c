@@ -1,6 +1,7 @@
 /* Device-resident sparse matrices: upload once, multiply many times. */
 #include "sparse.h"
 
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -10,25 +11,20 @@ struct df_spmat {
   cl_mem b_offsets, b_cols, b_vals, b_ell_cols, b_ell_vals;
   cl_mem b_x, b_y; /* rows/cols x float4 scratch */
   cl_kernel k_csr1, k_csr3, k_ell3;
+  /* solver state (square matrices; created on the first solve) */
+  cl_mem s_b, s_r, s_z, s_p, s_q, s_x2, s_dinv, s_partial, s_scal;
+  cl_kernel k_dot, k_init, k_alpha, k_beta, k_xr, k_p, k_pre, k_jacobi;
 };
-
-void df_ref_csr_mul(const df_csr *a, int nrhs, const double *x, double *y) {
-  for (size_t r = 0; r < a->rows; ++r)
-    for (int c = 0; c < nrhs; ++c) {
-      double s = 0.0;
-      for (uint32_t k = a->row_offsets[r]; k < a->row_offsets[r + 1]; ++k)
-        s += a->values[k] * x[(size_t)nrhs * a->col_indices[k] + (size_t)c];
-      y[(size_t)nrhs * r + (size_t)c] = s;
-    }
-}
 
 void df_spmat_destroy(df_spmat *m) {
   if (!m) return;
-  cl_mem bufs[] = {m->b_offsets, m->b_cols, m->b_vals, m->b_ell_cols, m->b_ell_vals, m->b_x, m->b_y};
+  cl_mem bufs[] = {m->b_offsets, m->b_cols, m->b_vals, m->b_ell_cols, m->b_ell_vals, m->b_x, m->b_y, m->s_b, m->s_r,
+                   m->s_z, m->s_p, m->s_q, m->s_x2, m->s_dinv, m->s_partial, m->s_scal};
   for (size_t i = 0; i < sizeof bufs / sizeof bufs[0]; ++i)
     if (bufs[i]) clReleaseMemObject(bufs[i]);
-  cl_kernel ks[] = {m->k_csr1, m->k_csr3, m->k_ell3};
-  for (size_t i = 0; i < 3; ++i)
+  cl_kernel ks[] = {m->k_csr1, m->k_csr3, m->k_ell3, m->k_dot, m->k_init, m->k_alpha,
+                    m->k_beta, m->k_xr,   m->k_p,    m->k_pre, m->k_jacobi};
+  for (size_t i = 0; i < sizeof ks / sizeof ks[0]; ++i)
     if (ks[i]) clReleaseKernel(ks[i]);
   free(m);
 }
@@ -174,5 +170,218 @@ df_status df_spmat_mul(df_spmat *m, df_sparse_layout layout, int nrhs, const flo
   if (ev) clReleaseEvent(ev);
   free(pad);
   if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_OPENCL, "df_spmat_mul: %s", dfcl_error_string(rc));
+  return DF_OK;
+}
+
+/* ------------------------------------------------------------------ solves */
+
+#define DOT_WG 64
+
+static df_status solver_setup(df_spmat *m, const df_csr *a) {
+  if (m->s_scal) return DF_OK;
+  df_context *ctx = m->ctx;
+  size_t n = m->rows, groups = (n + DOT_WG - 1) / DOT_WG;
+  float *dinv = malloc(sizeof(float) * (n ? n : 1));
+  if (!dinv) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
+  for (size_t r = 0; r < n; ++r) {
+    double d = 0;
+    for (uint32_t k = a->row_offsets[r]; k < a->row_offsets[r + 1]; ++k)
+      if (a->col_indices[k] == r) d = a->values[k];
+    dinv[r] = d != 0 ? (float)(1.0 / d) : 0.0f;
+  }
+  cl_int rc = CL_SUCCESS;
+  /* vectors padded to whole dot3 work-groups, the padding zero (see dot3_partial) */
+  size_t padded = groups * DOT_WG;
+  cl_mem *vecs[] = {&m->s_b, &m->s_r, &m->s_z, &m->s_p, &m->s_q, &m->s_x2};
+  float *zeros = calloc(4 * (padded ? padded : 1), sizeof(float));
+  if (!zeros) {
+    free(dinv);
+    return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
+  }
+  for (size_t i = 0; i < 6; ++i) {
+    *vecs[i] = upload(m, 16 * padded, NULL, &rc);
+    if (rc == CL_SUCCESS && padded)
+      rc = clEnqueueWriteBuffer(dfcl_queue(ctx->cl), *vecs[i], CL_TRUE, 0, 16 * padded, zeros, 0, NULL, NULL);
+  }
+  free(zeros);
+  m->s_dinv = upload(m, sizeof(float) * n, dinv, &rc);
+  m->s_partial = upload(m, 16 * groups, NULL, &rc);
+  m->s_scal = upload(m, 16 * 3, NULL, &rc);
+  free(dinv);
+  if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_OPENCL, "solve: clCreateBuffer: %s", dfcl_error_string(rc));
+  const char *names[1] = {"sparse.cl"};
+  char err[DF_ERROR_CAPACITY - 64];
+  cl_program prog;
+  rc = dfcl_program(ctx->cl, names, 1, "-cl-std=CL1.2", &prog, err, sizeof err);
+  if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_OPENCL, "solve: %s", err);
+  struct {
+    cl_kernel *k;
+    const char *name;
+  } ks[] = {{&m->k_dot, "dot3_partial"}, {&m->k_init, "cg_init"},      {&m->k_alpha, "cg_alpha"},
+            {&m->k_beta, "cg_beta"},     {&m->k_xr, "cg_update_xr"},   {&m->k_p, "cg_update_p"},
+            {&m->k_pre, "precond_jacobi"}, {&m->k_jacobi, "jacobi_sweep"}};
+  for (size_t i = 0; i < sizeof ks / sizeof ks[0] && rc == CL_SUCCESS; ++i) *ks[i].k = clCreateKernel(prog, ks[i].name, &rc);
+  if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_OPENCL, "solve: clCreateKernel: %s", dfcl_error_string(rc));
+  return DF_OK;
+}
+
+/* Sets the kernel's arguments from a list of (size, pointer) pairs. */
+static cl_int set_args(cl_kernel k, int count, const size_t *sizes, const void *const *values) {
+  cl_int rc = CL_SUCCESS;
+  for (int i = 0; i < count && rc == CL_SUCCESS; ++i) rc = clSetKernelArg(k, (cl_uint)i, sizes[i], values[i]);
+  return rc;
+}
+
+#define ARGS(k, ...)                                                                              \
+  do {                                                                                            \
+    const void *v_[] = {__VA_ARGS__};                                                             \
+    size_t s_[sizeof v_ / sizeof v_[0]];                                                          \
+    for (size_t i_ = 0; i_ < sizeof v_ / sizeof v_[0]; ++i_) s_[i_] = i_ == 0 ? sizeof(cl_uint) : sizeof(cl_mem); \
+    if (rc == CL_SUCCESS) rc = set_args(k, (int)(sizeof v_ / sizeof v_[0]), s_, v_);             \
+  } while (0)
+
+static cl_int launch(cl_command_queue q, cl_kernel k, size_t global, size_t local) {
+  if (local) global = (global + local - 1) / local * local;
+  if (global == 0) global = local ? local : 1;
+  return clEnqueueNDRangeKernel(q, k, 1, NULL, &global, local ? &local : NULL, 0, NULL, NULL);
+}
+
+/* dot3 of a and b into the partials, then `reduce` (init / alpha / beta). */
+static cl_int dot_then(df_spmat *m, cl_command_queue q, cl_mem *a, cl_mem *b, cl_kernel reduce) {
+  cl_int rc = CL_SUCCESS;
+  cl_uint n = (cl_uint)m->rows, groups = (cl_uint)((m->rows + DOT_WG - 1) / DOT_WG);
+  ARGS(m->k_dot, &n, a, b, &m->s_partial);
+  if (rc == CL_SUCCESS) rc = launch(q, m->k_dot, m->rows, DOT_WG);
+  ARGS(reduce, &groups, &m->s_partial, &m->s_scal);
+  if (rc == CL_SUCCESS) rc = launch(q, reduce, 1, 0);
+  return rc;
+}
+
+static void to_float4(const double *src, float *dst, size_t n) {
+  for (size_t i = 0; i < n; ++i) {
+    for (int c = 0; c < 3; ++c) dst[4 * i + c] = (float)src[3 * i + c];
+    dst[4 * i + 3] = 0.0f;
+  }
+}
+
+df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *x, const df_solve_options *o,
+                         df_solve_report *rep) {
+  if (!m || !a || !b || !x) return DF_ERR_INVALID_ARGUMENT;
+  df_context *ctx = m->ctx;
+  if (m->rows != m->cols || a->rows != m->rows)
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "solve: needs the square matrix the solver was made from");
+  df_solve_options opt = o ? *o : (df_solve_options){0};
+  if (opt.max_iterations <= 0) opt.max_iterations = 1000;
+  if (!(opt.tolerance > 0)) opt.tolerance = 1e-5;
+  if (opt.check_every <= 0) opt.check_every = 10;
+  if (opt.method != DF_SOLVE_CG && opt.method != DF_SOLVE_PCG_JACOBI && opt.method != DF_SOLVE_JACOBI)
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "solve: unknown method %d", (int)opt.method);
+  for (size_t i = 0; i < 3 * m->rows; ++i)
+    if (!isfinite(b[i]) || !isfinite(x[i]))
+      return df_fail(ctx, DF_ERR_NON_FINITE, "solve: %s[%zu][%zu] is not finite", isfinite(b[i]) ? "x" : "b", i / 3, i % 3);
+  df_status st = solver_setup(m, a);
+  if (st) return st;
+  size_t n = m->rows;
+  df_solve_report report = {0};
+  /* host staging padded like the device vectors, and written whole:
+   * Oclgrind 21.10 forgets that the rest of a buffer was initialised when
+   * only part of it is written */
+  size_t padded = (n + DOT_WG - 1) / DOT_WG * DOT_WG;
+  double *r0 = malloc(sizeof(double) * 3 * (n ? n : 1));
+  float *buf = calloc(4 * (padded ? padded : 1), sizeof(float));
+  if (!r0 || !buf) {
+    free(r0);
+    free(buf);
+    return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
+  }
+  /* r0 = b - A x in double (the warm start may already be close) */
+  df_ref_csr_mul(a, 3, x, r0);
+  double bnorm[3] = {0, 0, 0};
+  for (size_t i = 0; i < n; ++i)
+    for (int c = 0; c < 3; ++c) {
+      r0[3 * i + c] = b[3 * i + c] - r0[3 * i + c];
+      bnorm[c] += b[3 * i + c] * b[3 * i + c];
+    }
+  for (int c = 0; c < 3; ++c) bnorm[c] = bnorm[c] > 0 ? sqrt(bnorm[c]) : 1.0;
+  cl_command_queue q = dfcl_queue(ctx->cl);
+  cl_int rc = CL_SUCCESS;
+  cl_uint rows = (cl_uint)n;
+  to_float4(x, buf, n);
+  rc = clEnqueueWriteBuffer(q, m->s_x2, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
+  if (rc == CL_SUCCESS) rc = clEnqueueCopyBuffer(q, m->s_x2, m->b_x, 0, 0, 16 * n, 0, NULL, NULL);
+  to_float4(b, buf, n);
+  if (rc == CL_SUCCESS) rc = clEnqueueWriteBuffer(q, m->s_b, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
+  to_float4(r0, buf, n);
+  if (rc == CL_SUCCESS) rc = clEnqueueWriteBuffer(q, m->s_r, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
+  int pre = opt.method == DF_SOLVE_PCG_JACOBI;
+  cl_mem *z = pre ? &m->s_z : &m->s_r; /* plain CG: z is r */
+  int it = 0;
+  double rel = 0;
+  cl_float scal[12];
+  if (opt.method == DF_SOLVE_JACOBI) {
+    cl_mem *cur = &m->b_x, *nxt = &m->s_x2;
+    for (; rc == CL_SUCCESS && it <= opt.max_iterations; ++it) {
+      if (it % opt.check_every == 0 || it == opt.max_iterations) {
+        rc = clEnqueueReadBuffer(q, *cur, CL_TRUE, 0, 16 * n, buf, 0, NULL, NULL);
+        for (size_t i = 0; i < n; ++i)
+          for (int c = 0; c < 3; ++c) x[3 * i + c] = buf[4 * i + c];
+        rel = df_ref_relative_residual(a, b, x);
+        if (rel <= opt.tolerance || it == opt.max_iterations) break;
+      }
+      ARGS(m->k_jacobi, &rows, &m->b_offsets, &m->b_cols, &m->b_vals, &m->s_dinv, &m->s_b, cur, nxt);
+      if (rc == CL_SUCCESS) rc = launch(q, m->k_jacobi, n, 0);
+      cl_mem *t = cur;
+      cur = nxt;
+      nxt = t;
+    }
+  } else {
+    if (pre) {
+      ARGS(m->k_pre, &rows, &m->s_dinv, &m->s_r, &m->s_z);
+      if (rc == CL_SUCCESS) rc = launch(q, m->k_pre, n, 0);
+    }
+    if (rc == CL_SUCCESS) rc = clEnqueueCopyBuffer(q, *z, m->s_p, 0, 0, 16 * padded, 0, NULL, NULL);
+    if (rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_r, z, m->k_init);
+    for (; rc == CL_SUCCESS; ++it) {
+      if (it % opt.check_every == 0 || it == opt.max_iterations) {
+        /* |r| from the recurrence: r . z is it for CG; PCG needs r . r */
+        if (pre) rc = dot_then(m, q, &m->s_r, &m->s_r, m->k_init);
+        if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, m->s_scal, CL_TRUE, 0, sizeof scal, scal, 0, NULL, NULL);
+        if (pre && rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_r, z, m->k_init); /* restore rz */
+        rel = 0;
+        for (int c = 0; c < 3; ++c) rel = fmax(rel, sqrt(fmax((double)scal[c], 0.0)) / bnorm[c]);
+        if (rel <= opt.tolerance || it == opt.max_iterations) break;
+      }
+      /* q = A p; alpha = rz / p.q; x += alpha p; r -= alpha q; z = M^-1 r; beta; p = z + beta p */
+      ARGS(m->k_csr3, &rows, &m->b_offsets, &m->b_cols, &m->b_vals, &m->s_p, &m->s_q);
+      if (rc == CL_SUCCESS) rc = launch(q, m->k_csr3, n, 0);
+      if (rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_p, &m->s_q, m->k_alpha);
+      ARGS(m->k_xr, &rows, &m->s_scal, &m->s_p, &m->s_q, &m->b_x, &m->s_r);
+      if (rc == CL_SUCCESS) rc = launch(q, m->k_xr, n, 0);
+      if (pre) {
+        ARGS(m->k_pre, &rows, &m->s_dinv, &m->s_r, &m->s_z);
+        if (rc == CL_SUCCESS) rc = launch(q, m->k_pre, n, 0);
+      }
+      if (rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_r, z, m->k_beta);
+      ARGS(m->k_p, &rows, &m->s_scal, z, &m->s_p);
+      if (rc == CL_SUCCESS) rc = launch(q, m->k_p, n, 0);
+    }
+    if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, m->b_x, CL_TRUE, 0, 16 * n, buf, 0, NULL, NULL);
+    if (rc == CL_SUCCESS)
+      for (size_t i = 0; i < n; ++i)
+        for (int c = 0; c < 3; ++c) x[3 * i + c] = buf[4 * i + c];
+  }
+  free(r0);
+  free(buf);
+  if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_OPENCL, "solve: %s", dfcl_error_string(rc));
+  report.iterations = it;
+  report.recurrence_residual = rel;
+  report.true_residual = df_ref_relative_residual(a, b, x);
+  report.converged = report.true_residual <= opt.tolerance;
+  if (rep) *rep = report;
+  if (!report.converged)
+    return df_fail(ctx, DF_ERR_NOT_CONVERGED,
+                   "solve: true relative residual %.3g after %d iterations is above the tolerance %.3g (recurrence "
+                   "estimate %.3g)",
+                   report.true_residual, it, opt.tolerance, rel);
   return DF_OK;
 }

@@ -20,6 +20,42 @@ void df_spmat_destroy(df_spmat *m);
  * a->rows. *kernel_ms (may be NULL) receives the kernel time. */
 df_status df_spmat_mul(df_spmat *m, df_sparse_layout layout, int nrhs, const float *x, float *y, double *kernel_ms);
 
+typedef enum df_solve_method {
+  DF_SOLVE_CG = 0,      /* conjugate gradients */
+  DF_SOLVE_PCG_JACOBI,  /* CG preconditioned by the diagonal */
+  DF_SOLVE_JACOBI       /* Jacobi iteration (needs a diagonally dominant matrix) */
+} df_solve_method;
+
+/* Zero means default for every field. */
+typedef struct df_solve_options {
+  df_solve_method method;
+  int max_iterations; /* default 1000 */
+  double tolerance;   /* relative residual |b - A x| / |b|; default 1e-5 */
+  int check_every;    /* read the residual back every k iterations; default 10 */
+} df_solve_options;
+
+typedef struct df_solve_report {
+  int iterations;
+  double recurrence_residual; /* the solver's own estimate (max over the three systems, relative) */
+  double true_residual;       /* |b - A x| / |b| recomputed in double at the end (max over the three) */
+  int converged;
+} df_solve_report;
+
+/* Solves A x = b for three right-hand sides (rows x 3, interleaved) with A
+ * symmetric positive definite (CG / PCG) or diagonally dominant (Jacobi).
+ * `a` is the double matrix `m` was made from (for the true residual). x is
+ * the warm start on entry and the solution on exit. Ends when the
+ * recurrence residual (checked every check_every iterations) is below
+ * tolerance, then checks the true residual: DF_ERR_NOT_CONVERGED when that
+ * or the cap says no (x then holds the last iterate). */
+df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *x, const df_solve_options *opts,
+                         df_solve_report *report);
+
+/* Reference: the same methods in double on the host, and |b - A x| / |b|. */
+df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double *x, const df_solve_options *opts,
+                       df_solve_report *report);
+double df_ref_relative_residual(const df_csr *a, const double *b, const double *x);
+
 /* Reference: y = A x in double, nrhs interleaved as above. */
 void df_ref_csr_mul(const df_csr *a, int nrhs, const double *x, double *y);
 

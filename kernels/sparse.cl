@@ -37,3 +37,96 @@ __kernel void ell_spmv3(uint rows, uint width, __global const uint *restrict col
   }
   y[r] = s;
 }
+
+/* ---- conjugate gradients on three right-hand sides at once ------------
+ * Vectors are float4 per row (x, y, z, 0); the three systems share the
+ * matrix but have their own scalars, so every scalar is a float4 too and
+ * lives on the device: `scal` holds {rz, alpha, beta} (3 float4). The host
+ * reads rz back only every few iterations. Reductions are two-stage: each
+ * work-group of DOT_WG items writes one partial sum, one work-item adds the
+ * partials. */
+#ifndef DOT_WG
+#define DOT_WG 64
+#endif
+
+/* The vectors are allocated with the row count rounded up to DOT_WG and
+ * the padding zero, so there is no bounds test (which Oclgrind's
+ * uninitialised-value checker misreads as a use of the padding). */
+__kernel __attribute__((reqd_work_group_size(DOT_WG, 1, 1))) void dot3_partial(
+    uint rows, __global const float4 *restrict a, __global const float4 *restrict b, __global float4 *restrict partial) {
+  __local float4 acc[DOT_WG];
+  uint r = get_global_id(0), l = get_local_id(0);
+  (void)rows;
+  acc[l] = a[r] * b[r];
+  barrier(CLK_LOCAL_MEM_FENCE);
+  for (uint s = DOT_WG / 2; s > 0; s >>= 1) {
+    if (l < s) acc[l] += acc[l + s];
+    barrier(CLK_LOCAL_MEM_FENCE);
+  }
+  if (l == 0) partial[get_group_id(0)] = acc[0];
+}
+
+/* Sum of the partials, per lane. */
+__attribute__((always_inline)) inline float4 sum_partials(uint groups, __global const float4 *restrict partial) {
+  float4 s = (float4)(0.0f);
+  for (uint g = 0; g < groups; ++g) s += partial[g];
+  return s;
+}
+
+/* scal.rz = sum(partial) (r . z at the start). */
+__kernel void cg_init(uint groups, __global const float4 *restrict partial, __global float4 *restrict scal) {
+  if (get_global_id(0) == 0) scal[0] = sum_partials(groups, partial);
+}
+
+/* alpha = rz / (p . A p); 0 where p . A p is 0 (that system has converged). */
+__kernel void cg_alpha(uint groups, __global const float4 *restrict partial, __global float4 *restrict scal) {
+  if (get_global_id(0) != 0) return;
+  float4 pq = sum_partials(groups, partial);
+  scal[1] = select(scal[0] / pq, (float4)(0.0f), isequal(pq, (float4)(0.0f)));
+}
+
+/* beta = rz_new / rz_old; rz = rz_new. */
+__kernel void cg_beta(uint groups, __global const float4 *restrict partial, __global float4 *restrict scal) {
+  if (get_global_id(0) != 0) return;
+  float4 rz = sum_partials(groups, partial);
+  scal[2] = select(rz / scal[0], (float4)(0.0f), isequal(scal[0], (float4)(0.0f)));
+  scal[0] = rz;
+}
+
+/* x += alpha p; r -= alpha q. */
+__kernel void cg_update_xr(uint rows, __global const float4 *restrict scal, __global const float4 *restrict p,
+                           __global const float4 *restrict q, __global float4 *restrict x, __global float4 *restrict r) {
+  uint i = get_global_id(0);
+  if (i >= rows) return;
+  float4 alpha = scal[1];
+  x[i] += alpha * p[i];
+  r[i] -= alpha * q[i];
+}
+
+/* p = z + beta p. */
+__kernel void cg_update_p(uint rows, __global const float4 *restrict scal, __global const float4 *restrict z,
+                          __global float4 *restrict p) {
+  uint i = get_global_id(0);
+  if (i >= rows) return;
+  p[i] = z[i] + scal[2] * p[i];
+}
+
+/* z = D^-1 r (Jacobi preconditioner; dinv = 1 / diagonal, 0 for a zero diagonal). */
+__kernel void precond_jacobi(uint rows, __global const float *restrict dinv, __global const float4 *restrict r,
+                             __global float4 *restrict z) {
+  uint i = get_global_id(0);
+  if (i >= rows) return;
+  z[i] = dinv[i] * r[i];
+}
+
+/* One Jacobi sweep: x_new = x + D^-1 (b - A x). */
+__kernel void jacobi_sweep(uint rows, __global const uint *restrict row_offsets, __global const uint *restrict cols,
+                           __global const float *restrict vals, __global const float *restrict dinv,
+                           __global const float4 *restrict b, __global const float4 *restrict x,
+                           __global float4 *restrict x_new) {
+  uint i = get_global_id(0);
+  if (i >= rows) return;
+  float4 s = (float4)(0.0f);
+  for (uint k = row_offsets[i], e = row_offsets[i + 1]; k < e; ++k) s += vals[k] * x[cols[k]];
+  x_new[i] = x[i] + dinv[i] * (b[i] - s);
+}

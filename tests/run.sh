@@ -88,21 +88,31 @@ if command -v oclgrind > /dev/null 2>&1; then
   # Two passes: every kernel with API and data-race checks, then with the
   # uninitialised-value checker too, minus DQS, on which Oclgrind 21.10's
   # checker itself segfaults (docs/architecture.md, "Testing").
-  for run in "test_skin:full" "test_cl:full" "test_validation:full" "test_sparse:full" \
-    "test_skin:uninit" "test_cl:uninit" "test_validation:uninit" "test_sparse:uninit"; do
+  # test_solve runs one test per process in the uninit pass: each is clean
+  # alone, but after another solver was created and released in the same
+  # process Oclgrind flags its fresh buffers (docs/architecture.md).
+  for run in "test_skin:full" "test_cl:full" "test_validation:full" "test_sparse:full" "test_solve:full" \
+    "test_skin:uninit" "test_cl:uninit" "test_validation:uninit" "test_sparse:uninit" \
+    "test_solve:uninit:test_cg_matches_direct" "test_solve:uninit:test_cg_large" "test_solve:uninit:test_jacobi" \
+    "test_solve:uninit:test_not_converged"; do
     t=${run%%:*}
     pass=${run#*:}
+    filter=""
+    case "$pass" in
+      uninit:*) filter=${pass#uninit:}; pass=uninit-$filter ;;
+    esac
     [ -x "$BUILD/tests/$t" ] || continue
     log="$logdir/oclgrind-$t-$pass.log"
     rm -f "$log"
-    if [ "$pass" = uninit ]; then
+    case "$pass" in uninit*) pass_uninit=1 ;; *) pass_uninit=0 ;; esac
+    if [ "$pass_uninit" = 1 ]; then
       extra="--uninitialized"
       nodqs=1
     else
       extra=""
       nodqs=0
     fi
-    ASAN_OPTIONS="$ASAN_OPTIONS:detect_leaks=0" DF_TEST_SMALL=1 DF_TEST_NO_DQS=$nodqs CMOCKA_MESSAGE_OUTPUT=stdout \
+    ASAN_OPTIONS="$ASAN_OPTIONS:detect_leaks=0" DF_TEST_SMALL=1 DF_TEST_NO_DQS=$nodqs DF_TEST_FILTER=$filter CMOCKA_MESSAGE_OUTPUT=stdout \
       oclgrind --log "$log" --check-api --data-races $extra "$BUILD/tests/$t" > "$logdir/oclgrind-$t-$pass.out" 2>&1
     status=$?
     if [ -s "$log" ]; then

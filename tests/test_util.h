@@ -7,6 +7,7 @@
 #include <stddef.h>
 #include <setjmp.h>
 #include <stdint.h>
+#include <stdlib.h>
 #include <cmocka.h>
 
 #include "deform.h"
@@ -47,6 +48,13 @@ void tu_random_pose(float *mats, uint32_t joint_count, int scale);
 float *tu_poisoned(size_t floats); /* malloc'ed, every float NaN */
 /* ||a - b||_2 / max(||b||_2, tiny); NaN in a gives NaN. */
 double tu_rel_l2(const float *a, const float *b, size_t count);
+
+/* Runs the group, only the tests named by DF_TEST_FILTER when it is set
+ * (cmocka's pattern). */
+#define TU_RUN_GROUP(name, tests, setup, teardown)                                            \
+  (getenv("DF_TEST_FILTER") && *getenv("DF_TEST_FILTER") ? cmocka_set_test_filter(getenv("DF_TEST_FILTER")) \
+                                                          : (void)0,                                          \
+   cmocka_run_group_tests_name(name, tests, setup, teardown))
 
 /* A context for the backend, quiet; NULL (test fails) when it cannot be had. */
 df_context *tu_context(df_backend backend, uint32_t flags);

@@ -1,0 +1,128 @@
+/* Reference sparse products and iterative solves in double, straight from
+ * the textbook (Saad, "Iterative Methods for Sparse Linear Systems",
+ * algorithms 6.18 (CG) and 9.1 (PCG)). Three right-hand sides, interleaved. */
+#include "../sparse.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+void df_ref_csr_mul(const df_csr *a, int nrhs, const double *x, double *y) {
+  for (size_t r = 0; r < a->rows; ++r)
+    for (int c = 0; c < nrhs; ++c) {
+      double s = 0.0;
+      for (uint32_t k = a->row_offsets[r]; k < a->row_offsets[r + 1]; ++k)
+        s += a->values[k] * x[(size_t)nrhs * a->col_indices[k] + (size_t)c];
+      y[(size_t)nrhs * r + (size_t)c] = s;
+    }
+}
+
+/* max over the three systems of |b - A x| / |b| (|b| = 0: absolute). */
+double df_ref_relative_residual(const df_csr *a, const double *b, const double *x) {
+  double *ax = malloc(sizeof(double) * 3 * (a->rows ? a->rows : 1));
+  if (!ax) return INFINITY;
+  df_ref_csr_mul(a, 3, x, ax);
+  double worst = 0;
+  for (int c = 0; c < 3; ++c) {
+    double rr = 0, bb = 0;
+    for (size_t i = 0; i < a->rows; ++i) {
+      double d = b[3 * i + c] - ax[3 * i + c];
+      rr += d * d;
+      bb += b[3 * i + c] * b[3 * i + c];
+    }
+    double rel = bb > 0 ? sqrt(rr / bb) : sqrt(rr);
+    if (!(rel <= worst)) worst = rel;
+  }
+  free(ax);
+  return worst;
+}
+
+static double diag_of(const df_csr *a, size_t r) {
+  for (uint32_t k = a->row_offsets[r]; k < a->row_offsets[r + 1]; ++k)
+    if (a->col_indices[k] == r) return a->values[k];
+  return 0.0;
+}
+
+df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double *x, const df_solve_options *o,
+                       df_solve_report *rep) {
+  df_solve_options opt = o ? *o : (df_solve_options){0};
+  if (opt.max_iterations <= 0) opt.max_iterations = 1000;
+  if (!(opt.tolerance > 0)) opt.tolerance = 1e-5;
+  df_solve_report report = {0};
+  size_t n = a->rows, m = 3 * n;
+  double *r = malloc(sizeof(double) * (m ? m : 1)), *z = malloc(sizeof(double) * (m ? m : 1));
+  double *p = malloc(sizeof(double) * (m ? m : 1)), *q = malloc(sizeof(double) * (m ? m : 1));
+  double *dinv = malloc(sizeof(double) * (n ? n : 1));
+  if (!r || !z || !p || !q || !dinv) {
+    free(r), free(z), free(p), free(q), free(dinv);
+    return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory for %zu rows", n);
+  }
+  for (size_t i = 0; i < n; ++i) {
+    double d = diag_of(a, i);
+    dinv[i] = d != 0 ? 1.0 / d : 0.0;
+  }
+  double bnorm[3] = {0, 0, 0};
+  for (size_t i = 0; i < n; ++i)
+    for (int c = 0; c < 3; ++c) bnorm[c] += b[3 * i + c] * b[3 * i + c];
+  for (int c = 0; c < 3; ++c) bnorm[c] = bnorm[c] > 0 ? sqrt(bnorm[c]) : 1.0;
+  df_ref_csr_mul(a, 3, x, q);
+  for (size_t i = 0; i < m; ++i) r[i] = b[i] - q[i];
+  int it = 0;
+  double rel = 0;
+  if (opt.method == DF_SOLVE_JACOBI) {
+    for (; it < opt.max_iterations; ++it) {
+      rel = 0;
+      for (int c = 0; c < 3; ++c) {
+        double rr = 0;
+        for (size_t i = 0; i < n; ++i) rr += r[3 * i + c] * r[3 * i + c];
+        rel = fmax(rel, sqrt(rr) / bnorm[c]);
+      }
+      if (rel <= opt.tolerance) break;
+      for (size_t i = 0; i < m; ++i) x[i] += dinv[i / 3] * r[i];
+      df_ref_csr_mul(a, 3, x, q);
+      for (size_t i = 0; i < m; ++i) r[i] = b[i] - q[i];
+    }
+  } else {
+    int pre = opt.method == DF_SOLVE_PCG_JACOBI;
+    for (size_t i = 0; i < m; ++i) p[i] = z[i] = pre ? dinv[i / 3] * r[i] : r[i];
+    double rz[3] = {0, 0, 0};
+    for (size_t i = 0; i < n; ++i)
+      for (int c = 0; c < 3; ++c) rz[c] += r[3 * i + c] * z[3 * i + c];
+    for (; it < opt.max_iterations; ++it) {
+      rel = 0;
+      for (int c = 0; c < 3; ++c) {
+        double rr = 0;
+        for (size_t i = 0; i < n; ++i) rr += r[3 * i + c] * r[3 * i + c];
+        rel = fmax(rel, sqrt(rr) / bnorm[c]);
+      }
+      if (rel <= opt.tolerance) break;
+      df_ref_csr_mul(a, 3, p, q);
+      for (int c = 0; c < 3; ++c) {
+        double pq = 0;
+        for (size_t i = 0; i < n; ++i) pq += p[3 * i + c] * q[3 * i + c];
+        double alpha = pq != 0 ? rz[c] / pq : 0.0;
+        for (size_t i = 0; i < n; ++i) {
+          x[3 * i + c] += alpha * p[3 * i + c];
+          r[3 * i + c] -= alpha * q[3 * i + c];
+          z[3 * i + c] = pre ? dinv[i] * r[3 * i + c] : r[3 * i + c];
+        }
+        double rz_new = 0;
+        for (size_t i = 0; i < n; ++i) rz_new += r[3 * i + c] * z[3 * i + c];
+        double beta = rz[c] != 0 ? rz_new / rz[c] : 0.0;
+        rz[c] = rz_new;
+        for (size_t i = 0; i < n; ++i) p[3 * i + c] = z[3 * i + c] + beta * p[3 * i + c];
+      }
+    }
+  }
+  report.iterations = it;
+  report.recurrence_residual = rel;
+  report.true_residual = df_ref_relative_residual(a, b, x);
+  report.converged = report.true_residual <= opt.tolerance;
+  if (rep) *rep = report;
+  free(r), free(z), free(p), free(q), free(dinv);
+  if (!report.converged)
+    return df_fail(ctx, DF_ERR_NOT_CONVERGED,
+                   "solve: relative residual %.3g after %d iterations is above the tolerance %.3g", report.true_residual,
+                   it, opt.tolerance);
+  return DF_OK;
+}

@@ -1,0 +1,197 @@
+/* Iterative solves (CG, Jacobi-PCG, Jacobi) on OpenCL and in the reference,
+ * against a dense Cholesky solve. */
+#include "test_util.h"
+
+#include "../host/sparse.h"
+
+#include <math.h>
+#include <stdlib.h>
+#include <string.h>
+
+static df_context *ctx;
+
+static int setup(void **state) {
+  (void)state;
+  tu_seed_init();
+  ctx = tu_context(DF_BACKEND_OPENCL, 0);
+  return ctx ? 0 : -1;
+}
+static int teardown(void **state) {
+  (void)state;
+  df_context_destroy(ctx);
+  return 0;
+}
+
+/* A = L (cotan or uniform, of the procedural cylinder) + shift * diag, SPD. */
+static df_csr system_matrix(uint32_t rings, uint32_t segments, df_laplacian_kind kind, double shift) {
+  df_cylinder c;
+  assert_int_equal(df_cylinder_create(rings, segments, 0.5f, 2.0f, 1, 0.0f, &c), DF_OK);
+  df_mesh m = {c.vertex_count, c.triangle_count, c.positions, NULL, NULL, c.triangles};
+  m.face_offsets = malloc(sizeof(uint32_t) * (c.triangle_count + 1));
+  for (size_t f = 0; f <= c.triangle_count; ++f) m.face_offsets[f] = (uint32_t)(3 * f);
+  df_csr L;
+  assert_int_equal(df_laplacian(NULL, &m, kind, &L, NULL), DF_OK);
+  for (size_t r = 0; r < L.rows; ++r)
+    for (uint32_t k = L.row_offsets[r]; k < L.row_offsets[r + 1]; ++k)
+      if (L.col_indices[k] == r) L.values[k] += shift;
+  free(m.face_offsets);
+  df_cylinder_free(&c);
+  return L;
+}
+
+/* Dense Cholesky solve of A x = b (3 rhs interleaved); n small. */
+static void dense_solve(const df_csr *A, const double *b, double *x) {
+  size_t n = A->rows;
+  double *M = calloc(n * n, sizeof(double));
+  for (size_t r = 0; r < n; ++r)
+    for (uint32_t k = A->row_offsets[r]; k < A->row_offsets[r + 1]; ++k) M[r * n + A->col_indices[k]] = A->values[k];
+  for (size_t j = 0; j < n; ++j) { /* M = L L^T in place (lower) */
+    double d = M[j * n + j];
+    for (size_t k = 0; k < j; ++k) d -= M[j * n + k] * M[j * n + k];
+    assert_true(d > 0);
+    M[j * n + j] = sqrt(d);
+    for (size_t i = j + 1; i < n; ++i) {
+      double s = M[i * n + j];
+      for (size_t k = 0; k < j; ++k) s -= M[i * n + k] * M[j * n + k];
+      M[i * n + j] = s / M[j * n + j];
+    }
+  }
+  for (int c = 0; c < 3; ++c) {
+    double *y = malloc(sizeof(double) * n);
+    for (size_t i = 0; i < n; ++i) {
+      double s = b[3 * i + c];
+      for (size_t k = 0; k < i; ++k) s -= M[i * n + k] * y[k];
+      y[i] = s / M[i * n + i];
+    }
+    for (size_t i = n; i-- > 0;) {
+      double s = y[i];
+      for (size_t k = i + 1; k < n; ++k) s -= M[k * n + i] * x[3 * k + c];
+      x[3 * i + c] = s / M[i * n + i];
+    }
+    free(y);
+  }
+  free(M);
+}
+
+static double rel_diff(const double *a, const double *b, size_t n) {
+  double num = 0, den = 0;
+  for (size_t i = 0; i < n; ++i) num += (a[i] - b[i]) * (a[i] - b[i]), den += b[i] * b[i];
+  return sqrt(num / (den > 0 ? den : 1));
+}
+
+static double *random_rhs(size_t n) {
+  double *b = malloc(sizeof(double) * 3 * n);
+  for (size_t i = 0; i < 3 * n; ++i) b[i] = tu_uniform(-1, 1);
+  return b;
+}
+
+/* CG and PCG, device and reference, reach the dense solution. */
+static void test_cg_matches_direct(void **state) {
+  (void)state;
+  df_csr A = system_matrix(9, 16, DF_LAPLACIAN_COTAN, 0.5); /* 144 unknowns x 3 */
+  size_t n = A.rows;
+  double *b = random_rhs(n), *xd = malloc(sizeof(double) * 3 * n), *x = malloc(sizeof(double) * 3 * n);
+  dense_solve(&A, b, xd);
+  df_spmat *m;
+  assert_int_equal(df_spmat_create(ctx, &A, 0, &m), DF_OK);
+  for (int method = 0; method < 2; ++method) {
+    df_solve_options o = {.method = method ? DF_SOLVE_PCG_JACOBI : DF_SOLVE_CG, .tolerance = 1e-10, .max_iterations = 2000};
+    memset(x, 0, sizeof(double) * 3 * n);
+    df_solve_report rep;
+    assert_int_equal(df_ref_solve(NULL, &A, b, x, &o, &rep), DF_OK);
+    assert_true(rep.true_residual <= 1e-10);
+    assert_true(rel_diff(x, xd, 3 * n) < 1e-8);
+    o.tolerance = 1e-5;
+    memset(x, 0, sizeof(double) * 3 * n);
+    df_status st = df_spmat_solve(m, &A, b, x, &o, &rep);
+    if (st) print_error("%s\n", df_last_error(ctx));
+    assert_int_equal(st, DF_OK);
+    assert_true(rep.converged && rep.true_residual <= 1e-5);
+    assert_true(rep.iterations > 0 && rep.iterations < 2000);
+    assert_true(rel_diff(x, xd, 3 * n) < 1e-3); /* residual 1e-5 and a modest condition number */
+  }
+  df_spmat_destroy(m);
+  free(b), free(x), free(xd);
+  df_csr_free(&A);
+}
+
+/* Larger system: device CG agrees with the reference CG in double. */
+static void test_cg_large(void **state) {
+  (void)state;
+  df_csr A = system_matrix(tu_small() ? 12 : 160, tu_small() ? 24 : 128, DF_LAPLACIAN_COTAN, 0.05);
+  size_t n = A.rows;
+  double *b = random_rhs(n), *xr = calloc(3 * n, sizeof(double)), *x = calloc(3 * n, sizeof(double));
+  df_solve_options o = {.method = DF_SOLVE_PCG_JACOBI, .tolerance = 1e-5, .max_iterations = 5000, .check_every = 5};
+  df_solve_report rr, rd;
+  assert_int_equal(df_ref_solve(NULL, &A, b, xr, &o, &rr), DF_OK);
+  df_spmat *m;
+  assert_int_equal(df_spmat_create(ctx, &A, 0, &m), DF_OK);
+  df_status st = df_spmat_solve(m, &A, b, x, &o, &rd);
+  if (st) print_error("%s\n", df_last_error(ctx));
+  assert_int_equal(st, DF_OK);
+  assert_true(rd.true_residual <= 1e-5);
+  assert_true(rel_diff(x, xr, 3 * n) < 1e-3);
+  /* warm start from the solution: done at the first check */
+  df_solve_report warm;
+  assert_int_equal(df_spmat_solve(m, &A, b, xr, &o, &warm), DF_OK);
+  assert_int_equal(warm.iterations, 0);
+  df_spmat_destroy(m);
+  free(b), free(x), free(xr);
+  df_csr_free(&A);
+}
+
+/* Jacobi on a diagonally dominant system (uniform Laplacian + 7 I). */
+static void test_jacobi(void **state) {
+  (void)state;
+  df_csr A = system_matrix(7, 12, DF_LAPLACIAN_UNIFORM, 7.0);
+  size_t n = A.rows;
+  double *b = random_rhs(n), *xd = malloc(sizeof(double) * 3 * n), *x = calloc(3 * n, sizeof(double));
+  dense_solve(&A, b, xd);
+  df_solve_options o = {.method = DF_SOLVE_JACOBI, .tolerance = 1e-5, .max_iterations = 500};
+  df_solve_report rep;
+  df_spmat *m;
+  assert_int_equal(df_spmat_create(ctx, &A, 0, &m), DF_OK);
+  assert_int_equal(df_spmat_solve(m, &A, b, x, &o, &rep), DF_OK);
+  assert_true(rel_diff(x, xd, 3 * n) < 1e-4);
+  memset(x, 0, sizeof(double) * 3 * n);
+  assert_int_equal(df_ref_solve(NULL, &A, b, x, &o, &rep), DF_OK);
+  assert_true(rel_diff(x, xd, 3 * n) < 1e-4);
+  df_spmat_destroy(m);
+  free(b), free(x), free(xd);
+  df_csr_free(&A);
+}
+
+/* The iteration cap: DF_ERR_NOT_CONVERGED with the true residual, x the last iterate. */
+static void test_not_converged(void **state) {
+  (void)state;
+  df_csr A = system_matrix(9, 16, DF_LAPLACIAN_COTAN, 0.01);
+  size_t n = A.rows;
+  double *b = random_rhs(n), *x = calloc(3 * n, sizeof(double));
+  df_solve_options o = {.method = DF_SOLVE_CG, .tolerance = 1e-9, .max_iterations = 3, .check_every = 1};
+  df_solve_report rep;
+  df_spmat *m;
+  assert_int_equal(df_spmat_create(ctx, &A, 0, &m), DF_OK);
+  assert_int_equal(df_spmat_solve(m, &A, b, x, &o, &rep), DF_ERR_NOT_CONVERGED);
+  assert_int_equal(rep.iterations, 3);
+  assert_false(rep.converged);
+  assert_true(rep.true_residual > 1e-9 && isfinite(rep.true_residual));
+  assert_non_null(strstr(df_last_error(ctx), "after 3 iterations is above the tolerance"));
+  for (size_t i = 0; i < 3 * n; ++i) assert_true(isfinite(x[i]));
+  memset(x, 0, sizeof(double) * 3 * n);
+  assert_int_equal(df_ref_solve(NULL, &A, b, x, &o, &rep), DF_ERR_NOT_CONVERGED);
+  b[5] = NAN;
+  assert_int_equal(df_spmat_solve(m, &A, b, x, &o, &rep), DF_ERR_NON_FINITE);
+  df_spmat_destroy(m);
+  free(b), free(x);
+  df_csr_free(&A);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_cg_matches_direct),
+      cmocka_unit_test(test_cg_large),
+      cmocka_unit_test(test_jacobi),
+      cmocka_unit_test(test_not_converged),
+  };
+  return TU_RUN_GROUP("solve", tests, setup, teardown);
+}

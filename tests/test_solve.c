@@ -8,19 +8,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-static df_context *ctx;
-
-static int setup(void **state) {
-  (void)state;
-  tu_seed_init();
-  ctx = tu_context(DF_BACKEND_OPENCL, 0);
-  return ctx ? 0 : -1;
-}
-static int teardown(void **state) {
-  (void)state;
-  df_context_destroy(ctx);
-  return 0;
-}
+#define ctx tu_cl_ctx
 
 /* A = L (cotan or uniform, of the procedural cylinder) + shift * diag, SPD. */
 static df_csr system_matrix(uint32_t rings, uint32_t segments, df_laplacian_kind kind, double shift) {
@@ -193,5 +181,5 @@ int main(void) {
       cmocka_unit_test(test_jacobi),
       cmocka_unit_test(test_not_converged),
   };
-  return TU_RUN_GROUP("solve", tests, setup, teardown);
+  return TU_RUN_GROUP("solve", tests, tu_setup_cl, tu_teardown_cl);
 }

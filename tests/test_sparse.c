@@ -10,19 +10,7 @@
 /* Documented tolerance: relative L2 error of the float kernels. */
 #define TOL 1e-5
 
-static df_context *ctx;
-
-static int setup(void **state) {
-  (void)state;
-  tu_seed_init();
-  ctx = tu_context(DF_BACKEND_OPENCL, 0);
-  return ctx ? 0 : -1;
-}
-static int teardown(void **state) {
-  (void)state;
-  df_context_destroy(ctx);
-  return 0;
-}
+#define ctx tu_cl_ctx
 
 /* Random rows x cols matrix, 0..2*avg entries per row (some rows empty),
  * columns ascending, values in [-2, 2]. */
@@ -153,5 +141,5 @@ int main(void) {
       cmocka_unit_test(test_laplacian_matrix),
       cmocka_unit_test(test_bad_arguments),
   };
-  return cmocka_run_group_tests_name("sparse", tests, setup, teardown);
+  return cmocka_run_group_tests_name("sparse", tests, tu_setup_cl, tu_teardown_cl);
 }

@@ -6,7 +6,7 @@
 #include <string.h>
 #include <time.h>
 
-static uint64_t state;
+static uint64_t rng_state;
 static int seeded;
 
 void tu_seed_init(void) {
@@ -14,7 +14,7 @@ void tu_seed_init(void) {
   const char *s = getenv("DF_TEST_SEED");
   uint64_t seed = s && *s ? strtoull(s, NULL, 0) : ((uint64_t)time(NULL) ^ ((uint64_t)clock() << 32));
   if (seed == 0) seed = 1;
-  state = seed;
+  rng_state = seed;
   seeded = 1;
   fprintf(stderr, "test seed: DF_TEST_SEED=%llu\n", (unsigned long long)seed);
 }
@@ -22,10 +22,10 @@ void tu_seed_init(void) {
 uint64_t tu_next(void) {
   if (!seeded) tu_seed_init();
   /* xorshift64* */
-  state ^= state >> 12;
-  state ^= state << 25;
-  state ^= state >> 27;
-  return state * 0x2545F4914F6CDD1DULL;
+  rng_state ^= rng_state >> 12;
+  rng_state ^= rng_state << 25;
+  rng_state ^= rng_state >> 27;
+  return rng_state * 0x2545F4914F6CDD1DULL;
 }
 
 double tu_uniform(double lo, double hi) { return lo + (hi - lo) * ((double)(tu_next() >> 11) / 9007199254740992.0); }
@@ -169,4 +169,20 @@ df_context *tu_context(df_backend backend, uint32_t flags) {
   if (st) print_error("df_context_create(%d): %s: %s\n", (int)backend, df_status_string(st), df_last_error(NULL));
   assert_int_equal(st, DF_OK);
   return ctx;
+}
+
+df_context *tu_cl_ctx;
+
+int tu_setup_cl(void **state) {
+  (void)state;
+  tu_seed_init();
+  tu_cl_ctx = tu_context(DF_BACKEND_OPENCL, 0);
+  return tu_cl_ctx ? 0 : -1;
+}
+
+int tu_teardown_cl(void **state) {
+  (void)state;
+  df_context_destroy(tu_cl_ctx);
+  tu_cl_ctx = NULL;
+  return 0;
 }

@@ -56,6 +56,12 @@ double tu_rel_l2(const float *a, const float *b, size_t count);
                                                           : (void)0,                                          \
    cmocka_run_group_tests_name(name, tests, setup, teardown))
 
+/* cmocka group setup / teardown that create and destroy tu_cl_ctx, an
+ * OpenCL context (seeding the randomness first). */
+extern df_context *tu_cl_ctx;
+int tu_setup_cl(void **state);
+int tu_teardown_cl(void **state);
+
 /* A context for the backend, quiet; NULL (test fails) when it cannot be had. */
 df_context *tu_context(df_backend backend, uint32_t flags);
 

@@ -37,6 +37,17 @@ double df_ref_relative_residual(const df_csr *a, const double *b, const double *
   return worst;
 }
 
+/* max over the three interleaved systems of |r_c| / bnorm_c. */
+static double max_relative_norm(const double *r, const double bnorm[3], size_t n) {
+  double rel = 0;
+  for (int c = 0; c < 3; ++c) {
+    double rr = 0;
+    for (size_t i = 0; i < n; ++i) rr += r[3 * i + c] * r[3 * i + c];
+    rel = fmax(rel, sqrt(rr) / bnorm[c]);
+  }
+  return rel;
+}
+
 static double diag_of(const df_csr *a, size_t r) {
   for (uint32_t k = a->row_offsets[r]; k < a->row_offsets[r + 1]; ++k)
     if (a->col_indices[k] == r) return a->values[k];
@@ -71,12 +82,7 @@ df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double
   double rel = 0;
   if (opt.method == DF_SOLVE_JACOBI) {
     for (; it < opt.max_iterations; ++it) {
-      rel = 0;
-      for (int c = 0; c < 3; ++c) {
-        double rr = 0;
-        for (size_t i = 0; i < n; ++i) rr += r[3 * i + c] * r[3 * i + c];
-        rel = fmax(rel, sqrt(rr) / bnorm[c]);
-      }
+      rel = max_relative_norm(r, bnorm, n);
       if (rel <= opt.tolerance) break;
       for (size_t i = 0; i < m; ++i) x[i] += dinv[i / 3] * r[i];
       df_ref_csr_mul(a, 3, x, q);
@@ -89,12 +95,7 @@ df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double
     for (size_t i = 0; i < n; ++i)
       for (int c = 0; c < 3; ++c) rz[c] += r[3 * i + c] * z[3 * i + c];
     for (; it < opt.max_iterations; ++it) {
-      rel = 0;
-      for (int c = 0; c < 3; ++c) {
-        double rr = 0;
-        for (size_t i = 0; i < n; ++i) rr += r[3 * i + c] * r[3 * i + c];
-        rel = fmax(rel, sqrt(rr) / bnorm[c]);
-      }
+      rel = max_relative_norm(r, bnorm, n);
       if (rel <= opt.tolerance) break;
       df_ref_csr_mul(a, 3, p, q);
       for (int c = 0; c < 3; ++c) {

@@ -3,6 +3,10 @@
 # written on failure). Needs BUILD. Closing line: "cli: N passed, N failed".
 set -u
 D="$BUILD/deform"
+# Under ASan, LeakSanitizer's exit-time check can deadlock against PoCL's
+# worker threads (seen: the main thread stopping the world while a PoCL
+# thread symbolises a stack); leaks are checked by the unit tests instead.
+export ASAN_OPTIONS="${ASAN_OPTIONS:-}${ASAN_OPTIONS:+:}detect_leaks=0"
 tmp=$(mktemp -d /tmp/libdeform-cli-XXXXXX)
 trap 'rm -rf "$tmp"' EXIT
 pass=0
@@ -13,8 +17,9 @@ fail=0
 expect() {
   name=$1 want=$2 pattern=$3
   shift 4
-  "$@" > "$tmp/out" 2>&1
+  timeout 300 "$@" > "$tmp/out" 2>&1
   got=$?
+  [ "$got" -eq 124 ] && echo "    (timed out after 300 s)" >> "$tmp/out"
   if [ "$got" -ne "$want" ]; then
     echo "FAIL $name: exit $got, want $want"
     sed 's/^/    /' "$tmp/out" | head -n 20

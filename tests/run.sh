@@ -57,7 +57,8 @@ mkdir -p "$logdir"
 for t in "$BUILD"/tests/test_*; do
   [ -x "$t" ] || continue
   name=$(basename "$t")
-  CMOCKA_MESSAGE_OUTPUT=stdout "$t" > "$logdir/$name.log" 2>&1
+  # a hang (e.g. a sanitizer deadlock at exit) fails the suite instead of stalling CI
+  CMOCKA_MESSAGE_OUTPUT=stdout timeout 900 "$t" > "$logdir/$name.log" 2>&1
   count_cmocka "$logdir/$name.log" "$tag/$name" $?
 done
 
@@ -113,7 +114,7 @@ if command -v oclgrind > /dev/null 2>&1; then
       nodqs=0
     fi
     ASAN_OPTIONS="$ASAN_OPTIONS:detect_leaks=0" DF_TEST_SMALL=1 DF_TEST_NO_DQS=$nodqs DF_TEST_FILTER=$filter CMOCKA_MESSAGE_OUTPUT=stdout \
-      oclgrind --log "$log" --check-api --data-races $extra "$BUILD/tests/$t" > "$logdir/oclgrind-$t-$pass.out" 2>&1
+      timeout 900 oclgrind --log "$log" --check-api --data-races $extra "$BUILD/tests/$t" > "$logdir/oclgrind-$t-$pass.out" 2>&1
     status=$?
     if [ -s "$log" ]; then
       echo "---- Oclgrind ($pass) reported errors for $t:"

@@ -361,6 +361,16 @@ done:
   return rc;
 }
 
+cl_mem dfcl_buffer(dfcl_runtime *rt, cl_mem_flags flags, size_t bytes, const void *host, cl_int *rc) {
+  if (*rc != CL_SUCCESS) return NULL;
+  if (bytes == 0) {
+    bytes = 16;
+    host = NULL;
+  }
+  if (host) flags |= CL_MEM_COPY_HOST_PTR;
+  return clCreateBuffer(rt->context, flags, bytes, (void *)host, rc);
+}
+
 double dfcl_event_ms(cl_event ev) {
   cl_ulong t0 = 0, t1 = 0;
   if (!ev) return -1.0;

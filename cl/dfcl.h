@@ -87,6 +87,13 @@ cl_int dfcl_program(dfcl_runtime *rt, const char *const *source_names, unsigned 
 /* Number of programs built so far and number of cache hits (for tests). */
 void dfcl_program_cache_stats(const dfcl_runtime *rt, unsigned *builds, unsigned *hits);
 
+/* Creates a buffer of `bytes` (copying `host` when non-NULL) and chains
+ * errors: does nothing and returns NULL when *rc is already an error, so a
+ * run of creations can be checked once. A zero-byte request (an empty
+ * array) gets a 16-byte buffer with nothing copied, since OpenCL refuses
+ * size 0. */
+cl_mem dfcl_buffer(dfcl_runtime *rt, cl_mem_flags flags, size_t bytes, const void *host, cl_int *rc);
+
 /* Milliseconds between an event's CL_PROFILING_COMMAND_START and _END, or a
  * negative number when profiling information is unavailable. */
 double dfcl_event_ms(cl_event ev);

@@ -180,28 +180,19 @@ static df_status cl_fail(df_skin *s, cl_int rc, const char *what) {
   return df_fail(s->ctx, DF_ERR_OPENCL, "skin: %s failed: %s (%d)", what, dfcl_error_string(rc), (int)rc);
 }
 
-static cl_mem make_buffer(df_skin *s, cl_mem_flags flags, size_t bytes, void *host, cl_int *rc) {
-  if (*rc != CL_SUCCESS) return NULL;
-  if (bytes == 0) { /* an empty array: a small placeholder, nothing to copy */
-    bytes = 16;
-    host = NULL;
-  }
-  return clCreateBuffer(dfcl_context(s->ctx->cl), flags | (host ? CL_MEM_COPY_HOST_PTR : 0), bytes, host, rc);
-}
-
 static df_status upload(df_skin *s) {
   cl_int rc = CL_SUCCESS;
   const cl_mem_flags ro = CL_MEM_READ_ONLY;
   size_t n = s->n;
-  s->b_pos = make_buffer(s, ro, n * 12, s->pos, &rc);
-  if (s->nrm) s->b_nrm = make_buffer(s, ro, n * 12, s->nrm, &rc);
-  if (s->tan) s->b_tan = make_buffer(s, ro, n * 16, s->tan, &rc);
-  s->b_joints = make_buffer(s, ro, s->slot_count * 2, s->joints, &rc);
-  s->b_weights = make_buffer(s, ro, s->slot_count * 4, s->weights, &rc);
-  if (s->csr) s->b_offsets = make_buffer(s, ro, (n + 1) * 4, s->offsets, &rc);
-  s->b_out_pos = make_buffer(s, CL_MEM_WRITE_ONLY, n * 12, NULL, &rc);
-  if (s->nrm) s->b_out_nrm = make_buffer(s, CL_MEM_WRITE_ONLY, n * 12, NULL, &rc);
-  if (s->tan) s->b_out_tan = make_buffer(s, CL_MEM_WRITE_ONLY, n * 16, NULL, &rc);
+  s->b_pos = dfcl_buffer(s->ctx->cl, ro, n * 12, s->pos, &rc);
+  if (s->nrm) s->b_nrm = dfcl_buffer(s->ctx->cl, ro, n * 12, s->nrm, &rc);
+  if (s->tan) s->b_tan = dfcl_buffer(s->ctx->cl, ro, n * 16, s->tan, &rc);
+  s->b_joints = dfcl_buffer(s->ctx->cl, ro, s->slot_count * 2, s->joints, &rc);
+  s->b_weights = dfcl_buffer(s->ctx->cl, ro, s->slot_count * 4, s->weights, &rc);
+  if (s->csr) s->b_offsets = dfcl_buffer(s->ctx->cl, ro, (n + 1) * 4, s->offsets, &rc);
+  s->b_out_pos = dfcl_buffer(s->ctx->cl, CL_MEM_WRITE_ONLY, n * 12, NULL, &rc);
+  if (s->nrm) s->b_out_nrm = dfcl_buffer(s->ctx->cl, CL_MEM_WRITE_ONLY, n * 12, NULL, &rc);
+  if (s->tan) s->b_out_tan = dfcl_buffer(s->ctx->cl, CL_MEM_WRITE_ONLY, n * 16, NULL, &rc);
   if (rc != CL_SUCCESS) return cl_fail(s, rc, "clCreateBuffer (uploading rest data)");
   return DF_OK;
 }
@@ -372,7 +363,7 @@ static df_status build_pairs(df_skin *s) {
   if (!t) return df_fail(s->ctx, DF_ERR_OUT_OF_MEMORY, "skin: out of memory for %u DQS pairs", count);
   s->table = t;
   cl_int rc = CL_SUCCESS;
-  s->b_pair_slots = make_buffer(s, CL_MEM_READ_ONLY, s->slot_count * 2, s->pair_slots, &rc);
+  s->b_pair_slots = dfcl_buffer(s->ctx->cl, CL_MEM_READ_ONLY, s->slot_count * 2, s->pair_slots, &rc);
   if (rc != CL_SUCCESS) return cl_fail(s, rc, "clCreateBuffer (DQS pair slots)");
   return DF_OK;
 }
@@ -424,7 +415,7 @@ static df_status ensure_buffer(df_skin *s, cl_mem *buf, size_t *cap, size_t byte
   if (*buf && *cap >= bytes) return DF_OK;
   if (*buf) clReleaseMemObject(*buf);
   cl_int rc = CL_SUCCESS;
-  *buf = make_buffer(s, CL_MEM_READ_ONLY, bytes, NULL, &rc);
+  *buf = dfcl_buffer(s->ctx->cl, CL_MEM_READ_ONLY, bytes, NULL, &rc);
   *cap = bytes;
   if (rc != CL_SUCCESS) {
     *buf = NULL;

@@ -10,6 +10,7 @@ struct df_spmat {
   size_t rows, cols, nnz, ell_width;
   cl_mem b_offsets, b_cols, b_vals, b_ell_cols, b_ell_vals;
   cl_mem b_x, b_y; /* rows/cols x float4 scratch */
+  float *staging;  /* max(rows, cols) x float4, host side of the 3-rhs products */
   cl_kernel k_csr1, k_csr3, k_ell3;
   /* solver state (square matrices; created on the first solve) */
   cl_mem s_b, s_r, s_z, s_p, s_q, s_x2, s_dinv, s_partial, s_scal;
@@ -22,6 +23,7 @@ void df_spmat_destroy(df_spmat *m) {
                    m->s_z, m->s_p, m->s_q, m->s_x2, m->s_dinv, m->s_partial, m->s_scal};
   for (size_t i = 0; i < sizeof bufs / sizeof bufs[0]; ++i)
     if (bufs[i]) clReleaseMemObject(bufs[i]);
+  free(m->staging);
   cl_kernel ks[] = {m->k_csr1, m->k_csr3, m->k_ell3, m->k_dot, m->k_init, m->k_alpha,
                     m->k_beta, m->k_xr,   m->k_p,    m->k_pre, m->k_jacobi};
   for (size_t i = 0; i < sizeof ks / sizeof ks[0]; ++i)
@@ -29,11 +31,9 @@ void df_spmat_destroy(df_spmat *m) {
   free(m);
 }
 
-static cl_mem upload(df_spmat *m, size_t bytes, void *host, cl_int *rc) {
-  if (*rc != CL_SUCCESS) return NULL;
-  if (bytes == 0) host = NULL; /* an empty array: a small placeholder, nothing to copy */
-  cl_mem_flags f = host ? CL_MEM_READ_ONLY | CL_MEM_COPY_HOST_PTR : CL_MEM_READ_WRITE;
-  return clCreateBuffer(dfcl_context(m->ctx->cl), f, bytes ? bytes : 16, host, rc);
+/* Read-only copies of host data; read-write device scratch otherwise. */
+static cl_mem upload(df_spmat *m, size_t bytes, const void *host, cl_int *rc) {
+  return dfcl_buffer(m->ctx->cl, host ? CL_MEM_READ_ONLY : CL_MEM_READ_WRITE, bytes, host, rc);
 }
 
 df_status df_spmat_create(df_context *ctx, const df_csr *a, int ell, df_spmat **out) {
@@ -130,12 +130,12 @@ df_status df_spmat_mul(df_spmat *m, df_sparse_layout layout, int nrhs, const flo
   if (m->rows == 0) return DF_OK;
   cl_command_queue q = dfcl_queue(ctx->cl);
   cl_int rc;
-  float *pad = NULL;
+  float *pad = m->staging;
   if (nrhs == 1) {
     rc = clEnqueueWriteBuffer(q, m->b_x, CL_FALSE, 0, sizeof(float) * m->cols, x, 0, NULL, NULL);
   } else {
-    pad = malloc(sizeof(float) * 4 * (m->rows > m->cols ? m->rows : m->cols));
-    if (!pad) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_spmat_mul: out of memory");
+    if (!pad && !(pad = m->staging = malloc(sizeof(float) * 4 * (m->rows > m->cols ? m->rows : m->cols))))
+      return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_spmat_mul: out of memory");
     for (size_t i = 0; i < m->cols; ++i) {
       memcpy(pad + 4 * i, x + 3 * i, 12);
       pad[4 * i + 3] = 0.0f;
@@ -168,7 +168,6 @@ df_status df_spmat_mul(df_spmat *m, df_sparse_layout layout, int nrhs, const flo
     for (size_t i = 0; i < m->rows; ++i) memcpy(y + 3 * i, pad + 4 * i, 12);
   if (rc == CL_SUCCESS && kernel_ms) *kernel_ms = dfcl_event_ms(ev);
   if (ev) clReleaseEvent(ev);
-  free(pad);
   if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_OPENCL, "df_spmat_mul: %s", dfcl_error_string(rc));
   return DF_OK;
 }

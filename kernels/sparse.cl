@@ -16,14 +16,23 @@ __kernel void csr_spmv1(uint rows, __global const uint *restrict row_offsets, __
   y[r] = s;
 }
 
+/* Row r of A times the float4 vector x (three right-hand sides). No
+ * `restrict` here: inlining restrict parameters emits
+ * llvm.experimental.noalias.scope.decl, which Oclgrind 21.10 cannot run. */
+__attribute__((always_inline)) inline float4 csr_row3(uint r, __global const uint *row_offsets,
+                                                      __global const uint *cols, __global const float *vals,
+                                                      __global const float4 *x) {
+  float4 s = (float4)(0.0f);
+  for (uint k = row_offsets[r], e = row_offsets[r + 1]; k < e; ++k) s += vals[k] * x[cols[k]];
+  return s;
+}
+
 __kernel void csr_spmv3(uint rows, __global const uint *restrict row_offsets, __global const uint *restrict cols,
                         __global const float *restrict vals, __global const float4 *restrict x,
                         __global float4 *restrict y) {
   uint r = get_global_id(0);
   if (r >= rows) return;
-  float4 s = (float4)(0.0f);
-  for (uint k = row_offsets[r], e = row_offsets[r + 1]; k < e; ++k) s += vals[k] * x[cols[k]];
-  y[r] = s;
+  y[r] = csr_row3(r, row_offsets, cols, vals, x);
 }
 
 __kernel void ell_spmv3(uint rows, uint width, __global const uint *restrict cols, __global const float *restrict vals,
@@ -126,7 +135,5 @@ __kernel void jacobi_sweep(uint rows, __global const uint *restrict row_offsets,
                            __global float4 *restrict x_new) {
   uint i = get_global_id(0);
   if (i >= rows) return;
-  float4 s = (float4)(0.0f);
-  for (uint k = row_offsets[i], e = row_offsets[i + 1]; k < e; ++k) s += vals[k] * x[cols[k]];
-  x_new[i] = x[i] + dinv[i] * (b[i] - s);
+  x_new[i] = x[i] + dinv[i] * (b[i] - csr_row3(i, row_offsets, cols, vals, x));
 }

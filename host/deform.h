@@ -171,7 +171,10 @@ typedef struct df_skin_output {
  * In check mode the reference runs too; the run fails with
  * DF_ERR_CHECK_MISMATCH when a position differs by more than
  * 1e-4 * max(1, largest |coordinate| of the reference output), or a unit
- * normal / tangent by more than 1e-3; the message names the worst vertex. */
+ * normal / tangent by more than 1e-3; the message names the worst vertex.
+ * LBS normals of vertices whose blended 3x3 is numerically singular
+ * (|det A| < 1e-5 |A|_F^3) are not compared: float cannot resolve the sign
+ * of det A there, and with it which way the normal points. */
 df_status df_skin_run(df_skin *skin, const float *joint_matrices, const df_skin_output *out);
 
 /* Changes the method for later runs (no re-upload). */

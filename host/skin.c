@@ -551,7 +551,7 @@ static df_status check_against_reference(df_skin *s, int variant, const float *m
   for (size_t v = 0; v < s->n; ++v) {
     double e = dist((const float *)((const char *)o->positions.data + ps * v), rp + 3 * v, 3);
     if (!(e <= worst)) worst = e, wv = v; /* NaN counts as worst */
-    if (normals) {
+    if (normals && !(variant == VARIANT_LBS && df_ref_lbs_det_ratio(&d, mats, v) < DF_REF_NORMAL_UNDEFINED)) {
       double en = dist((const float *)((const char *)o->normals.data + nst * v), rn + 3 * v, 3);
       if (!(en <= worst_unit)) worst_unit = en, wu = v, wattr = "normal";
     }

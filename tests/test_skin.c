@@ -1,6 +1,7 @@
 /* Skinning: OpenCL kernels against the reference on random rigs, and the
  * methods' own properties on both backends. */
 #include "test_util.h"
+#include "ref/skin.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -73,6 +74,18 @@ static void compare(size_t n, uint32_t K, df_skin_method method, int scale) {
   outputs a = outputs_poisoned(n), b = outputs_poisoned(n);
   run_one(cl_ctx, &d, mats, &a, normals, tangents);
   run_one(ref_ctx, &d, mats, &b, normals, tangents);
+  if (method == DF_SKIN_LBS) {
+    /* A numerically singular blend leaves the normal's orientation undefined
+     * in float (ref/skin.h): those normals are not compared. */
+    df_ref_skin_data rd = {n, K, NULL, rig.joints, rig.weights, rig.positions, NULL, NULL};
+    size_t skipped = 0;
+    for (size_t v = 0; v < n; ++v)
+      if (df_ref_lbs_det_ratio(&rd, mats, v) < DF_REF_NORMAL_UNDEFINED) {
+        memset(a.n + 3 * v, 0, 12), memset(b.n + 3 * v, 0, 12);
+        ++skipped;
+      }
+    if (skipped) printf("n=%zu K=%u: %zu vertex normal(s) with a singular blend not compared\n", n, K, skipped);
+  }
   double ep = tu_rel_l2(a.p, b.p, 3 * n), en = tu_rel_l2(a.n, b.n, 3 * n), et = tu_rel_l2(a.t, b.t, 4 * n);
   if (!(ep <= TOL_POSITIONS) || !(en <= TOL_UNIT) || !(et <= TOL_UNIT))
     print_error("n=%zu K=%u %s%s: rel L2 positions %.3g normals %.3g tangents %.3g\n", n, K,

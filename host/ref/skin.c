@@ -41,6 +41,19 @@ static void normal_transform(const double a[9], const double n[3], double o[3]) 
     for (int i = 0; i < 3; ++i) o[i] = -o[i];
 }
 
+double df_ref_lbs_det_ratio(const df_ref_skin_data *d, const float *mats, size_t v) {
+  size_t b, e;
+  slots(d, v, &b, &e);
+  double a[9] = {0}, f = 0;
+  for (size_t k = b; k < e; ++k) {
+    const float *mj = mats + 12 * (size_t)d->joints[k];
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) a[3 * i + j] += d->weights[k] * (double)mj[4 * i + j];
+  }
+  for (int i = 0; i < 9; ++i) f += a[i] * a[i];
+  return f > 0 ? fabs(df_det3(a)) / (f * sqrt(f)) : 0.0;
+}
+
 void df_ref_skin_lbs(const df_ref_skin_data *d, const float *mats, const df_ref_skin_out *out) {
   for (size_t v = 0; v < d->vertex_count; ++v) {
     size_t b, e;

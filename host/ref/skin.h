@@ -33,6 +33,14 @@ typedef struct df_ref_skin_out {
  * t' = normalize(A t), w kept. `mats`: joint_count 3x4 row-major. */
 void df_ref_skin_lbs(const df_ref_skin_data *d, const float *mats, const df_ref_skin_out *out);
 
+/* |det A| / |A|_F^3 of vertex v's blended 3x3 (LBS): about 0.19 for a
+ * rotation, 0 for a singular blend. Below DF_REF_NORMAL_UNDEFINED the sign
+ * of det A, and with it the normal's orientation, is not resolved in
+ * float arithmetic, so kernels and the reference may legitimately disagree
+ * there; check mode and the tests do not compare such normals. */
+#define DF_REF_NORMAL_UNDEFINED 1e-5
+double df_ref_lbs_det_ratio(const df_ref_skin_data *d, const float *mats, size_t v);
+
 /* Kavan et al. 2008 DQS. When any joint's linear part is not a rotation
  * (|A^T A - I| > 1e-5) the two-phase method is used: M_j = [R_j|t_j] S_j by
  * polar decomposition, x_s = (sum w_j S_j) x, then DQS of the [R_j|t_j].

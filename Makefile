@@ -27,7 +27,7 @@ LIBS := -lOpenMeshCore -lstdc++ -lOpenCL -lm
 # -Wmaybe-uninitialized inside std::vector, so that one warning is off there.
 CXXFLAGS_ALL := -std=c++17 -Wall -Wextra -Wno-maybe-uninitialized -fPIC $(OPT) $(CXXFLAGS)
 
-LIB_SRC := cl/dfcl.c host/context.c host/skin.c host/mesh.c host/meshfile.c host/topology.c host/laplacian.c host/sparse.c host/procedural.c \
+LIB_SRC := cl/dfcl.c host/context.c host/fileutil.c host/skin.c host/mesh.c host/meshfile.c host/topology.c host/laplacian.c host/sparse.c host/procedural.c \
            host/ref/xform.c host/ref/skin.c host/ref/sparse.c
 LIB_CXX := host/io/openmesh_io.cpp
 KERNELS := $(sort $(wildcard kernels/*.clh)) $(sort $(wildcard kernels/*.cl))

@@ -26,33 +26,6 @@ static int known_extension(const char *ext) {
   return !strcasecmp(ext, "obj") || !strcasecmp(ext, "off") || !strcasecmp(ext, "ply") || !strcasecmp(ext, "stl");
 }
 
-/* Whole file in memory, NUL-terminated. */
-static df_status slurp(df_context *ctx, const char *path, char **data, size_t *size) {
-  FILE *f = fopen(path, "rb");
-  if (!f) return df_fail(ctx, DF_ERR_IO, "%s: cannot open: %s", path, strerror(errno));
-  long len = -1;
-  if (fseek(f, 0, SEEK_END) == 0) len = ftell(f);
-  if (len < 0 || fseek(f, 0, SEEK_SET) != 0) {
-    fclose(f);
-    return df_fail(ctx, DF_ERR_IO, "%s: cannot determine the file size", path);
-  }
-  char *buf = malloc((size_t)len + 1);
-  if (!buf) {
-    fclose(f);
-    return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "%s: out of memory for %ld bytes", path, len);
-  }
-  size_t got = fread(buf, 1, (size_t)len, f);
-  fclose(f);
-  if (got != (size_t)len) {
-    free(buf);
-    return df_fail(ctx, DF_ERR_IO, "%s: read %zu of %ld bytes", path, got, len);
-  }
-  buf[len] = '\0';
-  *data = buf;
-  *size = (size_t)len;
-  return DF_OK;
-}
-
 /* Next line [*p, end of line); advances *p past it. */
 static const char *next_line(const char **p, const char *end, size_t *len) {
   if (*p >= end) return NULL;
@@ -470,7 +443,7 @@ static df_status scan_stl(df_context *ctx, const char *path, const char *data, s
 static df_status scan(df_context *ctx, const char *path, const char *ext) {
   char *data = NULL;
   size_t size = 0;
-  df_status st = slurp(ctx, path, &data, &size);
+  df_status st = df_read_file(ctx, path, &data, &size);
   if (st) return st;
   if (size == 0) st = df_fail(ctx, DF_ERR_IO, "%s: the file is empty", path);
   else if (!strcasecmp(ext, "obj")) st = scan_obj(ctx, path, data, size);
@@ -551,14 +524,8 @@ df_status df_mesh_write(df_context *ctx, const char *path, const df_mesh *mesh, 
                          mesh->face_indices[k]);
     }
   }
-  /* Temporary file in the same folder with the same extension (OpenMesh
-   * picks the format from it), renamed into place. */
   char tmp[4096];
-  const char *slash = strrchr(path, '/');
-  int dir_len = slash ? (int)(slash - path + 1) : 0;
-  if (snprintf(tmp, sizeof tmp, "%.*s.%s.tmp%ld.%s", dir_len, path, slash ? slash + 1 : path, (long)getpid(), ext) >=
-      (int)sizeof tmp)
-    return df_fail(ctx, DF_ERR_IO, "%s: path too long", path);
+  if (df_temp_path(path, tmp, sizeof tmp)) return df_fail(ctx, DF_ERR_IO, "%s: path too long", path);
   dfio_mesh m = {mesh->vertex_count, mesh->face_count, mesh->positions, mesh->normals, mesh->face_offsets,
                  mesh->face_indices};
   char err[DF_ERROR_CAPACITY - 16];
@@ -566,10 +533,5 @@ df_status df_mesh_write(df_context *ctx, const char *path, const df_mesh *mesh, 
     remove(tmp);
     return df_fail(ctx, DF_ERR_IO, "%s: %s; nothing written", path, err);
   }
-  if (rename(tmp, path) != 0) {
-    int e = errno;
-    remove(tmp);
-    return df_fail(ctx, DF_ERR_IO, "%s: cannot rename the temporary file into place: %s", path, strerror(e));
-  }
-  return DF_OK;
+  return df_commit_temp(ctx, tmp, path);
 }

@@ -180,6 +180,17 @@ df_status df_skin_run(df_skin *skin, const float *joint_matrices, const df_skin_
 /* Changes the method for later runs (no re-upload). */
 df_status df_skin_set_method(df_skin *skin, df_skin_method method);
 
+/* New rest attributes for later runs (e.g. after morph targets moved the
+ * rest shape): the same vertex count and the same attributes as at create
+ * (normals / tangents exactly when the skin has them), checked like
+ * create (views, finite values). Copies and re-uploads them; the
+ * influences stay. */
+typedef struct df_skin_rest {
+  df_view positions, normals, tangents;
+} df_skin_rest;
+
+df_status df_skin_set_rest(df_skin *skin, const df_skin_rest *rest);
+
 typedef struct df_skin_info {
   size_t vertex_count;
   uint32_t influences;

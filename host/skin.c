@@ -292,6 +292,44 @@ df_status df_skin_set_method(df_skin *s, df_skin_method method) {
   return DF_OK;
 }
 
+df_status df_skin_set_rest(df_skin *s, const df_skin_rest *r) {
+  if (!s) return DF_ERR_INVALID_ARGUMENT;
+  if (!r) return df_fail(s->ctx, DF_ERR_INVALID_ARGUMENT, "df_skin_set_rest: rest is NULL");
+  if (!r->normals.data != !s->nrm || !r->tangents.data != !s->tan)
+    return df_fail(s->ctx, DF_ERR_INVALID_ARGUMENT, "df_skin_set_rest: rest.%s must be given exactly when the skin has it",
+                   !r->normals.data != !s->nrm ? "normals" : "tangents");
+  size_t n = s->n, ps, ns = 0, ts = 0;
+  df_status st;
+  if ((st = df_check_view(s->ctx, "rest.positions", r->positions.data, r->positions.size, r->positions.stride, n, 12, &ps)))
+    return st;
+  if (s->nrm &&
+      (st = df_check_view(s->ctx, "rest.normals", r->normals.data, r->normals.size, r->normals.stride, n, 12, &ns)))
+    return st;
+  if (s->tan &&
+      (st = df_check_view(s->ctx, "rest.tangents", r->tangents.data, r->tangents.size, r->tangents.stride, n, 16, &ts)))
+    return st;
+  float *pos = NULL, *nrm = NULL, *tan = NULL;
+  if ((st = pack_floats(s->ctx, "rest.positions", &r->positions, ps, n, 3, &pos)) ||
+      (s->nrm && (st = pack_floats(s->ctx, "rest.normals", &r->normals, ns, n, 3, &nrm))) ||
+      (s->tan && (st = pack_floats(s->ctx, "rest.tangents", &r->tangents, ts, n, 4, &tan)))) {
+    free(pos);
+    free(nrm);
+    return st;
+  }
+  free(s->pos), s->pos = pos;
+  if (nrm) free(s->nrm), s->nrm = nrm;
+  if (tan) free(s->tan), s->tan = tan;
+  if (s->ctx->backend == DF_BACKEND_OPENCL && n > 0) {
+    cl_command_queue q = dfcl_queue(s->ctx->cl);
+    cl_int rc = clEnqueueWriteBuffer(q, s->b_pos, CL_FALSE, 0, n * 12, s->pos, 0, NULL, NULL);
+    if (rc == CL_SUCCESS && s->nrm) rc = clEnqueueWriteBuffer(q, s->b_nrm, CL_FALSE, 0, n * 12, s->nrm, 0, NULL, NULL);
+    if (rc == CL_SUCCESS && s->tan) rc = clEnqueueWriteBuffer(q, s->b_tan, CL_FALSE, 0, n * 16, s->tan, 0, NULL, NULL);
+    if (rc == CL_SUCCESS) rc = clFinish(q);
+    if (rc != CL_SUCCESS) return cl_fail(s, rc, "clEnqueueWriteBuffer (rest data)");
+  }
+  return DF_OK;
+}
+
 df_status df_skin_get_info(const df_skin *s, df_skin_info *info) {
   if (!s || !info) return DF_ERR_INVALID_ARGUMENT;
   *info = s->info;

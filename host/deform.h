@@ -332,6 +332,151 @@ typedef enum df_mass_kind {
  * that sum to the surface area. */
 df_status df_mass_matrix(df_context *ctx, const df_mesh *mesh, df_mass_kind kind, double *mass);
 
+/* ------------------------------------------------------------------- glTF */
+
+/* A glTF 2.0 asset loaded for posing (docs/gltf.md has the conventions).
+ * Loading parses the file with tinygltf and then checks everything posing
+ * reads: every index, every accessor against its bufferView and every
+ * bufferView against its buffer (overflow-safe), component types, sparse
+ * indices, finite values, the node hierarchy (no cycles, one parent),
+ * skins, morph targets and animation samplers. A problem fails the load
+ * with a message naming the element and the offending numbers, e.g.
+ * "accessor 12: byteOffset + stride*(count-1) + 12 = 4100 exceeds
+ * bufferView 3 length 4096". Things that are legal but lossy are kept as
+ * warnings (df_gltf_warning).
+ *
+ * The instance keeps a current pose: node transforms and morph weights,
+ * the file's rest values at load, replaced by df_gltf_animate. df_gltf_pose
+ * then morphs, skins and places every draw in world space. Not thread-safe
+ * per instance; separate instances are independent. */
+typedef struct df_gltf df_gltf;
+
+/* Loads a .gltf (embedded or external buffers) or .glb file. Failures:
+ * DF_ERR_IO (missing file, invalid JSON, truncated or garbled .glb, missing
+ * external buffer), DF_ERR_INVALID_ARGUMENT (a bad index or count),
+ * DF_ERR_BUFFER_TOO_SMALL (a range past its bufferView / buffer),
+ * DF_ERR_SIZE_OVERFLOW, DF_ERR_NON_FINITE, DF_ERR_JOINT_INDEX,
+ * DF_ERR_UNSUPPORTED (an extension marked required that libdeform does not
+ * implement, e.g. Draco or meshopt compression). */
+df_status df_gltf_read(df_context *ctx, const char *path, df_gltf **out);
+
+/* The same from memory: JSON or .glb (by the "glTF" magic). External URIs
+ * resolve against base_dir; with base_dir NULL no file is ever opened. */
+df_status df_gltf_read_memory(df_context *ctx, const void *data, size_t size, const char *base_dir,
+                              df_gltf **out);
+void df_gltf_destroy(df_gltf *gltf);
+
+typedef struct df_gltf_info {
+  int32_t scene;             /* the scene used: `scene`, else 0; -1 when the file has none (all root nodes) */
+  uint32_t node_count, mesh_count, skin_count, animation_count, material_count, scene_count;
+  size_t draw_count;         /* (node, primitive) pairs drawn by the scene */
+  size_t vertex_count;       /* summed over draws */
+  size_t triangle_count;     /* summed over draws (strips and fans as triangles) */
+  size_t warning_count;
+} df_gltf_info;
+
+df_status df_gltf_get_info(const df_gltf *gltf, df_gltf_info *info);
+
+/* Warning i (< warning_count), e.g. "mesh 0 primitive 1: mode LINES: vertices posed, no faces". */
+const char *df_gltf_warning(const df_gltf *gltf, size_t i);
+
+/* One draw: a primitive instanced by a node of the scene. positions /
+ * normals point at the result of the last df_gltf_pose (world space; NULL
+ * before the first pose; normals NULL when the primitive has none) and stay
+ * valid until the next pose or destroy. */
+typedef struct df_gltf_draw {
+  uint32_t node, mesh, primitive;
+  int32_t skin;              /* -1: not skinned */
+  const char *node_name, *mesh_name;
+  size_t vertex_count, triangle_count;
+  uint32_t influences;       /* 4 per JOINTS_n / WEIGHTS_n set; 0 unskinned */
+  uint32_t joint_count;      /* of the skin */
+  uint32_t morph_targets;
+  const float *positions;    /* vertex_count x 3 */
+  const float *normals;      /* vertex_count x 3 or NULL */
+  const uint32_t *triangles; /* triangle_count x 3 */
+} df_gltf_draw;
+
+df_status df_gltf_get_draw(const df_gltf *gltf, size_t draw, df_gltf_draw *out);
+
+/* Name of morph target `target` of `mesh` from the mesh's extras.targetNames
+ * ("" when the file names none). */
+const char *df_gltf_target_name(const df_gltf *gltf, uint32_t mesh, uint32_t target);
+
+typedef struct df_gltf_animation_info {
+  const char *name;   /* "" when unnamed */
+  double start, end;  /* seconds: smallest and largest key time of its samplers */
+  uint32_t channels, samplers;
+} df_gltf_animation_info;
+
+df_status df_gltf_get_animation(const df_gltf *gltf, uint32_t animation, df_gltf_animation_info *out);
+
+/* Finds an animation by name, or by index when `key` is a decimal number.
+ * DF_ERR_INVALID_ARGUMENT (message lists the names) when none matches. */
+df_status df_gltf_find_animation(const df_gltf *gltf, const char *key, uint32_t *animation);
+
+/* Puts the pose back to the file's node TRS / matrices and morph weights
+ * (node weights, else mesh weights, else 0). */
+df_status df_gltf_reset_pose(df_gltf *gltf);
+
+/* Resets the pose, then applies every channel of `animation` sampled at
+ * `time` seconds (clamped to each sampler's key range; STEP, LINEAR with
+ * shortest-path slerp for rotations, CUBICSPLINE with rotations
+ * normalised). */
+df_status df_gltf_animate(df_gltf *gltf, uint32_t animation, double time);
+
+/* Sets a node's local transform (overrides TRS or matrix) / a node's morph
+ * weights (count must equal its mesh's target count). */
+df_status df_gltf_set_node_trs(df_gltf *gltf, uint32_t node, const float t[3], const float r[4], const float s[3]);
+df_status df_gltf_set_node_weights(df_gltf *gltf, uint32_t node, const float *weights, uint32_t count);
+
+/* The current pose's local and global (world) transforms of a node, 3x4
+ * row-major; either pointer may be NULL. */
+df_status df_gltf_node_transform(const df_gltf *gltf, uint32_t node, float local[12], float global[12]);
+
+/* Morph weights of the current pose for `node` (count = its mesh's
+ * targets; *count 0 when it has none). Points into the instance. */
+df_status df_gltf_node_weights(const df_gltf *gltf, uint32_t node, const float **weights, uint32_t *count);
+
+/* Poses every draw: morph targets (POSITION / NORMAL / TANGENT deltas,
+ * morphed normals renormalised), then skinning with `method` on the
+ * context's backend with joint matrices global(joint) * inverseBind (the
+ * world-space form of the spec's inverse(global(mesh node)) * global(joint)
+ * * inverseBind; the skinned node's own transform is ignored), or, unskinned,
+ * the node's global transform. Results: df_gltf_get_draw. */
+df_status df_gltf_pose(df_gltf *gltf, df_skin_method method);
+
+/* The last pose as one triangle mesh (all draws concatenated, world
+ * space; normals when every draw has them). Free with df_mesh_free. */
+df_status df_gltf_posed_mesh(const df_gltf *gltf, df_mesh *out);
+
+/* Collects posed frames and writes them as one glTF. */
+typedef struct df_gltf_writer df_gltf_writer;
+
+df_status df_gltf_writer_create(df_context *ctx, df_gltf_writer **out);
+void df_gltf_writer_destroy(df_gltf_writer *w);
+
+/* Copies the last pose of `gltf` (every draw) as a frame shown at `time`. */
+df_status df_gltf_writer_add_frame(df_gltf_writer *w, const df_gltf *gltf, double time);
+
+/* Writes .gltf (JSON, buffers as base64 data URIs) or .glb (by extension)
+ * through a temporary file renamed into place. Positions, normals and
+ * indices are written, one node per draw; materials, textures and UVs are
+ * not (dropped). With one frame the file is that static pose; with several
+ * each frame is its own set of nodes, shown during its time by a STEP scale
+ * animation (scale 1 in its frame, 0 otherwise), so a viewer plays the
+ * sequence. */
+df_status df_gltf_writer_write(df_gltf_writer *w, const char *path);
+
+/* Pure animation sampling, as df_gltf_animate uses it. `times`: key_count
+ * increasing key times; `values`: key_count x comps floats (x 3 for
+ * CUBICSPLINE: in-tangent, value, out-tangent per key); `rotation` selects
+ * quaternion slerp (comps must be 4). interpolation: 0 LINEAR, 1 STEP,
+ * 2 CUBICSPLINE. Writes comps floats to out. */
+typedef enum df_interpolation { DF_INTERP_LINEAR = 0, DF_INTERP_STEP, DF_INTERP_CUBICSPLINE } df_interpolation;
+df_status df_anim_sample(df_interpolation interpolation, const float *times, size_t key_count, const float *values,
+                         uint32_t comps, int rotation, double time, float *out);
+
 /* -------------------------------------------------------- procedural rigs */
 
 /* A cylinder along +y with `rings` x `segments` vertices (rings >= 2,
@@ -355,6 +500,32 @@ typedef struct df_cylinder {
 df_status df_cylinder_create(uint32_t rings, uint32_t segments, float radius, float height, uint32_t bones,
                              float blend, df_cylinder *out);
 void df_cylinder_free(df_cylinder *cyl);
+
+/* The cylinder as an animated, skinned, morphing glTF asset (node 0 draws
+ * it, nodes 1..bones are the joint chain), written through tinygltf with
+ * interleaved positions + normals (byteStride 24), UNSIGNED_BYTE joints,
+ * a sparse morph target "bulge" (extras.targetNames) and one animation
+ * "bend": LINEAR rotations about z, a STEP root translation, a LINEAR morph
+ * weight, `keys` keys over `duration` seconds. The mesh node has a
+ * translation of its own, which skinning must ignore. */
+typedef struct df_cylinder_gltf_options {
+  uint32_t keys;   /* >= 2 */
+  float duration;  /* seconds, > 0 */
+  float bend;      /* peak bend of bone 1 in radians (bone b bends bend / b) */
+  int morph;       /* add the bulge target */
+} df_cylinder_gltf_options;
+
+df_status df_cylinder_write_gltf(df_context *ctx, const df_cylinder *cyl, const df_cylinder_gltf_options *options,
+                                 const char *path);
+
+/* The generator's own pose at time t, computed from its key values (not
+ * from the file): bones x 12 joint matrices (rest to world) and the bulge
+ * weight (may be NULL). */
+df_status df_cylinder_gltf_pose(const df_cylinder *cyl, const df_cylinder_gltf_options *options, double t,
+                                float *joint_matrices, float *morph_weight);
+
+/* The bulge target's position deltas (vertex_count x 3). */
+void df_cylinder_bulge(const df_cylinder *cyl, float *deltas);
 
 /* 3x4 row-major rotation by `angle` radians about the axis through `origin`
  * with direction `axis` (normalised inside). */

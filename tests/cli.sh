@@ -94,6 +94,56 @@ expect info-bad-index 1 "oob.obj:5: face corner 2 refers to vertex 9" -- "$D" in
 expect info-missing 1 "cannot open" -- "$D" info "$tmp/missing.ply"
 expect info-unknown-ext 1 "unknown mesh extension" -- "$D" info "$tmp/demo"
 
+# glTF: the demo's rig (skinned, morphing, animated), info, skin, bad files
+rig="$tmp/demo/demo_rig.glb"
+check demo-rig-written -- test -s "$rig"
+expect info-gltf 0 "skin 0 \(2 joints, 4 influences per vertex\), 1 morph targets" -- "$D" info "$rig"
+expect info-gltf-targets 0 "targets: bulge" -- "$D" info "$rig"
+expect info-gltf-anim 0 "0 'bend': 0\.000 \.\. 2\.000 s" -- "$D" info "$rig"
+expect skin-help 0 "usage: deform skin" -- "$D" skin --help
+expect skin-no-file 2 "usage: deform skin" -- "$D" skin
+expect skin-summary 0 "animation +0 'bend'" -- "$D" skin "$rig" --time 0.5
+expect skin-one-obj 0 "wrote +$tmp/one.obj" -- "$D" skin "$rig" --time 0.5 --out "$tmp/one.obj"
+check skin-obj-content -- test "$(grep -c '^v ' "$tmp/one.obj")" -eq 3120 -a "$(grep -c '^f ' "$tmp/one.obj")" -eq 6144
+expect skin-pattern 0 "frames +2\.\.5 at 10 fps" -- "$D" skin "$rig" --frames 2:5 --fps 10 --method dqs --out "$tmp/f_%04d.ply"
+check skin-pattern-files -- test -s "$tmp/f_0002.ply" -a -s "$tmp/f_0005.ply" -a ! -e "$tmp/f_0006.ply" -a ! -e "$tmp/f_0001.ply"
+expect skin-one-gltf 0 "one file, frames as an animation" -- "$D" skin "$rig" --frames 0:4 --out "$tmp/all.glb"
+expect skin-one-gltf-info 0 "draws +5 " -- "$D" info "$tmp/all.glb"
+expect skin-static-gltf 0 "wrote" -- "$D" skin "$rig" --anim bend --time 1 --out "$tmp/static.gltf"
+expect skin-static-gltf-info 0 "draws +1 \(3120 vertices, 6144 triangles\)" -- "$D" info "$tmp/static.gltf"
+expect skin-check 0 "LBS" -- "$D" skin "$rig" --time 0.7 --check --backend opencl
+expect skin-frames-to-obj 2 "use a %04d pattern" -- "$D" skin "$rig" --frames 0:3 --out "$tmp/x.obj"
+expect skin-time-and-frames 2 "exclude each other" -- "$D" skin "$rig" --frames 0:3 --time 1
+expect skin-bad-frames 2 "--frames '3:1'" -- "$D" skin "$rig" --frames 3:1
+expect skin-bad-method 2 "--method 'fancy'" -- "$D" skin "$rig" --method fancy
+expect skin-bad-anim 1 "no animation 'walk' \(the file has 1: 0 'bend'\)" -- "$D" skin "$rig" --anim walk
+expect skin-no-device 3 "DF_ERR_NO_DEVICE" -- env OCL_ICD_VENDORS="$noicd" "$D" skin "$rig" --backend opencl
+expect skin-not-gltf 1 "skin" -- "$D" skin "$tmp/one.obj"
+check skin-quiet-silent -- test -z "$("$D" skin "$rig" --frames 0:2 --quiet --out "$tmp/q_%04d.obj" 2>&1)"
+# bad files: a non-zero exit, a message naming the element, no output file
+z48=AAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAA
+tri() { # tri ACCESSOR_COUNT VIEW_LENGTH EXTRA_JSON
+  printf '{"asset":{"version":"2.0"}%s,"meshes":[{"primitives":[{"attributes":{"POSITION":0}}]}],"nodes":[{"mesh":0}],' "$3"
+  printf '"accessors":[{"bufferView":0,"componentType":5126,"count":%s,"type":"VEC3"}],' "$1"
+  printf '"bufferViews":[{"buffer":0,"byteLength":%s}],"buffers":[{"byteLength":36,"uri":"data:application/octet-stream;base64,%s"}]}\n' "$2" "$z48"
+}
+tri 3 36 "" > "$tmp/ok.gltf"
+tri 4 36 "" > "$tmp/acc.gltf"
+tri 3 40 "" > "$tmp/view.gltf"
+tri 3 36 ',"extensionsRequired":["EXT_meshopt_compression"],"extensionsUsed":["EXT_meshopt_compression"]' > "$tmp/ext.gltf"
+tri 3 36 "" | sed 's/"asset"/"asset" "asset"/' > "$tmp/json.gltf"
+tri 3 36 "" | sed 's/"uri":"[^"]*"/"uri":"nope.bin"/' > "$tmp/extbuf.gltf"
+head -c 100 "$rig" > "$tmp/trunc.glb"
+expect gltf-ok 0 "draws +1 \(3 vertices, 1 triangles\)" -- "$D" info "$tmp/ok.gltf"
+expect gltf-accessor-range 1 "accessor 0: byteOffset \+ stride\*\(count-1\) \+ 12 = 48 exceeds bufferView 0 length 36" -- "$D" skin "$tmp/acc.gltf" --out "$tmp/bad1.obj"
+expect gltf-view-range 1 "bufferView 0: byteOffset \+ byteLength = 40 exceeds buffer 0 length 36" -- "$D" skin "$tmp/view.gltf" --out "$tmp/bad2.obj"
+expect gltf-required-ext 1 "extension 'EXT_meshopt_compression' is required" -- "$D" skin "$tmp/ext.gltf" --out "$tmp/bad3.obj"
+expect gltf-invalid-json 1 "parse error" -- "$D" skin "$tmp/json.gltf" --out "$tmp/bad4.obj"
+expect gltf-missing-buffer 1 "nope.bin" -- "$D" skin "$tmp/extbuf.gltf" --out "$tmp/bad5.obj"
+expect gltf-truncated-glb 1 "trunc.glb" -- "$D" skin "$tmp/trunc.glb" --out "$tmp/bad6.glb"
+check gltf-bad-no-output -- test ! -e "$tmp/bad1.obj" -a ! -e "$tmp/bad2.obj" -a ! -e "$tmp/bad3.obj" -a ! -e "$tmp/bad4.obj" -a ! -e "$tmp/bad5.obj" -a ! -e "$tmp/bad6.glb"
+check gltf-no-temp-files -- test -z "$(ls -a "$tmp" | grep '\.tmp')"
+
 # The benchmark still runs (tiny sizes; its numbers are not checked).
 expect bench-smoke 0 "lbs +opencl +1000 +4" -- "$BUILD/perf/bench_skin" --sizes 1000 --influences 4 --reps 2 --csv "$tmp/bench.csv"
 check bench-csv -- test "$(head -n 1 "$tmp/bench.csv" | cut -d, -f1-4)" = "method,backend,vertices,influences"

@@ -181,7 +181,19 @@ int cli_demo(int argc, char **argv) {
          100.0 * radius_mean[0] / cyl.radius, radius_min[0]);
   printf("    DQS mean %.4f (%.1f%% of rest), min %.4f\n", radius_mean[1], 100.0 * radius_mean[1] / cyl.radius,
          radius_min[1]);
-  if (write) printf("  wrote %s/demo_{lbs,dqs}_0000..%04d.obj\n", outdir, frames - 1);
+  if (write) {
+    /* The same rig as an animated, skinned, morphing glTF for viewers and `deform skin`. */
+    char path[4096];
+    snprintf(path, sizeof path, "%s/demo_rig.glb", outdir);
+    df_cylinder_gltf_options go = {25, 2.0f, 1.0f, 1};
+    if ((st = df_cylinder_write_gltf(ctx, &cyl, &go, path))) {
+      fprintf(stderr, "deform demo: %s: %s\n", df_status_string(st), df_last_error(ctx));
+      rc = cli_exit_code(st);
+      goto done;
+    }
+    printf("  wrote %s/demo_{lbs,dqs}_0000..%04d.obj and %s (try: deform skin %s --time 0.5)\n", outdir, frames - 1,
+           path, path);
+  }
 done:
   free(pos);
   free(nrm);

@@ -3,13 +3,18 @@
 
 #include <stdio.h>
 #include <string.h>
+#include <strings.h>
 
 static void info_usage(FILE *f) {
   fprintf(f, "usage: deform info [--weld] MESH.{obj,off,ply,stl}\n"
+             "       deform info FILE.{gltf,glb}\n"
              "Prints vertices, faces (triangles / polygons), whether normals are present, edges, and\n"
              "a topology report: boundary edges, non-manifold edges and vertices, isolated vertices\n"
              "and degenerate faces, each with its first index. --weld merges bit-identical\n"
-             "positions first (STL stores every triangle's corners separately).\n");
+             "positions first (STL stores every triangle's corners separately).\n"
+             "For glTF: scene, nodes, each drawn mesh primitive (vertices, triangles, skin, joints,\n"
+             "influences per vertex, morph targets and their names), animations with their time\n"
+             "ranges, and the loader's warnings.\n");
 }
 
 int cli_info(int argc, char **argv) {
@@ -35,6 +40,8 @@ int cli_info(int argc, char **argv) {
     info_usage(stderr);
     return 2;
   }
+  const char *dot = strrchr(path, '.');
+  if (dot && (!strcasecmp(dot, ".gltf") || !strcasecmp(dot, ".glb"))) return cli_info_gltf(path);
   df_mesh m;
   df_mesh_read_stats stats;
   df_status st = df_mesh_read(NULL, path, flags, &m, &stats);
@@ -83,5 +90,53 @@ int cli_info(int argc, char **argv) {
   if (warnings) printf("  warning: %d kind(s) of defect above; solvers may refuse or mis-handle them\n", warnings);
   df_topology_free(&t);
   df_mesh_free(&m);
+  return 0;
+}
+
+int cli_info_gltf(const char *path) {
+  df_context_options o = {DF_BACKEND_REFERENCE, NULL, DF_CONTEXT_QUIET};
+  df_context *ctx;
+  df_status st = df_context_create(&o, &ctx);
+  if (st) {
+    fprintf(stderr, "deform info: %s: %s\n", df_status_string(st), df_last_error(NULL));
+    return cli_exit_code(st);
+  }
+  df_gltf *g;
+  if ((st = df_gltf_read(ctx, path, &g))) {
+    fprintf(stderr, "deform info: %s: %s\n", df_status_string(st), df_last_error(ctx));
+    df_context_destroy(ctx);
+    return cli_exit_code(st);
+  }
+  df_gltf_info in;
+  df_gltf_get_info(g, &in);
+  printf("%s\n", path);
+  printf("  scene        %d of %u; %u nodes, %u meshes, %u skins, %u materials\n", in.scene, in.scene_count,
+         in.node_count, in.mesh_count, in.skin_count, in.material_count);
+  printf("  draws        %zu (%zu vertices, %zu triangles)\n", in.draw_count, in.vertex_count, in.triangle_count);
+  for (size_t k = 0; k < in.draw_count; ++k) {
+    df_gltf_draw d;
+    df_gltf_get_draw(g, k, &d);
+    printf("    node %u '%s' mesh %u '%s' primitive %u: %zu vertices, %zu triangles", d.node, d.node_name, d.mesh,
+           d.mesh_name, d.primitive, d.vertex_count, d.triangle_count);
+    if (d.skin >= 0) printf(", skin %d (%u joints, %u influences per vertex)", d.skin, d.joint_count, d.influences);
+    if (d.morph_targets) printf(", %u morph targets", d.morph_targets);
+    printf("\n");
+    if (d.morph_targets && d.primitive == 0 && *df_gltf_target_name(g, d.mesh, 0)) {
+      printf("      targets:");
+      for (uint32_t t = 0; t < d.morph_targets; ++t) printf(" %s", df_gltf_target_name(g, d.mesh, t));
+      printf("\n");
+    }
+  }
+  printf("  animations   %u\n", in.animation_count);
+  for (uint32_t a = 0; a < in.animation_count; ++a) {
+    df_gltf_animation_info ai;
+    df_gltf_get_animation(g, a, &ai);
+    printf("    %u '%s': %.3f .. %.3f s (%.3f s), %u channels\n", a, ai.name, ai.start, ai.end, ai.end - ai.start,
+           ai.channels);
+  }
+  printf("  warnings     %zu\n", in.warning_count);
+  for (size_t k = 0; k < in.warning_count; ++k) printf("    %s\n", df_gltf_warning(g, k));
+  df_gltf_destroy(g);
+  df_context_destroy(ctx);
   return 0;
 }

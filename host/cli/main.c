@@ -54,7 +54,9 @@ static void usage(FILE *f) {
           "  demo      skin a procedural cylinder rig with LBS and DQS, check against the reference,\n"
           "            write OBJ frames and print a report\n"
           "  devices   list OpenCL platforms and devices and say which one would be chosen\n"
-          "  info      what a mesh file (OBJ, OFF, PLY, STL) holds, with a topology report\n"
+          "  info      what a mesh (OBJ, OFF, PLY, STL) or glTF file holds: topology report, or\n"
+          "            meshes, skins, morph targets, animations and validation warnings\n"
+          "  skin      pose a glTF asset (morph targets, LBS / DQS skinning) at a time or frames\n"
           "  version   print the library version\n"
           "\n"
           "common options: --backend auto|opencl|reference, --device P:D|NAME, --check, --quiet\n"
@@ -79,6 +81,7 @@ int main(int argc, char **argv) {
   if (strcmp(cmd, "demo") == 0) return cli_demo(argc - 1, argv + 1);
   if (strcmp(cmd, "devices") == 0) return cli_devices(argc - 1, argv + 1);
   if (strcmp(cmd, "info") == 0) return cli_info(argc - 1, argv + 1);
+  if (strcmp(cmd, "skin") == 0) return cli_skin(argc - 1, argv + 1);
   fprintf(stderr, "deform: unknown command '%s'\n", cmd);
   usage(stderr);
   return 2;

@@ -1,6 +1,7 @@
 // OpenMesh shim (C++17): OpenMesh's file readers and writers behind a C
 // interface. Every exception is caught here.
 #include "openmesh_io.h"
+#include "shim.h"
 
 #include <OpenMesh/Core/IO/IOManager.hh>
 #include <OpenMesh/Core/IO/MeshIO.hh>
@@ -29,13 +30,7 @@ using OpenMesh::Vec4f;
 using OpenMesh::Vec4uc;
 using OpenMesh::VertexHandle;
 
-void set_err(char *err, size_t n, const char *fmt, ...) {
-  if (!err || n == 0) return;
-  va_list ap;
-  va_start(ap, fmt);
-  std::vsnprintf(err, n, fmt, ap);
-  va_end(ap);
-}
+using dfio::set_err;
 
 // Silences OpenMesh's omerr()/omlog()/omout() during a call: its readers
 // and writers print progress and complaints to stderr/stdout, and libdeform

@@ -1,0 +1,257 @@
+/* deform skin FILE: poses a glTF asset (morphs, skins, scene graph) at one
+ * time or a range of frames and writes world-space meshes. */
+#include "cli.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+#include <time.h>
+#include <unistd.h>
+
+static void skin_usage(FILE *f) {
+  fprintf(f,
+          "usage: deform skin FILE.{gltf,glb} [--method lbs|dqs] [--anim N|NAME]\n"
+          "                   [--time T | --frames A:B [--fps F]] [--out PATH] [common options]\n"
+          "Poses every mesh of the file's scene in world space: morph targets, then skinning\n"
+          "(linear blend by default, or dual quaternion), at time T seconds of the animation\n"
+          "(default: the first animation at its start; the rest pose when the file has none).\n"
+          "  --anim N|NAME   animation by index or name\n"
+          "  --time T        one pose at T seconds (clamped to the animation's keys)\n"
+          "  --frames A:B    frames A..B (inclusive) at --fps F (default 30): frame k is at k/F s\n"
+          "  --out PATH      .obj/.ply/.off/.stl or .gltf/.glb; a %%04d in PATH writes one file per\n"
+          "                  frame; several frames into one .gltf/.glb play back as an animation\n"
+          "                  (materials, textures and UVs are not written)\n"
+          "Without --out nothing is written; a summary is printed either way.\n"
+          "common options: --backend auto|opencl|reference, --device P:D|NAME, --check, --quiet\n");
+}
+
+static int has_pattern(const char *p) { return strstr(p, "%04d") != NULL; }
+
+/* PATH with its first %04d replaced by the frame number (nothing else in
+ * PATH is a format: it is copied as it is). */
+static void expand_pattern(const char *p, long frame, char *buf, size_t cap) {
+  const char *at = strstr(p, "%04d");
+  if (!at) snprintf(buf, cap, "%s", p);
+  else snprintf(buf, cap, "%.*s%04ld%s", (int)(at - p), p, frame, at + 4);
+}
+
+static double now_ms(void) {
+  struct timespec ts;
+  clock_gettime(CLOCK_MONOTONIC, &ts);
+  return ts.tv_sec * 1e3 + ts.tv_nsec * 1e-6;
+}
+
+static int gltf_ext(const char *p) {
+  const char *dot = strrchr(p, '.');
+  return dot && (!strcasecmp(dot, ".gltf") || !strcasecmp(dot, ".glb"));
+}
+
+/* A progress bar on stderr, only when it is a terminal. */
+static void progress(int on, int done, int total) {
+  if (!on) return;
+  int width = 40, fill = total ? width * done / total : width;
+  fprintf(stderr, "\r  [%.*s%*s] %d/%d frames", fill, "########################################", width - fill, "", done,
+          total);
+  if (done == total) fputc('\n', stderr);
+  fflush(stderr);
+}
+
+static int parse_frames(const char *s, long *a, long *b) {
+  char *end;
+  *a = strtol(s, &end, 10);
+  if (end == s || *end != ':') return -1;
+  const char *s2 = end + 1;
+  *b = strtol(s2, &end, 10);
+  return end == s2 || *end || *a < 0 || *b < *a || *b - *a > 100000 ? -1 : 0;
+}
+
+static int fail(const char *what, df_status st, df_context *ctx) {
+  fprintf(stderr, "deform skin: %s%s%s: %s\n", what, *what ? ": " : "", df_status_string(st), df_last_error(ctx));
+  return cli_exit_code(st);
+}
+
+int cli_skin(int argc, char **argv) {
+  cli_common common = {0};
+  const char *path = NULL, *out = NULL, *anim_key = NULL;
+  df_skin_method method = DF_SKIN_LBS;
+  double time = NAN, fps = 30;
+  long fa = 0, fb = 0;
+  int have_frames = 0;
+  for (int i = 1; i < argc; ++i) {
+    int r = cli_parse_common(argc, argv, &i, &common);
+    if (r < 0) return 2;
+    if (r > 0) continue;
+    const char *a = argv[i];
+    int more = i + 1 < argc;
+    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+      skin_usage(stdout);
+      return 0;
+    } else if (!strcmp(a, "--method") && more) {
+      const char *m = argv[++i];
+      if (!strcmp(m, "lbs")) method = DF_SKIN_LBS;
+      else if (!strcmp(m, "dqs")) method = DF_SKIN_DQS;
+      else {
+        fprintf(stderr, "deform skin: --method '%s': expected lbs or dqs\n", m);
+        return 2;
+      }
+    } else if (!strcmp(a, "--anim") && more) {
+      anim_key = argv[++i];
+    } else if (!strcmp(a, "--time") && more) {
+      char *end;
+      time = strtod(argv[++i], &end);
+      if (end == argv[i] || *end || !isfinite(time)) {
+        fprintf(stderr, "deform skin: --time '%s': expected seconds\n", argv[i]);
+        return 2;
+      }
+    } else if (!strcmp(a, "--frames") && more) {
+      if (parse_frames(argv[++i], &fa, &fb)) {
+        fprintf(stderr, "deform skin: --frames '%s': expected A:B with 0 <= A <= B (at most 100000 frames)\n", argv[i]);
+        return 2;
+      }
+      have_frames = 1;
+    } else if (!strcmp(a, "--fps") && more) {
+      char *end;
+      fps = strtod(argv[++i], &end);
+      if (end == argv[i] || *end || !(fps > 0) || !isfinite(fps)) {
+        fprintf(stderr, "deform skin: --fps '%s': expected a positive number\n", argv[i]);
+        return 2;
+      }
+    } else if (!strcmp(a, "--out") && more) {
+      out = argv[++i];
+    } else if (a[0] == '-') {
+      fprintf(stderr, "deform skin: unknown option or missing value '%s'\n", a);
+      skin_usage(stderr);
+      return 2;
+    } else if (!path) {
+      path = a;
+    } else {
+      fprintf(stderr, "deform skin: one file at a time ('%s' and '%s')\n", path, a);
+      return 2;
+    }
+  }
+  if (!path) {
+    skin_usage(stderr);
+    return 2;
+  }
+  if (have_frames && !isnan(time)) {
+    fprintf(stderr, "deform skin: --time and --frames exclude each other\n");
+    return 2;
+  }
+  const int frames = have_frames ? (int)(fb - fa + 1) : 1;
+  if (out && frames > 1 && !has_pattern(out) && !gltf_ext(out)) {
+    fprintf(stderr, "deform skin: %d frames into '%s': use a %%04d pattern or a .gltf/.glb file\n", frames, out);
+    return 2;
+  }
+  df_context *ctx;
+  df_status st = df_context_create(&common.options, &ctx);
+  if (st) return fail("", st, NULL);
+  df_gltf *g = NULL;
+  df_gltf_writer *w = NULL;
+  int rc = 0;
+  if ((st = df_gltf_read(ctx, path, &g))) {
+    rc = fail("", st, ctx);
+    goto done;
+  }
+  df_gltf_info info;
+  df_gltf_get_info(g, &info);
+  if (!common.quiet)
+    for (size_t k = 0; k < info.warning_count; ++k) fprintf(stderr, "deform skin: warning: %s\n", df_gltf_warning(g, k));
+  if (info.draw_count == 0) {
+    fprintf(stderr, "deform skin: %s: the scene draws no mesh; nothing to pose\n", path);
+    rc = 1;
+    goto done;
+  }
+  int have_anim = info.animation_count > 0;
+  uint32_t anim = 0;
+  if (anim_key) {
+    if ((st = df_gltf_find_animation(g, anim_key, &anim))) {
+      rc = fail(path, st, ctx);
+      goto done;
+    }
+  }
+  df_gltf_animation_info ai = {"", 0, 0, 0, 0};
+  if (have_anim) df_gltf_get_animation(g, anim, &ai);
+  if (out && frames > 1 && !has_pattern(out) && (st = df_gltf_writer_create(ctx, &w))) {
+    rc = fail("", st, ctx);
+    goto done;
+  }
+  const int bar = !common.quiet && frames > 1 && isatty(2);
+  double total_ms = 0, lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+  for (int f = 0; f < frames; ++f) {
+    double t = have_frames ? (double)(fa + f) / fps : isnan(time) ? ai.start : time;
+    double t0 = now_ms();
+    if (have_anim) st = df_gltf_animate(g, anim, t);
+    else st = df_gltf_reset_pose(g);
+    if (!st) st = df_gltf_pose(g, method);
+    total_ms += now_ms() - t0;
+    if (st) {
+      char what[64];
+      snprintf(what, sizeof what, "frame at %.4g s", t);
+      rc = fail(what, st, ctx);
+      goto done;
+    }
+    if (f == frames - 1)
+      for (size_t k = 0; k < info.draw_count; ++k) {
+        df_gltf_draw dr;
+        df_gltf_get_draw(g, k, &dr);
+        for (size_t i = 0; i < dr.vertex_count; ++i)
+          for (int c = 0; c < 3; ++c)
+            lo[c] = fmin(lo[c], dr.positions[3 * i + (size_t)c]), hi[c] = fmax(hi[c], dr.positions[3 * i + (size_t)c]);
+      }
+    if (w) {
+      if ((st = df_gltf_writer_add_frame(w, g, t))) {
+        rc = fail("", st, ctx);
+        goto done;
+      }
+    } else if (out) {
+      char file[4096];
+      expand_pattern(out, fa + f, file, sizeof file);
+      if (gltf_ext(file)) {
+        df_gltf_writer *one;
+        if (!(st = df_gltf_writer_create(ctx, &one))) {
+          if (!(st = df_gltf_writer_add_frame(one, g, t))) st = df_gltf_writer_write(one, file);
+          df_gltf_writer_destroy(one);
+        }
+      } else {
+        df_mesh m;
+        if (!(st = df_gltf_posed_mesh(g, &m))) {
+          st = df_mesh_write(ctx, file, &m, 0);
+          df_mesh_free(&m);
+        }
+      }
+      if (st) {
+        rc = fail("", st, ctx);
+        goto done;
+      }
+    }
+    progress(bar, f + 1, frames);
+  }
+  if (w && (st = df_gltf_writer_write(w, out))) {
+    rc = fail("", st, ctx);
+    goto done;
+  }
+  if (!common.quiet) {
+    printf("%s\n", path);
+    printf("  device      %s\n", df_context_device_name(ctx));
+    printf("  draws       %zu (%zu vertices, %zu triangles)\n", info.draw_count, info.vertex_count, info.triangle_count);
+    printf("  method      %s\n", method == DF_SKIN_LBS ? "LBS" : "DQS");
+    if (have_anim)
+      printf("  animation   %u '%s' (%.3f .. %.3f s)\n", anim, ai.name, ai.start, ai.end);
+    else
+      printf("  animation   none (rest pose)\n");
+    if (have_frames) printf("  frames      %ld..%ld at %g fps\n", fa, fb, fps);
+    else printf("  time        %.4g s\n", isnan(time) ? ai.start : time);
+    printf("  pose        %.3f ms/frame (mean, morph + skin + transfers)\n", total_ms / frames);
+    printf("  bounds      [%.4g %.4g %.4g] .. [%.4g %.4g %.4g] (last frame)\n", lo[0], lo[1], lo[2], hi[0], hi[1],
+           hi[2]);
+    if (out) printf("  wrote       %s%s\n", out, w ? " (one file, frames as an animation)" : "");
+    else printf("  (no --out: nothing written)\n");
+  }
+done:
+  df_gltf_writer_destroy(w);
+  df_gltf_destroy(g);
+  df_context_destroy(ctx);
+  return rc;
+}

@@ -1,0 +1,71 @@
+/* The df_gltf instance (host/gltf.c), shared with the writer
+ * (host/gltf_write.c). Internal. */
+#ifndef LIBDEFORM_GLTF_INTERNAL_H
+#define LIBDEFORM_GLTF_INTERNAL_H
+
+#include "deform.h"
+#include "io/gltf_io.h"
+
+/* One decoded primitive (shared by every node drawing its mesh). */
+typedef struct gltf_prim {
+  size_t n, tri_count;
+  float *pos, *nrm, *tan;  /* n x 3, n x 3 or NULL, n x 4 or NULL */
+  uint32_t *tris;          /* tri_count x 3 */
+  uint32_t influences;     /* 4 per set; 0 when unskinned */
+  uint16_t *joints;        /* n x influences */
+  float *weights;          /* n x influences */
+  uint32_t targets;
+  float **dpos, **dnrm, **dtan; /* per target: n x 3 deltas or NULL */
+} gltf_prim;
+
+typedef struct gltf_draw {
+  uint32_t node, mesh, primitive;
+  int32_t skin;
+  gltf_prim *prim;
+  df_skin *skin_obj;        /* created on the first pose */
+  int skin_rest_morphed;    /* the skin's rest data is a morphed shape */
+  int posed;
+  float *mats;              /* joint_count x 12 */
+  float *morph_pos, *morph_nrm, *morph_tan;
+  float *out_pos, *out_nrm; /* world space */
+} gltf_draw;
+
+typedef struct gltf_node_state {
+  float t[3], r[4], s[3];
+  int use_matrix;
+  double matrix[12];        /* row-major 3x4 */
+  size_t weight_offset;     /* into df_gltf.weights */
+} gltf_node_state;
+
+typedef struct gltf_sampler {
+  float *times, *values;
+  size_t keys;
+  uint32_t comps;
+  int32_t path, interpolation;
+} gltf_sampler;
+
+typedef struct gltf_anim {
+  gltf_sampler *samplers; /* decoded when a channel uses them */
+  double start, end;
+} gltf_anim;
+
+struct df_gltf {
+  df_context *ctx;
+  dfio_gltf doc;
+  int32_t scene;
+  int32_t *parent;       /* node_count */
+  uint32_t *order;       /* parents before children */
+  double *global;        /* node_count x 12 */
+  gltf_node_state *state;
+  float *weights;        /* morph weights of every node */
+  gltf_prim *prims;
+  size_t prim_count, *prim_offset; /* per mesh */
+  double **ibm;          /* per skin: joint_count x 12 */
+  gltf_anim *anims;
+  gltf_draw *draws;
+  size_t draw_count;
+  char **warnings;
+  size_t warning_count, warning_cap;
+};
+
+#endif

@@ -1,0 +1,530 @@
+/* Writing glTF: posed frames (df_gltf_writer) and the procedural cylinder
+ * rig as a skinned, morphing, animated asset (df_cylinder_write_gltf).
+ * Both build a dfio_gltf document in memory and hand it to the tinygltf
+ * shim, which writes a temporary file that is renamed into place. */
+#include "internal.h"
+#include "gltf_internal.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <strings.h>
+
+/* ------------------------------------------------------------ builder */
+
+typedef struct builder {
+  dfio_gltf d;
+  uint8_t *bin;
+  size_t size, cap;
+  size_t view_cap, acc_cap, mesh_cap, node_cap;
+  int oom;
+} builder;
+
+static int grow(void **arr, size_t need, size_t *cap, size_t elem) {
+  if (need <= *cap) return 0;
+  size_t c = *cap ? *cap : 8;
+  while (c < need) c *= 2;
+  void *p = realloc(*arr, c * elem);
+  if (!p) return -1;
+  memset((char *)p + *cap * elem, 0, (c - *cap) * elem);
+  *arr = p, *cap = c;
+  return 0;
+}
+
+/* Appends `bytes` at a 4-byte boundary and makes a bufferView of them. */
+static int32_t b_view(builder *b, const void *data, size_t bytes, size_t stride) {
+  size_t off = (b->size + 3) & ~(size_t)3;
+  if (grow((void **)&b->bin, off + bytes, &b->cap, 1) ||
+      grow((void **)&b->d.views, b->d.view_count + 1, &b->view_cap, sizeof *b->d.views)) {
+    b->oom = 1;
+    return -1;
+  }
+  memset(b->bin + b->size, 0, off - b->size);
+  if (bytes) memcpy(b->bin + off, data, bytes);
+  b->size = off + bytes;
+  b->d.views[b->d.view_count] = (dfio_gltf_view){0, off, bytes, stride};
+  return (int32_t)b->d.view_count++;
+}
+
+static int32_t b_accessor(builder *b, int32_t view, size_t offset, int32_t ctype, int comps, int matrix,
+                          size_t count) {
+  if (b->oom || grow((void **)&b->d.accessors, b->d.accessor_count + 1, &b->acc_cap, sizeof *b->d.accessors)) {
+    b->oom = 1;
+    return -1;
+  }
+  dfio_gltf_accessor *a = &b->d.accessors[b->d.accessor_count];
+  memset(a, 0, sizeof *a);
+  a->view = view, a->offset = offset, a->component_type = ctype, a->components = comps, a->is_matrix = matrix;
+  a->count = count;
+  return (int32_t)b->d.accessor_count++;
+}
+
+/* A tightly packed float accessor with min / max. */
+static int32_t b_floats(builder *b, const float *v, size_t count, int comps, int matrix, int bounds) {
+  int32_t view = b_view(b, v, sizeof(float) * count * (size_t)comps, 0);
+  int32_t ai = b_accessor(b, view, 0, 5126, comps, matrix, count);
+  if (ai < 0 || !bounds) return ai;
+  dfio_gltf_accessor *a = &b->d.accessors[ai];
+  a->has_bounds = 1;
+  for (int c = 0; c < comps; ++c) a->min[c] = INFINITY, a->max[c] = -INFINITY;
+  for (size_t i = 0; i < count; ++i)
+    for (int c = 0; c < comps; ++c) {
+      double x = v[i * (size_t)comps + (size_t)c];
+      if (x < a->min[c]) a->min[c] = x;
+      if (x > a->max[c]) a->max[c] = x;
+    }
+  return ai;
+}
+
+/* Indices as UNSIGNED_SHORT when they fit, else UNSIGNED_INT. */
+static int32_t b_indices(builder *b, const uint32_t *idx, size_t count, size_t vertex_count) {
+  if (vertex_count <= 65535) {
+    uint16_t *s = malloc(sizeof(uint16_t) * (count ? count : 1));
+    if (!s) return b->oom = 1, -1;
+    for (size_t i = 0; i < count; ++i) s[i] = (uint16_t)idx[i];
+    int32_t view = b_view(b, s, sizeof(uint16_t) * count, 0);
+    free(s);
+    return b_accessor(b, view, 0, 5123, 1, 0, count);
+  }
+  return b_accessor(b, b_view(b, idx, sizeof(uint32_t) * count, 0), 0, 5125, 1, 0, count);
+}
+
+static dfio_gltf_mesh *b_mesh(builder *b) {
+  if (grow((void **)&b->d.meshes, b->d.mesh_count + 1, &b->mesh_cap, sizeof *b->d.meshes)) return b->oom = 1, NULL;
+  dfio_gltf_mesh *m = &b->d.meshes[b->d.mesh_count++];
+  m->primitives = calloc(1, sizeof *m->primitives);
+  if (!m->primitives) return b->oom = 1, NULL;
+  m->primitive_count = 1;
+  dfio_gltf_primitive *p = &m->primitives[0];
+  p->position = p->normal = p->tangent = p->indices = p->material = -1;
+  p->mode = 4;
+  return m;
+}
+
+static dfio_gltf_node *b_node(builder *b, const char *name) {
+  if (grow((void **)&b->d.nodes, b->d.node_count + 1, &b->node_cap, sizeof *b->d.nodes)) return b->oom = 1, NULL;
+  dfio_gltf_node *n = &b->d.nodes[b->d.node_count++];
+  n->mesh = n->skin = -1;
+  n->r[3] = 1, n->s[0] = n->s[1] = n->s[2] = 1;
+  n->name = malloc(strlen(name) + 1);
+  if (!n->name) return b->oom = 1, NULL;
+  strcpy(n->name, name);
+  return n;
+}
+
+static char *b_strdup(builder *b, const char *s) {
+  char *p = malloc(strlen(s) + 1);
+  if (!p) return b->oom = 1, NULL;
+  return strcpy(p, s);
+}
+
+/* The document's one animation, with room for `channels` channels (one
+ * sampler each); NULL when out of memory. */
+static dfio_gltf_animation *b_animation(builder *b, const char *name, size_t channels) {
+  b->d.animations = calloc(1, sizeof *b->d.animations);
+  if (!b->d.animations) return b->oom = 1, NULL;
+  b->d.animation_count = 1;
+  dfio_gltf_animation *an = &b->d.animations[0];
+  an->name = b_strdup(b, name);
+  an->samplers = calloc(channels ? channels : 1, sizeof *an->samplers);
+  an->channels = calloc(channels ? channels : 1, sizeof *an->channels);
+  if (!an->samplers || !an->channels) return b->oom = 1, NULL;
+  return an;
+}
+
+/* Finishes the buffer and the one scene, writes `path` via a temporary file. */
+static df_status b_write(df_context *ctx, builder *b, const char *path) {
+  df_status st = DF_OK;
+  const char *dot = strrchr(path, '.');
+  int binary = dot && !strcasecmp(dot, ".glb");
+  if (!dot || (!binary && strcasecmp(dot, ".gltf"))) {
+    st = df_fail(ctx, DF_ERR_IO, "%s: a glTF output needs the extension .gltf or .glb", path);
+    goto done;
+  }
+  b->d.buffers = calloc(1, sizeof *b->d.buffers);
+  b->d.scenes = calloc(1, sizeof *b->d.scenes);
+  b->d.generator = b_strdup(b, "libdeform " "0.1");
+  if (!b->d.buffers || !b->d.scenes || b->oom) {
+    st = df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "%s: out of memory building the glTF document", path);
+    goto done;
+  }
+  b->d.buffer_count = 1;
+  b->d.buffers[0] = (dfio_gltf_buffer){b->bin, b->size, b->size};
+  b->bin = NULL;
+  b->d.scene_count = 1;
+  b->d.default_scene = 0;
+  /* Every node without a parent is a root of the scene. */
+  uint8_t *child = calloc(b->d.node_count ? b->d.node_count : 1, 1);
+  b->d.scenes[0].nodes = malloc(sizeof(int32_t) * (b->d.node_count ? b->d.node_count : 1));
+  if (!child || !b->d.scenes[0].nodes) {
+    free(child);
+    st = df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "%s: out of memory", path);
+    goto done;
+  }
+  for (uint32_t i = 0; i < b->d.node_count; ++i)
+    for (uint32_t c = 0; c < b->d.nodes[i].child_count; ++c) child[b->d.nodes[i].children[c]] = 1;
+  for (uint32_t i = 0; i < b->d.node_count; ++i)
+    if (!child[i]) b->d.scenes[0].nodes[b->d.scenes[0].node_count++] = (int32_t)i;
+  free(child);
+  char tmp[4096], err[DF_ERROR_CAPACITY - 64];
+  if (df_temp_path(path, tmp, sizeof tmp)) {
+    st = df_fail(ctx, DF_ERR_IO, "%s: path too long", path);
+    goto done;
+  }
+  if (dfio_gltf_write(tmp, &b->d, binary, err, sizeof err)) {
+    remove(tmp);
+    st = df_fail(ctx, DF_ERR_IO, "%s: %s; nothing written", path, err);
+    goto done;
+  }
+  st = df_commit_temp(ctx, tmp, path);
+done:
+  free(b->bin);
+  dfio_gltf_free(&b->d);
+  return st;
+}
+
+/* ------------------------------------------------------------- writer */
+
+typedef struct frame_draw {
+  size_t n, tris;
+  float *pos, *nrm;
+  uint32_t *idx;
+  char name[80];
+} frame_draw;
+
+typedef struct frame {
+  double time;
+  size_t draw_count;
+  frame_draw *draws;
+} frame;
+
+struct df_gltf_writer {
+  df_context *ctx;
+  frame *frames;
+  size_t count, cap;
+};
+
+df_status df_gltf_writer_create(df_context *ctx, df_gltf_writer **out) {
+  if (!out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_gltf_writer_create: out is NULL");
+  *out = calloc(1, sizeof **out);
+  if (!*out) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_gltf_writer_create: out of memory");
+  (*out)->ctx = ctx;
+  return DF_OK;
+}
+
+static void free_frame(frame *f) {
+  for (size_t i = 0; i < f->draw_count; ++i) free(f->draws[i].pos), free(f->draws[i].nrm), free(f->draws[i].idx);
+  free(f->draws);
+}
+
+void df_gltf_writer_destroy(df_gltf_writer *w) {
+  if (!w) return;
+  for (size_t i = 0; i < w->count; ++i) free_frame(&w->frames[i]);
+  free(w->frames);
+  free(w);
+}
+
+df_status df_gltf_writer_add_frame(df_gltf_writer *w, const df_gltf *g, double time) {
+  if (!w || !g) return DF_ERR_INVALID_ARGUMENT;
+  if (!isfinite(time)) return df_fail(w->ctx, DF_ERR_NON_FINITE, "df_gltf_writer_add_frame: time is not finite");
+  if (w->count && !(time > w->frames[w->count - 1].time))
+    return df_fail(w->ctx, DF_ERR_INVALID_ARGUMENT, "df_gltf_writer_add_frame: time %g is not after the last frame's %g",
+                   time, w->frames[w->count - 1].time);
+  if (grow((void **)&w->frames, w->count + 1, &w->cap, sizeof *w->frames))
+    return df_fail(w->ctx, DF_ERR_OUT_OF_MEMORY, "df_gltf_writer_add_frame: out of memory");
+  frame *f = &w->frames[w->count];
+  memset(f, 0, sizeof *f);
+  f->time = time;
+  f->draws = calloc(g->draw_count ? g->draw_count : 1, sizeof *f->draws);
+  if (!f->draws) return df_fail(w->ctx, DF_ERR_OUT_OF_MEMORY, "df_gltf_writer_add_frame: out of memory");
+  for (size_t i = 0; i < g->draw_count; ++i) {
+    const gltf_draw *dr = &g->draws[i];
+    if (!dr->posed) {
+      free_frame(f);
+      return df_fail(w->ctx, DF_ERR_INVALID_ARGUMENT, "df_gltf_writer_add_frame: call df_gltf_pose first");
+    }
+    frame_draw *fd = &f->draws[f->draw_count++];
+    fd->n = dr->prim->n, fd->tris = dr->prim->tri_count;
+    fd->pos = malloc(sizeof(float) * 3 * (fd->n ? fd->n : 1));
+    fd->nrm = dr->out_nrm ? malloc(sizeof(float) * 3 * (fd->n ? fd->n : 1)) : NULL;
+    fd->idx = malloc(sizeof(uint32_t) * 3 * (fd->tris ? fd->tris : 1));
+    if (!fd->pos || (dr->out_nrm && !fd->nrm) || !fd->idx) {
+      free_frame(f);
+      return df_fail(w->ctx, DF_ERR_OUT_OF_MEMORY, "df_gltf_writer_add_frame: out of memory");
+    }
+    memcpy(fd->pos, dr->out_pos, sizeof(float) * 3 * fd->n);
+    if (fd->nrm) memcpy(fd->nrm, dr->out_nrm, sizeof(float) * 3 * fd->n);
+    memcpy(fd->idx, dr->prim->tris, sizeof(uint32_t) * 3 * fd->tris);
+    const char *nn = g->doc.nodes[dr->node].name;
+    snprintf(fd->name, sizeof fd->name, "%s", nn && *nn ? nn : "node");
+  }
+  ++w->count;
+  return DF_OK;
+}
+
+df_status df_gltf_writer_write(df_gltf_writer *w, const char *path) {
+  if (!w || !path) return DF_ERR_INVALID_ARGUMENT;
+  if (w->count == 0) return df_fail(w->ctx, DF_ERR_INVALID_ARGUMENT, "%s: no frames to write", path);
+  builder b;
+  memset(&b, 0, sizeof b);
+  b.d.default_scene = -1;
+  size_t total_nodes = 0;
+  for (size_t f = 0; f < w->count; ++f) total_nodes += w->frames[f].draw_count;
+  for (size_t f = 0; f < w->count && !b.oom; ++f) {
+    for (size_t i = 0; i < w->frames[f].draw_count && !b.oom; ++i) {
+      const frame_draw *fd = &w->frames[f].draws[i];
+      dfio_gltf_mesh *m = b_mesh(&b);
+      if (!m) break;
+      dfio_gltf_primitive *p = &m->primitives[0];
+      p->position = b_floats(&b, fd->pos, fd->n, 3, 0, 1);
+      if (fd->nrm) p->normal = b_floats(&b, fd->nrm, fd->n, 3, 0, 0);
+      if (fd->tris) p->indices = b_indices(&b, fd->idx, 3 * fd->tris, fd->n);
+      else p->mode = 0; /* points */
+      char name[128];
+      if (w->count > 1) snprintf(name, sizeof name, "frame%04zu/%s", f, fd->name);
+      else snprintf(name, sizeof name, "%s", fd->name);
+      dfio_gltf_node *n = b_node(&b, name);
+      if (!n) break;
+      n->mesh = (int32_t)(b.d.mesh_count - 1);
+      if (f > 0) n->s[0] = n->s[1] = n->s[2] = 0; /* static viewers show frame 0 */
+    }
+  }
+  if (w->count > 1 && !b.oom) {
+    /* One STEP scale channel per node: 1 during its frame, 0 otherwise. */
+    float *times = malloc(sizeof(float) * w->count);
+    float *scale = malloc(sizeof(float) * 3 * w->count);
+    dfio_gltf_animation *an = times && scale ? b_animation(&b, "frames", total_nodes) : NULL;
+    if (!an) b.oom = 1;
+    else {
+      for (size_t f = 0; f < w->count; ++f) times[f] = (float)(w->frames[f].time - w->frames[0].time);
+      int32_t input = b_floats(&b, times, w->count, 1, 0, 1);
+      size_t node = 0;
+      for (size_t f = 0; f < w->count && !b.oom; ++f)
+        for (size_t i = 0; i < w->frames[f].draw_count && !b.oom; ++i, ++node) {
+          for (size_t k = 0; k < w->count; ++k) scale[3 * k] = scale[3 * k + 1] = scale[3 * k + 2] = k == f ? 1.0f : 0.0f;
+          an->samplers[node] = (dfio_gltf_sampler){input, b_floats(&b, scale, w->count, 3, 0, 0), DFIO_INTERP_STEP};
+          an->channels[node] = (dfio_gltf_channel){(int32_t)node, (int32_t)node, DFIO_PATH_SCALE};
+        }
+      an->sampler_count = an->channel_count = (uint32_t)node;
+    }
+    free(times);
+    free(scale);
+  }
+  return b_write(w->ctx, &b, path);
+}
+
+/* ------------------------------------------------------- cylinder rig */
+
+static df_status check_rig(const df_cylinder *c, const df_cylinder_gltf_options *o) {
+  if (!c || !o || !c->positions) return DF_ERR_INVALID_ARGUMENT;
+  if (o->keys < 2 || !(o->duration > 0) || !isfinite(o->bend)) return DF_ERR_INVALID_ARGUMENT;
+  return DF_OK;
+}
+
+static float rig_key_time(const df_cylinder_gltf_options *o, uint32_t k) {
+  return (float)((double)o->duration * k / (o->keys - 1));
+}
+
+/* Key values of the generator: bend angle of bone b >= 1, morph weight,
+ * root x translation (STEP). */
+static double rig_angle(const df_cylinder_gltf_options *o, uint32_t b, uint32_t k) {
+  return b == 0 ? 0.0 : o->bend * sin(2.0 * M_PI * k / (o->keys - 1)) / b;
+}
+static double rig_weight(const df_cylinder_gltf_options *o, uint32_t k) {
+  double s = sin(M_PI * k / (o->keys - 1));
+  return o->morph ? s * s : 0.0;
+}
+static double rig_shift(const df_cylinder_gltf_options *o, uint32_t k) { return 0.05 * (double)k / (o->keys - 1); }
+
+void df_cylinder_bulge(const df_cylinder *c, float *deltas) {
+  for (size_t v = 0; v < c->vertex_count; ++v) {
+    double y = c->positions[3 * v + 1], u = (y - 0.5 * c->height) / (0.15 * c->height);
+    double a = u * u < 30 ? 0.3 * c->radius * exp(-u * u) : 0.0;
+    deltas[3 * v] = (float)(a * c->normals[3 * v]);
+    deltas[3 * v + 1] = 0;
+    deltas[3 * v + 2] = (float)(a * c->normals[3 * v + 2]);
+  }
+}
+
+df_status df_cylinder_gltf_pose(const df_cylinder *c, const df_cylinder_gltf_options *o, double t, float *mats,
+                                float *morph_weight) {
+  if (check_rig(c, o) || !mats) return DF_ERR_INVALID_ARGUMENT;
+  /* The key interval and fraction, exactly as the file's samplers see them. */
+  uint32_t k = 0;
+  double s = 0;
+  if (t >= rig_key_time(o, o->keys - 1)) k = o->keys - 1;
+  else if (t > rig_key_time(o, 0)) {
+    while (k + 1 < o->keys && rig_key_time(o, k + 1) <= t) ++k;
+    s = (t - rig_key_time(o, k)) / ((double)rig_key_time(o, k + 1) - rig_key_time(o, k));
+  }
+  uint32_t k1 = k + 1 < o->keys ? k + 1 : k;
+  if (morph_weight) *morph_weight = (float)((1 - s) * rig_weight(o, k) + s * rig_weight(o, k1));
+  /* G_0 = T(shift) ; G_b = G_{b-1} T(0, len, 0) R_z(theta_b); joint matrix G_b T(-origin_b). */
+  const double len = (double)c->height / c->bones;
+  double g[12] = {1, 0, 0, rig_shift(o, k), 0, 1, 0, 0, 0, 0, 1, 0};
+  for (uint32_t b = 0; b < c->bones; ++b) {
+    if (b > 0) {
+      double th = (1 - s) * rig_angle(o, b, k) + s * rig_angle(o, b, k1);
+      double cs = cos(th), sn = sin(th);
+      double l[12] = {cs, -sn, 0, 0, sn, cs, 0, len, 0, 0, 1, 0}, n[12];
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 4; ++j)
+          n[4 * i + j] = g[4 * i] * l[j] + g[4 * i + 1] * l[4 + j] + g[4 * i + 2] * l[8 + j] + (j == 3 ? g[4 * i + 3] : 0);
+      memcpy(g, n, sizeof g);
+    }
+    const double oy = c->bone_origins[3 * b + 1];
+    for (int i = 0; i < 3; ++i) {
+      for (int j = 0; j < 3; ++j) mats[12 * b + 4 * (uint32_t)i + (uint32_t)j] = (float)g[4 * i + j];
+      mats[12 * b + 4 * (uint32_t)i + 3] = (float)(g[4 * i + 3] - g[4 * i + 1] * oy);
+    }
+  }
+  return DF_OK;
+}
+
+df_status df_cylinder_write_gltf(df_context *ctx, const df_cylinder *c, const df_cylinder_gltf_options *o,
+                                 const char *path) {
+  if (check_rig(c, o) || !path)
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_cylinder_write_gltf: need a cylinder, keys >= 2, duration > 0");
+  const size_t n = c->vertex_count;
+  builder b;
+  memset(&b, 0, sizeof b);
+  b.d.default_scene = -1;
+  /* Positions and normals interleaved in one bufferView (byteStride 24). */
+  float *pn = malloc(sizeof(float) * 6 * n);
+  uint8_t *joints = malloc(4 * n);
+  float *weights = malloc(sizeof(float) * 4 * n), *bulge = malloc(sizeof(float) * 3 * n);
+  uint32_t *sidx = malloc(sizeof(uint32_t) * n);
+  float *sval = malloc(sizeof(float) * 3 * n), *ibm = malloc(sizeof(float) * 16 * c->bones);
+  if (!pn || !joints || !weights || !bulge || !sidx || !sval || !ibm) b.oom = 1;
+  if (!b.oom) {
+    for (size_t v = 0; v < n; ++v) {
+      memcpy(pn + 6 * v, c->positions + 3 * v, 12);
+      memcpy(pn + 6 * v + 3, c->normals + 3 * v, 12);
+      joints[4 * v] = (uint8_t)c->joints[2 * v], joints[4 * v + 1] = (uint8_t)c->joints[2 * v + 1];
+      joints[4 * v + 2] = joints[4 * v + 3] = 0;
+      weights[4 * v] = c->weights[2 * v], weights[4 * v + 1] = c->weights[2 * v + 1];
+      weights[4 * v + 2] = weights[4 * v + 3] = 0;
+    }
+    dfio_gltf_mesh *m = b_mesh(&b);
+    int32_t view = b_view(&b, pn, sizeof(float) * 6 * n, 24);
+    if (m) {
+      dfio_gltf_primitive *p = &m->primitives[0];
+      p->position = b_accessor(&b, view, 0, 5126, 3, 0, n);
+      p->normal = b_accessor(&b, view, 12, 5126, 3, 0, n);
+      if (p->position >= 0) {
+        dfio_gltf_accessor *a = &b.d.accessors[p->position];
+        a->has_bounds = 1;
+        for (int k = 0; k < 3; ++k) a->min[k] = INFINITY, a->max[k] = -INFINITY;
+        for (size_t v = 0; v < n; ++v)
+          for (int k = 0; k < 3; ++k)
+            a->min[k] = fmin(a->min[k], c->positions[3 * v + (size_t)k]),
+            a->max[k] = fmax(a->max[k], c->positions[3 * v + (size_t)k]);
+      }
+      p->indices = b_indices(&b, c->triangles, 3 * c->triangle_count, n);
+      p->set_count = 1;
+      p->joints[0] = b_accessor(&b, b_view(&b, joints, 4 * n, 0), 0, 5121, 4, 0, n);
+      p->weights[0] = b_floats(&b, weights, n, 4, 0, 0);
+      if (o->morph) {
+        /* The bulge as a sparse accessor: only the vertices it moves. */
+        df_cylinder_bulge(c, bulge);
+        size_t k = 0;
+        for (size_t v = 0; v < n; ++v)
+          if (bulge[3 * v] != 0 || bulge[3 * v + 2] != 0) sidx[k] = (uint32_t)v, memcpy(sval + 3 * k, bulge + 3 * v, 12), ++k;
+        p->targets = calloc(1, sizeof *p->targets);
+        if (!p->targets || k == 0) b.oom = 1;
+        else {
+          p->target_count = 1;
+          int32_t ai = b_accessor(&b, -1, 0, 5126, 3, 0, n);
+          int32_t iv = b_view(&b, sidx, sizeof(uint32_t) * k, 0), vv = b_view(&b, sval, sizeof(float) * 3 * k, 0);
+          p->targets[0] = (dfio_gltf_target){ai, -1, -1};
+          if (ai >= 0) {
+            dfio_gltf_accessor *a = &b.d.accessors[ai];
+            a->sparse = 1, a->sparse_count = k, a->sparse_index_view = iv, a->sparse_index_type = 5125;
+            a->sparse_value_view = vv;
+            a->has_bounds = 1;
+            for (int q = 0; q < 3; ++q) a->min[q] = 0, a->max[q] = 0;
+            for (size_t v = 0; v < n; ++v)
+              for (int q = 0; q < 3; ++q)
+                a->min[q] = fmin(a->min[q], bulge[3 * v + (size_t)q]), a->max[q] = fmax(a->max[q], bulge[3 * v + (size_t)q]);
+          }
+          m->target_names = calloc(1, sizeof(char *));
+          if (m->target_names) m->target_name_count = 1, m->target_names[0] = b_strdup(&b, "bulge");
+        }
+      }
+      m->name = b_strdup(&b, "cylinder");
+    }
+    /* Node 0 draws the mesh; its own translation must be ignored (skinned).
+     * Nodes 1..bones are the joint chain. */
+    dfio_gltf_node *mn = b_node(&b, "cylinder");
+    if (mn) mn->mesh = 0, mn->skin = 0, mn->t[0] = 5.0;
+    if (o->morph && mn) {
+      mn->weights = calloc(1, sizeof(double));
+      if (mn->weights) mn->weight_count = 1;
+    }
+    const double len = (double)c->height / c->bones;
+    for (uint32_t j = 0; j < c->bones && !b.oom; ++j) {
+      char name[32];
+      snprintf(name, sizeof name, "bone%u", j);
+      dfio_gltf_node *jn = b_node(&b, name);
+      if (!jn) break;
+      if (j > 0) jn->t[1] = len;
+      if (j + 1 < c->bones) {
+        jn->children = malloc(sizeof(int32_t));
+        if (!jn->children) b.oom = 1;
+        else jn->child_count = 1, jn->children[0] = (int32_t)j + 2;
+      }
+      memset(ibm + 16 * j, 0, sizeof(float) * 16);
+      ibm[16 * j] = ibm[16 * j + 5] = ibm[16 * j + 10] = ibm[16 * j + 15] = 1;
+      ibm[16 * j + 13] = -c->bone_origins[3 * j + 1]; /* column-major translation y */
+    }
+    b.d.skins = calloc(1, sizeof *b.d.skins);
+    if (b.d.skins && !b.oom) {
+      b.d.skin_count = 1;
+      b.d.skins[0].name = b_strdup(&b, "chain");
+      b.d.skins[0].inverse_bind = b_floats(&b, ibm, c->bones, 16, 1, 0);
+      b.d.skins[0].skeleton = 1;
+      b.d.skins[0].joints = malloc(sizeof(int32_t) * c->bones);
+      if (b.d.skins[0].joints) {
+        b.d.skins[0].joint_count = c->bones;
+        for (uint32_t j = 0; j < c->bones; ++j) b.d.skins[0].joints[j] = (int32_t)j + 1;
+      } else b.oom = 1;
+    } else b.oom = 1;
+    /* Animation "bend": LINEAR rotations about z of bones 1.., STEP root
+     * translation, LINEAR morph weight. */
+    uint32_t K = o->keys, chans = (c->bones - 1) + 1 + (o->morph ? 1 : 0);
+    float *times = malloc(sizeof(float) * K), *vals = malloc(sizeof(float) * 4 * K);
+    dfio_gltf_animation *an = times && vals && !b.oom ? b_animation(&b, "bend", chans) : NULL;
+    if (!an) b.oom = 1;
+    else {
+      for (uint32_t k = 0; k < K; ++k) times[k] = rig_key_time(o, k);
+      int32_t input = b_floats(&b, times, K, 1, 0, 1);
+      uint32_t ch = 0;
+      for (uint32_t j = 1; j < c->bones && !b.oom; ++j, ++ch) {
+        for (uint32_t k = 0; k < K; ++k) {
+          double th = rig_angle(o, j, k);
+          vals[4 * k] = 0, vals[4 * k + 1] = 0, vals[4 * k + 2] = (float)sin(th / 2), vals[4 * k + 3] = (float)cos(th / 2);
+        }
+        an->samplers[ch] = (dfio_gltf_sampler){input, b_floats(&b, vals, K, 4, 0, 0), DFIO_INTERP_LINEAR};
+        an->channels[ch] = (dfio_gltf_channel){(int32_t)ch, (int32_t)j + 1, DFIO_PATH_ROTATION};
+      }
+      for (uint32_t k = 0; k < K && !b.oom; ++k) vals[3 * k] = (float)rig_shift(o, k), vals[3 * k + 1] = vals[3 * k + 2] = 0;
+      if (!b.oom) {
+        an->samplers[ch] = (dfio_gltf_sampler){input, b_floats(&b, vals, K, 3, 0, 0), DFIO_INTERP_STEP};
+        an->channels[ch] = (dfio_gltf_channel){(int32_t)ch, 1, DFIO_PATH_TRANSLATION};
+        ++ch;
+      }
+      if (o->morph && !b.oom) {
+        for (uint32_t k = 0; k < K; ++k) vals[k] = (float)rig_weight(o, k);
+        an->samplers[ch] = (dfio_gltf_sampler){input, b_floats(&b, vals, K, 1, 0, 0), DFIO_INTERP_LINEAR};
+        an->channels[ch] = (dfio_gltf_channel){(int32_t)ch, 0, DFIO_PATH_WEIGHTS};
+        ++ch;
+      }
+      an->sampler_count = an->channel_count = ch;
+    }
+    free(times);
+    free(vals);
+  }
+  free(pn), free(joints), free(weights), free(bulge), free(sidx), free(sval), free(ibm);
+  return b_write(ctx, &b, path);
+}

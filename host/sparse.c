@@ -334,40 +334,62 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
       nxt = t;
     }
   } else {
-    if (pre) {
-      ARGS(m->k_pre, &rows, &m->s_dinv, &m->s_r, &m->s_z);
-      if (rc == CL_SUCCESS) rc = launch(q, m->k_pre, n, 0);
-    }
-    if (rc == CL_SUCCESS) rc = clEnqueueCopyBuffer(q, *z, m->s_p, 0, 0, 16 * padded, 0, NULL, NULL);
-    if (rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_r, z, m->k_init);
-    for (; rc == CL_SUCCESS; ++it) {
-      if (it % opt.check_every == 0 || it == opt.max_iterations) {
-        /* |r| from the recurrence: r . z is it for CG; PCG needs r . r */
-        if (pre) rc = dot_then(m, q, &m->s_r, &m->s_r, m->k_init);
-        if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, m->s_scal, CL_TRUE, 0, sizeof scal, scal, 0, NULL, NULL);
-        if (pre && rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_r, z, m->k_init); /* restore rz */
-        rel = 0;
-        for (int c = 0; c < 3; ++c) rel = fmax(rel, sqrt(fmax((double)scal[c], 0.0)) / bnorm[c]);
-        if (rel <= opt.tolerance || it == opt.max_iterations) break;
-      }
-      /* q = A p; alpha = rz / p.q; x += alpha p; r -= alpha q; z = M^-1 r; beta; p = z + beta p */
-      ARGS(m->k_csr3, &rows, &m->b_offsets, &m->b_cols, &m->b_vals, &m->s_p, &m->s_q);
-      if (rc == CL_SUCCESS) rc = launch(q, m->k_csr3, n, 0);
-      if (rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_p, &m->s_q, m->k_alpha);
-      ARGS(m->k_xr, &rows, &m->s_scal, &m->s_p, &m->s_q, &m->b_x, &m->s_r);
-      if (rc == CL_SUCCESS) rc = launch(q, m->k_xr, n, 0);
+    /* CG with residual replacement: float's recurrence residual drifts from
+     * the true one, so when the recurrence says "converged" the true
+     * residual is computed in double; above the tolerance, CG restarts from
+     * the current x with r = b - A x from double (at most 4 restarts). */
+    for (int restart = 0;; ++restart) {
       if (pre) {
         ARGS(m->k_pre, &rows, &m->s_dinv, &m->s_r, &m->s_z);
         if (rc == CL_SUCCESS) rc = launch(q, m->k_pre, n, 0);
       }
-      if (rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_r, z, m->k_beta);
-      ARGS(m->k_p, &rows, &m->s_scal, z, &m->s_p);
-      if (rc == CL_SUCCESS) rc = launch(q, m->k_p, n, 0);
-    }
-    if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, m->b_x, CL_TRUE, 0, 16 * n, buf, 0, NULL, NULL);
-    if (rc == CL_SUCCESS)
+      if (rc == CL_SUCCESS) rc = clEnqueueCopyBuffer(q, *z, m->s_p, 0, 0, 16 * padded, 0, NULL, NULL);
+      if (rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_r, z, m->k_init);
+      int first = 1;
+      for (; rc == CL_SUCCESS; ++it, first = 0) {
+        if (it % opt.check_every == 0 || it == opt.max_iterations || first) {
+          /* |r| from the recurrence: r . z is it for CG; PCG needs r . r */
+          if (pre) rc = dot_then(m, q, &m->s_r, &m->s_r, m->k_init);
+          if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, m->s_scal, CL_TRUE, 0, sizeof scal, scal, 0, NULL, NULL);
+          if (pre && rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_r, z, m->k_init); /* restore rz */
+          rel = 0;
+          for (int c = 0; c < 3; ++c) rel = fmax(rel, sqrt(fmax((double)scal[c], 0.0)) / bnorm[c]);
+          if (rel <= opt.tolerance || it == opt.max_iterations) break;
+        }
+        /* q = A p; alpha = rz / p.q; x += alpha p; r -= alpha q; z = M^-1 r; beta; p = z + beta p */
+        ARGS(m->k_csr3, &rows, &m->b_offsets, &m->b_cols, &m->b_vals, &m->s_p, &m->s_q);
+        if (rc == CL_SUCCESS) rc = launch(q, m->k_csr3, n, 0);
+        if (rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_p, &m->s_q, m->k_alpha);
+        ARGS(m->k_xr, &rows, &m->s_scal, &m->s_p, &m->s_q, &m->b_x, &m->s_r);
+        if (rc == CL_SUCCESS) rc = launch(q, m->k_xr, n, 0);
+        if (pre) {
+          ARGS(m->k_pre, &rows, &m->s_dinv, &m->s_r, &m->s_z);
+          if (rc == CL_SUCCESS) rc = launch(q, m->k_pre, n, 0);
+        }
+        if (rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_r, z, m->k_beta);
+        ARGS(m->k_p, &rows, &m->s_scal, z, &m->s_p);
+        if (rc == CL_SUCCESS) rc = launch(q, m->k_p, n, 0);
+      }
+      if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, m->b_x, CL_TRUE, 0, 16 * n, buf, 0, NULL, NULL);
+      if (rc != CL_SUCCESS) break;
       for (size_t i = 0; i < n; ++i)
         for (int c = 0; c < 3; ++c) x[3 * i + c] = buf[4 * i + c];
+      if (it >= opt.max_iterations || restart == 4) break;
+      df_ref_csr_mul(a, 3, x, r0);
+      double worst = 0, rn[3] = {0, 0, 0};
+      for (size_t i = 0; i < n; ++i)
+        for (int c = 0; c < 3; ++c) {
+          r0[3 * i + c] = b[3 * i + c] - r0[3 * i + c];
+          rn[c] += r0[3 * i + c] * r0[3 * i + c];
+        }
+      for (int c = 0; c < 3; ++c) worst = fmax(worst, sqrt(rn[c]) / bnorm[c]);
+      if (worst <= opt.tolerance) break;
+      ++report.restarts;
+      memset(buf, 0, sizeof(float) * 4 * padded);
+      to_float4(r0, buf, n);
+      rc = clEnqueueWriteBuffer(q, m->s_r, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
+      if (rc != CL_SUCCESS) break;
+    }
   }
   free(r0);
   free(buf);

@@ -39,6 +39,7 @@ typedef struct df_solve_report {
   double recurrence_residual; /* the solver's own estimate (max over the three systems, relative) */
   double true_residual;       /* |b - A x| / |b| recomputed in double at the end (max over the three) */
   int converged;
+  int restarts;               /* CG: restarts from the true residual (float drift) */
 } df_solve_report;
 
 /* Solves A x = b for three right-hand sides (rows x 3, interleaved) with A
@@ -46,7 +47,9 @@ typedef struct df_solve_report {
  * `a` is the double matrix `m` was made from (for the true residual). x is
  * the warm start on entry and the solution on exit. Ends when the
  * recurrence residual (checked every check_every iterations) is below
- * tolerance, then checks the true residual: DF_ERR_NOT_CONVERGED when that
+ * tolerance; CG then computes the true residual in double and, when it is
+ * above the tolerance, restarts from there (residual replacement, at most
+ * 4 times, within the iteration cap); finally checks the true residual: DF_ERR_NOT_CONVERGED when that
  * or the cap says no (x then holds the last iterate). */
 df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *x, const df_solve_options *opts,
                          df_solve_report *report);

@@ -332,6 +332,95 @@ typedef enum df_mass_kind {
  * that sum to the surface area. */
 df_status df_mass_matrix(df_context *ctx, const df_mesh *mesh, df_mass_kind kind, double *mass);
 
+/* ------------------------------------------------- as-rigid-as-possible */
+
+/* ARAP surface modelling (Sorkine & Alexa 2007): the surface follows the
+ * handles while each one-ring stays as rigid as possible. Each iteration is
+ * a local step (per-vertex covariance S_i = sum_j w_ij e_ij e'_ij^T and its
+ * closest rotation by a 3x3 SVD, a reflection fixed by flipping the
+ * smallest singular vector) and a global step (L_ff x_f = b_f with
+ * b_i = sum_j (w_ij / 2)(R_i + R_j)(p_i - p_j), fixed vertices eliminated,
+ * solved by CG warm-started from the previous positions), with cotan
+ * weights w_ij. On OpenCL the local step and b are kernels and CG runs on
+ * the device; the reference backend does all of it in double. */
+typedef enum df_arap_energy {
+  DF_ARAP_SPOKES = 0,     /* the edges of each one-ring (Sorkine & Alexa 2007) */
+  DF_ARAP_SPOKES_AND_RIMS /* + the rim edges of its triangles (Chao et al. 2010) */
+} df_arap_energy;
+
+/* Zero means default for every field. Stopping: with iterations > 0 exactly
+ * that many iterations run (libigl's rule); otherwise iterations continue
+ * until the energy changes by at most energy_tolerance relative to the
+ * previous iteration (CGAL's rule), at most max_iterations times
+ * (DF_ERR_NOT_CONVERGED beyond, positions then hold the last iterate). */
+typedef struct df_arap_options {
+  df_arap_energy energy;
+  int iterations;           /* > 0: fixed count */
+  double energy_tolerance;  /* default 1e-4 */
+  int max_iterations;       /* default 100 */
+  double cg_tolerance;      /* global step: relative residual, default 1e-5 */
+  int cg_max_iterations;    /* default 2000 */
+  void (*progress)(void *user, int iteration, double energy); /* after each local step; may be NULL */
+  void *user;
+} df_arap_options;
+
+typedef struct df_arap_report {
+  int iterations;           /* local + global steps that ran */
+  int converged;            /* the stopping rule was met */
+  int cg_iterations;        /* summed over the global steps */
+  double initial_energy;    /* E at the starting positions (with their best rotations) */
+  double energy;            /* E at the result */
+  const double *energies;   /* iterations + 1 values, E before each step and at the end; valid until the next solve */
+  double local_ms, global_ms; /* wall time in the two steps (transfers included) */
+} df_arap_report;
+
+typedef struct df_arap_info {
+  size_t vertex_count, free_vertices, handles;
+  size_t isolated_vertices;     /* in no edge: kept at their rest position */
+  size_t clamped_cotangents, degenerate_triangles; /* see df_laplacian */
+} df_arap_info;
+
+typedef struct df_arap df_arap;
+
+/* Precomputes the cotan weights, the tables and (on OpenCL) uploads them,
+ * then sets the handle set (df_arap_set_handles). Needs a triangle mesh
+ * with finite positions. Errors: DF_ERR_INVALID_ARGUMENT for a handle index
+ * out of range or repeated, no handles (a singular system), or a connected
+ * component without a handle (the message names a vertex of it);
+ * DF_ERR_NON_FINITE for NaN / Inf positions. Degenerate triangles get
+ * clamped cotangents (counted in df_arap_info); non-manifold meshes work
+ * (the weights are summed per edge); isolated vertices stay at rest. */
+df_status df_arap_create(df_context *ctx, const df_mesh *mesh, const uint32_t *handles, size_t handle_count,
+                         const df_arap_options *options, df_arap **out);
+void df_arap_destroy(df_arap *arap);
+
+/* Replaces the handle set: re-extracts and uploads the reduced matrix, no
+ * weights are recomputed. The warm start is kept. */
+df_status df_arap_set_handles(df_arap *arap, const uint32_t *handles, size_t handle_count);
+
+/* Solves with the handles at `targets` (handle_count x 3, in the order of
+ * the handle list), starting from the previous result (the rest shape at
+ * first); writes vertex_count x 3 positions. */
+df_status df_arap_solve(df_arap *arap, const float *targets, float *positions, df_arap_report *report);
+
+/* The next solve starts from the rest shape again. */
+df_status df_arap_reset(df_arap *arap);
+df_status df_arap_get_info(const df_arap *arap, df_arap_info *info);
+
+/* Handles for the editing solvers, read from a text file (docs/cli.md):
+ * vertices in file order with their targets. */
+typedef struct df_handles {
+  size_t count;
+  uint32_t *vertices; /* count */
+  float *targets;     /* count x 3 */
+} df_handles;
+
+/* Reads `path` against `mesh` (for indices and rest positions). Errors name
+ * the line: DF_ERR_IO for syntax, DF_ERR_INVALID_ARGUMENT for an index out
+ * of range, a vertex given twice, or a file without handles. */
+df_status df_handles_read(df_context *ctx, const char *path, const df_mesh *mesh, df_handles *out);
+void df_handles_free(df_handles *handles);
+
 /* ------------------------------------------------------------------- glTF */
 
 /* A glTF 2.0 asset loaded for posing (docs/gltf.md has the conventions).

@@ -53,4 +53,13 @@ int df_temp_path(const char *path, char *tmp, size_t cap);
 /* Renames tmp to path (removing tmp on failure). */
 df_status df_commit_temp(df_context *ctx, const char *tmp, const char *path);
 
+/* Test hooks of host/arap.c: the local step and right-hand side of the
+ * context's backend for positions x (n x 3) -> R (n x 9), b (n x 3); the
+ * tables both paths use; and the OpenCL closest-rotation kernel on count
+ * row-major 3x3 matrices. */
+struct df_arap_data;
+df_status df_arap_kernel_steps(df_arap *a, const double *x, double *R, double *b);
+const struct df_arap_data *df_arap_tables(const df_arap *a, const uint8_t **fixed);
+df_status df_closest_rotations_cl(df_context *ctx, const float *S, float *R, size_t count);
+
 #endif

@@ -144,6 +144,31 @@ expect gltf-truncated-glb 1 "trunc.glb" -- "$D" skin "$tmp/trunc.glb" --out "$tm
 check gltf-bad-no-output -- test ! -e "$tmp/bad1.obj" -a ! -e "$tmp/bad2.obj" -a ! -e "$tmp/bad3.obj" -a ! -e "$tmp/bad4.obj" -a ! -e "$tmp/bad5.obj" -a ! -e "$tmp/bad6.glb"
 check gltf-no-temp-files -- test -z "$(ls -a "$tmp" | grep '\.tmp')"
 
+# deform arap on the demo's cylinder (3120 vertices, 65 rings of 48)
+cyl="$tmp/demo/demo_lbs_0000.obj"
+printf '# bottom ring fixed, top ring turned 60 degrees\nfixed 0-47\nrotate 3072-3119 0 0 1 60 0 2 0\n' > "$tmp/h.txt"
+printf 'fixed 0-47\nmove 3072 0 2.5 0\nshove 7\n' > "$tmp/h-syntax.txt"
+printf 'fixed 0-47 5000\n' > "$tmp/h-range.txt"
+printf 'fixed 0-47\nfixed 40\n' > "$tmp/h-twice.txt"
+printf '# nothing\n' > "$tmp/h-empty.txt"
+printf 'fixed 3072-3119\n' > "$tmp/h-zero.txt"
+expect arap-help 0 "usage: deform arap" -- "$D" arap --help
+expect arap-no-out 2 "--out OUT is required" -- "$D" arap "$cyl" --handles "$tmp/h.txt"
+expect arap-iters-and-tol 2 "exclude each other" -- "$D" arap "$cyl" --handles "$tmp/h.txt" --iters 3 --tol 1e-3 --out "$tmp/a.obj"
+expect arap-bad-energy 2 "--energy 'soft'" -- "$D" arap "$cyl" --handles "$tmp/h.txt" --energy soft --out "$tmp/a.obj"
+expect arap-runs 0 "energy change below tolerance.*wrote" -- "$D" arap "$cyl" --handles "$tmp/h.txt" --tol 1e-3 --out "$tmp/arap.obj"
+check arap-output -- test "$(grep -c '^v ' "$tmp/arap.obj")" -eq 3120 -a "$(grep -c '^f ' "$tmp/arap.obj")" -eq 6144
+expect arap-progress 0 "iteration +1 +energy" -- "$D" arap "$cyl" --handles "$tmp/h.txt" --iters 2 --energy rims --out "$tmp/arap2.ply"
+expect arap-fixed-count 0 "2 iterations \(fixed count\)" -- "$D" arap "$cyl" --handles "$tmp/h.txt" --iters 2 --out "$tmp/arap2.ply"
+expect arap-reference 0 "wrote" -- "$D" arap "$cyl" --handles "$tmp/h.txt" --iters 2 --backend reference --out "$tmp/arap3.obj"
+expect arap-zero 0 "2 iterations \(fixed count\), energy [0-9.e+-]+ -> [0-9.e+-]+, 0 CG iterations" -- "$D" arap "$cyl" --handles "$tmp/h-zero.txt" --iters 2 --out "$tmp/arap4.obj"
+expect arap-handles-syntax 1 "h-syntax.txt:3: unknown directive 'shove'" -- "$D" arap "$cyl" --handles "$tmp/h-syntax.txt" --out "$tmp/bad-a1.obj"
+expect arap-handles-range 1 "h-range.txt:1: vertex 5000 is not below the vertex count 3120" -- "$D" arap "$cyl" --handles "$tmp/h-range.txt" --out "$tmp/bad-a2.obj"
+expect arap-handles-twice 1 "h-twice.txt:2: vertex 40 is given twice \(first on line 1\)" -- "$D" arap "$cyl" --handles "$tmp/h-twice.txt" --out "$tmp/bad-a3.obj"
+expect arap-handles-empty 1 "no handles in the file" -- "$D" arap "$cyl" --handles "$tmp/h-empty.txt" --out "$tmp/bad-a4.obj"
+expect arap-handles-missing 1 "cannot open" -- "$D" arap "$cyl" --handles "$tmp/nope.txt" --out "$tmp/bad-a5.obj"
+check arap-bad-no-output -- test ! -e "$tmp/bad-a1.obj" -a ! -e "$tmp/bad-a2.obj" -a ! -e "$tmp/bad-a3.obj" -a ! -e "$tmp/bad-a4.obj" -a ! -e "$tmp/bad-a5.obj"
+
 # The benchmark still runs (tiny sizes; its numbers are not checked).
 expect bench-smoke 0 "lbs +opencl +1000 +4" -- "$BUILD/perf/bench_skin" --sizes 1000 --influences 4 --reps 2 --csv "$tmp/bench.csv"
 check bench-csv -- test "$(head -n 1 "$tmp/bench.csv" | cut -d, -f1-4)" = "method,backend,vertices,influences"

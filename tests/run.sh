@@ -92,7 +92,11 @@ if command -v oclgrind > /dev/null 2>&1; then
   # test_solve runs one test per process in the uninit pass: each is clean
   # alone, but after another solver was created and released in the same
   # process Oclgrind flags its fresh buffers (docs/architecture.md).
+  # test_arap: its kernels, the rotation kernel and one global step (the
+  # iteration tests would take hours in the simulator); not in the uninit
+  # pass, whose checker segfaults on the ARAP kernels as on DQS.
   for run in "test_skin:full" "test_cl:full" "test_validation:full" "test_sparse:full" "test_solve:full" \
+    "test_arap:full:test_kernels_*" "test_arap:full:test_rotation_vs_lapack" "test_arap:full:test_global_vs_lapack" \
     "test_skin:uninit" "test_cl:uninit" "test_validation:uninit" "test_sparse:uninit" \
     "test_solve:uninit:test_cg_matches_direct" "test_solve:uninit:test_cg_large" "test_solve:uninit:test_jacobi" \
     "test_solve:uninit:test_not_converged"; do
@@ -101,6 +105,7 @@ if command -v oclgrind > /dev/null 2>&1; then
     filter=""
     case "$pass" in
       uninit:*) filter=${pass#uninit:}; pass=uninit-$filter ;;
+      full:*) filter=${pass#full:}; pass=full-$(echo "$filter" | tr -d '*') ;;
     esac
     [ -x "$BUILD/tests/$t" ] || continue
     log="$logdir/oclgrind-$t-$pass.log"

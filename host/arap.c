@@ -1,0 +1,562 @@
+/* As-rigid-as-possible surface modelling (Sorkine & Alexa 2007) with the
+ * spokes or spokes-and-rims energy (Chao et al. 2010): local step and
+ * right-hand side as kernels (kernels/arap.cl), global step by warm-started
+ * CG on the cotan Laplacian with the fixed vertices eliminated
+ * (host/sparse.c); the reference backend runs host/ref/arap.c and the CG
+ * of host/ref/sparse.c in double. */
+#include "internal.h"
+#include "ref/arap.h"
+#include "sparse.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+struct df_arap {
+  df_context *ctx;
+  df_arap_options opt;
+  size_t n, nt;
+  double *rest;
+  df_csr L;
+  uint32_t *ring_offsets, *ring_cols, *tris, *vt_offsets, *vt;
+  double *ring_w, *tw;
+  df_arap_data data;
+  uint32_t *component; /* component id per vertex */
+  /* handles */
+  uint8_t *fixed;
+  uint32_t *handles, *free_of, *free_list;
+  size_t handle_count, nfree;
+  df_csr Lff;
+  df_spmat *sp;
+  /* state */
+  double *x, *R, *b, *bf, *xf, *energies;
+  int energy_count;
+  df_arap_info info;
+  /* OpenCL */
+  cl_mem c_rest, c_cur, c_ring_off, c_ring_cols, c_ring_w, c_fixed, c_R, c_b, c_vt_off, c_vt, c_tris, c_tw;
+  cl_kernel k_local, k_rhs;
+  float *staging; /* 12 n floats */
+};
+
+/* ------------------------------------------------------------ setup */
+
+static df_status oom(df_arap *a, const char *what) {
+  return df_fail(a->ctx, DF_ERR_OUT_OF_MEMORY, "df_arap: out of memory for %s", what);
+}
+
+/* Ring CSR (off-diagonals of L, w = -L_ij) and the triangle tables. */
+static df_status build_tables(df_arap *a, const df_mesh *m) {
+  const size_t n = a->n;
+  a->ring_offsets = calloc(n + 1, sizeof(uint32_t));
+  size_t nnz = a->L.row_offsets[n];
+  a->ring_cols = malloc(sizeof(uint32_t) * (nnz ? nnz : 1));
+  a->ring_w = malloc(sizeof(double) * (nnz ? nnz : 1));
+  if (!a->ring_offsets || !a->ring_cols || !a->ring_w) return oom(a, "the rings");
+  size_t k = 0;
+  for (size_t i = 0; i < n; ++i) {
+    for (uint32_t q = a->L.row_offsets[i]; q < a->L.row_offsets[i + 1]; ++q)
+      if (a->L.col_indices[q] != i) a->ring_cols[k] = a->L.col_indices[q], a->ring_w[k] = -a->L.values[q], ++k;
+    a->ring_offsets[i + 1] = (uint32_t)k;
+  }
+  /* triangles with three distinct corners, their half-cotangents (the
+   * same clamped values the Laplacian summed), and vertex -> triangles */
+  a->tris = malloc(sizeof(uint32_t) * 3 * (m->face_count ? m->face_count : 1));
+  a->tw = malloc(sizeof(double) * 3 * (m->face_count ? m->face_count : 1));
+  a->vt_offsets = calloc(n + 1, sizeof(uint32_t));
+  if (!a->tris || !a->tw || !a->vt_offsets) return oom(a, "the triangles");
+  size_t nt = 0;
+  for (size_t f = 0; f < m->face_count; ++f) {
+    const uint32_t *t = m->face_indices + 3 * f;
+    if (t[0] == t[1] || t[1] == t[2] || t[0] == t[2]) continue;
+    for (int c = 0; c < 3; ++c) {
+      const float *p = m->positions + 3 * (size_t)t[c], *q = m->positions + 3 * (size_t)t[(c + 1) % 3],
+                  *r = m->positions + 3 * (size_t)t[(c + 2) % 3];
+      double u[3], v[3];
+      for (int k2 = 0; k2 < 3; ++k2) u[k2] = (double)q[k2] - p[k2], v[k2] = (double)r[k2] - p[k2];
+      double cx = u[1] * v[2] - u[2] * v[1], cy = u[2] * v[0] - u[0] * v[2], cz = u[0] * v[1] - u[1] * v[0];
+      double s = sqrt(cx * cx + cy * cy + cz * cz), co = u[0] * v[0] + u[1] * v[1] + u[2] * v[2];
+      double cot = s * DF_COT_MAX > fabs(co) ? co / s : (co >= 0 ? DF_COT_MAX : -DF_COT_MAX);
+      a->tw[3 * nt + (size_t)c] = 0.5 * cot;
+      a->tris[3 * nt + (size_t)c] = t[c];
+      a->vt_offsets[t[c] + 1]++;
+    }
+    ++nt;
+  }
+  a->nt = nt;
+  for (size_t i = 0; i < n; ++i) a->vt_offsets[i + 1] += a->vt_offsets[i];
+  a->vt = malloc(sizeof(uint32_t) * (nt ? 3 * nt : 1));
+  uint32_t *fill = malloc(sizeof(uint32_t) * (n ? n : 1));
+  if (!a->vt || !fill) {
+    free(fill);
+    return oom(a, "the vertex triangles");
+  }
+  memcpy(fill, a->vt_offsets, sizeof(uint32_t) * n);
+  for (size_t t = 0; t < nt; ++t)
+    for (int c = 0; c < 3; ++c) a->vt[fill[a->tris[3 * t + (size_t)c]]++] = (uint32_t)t;
+  free(fill);
+  a->data = (df_arap_data){n,         nt,     a->rest,      a->ring_offsets, a->ring_cols,
+                           a->ring_w, a->tris, a->tw, a->vt_offsets, a->vt, a->opt.energy == DF_ARAP_SPOKES_AND_RIMS};
+  return DF_OK;
+}
+
+/* Connected components of the edge graph (union-find). */
+static uint32_t find(uint32_t *p, uint32_t i) {
+  while (p[i] != i) p[i] = p[p[i]], i = p[i];
+  return i;
+}
+
+static df_status build_components(df_arap *a) {
+  a->component = malloc(sizeof(uint32_t) * (a->n ? a->n : 1));
+  if (!a->component) return oom(a, "components");
+  for (size_t i = 0; i < a->n; ++i) a->component[i] = (uint32_t)i;
+  for (size_t i = 0; i < a->n; ++i)
+    for (uint32_t k = a->ring_offsets[i]; k < a->ring_offsets[i + 1]; ++k) {
+      uint32_t r1 = find(a->component, (uint32_t)i), r2 = find(a->component, a->ring_cols[k]);
+      if (r1 != r2) a->component[r1 > r2 ? r1 : r2] = r1 < r2 ? r1 : r2;
+    }
+  for (size_t i = 0; i < a->n; ++i) a->component[i] = find(a->component, (uint32_t)i);
+  return DF_OK;
+}
+
+static df_status cl_err(df_arap *a, cl_int rc, const char *what) {
+  return df_fail(a->ctx, DF_ERR_OPENCL, "arap: %s failed: %s (%d)", what, dfcl_error_string(rc), (int)rc);
+}
+
+static void to_float4(const double *src, float *dst, size_t n) {
+  for (size_t i = 0; i < n; ++i) {
+    for (int c = 0; c < 3; ++c) dst[4 * i + (size_t)c] = (float)src[3 * i + (size_t)c];
+    dst[4 * i + 3] = 0.0f;
+  }
+}
+
+static df_status upload_static(df_arap *a) {
+  dfcl_runtime *rt = a->ctx->cl;
+  const size_t n = a->n, nnz = a->ring_offsets[n];
+  cl_int rc = CL_SUCCESS;
+  const cl_mem_flags ro = CL_MEM_READ_ONLY, rw = CL_MEM_READ_WRITE;
+  a->staging = calloc(12 * (n ? n : 1), sizeof(float));
+  float *w = malloc(sizeof(float) * (nnz ? nnz : 1));
+  uint32_t *t4 = calloc(4 * (a->nt ? a->nt : 1), sizeof(uint32_t));
+  float *tw4 = calloc(4 * (a->nt ? a->nt : 1), sizeof(float));
+  if (!a->staging || !w || !t4 || !tw4) {
+    free(w), free(t4), free(tw4);
+    return oom(a, "device staging");
+  }
+  for (size_t k = 0; k < nnz; ++k) w[k] = (float)a->ring_w[k];
+  for (size_t t = 0; t < a->nt; ++t)
+    for (int c = 0; c < 3; ++c) t4[4 * t + (size_t)c] = a->tris[3 * t + (size_t)c], tw4[4 * t + (size_t)c] = (float)a->tw[3 * t + (size_t)c];
+  to_float4(a->rest, a->staging, n);
+  a->c_rest = dfcl_buffer(rt, ro, 16 * n, a->staging, &rc);
+  a->c_cur = dfcl_buffer(rt, rw, 16 * n, a->staging, &rc);
+  a->c_ring_off = dfcl_buffer(rt, ro, 4 * (n + 1), a->ring_offsets, &rc);
+  a->c_ring_cols = dfcl_buffer(rt, ro, 4 * nnz, a->ring_cols, &rc);
+  a->c_ring_w = dfcl_buffer(rt, ro, 4 * nnz, w, &rc);
+  a->c_vt_off = dfcl_buffer(rt, ro, 4 * (n + 1), a->vt_offsets, &rc);
+  a->c_vt = dfcl_buffer(rt, ro, 4 * 3 * a->nt, a->vt, &rc);
+  a->c_tris = dfcl_buffer(rt, ro, 16 * a->nt, t4, &rc);
+  a->c_tw = dfcl_buffer(rt, ro, 16 * a->nt, tw4, &rc);
+  memset(a->staging, 0, sizeof(float) * 12 * n);
+  a->c_R = dfcl_buffer(rt, rw, 48 * n, a->staging, &rc);
+  a->c_b = dfcl_buffer(rt, rw, 16 * n, a->staging, &rc);
+  free(w), free(t4), free(tw4);
+  if (rc != CL_SUCCESS) return cl_err(a, rc, "clCreateBuffer");
+  cl_program prog;
+  char err[DF_ERROR_CAPACITY - 64];
+  const char *names[] = {"arap.cl"};
+  rc = dfcl_program(rt, names, 1, "-cl-std=CL1.2", &prog, err, sizeof err);
+  if (rc != CL_SUCCESS) return df_fail(a->ctx, DF_ERR_KERNEL_BUILD, "arap: %s", err);
+  const int rims = a->data.rims;
+  a->k_local = clCreateKernel(prog, rims ? "arap_local_rims" : "arap_local_spokes", &rc);
+  if (rc == CL_SUCCESS) a->k_rhs = clCreateKernel(prog, rims ? "arap_rhs_rims" : "arap_rhs_spokes", &rc);
+  if (rc != CL_SUCCESS) return cl_err(a, rc, "clCreateKernel");
+  cl_uint nn = (cl_uint)n;
+  cl_kernel k = a->k_local;
+  int q = 0;
+  rc |= clSetKernelArg(k, q++, sizeof nn, &nn);
+  if (rims) {
+    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_vt_off);
+    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_vt);
+    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_tris);
+    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_tw);
+  } else {
+    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_ring_off);
+    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_ring_cols);
+    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_ring_w);
+  }
+  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_rest);
+  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_cur);
+  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_R);
+  k = a->k_rhs;
+  q = 0;
+  rc |= clSetKernelArg(k, q++, sizeof nn, &nn);
+  if (rims) {
+    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_vt_off);
+    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_vt);
+    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_tris);
+    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_tw);
+  }
+  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_ring_off);
+  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_ring_cols);
+  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_ring_w);
+  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_fixed); /* set again when the handles change */
+  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_rest);
+  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_cur);
+  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_R);
+  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_b);
+  if (rc != CL_SUCCESS) return cl_err(a, rc, "clSetKernelArg");
+  return DF_OK;
+}
+
+void df_arap_destroy(df_arap *a) {
+  if (!a) return;
+  cl_mem bufs[] = {a->c_rest, a->c_cur, a->c_ring_off, a->c_ring_cols, a->c_ring_w, a->c_fixed,
+                   a->c_R,    a->c_b,   a->c_vt_off,   a->c_vt,        a->c_tris,   a->c_tw};
+  for (size_t i = 0; i < sizeof bufs / sizeof bufs[0]; ++i)
+    if (bufs[i]) clReleaseMemObject(bufs[i]);
+  if (a->k_local) clReleaseKernel(a->k_local);
+  if (a->k_rhs) clReleaseKernel(a->k_rhs);
+  df_spmat_destroy(a->sp);
+  df_csr_free(&a->L);
+  df_csr_free(&a->Lff);
+  free(a->rest), free(a->ring_offsets), free(a->ring_cols), free(a->ring_w), free(a->tris), free(a->tw);
+  free(a->vt_offsets), free(a->vt), free(a->component), free(a->fixed), free(a->handles), free(a->free_of);
+  free(a->free_list), free(a->x), free(a->R), free(a->b), free(a->bf), free(a->xf), free(a->energies);
+  free(a->staging);
+  free(a);
+}
+
+/* ---------------------------------------------------------- handles */
+
+df_status df_arap_set_handles(df_arap *a, const uint32_t *handles, size_t count) {
+  if (!a) return DF_ERR_INVALID_ARGUMENT;
+  df_context *ctx = a->ctx;
+  const size_t n = a->n;
+  if (count == 0 || !handles)
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT,
+                   "df_arap: no handles: with nothing fixed the system is singular (the mesh could translate freely)");
+  uint8_t *fixed = calloc(n ? n : 1, 1), *covered = calloc(n ? n : 1, 1);
+  uint32_t *hs = malloc(sizeof(uint32_t) * count);
+  if (!fixed || !covered || !hs) {
+    free(fixed), free(covered), free(hs);
+    return oom(a, "the handles");
+  }
+  df_status st = DF_OK;
+  for (size_t k = 0; k < count && !st; ++k) {
+    if (handles[k] >= n)
+      st = df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap: handle %zu is vertex %u, not below the vertex count %zu", k,
+                   handles[k], n);
+    else if (fixed[handles[k]])
+      st = df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap: handle %zu: vertex %u is listed twice", k, handles[k]);
+    else
+      fixed[handles[k]] = 1, covered[a->component[handles[k]]] = 1, hs[k] = handles[k];
+  }
+  size_t isolated = 0;
+  for (size_t i = 0; i < n && !st; ++i) {
+    if (a->ring_offsets[i] == a->ring_offsets[i + 1]) { /* in no edge: kept at rest */
+      if (!fixed[i]) fixed[i] = 2, ++isolated;
+      continue;
+    }
+    if (!covered[a->component[i]]) {
+      size_t size = 0;
+      for (size_t j = 0; j < n; ++j) size += a->component[j] == a->component[i];
+      st = df_fail(ctx, DF_ERR_INVALID_ARGUMENT,
+                   "df_arap: the connected component of vertex %zu (%zu vertices) has no handle: the system is "
+                   "singular there",
+                   i, size);
+    }
+  }
+  free(covered);
+  if (st) {
+    free(fixed), free(hs);
+    return st;
+  }
+  /* the reduced system L_ff over the free vertices */
+  uint32_t *free_of = malloc(sizeof(uint32_t) * (n ? n : 1)), *free_list = malloc(sizeof(uint32_t) * (n ? n : 1));
+  df_csr ff = {0};
+  if (!free_of || !free_list) goto nomem;
+  size_t nf = 0;
+  for (size_t i = 0; i < n; ++i) free_of[i] = fixed[i] ? UINT32_MAX : (uint32_t)nf, free_list[nf] = (uint32_t)i, nf += !fixed[i];
+  ff.rows = ff.cols = nf;
+  ff.row_offsets = calloc(nf + 1, sizeof(uint32_t));
+  ff.col_indices = malloc(sizeof(uint32_t) * (a->L.row_offsets[n] ? a->L.row_offsets[n] : 1));
+  ff.values = malloc(sizeof(double) * (a->L.row_offsets[n] ? a->L.row_offsets[n] : 1));
+  if (!ff.row_offsets || !ff.col_indices || !ff.values) goto nomem;
+  size_t k = 0;
+  for (size_t r = 0; r < nf; ++r) {
+    size_t i = free_list[r];
+    for (uint32_t q = a->L.row_offsets[i]; q < a->L.row_offsets[i + 1]; ++q) {
+      uint32_t c = free_of[a->L.col_indices[q]];
+      if (c != UINT32_MAX) ff.col_indices[k] = c, ff.values[k] = a->L.values[q], ++k;
+    }
+    ff.row_offsets[r + 1] = (uint32_t)k;
+  }
+  df_spmat *sp = NULL;
+  cl_mem cfixed = NULL;
+  if (ctx->backend == DF_BACKEND_OPENCL) {
+    if ((st = df_spmat_create(ctx, &ff, 0, &sp))) goto fail;
+    cl_int rc = CL_SUCCESS;
+    cfixed = dfcl_buffer(ctx->cl, CL_MEM_READ_ONLY, n, fixed, &rc);
+    if (rc == CL_SUCCESS) rc = clSetKernelArg(a->k_rhs, a->data.rims ? 8 : 4, sizeof(cl_mem), &cfixed);
+    if (rc != CL_SUCCESS) {
+      st = cl_err(a, rc, "uploading the handle set");
+      goto fail;
+    }
+  }
+  double *bf = malloc(sizeof(double) * 3 * (nf ? nf : 1)), *xf = malloc(sizeof(double) * 3 * (nf ? nf : 1));
+  if (!bf || !xf) {
+    free(bf), free(xf);
+    if (sp) df_spmat_destroy(sp);
+    if (cfixed) clReleaseMemObject(cfixed);
+    goto nomem;
+  }
+  /* commit */
+  free(a->fixed), free(a->handles), free(a->free_of), free(a->free_list), free(a->bf), free(a->xf);
+  df_csr_free(&a->Lff);
+  df_spmat_destroy(a->sp);
+  if (a->c_fixed) clReleaseMemObject(a->c_fixed);
+  a->fixed = fixed, a->handles = hs, a->handle_count = count, a->free_of = free_of, a->free_list = free_list;
+  a->nfree = nf, a->Lff = ff, a->sp = sp, a->c_fixed = cfixed, a->bf = bf, a->xf = xf;
+  a->info.handles = count, a->info.free_vertices = nf, a->info.isolated_vertices = isolated;
+  /* isolated vertices stay at rest */
+  for (size_t i = 0; i < n; ++i)
+    if (fixed[i] == 2) memcpy(a->x + 3 * i, a->rest + 3 * i, sizeof(double) * 3);
+  return DF_OK;
+nomem:
+  st = oom(a, "the reduced system");
+fail:
+  df_csr_free(&ff);
+  free(fixed), free(hs), free(free_of), free(free_list);
+  return st;
+}
+
+df_status df_arap_create(df_context *ctx, const df_mesh *m, const uint32_t *handles, size_t count,
+                         const df_arap_options *options, df_arap **out) {
+  if (!out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap_create: out is NULL");
+  *out = NULL;
+  if (!ctx) return df_fail(NULL, DF_ERR_INVALID_ARGUMENT, "df_arap_create: ctx is NULL");
+  df_status st = df_check_mesh(ctx, "df_arap_create", m, 1, 1);
+  if (st) return st;
+  df_arap_options opt = options ? *options : (df_arap_options){0};
+  if (opt.energy != DF_ARAP_SPOKES && opt.energy != DF_ARAP_SPOKES_AND_RIMS)
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap_create: options.energy: unknown value %d", (int)opt.energy);
+  if (opt.iterations < 0 || opt.max_iterations < 0 || opt.cg_max_iterations < 0 || !(opt.energy_tolerance >= 0) ||
+      !(opt.cg_tolerance >= 0))
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap_create: negative or NaN option");
+  if (opt.energy_tolerance == 0) opt.energy_tolerance = 1e-4;
+  if (opt.max_iterations == 0) opt.max_iterations = 100;
+  if (opt.cg_tolerance == 0) opt.cg_tolerance = 1e-5;
+  if (opt.cg_max_iterations == 0) opt.cg_max_iterations = 2000;
+  df_arap *a = calloc(1, sizeof *a);
+  if (!a) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_arap_create: out of memory");
+  a->ctx = ctx, a->opt = opt, a->n = m->vertex_count;
+  const size_t n = a->n;
+  a->rest = malloc(sizeof(double) * 3 * (n ? n : 1));
+  a->x = malloc(sizeof(double) * 3 * (n ? n : 1));
+  a->R = malloc(sizeof(double) * 9 * (n ? n : 1));
+  a->b = malloc(sizeof(double) * 3 * (n ? n : 1));
+  if (!a->rest || !a->x || !a->R || !a->b) {
+    st = oom(a, "the vertices");
+    goto fail;
+  }
+  for (size_t i = 0; i < 3 * n; ++i) a->rest[i] = a->x[i] = m->positions[i];
+  df_laplacian_stats ls;
+  if ((st = df_laplacian(ctx, m, DF_LAPLACIAN_COTAN, &a->L, &ls))) goto fail;
+  a->info.clamped_cotangents = ls.clamped_cotangents;
+  a->info.degenerate_triangles = ls.degenerate_triangles;
+  a->info.vertex_count = n;
+  if ((st = build_tables(a, m)) || (st = build_components(a))) goto fail;
+  if (ctx->backend == DF_BACKEND_OPENCL && (st = upload_static(a))) goto fail;
+  if ((st = df_arap_set_handles(a, handles, count))) goto fail;
+  *out = a;
+  return DF_OK;
+fail:
+  df_arap_destroy(a);
+  return st;
+}
+
+df_status df_arap_get_info(const df_arap *a, df_arap_info *info) {
+  if (!a || !info) return DF_ERR_INVALID_ARGUMENT;
+  *info = a->info;
+  return DF_OK;
+}
+
+df_status df_arap_reset(df_arap *a) {
+  if (!a) return DF_ERR_INVALID_ARGUMENT;
+  memcpy(a->x, a->rest, sizeof(double) * 3 * a->n);
+  return DF_OK;
+}
+
+/* ------------------------------------------------------------ solve */
+
+/* Local step into a->R (both backends; OpenCL leaves R on the device and
+ * reads it back for the energy). */
+static df_status local_step(df_arap *a, double *ms) {
+  double t0 = df_now_ms();
+  if (a->ctx->backend != DF_BACKEND_OPENCL) {
+    df_ref_arap_local(&a->data, a->x, a->R);
+  } else {
+    cl_command_queue q = dfcl_queue(a->ctx->cl);
+    const size_t n = a->n;
+    to_float4(a->x, a->staging, n);
+    cl_int rc = clEnqueueWriteBuffer(q, a->c_cur, CL_FALSE, 0, 16 * n, a->staging, 0, NULL, NULL);
+    size_t g = n;
+    if (rc == CL_SUCCESS) rc = clEnqueueNDRangeKernel(q, a->k_local, 1, NULL, &g, NULL, 0, NULL, NULL);
+    if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, a->c_R, CL_TRUE, 0, 48 * n, a->staging, 0, NULL, NULL);
+    if (rc != CL_SUCCESS) return cl_err(a, rc, "local step");
+    for (size_t i = 0; i < n; ++i)
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 3; ++c) a->R[9 * i + 3 * (size_t)r + (size_t)c] = a->staging[12 * i + 4 * (size_t)r + (size_t)c];
+  }
+  *ms += df_now_ms() - t0;
+  return DF_OK;
+}
+
+/* Global step: b from R, then L_ff x_f = b_f by warm-started CG. */
+static df_status global_step(df_arap *a, double *ms, int *cg_iterations) {
+  double t0 = df_now_ms();
+  const size_t n = a->n;
+  if (a->ctx->backend != DF_BACKEND_OPENCL) {
+    df_ref_arap_rhs(&a->data, a->fixed, a->x, a->R, a->b);
+  } else {
+    cl_command_queue q = dfcl_queue(a->ctx->cl);
+    size_t g = n;
+    cl_int rc = clEnqueueNDRangeKernel(q, a->k_rhs, 1, NULL, &g, NULL, 0, NULL, NULL);
+    if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, a->c_b, CL_TRUE, 0, 16 * n, a->staging, 0, NULL, NULL);
+    if (rc != CL_SUCCESS) return cl_err(a, rc, "right-hand side");
+    for (size_t i = 0; i < n; ++i)
+      for (int c = 0; c < 3; ++c) a->b[3 * i + (size_t)c] = a->staging[4 * i + (size_t)c];
+  }
+  for (size_t r = 0; r < a->nfree; ++r)
+    for (int c = 0; c < 3; ++c)
+      a->bf[3 * r + (size_t)c] = a->b[3 * (size_t)a->free_list[r] + (size_t)c],
+                          a->xf[3 * r + (size_t)c] = a->x[3 * (size_t)a->free_list[r] + (size_t)c];
+  df_solve_options so = {DF_SOLVE_CG, a->opt.cg_max_iterations, a->opt.cg_tolerance, 0};
+  df_solve_report rep;
+  df_status st = a->ctx->backend == DF_BACKEND_OPENCL ? df_spmat_solve(a->sp, &a->Lff, a->bf, a->xf, &so, &rep)
+                                                      : df_ref_solve(a->ctx, &a->Lff, a->bf, a->xf, &so, &rep);
+  *cg_iterations += rep.iterations;
+  for (size_t r = 0; r < a->nfree; ++r)
+    memcpy(a->x + 3 * (size_t)a->free_list[r], a->xf + 3 * r, sizeof(double) * 3);
+  *ms += df_now_ms() - t0;
+  return st;
+}
+
+df_status df_arap_solve(df_arap *a, const float *targets, float *positions, df_arap_report *report) {
+  if (!a) return DF_ERR_INVALID_ARGUMENT;
+  df_context *ctx = a->ctx;
+  if (!targets || !positions)
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap_solve: %s is NULL", targets ? "positions" : "targets");
+  for (size_t k = 0; k < 3 * a->handle_count; ++k)
+    if (!isfinite(targets[k]))
+      return df_fail(ctx, DF_ERR_NON_FINITE, "df_arap_solve: targets[handle %zu][%zu] is not finite", k / 3, k % 3);
+  for (size_t k = 0; k < a->handle_count; ++k)
+    for (int c = 0; c < 3; ++c) a->x[3 * (size_t)a->handles[k] + (size_t)c] = targets[3 * k + (size_t)c];
+  const df_arap_options *o = &a->opt;
+  const int fixed_count = o->iterations > 0;
+  const int cap = fixed_count ? o->iterations : o->max_iterations;
+  free(a->energies);
+  a->energies = malloc(sizeof(double) * (size_t)(cap + 1));
+  if (!a->energies) return oom(a, "the energies");
+  df_arap_report rep = {0};
+  df_status st = DF_OK;
+  int it = 0;
+  for (;;) {
+    if ((st = local_step(a, &rep.local_ms))) break;
+    double e = df_ref_arap_energy(&a->data, a->x, a->R);
+    a->energies[it] = e;
+    if (o->progress) o->progress(o->user, it, e);
+    if (it > 0 && !fixed_count) {
+      double prev = a->energies[it - 1];
+      if (fabs(prev - e) <= o->energy_tolerance * fabs(prev) || e == 0) {
+        rep.converged = 1;
+        break;
+      }
+    }
+    if (fixed_count && e == 0) rep.converged = 1;
+    if (it == cap) break;
+    int cg = 0;
+    st = global_step(a, &rep.global_ms, &cg);
+    rep.cg_iterations += cg;
+    ++it;
+    if (st) break;
+  }
+  if (fixed_count) rep.converged = 1; /* the requested count ran */
+  rep.iterations = it;
+  rep.energy = a->energies[it];
+  rep.initial_energy = a->energies[0];
+  rep.energies = a->energies;
+  a->energy_count = it + 1;
+  for (size_t i = 0; i < 3 * a->n; ++i) positions[i] = (float)a->x[i];
+  if (report) *report = rep;
+  if (st) {
+    char msg[DF_ERROR_CAPACITY];
+    snprintf(msg, sizeof msg, "%s", df_last_error(ctx));
+    return df_fail(ctx, st, "df_arap_solve: global step of iteration %d: %s", it, msg);
+  }
+  if (!fixed_count && !rep.converged)
+    return df_fail(ctx, DF_ERR_NOT_CONVERGED,
+                   "df_arap_solve: energy still changing by more than %g (relative) after %d iterations "
+                   "(positions hold the last iterate)",
+                   o->energy_tolerance, cap);
+  return DF_OK;
+}
+
+/* ---------------------------------------------------- test hooks */
+
+df_status df_arap_kernel_steps(df_arap *a, const double *x, double *R, double *b) {
+  if (!a || !x || !R || !b) return DF_ERR_INVALID_ARGUMENT;
+  memcpy(a->x, x, sizeof(double) * 3 * a->n);
+  double ms = 0;
+  df_status st = local_step(a, &ms);
+  if (st) return st;
+  memcpy(R, a->R, sizeof(double) * 9 * a->n);
+  if (a->ctx->backend != DF_BACKEND_OPENCL) {
+    df_ref_arap_rhs(&a->data, a->fixed, a->x, a->R, b);
+    return DF_OK;
+  }
+  cl_command_queue q = dfcl_queue(a->ctx->cl);
+  size_t g = a->n;
+  cl_int rc = clEnqueueNDRangeKernel(q, a->k_rhs, 1, NULL, &g, NULL, 0, NULL, NULL);
+  if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, a->c_b, CL_TRUE, 0, 16 * a->n, a->staging, 0, NULL, NULL);
+  if (rc != CL_SUCCESS) return cl_err(a, rc, "right-hand side");
+  for (size_t i = 0; i < a->n; ++i)
+    for (int c = 0; c < 3; ++c) b[3 * i + (size_t)c] = a->staging[4 * i + (size_t)c];
+  return DF_OK;
+}
+
+const df_arap_data *df_arap_tables(const df_arap *a, const uint8_t **fixed) {
+  if (fixed) *fixed = a->fixed;
+  return &a->data;
+}
+
+df_status df_closest_rotations_cl(df_context *ctx, const float *S, float *R, size_t count) {
+  if (!ctx || ctx->backend != DF_BACKEND_OPENCL) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "needs OpenCL");
+  cl_program prog;
+  char err[DF_ERROR_CAPACITY - 64];
+  const char *names[] = {"arap.cl"};
+  cl_int rc = dfcl_program(ctx->cl, names, 1, "-cl-std=CL1.2", &prog, err, sizeof err);
+  if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_KERNEL_BUILD, "arap: %s", err);
+  float *buf = calloc(12 * (count ? count : 1), sizeof(float));
+  if (!buf) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "out of memory");
+  for (size_t i = 0; i < count; ++i)
+    for (int r = 0; r < 3; ++r) memcpy(buf + 12 * i + 4 * (size_t)r, S + 9 * i + 3 * (size_t)r, 12);
+  cl_mem bs = dfcl_buffer(ctx->cl, CL_MEM_READ_ONLY, 48 * count, buf, &rc);
+  cl_mem br = dfcl_buffer(ctx->cl, CL_MEM_READ_WRITE, 48 * count, NULL, &rc);
+  cl_kernel k = rc == CL_SUCCESS ? clCreateKernel(prog, "closest_rotations", &rc) : NULL;
+  cl_uint n = (cl_uint)count;
+  if (rc == CL_SUCCESS) rc = clSetKernelArg(k, 0, sizeof n, &n);
+  if (rc == CL_SUCCESS) rc = clSetKernelArg(k, 1, sizeof bs, &bs);
+  if (rc == CL_SUCCESS) rc = clSetKernelArg(k, 2, sizeof br, &br);
+  size_t g = count;
+  cl_command_queue q = dfcl_queue(ctx->cl);
+  if (rc == CL_SUCCESS) rc = clEnqueueNDRangeKernel(q, k, 1, NULL, &g, NULL, 0, NULL, NULL);
+  if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, br, CL_TRUE, 0, 48 * count, buf, 0, NULL, NULL);
+  for (size_t i = 0; i < count; ++i)
+    for (int r = 0; r < 3; ++r) memcpy(R + 9 * i + 3 * (size_t)r, buf + 12 * i + 4 * (size_t)r, 12);
+  if (k) clReleaseKernel(k);
+  if (bs) clReleaseMemObject(bs);
+  if (br) clReleaseMemObject(br);
+  free(buf);
+  return rc == CL_SUCCESS ? DF_OK : df_fail(ctx, DF_ERR_OPENCL, "closest_rotations: %s", dfcl_error_string(rc));
+}

@@ -1,0 +1,234 @@
+/* As-rigid-as-possible surface modelling (Sorkine & Alexa 2007): the local
+ * step (per-vertex covariance and its closest rotation) and the right-hand
+ * side of the global step, for the spokes energy and the spokes-and-rims
+ * energy (Chao et al. 2010). docs/algorithms.md has the equations.
+ *
+ * Layouts: positions are float4 per vertex (w unused, kept 0); a rotation
+ * is three float4 rows (r0, r1, r2; w 0) at R[3i .. 3i+2]. The ring of
+ * vertex i is ring_cols[ring_offsets[i] .. ring_offsets[i+1]) with cotan
+ * weights ring_w (w_ij = -L_ij). For rims, vertex i's triangles are
+ * vt[vt_offsets[i] .. vt_offsets[i+1]), triangle t has corners
+ * tris[t] (uint4, w unused) and half-cotangents tw[t] (float4: .x for the
+ * edge opposite corner 0, .y opposite 1, .z opposite 2).
+ *
+ * Every helper is always_inline and has no `restrict` parameters (Oclgrind
+ * 21.10; see sparse.cl and skin_common.clh). */
+#define DF_INLINE inline __attribute__((always_inline))
+
+typedef struct mat3 {
+  float4 r0, r1, r2;
+} mat3;
+
+DF_INLINE mat3 mat3_zero(void) {
+  mat3 m;
+  m.r0 = m.r1 = m.r2 = (float4)(0.0f);
+  return m;
+}
+
+/* m += w a b^T */
+DF_INLINE void add_outer(mat3 *m, float w, float4 a, float4 b) {
+  m->r0 += (w * a.x) * b;
+  m->r1 += (w * a.y) * b;
+  m->r2 += (w * a.z) * b;
+}
+
+DF_INLINE float4 mat3_vec(mat3 m, float4 v) { return (float4)(dot(m.r0, v), dot(m.r1, v), dot(m.r2, v), 0.0f); }
+
+/* One Hestenes (one-sided Jacobi) rotation making columns bp and bq of B
+ * orthogonal, applied to the columns vp, vq of V as well. Working on B = S V
+ * directly (not on S^T S) keeps the accuracy of small singular values:
+ * forming S^T S in float squares the condition number, which cost 4e-3 in R
+ * for rank-2 covariances with sigma2 / sigma1 = 0.003 (measured against
+ * LAPACK). */
+#define HESTENES_ROT(bp, bq, vp, vq)                                     \
+  do {                                                                  \
+    float alpha = dot(bp, bp), beta = dot(bq, bq), gamma = dot(bp, bq); \
+    if (fabs(gamma) > 1e-30f && fabs(gamma) > 1e-8f * sqrt(alpha * beta)) { \
+      float zeta = (beta - alpha) / (2.0f * gamma);                     \
+      float t = zeta == 0.0f ? 1.0f : sign(zeta) / (fabs(zeta) + sqrt(1.0f + zeta * zeta)); \
+      float c = rsqrt(1.0f + t * t), s = t * c;                         \
+      float4 b1_ = bp, b2_ = bq, v1_ = vp, v2_ = vq;                   \
+      bp = c * b1_ - s * b2_;                                           \
+      bq = s * b1_ + c * b2_;                                           \
+      vp = c * v1_ - s * v2_;                                           \
+      vq = s * v1_ + c * v2_;                                           \
+    }                                                                   \
+  } while (0)
+
+/* The rotation R = V U^T for S = U Sigma V^T (it minimises
+ * sum w |e' - R e|^2 for S = sum w e e'^T), with det R = +1: a reflection
+ * is fixed by flipping the singular vectors of the smallest singular value.
+ * One-sided Jacobi on the columns of S (6 sweeps) gives V and B = S V with
+ * orthogonal columns; sorted by norm, V made proper (flipping v2 flips the
+ * smallest singular value's sign), U by Gram-Schmidt with u2 = u0 x u1.
+ * Rank-deficient S (flat or colinear one-rings) handled by the fallbacks. */
+DF_INLINE mat3 closest_rotation(mat3 s) {
+  float scale = fmax(fmax(fmax(fabs(s.r0.x), fabs(s.r0.y)), fmax(fabs(s.r0.z), fabs(s.r1.x))),
+                     fmax(fmax(fabs(s.r1.y), fabs(s.r1.z)), fmax(fmax(fabs(s.r2.x), fabs(s.r2.y)), fabs(s.r2.z))));
+  mat3 r;
+  r.r0 = (float4)(1.0f, 0.0f, 0.0f, 0.0f);
+  r.r1 = (float4)(0.0f, 1.0f, 0.0f, 0.0f);
+  r.r2 = (float4)(0.0f, 0.0f, 1.0f, 0.0f);
+  if (!(scale > 1e-30f)) return r; /* S = 0: no information, identity */
+  float inv = 1.0f / scale;
+  /* B = S (columns), V = I */
+  float4 b0 = (float4)(s.r0.x, s.r1.x, s.r2.x, 0.0f) * inv;
+  float4 b1 = (float4)(s.r0.y, s.r1.y, s.r2.y, 0.0f) * inv;
+  float4 b2 = (float4)(s.r0.z, s.r1.z, s.r2.z, 0.0f) * inv;
+  float4 v0 = (float4)(1.0f, 0.0f, 0.0f, 0.0f), v1 = (float4)(0.0f, 1.0f, 0.0f, 0.0f),
+         v2 = (float4)(0.0f, 0.0f, 1.0f, 0.0f);
+  for (int sweep = 0; sweep < 6; ++sweep) {
+    HESTENES_ROT(b0, b1, v0, v1);
+    HESTENES_ROT(b0, b2, v0, v2);
+    HESTENES_ROT(b1, b2, v1, v2);
+  }
+  /* sort by singular value (column norm), descending */
+  float n0 = dot(b0, b0), n1 = dot(b1, b1), n2 = dot(b2, b2), tn;
+  float4 tb, tv;
+  if (n0 < n1) tn = n0, n0 = n1, n1 = tn, tb = b0, b0 = b1, b1 = tb, tv = v0, v0 = v1, v1 = tv;
+  if (n0 < n2) tn = n0, n0 = n2, n2 = tn, tb = b0, b0 = b2, b2 = tb, tv = v0, v0 = v2, v2 = tv;
+  if (n1 < n2) tn = n1, n1 = n2, n2 = tn, tb = b1, b1 = b2, b2 = tb, tv = v1, v1 = v2, v2 = tv;
+  /* V a proper rotation */
+  if (dot(cross(v0, v1), v2) < 0.0f) v2 = -v2;
+  float l0 = sqrt(n0);
+  float4 u0 = l0 > 1e-12f ? b0 / l0 : v0;
+  float4 w1 = b1 - dot(u0, b1) * u0;
+  float l1 = length(w1);
+  float4 u1;
+  if (l1 > 1e-6f * l0) {
+    u1 = w1 / l1;
+  } else { /* rank 1: any unit vector perpendicular to u0 */
+    float4 e = fabs(u0.x) < 0.9f ? (float4)(1.0f, 0.0f, 0.0f, 0.0f) : (float4)(0.0f, 1.0f, 0.0f, 0.0f);
+    u1 = normalize(e - dot(e, u0) * u0);
+  }
+  float4 u2 = cross(u0, u1);
+  /* R = V U^T: row i of R is sum_k V[i][k] u_k^T */
+  r.r0 = v0.x * u0 + v1.x * u1 + v2.x * u2;
+  r.r1 = v0.y * u0 + v1.y * u1 + v2.y * u2;
+  r.r2 = v0.z * u0 + v1.z * u1 + v2.z * u2;
+  r.r0.w = r.r1.w = r.r2.w = 0.0f;
+  return r;
+}
+
+DF_INLINE void store_rot(__global float4 *R, uint i, mat3 r) {
+  R[3 * i] = r.r0;
+  R[3 * i + 1] = r.r1;
+  R[3 * i + 2] = r.r2;
+}
+
+DF_INLINE mat3 load_rot(__global const float4 *R, uint i) {
+  mat3 r;
+  r.r0 = R[3 * i];
+  r.r1 = R[3 * i + 1];
+  r.r2 = R[3 * i + 2];
+  return r;
+}
+
+/* For tests: the closest rotation of each of n 3x3 matrices (3 float4 rows each). */
+__kernel void closest_rotations(uint n, __global const float4 *restrict S, __global float4 *restrict R) {
+  uint i = get_global_id(0);
+  if (i >= n) return;
+  store_rot(R, i, closest_rotation(load_rot(S, i)));
+}
+
+/* Local step, spokes: S_i = sum_j w_ij e_ij e'_ij^T, e = p_i - p_j (rest),
+ * e' = x_i - x_j (current); R_i = closest rotation. */
+__kernel void arap_local_spokes(uint n, __global const uint *restrict ring_offsets,
+                                __global const uint *restrict ring_cols, __global const float *restrict ring_w,
+                                __global const float4 *restrict rest, __global const float4 *restrict cur,
+                                __global float4 *restrict R) {
+  uint i = get_global_id(0);
+  if (i >= n) return;
+  float4 pi = rest[i], xi = cur[i];
+  mat3 s = mat3_zero();
+  for (uint k = ring_offsets[i], e = ring_offsets[i + 1]; k < e; ++k) {
+    uint j = ring_cols[k];
+    add_outer(&s, ring_w[k], pi - rest[j], xi - cur[j]);
+  }
+  store_rot(R, i, closest_rotation(s));
+}
+
+/* Local step, spokes and rims: every edge of every triangle around i. */
+__kernel void arap_local_rims(uint n, __global const uint *restrict vt_offsets, __global const uint *restrict vt,
+                              __global const uint4 *restrict tris, __global const float4 *restrict tw,
+                              __global const float4 *restrict rest, __global const float4 *restrict cur,
+                              __global float4 *restrict R) {
+  uint i = get_global_id(0);
+  if (i >= n) return;
+  mat3 s = mat3_zero();
+  for (uint k = vt_offsets[i], e = vt_offsets[i + 1]; k < e; ++k) {
+    uint t = vt[k];
+    uint4 c = tris[t];
+    float4 w = tw[t];
+    float4 p0 = rest[c.x], p1 = rest[c.y], p2 = rest[c.z];
+    float4 x0 = cur[c.x], x1 = cur[c.y], x2 = cur[c.z];
+    add_outer(&s, w.x, p1 - p2, x1 - x2); /* edge opposite corner 0 */
+    add_outer(&s, w.y, p2 - p0, x2 - x0);
+    add_outer(&s, w.z, p0 - p1, x0 - x1);
+  }
+  store_rot(R, i, closest_rotation(s));
+}
+
+/* Right-hand side, spokes: for a free vertex i,
+ *   b_i = sum_j (w_ij / 2) (R_i + R_j) (p_i - p_j) + sum_{j fixed} w_ij x_j
+ * (the second sum moves the fixed columns of L to the right). Fixed
+ * vertices get b = 0. */
+__kernel void arap_rhs_spokes(uint n, __global const uint *restrict ring_offsets, __global const uint *restrict ring_cols,
+                              __global const float *restrict ring_w, __global const uchar *restrict fixed,
+                              __global const float4 *restrict rest, __global const float4 *restrict cur,
+                              __global const float4 *restrict R, __global float4 *restrict b) {
+  uint i = get_global_id(0);
+  if (i >= n) return;
+  float4 acc = (float4)(0.0f);
+  if (!fixed[i]) {
+    mat3 ri = load_rot(R, i);
+    float4 pi = rest[i];
+    for (uint k = ring_offsets[i], e = ring_offsets[i + 1]; k < e; ++k) {
+      uint j = ring_cols[k];
+      float w = ring_w[k];
+      mat3 rj = load_rot(R, j);
+      float4 d = pi - rest[j];
+      acc += (0.5f * w) * (mat3_vec(ri, d) + mat3_vec(rj, d));
+      if (fixed[j]) acc += w * cur[j];
+    }
+  }
+  acc.w = 0.0f;
+  b[i] = acc;
+}
+
+/* Right-hand side, spokes and rims: b_a = sum_{t at a} sum_{b in t, b != a}
+ * w^t_ab ((R_t0 + R_t1 + R_t2) / 3) (p_a - p_b) + sum_{j fixed} w_aj x_j. */
+__kernel void arap_rhs_rims(uint n, __global const uint *restrict vt_offsets, __global const uint *restrict vt,
+                            __global const uint4 *restrict tris, __global const float4 *restrict tw,
+                            __global const uint *restrict ring_offsets, __global const uint *restrict ring_cols,
+                            __global const float *restrict ring_w, __global const uchar *restrict fixed,
+                            __global const float4 *restrict rest, __global const float4 *restrict cur,
+                            __global const float4 *restrict R, __global float4 *restrict b) {
+  uint a = get_global_id(0);
+  if (a >= n) return;
+  float4 acc = (float4)(0.0f);
+  if (!fixed[a]) {
+    float4 pa = rest[a];
+    for (uint k = vt_offsets[a], e = vt_offsets[a + 1]; k < e; ++k) {
+      uint t = vt[k];
+      uint4 c = tris[t];
+      float4 w = tw[t];
+      mat3 r0 = load_rot(R, c.x), r1 = load_rot(R, c.y), r2 = load_rot(R, c.z);
+      mat3 rs;
+      rs.r0 = (r0.r0 + r1.r0 + r2.r0) * (1.0f / 3.0f);
+      rs.r1 = (r0.r1 + r1.r1 + r2.r1) * (1.0f / 3.0f);
+      rs.r2 = (r0.r2 + r1.r2 + r2.r2) * (1.0f / 3.0f);
+      /* the two edges of t at a: (a, b) with weight of the corner opposite */
+      uint bb, cc;
+      float wb, wc;
+      if (c.x == a) bb = c.y, cc = c.z, wb = w.z, wc = w.y;      /* edge 0-1 opposite 2, edge 0-2 opposite 1 */
+      else if (c.y == a) bb = c.z, cc = c.x, wb = w.x, wc = w.z; /* edge 1-2 opposite 0, edge 1-0 opposite 2 */
+      else bb = c.x, cc = c.y, wb = w.y, wc = w.x;               /* edge 2-0 opposite 1, edge 2-1 opposite 0 */
+      acc += wb * mat3_vec(rs, pa - rest[bb]) + wc * mat3_vec(rs, pa - rest[cc]);
+    }
+    for (uint k = ring_offsets[a], e = ring_offsets[a + 1]; k < e; ++k)
+      if (fixed[ring_cols[k]]) acc += ring_w[k] * cur[ring_cols[k]];
+  }
+  acc.w = 0.0f;
+  b[a] = acc;
+}

@@ -293,13 +293,28 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
     free(buf);
     return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
   }
+  /* PCG measures residuals in the D^-1 norm (sparse.h) */
+  double *w = NULL;
+  if (opt.method == DF_SOLVE_PCG_JACOBI) {
+    w = malloc(sizeof(double) * (n ? n : 1));
+    if (!w) {
+      free(r0), free(buf);
+      return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
+    }
+    for (size_t i = 0; i < n; ++i) {
+      double d = 0;
+      for (uint32_t k = a->row_offsets[i]; k < a->row_offsets[i + 1]; ++k)
+        if (a->col_indices[k] == i) d = a->values[k];
+      w[i] = d != 0 ? (double)(float)(1.0 / d) : 0.0; /* the device's float D^-1 */
+    }
+  }
   /* r0 = b - A x in double (the warm start may already be close) */
   df_ref_csr_mul(a, 3, x, r0);
   double bnorm[3] = {0, 0, 0};
   for (size_t i = 0; i < n; ++i)
     for (int c = 0; c < 3; ++c) {
       r0[3 * i + c] = b[3 * i + c] - r0[3 * i + c];
-      bnorm[c] += b[3 * i + c] * b[3 * i + c];
+      bnorm[c] += (w ? w[i] : 1.0) * b[3 * i + c] * b[3 * i + c];
     }
   for (int c = 0; c < 3; ++c) bnorm[c] = bnorm[c] > 0 ? sqrt(bnorm[c]) : 1.0;
   cl_command_queue q = dfcl_queue(ctx->cl);
@@ -348,10 +363,8 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
       int first = 1;
       for (; rc == CL_SUCCESS; ++it, first = 0) {
         if (it % opt.check_every == 0 || it == opt.max_iterations || first) {
-          /* |r| from the recurrence: r . z is it for CG; PCG needs r . r */
-          if (pre) rc = dot_then(m, q, &m->s_r, &m->s_r, m->k_init);
-          if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, m->s_scal, CL_TRUE, 0, sizeof scal, scal, 0, NULL, NULL);
-          if (pre && rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_r, z, m->k_init); /* restore rz */
+          /* the residual from the recurrence's r . z: |r|^2 for CG, |r|^2 in the D^-1 norm for PCG */
+          rc = clEnqueueReadBuffer(q, m->s_scal, CL_TRUE, 0, sizeof scal, scal, 0, NULL, NULL);
           rel = 0;
           for (int c = 0; c < 3; ++c) rel = fmax(rel, sqrt(fmax((double)scal[c], 0.0)) / bnorm[c]);
           if (rel <= opt.tolerance || it == opt.max_iterations) break;
@@ -380,7 +393,7 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
       for (size_t i = 0; i < n; ++i)
         for (int c = 0; c < 3; ++c) {
           r0[3 * i + c] = b[3 * i + c] - r0[3 * i + c];
-          rn[c] += r0[3 * i + c] * r0[3 * i + c];
+          rn[c] += (w ? w[i] : 1.0) * r0[3 * i + c] * r0[3 * i + c];
         }
       for (int c = 0; c < 3; ++c) worst = fmax(worst, sqrt(rn[c]) / bnorm[c]);
       if (worst <= opt.tolerance) break;
@@ -393,10 +406,14 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
   }
   free(r0);
   free(buf);
-  if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_OPENCL, "solve: %s", dfcl_error_string(rc));
+  if (rc != CL_SUCCESS) {
+    free(w);
+    return df_fail(ctx, DF_ERR_OPENCL, "solve: %s", dfcl_error_string(rc));
+  }
   report.iterations = it;
   report.recurrence_residual = rel;
-  report.true_residual = df_ref_relative_residual(a, b, x);
+  report.true_residual = df_ref_relative_residual_w(a, b, x, w);
+  free(w);
   report.converged = report.true_residual <= opt.tolerance;
   if (rep) *rep = report;
   if (!report.converged)

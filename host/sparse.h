@@ -30,7 +30,9 @@ typedef enum df_solve_method {
 typedef struct df_solve_options {
   df_solve_method method;
   int max_iterations; /* default 1000 */
-  double tolerance;   /* relative residual |b - A x| / |b|; default 1e-5 */
+  double tolerance;   /* relative residual |b - A x| / |b|; default 1e-5. PCG measures both in the
+                         D^-1 norm (|v|^2 = sum v_i^2 / a_ii), which stays meaningful when rows are
+                         scaled very differently (soft constraints with large weights) */
   int check_every;    /* read the residual back every k iterations; default 10 */
 } df_solve_options;
 
@@ -58,6 +60,8 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
 df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double *x, const df_solve_options *opts,
                        df_solve_report *report);
 double df_ref_relative_residual(const df_csr *a, const double *b, const double *x);
+/* The same in the weighted norm |v|_W^2 = sum_i w_i v_i^2 (w NULL: plain). */
+double df_ref_relative_residual_w(const df_csr *a, const double *b, const double *x, const double *w);
 
 /* Reference: y = A x in double, nrhs interleaved as above. */
 void df_ref_csr_mul(const df_csr *a, int nrhs, const double *x, double *y);

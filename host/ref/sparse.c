@@ -17,8 +17,9 @@ void df_ref_csr_mul(const df_csr *a, int nrhs, const double *x, double *y) {
     }
 }
 
-/* max over the three systems of |b - A x| / |b| (|b| = 0: absolute). */
-double df_ref_relative_residual(const df_csr *a, const double *b, const double *x) {
+/* max over the three systems of |b - A x|_W / |b|_W (|b| = 0: absolute),
+ * |v|_W^2 = sum_i w_i v_i^2 (w NULL: all 1). */
+double df_ref_relative_residual_w(const df_csr *a, const double *b, const double *x, const double *w) {
   double *ax = malloc(sizeof(double) * 3 * (a->rows ? a->rows : 1));
   if (!ax) return INFINITY;
   df_ref_csr_mul(a, 3, x, ax);
@@ -26,9 +27,9 @@ double df_ref_relative_residual(const df_csr *a, const double *b, const double *
   for (int c = 0; c < 3; ++c) {
     double rr = 0, bb = 0;
     for (size_t i = 0; i < a->rows; ++i) {
-      double d = b[3 * i + c] - ax[3 * i + c];
-      rr += d * d;
-      bb += b[3 * i + c] * b[3 * i + c];
+      double d = b[3 * i + c] - ax[3 * i + c], wi = w ? w[i] : 1.0;
+      rr += wi * d * d;
+      bb += wi * b[3 * i + c] * b[3 * i + c];
     }
     double rel = bb > 0 ? sqrt(rr / bb) : sqrt(rr);
     if (!(rel <= worst)) worst = rel;
@@ -37,12 +38,16 @@ double df_ref_relative_residual(const df_csr *a, const double *b, const double *
   return worst;
 }
 
-/* max over the three interleaved systems of |r_c| / bnorm_c. */
-static double max_relative_norm(const double *r, const double bnorm[3], size_t n) {
+double df_ref_relative_residual(const df_csr *a, const double *b, const double *x) {
+  return df_ref_relative_residual_w(a, b, x, NULL);
+}
+
+/* max over the three interleaved systems of |r_c|_W / bnorm_c. */
+static double max_relative_norm(const double *r, const double bnorm[3], size_t n, const double *w) {
   double rel = 0;
   for (int c = 0; c < 3; ++c) {
     double rr = 0;
-    for (size_t i = 0; i < n; ++i) rr += r[3 * i + c] * r[3 * i + c];
+    for (size_t i = 0; i < n; ++i) rr += (w ? w[i] : 1.0) * r[3 * i + c] * r[3 * i + c];
     rel = fmax(rel, sqrt(rr) / bnorm[c]);
   }
   return rel;
@@ -72,9 +77,13 @@ df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double
     double d = diag_of(a, i);
     dinv[i] = d != 0 ? 1.0 / d : 0.0;
   }
+  /* PCG measures residuals in the D^-1 norm (as PETSc's default for CG):
+   * under badly scaled rows (soft constraints with large weights) the plain
+   * norm is blind to the other rows */
+  const double *w = opt.method == DF_SOLVE_PCG_JACOBI ? dinv : NULL;
   double bnorm[3] = {0, 0, 0};
   for (size_t i = 0; i < n; ++i)
-    for (int c = 0; c < 3; ++c) bnorm[c] += b[3 * i + c] * b[3 * i + c];
+    for (int c = 0; c < 3; ++c) bnorm[c] += (w ? w[i] : 1.0) * b[3 * i + c] * b[3 * i + c];
   for (int c = 0; c < 3; ++c) bnorm[c] = bnorm[c] > 0 ? sqrt(bnorm[c]) : 1.0;
   df_ref_csr_mul(a, 3, x, q);
   for (size_t i = 0; i < m; ++i) r[i] = b[i] - q[i];
@@ -82,7 +91,7 @@ df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double
   double rel = 0;
   if (opt.method == DF_SOLVE_JACOBI) {
     for (; it < opt.max_iterations; ++it) {
-      rel = max_relative_norm(r, bnorm, n);
+      rel = max_relative_norm(r, bnorm, n, w);
       if (rel <= opt.tolerance) break;
       for (size_t i = 0; i < m; ++i) x[i] += dinv[i / 3] * r[i];
       df_ref_csr_mul(a, 3, x, q);
@@ -95,7 +104,7 @@ df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double
     for (size_t i = 0; i < n; ++i)
       for (int c = 0; c < 3; ++c) rz[c] += r[3 * i + c] * z[3 * i + c];
     for (; it < opt.max_iterations; ++it) {
-      rel = max_relative_norm(r, bnorm, n);
+      rel = max_relative_norm(r, bnorm, n, w);
       if (rel <= opt.tolerance) break;
       df_ref_csr_mul(a, 3, p, q);
       for (int c = 0; c < 3; ++c) {
@@ -117,7 +126,7 @@ df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double
   }
   report.iterations = it;
   report.recurrence_residual = rel;
-  report.true_residual = df_ref_relative_residual(a, b, x);
+  report.true_residual = df_ref_relative_residual_w(a, b, x, w);
   report.converged = report.true_residual <= opt.tolerance;
   if (rep) *rep = report;
   free(r), free(z), free(p), free(q), free(dinv);

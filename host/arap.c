@@ -6,6 +6,7 @@
  * of host/ref/sparse.c in double. */
 #include "internal.h"
 #include "ref/arap.h"
+#include "editing.h"
 #include "sparse.h"
 
 #include <math.h>
@@ -24,9 +25,7 @@ struct df_arap {
   df_arap_data data;
   uint32_t *component; /* component id per vertex */
   /* handles */
-  uint8_t *fixed;
-  uint32_t *handles, *free_of, *free_list;
-  size_t handle_count, nfree;
+  df_constraints con;
   df_csr Lff;
   df_spmat *sp;
   /* state */
@@ -97,25 +96,6 @@ static df_status build_tables(df_arap *a, const df_mesh *m) {
   free(fill);
   a->data = (df_arap_data){n,         nt,     a->rest,      a->ring_offsets, a->ring_cols,
                            a->ring_w, a->tris, a->tw, a->vt_offsets, a->vt, a->opt.energy == DF_ARAP_SPOKES_AND_RIMS};
-  return DF_OK;
-}
-
-/* Connected components of the edge graph (union-find). */
-static uint32_t find(uint32_t *p, uint32_t i) {
-  while (p[i] != i) p[i] = p[p[i]], i = p[i];
-  return i;
-}
-
-static df_status build_components(df_arap *a) {
-  a->component = malloc(sizeof(uint32_t) * (a->n ? a->n : 1));
-  if (!a->component) return oom(a, "components");
-  for (size_t i = 0; i < a->n; ++i) a->component[i] = (uint32_t)i;
-  for (size_t i = 0; i < a->n; ++i)
-    for (uint32_t k = a->ring_offsets[i]; k < a->ring_offsets[i + 1]; ++k) {
-      uint32_t r1 = find(a->component, (uint32_t)i), r2 = find(a->component, a->ring_cols[k]);
-      if (r1 != r2) a->component[r1 > r2 ? r1 : r2] = r1 < r2 ? r1 : r2;
-    }
-  for (size_t i = 0; i < a->n; ++i) a->component[i] = find(a->component, (uint32_t)i);
   return DF_OK;
 }
 
@@ -220,8 +200,9 @@ void df_arap_destroy(df_arap *a) {
   df_csr_free(&a->L);
   df_csr_free(&a->Lff);
   free(a->rest), free(a->ring_offsets), free(a->ring_cols), free(a->ring_w), free(a->tris), free(a->tw);
-  free(a->vt_offsets), free(a->vt), free(a->component), free(a->fixed), free(a->handles), free(a->free_of);
-  free(a->free_list), free(a->x), free(a->R), free(a->b), free(a->bf), free(a->xf), free(a->energies);
+  free(a->vt_offsets), free(a->vt), free(a->component);
+  df_constraints_free(&a->con);
+  free(a->x), free(a->R), free(a->b), free(a->bf), free(a->xf), free(a->energies);
   free(a->staging);
   free(a);
 }
@@ -231,102 +212,50 @@ void df_arap_destroy(df_arap *a) {
 df_status df_arap_set_handles(df_arap *a, const uint32_t *handles, size_t count) {
   if (!a) return DF_ERR_INVALID_ARGUMENT;
   df_context *ctx = a->ctx;
-  const size_t n = a->n;
-  if (count == 0 || !handles)
-    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT,
-                   "df_arap: no handles: with nothing fixed the system is singular (the mesh could translate freely)");
-  uint8_t *fixed = calloc(n ? n : 1, 1), *covered = calloc(n ? n : 1, 1);
-  uint32_t *hs = malloc(sizeof(uint32_t) * count);
-  if (!fixed || !covered || !hs) {
-    free(fixed), free(covered), free(hs);
-    return oom(a, "the handles");
-  }
-  df_status st = DF_OK;
-  for (size_t k = 0; k < count && !st; ++k) {
-    if (handles[k] >= n)
-      st = df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap: handle %zu is vertex %u, not below the vertex count %zu", k,
-                   handles[k], n);
-    else if (fixed[handles[k]])
-      st = df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap: handle %zu: vertex %u is listed twice", k, handles[k]);
-    else
-      fixed[handles[k]] = 1, covered[a->component[handles[k]]] = 1, hs[k] = handles[k];
-  }
-  size_t isolated = 0;
-  for (size_t i = 0; i < n && !st; ++i) {
-    if (a->ring_offsets[i] == a->ring_offsets[i + 1]) { /* in no edge: kept at rest */
-      if (!fixed[i]) fixed[i] = 2, ++isolated;
-      continue;
-    }
-    if (!covered[a->component[i]]) {
-      size_t size = 0;
-      for (size_t j = 0; j < n; ++j) size += a->component[j] == a->component[i];
-      st = df_fail(ctx, DF_ERR_INVALID_ARGUMENT,
-                   "df_arap: the connected component of vertex %zu (%zu vertices) has no handle: the system is "
-                   "singular there",
-                   i, size);
-    }
-  }
-  free(covered);
-  if (st) {
-    free(fixed), free(hs);
-    return st;
-  }
+  df_constraints con;
+  df_status st = df_constraints_build(ctx, "df_arap", &a->L, a->component, handles, count, &con);
+  if (st) return st;
   /* the reduced system L_ff over the free vertices */
-  uint32_t *free_of = malloc(sizeof(uint32_t) * (n ? n : 1)), *free_list = malloc(sizeof(uint32_t) * (n ? n : 1));
-  df_csr ff = {0};
-  if (!free_of || !free_list) goto nomem;
-  size_t nf = 0;
-  for (size_t i = 0; i < n; ++i) free_of[i] = fixed[i] ? UINT32_MAX : (uint32_t)nf, free_list[nf] = (uint32_t)i, nf += !fixed[i];
-  ff.rows = ff.cols = nf;
-  ff.row_offsets = calloc(nf + 1, sizeof(uint32_t));
-  ff.col_indices = malloc(sizeof(uint32_t) * (a->L.row_offsets[n] ? a->L.row_offsets[n] : 1));
-  ff.values = malloc(sizeof(double) * (a->L.row_offsets[n] ? a->L.row_offsets[n] : 1));
-  if (!ff.row_offsets || !ff.col_indices || !ff.values) goto nomem;
-  size_t k = 0;
-  for (size_t r = 0; r < nf; ++r) {
-    size_t i = free_list[r];
-    for (uint32_t q = a->L.row_offsets[i]; q < a->L.row_offsets[i + 1]; ++q) {
-      uint32_t c = free_of[a->L.col_indices[q]];
-      if (c != UINT32_MAX) ff.col_indices[k] = c, ff.values[k] = a->L.values[q], ++k;
-    }
-    ff.row_offsets[r + 1] = (uint32_t)k;
+  df_csr ff;
+  if ((st = df_csr_restrict(ctx, &a->L, con.free_list, con.nfree, con.free_of, con.nfree, &ff))) {
+    df_constraints_free(&con);
+    return st;
   }
   df_spmat *sp = NULL;
   cl_mem cfixed = NULL;
+  double *bf = malloc(sizeof(double) * 3 * (con.nfree ? con.nfree : 1));
+  double *xf = malloc(sizeof(double) * 3 * (con.nfree ? con.nfree : 1));
+  if (!bf || !xf) {
+    st = oom(a, "the reduced system");
+    goto fail;
+  }
   if (ctx->backend == DF_BACKEND_OPENCL) {
     if ((st = df_spmat_create(ctx, &ff, 0, &sp))) goto fail;
     cl_int rc = CL_SUCCESS;
-    cfixed = dfcl_buffer(ctx->cl, CL_MEM_READ_ONLY, n, fixed, &rc);
+    cfixed = dfcl_buffer(ctx->cl, CL_MEM_READ_ONLY, a->n, con.fixed, &rc);
     if (rc == CL_SUCCESS) rc = clSetKernelArg(a->k_rhs, a->data.rims ? 8 : 4, sizeof(cl_mem), &cfixed);
     if (rc != CL_SUCCESS) {
       st = cl_err(a, rc, "uploading the handle set");
       goto fail;
     }
   }
-  double *bf = malloc(sizeof(double) * 3 * (nf ? nf : 1)), *xf = malloc(sizeof(double) * 3 * (nf ? nf : 1));
-  if (!bf || !xf) {
-    free(bf), free(xf);
-    if (sp) df_spmat_destroy(sp);
-    if (cfixed) clReleaseMemObject(cfixed);
-    goto nomem;
-  }
   /* commit */
-  free(a->fixed), free(a->handles), free(a->free_of), free(a->free_list), free(a->bf), free(a->xf);
+  df_constraints_free(&a->con);
   df_csr_free(&a->Lff);
   df_spmat_destroy(a->sp);
   if (a->c_fixed) clReleaseMemObject(a->c_fixed);
-  a->fixed = fixed, a->handles = hs, a->handle_count = count, a->free_of = free_of, a->free_list = free_list;
-  a->nfree = nf, a->Lff = ff, a->sp = sp, a->c_fixed = cfixed, a->bf = bf, a->xf = xf;
-  a->info.handles = count, a->info.free_vertices = nf, a->info.isolated_vertices = isolated;
-  /* isolated vertices stay at rest */
-  for (size_t i = 0; i < n; ++i)
-    if (fixed[i] == 2) memcpy(a->x + 3 * i, a->rest + 3 * i, sizeof(double) * 3);
+  free(a->bf), free(a->xf);
+  a->con = con, a->Lff = ff, a->sp = sp, a->c_fixed = cfixed, a->bf = bf, a->xf = xf;
+  a->info.handles = count, a->info.free_vertices = con.nfree, a->info.isolated_vertices = con.isolated;
+  for (size_t i = 0; i < a->n; ++i) /* isolated vertices stay at rest */
+    if (con.fixed[i] == 2) memcpy(a->x + 3 * i, a->rest + 3 * i, sizeof(double) * 3);
   return DF_OK;
-nomem:
-  st = oom(a, "the reduced system");
 fail:
+  free(bf), free(xf);
+  df_spmat_destroy(sp);
+  if (cfixed) clReleaseMemObject(cfixed);
   df_csr_free(&ff);
-  free(fixed), free(hs), free(free_of), free(free_list);
+  df_constraints_free(&con);
   return st;
 }
 
@@ -365,7 +294,7 @@ df_status df_arap_create(df_context *ctx, const df_mesh *m, const uint32_t *hand
   a->info.clamped_cotangents = ls.clamped_cotangents;
   a->info.degenerate_triangles = ls.degenerate_triangles;
   a->info.vertex_count = n;
-  if ((st = build_tables(a, m)) || (st = build_components(a))) goto fail;
+  if ((st = build_tables(a, m)) || (st = df_components(ctx, &a->L, &a->component))) goto fail;
   if (ctx->backend == DF_BACKEND_OPENCL && (st = upload_static(a))) goto fail;
   if ((st = df_arap_set_handles(a, handles, count))) goto fail;
   *out = a;
@@ -417,7 +346,7 @@ static df_status global_step(df_arap *a, double *ms, int *cg_iterations) {
   double t0 = df_now_ms();
   const size_t n = a->n;
   if (a->ctx->backend != DF_BACKEND_OPENCL) {
-    df_ref_arap_rhs(&a->data, a->fixed, a->x, a->R, a->b);
+    df_ref_arap_rhs(&a->data, a->con.fixed, a->x, a->R, a->b);
   } else {
     cl_command_queue q = dfcl_queue(a->ctx->cl);
     size_t g = n;
@@ -427,17 +356,17 @@ static df_status global_step(df_arap *a, double *ms, int *cg_iterations) {
     for (size_t i = 0; i < n; ++i)
       for (int c = 0; c < 3; ++c) a->b[3 * i + (size_t)c] = a->staging[4 * i + (size_t)c];
   }
-  for (size_t r = 0; r < a->nfree; ++r)
+  for (size_t r = 0; r < a->con.nfree; ++r)
     for (int c = 0; c < 3; ++c)
-      a->bf[3 * r + (size_t)c] = a->b[3 * (size_t)a->free_list[r] + (size_t)c],
-                          a->xf[3 * r + (size_t)c] = a->x[3 * (size_t)a->free_list[r] + (size_t)c];
+      a->bf[3 * r + (size_t)c] = a->b[3 * (size_t)a->con.free_list[r] + (size_t)c],
+                          a->xf[3 * r + (size_t)c] = a->x[3 * (size_t)a->con.free_list[r] + (size_t)c];
   df_solve_options so = {DF_SOLVE_CG, a->opt.cg_max_iterations, a->opt.cg_tolerance, 0};
   df_solve_report rep;
   df_status st = a->ctx->backend == DF_BACKEND_OPENCL ? df_spmat_solve(a->sp, &a->Lff, a->bf, a->xf, &so, &rep)
                                                       : df_ref_solve(a->ctx, &a->Lff, a->bf, a->xf, &so, &rep);
   *cg_iterations += rep.iterations;
-  for (size_t r = 0; r < a->nfree; ++r)
-    memcpy(a->x + 3 * (size_t)a->free_list[r], a->xf + 3 * r, sizeof(double) * 3);
+  for (size_t r = 0; r < a->con.nfree; ++r)
+    memcpy(a->x + 3 * (size_t)a->con.free_list[r], a->xf + 3 * r, sizeof(double) * 3);
   *ms += df_now_ms() - t0;
   return st;
 }
@@ -447,11 +376,11 @@ df_status df_arap_solve(df_arap *a, const float *targets, float *positions, df_a
   df_context *ctx = a->ctx;
   if (!targets || !positions)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap_solve: %s is NULL", targets ? "positions" : "targets");
-  for (size_t k = 0; k < 3 * a->handle_count; ++k)
+  for (size_t k = 0; k < 3 * a->con.handle_count; ++k)
     if (!isfinite(targets[k]))
       return df_fail(ctx, DF_ERR_NON_FINITE, "df_arap_solve: targets[handle %zu][%zu] is not finite", k / 3, k % 3);
-  for (size_t k = 0; k < a->handle_count; ++k)
-    for (int c = 0; c < 3; ++c) a->x[3 * (size_t)a->handles[k] + (size_t)c] = targets[3 * k + (size_t)c];
+  for (size_t k = 0; k < a->con.handle_count; ++k)
+    for (int c = 0; c < 3; ++c) a->x[3 * (size_t)a->con.handles[k] + (size_t)c] = targets[3 * k + (size_t)c];
   const df_arap_options *o = &a->opt;
   const int fixed_count = o->iterations > 0;
   const int cap = fixed_count ? o->iterations : o->max_iterations;
@@ -512,7 +441,7 @@ df_status df_arap_kernel_steps(df_arap *a, const double *x, double *R, double *b
   if (st) return st;
   memcpy(R, a->R, sizeof(double) * 9 * a->n);
   if (a->ctx->backend != DF_BACKEND_OPENCL) {
-    df_ref_arap_rhs(&a->data, a->fixed, a->x, a->R, b);
+    df_ref_arap_rhs(&a->data, a->con.fixed, a->x, a->R, b);
     return DF_OK;
   }
   cl_command_queue q = dfcl_queue(a->ctx->cl);
@@ -526,7 +455,7 @@ df_status df_arap_kernel_steps(df_arap *a, const double *x, double *R, double *b
 }
 
 const df_arap_data *df_arap_tables(const df_arap *a, const uint8_t **fixed) {
-  if (fixed) *fixed = a->fixed;
+  if (fixed) *fixed = a->con.fixed;
   return &a->data;
 }
 

@@ -407,6 +407,76 @@ df_status df_arap_solve(df_arap *arap, const float *targets, float *positions, d
 df_status df_arap_reset(df_arap *arap);
 df_status df_arap_get_info(const df_arap *arap, df_arap_info *info);
 
+/* ------------------------------------------------ Laplacian editing */
+
+/* Laplacian surface editing (Sorkine et al. 2004): the handles move and the
+ * surface keeps its differential coordinates delta = L p (L uniform or
+ * cotan), as the least-squares solution of |A x - r|^2 through the normal
+ * equations A_u^T A_u x_u = A_u^T (r - A_k x_k) by CG (u: unknowns, k:
+ * known values).
+ *  - NAIVE: A = L, r = delta, per coordinate; not rotation invariant (a
+ *    rotated handle set leaves the details unrotated).
+ *  - ROTATION_INVARIANT: each delta_i is transformed by T_i, the similarity
+ *    (scale + linearised rotation + translation) that best maps vertex i's
+ *    rest neighbourhood to its unknown new one; T_i is linear in x, so
+ *    A x = L x - T(x) delta is one 3n x 3n linear least-squares problem.
+ *    Exact for translations, close for moderate rotations (the rotation is
+ *    linearised).
+ * Handles are hard (soft_weight 0: eliminated) or soft (penalty rows
+ * w (x_j - c_j) with w = soft_weight). */
+typedef enum df_lapedit_mode { DF_LAPEDIT_NAIVE = 0, DF_LAPEDIT_ROTATION_INVARIANT } df_lapedit_mode;
+
+typedef struct df_lapedit_options {
+  df_laplacian_kind laplacian; /* default UNIFORM, as in the paper */
+  df_lapedit_mode mode;
+  double soft_weight;          /* 0: hard handles. The weight's square adds to the condition number of
+                                  the normal equations: in float (OpenCL) keep it moderate (measured on a
+                                  tube: rotation-invariant mode fails near 30, naive holds at 100) */
+  double cg_tolerance;         /* relative residual of the normal equations, default 1e-5 */
+  int cg_max_iterations;       /* default 5000 */
+} df_lapedit_options;
+
+typedef struct df_lapedit_report {
+  int cg_iterations;
+  double residual;     /* true relative residual of the normal equations */
+  double solve_ms;
+  size_t unknowns;     /* rows of the normal matrix */
+} df_lapedit_report;
+
+typedef struct df_lapedit df_lapedit;
+
+/* Same preconditions and handle errors as df_arap_create. */
+df_status df_lapedit_create(df_context *ctx, const df_mesh *mesh, const uint32_t *handles, size_t handle_count,
+                            const df_lapedit_options *options, df_lapedit **out);
+void df_lapedit_destroy(df_lapedit *edit);
+df_status df_lapedit_set_handles(df_lapedit *edit, const uint32_t *handles, size_t handle_count);
+/* Solves for handle targets (handle_count x 3): vertex_count x 3 positions;
+ * hard handles land exactly on their targets. Warm-starts from the last
+ * result. */
+df_status df_lapedit_solve(df_lapedit *edit, const float *targets, float *positions, df_lapedit_report *report);
+df_status df_lapedit_reset(df_lapedit *edit);
+/* Replaces the target differential coordinates (NAIVE only; NULL restores
+ * L p). */
+df_status df_lapedit_set_deltas(df_lapedit *edit, const float *deltas);
+
+/* Detail (coating) transfer, same connectivity: the source (mesh's
+ * positions) is split into a smooth base s^ (smoothing_steps umbrella steps
+ * x -= lambda D^-1 L x) and details delta - delta^; the result keeps the
+ * target base's coordinates plus the details, delta* = L b' + (L s - L s^),
+ * solved with every vertex softly anchored (weight anchor_weight) at
+ * b' + (s - s^). source_base (may be NULL) receives s^. */
+typedef struct df_detail_options {
+  df_laplacian_kind laplacian; /* of delta; default UNIFORM */
+  int smoothing_steps;         /* default 20 */
+  double smoothing_lambda;     /* (0, 1], default 0.5 */
+  double anchor_weight;        /* default 0.1 */
+  double cg_tolerance;
+  int cg_max_iterations;
+} df_detail_options;
+
+df_status df_detail_transfer(df_context *ctx, const df_mesh *mesh, const float *target_base,
+                             const df_detail_options *options, float *out, float *source_base);
+
 /* Handles for the editing solvers, read from a text file (docs/cli.md):
  * vertices in file order with their targets. */
 typedef struct df_handles {

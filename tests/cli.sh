@@ -169,6 +169,16 @@ expect arap-handles-empty 1 "no handles in the file" -- "$D" arap "$cyl" --handl
 expect arap-handles-missing 1 "cannot open" -- "$D" arap "$cyl" --handles "$tmp/nope.txt" --out "$tmp/bad-a5.obj"
 check arap-bad-no-output -- test ! -e "$tmp/bad-a1.obj" -a ! -e "$tmp/bad-a2.obj" -a ! -e "$tmp/bad-a3.obj" -a ! -e "$tmp/bad-a4.obj" -a ! -e "$tmp/bad-a5.obj"
 
+# deform laplacian on the same cylinder and handles
+expect lap-help 0 "usage: deform laplacian" -- "$D" laplacian --help
+expect lap-naive 0 "uniform naive editing, hard handles.*wrote" -- "$D" laplacian "$cyl" --handles "$tmp/h.txt" --out "$tmp/lap.obj"
+check lap-output -- test "$(grep -c '^v ' "$tmp/lap.obj")" -eq 3120
+expect lap-ri 0 "cotan rotation-invariant editing, soft handles" -- "$D" laplacian "$cyl" --handles "$tmp/h.txt" --rotation-invariant --cotan --soft 5 --out "$tmp/lap2.ply"
+expect lap-reference 0 "wrote" -- "$D" laplacian "$cyl" --handles "$tmp/h.txt" --rotation-invariant --backend reference --out "$tmp/lap3.obj"
+expect lap-bad-soft 2 "--soft '-1'" -- "$D" laplacian "$cyl" --handles "$tmp/h.txt" --soft -1 --out "$tmp/bad-l.obj"
+expect lap-bad-handles 1 "h-range.txt:1: vertex 5000" -- "$D" laplacian "$cyl" --handles "$tmp/h-range.txt" --out "$tmp/bad-l.obj"
+check lap-bad-no-output -- test ! -e "$tmp/bad-l.obj"
+
 # The benchmark still runs (tiny sizes; its numbers are not checked).
 expect bench-smoke 0 "lbs +opencl +1000 +4" -- "$BUILD/perf/bench_skin" --sizes 1000 --influences 4 --reps 2 --csv "$tmp/bench.csv"
 check bench-csv -- test "$(head -n 1 "$tmp/bench.csv" | cut -d, -f1-4)" = "method,backend,vertices,influences"

@@ -16,34 +16,7 @@
 #include <string.h>
 #include <unistd.h>
 
-static df_context *ref_ctx;
 
-static int setup(void **state) {
-  ref_ctx = tu_context(DF_BACKEND_REFERENCE, 0);
-  return ref_ctx ? tu_setup_cl(state) : -1;
-}
-
-static int teardown(void **state) {
-  df_context_destroy(ref_ctx);
-  return tu_teardown_cl(state);
-}
-
-/* An open tube (rings x segments) as a df_mesh; the caller frees it. */
-static df_mesh tube(uint32_t rings, uint32_t segments) {
-  df_cylinder c;
-  assert_int_equal(df_cylinder_create(rings, segments, 0.5f, 2.0f, 1, 0.0f, &c), DF_OK);
-  df_mesh m = {0};
-  m.vertex_count = c.vertex_count;
-  m.face_count = c.triangle_count;
-  m.positions = c.positions;
-  c.positions = NULL;
-  m.face_offsets = malloc(sizeof(uint32_t) * (m.face_count + 1));
-  for (size_t f = 0; f <= m.face_count; ++f) m.face_offsets[f] = (uint32_t)(3 * f);
-  m.face_indices = c.triangles;
-  c.triangles = NULL;
-  df_cylinder_free(&c);
-  return m;
-}
 
 /* Handles: the bottom ring and the top ring of a tube. */
 static size_t ring_handles(uint32_t rings, uint32_t segments, uint32_t *h) {
@@ -172,14 +145,14 @@ static void test_rotation_vs_lapack(void **state) {
 
 static void kernels_vs_reference(df_arap_energy energy) {
   const uint32_t rings = 24, segs = 20;
-  df_mesh m = tube(rings, segs);
+  df_mesh m = tu_tube(rings, segs);
   uint32_t h[64];
   size_t hc = ring_handles(rings, segs, h);
   df_arap_options o = {0};
   o.energy = energy;
   df_arap *acl, *aref;
   assert_int_equal(df_arap_create(tu_cl_ctx, &m, h, hc, &o, &acl), DF_OK);
-  assert_int_equal(df_arap_create(ref_ctx, &m, h, hc, &o, &aref), DF_OK);
+  assert_int_equal(df_arap_create(tu_ref_ctx, &m, h, hc, &o, &aref), DF_OK);
   size_t n = m.vertex_count;
   double *x = malloc(sizeof(double) * 3 * n), *R1 = malloc(sizeof(double) * 9 * n), *R2 = malloc(sizeof(double) * 9 * n);
   double *b1 = malloc(sizeof(double) * 3 * n), *b2 = malloc(sizeof(double) * 3 * n);
@@ -220,14 +193,14 @@ static void test_kernels_rims(void **state) {
 static void test_global_vs_lapack(void **state) {
   (void)state;
   const uint32_t rings = 10, segs = 12;
-  df_mesh m = tube(rings, segs);
+  df_mesh m = tu_tube(rings, segs);
   uint32_t h[32];
   size_t hc = ring_handles(rings, segs, h);
   df_arap_options o = {0};
   o.iterations = 1;
   o.cg_tolerance = 1e-12;
   df_arap *a;
-  assert_int_equal(df_arap_create(ref_ctx, &m, h, hc, &o, &a), DF_OK);
+  assert_int_equal(df_arap_create(tu_ref_ctx, &m, h, hc, &o, &a), DF_OK);
   size_t n = m.vertex_count;
   /* targets: the top ring shifted sideways */
   float *t = malloc(sizeof(float) * 3 * hc), *out = malloc(sizeof(float) * 3 * n);
@@ -247,7 +220,7 @@ static void test_global_vs_lapack(void **state) {
   df_ref_arap_local(d, x0, R);
   df_ref_arap_rhs(d, fixed, x0, R, b);
   df_csr L;
-  assert_int_equal(df_laplacian(ref_ctx, &m, DF_LAPLACIAN_COTAN, &L, NULL), DF_OK);
+  assert_int_equal(df_laplacian(tu_ref_ctx, &m, DF_LAPLACIAN_COTAN, &L, NULL), DF_OK);
   size_t nf = 0, *idx = malloc(sizeof(size_t) * n);
   for (size_t i = 0; i < n; ++i) idx[i] = fixed[i] ? SIZE_MAX : nf++;
   double *A = calloc(nf * nf, sizeof(double)), *B = malloc(sizeof(double) * 3 * nf);
@@ -299,13 +272,13 @@ static void bend_targets(const df_mesh *m, const uint32_t *h, size_t hc, float a
 
 static void energy_decreases(df_context *ctx, df_arap_energy energy) {
   const uint32_t rings = 20, segs = 16;
-  df_mesh m = tube(rings, segs);
+  df_mesh m = tu_tube(rings, segs);
   uint32_t h[64];
   size_t hc = ring_handles(rings, segs, h);
   df_arap_options o = {0};
   o.energy = energy;
   o.iterations = 30;
-  o.cg_tolerance = ctx == ref_ctx ? 1e-12 : 1e-6;
+  o.cg_tolerance = ctx == tu_ref_ctx ? 1e-12 : 1e-6;
   df_arap *a;
   assert_int_equal(df_arap_create(ctx, &m, h, hc, &o, &a), DF_OK);
   float *t = malloc(sizeof(float) * 3 * hc), *out = malloc(sizeof(float) * 3 * m.vertex_count);
@@ -317,14 +290,14 @@ static void energy_decreases(df_context *ctx, df_arap_energy energy) {
   /* Float rounding in the OpenCL path: allow a relative rise of 1e-5 of
    * the starting energy (the reference, in double, must not rise at all
    * beyond 1e-12). */
-  double slack = (ctx == ref_ctx ? 1e-12 : 1e-5) * rep.initial_energy;
+  double slack = (ctx == tu_ref_ctx ? 1e-12 : 1e-5) * rep.initial_energy;
   for (int k = 1; k <= rep.iterations; ++k)
     if (rep.energies[k] > rep.energies[k - 1] + slack)
-      fail_msg("%s %s: energy rose from %.9g to %.9g at iteration %d", ctx == ref_ctx ? "reference" : "opencl",
+      fail_msg("%s %s: energy rose from %.9g to %.9g at iteration %d", ctx == tu_ref_ctx ? "reference" : "opencl",
                energy == DF_ARAP_SPOKES ? "spokes" : "rims", rep.energies[k - 1], rep.energies[k], k);
   assert_true(rep.energy < 0.5 * rep.initial_energy);
   for (size_t i = 0; i < 3 * m.vertex_count; ++i) assert_true(isfinite(out[i]));
-  printf("%s %s: energy %.4g -> %.4g in %d iterations (%d CG iterations)\n", ctx == ref_ctx ? "reference" : "opencl",
+  printf("%s %s: energy %.4g -> %.4g in %d iterations (%d CG iterations)\n", ctx == tu_ref_ctx ? "reference" : "opencl",
          energy == DF_ARAP_SPOKES ? "spokes" : "rims", rep.initial_energy, rep.energy, rep.iterations, rep.cg_iterations);
   df_arap_destroy(a);
   free(t), free(out);
@@ -333,8 +306,8 @@ static void energy_decreases(df_context *ctx, df_arap_energy energy) {
 
 static void test_energy_decreases(void **state) {
   (void)state;
-  energy_decreases(ref_ctx, DF_ARAP_SPOKES);
-  energy_decreases(ref_ctx, DF_ARAP_SPOKES_AND_RIMS);
+  energy_decreases(tu_ref_ctx, DF_ARAP_SPOKES);
+  energy_decreases(tu_ref_ctx, DF_ARAP_SPOKES_AND_RIMS);
   energy_decreases(tu_cl_ctx, DF_ARAP_SPOKES);
   energy_decreases(tu_cl_ctx, DF_ARAP_SPOKES_AND_RIMS);
 }
@@ -343,14 +316,14 @@ static void test_energy_decreases(void **state) {
  * mesh moved rigidly (energy 0). Handles spread over the whole tube. */
 static void rigid_motion(df_context *ctx, df_arap_energy energy) {
   const uint32_t rings = 12, segs = 12;
-  df_mesh m = tube(rings, segs);
+  df_mesh m = tu_tube(rings, segs);
   uint32_t h[64];
   size_t hc = ring_handles(rings, segs, h);
   df_arap_options o = {0};
   o.energy = energy;
   o.energy_tolerance = 1e-10;
   o.max_iterations = 500;
-  o.cg_tolerance = ctx == ref_ctx ? 1e-12 : 1e-6;
+  o.cg_tolerance = ctx == tu_ref_ctx ? 1e-12 : 1e-6;
   df_arap *a;
   assert_int_equal(df_arap_create(ctx, &m, h, hc, &o, &a), DF_OK);
   double rot[9];
@@ -363,7 +336,7 @@ static void rigid_motion(df_context *ctx, df_arap_energy energy) {
   }
   df_arap_report rep;
   df_status st = df_arap_solve(a, t, out, &rep);
-  if (st && ctx != ref_ctx && st == DF_ERR_NOT_CONVERGED) st = DF_OK; /* float energy noise floor: checked below */
+  if (st && ctx != tu_ref_ctx && st == DF_ERR_NOT_CONVERGED) st = DF_OK; /* float energy noise floor: checked below */
   assert_int_equal(st, DF_OK);
   double err = 0;
   for (size_t i = 0; i < m.vertex_count; ++i) {
@@ -371,8 +344,8 @@ static void rigid_motion(df_context *ctx, df_arap_energy energy) {
     for (int r = 0; r < 3; ++r)
       err = fmax(err, fabs(out[3 * i + (size_t)r] - (rot[3 * r] * p[0] + rot[3 * r + 1] * p[1] + rot[3 * r + 2] * p[2] + shift[r])));
   }
-  printf("%s rigid motion: max error %.2e after %d iterations\n", ctx == ref_ctx ? "reference" : "opencl", err, rep.iterations);
-  assert_true(err < (ctx == ref_ctx ? 1e-6 : 1e-4));
+  printf("%s rigid motion: max error %.2e after %d iterations\n", ctx == tu_ref_ctx ? "reference" : "opencl", err, rep.iterations);
+  assert_true(err < (ctx == tu_ref_ctx ? 1e-6 : 1e-4));
   df_arap_destroy(a);
   free(t), free(out);
   df_mesh_free(&m);
@@ -380,17 +353,17 @@ static void rigid_motion(df_context *ctx, df_arap_energy energy) {
 
 static void test_rigid_motion(void **state) {
   (void)state;
-  rigid_motion(ref_ctx, DF_ARAP_SPOKES);
-  rigid_motion(ref_ctx, DF_ARAP_SPOKES_AND_RIMS);
+  rigid_motion(tu_ref_ctx, DF_ARAP_SPOKES);
+  rigid_motion(tu_ref_ctx, DF_ARAP_SPOKES_AND_RIMS);
   rigid_motion(tu_cl_ctx, DF_ARAP_SPOKES);
   rigid_motion(tu_cl_ctx, DF_ARAP_SPOKES_AND_RIMS);
 }
 
 static void test_zero_displacement(void **state) {
   (void)state;
-  df_context *ctxs[2] = {ref_ctx, tu_cl_ctx};
+  df_context *ctxs[2] = {tu_ref_ctx, tu_cl_ctx};
   for (int b = 0; b < 2; ++b) {
-    df_mesh m = tube(10, 10);
+    df_mesh m = tu_tube(10, 10);
     uint32_t h[32];
     size_t hc = ring_handles(10, 10, h);
     df_arap *a;
@@ -414,7 +387,7 @@ static void test_zero_displacement(void **state) {
 /* The tolerance rule stops early; the fixed count runs exactly. */
 static void test_stopping_rules(void **state) {
   (void)state;
-  df_mesh m = tube(16, 12);
+  df_mesh m = tu_tube(16, 12);
   uint32_t h[32];
   size_t hc = ring_handles(16, 12, h);
   float *t = malloc(sizeof(float) * 3 * hc), *out = malloc(sizeof(float) * 3 * m.vertex_count);
@@ -422,7 +395,7 @@ static void test_stopping_rules(void **state) {
   df_arap_options o = {0};
   o.energy_tolerance = 1e-3;
   df_arap *a;
-  assert_int_equal(df_arap_create(ref_ctx, &m, h, hc, &o, &a), DF_OK);
+  assert_int_equal(df_arap_create(tu_ref_ctx, &m, h, hc, &o, &a), DF_OK);
   df_arap_report rep;
   assert_int_equal(df_arap_solve(a, t, out, &rep), DF_OK);
   assert_true(rep.converged);
@@ -437,9 +410,9 @@ static void test_stopping_rules(void **state) {
   df_arap_destroy(a);
   o.energy_tolerance = 1e-12;
   o.max_iterations = 3;
-  assert_int_equal(df_arap_create(ref_ctx, &m, h, hc, &o, &a), DF_OK);
+  assert_int_equal(df_arap_create(tu_ref_ctx, &m, h, hc, &o, &a), DF_OK);
   assert_int_equal(df_arap_solve(a, t, out, &rep), DF_ERR_NOT_CONVERGED);
-  assert_non_null(strstr(df_last_error(ref_ctx), "after 3 iterations"));
+  assert_non_null(strstr(df_last_error(tu_ref_ctx), "after 3 iterations"));
   for (size_t i = 0; i < 3 * m.vertex_count; ++i) assert_true(isfinite(out[i]));
   /* a global step whose CG cannot converge in its cap */
   df_arap_destroy(a);
@@ -474,29 +447,29 @@ static void test_stopping_rules(void **state) {
 
 static void test_bad_input(void **state) {
   (void)state;
-  df_mesh m = tube(6, 6);
+  df_mesh m = tu_tube(6, 6);
   uint32_t h[16];
   size_t hc = ring_handles(6, 6, h);
   df_arap *a = NULL;
   uint32_t bad = 1000;
-  assert_int_equal(df_arap_create(ref_ctx, &m, &bad, 1, NULL, &a), DF_ERR_INVALID_ARGUMENT);
-  assert_non_null(strstr(df_last_error(ref_ctx), "handle 0 is vertex 1000, not below the vertex count 36"));
+  assert_int_equal(df_arap_create(tu_ref_ctx, &m, &bad, 1, NULL, &a), DF_ERR_INVALID_ARGUMENT);
+  assert_non_null(strstr(df_last_error(tu_ref_ctx), "handle 0 is vertex 1000, not below the vertex count 36"));
   assert_null(a);
-  assert_int_equal(df_arap_create(ref_ctx, &m, h, 0, NULL, &a), DF_ERR_INVALID_ARGUMENT);
-  assert_non_null(strstr(df_last_error(ref_ctx), "no handles"));
+  assert_int_equal(df_arap_create(tu_ref_ctx, &m, h, 0, NULL, &a), DF_ERR_INVALID_ARGUMENT);
+  assert_non_null(strstr(df_last_error(tu_ref_ctx), "no handles"));
   uint32_t twice[2] = {3, 3};
-  assert_int_equal(df_arap_create(ref_ctx, &m, twice, 2, NULL, &a), DF_ERR_INVALID_ARGUMENT);
-  assert_non_null(strstr(df_last_error(ref_ctx), "listed twice"));
+  assert_int_equal(df_arap_create(tu_ref_ctx, &m, twice, 2, NULL, &a), DF_ERR_INVALID_ARGUMENT);
+  assert_non_null(strstr(df_last_error(tu_ref_ctx), "listed twice"));
   df_arap_options o = {0};
   o.energy = (df_arap_energy)7;
-  assert_int_equal(df_arap_create(ref_ctx, &m, h, hc, &o, &a), DF_ERR_INVALID_ARGUMENT);
+  assert_int_equal(df_arap_create(tu_ref_ctx, &m, h, hc, &o, &a), DF_ERR_INVALID_ARGUMENT);
   /* NaN position */
   float keep = m.positions[7];
   m.positions[7] = NAN;
-  assert_int_equal(df_arap_create(ref_ctx, &m, h, hc, NULL, &a), DF_ERR_NON_FINITE);
+  assert_int_equal(df_arap_create(tu_ref_ctx, &m, h, hc, NULL, &a), DF_ERR_NON_FINITE);
   m.positions[7] = keep;
   /* NaN target */
-  assert_int_equal(df_arap_create(ref_ctx, &m, h, hc, NULL, &a), DF_OK);
+  assert_int_equal(df_arap_create(tu_ref_ctx, &m, h, hc, NULL, &a), DF_OK);
   float *t = malloc(sizeof(float) * 3 * hc), *out = malloc(sizeof(float) * 3 * m.vertex_count);
   for (size_t k = 0; k < hc; ++k) memcpy(t + 3 * k, m.positions + 3 * (size_t)h[k], 12);
   t[4] = INFINITY;
@@ -505,7 +478,7 @@ static void test_bad_input(void **state) {
   df_mesh_free(&m);
 
   /* Two tubes, handles on the first only: the second is a free component. */
-  df_mesh t1 = tube(4, 4);
+  df_mesh t1 = tu_tube(4, 4);
   df_mesh two = {0};
   two.vertex_count = 2 * t1.vertex_count;
   two.face_count = 2 * t1.face_count;
@@ -518,8 +491,8 @@ static void test_bad_input(void **state) {
   for (size_t f = 0; f <= two.face_count; ++f) two.face_offsets[f] = (uint32_t)(3 * f);
   uint32_t h1[8];
   size_t hc1 = ring_handles(4, 4, h1);
-  assert_int_equal(df_arap_create(ref_ctx, &two, h1, hc1, NULL, &a), DF_ERR_INVALID_ARGUMENT);
-  assert_non_null(strstr(df_last_error(ref_ctx), "connected component of vertex 16 (16 vertices) has no handle"));
+  assert_int_equal(df_arap_create(tu_ref_ctx, &two, h1, hc1, NULL, &a), DF_ERR_INVALID_ARGUMENT);
+  assert_non_null(strstr(df_last_error(tu_ref_ctx), "connected component of vertex 16 (16 vertices) has no handle"));
   df_mesh_free(&two);
   df_mesh_free(&t1);
   free(t), free(out);
@@ -529,7 +502,7 @@ static void test_bad_input(void **state) {
  * result, the isolated vertex at rest, the clamping counted. */
 static void test_defective_mesh(void **state) {
   (void)state;
-  df_mesh m = tube(8, 8);
+  df_mesh m = tu_tube(8, 8);
   size_t n0 = m.vertex_count, f0 = m.face_count;
   /* + a fin vertex (a third triangle on edge 0-1), an isolated vertex, a zero-area triangle */
   m.positions = realloc(m.positions, sizeof(float) * 3 * (n0 + 3));
@@ -545,7 +518,7 @@ static void test_defective_mesh(void **state) {
   for (size_t f = 0; f <= m.face_count; ++f) m.face_offsets[f] = (uint32_t)(3 * f);
   uint32_t h[32];
   size_t hc = ring_handles(8, 8, h);
-  df_context *ctxs[2] = {ref_ctx, tu_cl_ctx};
+  df_context *ctxs[2] = {tu_ref_ctx, tu_cl_ctx};
   for (int b = 0; b < 2; ++b) {
     df_arap_options o = {0};
     o.iterations = 10;
@@ -570,7 +543,7 @@ static void test_defective_mesh(void **state) {
 /* The handles file: every directive, ranges, comments, and the errors. */
 static void test_handles_file(void **state) {
   (void)state;
-  df_mesh m = tube(4, 4);
+  df_mesh m = tu_tube(4, 4);
   char path[] = "/tmp/libdeform-handles-XXXXXX";
   int fd = mkstemp(path);
   assert_true(fd >= 0);
@@ -578,7 +551,7 @@ static void test_handles_file(void **state) {
   assert_int_equal(write(fd, text, strlen(text)), (ssize_t)strlen(text));
   close(fd);
   df_handles h;
-  assert_int_equal(df_handles_read(ref_ctx, path, &m, &h), DF_OK);
+  assert_int_equal(df_handles_read(tu_ref_ctx, path, &m, &h), DF_OK);
   assert_int_equal(h.count, 8);
   const uint32_t want[8] = {0, 1, 2, 3, 4, 5, 8, 9};
   for (int k = 0; k < 8; ++k) assert_int_equal(h.vertices[k], want[k]);
@@ -602,8 +575,8 @@ static void test_handles_file(void **state) {
     FILE *f = fopen(path, "w");
     fputs(bad[k][0], f);
     fclose(f);
-    assert_int_not_equal(df_handles_read(ref_ctx, path, &m, &h), DF_OK);
-    if (!strstr(df_last_error(ref_ctx), bad[k][1])) fail_msg("'%s': got '%s'", bad[k][0], df_last_error(ref_ctx));
+    assert_int_not_equal(df_handles_read(tu_ref_ctx, path, &m, &h), DF_OK);
+    if (!strstr(df_last_error(tu_ref_ctx), bad[k][1])) fail_msg("'%s': got '%s'", bad[k][0], df_last_error(tu_ref_ctx));
     assert_int_equal(h.count, 0);
   }
   unlink(path);
@@ -619,5 +592,5 @@ int main(void) {
       cmocka_unit_test(test_bad_input),          cmocka_unit_test(test_defective_mesh),
       cmocka_unit_test(test_handles_file),
   };
-  return TU_RUN_GROUP("arap", tests, setup, teardown);
+  return TU_RUN_GROUP("arap", tests, tu_setup_both, tu_teardown_both);
 }

@@ -186,3 +186,32 @@ int tu_teardown_cl(void **state) {
   tu_cl_ctx = NULL;
   return 0;
 }
+
+df_context *tu_ref_ctx;
+
+int tu_setup_both(void **state) {
+  tu_ref_ctx = tu_context(DF_BACKEND_REFERENCE, 0);
+  return tu_ref_ctx ? tu_setup_cl(state) : -1;
+}
+
+int tu_teardown_both(void **state) {
+  df_context_destroy(tu_ref_ctx);
+  tu_ref_ctx = NULL;
+  return tu_teardown_cl(state);
+}
+
+df_mesh tu_tube(uint32_t rings, uint32_t segments) {
+  df_cylinder c;
+  assert_int_equal(df_cylinder_create(rings, segments, 0.5f, 2.0f, 1, 0.0f, &c), DF_OK);
+  df_mesh m = {0};
+  m.vertex_count = c.vertex_count;
+  m.face_count = c.triangle_count;
+  m.positions = c.positions;
+  c.positions = NULL;
+  m.face_offsets = malloc(sizeof(uint32_t) * (m.face_count + 1));
+  for (size_t f = 0; f <= m.face_count; ++f) m.face_offsets[f] = (uint32_t)(3 * f);
+  m.face_indices = c.triangles;
+  c.triangles = NULL;
+  df_cylinder_free(&c);
+  return m;
+}

@@ -61,8 +61,17 @@ double tu_rel_l2(const float *a, const float *b, size_t count);
 extern df_context *tu_cl_ctx;
 int tu_setup_cl(void **state);
 int tu_teardown_cl(void **state);
+/* ... and tu_ref_ctx, a reference-backend context, next to it. */
+extern df_context *tu_ref_ctx;
+int tu_setup_both(void **state);
+int tu_teardown_both(void **state);
 
 /* A context for the backend, quiet; NULL (test fails) when it cannot be had. */
 df_context *tu_context(df_backend backend, uint32_t flags);
+
+/* An open tube (the procedural cylinder's surface: radius 0.5, height 2,
+ * rings x segments vertices, ring r is vertices r*segments ..) as a
+ * triangle df_mesh; free with df_mesh_free. */
+df_mesh tu_tube(uint32_t rings, uint32_t segments);
 
 #endif

@@ -44,12 +44,67 @@ static void arap_progress(void *user, int iteration, double energy) {
   fprintf(stderr, "  iteration %3d  energy %.9g\n", iteration, energy);
 }
 
+/* What both editing commands take: MESH, --handles, --out, the common options. */
+typedef struct edit_args {
+  const char *cmd;
+  cli_common common;
+  const char *mesh, *handles, *out;
+} edit_args;
+
+/* Consumes a shared argument at argv[*i]: 1 consumed, 0 not shared, -1 usage error. */
+static int edit_parse(int argc, char **argv, int *i, edit_args *e) {
+  int r = cli_parse_common(argc, argv, i, &e->common);
+  if (r) return r;
+  const char *a = argv[*i];
+  int more = *i + 1 < argc;
+  if (!strcmp(a, "--handles") && more) return e->handles = argv[++*i], 1;
+  if (!strcmp(a, "--out") && more) return e->out = argv[++*i], 1;
+  if (a[0] == '-') return 0;
+  if (e->mesh) {
+    fprintf(stderr, "deform %s: one mesh at a time ('%s' and '%s')\n", e->cmd, e->mesh, a);
+    return -1;
+  }
+  e->mesh = a;
+  return 1;
+}
+
+/* Reads the mesh and the handles (exit status on failure, message printed). */
+static int edit_load(const edit_args *e, df_context *ctx, df_mesh *m, df_handles *h) {
+  df_status st;
+  if ((st = df_mesh_read(ctx, e->mesh, DF_MESH_TRIANGULATE, m, NULL)) || (st = df_handles_read(ctx, e->handles, m, h))) {
+    fprintf(stderr, "deform %s: %s: %s\n", e->cmd, df_status_string(st), df_last_error(ctx));
+    return cli_exit_code(st);
+  }
+  return 0;
+}
+
+static int edit_check_paths(const edit_args *e, void (*usage)(FILE *)) {
+  if (e->mesh && e->handles && e->out) return 0;
+  if (e->mesh) fprintf(stderr, "deform %s: %s is required\n", e->cmd, !e->handles ? "--handles FILE" : "--out OUT");
+  usage(stderr);
+  return 2;
+}
+
+/* Writes MESH's faces with the new positions to --out. */
+static int edit_write(const edit_args *e, df_context *ctx, df_mesh *m, const float *positions) {
+  memcpy(m->positions, positions, sizeof(float) * 3 * m->vertex_count);
+  free(m->normals); /* the rest normals no longer fit */
+  m->normals = NULL;
+  df_status st = df_mesh_write(ctx, e->out, m, 0);
+  if (st) fprintf(stderr, "deform %s: %s: %s\n", e->cmd, df_status_string(st), df_last_error(ctx));
+  return st ? cli_exit_code(st) : 0;
+}
+
+static int edit_fail(const edit_args *e, df_context *ctx, df_status st) {
+  fprintf(stderr, "deform %s: %s: %s\n", e->cmd, df_status_string(st), df_last_error(ctx));
+  return cli_exit_code(st);
+}
+
 int cli_arap(int argc, char **argv) {
-  cli_common common = {0};
-  const char *mesh_path = NULL, *handles_path = NULL, *out = NULL;
+  edit_args e = {.cmd = "arap"};
   df_arap_options o = {0};
   for (int i = 1; i < argc; ++i) {
-    int r = cli_parse_common(argc, argv, &i, &common);
+    int r = edit_parse(argc, argv, &i, &e);
     if (r < 0) return 2;
     if (r > 0) continue;
     const char *a = argv[i];
@@ -57,10 +112,6 @@ int cli_arap(int argc, char **argv) {
     if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
       arap_usage(stdout);
       return 0;
-    } else if (!strcmp(a, "--handles") && more) {
-      handles_path = argv[++i];
-    } else if (!strcmp(a, "--out") && more) {
-      out = argv[++i];
     } else if (!strcmp(a, "--iters") && more) {
       if (parse_int(argv[++i], 1, 1000000, &o.iterations)) {
         fprintf(stderr, "deform arap: --iters '%s': expected a whole number >= 1\n", argv[i]);
@@ -82,29 +133,21 @@ int cli_arap(int argc, char **argv) {
         return 2;
       }
     } else if (!strcmp(a, "--energy") && more) {
-      const char *e = argv[++i];
-      if (!strcmp(e, "spokes")) o.energy = DF_ARAP_SPOKES;
-      else if (!strcmp(e, "rims")) o.energy = DF_ARAP_SPOKES_AND_RIMS;
+      const char *en = argv[++i];
+      if (!strcmp(en, "spokes")) o.energy = DF_ARAP_SPOKES;
+      else if (!strcmp(en, "rims")) o.energy = DF_ARAP_SPOKES_AND_RIMS;
       else {
-        fprintf(stderr, "deform arap: --energy '%s': expected spokes or rims\n", e);
+        fprintf(stderr, "deform arap: --energy '%s': expected spokes or rims\n", en);
         return 2;
       }
-    } else if (a[0] == '-') {
+    } else {
       fprintf(stderr, "deform arap: unknown option or missing value '%s'\n", a);
       arap_usage(stderr);
       return 2;
-    } else if (!mesh_path) {
-      mesh_path = a;
-    } else {
-      fprintf(stderr, "deform arap: one mesh at a time ('%s' and '%s')\n", mesh_path, a);
-      return 2;
     }
   }
-  if (!mesh_path || !handles_path || !out) {
-    if (mesh_path) fprintf(stderr, "deform arap: %s is required\n", !handles_path ? "--handles FILE" : "--out OUT");
-    arap_usage(stderr);
-    return 2;
-  }
+  if (edit_check_paths(&e, arap_usage)) return 2;
+  cli_common common = e.common;
   if (o.iterations && o.energy_tolerance) {
     fprintf(stderr, "deform arap: --iters and --tol exclude each other\n");
     return 2;
@@ -121,11 +164,9 @@ int cli_arap(int argc, char **argv) {
   df_handles h = {0};
   df_arap *a = NULL;
   float *res = NULL;
-  if ((st = df_mesh_read(ctx, mesh_path, DF_MESH_TRIANGULATE, &m, NULL)) ||
-      (st = df_handles_read(ctx, handles_path, &m, &h)) ||
-      (st = df_arap_create(ctx, &m, h.vertices, h.count, &o, &a))) {
-    fprintf(stderr, "deform arap: %s: %s\n", df_status_string(st), df_last_error(ctx));
-    rc = cli_exit_code(st);
+  if ((rc = edit_load(&e, ctx, &m, &h))) goto done;
+  if ((st = df_arap_create(ctx, &m, h.vertices, h.count, &o, &a))) {
+    rc = edit_fail(&e, ctx, st);
     goto done;
   }
   df_arap_info info;
@@ -147,27 +188,109 @@ int cli_arap(int argc, char **argv) {
     goto done;
   }
   df_arap_report rep;
-  st = df_arap_solve(a, h.targets, res, &rep);
-  if (st) {
-    fprintf(stderr, "deform arap: %s: %s\n", df_status_string(st), df_last_error(ctx));
-    rc = cli_exit_code(st);
+  if ((st = df_arap_solve(a, h.targets, res, &rep))) {
+    rc = edit_fail(&e, ctx, st);
     goto done;
   }
-  memcpy(m.positions, res, sizeof(float) * 3 * m.vertex_count);
-  free(m.normals); /* the rest normals no longer fit */
-  m.normals = NULL;
-  if ((st = df_mesh_write(ctx, out, &m, 0))) {
-    fprintf(stderr, "deform arap: %s: %s\n", df_status_string(st), df_last_error(ctx));
-    rc = cli_exit_code(st);
-    goto done;
-  }
+  if ((rc = edit_write(&e, ctx, &m, res))) goto done;
   if (!common.quiet)
     printf("%s: %d iterations (%s), energy %.6g -> %.6g, %d CG iterations, local %.1f ms, global %.1f ms; wrote %s\n",
-           mesh_path, rep.iterations, o.iterations ? "fixed count" : "energy change below tolerance",
-           rep.initial_energy, rep.energy, rep.cg_iterations, rep.local_ms, rep.global_ms, out);
+           e.mesh, rep.iterations, o.iterations ? "fixed count" : "energy change below tolerance",
+           rep.initial_energy, rep.energy, rep.cg_iterations, rep.local_ms, rep.global_ms, e.out);
 done:
   free(res);
   df_arap_destroy(a);
+  df_handles_free(&h);
+  df_mesh_free(&m);
+  df_context_destroy(ctx);
+  return rc;
+}
+
+static void laplacian_usage(FILE *f) {
+  fprintf(f,
+          "usage: deform laplacian MESH --handles FILE [--rotation-invariant] [--cotan] [--soft W]\n"
+          "                        [--cg-tol E] --out OUT [common options]\n"
+          "Laplacian surface editing (Sorkine et al. 2004): the handles of FILE move and the surface\n"
+          "keeps its differential coordinates in the least-squares sense.\n"
+          "  --rotation-invariant  transform each vertex's coordinates by the similarity fitted to\n"
+          "                        its new one-ring (linearised rotation): details follow rotations\n"
+          "  --cotan               cotangent instead of uniform weights\n"
+          "  --soft W              soft handles (penalty rows of weight W) instead of hard ones\n"
+          "  --cg-tol E            relative residual of the normal equations (default 1e-5)\n"
+          "  --out OUT             result mesh (.obj .off .ply .stl)\n"
+          "The handles file is the one of 'deform arap' (docs/cli.md).\n");
+}
+
+int cli_laplacian(int argc, char **argv) {
+  edit_args e = {.cmd = "laplacian"};
+  df_lapedit_options o = {0};
+  for (int i = 1; i < argc; ++i) {
+    int r = edit_parse(argc, argv, &i, &e);
+    if (r < 0) return 2;
+    if (r > 0) continue;
+    const char *a = argv[i];
+    int more = i + 1 < argc;
+    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
+      laplacian_usage(stdout);
+      return 0;
+    } else if (!strcmp(a, "--rotation-invariant")) {
+      o.mode = DF_LAPEDIT_ROTATION_INVARIANT;
+    } else if (!strcmp(a, "--cotan")) {
+      o.laplacian = DF_LAPLACIAN_COTAN;
+    } else if (!strcmp(a, "--soft") && more) {
+      if (parse_pos(argv[++i], &o.soft_weight)) {
+        fprintf(stderr, "deform laplacian: --soft '%s': expected a positive number\n", argv[i]);
+        return 2;
+      }
+    } else if (!strcmp(a, "--cg-tol") && more) {
+      if (parse_pos(argv[++i], &o.cg_tolerance)) {
+        fprintf(stderr, "deform laplacian: --cg-tol '%s': expected a positive number\n", argv[i]);
+        return 2;
+      }
+    } else {
+      fprintf(stderr, "deform laplacian: unknown option or missing value '%s'\n", a);
+      laplacian_usage(stderr);
+      return 2;
+    }
+  }
+  if (edit_check_paths(&e, laplacian_usage)) return 2;
+  cli_common common = e.common;
+  df_context *ctx;
+  df_status st = df_context_create(&common.options, &ctx);
+  if (st) {
+    fprintf(stderr, "deform laplacian: %s: %s\n", df_status_string(st), df_last_error(NULL));
+    return cli_exit_code(st);
+  }
+  int rc = 0;
+  df_mesh m = {0};
+  df_handles h = {0};
+  df_lapedit *le = NULL;
+  float *res = NULL;
+  df_lapedit_report rep;
+  if ((rc = edit_load(&e, ctx, &m, &h))) goto done;
+  if ((st = df_lapedit_create(ctx, &m, h.vertices, h.count, &o, &le))) {
+    rc = edit_fail(&e, ctx, st);
+    goto done;
+  }
+  res = malloc(sizeof(float) * 3 * (m.vertex_count ? m.vertex_count : 1));
+  if (!res) {
+    fprintf(stderr, "deform laplacian: out of memory\n");
+    rc = 1;
+    goto done;
+  }
+  if ((st = df_lapedit_solve(le, h.targets, res, &rep))) {
+    rc = edit_fail(&e, ctx, st);
+    goto done;
+  }
+  if ((rc = edit_write(&e, ctx, &m, res))) goto done;
+  if (!common.quiet)
+    printf("%s: %s %s editing, %s handles; %zu unknowns, %d CG iterations (residual %.2g), %.1f ms; wrote %s\n",
+           e.mesh, o.laplacian == DF_LAPLACIAN_COTAN ? "cotan" : "uniform",
+           o.mode == DF_LAPEDIT_ROTATION_INVARIANT ? "rotation-invariant" : "naive", o.soft_weight > 0 ? "soft" : "hard",
+           rep.unknowns, rep.cg_iterations, rep.residual, rep.solve_ms, e.out);
+done:
+  free(res);
+  df_lapedit_destroy(le);
   df_handles_free(&h);
   df_mesh_free(&m);
   df_context_destroy(ctx);

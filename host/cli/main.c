@@ -58,6 +58,7 @@ static void usage(FILE *f) {
           "            meshes, skins, morph targets, animations and validation warnings\n"
           "  skin      pose a glTF asset (morph targets, LBS / DQS skinning) at a time or frames\n"
           "  arap      as-rigid-as-possible editing of a mesh by a handles file\n"
+          "  laplacian Laplacian surface editing (naive or rotation-invariant) by a handles file\n"
           "  version   print the library version\n"
           "\n"
           "common options: --backend auto|opencl|reference, --device P:D|NAME, --check, --quiet\n"
@@ -84,6 +85,7 @@ int main(int argc, char **argv) {
   if (strcmp(cmd, "info") == 0) return cli_info(argc - 1, argv + 1);
   if (strcmp(cmd, "skin") == 0) return cli_skin(argc - 1, argv + 1);
   if (strcmp(cmd, "arap") == 0) return cli_arap(argc - 1, argv + 1);
+  if (strcmp(cmd, "laplacian") == 0) return cli_laplacian(argc - 1, argv + 1);
   fprintf(stderr, "deform: unknown command '%s'\n", cmd);
   usage(stderr);
   return 2;

@@ -477,6 +477,58 @@ typedef struct df_detail_options {
 df_status df_detail_transfer(df_context *ctx, const df_mesh *mesh, const float *target_base,
                              const df_detail_options *options, float *out, float *source_base);
 
+/* ------------------------------------------- ARAP shape interpolation */
+
+/* Tetrahedral meshes (text format "tet 1" of docs/cli.md). */
+typedef struct df_tetmesh {
+  size_t vertex_count, tet_count;
+  float *positions; /* vertex_count x 3 */
+  uint32_t *tets;   /* tet_count x 4 */
+} df_tetmesh;
+
+/* Errors name the line: DF_ERR_IO for syntax, DF_ERR_INVALID_ARGUMENT for
+ * an index out of range, DF_ERR_NON_FINITE. Writing goes through a
+ * temporary file. */
+df_status df_tetmesh_read(df_context *ctx, const char *path, df_tetmesh *out);
+df_status df_tetmesh_write(df_context *ctx, const char *path, const df_tetmesh *mesh);
+void df_tetmesh_free(df_tetmesh *mesh);
+/* An nx x ny x nz grid of cubes of edge `size`, 6 positively oriented tets
+ * per cube (for tests and demos). */
+df_status df_tetmesh_box(uint32_t nx, uint32_t ny, uint32_t nz, float size, df_tetmesh *out);
+
+/* As-rigid-as-possible shape interpolation (Alexa et al. 2000) between two
+ * poses with the same elements: per element A = Q P^-1 = R S (polar),
+ * A(t) = R(t) ((1 - t) I + t S), R(t) by angle (2D) or shortest-path
+ * quaternion (3D) interpolation from the identity; the vertices minimise
+ * sum_e area_e |B_e(x) - A_e(t)|_F^2 with vertex 0 on the straight line
+ * between its positions. t = 0 and t = 1 give the inputs; t outside [0, 1]
+ * extrapolates. The normal matrix is assembled once; each t is one
+ * PCG solve (OpenCL or reference). */
+typedef struct df_interp_options {
+  double cg_tolerance;   /* default 1e-5 (OpenCL) / 1e-10 (reference) */
+  int cg_max_iterations; /* default 5000 */
+} df_interp_options;
+
+typedef struct df_interp_report {
+  int cg_iterations;
+  double residual;
+  double solve_ms;
+} df_interp_report;
+
+typedef struct df_interp df_interp;
+
+/* Triangles in the z = 0 plane: `a` (its faces, triangles) and the target
+ * positions b (a->vertex_count x 3, z = 0). Refused: off-plane vertices,
+ * zero-area source triangles, vertices not connected to vertex 0. */
+df_status df_interp_create_2d(df_context *ctx, const df_mesh *a, const float *b, const df_interp_options *options,
+                              df_interp **out);
+/* Tetrahedra: `a` and target positions b (a->vertex_count x 3). */
+df_status df_interp_create_3d(df_context *ctx, const df_tetmesh *a, const float *b, const df_interp_options *options,
+                              df_interp **out);
+/* The pose at t: vertex_count x 3 positions. */
+df_status df_interp_eval(df_interp *interp, double t, float *positions, df_interp_report *report);
+void df_interp_destroy(df_interp *interp);
+
 /* Handles for the editing solvers, read from a text file (docs/cli.md):
  * vertices in file order with their targets. */
 typedef struct df_handles {

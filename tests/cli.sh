@@ -179,6 +179,30 @@ expect lap-bad-soft 2 "--soft '-1'" -- "$D" laplacian "$cyl" --handles "$tmp/h.t
 expect lap-bad-handles 1 "h-range.txt:1: vertex 5000" -- "$D" laplacian "$cyl" --handles "$tmp/h-range.txt" --out "$tmp/bad-l.obj"
 check lap-bad-no-output -- test ! -e "$tmp/bad-l.obj"
 
+# deform interpolate: two triangles in the plane turned by 90 degrees, and a
+# tetrahedron turned by 90 degrees about z
+printf 'v 0 0 0\nv 1 0 0\nv 1 1 0\nv 0 1 0\nf 1 2 3\nf 1 3 4\n' > "$tmp/sqa.obj"
+printf 'v 0 0 0\nv 0 1 0\nv -1 1 0\nv -1 0 0\nf 1 2 3\nf 1 3 4\n' > "$tmp/sqb.obj"
+printf 'v 0 0 0\nv 0 1 0\nv -1 1 0\nv -1 0 0\nf 1 2 3\n' > "$tmp/sqc.obj"
+printf 'v 0 0 0\nv 1 0 0\nv 1 1 0.5\nv 0 1 0\nf 1 2 3\nf 1 3 4\n' > "$tmp/sqz.obj"
+printf 'tet 1\nvertices 4\n0 0 0\n1 0 0\n0 1 0\n0 0 1\ntets 1\n0 1 2 3\n' > "$tmp/ta.tet"
+printf 'tet 1\nvertices 4\n0 0 0\n0 1 0\n-1 0 0\n0 0 1\ntets 1\n0 1 2 3\n' > "$tmp/tb.tet"
+printf 'tet 1\nvertices 4\n0 0 0\n1 0 0\n0 1 0\n0 0 1\ntets 1\n0 1 2 7\n' > "$tmp/tbad.tet"
+expect interp-help 0 "usage: deform interpolate" -- "$D" interpolate --help
+expect interp-2d 0 "triangles \(2D\).*wrote" -- "$D" interpolate "$tmp/sqa.obj" "$tmp/sqb.obj" --t 0.5 --out "$tmp/sqh.obj"
+# halfway is the square turned by 45 degrees: vertex 2 at (cos 45, sin 45)
+check interp-2d-half -- test "$(sed -n 3p "$tmp/sqh.obj" | awk '{printf "%.4f %.4f", $2, $3}')" = "0.7071 0.7071"
+expect interp-3d 0 "tetrahedra.*wrote" -- "$D" interpolate "$tmp/ta.tet" "$tmp/tb.tet" --t 0.5 --out "$tmp/th.tet"
+check interp-3d-half -- test "$(sed -n 5p "$tmp/th.tet" | awk '{printf "%.4f %.4f %.4f", $1, $2, $3}')" = "0.7071 0.7071 0.0000"
+expect interp-t1 0 "wrote" -- "$D" interpolate "$tmp/ta.tet" "$tmp/tb.tet" --t 1 --out "$tmp/t1.tet" --backend reference
+check interp-t1-is-b -- test "$(sed -n 4,7p "$tmp/t1.tet" | awk '{printf "%.4f %.4f %.4f;", $1, $2, $3}')" = "0.0000 0.0000 0.0000;0.0000 1.0000 0.0000;-1.0000 0.0000 0.0000;0.0000 0.0000 1.0000;"
+expect interp-no-t 2 "--t T is required" -- "$D" interpolate "$tmp/sqa.obj" "$tmp/sqb.obj" --out "$tmp/x.obj"
+expect interp-mixed 2 "all be .tet files" -- "$D" interpolate "$tmp/ta.tet" "$tmp/sqb.obj" --t 0.5 --out "$tmp/x.obj"
+expect interp-different 1 "do not have the same triangles" -- "$D" interpolate "$tmp/sqa.obj" "$tmp/sqc.obj" --t 0.5 --out "$tmp/bad-i1.obj"
+expect interp-off-plane 1 "vertex 2 is off the z = 0 plane" -- "$D" interpolate "$tmp/sqz.obj" "$tmp/sqb.obj" --t 0.5 --out "$tmp/bad-i2.obj"
+expect interp-bad-tet 1 "tbad.tet:8: tet 0: vertex 7 is not below the vertex count 4" -- "$D" interpolate "$tmp/ta.tet" "$tmp/tbad.tet" --t 0.5 --out "$tmp/bad-i3.tet"
+check interp-bad-no-output -- test ! -e "$tmp/bad-i1.obj" -a ! -e "$tmp/bad-i2.obj" -a ! -e "$tmp/bad-i3.tet"
+
 # The benchmark still runs (tiny sizes; its numbers are not checked).
 expect bench-smoke 0 "lbs +opencl +1000 +4" -- "$BUILD/perf/bench_skin" --sizes 1000 --influences 4 --reps 2 --csv "$tmp/bench.csv"
 check bench-csv -- test "$(head -n 1 "$tmp/bench.csv" | cut -d, -f1-4)" = "method,backend,vertices,influences"

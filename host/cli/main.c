@@ -59,6 +59,7 @@ static void usage(FILE *f) {
           "  skin      pose a glTF asset (morph targets, LBS / DQS skinning) at a time or frames\n"
           "  arap      as-rigid-as-possible editing of a mesh by a handles file\n"
           "  laplacian Laplacian surface editing (naive or rotation-invariant) by a handles file\n"
+          "  interpolate  as-rigid-as-possible interpolation of two poses (2D triangles, 3D tets)\n"
           "  version   print the library version\n"
           "\n"
           "common options: --backend auto|opencl|reference, --device P:D|NAME, --check, --quiet\n"
@@ -86,6 +87,7 @@ int main(int argc, char **argv) {
   if (strcmp(cmd, "skin") == 0) return cli_skin(argc - 1, argv + 1);
   if (strcmp(cmd, "arap") == 0) return cli_arap(argc - 1, argv + 1);
   if (strcmp(cmd, "laplacian") == 0) return cli_laplacian(argc - 1, argv + 1);
+  if (strcmp(cmd, "interpolate") == 0) return cli_interpolate(argc - 1, argv + 1);
   fprintf(stderr, "deform: unknown command '%s'\n", cmd);
   usage(stderr);
   return 2;

@@ -341,8 +341,12 @@ static df_status local_step(df_arap *a, double *ms) {
   return DF_OK;
 }
 
-/* Global step: b from R, then L_ff x_f = b_f by warm-started CG. */
-static df_status global_step(df_arap *a, double *ms, int *cg_iterations) {
+/* Global step: b from R, then L_ff x_f = b_f by warm-started CG. A CG that
+ * stops at its iteration cap is an inexact step, not a failure: started
+ * from the previous positions, every CG iterate lowers the step's
+ * quadratic energy, so ARAP's energy still does not increase (*inexact
+ * counts such steps). Non-finite results and device errors fail. */
+static df_status global_step(df_arap *a, double *ms, int *cg_iterations, int *inexact) {
   double t0 = df_now_ms();
   const size_t n = a->n;
   if (a->ctx->backend != DF_BACKEND_OPENCL) {
@@ -365,10 +369,17 @@ static df_status global_step(df_arap *a, double *ms, int *cg_iterations) {
   df_status st = a->ctx->backend == DF_BACKEND_OPENCL ? df_spmat_solve(a->sp, &a->Lff, a->bf, a->xf, &so, &rep)
                                                       : df_ref_solve(a->ctx, &a->Lff, a->bf, a->xf, &so, &rep);
   *cg_iterations += rep.iterations;
+  if (st == DF_ERR_NOT_CONVERGED) {
+    for (size_t i = 0; i < 3 * a->con.nfree; ++i)
+      if (!isfinite(a->xf[i])) return df_fail(a->ctx, DF_ERR_NON_FINITE, "arap: the global step diverged (non-finite positions)");
+    ++*inexact;
+    st = DF_OK;
+  }
+  if (st) return st;
   for (size_t r = 0; r < a->con.nfree; ++r)
     memcpy(a->x + 3 * (size_t)a->con.free_list[r], a->xf + 3 * r, sizeof(double) * 3);
   *ms += df_now_ms() - t0;
-  return st;
+  return DF_OK;
 }
 
 df_status df_arap_solve(df_arap *a, const float *targets, float *positions, df_arap_report *report) {
@@ -405,7 +416,7 @@ df_status df_arap_solve(df_arap *a, const float *targets, float *positions, df_a
     if (fixed_count && e == 0) rep.converged = 1;
     if (it == cap) break;
     int cg = 0;
-    st = global_step(a, &rep.global_ms, &cg);
+    st = global_step(a, &rep.global_ms, &cg, &rep.inexact_steps);
     rep.cg_iterations += cg;
     ++it;
     if (st) break;

@@ -359,7 +359,8 @@ typedef struct df_arap_options {
   double energy_tolerance;  /* default 1e-4 */
   int max_iterations;       /* default 100 */
   double cg_tolerance;      /* global step: relative residual, default 1e-5 */
-  int cg_max_iterations;    /* default 2000 */
+  int cg_max_iterations;    /* per global step, default 2000; a step stopped by the cap is inexact
+                               (df_arap_report.inexact_steps), not an error */
   void (*progress)(void *user, int iteration, double energy); /* after each local step; may be NULL */
   void *user;
 } df_arap_options;
@@ -368,6 +369,9 @@ typedef struct df_arap_report {
   int iterations;           /* local + global steps that ran */
   int converged;            /* the stopping rule was met */
   int cg_iterations;        /* summed over the global steps */
+  int inexact_steps;        /* global steps whose CG stopped at cg_max_iterations above cg_tolerance
+                               (the energy still does not increase; a small cap trades exactness of
+                               each step for speed) */
   double initial_energy;    /* E at the starting positions (with their best rotations) */
   double energy;            /* E at the result */
   const double *energies;   /* iterations + 1 values, E before each step and at the end; valid until the next solve */

@@ -414,15 +414,19 @@ static void test_stopping_rules(void **state) {
   assert_int_equal(df_arap_solve(a, t, out, &rep), DF_ERR_NOT_CONVERGED);
   assert_non_null(strstr(df_last_error(tu_ref_ctx), "after 3 iterations"));
   for (size_t i = 0; i < 3 * m.vertex_count; ++i) assert_true(isfinite(out[i]));
-  /* a global step whose CG cannot converge in its cap */
+  /* global steps whose CG cannot converge in its cap: inexact steps,
+   * counted, the energy still not increasing */
   df_arap_destroy(a);
   memset(&o, 0, sizeof o);
-  o.iterations = 2;
-  o.cg_max_iterations = 1;
+  o.iterations = 8;
+  o.cg_max_iterations = 2;
   o.cg_tolerance = 1e-9;
   assert_int_equal(df_arap_create(tu_cl_ctx, &m, h, hc, &o, &a), DF_OK);
-  assert_int_equal(df_arap_solve(a, t, out, &rep), DF_ERR_NOT_CONVERGED);
-  assert_non_null(strstr(df_last_error(tu_cl_ctx), "global step"));
+  assert_int_equal(df_arap_solve(a, t, out, &rep), DF_OK);
+  assert_int_equal(rep.inexact_steps, 8);
+  assert_true(rep.cg_iterations <= 8 * (2 + 1));
+  for (int q = 1; q <= rep.iterations; ++q) assert_true(rep.energies[q] <= rep.energies[q - 1] * (1 + 1e-5));
+  assert_true(rep.energy < rep.initial_energy);
   /* changing the handle set: only the bottom ring, then the top one moved */
   df_arap_destroy(a);
   memset(&o, 0, sizeof o);

@@ -19,6 +19,8 @@ static void arap_usage(FILE *f) {
           "                  default 1e-4, at most --max-iters, default 100)\n"
           "  --energy        spokes (default) or rims (spokes and rims, Chao et al. 2010)\n"
           "  --cg-tol E      relative residual of each global step (default 1e-5)\n"
+          "  --cg-iters N    at most N CG iterations per global step (default 2000); a step cut\n"
+          "                  short is inexact (counted; the energy still does not increase)\n"
           "  --out OUT       result mesh (.obj .off .ply .stl), same faces as MESH\n"
           "Progress (iteration and energy) goes to stderr unless --quiet.\n"
           "Handles file: lines 'fixed V...', 'move V x y z', 'offset V... dx dy dz',\n"
@@ -132,6 +134,11 @@ int cli_arap(int argc, char **argv) {
         fprintf(stderr, "deform arap: --cg-tol '%s': expected a positive number\n", argv[i]);
         return 2;
       }
+    } else if (!strcmp(a, "--cg-iters") && more) {
+      if (parse_int(argv[++i], 1, 1000000, &o.cg_max_iterations)) {
+        fprintf(stderr, "deform arap: --cg-iters '%s': expected a whole number >= 1\n", argv[i]);
+        return 2;
+      }
     } else if (!strcmp(a, "--energy") && more) {
       const char *en = argv[++i];
       if (!strcmp(en, "spokes")) o.energy = DF_ARAP_SPOKES;
@@ -193,6 +200,9 @@ int cli_arap(int argc, char **argv) {
     goto done;
   }
   if ((rc = edit_write(&e, ctx, &m, res))) goto done;
+  if (!common.quiet && rep.inexact_steps)
+    fprintf(stderr, "deform arap: note: %d of %d global steps stopped at --cg-iters before --cg-tol\n", rep.inexact_steps,
+            rep.iterations);
   if (!common.quiet)
     printf("%s: %d iterations (%s), energy %.6g -> %.6g, %d CG iterations, local %.1f ms, global %.1f ms; wrote %s\n",
            e.mesh, rep.iterations, o.iterations ? "fixed count" : "energy change below tolerance",

@@ -38,6 +38,7 @@ TEST_SRC := $(filter-out tests/test_util.c,$(wildcard tests/test_*.c))
 TESTS := $(TEST_SRC:tests/%.c=$(BUILD)/tests/%)
 PERF_SRC := $(wildcard perf/bench_*.c)
 PERFS := $(PERF_SRC:perf/%.c=$(BUILD)/perf/%)
+PEERS := $(if $(wildcard /usr/include/viennacl/compressed_matrix.hpp),$(BUILD)/perf/peer_viennacl)
 
 STATIC := $(BUILD)/libdeform.a
 SHARED := $(BUILD)/libdeform.so.$(shell sed -n 's/^#define DF_VERSION_MAJOR //p' host/deform.h)
@@ -87,9 +88,26 @@ $(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(BUILD)/obj/tests/test_util.o $(STATIC
 # Benchmarks run where they are built: let the triad use the whole machine.
 $(BUILD)/obj/perf/%.o: CFLAGS_ALL += -O3 -march=native
 
-$(BUILD)/perf/%: $(BUILD)/obj/perf/%.o $(STATIC)
+# Peers measured next to our solvers (perf-only Debian packages, installed by
+# `make perf`): CHOLMOD (C) when its header is there, ViennaCL (C++, header
+# only) in a separate peer program.
+HAVE_CHOLMOD := $(wildcard /usr/include/suitesparse/cholmod.h)
+HAVE_VIENNACL := $(wildcard /usr/include/viennacl/compressed_matrix.hpp)
+PEER_LIBS :=
+ifneq ($(HAVE_CHOLMOD),)
+$(BUILD)/obj/perf/bench_solve.o: CPPFLAGS += -DHAVE_CHOLMOD -I/usr/include/suitesparse
+PEER_LIBS += -lcholmod
+endif
+
+$(BUILD)/perf/%: $(BUILD)/obj/perf/%.o $(BUILD)/obj/perf/common.o $(STATIC)
 	@mkdir -p $(@D)
-	$(CC) $(LDFLAGS_ALL) -o $@ $< $(STATIC) $(LIBS) -lpthread
+	$(CC) $(LDFLAGS_ALL) -o $@ $< $(BUILD)/obj/perf/common.o $(STATIC) $(PEER_LIBS) $(LIBS) -lpthread
+
+# ViennaCL's CG on a matrix file written by bench_solve (C++: the peer only
+# has a C++ API; nothing of libdeform is C++ outside host/io/).
+$(BUILD)/perf/peer_viennacl: perf/peer_viennacl.cpp
+	@mkdir -p $(@D)
+	$(CXX) -std=c++17 -O3 -march=native -DVIENNACL_WITH_OPENCL -Wno-ignored-attributes -o $@ $< -lOpenCL
 
 # The README's commands: each installs missing packages first.
 demo:
@@ -110,9 +128,11 @@ test-run:
 
 perf:
 	@$(MAKE) --no-print-directory deps
-	@$(MAKE) --no-print-directory $(PERFS)
+	@sh .ci/deps perf
+	@$(MAKE) --no-print-directory $(PERFS) $(BUILD)/perf/peer_viennacl
 	@mkdir -p out/perf
 	$(BUILD)/perf/bench_skin --csv out/perf/skin.csv
+	$(BUILD)/perf/bench_solve --csv out/perf/solve.csv --peer $(BUILD)/perf/peer_viennacl
 	@if /usr/bin/python3 -c 'import matplotlib' 2> /dev/null; then \
 	  /usr/bin/python3 perf/plot.py out/perf/skin.csv out/perf/skin.png && echo "plot: out/perf/skin.png"; \
 	else echo "plot skipped: apt-get install python3-matplotlib"; fi

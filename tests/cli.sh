@@ -160,6 +160,7 @@ expect arap-runs 0 "energy change below tolerance.*wrote" -- "$D" arap "$cyl" --
 check arap-output -- test "$(grep -c '^v ' "$tmp/arap.obj")" -eq 3120 -a "$(grep -c '^f ' "$tmp/arap.obj")" -eq 6144
 expect arap-progress 0 "iteration +1 +energy" -- "$D" arap "$cyl" --handles "$tmp/h.txt" --iters 2 --energy rims --out "$tmp/arap2.ply"
 expect arap-fixed-count 0 "2 iterations \(fixed count\)" -- "$D" arap "$cyl" --handles "$tmp/h.txt" --iters 2 --out "$tmp/arap2.ply"
+expect arap-inexact 0 "global steps stopped at --cg-iters" -- "$D" arap "$cyl" --handles "$tmp/h.txt" --iters 3 --cg-iters 2 --out "$tmp/arap5.obj"
 expect arap-reference 0 "wrote" -- "$D" arap "$cyl" --handles "$tmp/h.txt" --iters 2 --backend reference --out "$tmp/arap3.obj"
 expect arap-zero 0 "2 iterations \(fixed count\), energy [0-9.e+-]+ -> [0-9.e+-]+, 0 CG iterations" -- "$D" arap "$cyl" --handles "$tmp/h-zero.txt" --iters 2 --out "$tmp/arap4.obj"
 expect arap-handles-syntax 1 "h-syntax.txt:3: unknown directive 'shove'" -- "$D" arap "$cyl" --handles "$tmp/h-syntax.txt" --out "$tmp/bad-a1.obj"
@@ -207,6 +208,8 @@ check interp-bad-no-output -- test ! -e "$tmp/bad-i1.obj" -a ! -e "$tmp/bad-i2.o
 expect bench-smoke 0 "lbs +opencl +1000 +4" -- "$BUILD/perf/bench_skin" --sizes 1000 --influences 4 --reps 2 --csv "$tmp/bench.csv"
 check bench-csv -- test "$(head -n 1 "$tmp/bench.csv" | cut -d, -f1-4)" = "method,backend,vertices,influences"
 expect bench-bad-args 2 "usage: bench_skin" -- "$BUILD/perf/bench_skin" --bogus
+expect bench-solve-smoke 0 "^ +[0-9]+ +[0-9]+ \|" -- "$BUILD/perf/bench_solve" --sizes 600 --gap-max 0
+expect bench-solve-bad-args 2 "usage: bench_solve" -- "$BUILD/perf/bench_solve" --bogus
 
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

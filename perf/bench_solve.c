@@ -215,10 +215,9 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
    * time-to-gap; without it the reference backend (small meshes only). */
   if (n <= gap_max) {
     double estar = NAN;
-    int max_it = 2000;
-    double *eseq = malloc(sizeof(double) * (size_t)(max_it + 1)), *tseq = malloc(sizeof(double) * (size_t)(max_it + 1));
-    int ne = 0;
 #ifdef HAVE_CHOLMOD
+    int max_it = 2000, ne = 0;
+    double *eseq = malloc(sizeof(double) * (size_t)(max_it + 1)), *tseq = malloc(sizeof(double) * (size_t)(max_it + 1));
     cholmod_common cc;
     cholmod_start(&cc);
     cholmod_factor *F;
@@ -270,6 +269,7 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
     cholmod_free_factor(&F, &cc);
     cholmod_free_sparse(&A, &cc);
     cholmod_finish(&cc);
+    free(eseq), free(tseq);
 #else
     if (n <= 20000) {
       df_arap_options ro = {0};
@@ -283,7 +283,6 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
       df_arap_destroy(rr);
     }
 #endif
-    free(eseq), free(tseq);
     if (isfinite(estar)) {
       /* our ARAP, one warm-started iteration per solve so the time to each gap is measured */
       df_arap_options go = {0};

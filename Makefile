@@ -22,13 +22,13 @@ else
 endif
 CFLAGS_ALL := $(CSTD) $(OPT) $(CFLAGS)
 LDFLAGS_ALL := $(OPT) $(LDFLAGS)
-LIBS := -lOpenMeshCore -ltinygltf -lstdc++ -lOpenCL -lm
+LIBS := -lOpenMeshCore -ltinygltf -llapacke -llapack -lstdc++ -lOpenCL -lm
 # C++17 only for the shims in host/io/; OpenMesh's own headers trip
 # -Wmaybe-uninitialized inside std::vector, so that one warning is off there.
 CXXFLAGS_ALL := -std=c++17 -Wall -Wextra -Wno-maybe-uninitialized -fPIC $(OPT) $(CXXFLAGS)
 
 LIB_SRC := cl/dfcl.c host/context.c host/fileutil.c host/gltf.c host/gltf_write.c host/anim.c host/skin.c host/mesh.c host/meshfile.c host/topology.c host/laplacian.c host/sparse.c host/procedural.c \
-           host/ref/xform.c host/ref/skin.c host/ref/sparse.c host/ref/arap.c host/arap.c host/handles.c host/editing.c host/lapedit.c host/interp.c host/tetmesh.c
+           host/ref/xform.c host/ref/skin.c host/ref/sparse.c host/ref/arap.c host/arap.c host/handles.c host/editing.c host/lapedit.c host/interp.c host/tetmesh.c host/rbf.c host/ref/rbf.c
 LIB_CXX := host/io/openmesh_io.cpp host/io/gltf_io.cpp
 KERNELS := $(sort $(wildcard kernels/*.clh)) $(sort $(wildcard kernels/*.cl))
 LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/obj/%.o) $(LIB_CXX:%.cpp=$(BUILD)/obj/%.o) $(BUILD)/obj/gen/kernels_embedded.o
@@ -83,7 +83,7 @@ $(DEFORM): $(CLI_OBJ) $(STATIC)
 
 $(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(BUILD)/obj/tests/test_util.o $(STATIC)
 	@mkdir -p $(@D)
-	$(CC) $(LDFLAGS_ALL) -o $@ $< $(BUILD)/obj/tests/test_util.o $(STATIC) -lcmocka -llapacke -llapack $(LIBS)
+	$(CC) $(LDFLAGS_ALL) -o $@ $< $(BUILD)/obj/tests/test_util.o $(STATIC) -lcmocka $(LIBS)
 
 # Benchmarks run where they are built: let the triad use the whole machine.
 $(BUILD)/obj/perf/%.o: CFLAGS_ALL += -O3 -march=native
@@ -133,6 +133,7 @@ perf:
 	@mkdir -p out/perf
 	$(BUILD)/perf/bench_skin --csv out/perf/skin.csv
 	$(BUILD)/perf/bench_solve --csv out/perf/solve.csv --peer $(BUILD)/perf/peer_viennacl
+	$(BUILD)/perf/bench_rbf --csv out/perf/rbf.csv
 	@if /usr/bin/python3 -c 'import matplotlib' 2> /dev/null; then \
 	  /usr/bin/python3 perf/plot.py out/perf/skin.csv out/perf/skin.png && echo "plot: out/perf/skin.png"; \
 	else echo "plot skipped: apt-get install python3-matplotlib"; fi

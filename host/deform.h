@@ -547,6 +547,68 @@ typedef struct df_handles {
 df_status df_handles_read(df_context *ctx, const char *path, const df_mesh *mesh, df_handles *out);
 void df_handles_free(df_handles *handles);
 
+/* -------------------------------------------------- RBF interpolation */
+
+/* Scattered-data interpolation with radial basis functions (docs/algorithms.md):
+ *   s(x) = sum_k w_k phi(|x - c_k|) + p(x),
+ * fitted so that s(c_k) = f_k (with smoothing lambda: (Phi + lambda I) w +
+ * P c = f) and P^T w = 0 (the tail's side conditions). The (K + tail) x
+ * (K + tail) system is solved on the host by LAPACK's symmetric indefinite
+ * factorisation (dsytrf / dsytrs), its reciprocal condition number
+ * (dsycon) reported. Evaluation (many queries x many centers x outputs)
+ * runs as a tiled kernel on OpenCL, in double on the reference backend.
+ * Kernels and the tail they need (conditional positive definiteness):
+ * Gaussian exp(-(e r)^2) and inverse multiquadric 1 / sqrt(1 + (e r)^2):
+ * any tail; r^k (k odd): k = 1 needs at least a constant tail, k = 3 a
+ * linear one; r^k log r (k even): k = 2 (thin plate) needs a linear tail.
+ * Larger k need tails beyond degree 1 and are refused. */
+typedef enum df_rbf_kernel {
+  DF_RBF_GAUSSIAN = 0,
+  DF_RBF_INVERSE_MULTIQUADRIC,
+  DF_RBF_POLYHARMONIC,    /* r^power, power odd */
+  DF_RBF_POLYHARMONIC_LOG /* r^power log r, power even (2: thin plate) */
+} df_rbf_kernel;
+
+typedef enum df_rbf_tail { DF_RBF_TAIL_NONE = 0, DF_RBF_TAIL_CONSTANT, DF_RBF_TAIL_LINEAR } df_rbf_tail;
+
+typedef struct df_rbf_desc {
+  uint32_t dim;        /* 1..16 */
+  uint32_t outputs;    /* m, 1..32 */
+  size_t center_count; /* 1..8192 (dense fit) */
+  const float *centers; /* center_count x dim */
+  const float *values;  /* center_count x outputs */
+  df_rbf_kernel kernel;
+  double shape;         /* e for Gaussian / inverse multiquadric, > 0 */
+  uint32_t power;       /* k for the polyharmonic kernels */
+  df_rbf_tail tail;
+  double smoothing;     /* lambda >= 0 */
+} df_rbf_desc;
+
+typedef struct df_rbf_info {
+  size_t center_count;
+  uint32_t dim, outputs;
+  double rcond;          /* LAPACK's reciprocal condition estimate of the fit system */
+  double eval_condition; /* max over outputs of (sum_k |w_k| phi_max + |tail|) / max |f|: how much
+                            cancellation the evaluation suffers; float (OpenCL) results carry errors
+                            of about 1e-7 x this relative to max |f| */
+  double fit_ms, last_eval_ms, last_kernel_ms;
+} df_rbf_info;
+
+typedef struct df_rbf df_rbf;
+
+/* Errors: DF_ERR_INVALID_ARGUMENT for bad sizes, coinciding centers
+ * (named; allowed with smoothing > 0), a kernel / tail pair that is not
+ * conditionally positive definite, or a system singular to working
+ * precision (rcond <= 1e-15); DF_ERR_UNSUPPORTED for kernels needing a
+ * quadratic tail or more than 8192 centers; DF_ERR_NON_FINITE. */
+df_status df_rbf_fit(df_context *ctx, const df_rbf_desc *desc, df_rbf **out);
+/* out (count x outputs) = s(queries) (count x dim). In check mode the
+ * reference runs too (DF_ERR_CHECK_MISMATCH beyond 1e-4 of the largest
+ * output). */
+df_status df_rbf_eval(df_rbf *rbf, const float *queries, size_t count, float *out);
+df_status df_rbf_get_info(const df_rbf *rbf, df_rbf_info *info);
+void df_rbf_destroy(df_rbf *rbf);
+
 /* ------------------------------------------------------------------- glTF */
 
 /* A glTF 2.0 asset loaded for posing (docs/gltf.md has the conventions).

@@ -209,6 +209,7 @@ expect bench-smoke 0 "lbs +opencl +1000 +4" -- "$BUILD/perf/bench_skin" --sizes 
 check bench-csv -- test "$(head -n 1 "$tmp/bench.csv" | cut -d, -f1-4)" = "method,backend,vertices,influences"
 expect bench-bad-args 2 "usage: bench_skin" -- "$BUILD/perf/bench_skin" --bogus
 expect bench-solve-smoke 0 "^ +[0-9]+ +[0-9]+ \|" -- "$BUILD/perf/bench_solve" --sizes 600 --gap-max 0
+expect bench-rbf-smoke 0 "gaussian +1000 queries x 50 centers" -- "$BUILD/perf/bench_rbf" --queries 1000 --centers 50
 expect bench-solve-bad-args 2 "usage: bench_solve" -- "$BUILD/perf/bench_solve" --bogus
 
 echo "cli: $pass passed, $fail failed"

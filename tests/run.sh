@@ -97,6 +97,7 @@ if command -v oclgrind > /dev/null 2>&1; then
   # pass, whose checker segfaults on the ARAP kernels as on DQS.
   for run in "test_skin:full" "test_cl:full" "test_validation:full" "test_sparse:full" "test_solve:full" \
     "test_arap:full:test_kernels_*" "test_arap:full:test_rotation_vs_lapack" "test_arap:full:test_global_vs_lapack" \
+    "test_rbf:full:test_kernel_vs_reference" "test_rbf:uninit:test_kernel_vs_reference" \
     "test_skin:uninit" "test_cl:uninit" "test_validation:uninit" "test_sparse:uninit" \
     "test_solve:uninit:test_cg_matches_direct" "test_solve:uninit:test_cg_large" "test_solve:uninit:test_jacobi" \
     "test_solve:uninit:test_not_converged"; do

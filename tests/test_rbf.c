@@ -1,0 +1,208 @@
+/* RBF interpolation: interpolates its centers, reproduces polynomials of
+ * its tail's degree, the evaluation kernel against the reference (sizes
+ * around the tile, dimensions, outputs, poisoned outputs), bad input. */
+#include "test_util.h"
+
+#include <math.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+
+static float *random_points(size_t n, uint32_t dim, double lo, double hi) {
+  float *p = malloc(sizeof(float) * n * dim);
+  for (size_t i = 0; i < n * dim; ++i) p[i] = (float)tu_uniform(lo, hi);
+  return p;
+}
+
+typedef struct kcase {
+  df_rbf_kernel kernel;
+  uint32_t power;
+  double shape;
+  df_rbf_tail tail;
+  const char *name;
+} kcase;
+
+static const kcase cases[] = {
+    {DF_RBF_GAUSSIAN, 0, 3.0, DF_RBF_TAIL_NONE, "gaussian"},
+    {DF_RBF_INVERSE_MULTIQUADRIC, 0, 2.0, DF_RBF_TAIL_CONSTANT, "inverse multiquadric"},
+    {DF_RBF_POLYHARMONIC, 1, 0, DF_RBF_TAIL_CONSTANT, "r"},
+    {DF_RBF_POLYHARMONIC, 3, 0, DF_RBF_TAIL_LINEAR, "r^3"},
+    {DF_RBF_POLYHARMONIC_LOG, 2, 0, DF_RBF_TAIL_LINEAR, "thin plate"},
+};
+
+static df_rbf_desc desc_of(const kcase *c, uint32_t dim, uint32_t m, size_t k, const float *centers, const float *values) {
+  df_rbf_desc d = {0};
+  d.dim = dim, d.outputs = m, d.center_count = k, d.centers = centers, d.values = values;
+  d.kernel = c->kernel, d.power = c->power, d.shape = c->shape, d.tail = c->tail;
+  return d;
+}
+
+/* max |a - b| over max(|b|, floor): errors relative to the data's scale */
+static double rel_err_floor(const float *a, const float *b, size_t n, double floor) {
+  double e = 0, s = floor;
+  for (size_t i = 0; i < n; ++i) e = fmax(e, fabs((double)a[i] - b[i])), s = fmax(s, fabs(b[i]));
+  return e / s;
+}
+
+static double rel_err(const float *a, const float *b, size_t n) {
+  double e = 0, s = 1e-30;
+  for (size_t i = 0; i < n; ++i) e = fmax(e, fabs((double)a[i] - b[i])), s = fmax(s, fabs(b[i]));
+  return e / s;
+}
+
+static void test_interpolates_centers(void **state) {
+  (void)state;
+  const uint32_t dim = 3, m = 3;
+  const size_t K = 200;
+  float *c = random_points(K, dim, -1, 1), *v = random_points(K, m, -1, 1), *out = malloc(sizeof(float) * K * m);
+  df_context *ctxs[2] = {tu_ref_ctx, tu_cl_ctx};
+  for (size_t k = 0; k < sizeof cases / sizeof cases[0]; ++k)
+    for (int b = 0; b < 2; ++b) {
+      df_rbf_desc d = desc_of(&cases[k], dim, m, K, c, v);
+      df_rbf *r;
+      df_status st = df_rbf_fit(ctxs[b], &d, &r);
+      if (st) fail_msg("%s: %s", cases[k].name, df_last_error(ctxs[b]));
+      assert_int_equal(df_rbf_eval(r, c, K, out), DF_OK);
+      df_rbf_info info;
+      df_rbf_get_info(r, &info);
+      double e = rel_err(out, v, K * m);
+      printf("%-20s %-9s: at the centers max error %.2e (relative to max |f|), rcond %.2e, evaluation condition %.3g\n",
+             cases[k].name, b ? "opencl" : "reference", e, info.rcond, info.eval_condition);
+      assert_true(info.rcond > 0 && info.rcond <= 1 && info.eval_condition >= 1);
+      /* double evaluation: 1e-6; float: 1e-6 x the cancellation the expansion carries */
+      assert_true(e < 1e-6 * (b == 1 ? info.eval_condition : 1.0));
+      df_rbf_destroy(r);
+    }
+  free(c), free(v), free(out);
+}
+
+/* Values from a polynomial of the tail's degree: the fit reproduces it
+ * everywhere (the RBF part vanishes). */
+static void test_reproduces_polynomials(void **state) {
+  (void)state;
+  const uint32_t dim = 2, m = 2;
+  const size_t K = 60, Q = 500;
+  float *c = random_points(K, dim, -1, 1), *q = random_points(Q, dim, -2, 2);
+  float *v = malloc(sizeof(float) * K * m), *out = malloc(sizeof(float) * Q * m), *want = malloc(sizeof(float) * Q * m);
+  df_context *ctxs[2] = {tu_ref_ctx, tu_cl_ctx};
+  for (size_t k = 0; k < sizeof cases / sizeof cases[0]; ++k) {
+    if (cases[k].tail == DF_RBF_TAIL_NONE) continue;
+    int linear = cases[k].tail == DF_RBF_TAIL_LINEAR;
+    for (size_t i = 0; i < K; ++i) { /* f = (0.5 + 2x - y, -1 + 3y) or constants */
+      const float *x = c + dim * i;
+      v[m * i] = linear ? 0.5f + 2 * x[0] - x[1] : 0.5f;
+      v[m * i + 1] = linear ? -1.0f + 3 * x[1] : -1.0f;
+    }
+    for (size_t i = 0; i < Q; ++i) {
+      const float *x = q + dim * i;
+      want[m * i] = linear ? 0.5f + 2 * x[0] - x[1] : 0.5f;
+      want[m * i + 1] = linear ? -1.0f + 3 * x[1] : -1.0f;
+    }
+    for (int b = 0; b < 2; ++b) {
+      df_rbf_desc d = desc_of(&cases[k], dim, m, K, c, v);
+      df_rbf *r;
+      assert_int_equal(df_rbf_fit(ctxs[b], &d, &r), DF_OK);
+      assert_int_equal(df_rbf_eval(r, q, Q, out), DF_OK);
+      double e = rel_err(out, want, Q * m);
+      printf("%-20s %-9s: polynomial of degree %d reproduced away from the centers to %.2e\n", cases[k].name,
+             b ? "opencl" : "reference", linear, e);
+      assert_true(e < (b ? 1e-5 : 1e-6));
+      df_rbf_destroy(r);
+    }
+  }
+  free(c), free(q), free(v), free(out), free(want);
+}
+
+static void kernel_vs_reference(void) {
+  const size_t qs_full[] = {1, 63, 64, 65, 1000, 100003}, qs_small[] = {1, 63, 65, 300};
+  const size_t *qs = tu_small() ? qs_small : qs_full, nq = tu_small() ? 4 : 6;
+  const size_t ks[] = {1, 65, 300};
+  const uint32_t dims[] = {1, 2, 3, 7}, ms[] = {1, 3, 5};
+  for (size_t a = 0; a < nq; ++a)
+    for (size_t b = 0; b < 3; ++b) {
+      uint32_t dim = dims[(a + b) % 4], m = ms[(a + 2 * b) % 3];
+      const kcase *kc = &cases[(a + b) % 5];
+      if (ks[b] < (kc->tail == DF_RBF_TAIL_LINEAR ? dim + 1u : 1u)) continue; /* too few centers for the tail */
+      float *c = random_points(ks[b], dim, -1, 1), *v = random_points(ks[b], m, -1, 1), *q = random_points(qs[a], dim, -1.5, 1.5);
+      df_rbf_desc d = desc_of(kc, dim, m, ks[b], c, v);
+      d.smoothing = 1e-6; /* keeps random point sets well posed; the comparison is of the evaluation */
+      df_rbf *rc, *rr;
+      assert_int_equal(df_rbf_fit(tu_cl_ctx, &d, &rc), DF_OK);
+      assert_int_equal(df_rbf_fit(tu_ref_ctx, &d, &rr), DF_OK);
+      float *o1 = tu_poisoned(qs[a] * m), *o2 = tu_poisoned(qs[a] * m);
+      assert_int_equal(df_rbf_eval(rc, q, qs[a], o1), DF_OK);
+      assert_int_equal(df_rbf_eval(rr, q, qs[a], o2), DF_OK);
+      df_rbf_info info;
+      df_rbf_get_info(rc, &info);
+      double vmax = 0; /* the values' scale (|f| <= 1 here): far from a Gaussian's centers the outputs are tiny */
+      for (size_t i = 0; i < ks[b] * m; ++i) vmax = fmax(vmax, fabs(v[i]));
+      double e = rel_err_floor(o1, o2, qs[a] * m, vmax);
+      if (!(e < 1e-6 * fmax(1.0, info.eval_condition))) fail_msg("%s, %zu queries x %zu centers, dim %u, %u outputs: error %.3g (evaluation condition %.3g)", kc->name, qs[a], ks[b], dim, m, e, info.eval_condition);
+      df_rbf_destroy(rc), df_rbf_destroy(rr);
+      free(c), free(v), free(q), free(o1), free(o2);
+    }
+}
+
+/* Both kernels: the float8 one (CPU devices) and the tiled one. */
+static void test_kernel_vs_reference(void **state) {
+  (void)state;
+  const char *variants[] = {"vec8", "tiled"};
+  for (int v = 0; v < 2; ++v) {
+    setenv("DF_RBF_KERNEL", variants[v], 1);
+    kernel_vs_reference();
+  }
+  unsetenv("DF_RBF_KERNEL");
+}
+
+static void test_bad_input(void **state) {
+  (void)state;
+  const uint32_t dim = 3;
+  float c[12] = {0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 0, 0}, v[4] = {1, 2, 3, 4};
+  df_rbf *r = NULL;
+  df_rbf_desc d = desc_of(&cases[0], dim, 1, 4, c, v);
+  assert_int_equal(df_rbf_fit(tu_ref_ctx, &d, &r), DF_ERR_INVALID_ARGUMENT);
+  assert_non_null(strstr(df_last_error(tu_ref_ctx), "centers 1 and 3 coincide"));
+  assert_null(r);
+  d.smoothing = 0.1; /* least squares through the repeated point */
+  assert_int_equal(df_rbf_fit(tu_ref_ctx, &d, &r), DF_OK);
+  df_rbf_destroy(r);
+  c[9] = 0.5f, c[10] = 0.5f, c[11] = 0.5f;
+  d = desc_of(&cases[4], dim, 1, 4, c, v);
+  d.tail = DF_RBF_TAIL_NONE; /* thin plate without its linear tail */
+  assert_int_equal(df_rbf_fit(tu_ref_ctx, &d, &r), DF_ERR_INVALID_ARGUMENT);
+  assert_non_null(strstr(df_last_error(tu_ref_ctx), "order 2: it needs a polynomial tail of degree >= 1"));
+  d.kernel = DF_RBF_POLYHARMONIC, d.power = 5, d.tail = DF_RBF_TAIL_LINEAR;
+  assert_int_equal(df_rbf_fit(tu_ref_ctx, &d, &r), DF_ERR_UNSUPPORTED);
+  d.power = 2;
+  assert_int_equal(df_rbf_fit(tu_ref_ctx, &d, &r), DF_ERR_INVALID_ARGUMENT);
+  assert_non_null(strstr(df_last_error(tu_ref_ctx), "needs an odd k"));
+  /* four coplanar centers cannot carry a linear tail in 3D: singular */
+  float flat[12] = {0, 0, 0, 1, 0, 0, 0, 1, 0, 1, 1, 0};
+  d = desc_of(&cases[4], dim, 1, 4, flat, v);
+  assert_int_equal(df_rbf_fit(tu_ref_ctx, &d, &r), DF_ERR_INVALID_ARGUMENT);
+  assert_non_null(strstr(df_last_error(tu_ref_ctx), "singular to working precision"));
+  d = desc_of(&cases[0], dim, 1, 4, c, v);
+  d.shape = 0;
+  assert_int_equal(df_rbf_fit(tu_ref_ctx, &d, &r), DF_ERR_INVALID_ARGUMENT);
+  d.shape = 1;
+  v[2] = NAN;
+  assert_int_equal(df_rbf_fit(tu_ref_ctx, &d, &r), DF_ERR_NON_FINITE);
+  v[2] = 3;
+  d.dim = 17;
+  assert_int_equal(df_rbf_fit(tu_ref_ctx, &d, &r), DF_ERR_INVALID_ARGUMENT);
+  d.dim = 3;
+  assert_int_equal(df_rbf_fit(tu_cl_ctx, &d, &r), DF_OK);
+  float q[3] = {0, INFINITY, 0}, o;
+  assert_int_equal(df_rbf_eval(r, q, 1, &o), DF_ERR_NON_FINITE);
+  df_rbf_destroy(r);
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_interpolates_centers),
+      cmocka_unit_test(test_reproduces_polynomials),
+      cmocka_unit_test(test_kernel_vs_reference),
+      cmocka_unit_test(test_bad_input),
+  };
+  return TU_RUN_GROUP("rbf", tests, tu_setup_both, tu_teardown_both);
+}

@@ -547,6 +547,48 @@ typedef struct df_handles {
 df_status df_handles_read(df_context *ctx, const char *path, const df_mesh *mesh, df_handles *out);
 void df_handles_free(df_handles *handles);
 
+/* ------------------------------------------------------- blendshapes */
+
+/* Blendshapes (morph targets): X = X0 + sum_i beta_i B_i for positions and,
+ * when the base has them, normals (renormalised). A target's deltas are
+ * dense (vertex_count x 3) or sparse (indices, each vertex at most once,
+ * and their deltas, as glTF sparse accessors). Targets with weight 0 are
+ * skipped. On OpenCL the dense targets are summed by one streaming kernel
+ * over the flat arrays (float8 per work-item), sparse ones added after. */
+typedef struct df_blendshape_target {
+  const float *positions;        /* dense deltas, or NULL for a sparse target */
+  const float *normals;          /* dense normal deltas or NULL */
+  size_t sparse_count;
+  const uint32_t *indices;       /* sparse: sparse_count vertex indices */
+  const float *sparse_positions; /* sparse: sparse_count x 3 */
+  const float *sparse_normals;   /* sparse: sparse_count x 3 or NULL */
+} df_blendshape_target;
+
+typedef struct df_blendshapes_desc {
+  size_t vertex_count;
+  uint32_t target_count;
+  const float *base_positions;  /* vertex_count x 3 */
+  const float *base_normals;    /* vertex_count x 3 or NULL */
+  const df_blendshape_target *targets;
+} df_blendshapes_desc;
+
+typedef struct df_blendshapes_info {
+  size_t vertex_count;
+  uint32_t targets, dense_targets, last_active; /* last_active: dense targets with non-zero weight in the last run */
+  double last_kernel_ms, last_run_ms;
+} df_blendshapes_info;
+
+typedef struct df_blendshapes df_blendshapes;
+
+/* Copies, checks (finite values, sparse indices in range and not
+ * repeated, normal deltas only with base normals) and uploads. */
+df_status df_blendshapes_create(df_context *ctx, const df_blendshapes_desc *desc, df_blendshapes **out);
+/* weights: target_count; positions: vertex_count x 3; normals NULL or
+ * vertex_count x 3. Check mode compares with the reference. */
+df_status df_blendshapes_run(df_blendshapes *shapes, const float *weights, float *positions, float *normals);
+df_status df_blendshapes_get_info(const df_blendshapes *shapes, df_blendshapes_info *info);
+void df_blendshapes_destroy(df_blendshapes *shapes);
+
 /* -------------------------------------------------- RBF interpolation */
 
 /* Scattered-data interpolation with radial basis functions (docs/algorithms.md):

@@ -210,6 +210,7 @@ check bench-csv -- test "$(head -n 1 "$tmp/bench.csv" | cut -d, -f1-4)" = "metho
 expect bench-bad-args 2 "usage: bench_skin" -- "$BUILD/perf/bench_skin" --bogus
 expect bench-solve-smoke 0 "^ +[0-9]+ +[0-9]+ \|" -- "$BUILD/perf/bench_solve" --sizes 600 --gap-max 0
 expect bench-rbf-smoke 0 "gaussian +1000 queries x 50 centers" -- "$BUILD/perf/bench_rbf" --queries 1000 --centers 50
+expect bench-blend-smoke 0 "blendshapes 2000 vertices x 5 dense targets" -- "$BUILD/perf/bench_blend" --vertices 2000 --targets 5
 expect bench-solve-bad-args 2 "usage: bench_solve" -- "$BUILD/perf/bench_solve" --bogus
 
 echo "cli: $pass passed, $fail failed"

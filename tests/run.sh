@@ -11,6 +11,8 @@ failures=""
 # ASan must not insist on coming first when Oclgrind preloads its runtime.
 export ASAN_OPTIONS="${ASAN_OPTIONS:-}${ASAN_OPTIONS:+:}verify_asan_link_order=0"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1}"
+# Leaks inside PoCL's compiler threads are not ours (tests/lsan.supp).
+export LSAN_OPTIONS="${LSAN_OPTIONS:-}${LSAN_OPTIONS:+:}suppressions=$(pwd)/tests/lsan.supp"
 
 # Adds the counts of one cmocka run ($1: log file, $2: label, $3: exit status).
 count_cmocka() {
@@ -98,6 +100,7 @@ if command -v oclgrind > /dev/null 2>&1; then
   for run in "test_skin:full" "test_cl:full" "test_validation:full" "test_sparse:full" "test_solve:full" \
     "test_arap:full:test_kernels_*" "test_arap:full:test_rotation_vs_lapack" "test_arap:full:test_global_vs_lapack" \
     "test_rbf:full:test_kernel_vs_reference" "test_rbf:uninit:test_kernel_vs_reference" \
+    "test_blendshape:full" \
     "test_skin:uninit" "test_cl:uninit" "test_validation:uninit" "test_sparse:uninit" \
     "test_solve:uninit:test_cg_matches_direct" "test_solve:uninit:test_cg_large" "test_solve:uninit:test_jacobi" \
     "test_solve:uninit:test_not_converged"; do

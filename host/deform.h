@@ -651,6 +651,35 @@ df_status df_rbf_eval(df_rbf *rbf, const float *queries, size_t count, float *ou
 df_status df_rbf_get_info(const df_rbf *rbf, df_rbf_info *info);
 void df_rbf_destroy(df_rbf *rbf);
 
+/* --------------------------------------------------- PCA shape spaces */
+
+/* Principal components of N example shapes in correspondence, each a
+ * vector of `dim` numbers (3 x vertices): the mean, orthonormal components
+ * by decreasing variance, found through the N x N Gram matrix of the
+ * centred examples (LAPACK dsyevd; cheap when N << dim). At most N - 1
+ * components (those with a non-negligible eigenvalue). Double precision on
+ * the host. */
+typedef struct df_pca df_pca;
+
+typedef struct df_pca_info {
+  size_t examples, dim, components;
+  double total_variance;    /* sum of all variances (the trace of the covariance) */
+  const double *variances;  /* components, descending */
+  const float *mean;        /* dim */
+  const float *basis;       /* components x dim, orthonormal rows */
+} df_pca_info;
+
+/* examples: count x dim floats. */
+df_status df_pca_fit(df_context *ctx, const float *examples, size_t count, size_t dim, df_pca **out);
+df_status df_pca_get_info(const df_pca *pca, df_pca_info *info);
+/* The fewest components whose variances add up to `fraction` (e.g. 0.95)
+ * of the total. */
+size_t df_pca_components_for(const df_pca *pca, double fraction);
+/* coefficients of x (dim) on the first k components / the shape from k coefficients */
+df_status df_pca_project(const df_pca *pca, const float *x, size_t k, float *coeffs);
+df_status df_pca_reconstruct(const df_pca *pca, const float *coeffs, size_t k, float *x);
+void df_pca_destroy(df_pca *pca);
+
 /* ------------------------------------------------------------------- glTF */
 
 /* A glTF 2.0 asset loaded for posing (docs/gltf.md has the conventions).

@@ -204,6 +204,20 @@ expect interp-off-plane 1 "vertex 2 is off the z = 0 plane" -- "$D" interpolate 
 expect interp-bad-tet 1 "tbad.tet:8: tet 0: vertex 7 is not below the vertex count 4" -- "$D" interpolate "$tmp/ta.tet" "$tmp/tbad.tet" --t 0.5 --out "$tmp/bad-i3.tet"
 check interp-bad-no-output -- test ! -e "$tmp/bad-i1.obj" -a ! -e "$tmp/bad-i2.obj" -a ! -e "$tmp/bad-i3.tet"
 
+# deform rbf: f = 1 + x + 2y at five points, thin plate with its linear tail
+printf '# x y f\n0 0 1\n1 0 2\n0 1 3\n1 1 4\n0.5 0.5 2.5\n' > "$tmp/pts.txt"
+printf '0.25 0.75\n0.5 0.1\n' > "$tmp/qs.txt"
+printf '0 0 1\n1 0 2\n0 0 3\n' > "$tmp/dup.txt"
+printf '0 0 1\n1 0\n' > "$tmp/ragged.txt"
+expect rbf-help 0 "usage: deform rbf" -- "$D" rbf --help
+expect rbf-fit 0 "5 centers in 2D, 1 values each, thin-plate" -- "$D" rbf --points "$tmp/pts.txt" --dim 2 --queries "$tmp/qs.txt" --out "$tmp/rbf.txt" --kernel thin-plate
+check rbf-linear-exact -- test "$(awk '{printf "%.5f;", $1}' "$tmp/rbf.txt")" = "2.75000;1.70000;"
+expect rbf-duplicate 1 "centers 0 and 2 coincide" -- "$D" rbf --points "$tmp/dup.txt" --dim 2 --queries "$tmp/qs.txt" --out "$tmp/bad-r1.txt"
+expect rbf-not-cpd 1 "needs a polynomial tail of degree >= 1" -- "$D" rbf --points "$tmp/pts.txt" --dim 2 --queries "$tmp/qs.txt" --out "$tmp/bad-r2.txt" --kernel thin-plate --tail none
+expect rbf-ragged 1 "ragged.txt:2: 2 numbers, earlier lines have 3" -- "$D" rbf --points "$tmp/ragged.txt" --dim 2 --queries "$tmp/qs.txt" --out "$tmp/bad-r3.txt"
+expect rbf-bad-kernel 2 "--kernel 'cubic'" -- "$D" rbf --points "$tmp/pts.txt" --dim 2 --queries "$tmp/qs.txt" --out "$tmp/bad-r4.txt" --kernel cubic
+check rbf-bad-no-output -- test ! -e "$tmp/bad-r1.txt" -a ! -e "$tmp/bad-r2.txt" -a ! -e "$tmp/bad-r3.txt" -a ! -e "$tmp/bad-r4.txt"
+
 # The benchmark still runs (tiny sizes; its numbers are not checked).
 expect bench-smoke 0 "lbs +opencl +1000 +4" -- "$BUILD/perf/bench_skin" --sizes 1000 --influences 4 --reps 2 --csv "$tmp/bench.csv"
 check bench-csv -- test "$(head -n 1 "$tmp/bench.csv" | cut -d, -f1-4)" = "method,backend,vertices,influences"

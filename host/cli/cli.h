@@ -30,6 +30,7 @@ int cli_skin(int argc, char **argv);
 int cli_arap(int argc, char **argv);
 int cli_laplacian(int argc, char **argv);
 int cli_interpolate(int argc, char **argv);
+int cli_rbf(int argc, char **argv);
 /* deform info for .gltf / .glb (info.c dispatches by extension). */
 int cli_info_gltf(const char *path);
 

@@ -60,6 +60,7 @@ static void usage(FILE *f) {
           "  arap      as-rigid-as-possible editing of a mesh by a handles file\n"
           "  laplacian Laplacian surface editing (naive or rotation-invariant) by a handles file\n"
           "  interpolate  as-rigid-as-possible interpolation of two poses (2D triangles, 3D tets)\n"
+          "  rbf       radial basis function interpolation: fit points, evaluate queries (text files)\n"
           "  version   print the library version\n"
           "\n"
           "common options: --backend auto|opencl|reference, --device P:D|NAME, --check, --quiet\n"
@@ -88,6 +89,7 @@ int main(int argc, char **argv) {
   if (strcmp(cmd, "arap") == 0) return cli_arap(argc - 1, argv + 1);
   if (strcmp(cmd, "laplacian") == 0) return cli_laplacian(argc - 1, argv + 1);
   if (strcmp(cmd, "interpolate") == 0) return cli_interpolate(argc - 1, argv + 1);
+  if (strcmp(cmd, "rbf") == 0) return cli_rbf(argc - 1, argv + 1);
   fprintf(stderr, "deform: unknown command '%s'\n", cmd);
   usage(stderr);
   return 2;

@@ -35,6 +35,7 @@ struct df_arap {
   /* OpenCL */
   cl_mem c_rest, c_cur, c_ring_off, c_ring_cols, c_ring_w, c_fixed, c_R, c_b, c_vt_off, c_vt, c_tris, c_tw;
   cl_kernel k_local, k_rhs;
+  cl_uint fixed_arg; /* the rhs kernel's argument index of the fixed flags */
   float *staging; /* 12 n floats */
 };
 
@@ -150,40 +151,22 @@ static df_status upload_static(df_arap *a) {
   a->k_local = clCreateKernel(prog, rims ? "arap_local_rims" : "arap_local_spokes", &rc);
   if (rc == CL_SUCCESS) a->k_rhs = clCreateKernel(prog, rims ? "arap_rhs_rims" : "arap_rhs_spokes", &rc);
   if (rc != CL_SUCCESS) return cl_err(a, rc, "clCreateKernel");
+  /* arguments: n, then the buffers in the kernels' order (arap.cl) */
   cl_uint nn = (cl_uint)n;
-  cl_kernel k = a->k_local;
-  int q = 0;
-  rc |= clSetKernelArg(k, q++, sizeof nn, &nn);
-  if (rims) {
-    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_vt_off);
-    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_vt);
-    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_tris);
-    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_tw);
-  } else {
-    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_ring_off);
-    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_ring_cols);
-    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_ring_w);
-  }
-  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_rest);
-  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_cur);
-  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_R);
-  k = a->k_rhs;
-  q = 0;
-  rc |= clSetKernelArg(k, q++, sizeof nn, &nn);
-  if (rims) {
-    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_vt_off);
-    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_vt);
-    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_tris);
-    rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_tw);
-  }
-  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_ring_off);
-  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_ring_cols);
-  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_ring_w);
-  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_fixed); /* set again when the handles change */
-  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_rest);
-  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_cur);
-  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_R);
-  rc |= clSetKernelArg(k, q++, sizeof(cl_mem), &a->c_b);
+  cl_mem *tri[] = {&a->c_vt_off, &a->c_vt, &a->c_tris, &a->c_tw}, *ring[] = {&a->c_ring_off, &a->c_ring_cols, &a->c_ring_w};
+  cl_mem *local[8], *rhs[13];
+  int nl = 0, nr = 0;
+  for (int q = 0; q < (rims ? 4 : 3); ++q) local[nl++] = rims ? tri[q] : ring[q];
+  local[nl++] = &a->c_rest, local[nl++] = &a->c_cur, local[nl++] = &a->c_R;
+  for (int q = 0; rims && q < 4; ++q) rhs[nr++] = tri[q];
+  for (int q = 0; q < 3; ++q) rhs[nr++] = ring[q];
+  a->fixed_arg = (cl_uint)nr + 1;
+  rhs[nr++] = &a->c_fixed; /* set again when the handles change */
+  rhs[nr++] = &a->c_rest, rhs[nr++] = &a->c_cur, rhs[nr++] = &a->c_R, rhs[nr++] = &a->c_b;
+  rc |= clSetKernelArg(a->k_local, 0, sizeof nn, &nn);
+  rc |= clSetKernelArg(a->k_rhs, 0, sizeof nn, &nn);
+  for (int q = 0; q < nl; ++q) rc |= clSetKernelArg(a->k_local, (cl_uint)q + 1, sizeof(cl_mem), local[q]);
+  for (int q = 0; q < nr; ++q) rc |= clSetKernelArg(a->k_rhs, (cl_uint)q + 1, sizeof(cl_mem), rhs[q]);
   if (rc != CL_SUCCESS) return cl_err(a, rc, "clSetKernelArg");
   return DF_OK;
 }
@@ -233,7 +216,7 @@ df_status df_arap_set_handles(df_arap *a, const uint32_t *handles, size_t count)
     if ((st = df_spmat_create(ctx, &ff, 0, &sp))) goto fail;
     cl_int rc = CL_SUCCESS;
     cfixed = dfcl_buffer(ctx->cl, CL_MEM_READ_ONLY, a->n, con.fixed, &rc);
-    if (rc == CL_SUCCESS) rc = clSetKernelArg(a->k_rhs, a->data.rims ? 8 : 4, sizeof(cl_mem), &cfixed);
+    if (rc == CL_SUCCESS) rc = clSetKernelArg(a->k_rhs, a->fixed_arg, sizeof(cl_mem), &cfixed);
     if (rc != CL_SUCCESS) {
       st = cl_err(a, rc, "uploading the handle set");
       goto fail;

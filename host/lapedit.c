@@ -32,6 +32,13 @@ struct df_lapedit {
 
 static int ri(const df_lapedit *e) { return e->opt.mode == DF_LAPEDIT_ROTATION_INVARIANT; }
 
+/* Where coordinate c of unknown vertex u lives in the solver's b / x
+ * (rows x 3 interleaved): naive, row u column c; rotation-invariant (one
+ * 3n system solved as the first of the three columns), row 3u + c column 0. */
+static size_t slot(const df_lapedit *e, uint32_t u, int c) {
+  return ri(e) ? 3 * (3 * (size_t)u + (size_t)c) : 3 * (size_t)u + (size_t)c;
+}
+
 void df_lapedit_destroy(df_lapedit *e) {
   if (!e) return;
   df_spmat_destroy(e->sp);
@@ -299,7 +306,7 @@ static df_status build_rhs(df_lapedit *e, const float *targets) {
   const size_t n = e->n, rows = e->A.rows;
   const int rinv = ri(e), soft = e->opt.soft_weight > 0;
   /* known values as a vector over A's columns */
-  double *xk = calloc(rinv ? 3 * n : 3 * n, sizeof(double)), *r = malloc(sizeof(double) * 3 * rows);
+  double *xk = calloc(3 * n, sizeof(double)), *r = malloc(sizeof(double) * 3 * rows);
   if (!xk || !r) {
     free(xk), free(r);
     return df_fail(e->ctx, DF_ERR_OUT_OF_MEMORY, "df_lapedit: out of memory");
@@ -337,23 +344,14 @@ static df_status build_rhs(df_lapedit *e, const float *targets) {
     }
   if (soft) {
     const double w2 = e->opt.soft_weight * e->opt.soft_weight;
-    for (size_t k = 0; k < e->con.handle_count; ++k) {
-      uint32_t v = e->con.handles[k];
-      for (int c = 0; c < 3; ++c) {
-        if (rinv) e->b[3 * (3 * (size_t)umap[v] + (size_t)c)] += w2 * targets[3 * k + (size_t)c];
-        else e->b[3 * (size_t)umap[v] + (size_t)c] += w2 * targets[3 * k + (size_t)c];
-      }
-    }
+    for (size_t k = 0; k < e->con.handle_count; ++k)
+      for (int c = 0; c < 3; ++c) e->b[slot(e, umap[e->con.handles[k]], c)] += w2 * targets[3 * k + (size_t)c];
   }
-  /* warm start from the current solution */
-  for (size_t i = 0; i < n; ++i) {
-    if (umap[i] == UINT32_MAX) continue;
-    for (int c = 0; c < 3; ++c) {
-      if (rinv) e->xu[3 * (3 * (size_t)umap[i] + (size_t)c)] = e->x[3 * i + (size_t)c], e->xu[3 * (3 * (size_t)umap[i] + (size_t)c) + 1] = 0,
-                e->xu[3 * (3 * (size_t)umap[i] + (size_t)c) + 2] = 0;
-      else e->xu[3 * (size_t)umap[i] + (size_t)c] = e->x[3 * i + (size_t)c];
-    }
-  }
+  /* warm start from the current solution (the rotation-invariant system's
+   * other two columns stay 0) */
+  for (size_t i = 0; i < n; ++i)
+    if (umap[i] != UINT32_MAX)
+      for (int c = 0; c < 3; ++c) e->xu[slot(e, umap[i], c)] = e->x[3 * i + (size_t)c];
   free(xk), free(r);
   return DF_OK;
 }
@@ -373,12 +371,11 @@ df_status df_lapedit_solve(df_lapedit *e, const float *targets, float *positions
   df_solve_report rep = {0};
   st = ctx->backend == DF_BACKEND_OPENCL ? df_spmat_solve(e->sp, &e->M, e->b, e->xu, &so, &rep)
                                          : df_ref_solve(ctx, &e->M, e->b, e->xu, &so, &rep);
-  const int rinv = ri(e), soft = e->opt.soft_weight > 0;
+  const int soft = e->opt.soft_weight > 0;
   for (size_t i = 0; i < e->n; ++i) {
     uint32_t u = e->umap[i];
     if (u == UINT32_MAX) continue;
-    for (int c = 0; c < 3; ++c)
-      e->x[3 * i + (size_t)c] = rinv ? e->xu[3 * (3 * (size_t)u + (size_t)c)] : e->xu[3 * (size_t)u + (size_t)c];
+    for (int c = 0; c < 3; ++c) e->x[3 * i + (size_t)c] = e->xu[slot(e, u, c)];
   }
   if (!soft)
     for (size_t k = 0; k < e->con.handle_count; ++k)

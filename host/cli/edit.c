@@ -102,6 +102,92 @@ static int edit_fail(const edit_args *e, df_context *ctx, df_status st) {
   return cli_exit_code(st);
 }
 
+/* One edit: fills res (vertex_count x 3) and, on success, a summary line. */
+typedef df_status (*edit_solver)(const edit_args *e, df_context *ctx, const df_mesh *m, const df_handles *h,
+                                 const void *opts, float *res, char *summary, size_t cap);
+
+/* Context, mesh and handles, the solver, the result file, the summary. */
+static int edit_main(const edit_args *e, edit_solver solve, const void *opts) {
+  df_context *ctx;
+  df_status st = df_context_create(&e->common.options, &ctx);
+  if (st) {
+    fprintf(stderr, "deform %s: %s: %s\n", e->cmd, df_status_string(st), df_last_error(NULL));
+    return cli_exit_code(st);
+  }
+  df_mesh m = {0};
+  df_handles h = {0};
+  float *res = NULL;
+  char summary[1024] = "";
+  int rc = edit_load(e, ctx, &m, &h);
+  if (rc) goto done;
+  res = malloc(sizeof(float) * 3 * (m.vertex_count ? m.vertex_count : 1));
+  if (!res) {
+    fprintf(stderr, "deform %s: out of memory\n", e->cmd);
+    rc = 1;
+    goto done;
+  }
+  if ((st = solve(e, ctx, &m, &h, opts, res, summary, sizeof summary))) {
+    rc = edit_fail(e, ctx, st);
+    goto done;
+  }
+  if ((rc = edit_write(e, ctx, &m, res))) goto done;
+  if (!e->common.quiet) printf("%s: %s; wrote %s\n", e->mesh, summary, e->out);
+done:
+  free(res);
+  df_handles_free(&h);
+  df_mesh_free(&m);
+  df_context_destroy(ctx);
+  return rc;
+}
+
+static df_status arap_solver(const edit_args *e, df_context *ctx, const df_mesh *m, const df_handles *h,
+                             const void *opts, float *res, char *summary, size_t cap) {
+  const df_arap_options *o = opts;
+  df_arap *a;
+  df_status st = df_arap_create(ctx, m, h->vertices, h->count, o, &a);
+  if (st) return st;
+  df_arap_info info;
+  df_arap_get_info(a, &info);
+  if (!e->common.quiet) {
+    fprintf(stderr, "deform arap: %zu vertices (%zu free, %zu handles) on %s\n", info.vertex_count, info.free_vertices,
+            info.handles, df_context_device_name(ctx));
+    if (info.isolated_vertices)
+      fprintf(stderr, "deform arap: warning: %zu isolated vertices are kept at their rest position\n",
+              info.isolated_vertices);
+    if (info.clamped_cotangents)
+      fprintf(stderr, "deform arap: warning: %zu cotangents clamped to +-%g (%zu degenerate triangles)\n",
+              info.clamped_cotangents, DF_COT_MAX, info.degenerate_triangles);
+  }
+  df_arap_report rep;
+  if (!(st = df_arap_solve(a, h->targets, res, &rep))) {
+    if (!e->common.quiet && rep.inexact_steps)
+      fprintf(stderr, "deform arap: note: %d of %d global steps stopped at --cg-iters before --cg-tol\n",
+              rep.inexact_steps, rep.iterations);
+    snprintf(summary, cap, "%d iterations (%s), energy %.6g -> %.6g, %d CG iterations, local %.1f ms, global %.1f ms",
+             rep.iterations, o->iterations ? "fixed count" : "energy change below tolerance", rep.initial_energy,
+             rep.energy, rep.cg_iterations, rep.local_ms, rep.global_ms);
+  }
+  df_arap_destroy(a);
+  return st;
+}
+
+static df_status lapedit_solver(const edit_args *e, df_context *ctx, const df_mesh *m, const df_handles *h,
+                                const void *opts, float *res, char *summary, size_t cap) {
+  (void)e;
+  const df_lapedit_options *o = opts;
+  df_lapedit *le;
+  df_status st = df_lapedit_create(ctx, m, h->vertices, h->count, o, &le);
+  if (st) return st;
+  df_lapedit_report rep;
+  if (!(st = df_lapedit_solve(le, h->targets, res, &rep)))
+    snprintf(summary, cap, "%s %s editing, %s handles; %zu unknowns, %d CG iterations (residual %.2g), %.1f ms",
+             o->laplacian == DF_LAPLACIAN_COTAN ? "cotan" : "uniform",
+             o->mode == DF_LAPEDIT_ROTATION_INVARIANT ? "rotation-invariant" : "naive",
+             o->soft_weight > 0 ? "soft" : "hard", rep.unknowns, rep.cg_iterations, rep.residual, rep.solve_ms);
+  df_lapedit_destroy(le);
+  return st;
+}
+
 int cli_arap(int argc, char **argv) {
   edit_args e = {.cmd = "arap"};
   df_arap_options o = {0};
@@ -154,66 +240,12 @@ int cli_arap(int argc, char **argv) {
     }
   }
   if (edit_check_paths(&e, arap_usage)) return 2;
-  cli_common common = e.common;
   if (o.iterations && o.energy_tolerance) {
     fprintf(stderr, "deform arap: --iters and --tol exclude each other\n");
     return 2;
   }
-  if (!common.quiet) o.progress = arap_progress;
-  df_context *ctx;
-  df_status st = df_context_create(&common.options, &ctx);
-  if (st) {
-    fprintf(stderr, "deform arap: %s: %s\n", df_status_string(st), df_last_error(NULL));
-    return cli_exit_code(st);
-  }
-  int rc = 0;
-  df_mesh m = {0};
-  df_handles h = {0};
-  df_arap *a = NULL;
-  float *res = NULL;
-  if ((rc = edit_load(&e, ctx, &m, &h))) goto done;
-  if ((st = df_arap_create(ctx, &m, h.vertices, h.count, &o, &a))) {
-    rc = edit_fail(&e, ctx, st);
-    goto done;
-  }
-  df_arap_info info;
-  df_arap_get_info(a, &info);
-  if (!common.quiet) {
-    fprintf(stderr, "deform arap: %zu vertices (%zu free, %zu handles) on %s\n", info.vertex_count, info.free_vertices,
-            info.handles, df_context_device_name(ctx));
-    if (info.isolated_vertices)
-      fprintf(stderr, "deform arap: warning: %zu isolated vertices are kept at their rest position\n",
-              info.isolated_vertices);
-    if (info.clamped_cotangents)
-      fprintf(stderr, "deform arap: warning: %zu cotangents clamped to +-%g (%zu degenerate triangles)\n",
-              info.clamped_cotangents, DF_COT_MAX, info.degenerate_triangles);
-  }
-  res = malloc(sizeof(float) * 3 * (m.vertex_count ? m.vertex_count : 1));
-  if (!res) {
-    fprintf(stderr, "deform arap: out of memory\n");
-    rc = 1;
-    goto done;
-  }
-  df_arap_report rep;
-  if ((st = df_arap_solve(a, h.targets, res, &rep))) {
-    rc = edit_fail(&e, ctx, st);
-    goto done;
-  }
-  if ((rc = edit_write(&e, ctx, &m, res))) goto done;
-  if (!common.quiet && rep.inexact_steps)
-    fprintf(stderr, "deform arap: note: %d of %d global steps stopped at --cg-iters before --cg-tol\n", rep.inexact_steps,
-            rep.iterations);
-  if (!common.quiet)
-    printf("%s: %d iterations (%s), energy %.6g -> %.6g, %d CG iterations, local %.1f ms, global %.1f ms; wrote %s\n",
-           e.mesh, rep.iterations, o.iterations ? "fixed count" : "energy change below tolerance",
-           rep.initial_energy, rep.energy, rep.cg_iterations, rep.local_ms, rep.global_ms, e.out);
-done:
-  free(res);
-  df_arap_destroy(a);
-  df_handles_free(&h);
-  df_mesh_free(&m);
-  df_context_destroy(ctx);
-  return rc;
+  if (!e.common.quiet) o.progress = arap_progress;
+  return edit_main(&e, arap_solver, &o);
 }
 
 static void laplacian_usage(FILE *f) {
@@ -264,47 +296,7 @@ int cli_laplacian(int argc, char **argv) {
     }
   }
   if (edit_check_paths(&e, laplacian_usage)) return 2;
-  cli_common common = e.common;
-  df_context *ctx;
-  df_status st = df_context_create(&common.options, &ctx);
-  if (st) {
-    fprintf(stderr, "deform laplacian: %s: %s\n", df_status_string(st), df_last_error(NULL));
-    return cli_exit_code(st);
-  }
-  int rc = 0;
-  df_mesh m = {0};
-  df_handles h = {0};
-  df_lapedit *le = NULL;
-  float *res = NULL;
-  df_lapedit_report rep;
-  if ((rc = edit_load(&e, ctx, &m, &h))) goto done;
-  if ((st = df_lapedit_create(ctx, &m, h.vertices, h.count, &o, &le))) {
-    rc = edit_fail(&e, ctx, st);
-    goto done;
-  }
-  res = malloc(sizeof(float) * 3 * (m.vertex_count ? m.vertex_count : 1));
-  if (!res) {
-    fprintf(stderr, "deform laplacian: out of memory\n");
-    rc = 1;
-    goto done;
-  }
-  if ((st = df_lapedit_solve(le, h.targets, res, &rep))) {
-    rc = edit_fail(&e, ctx, st);
-    goto done;
-  }
-  if ((rc = edit_write(&e, ctx, &m, res))) goto done;
-  if (!common.quiet)
-    printf("%s: %s %s editing, %s handles; %zu unknowns, %d CG iterations (residual %.2g), %.1f ms; wrote %s\n",
-           e.mesh, o.laplacian == DF_LAPLACIAN_COTAN ? "cotan" : "uniform",
-           o.mode == DF_LAPEDIT_ROTATION_INVARIANT ? "rotation-invariant" : "naive", o.soft_weight > 0 ? "soft" : "hard",
-           rep.unknowns, rep.cg_iterations, rep.residual, rep.solve_ms, e.out);
-done:
-  free(res);
-  df_lapedit_destroy(le);
-  df_handles_free(&h);
-  df_mesh_free(&m);
-  df_context_destroy(ctx);
-  return rc;
+  return edit_main(&e, lapedit_solver, &o);
 }
 
 static void interpolate_usage(FILE *f) {

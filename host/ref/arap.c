@@ -61,27 +61,32 @@ static void tri_edge(const df_arap_data *d, size_t t, int k, size_t *a, size_t *
   *w = d->tw[3 * t + (size_t)k];
 }
 
-void df_ref_arap_covariance(const df_arap_data *d, const double *x, size_t i, double s[9]) {
-  memset(s, 0, sizeof(double) * 9);
-  double e[3], f[3];
+/* The edges of vertex i's energy term: its spokes (i, j, w_ij), or with
+ * rims every edge of every triangle around i (a, b, w^t_ab). edge_count
+ * gives how many; vertex_edge the k-th. */
+static size_t edge_count(const df_arap_data *d, size_t i) {
+  return d->rims ? 3u * (d->vt_offsets[i + 1] - d->vt_offsets[i]) : d->ring_offsets[i + 1] - d->ring_offsets[i];
+}
+
+static void vertex_edge(const df_arap_data *d, size_t i, size_t k, size_t *a, size_t *b, double *w) {
   if (!d->rims) {
-    for (uint32_t k = d->ring_offsets[i]; k < d->ring_offsets[i + 1]; ++k) {
-      size_t j = d->ring_cols[k];
-      diff(d->rest, i, j, e);
-      diff(x, i, j, f);
-      add_outer(s, d->ring_w[k], e, f);
-    }
+    size_t q = d->ring_offsets[i] + k;
+    *a = i, *b = d->ring_cols[q], *w = d->ring_w[q];
     return;
   }
-  for (uint32_t k = d->vt_offsets[i]; k < d->vt_offsets[i + 1]; ++k)
-    for (int c = 0; c < 3; ++c) {
-      size_t a, b;
-      double w;
-      tri_edge(d, d->vt[k], c, &a, &b, &w);
-      diff(d->rest, a, b, e);
-      diff(x, a, b, f);
-      add_outer(s, w, e, f);
-    }
+  tri_edge(d, d->vt[d->vt_offsets[i] + k / 3], (int)(k % 3), a, b, w);
+}
+
+void df_ref_arap_covariance(const df_arap_data *d, const double *x, size_t i, double s[9]) {
+  memset(s, 0, sizeof(double) * 9);
+  double e[3], f[3], w;
+  for (size_t k = 0, m = edge_count(d, i); k < m; ++k) {
+    size_t a, b;
+    vertex_edge(d, i, k, &a, &b, &w);
+    diff(d->rest, a, b, e);
+    diff(x, a, b, f);
+    add_outer(s, w, e, f);
+  }
 }
 
 void df_ref_arap_local(const df_arap_data *d, const double *x, double *R) {
@@ -134,37 +139,21 @@ void df_ref_arap_rhs(const df_arap_data *d, const uint8_t *fixed, const double *
 }
 
 double df_ref_arap_energy(const df_arap_data *d, const double *x, const double *R) {
-  double sum = 0, e[3], f[3];
+  double sum = 0, e[3], f[3], w;
   for (size_t i = 0; i < d->n; ++i) {
     const double *r = R + 9 * i;
-    if (!d->rims) {
-      for (uint32_t k = d->ring_offsets[i]; k < d->ring_offsets[i + 1]; ++k) {
-        size_t j = d->ring_cols[k];
-        diff(d->rest, i, j, e);
-        diff(x, i, j, f);
-        double q = 0;
-        for (int c = 0; c < 3; ++c) {
-          double g = f[c] - (r[3 * c] * e[0] + r[3 * c + 1] * e[1] + r[3 * c + 2] * e[2]);
-          q += g * g;
-        }
-        sum += d->ring_w[k] * q;
-      }
-      continue;
-    }
-    for (uint32_t k = d->vt_offsets[i]; k < d->vt_offsets[i + 1]; ++k)
+    for (size_t k = 0, m = edge_count(d, i); k < m; ++k) {
+      size_t a, b;
+      vertex_edge(d, i, k, &a, &b, &w);
+      diff(d->rest, a, b, e);
+      diff(x, a, b, f);
+      double q = 0;
       for (int c = 0; c < 3; ++c) {
-        size_t a, b;
-        double w;
-        tri_edge(d, d->vt[k], c, &a, &b, &w);
-        diff(d->rest, a, b, e);
-        diff(x, a, b, f);
-        double q = 0;
-        for (int m = 0; m < 3; ++m) {
-          double g = f[m] - (r[3 * m] * e[0] + r[3 * m + 1] * e[1] + r[3 * m + 2] * e[2]);
-          q += g * g;
-        }
-        sum += w * q;
+        double g = f[c] - (r[3 * c] * e[0] + r[3 * c + 1] * e[1] + r[3 * c + 2] * e[2]);
+        q += g * g;
       }
+      sum += w * q;
+    }
   }
   return sum;
 }

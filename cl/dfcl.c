@@ -4,6 +4,7 @@
 #include <ctype.h>
 #include <stdarg.h>
 #include <stdio.h>
+#include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -377,4 +378,15 @@ double dfcl_event_ms(cl_event ev) {
   if (clGetEventProfilingInfo(ev, CL_PROFILING_COMMAND_START, sizeof t0, &t0, NULL) != CL_SUCCESS) return -1.0;
   if (clGetEventProfilingInfo(ev, CL_PROFILING_COMMAND_END, sizeof t1, &t1, NULL) != CL_SUCCESS) return -1.0;
   return (double)(t1 - t0) * 1e-6;
+}
+
+cl_int dfcl_poison(dfcl_runtime *rt, cl_mem buf, size_t bytes) {
+  static int enabled = -1;
+  if (enabled < 0) {
+    const char *e = getenv("DF_POISON");
+    enabled = e && *e && strcmp(e, "0") != 0;
+  }
+  if (!enabled || !buf || bytes < 4) return CL_SUCCESS;
+  const cl_float nan = NAN;
+  return clEnqueueFillBuffer(dfcl_queue(rt), buf, &nan, sizeof nan, 0, bytes / 4 * 4, 0, NULL, NULL);
 }

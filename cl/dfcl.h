@@ -98,6 +98,12 @@ cl_mem dfcl_buffer(dfcl_runtime *rt, cl_mem_flags flags, size_t bytes, const voi
  * negative number when profiling information is unavailable. */
 double dfcl_event_ms(cl_event ev);
 
+/* For tests: with DF_POISON=1 in the environment, fills `bytes` of `buf`
+ * with NaN (enqueued on rt's queue) so that an output a kernel fails to
+ * write cannot pass for a result left over from an earlier run; otherwise
+ * does nothing. Returns the enqueue status. */
+cl_int dfcl_poison(dfcl_runtime *rt, cl_mem buf, size_t bytes);
+
 #ifdef __cplusplus
 }
 #endif

@@ -312,6 +312,7 @@ static df_status local_step(df_arap *a, double *ms) {
     const size_t n = a->n;
     to_float4(a->x, a->staging, n);
     cl_int rc = clEnqueueWriteBuffer(q, a->c_cur, CL_FALSE, 0, 16 * n, a->staging, 0, NULL, NULL);
+    if (rc == CL_SUCCESS) rc = dfcl_poison(a->ctx->cl, a->c_R, 48 * n);
     size_t g = n;
     if (rc == CL_SUCCESS) rc = clEnqueueNDRangeKernel(q, a->k_local, 1, NULL, &g, NULL, 0, NULL, NULL);
     if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, a->c_R, CL_TRUE, 0, 48 * n, a->staging, 0, NULL, NULL);
@@ -337,7 +338,8 @@ static df_status global_step(df_arap *a, double *ms, int *cg_iterations, int *in
   } else {
     cl_command_queue q = dfcl_queue(a->ctx->cl);
     size_t g = n;
-    cl_int rc = clEnqueueNDRangeKernel(q, a->k_rhs, 1, NULL, &g, NULL, 0, NULL, NULL);
+    cl_int rc = dfcl_poison(a->ctx->cl, a->c_b, 16 * n);
+    if (rc == CL_SUCCESS) rc = clEnqueueNDRangeKernel(q, a->k_rhs, 1, NULL, &g, NULL, 0, NULL, NULL);
     if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, a->c_b, CL_TRUE, 0, 16 * n, a->staging, 0, NULL, NULL);
     if (rc != CL_SUCCESS) return cl_err(a, rc, "right-hand side");
     for (size_t i = 0; i < n; ++i)
@@ -440,7 +442,8 @@ df_status df_arap_kernel_steps(df_arap *a, const double *x, double *R, double *b
   }
   cl_command_queue q = dfcl_queue(a->ctx->cl);
   size_t g = a->n;
-  cl_int rc = clEnqueueNDRangeKernel(q, a->k_rhs, 1, NULL, &g, NULL, 0, NULL, NULL);
+  cl_int rc = dfcl_poison(a->ctx->cl, a->c_b, 16 * a->n);
+  if (rc == CL_SUCCESS) rc = clEnqueueNDRangeKernel(q, a->k_rhs, 1, NULL, &g, NULL, 0, NULL, NULL);
   if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, a->c_b, CL_TRUE, 0, 16 * a->n, a->staging, 0, NULL, NULL);
   if (rc != CL_SUCCESS) return cl_err(a, rc, "right-hand side");
   for (size_t i = 0; i < a->n; ++i)
@@ -473,6 +476,7 @@ df_status df_closest_rotations_cl(df_context *ctx, const float *S, float *R, siz
   if (rc == CL_SUCCESS) rc = clSetKernelArg(k, 2, sizeof br, &br);
   size_t g = count;
   cl_command_queue q = dfcl_queue(ctx->cl);
+  if (rc == CL_SUCCESS) rc = dfcl_poison(ctx->cl, br, 48 * count);
   if (rc == CL_SUCCESS) rc = clEnqueueNDRangeKernel(q, k, 1, NULL, &g, NULL, 0, NULL, NULL);
   if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, br, CL_TRUE, 0, 48 * count, buf, 0, NULL, NULL);
   for (size_t i = 0; i < count; ++i)

@@ -268,6 +268,8 @@ static df_status cl_run(df_blendshapes *b, const float *w, float *pos, float *nr
     rc = clEnqueueWriteBuffer(q, b->c_target, CL_FALSE, 0, sizeof(uint32_t) * active, b->act_t, 0, NULL, NULL);
     if (rc == CL_SUCCESS) rc = clEnqueueWriteBuffer(q, b->c_w, CL_FALSE, 0, sizeof(float) * active, b->act_w, 0, NULL, NULL);
   }
+  if (rc == CL_SUCCESS) rc = dfcl_poison(b->ctx->cl, b->c_out_p, sizeof(float) * 8 * b->stride8);
+  if (rc == CL_SUCCESS && nrm) rc = dfcl_poison(b->ctx->cl, b->c_out_n, sizeof(float) * 8 * b->stride8);
   cl_uint n8 = (cl_uint)b->stride8, stride = (cl_uint)b->stride8;
   size_t g = b->stride8 / BLEND_BLOCK; /* one work-item per BLOCK float8s */
   double kms = 0;
@@ -346,7 +348,7 @@ df_status df_blendshapes_run(df_blendshapes *b, const float *weights, float *pos
   for (size_t i = 0; i < 3 * b->n; ++i) {
     scale = fmax(scale, fabs(rp[i]));
     if (!(fabs((double)positions[i] - rp[i]) <= worst)) worst = fabs((double)positions[i] - rp[i]), wi = i;
-    if (rn) wn = fmax(wn, fabs((double)normals[i] - rn[i]));
+    if (rn && !(fabs((double)normals[i] - rn[i]) <= wn)) wn = fabs((double)normals[i] - rn[i]); /* NaN counts as worst */
   }
   free(rp), free(rn);
   if (!(worst <= 1e-4 * scale) || !(wn <= 1e-3))

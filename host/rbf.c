@@ -298,6 +298,7 @@ df_status df_rbf_eval(df_rbf *r, const float *queries, size_t count, float *out)
   cl_uint nq = (cl_uint)count, nc = (cl_uint)r->d.center_count;
   cl_float eps = (cl_float)r->d.shape;
   rc = clEnqueueWriteBuffer(q, r->c_q, CL_FALSE, 0, sizeof(float) * count * dim, queries, 0, NULL, NULL);
+  if (rc == CL_SUCCESS) rc = dfcl_poison(ctx->cl, r->c_out, sizeof(float) * count * m);
   int a = 0;
   rc |= clSetKernelArg(r->k, a++, sizeof nq, &nq);
   rc |= clSetKernelArg(r->k, a++, sizeof nc, &nc);

@@ -395,7 +395,8 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
           r0[3 * i + c] = b[3 * i + c] - r0[3 * i + c];
           rn[c] += (w ? w[i] : 1.0) * r0[3 * i + c] * r0[3 * i + c];
         }
-      for (int c = 0; c < 3; ++c) worst = fmax(worst, sqrt(rn[c]) / bnorm[c]);
+      for (int c = 0; c < 3; ++c)
+        if (!(sqrt(rn[c]) / bnorm[c] <= worst)) worst = sqrt(rn[c]) / bnorm[c]; /* NaN: not converged */
       if (worst <= opt.tolerance) break;
       ++report.restarts;
       memset(buf, 0, sizeof(float) * 4 * padded);

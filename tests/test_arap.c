@@ -126,9 +126,9 @@ static void test_rotation_vs_lapack(void **state) {
     if (kind == 5 || kind == 2 || sig[1] < 1e-3 * sig[0] || fabs(sig[1] - sig[2]) < 1e-3 * sig[0]) continue;
     double gap = fmin(sig[1], sig[1] - sig[2]) / sig[0]; /* conditioning of R as a function of S */
     for (int k = 0; k < 9; ++k) {
-      worst_ref = fmax(worst_ref, fabs(rr[k] - rl[k]));
+      worst_ref = tu_max(worst_ref, fabs(rr[k] - rl[k]));
       double e = fabs(rc[k] - rl[k]) * gap;
-      worst_cl = fmax(worst_cl, e);
+      worst_cl = tu_max(worst_cl, e);
     }
   }
   printf("closest rotation vs LAPACK: reference max |dR| %.2e, kernel max |dR| x gap %.2e\n", worst_ref, worst_cl);
@@ -166,8 +166,8 @@ static void kernels_vs_reference(df_arap_energy energy) {
   assert_int_equal(df_arap_kernel_steps(acl, x, R1, b1), DF_OK);
   assert_int_equal(df_arap_kernel_steps(aref, x, R2, b2), DF_OK);
   double er = 0, eb = 0, bmax = 0;
-  for (size_t i = 0; i < 9 * n; ++i) er = fmax(er, fabs(R1[i] - R2[i]));
-  for (size_t i = 0; i < 3 * n; ++i) eb = fmax(eb, fabs(b1[i] - b2[i])), bmax = fmax(bmax, fabs(b2[i]));
+  for (size_t i = 0; i < 9 * n; ++i) er = tu_max(er, fabs(R1[i] - R2[i]));
+  for (size_t i = 0; i < 3 * n; ++i) eb = tu_max(eb, fabs(b1[i] - b2[i])), bmax = tu_max(bmax, fabs(b2[i]));
   printf("%s: kernel vs reference: max |dR| %.2e, max |db| %.2e (max |b| %.2e)\n",
          energy == DF_ARAP_SPOKES ? "spokes" : "rims", er, eb, bmax);
   assert_true(er < 1e-4);
@@ -234,7 +234,7 @@ static void test_global_vs_lapack(void **state) {
   double err = 0;
   for (size_t i = 0; i < n; ++i)
     if (idx[i] != SIZE_MAX)
-      for (int c = 0; c < 3; ++c) err = fmax(err, fabs(out[3 * i + (size_t)c] - B[3 * idx[i] + (size_t)c]));
+      for (int c = 0; c < 3; ++c) err = tu_max(err, fabs(out[3 * i + (size_t)c] - B[3 * idx[i] + (size_t)c]));
   printf("one ARAP iteration (reference CG) vs LAPACK dposv: max error %.2e\n", err);
   assert_true(err < 1e-6);
   /* and the OpenCL solver agrees to float precision (float CG: 1e-6) */
@@ -246,7 +246,7 @@ static void test_global_vs_lapack(void **state) {
   double err2 = 0;
   for (size_t i = 0; i < n; ++i)
     if (idx[i] != SIZE_MAX)
-      for (int c = 0; c < 3; ++c) err2 = fmax(err2, fabs(out2[3 * i + (size_t)c] - B[3 * idx[i] + (size_t)c]));
+      for (int c = 0; c < 3; ++c) err2 = tu_max(err2, fabs(out2[3 * i + (size_t)c] - B[3 * idx[i] + (size_t)c]));
   printf("one ARAP iteration (OpenCL) vs LAPACK dposv: max error %.2e\n", err2);
   assert_true(err2 < 1e-4);
   df_arap_destroy(acl);
@@ -342,7 +342,7 @@ static void rigid_motion(df_context *ctx, df_arap_energy energy) {
   for (size_t i = 0; i < m.vertex_count; ++i) {
     const float *p = m.positions + 3 * i;
     for (int r = 0; r < 3; ++r)
-      err = fmax(err, fabs(out[3 * i + (size_t)r] - (rot[3 * r] * p[0] + rot[3 * r + 1] * p[1] + rot[3 * r + 2] * p[2] + shift[r])));
+      err = tu_max(err, fabs(out[3 * i + (size_t)r] - (rot[3 * r] * p[0] + rot[3 * r + 1] * p[1] + rot[3 * r + 2] * p[2] + shift[r])));
   }
   printf("%s rigid motion: max error %.2e after %d iterations\n", ctx == tu_ref_ctx ? "reference" : "opencl", err, rep.iterations);
   assert_true(err < (ctx == tu_ref_ctx ? 1e-6 : 1e-4));
@@ -375,7 +375,7 @@ static void test_zero_displacement(void **state) {
     df_arap_report rep;
     assert_int_equal(df_arap_solve(a, t, out, &rep), DF_OK);
     double err = 0;
-    for (size_t i = 0; i < 3 * m.vertex_count; ++i) err = fmax(err, fabs(out[i] - m.positions[i]));
+    for (size_t i = 0; i < 3 * m.vertex_count; ++i) err = tu_max(err, fabs(out[i] - m.positions[i]));
     assert_true(err < (b == 0 ? 1e-9 : 1e-5));
     assert_true(fabs(rep.energy) < 1e-8);
     df_arap_destroy(a);
@@ -588,6 +588,7 @@ static void test_handles_file(void **state) {
 }
 
 int main(void) {
+  setenv("DF_POISON", "1", 1); /* device outputs filled with NaN before every kernel (cl/dfcl.h) */
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_rotation_vs_lapack), cmocka_unit_test(test_kernels_spokes),
       cmocka_unit_test(test_kernels_rims),       cmocka_unit_test(test_global_vs_lapack),

@@ -160,6 +160,7 @@ static void test_bad_input(void **state) {
 }
 
 int main(void) {
+  setenv("DF_POISON", "1", 1); /* device outputs filled with NaN before every kernel (cl/dfcl.h) */
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_kernel_vs_reference),
       cmocka_unit_test(test_exact_cases),

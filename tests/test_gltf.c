@@ -208,8 +208,8 @@ static void rig_roundtrip(const char *name) {
       direct_pose(&c, times[k], want_p, want_n);
       double err = 0, nerr = 0;
       for (size_t i = 0; i < 3 * c.vertex_count; ++i) {
-        err = fmax(err, fabs(dr.positions[i] - want_p[i]));
-        nerr = fmax(nerr, fabs(dr.normals[i] - want_n[i]));
+        err = tu_max(err, fabs(dr.positions[i] - want_p[i]));
+        nerr = tu_max(nerr, fabs(dr.normals[i] - want_n[i]));
       }
       if (err > 1e-5 || nerr > 1e-4) fail_msg("%s backend %d t=%g: position error %g, normal error %g", name, b, times[k], err, nerr);
     }
@@ -629,7 +629,7 @@ static void test_assets(void **state) {
             int ax = (int)(i % 3);
             if (c.positions[i] < lo[ax] - diag || c.positions[i] > hi[ax] + diag)
               fail_msg("%s anim %u t=%g: vertex %zu outside the sane box", p, a, t, i / 3);
-            err = fmax(err, fabs(c.positions[i] - r.positions[i]));
+            err = tu_max(err, fabs(c.positions[i] - r.positions[i]));
           }
           if (err > 1e-4 * fmax(1.0, diag)) fail_msg("%s anim %u t=%g draw %zu: backends differ by %g", p, a, t, k, err);
         }

@@ -46,7 +46,7 @@ static double diff_centered(const float *a, const float *b, size_t n) {
   for (size_t i = 0; i < n; ++i)
     for (int c = 0; c < 3; ++c) ca[c] += a[3 * i + (size_t)c] / (double)n, cb[c] += b[3 * i + (size_t)c] / (double)n;
   for (size_t i = 0; i < n; ++i)
-    for (int c = 0; c < 3; ++c) e = fmax(e, fabs((a[3 * i + (size_t)c] - ca[c]) - (b[3 * i + (size_t)c] - cb[c])));
+    for (int c = 0; c < 3; ++c) e = tu_max(e, fabs((a[3 * i + (size_t)c] - ca[c]) - (b[3 * i + (size_t)c] - cb[c])));
   return e;
 }
 
@@ -139,7 +139,7 @@ static void test_3d(void **state) {
     apply(Rh, zero, tm.positions, want, n);
     double e = diff_centered(x, want, n), dv = 0;
     for (size_t t = 0; t < tm.tet_count; ++t)
-      dv = fmax(dv, fabs(tet_volume(x, tm.tets + 4 * t) - tet_volume(tm.positions, tm.tets + 4 * t)));
+      dv = tu_max(dv, fabs(tet_volume(x, tm.tets + 4 * t) - tet_volume(tm.positions, tm.tets + 4 * t)));
     printf("%s 3D rigid 115 degrees: t = 0.5 vs the half rotation %.2e, max volume change %.2e\n",
            k ? "opencl" : "reference", e, dv);
     assert_true(e < tol);

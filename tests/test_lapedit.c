@@ -23,7 +23,7 @@ static size_t handles_of(uint32_t rings, uint32_t segs, int spread, uint32_t *h)
 
 static double max_diff(const float *a, const float *b, size_t n) {
   double e = 0;
-  for (size_t i = 0; i < n; ++i) e = fmax(e, fabs((double)a[i] - b[i]));
+  for (size_t i = 0; i < n; ++i) e = tu_max(e, fabs((double)a[i] - b[i]));
   return e;
 }
 
@@ -70,7 +70,7 @@ static void test_naive_vs_lapack(void **state) {
   double err = 0;
   for (size_t i = 0; i < n; ++i)
     if (idx[i] != SIZE_MAX)
-      for (int c = 0; c < 3; ++c) err = fmax(err, fabs(out[3 * i + (size_t)c] - B[3 * idx[i] + (size_t)c]));
+      for (int c = 0; c < 3; ++c) err = tu_max(err, fabs(out[3 * i + (size_t)c] - B[3 * idx[i] + (size_t)c]));
   printf("naive editing (reference CG) vs LAPACK dgels: max error %.2e\n", err);
   assert_true(err < 1e-6);
   /* OpenCL: float CG on the normal equations */
@@ -81,7 +81,7 @@ static void test_naive_vs_lapack(void **state) {
   double err2 = 0;
   for (size_t i = 0; i < n; ++i)
     if (idx[i] != SIZE_MAX)
-      for (int c = 0; c < 3; ++c) err2 = fmax(err2, fabs(out2[3 * i + (size_t)c] - B[3 * idx[i] + (size_t)c]));
+      for (int c = 0; c < 3; ++c) err2 = tu_max(err2, fabs(out2[3 * i + (size_t)c] - B[3 * idx[i] + (size_t)c]));
   printf("naive editing (OpenCL) vs LAPACK dgels: max error %.2e (%d CG iterations)\n", err2, rep.cg_iterations);
   assert_true(err2 < 1e-4);
   /* hard handles exactly on their targets */
@@ -187,7 +187,7 @@ static void test_soft_handles(void **state) {
     assert_int_equal(df_lapedit_solve(e, t, out, NULL), DF_OK);
     double d = 0;
     for (size_t k = 0; k < hc; ++k)
-      for (int c = 0; c < 3; ++c) d = fmax(d, fabs(out[3 * (size_t)h[k] + (size_t)c] - t[3 * k + (size_t)c]));
+      for (int c = 0; c < 3; ++c) d = tu_max(d, fabs(out[3 * (size_t)h[k] + (size_t)c] - t[3 * k + (size_t)c]));
     assert_true(d < prev);
     prev = d;
     df_lapedit_destroy(e);
@@ -219,7 +219,7 @@ static void test_detail_transfer(void **state) {
   for (size_t i = 0; i < 3 * n; ++i) moved[i] = base[i] + (i % 3 == 1 ? 1.5f : 0.0f);
   if ((st = df_detail_transfer(tu_ref_ctx, &m, moved, &o, out, NULL))) fail_msg("%s", df_last_error(tu_ref_ctx));
   double e1 = 0;
-  for (size_t i = 0; i < 3 * n; ++i) e1 = fmax(e1, fabs(out[i] - (m.positions[i] + (i % 3 == 1 ? 1.5 : 0.0))));
+  for (size_t i = 0; i < 3 * n; ++i) e1 = tu_max(e1, fabs(out[i] - (m.positions[i] + (i % 3 == 1 ? 1.5 : 0.0))));
   /* and on OpenCL (float: the default 1e-5; 1e-6 is below the float floor
    * of this system's true residual, measured 1.5e-5 at best) */
   o.cg_tolerance = 0;

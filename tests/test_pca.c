@@ -67,7 +67,7 @@ static void test_reconstruct_and_variance(void **state) {
   for (size_t i = 0; i < dim; ++i) total += w[i];
   for (size_t c2 = 0; c2 < info.components; ++c2) {
     double direct = w[dim - 1 - c2];
-    vmax = fmax(vmax, fabs(info.variances[c2] - direct) / w[dim - 1]);
+    vmax = tu_max(vmax, fabs(info.variances[c2] - direct) / w[dim - 1]);
   }
   printf("PCA: variances vs the direct eigen-decomposition: max difference %.2e (relative to the largest); total %.6g vs %.6g\n",
          vmax, info.total_variance, total);

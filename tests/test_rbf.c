@@ -40,13 +40,13 @@ static df_rbf_desc desc_of(const kcase *c, uint32_t dim, uint32_t m, size_t k, c
 /* max |a - b| over max(|b|, floor): errors relative to the data's scale */
 static double rel_err_floor(const float *a, const float *b, size_t n, double floor) {
   double e = 0, s = floor;
-  for (size_t i = 0; i < n; ++i) e = fmax(e, fabs((double)a[i] - b[i])), s = fmax(s, fabs(b[i]));
+  for (size_t i = 0; i < n; ++i) e = tu_max(e, fabs((double)a[i] - b[i])), s = tu_max(s, fabs(b[i]));
   return e / s;
 }
 
 static double rel_err(const float *a, const float *b, size_t n) {
   double e = 0, s = 1e-30;
-  for (size_t i = 0; i < n; ++i) e = fmax(e, fabs((double)a[i] - b[i])), s = fmax(s, fabs(b[i]));
+  for (size_t i = 0; i < n; ++i) e = tu_max(e, fabs((double)a[i] - b[i])), s = tu_max(s, fabs(b[i]));
   return e / s;
 }
 
@@ -206,6 +206,7 @@ static void test_bad_input(void **state) {
 }
 
 int main(void) {
+  setenv("DF_POISON", "1", 1); /* device outputs filled with NaN before every kernel (cl/dfcl.h) */
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_interpolates_centers),
       cmocka_unit_test(test_reproduces_polynomials),

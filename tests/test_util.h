@@ -46,6 +46,9 @@ void tu_random_rotation(double r[9]);
 void tu_random_pose(float *mats, uint32_t joint_count, int scale);
 
 float *tu_poisoned(size_t floats); /* malloc'ed, every float NaN */
+/* max(a, b) that keeps a NaN (fmax drops it: an error accumulated with
+ * fmax would pass over NaN outputs). */
+static inline double tu_max(double a, double b) { return a != a || b != b ? a + b : (a > b ? a : b); }
 /* ||a - b||_2 / max(||b||_2, tiny); NaN in a gives NaN. */
 double tu_rel_l2(const float *a, const float *b, size_t count);
 

@@ -91,12 +91,24 @@ static void test_uniform(void **state) {
  * function vanishes at interior vertices, whatever the triangulation. */
 static void test_cotan_linear_precision(void **state) {
   (void)state;
-  df_mesh m = grid(7, 6, 0.3);
+  /* Jitter 0.2 keeps every triangle positively oriented (a vertex moves at
+   * most 0.2 sqrt 2 = 0.28, three of them change a height of 0.71 by at
+   * most 0.57). With 0.3, seed 3725533942010 folded a triangle (signed
+   * area -0.023), outside the property's premise, and the test failed. */
+  df_mesh m = grid(7, 6, 0.2);
   df_csr L;
   df_laplacian_stats st;
   assert_int_equal(df_laplacian(NULL, &m, DF_LAPLACIAN_COTAN, &L, &st), DF_OK);
   assert_int_equal(st.clamped_cotangents, 0);
   check_basic(&L);
+  double minarea = INFINITY;
+  for (size_t t = 0; t < m.face_count; ++t) {
+    const uint32_t *q = m.face_indices + 3 * t;
+    const float *p0 = m.positions + 3 * q[0], *p1 = m.positions + 3 * q[1], *p2 = m.positions + 3 * q[2];
+    double ar = 0.5 * ((p1[0] - p0[0]) * (p2[1] - p0[1]) - (p1[1] - p0[1]) * (p2[0] - p0[0]));
+    if (ar < minarea) minarea = ar;
+  }
+  assert_true(minarea > 0); /* the premise: a valid planar triangulation */
   double *f = malloc(sizeof(double) * m.vertex_count), *g = malloc(sizeof(double) * m.vertex_count);
   double a = tu_uniform(-2, 2), b = tu_uniform(-2, 2), c = tu_uniform(-2, 2);
   for (size_t v = 0; v < m.vertex_count; ++v) f[v] = a * m.positions[3 * v] + b * m.positions[3 * v + 1] + c;

@@ -589,6 +589,55 @@ df_status df_blendshapes_run(df_blendshapes *shapes, const float *weights, float
 df_status df_blendshapes_get_info(const df_blendshapes *shapes, df_blendshapes_info *info);
 void df_blendshapes_destroy(df_blendshapes *shapes);
 
+/* ------------------------------------------------ rigs (morph + skin) */
+
+/* A character rig: rest shape X0, dense morph targets D_t (blendshapes and
+ * pose correctives alike, each vertex_count x 3 deltas), LBS influences:
+ *   y_v = (sum_k w_vk M_j(v,k)) (X0_v + sum_t beta_t D_t,v),
+ * normals the same way (morphed, through the blended matrix's inverse
+ * transpose, renormalised). df_rig_run evaluates it with one fused kernel
+ * (kernels/morph_skin.cl) that reads each vertex's rest data once, for a
+ * batch of bodies per launch (each with its own weights and matrices);
+ * df_rig_run_unfused runs the separate stages (df_blendshapes, then
+ * df_skin, one body at a time) for checking and for DQS. Targets whose
+ * weight is 0 in every body of a batch are skipped. */
+typedef struct df_rig_desc {
+  df_skin_desc skin;              /* rest positions, optional normals, influences, as df_skin_create
+                                     checks them (method ignored; tangents unsupported) */
+  uint32_t target_count;
+  const float *target_positions;  /* target_count x vertex_count x 3, target-major */
+  const float *target_normals;    /* NULL (no normal deltas) or like target_positions */
+} df_rig_desc;
+
+/* A batch of `count` bodies. */
+typedef struct df_rig_frames {
+  size_t count;
+  const float *target_weights;    /* count x target_count */
+  const float *joint_matrices;    /* count x joint_count 3x4 row-major */
+  float *positions;               /* out: count x vertex_count x 3 */
+  float *normals;                 /* out: NULL or count x vertex_count x 3 */
+} df_rig_frames;
+
+typedef struct df_rig_info {
+  size_t vertex_count;
+  uint32_t targets, joint_count;
+  uint32_t last_active;           /* targets active in the last launch */
+  size_t last_batch;
+  double last_kernel_ms, last_run_ms;
+  double last_check_error;        /* check mode: max position error of the last run */
+} df_rig_info;
+
+typedef struct df_rig df_rig;
+
+df_status df_rig_create(df_context *ctx, const df_rig_desc *desc, df_rig **out);
+/* Check mode compares every body with the reference (df_skin_run's
+ * tolerances). Non-finite weights or matrices: DF_ERR_NON_FINITE, nothing
+ * written. */
+df_status df_rig_run(df_rig *rig, const df_rig_frames *frames);
+df_status df_rig_run_unfused(df_rig *rig, const df_rig_frames *frames, df_skin_method method);
+df_status df_rig_get_info(const df_rig *rig, df_rig_info *info);
+void df_rig_destroy(df_rig *rig);
+
 /* -------------------------------------------------- RBF interpolation */
 
 /* Scattered-data interpolation with radial basis functions (docs/algorithms.md):

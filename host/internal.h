@@ -62,4 +62,11 @@ df_status df_arap_kernel_steps(df_arap *a, const double *x, double *R, double *b
 const struct df_arap_data *df_arap_tables(const df_arap *a, const uint8_t **fixed);
 df_status df_closest_rotations_cl(df_context *ctx, const float *S, float *R, size_t count);
 
+/* A skin's validated, normalised, packed influences (host/skin.c), for
+ * modules that skin inside their own kernels (host/rig.c): the reference
+ * view of the rest data, whether the CSR layout is used, and on OpenCL the
+ * device buffers of the joints, weights and offsets (NULL otherwise). */
+struct df_ref_skin_data;
+void df_skin_packed(const df_skin *s, struct df_ref_skin_data *ref, int *csr, cl_mem dev[3]);
+
 #endif

@@ -343,6 +343,12 @@ static df_ref_skin_data ref_data(const df_skin *s) {
   return d;
 }
 
+void df_skin_packed(const df_skin *s, df_ref_skin_data *ref, int *csr, cl_mem dev[3]) {
+  *ref = ref_data(s);
+  *csr = s->csr;
+  dev[0] = s->b_joints, dev[1] = s->b_weights, dev[2] = s->b_offsets;
+}
+
 /* Distinct (dominant joint, joint) pairs over all influence slots, so the
  * host can flip each dual quaternion into its dominant joint's hemisphere
  * once per pair and frame instead of the kernel doing it per slot. More

@@ -638,6 +638,72 @@ df_status df_rig_run_unfused(df_rig *rig, const df_rig_frames *frames, df_skin_m
 df_status df_rig_get_info(const df_rig *rig, df_rig_info *info);
 void df_rig_destroy(df_rig *rig);
 
+/* ------------------------------------------------ SMPL-style bodies */
+
+/* A body model in the structure of SMPL (Loper et al. 2015;
+ * docs/algorithms.md): for shape beta (S) and pose theta (J axis-angle
+ * rotations, joint 0 the root, each relative to its parent),
+ *   T(beta, theta) = T0 + sum_s beta_s S_s + sum_f p_f(theta) P_f,
+ *   p(theta) = the row-major entries of R_j - I for j = 1 .. J-1 (9(J-1)),
+ *   J(beta) = W_reg (T0 + sum_s beta_s S_s),
+ *   G_0 = [R_0 | J_0],  G_j = G_parent(j) [R_j | J_j - J_parent(j)],
+ *   y_v = sum_k w_vk (G_j [I | -J_j]) T_v(beta, theta) + translation.
+ * Evaluated through a df_rig (shape directions then pose directions as its
+ * targets), so a batch of bodies is one fused launch. */
+typedef struct df_body_desc {
+  uint32_t vertex_count, joint_count, shape_count, face_count, influences;
+  const int32_t *parents;          /* joint_count: parents[0] = -1, 0 <= parents[j] < j */
+  const float *template_positions; /* vertex_count x 3 */
+  const uint32_t *faces;           /* face_count x 3 (for writing meshes) */
+  const float *shape_dirs;         /* shape_count x vertex_count x 3 */
+  const float *pose_dirs;          /* 9 (joint_count - 1) x vertex_count x 3 */
+  const float *regressor;          /* joint_count x vertex_count */
+  const uint16_t *joints;          /* vertex_count x influences */
+  const float *weights;            /* vertex_count x influences (df_skin_create's rules) */
+} df_body_desc;
+
+typedef struct df_body df_body;
+
+df_status df_body_create(df_context *ctx, const df_body_desc *desc, df_body **out);
+/* The .dfbody file (docs/cli.md: a 64-byte header with magic, version,
+ * counts and payload size, then the arrays). A wrong magic or version, a
+ * truncated or padded file, or counts out of range: DF_ERR_IO naming it. */
+df_status df_body_read(df_context *ctx, const char *path, df_body **out);
+/* Written through a temporary file. */
+df_status df_body_write(const df_body *body, const char *path);
+
+/* A synthetic body-like model with SMPL's structure: 24 joints in SMPL's
+ * tree, a tube per bone (rings x segments vertices each; 16 x 16 gives
+ * 7168 vertices), shape directions (stature, girth, smooth fields), 207
+ * pose directions localised around their joints. Zero fields: defaults. */
+typedef struct df_body_synthetic_options {
+  uint32_t rings, segments, shape_count; /* 16, 16, 10 */
+  int no_pose_correctives;               /* pose directions all zero */
+} df_body_synthetic_options;
+df_status df_body_synthetic(df_context *ctx, const df_body_synthetic_options *options, df_body **out);
+
+typedef struct df_body_params {
+  size_t count;                 /* bodies */
+  const float *betas;           /* count x shape_count, or NULL (all 0) */
+  const float *poses;           /* count x joint_count x 3 axis-angle (radians), or NULL */
+  const float *translations;    /* count x 3, or NULL */
+  float *positions;             /* out: count x vertex_count x 3 */
+  float *joints;                /* out: NULL or count x joint_count x 3 posed joint positions */
+  df_skin_method method;        /* LBS: the fused batched kernel; DQS: blend, then DQS per body */
+} df_body_params;
+
+df_status df_body_eval(df_body *body, const df_body_params *params);
+
+typedef struct df_body_info {
+  uint32_t vertex_count, joint_count, shape_count, pose_count, face_count, influences;
+  const int32_t *parents;
+  const float *template_positions;
+  const uint32_t *faces;
+  double last_eval_ms, last_kernel_ms;
+} df_body_info;
+df_status df_body_get_info(const df_body *body, df_body_info *info);
+void df_body_destroy(df_body *body);
+
 /* -------------------------------------------------- RBF interpolation */
 
 /* Scattered-data interpolation with radial basis functions (docs/algorithms.md):

@@ -36,7 +36,7 @@ struct df_rig {
   /* OpenCL */
   cl_mem c_rest_p, c_rest_n, c_dp, c_dn, c_act, c_w, c_m, c_out_p, c_out_n;
   size_t c_wcap, c_mcap, c_outcap;
-  cl_kernel k[2];                /* [normals] */
+  cl_kernel k[2][2];             /* [normals][one body per work-item, RIG_BODIES] */
 };
 
 void df_rig_destroy(df_rig *r) {
@@ -44,8 +44,8 @@ void df_rig_destroy(df_rig *r) {
   cl_mem m[] = {r->c_rest_p, r->c_rest_n, r->c_dp, r->c_dn, r->c_act, r->c_w, r->c_m, r->c_out_p, r->c_out_n};
   for (size_t i = 0; i < sizeof m / sizeof m[0]; ++i)
     if (m[i]) clReleaseMemObject(m[i]);
-  for (int i = 0; i < 2; ++i)
-    if (r->k[i]) clReleaseKernel(r->k[i]);
+  for (int i = 0; i < 4; ++i)
+    if (r->k[i / 2][i % 2]) clReleaseKernel(r->k[i / 2][i % 2]);
   df_skin_destroy(r->skin);
   df_blendshapes_destroy(r->unfused);
   free(r->base_p), free(r->base_n), free(r->dp), free(r->dn), free(r->act), free(r->wtab), free(r->mtab), free(r->scratch);
@@ -204,26 +204,27 @@ static df_status grow_dev(df_rig *r, cl_mem *buf, size_t *cap, size_t bytes, cl_
   return DF_OK;
 }
 
-static df_status get_kernel(df_rig *r, int normals, cl_kernel *out) {
-  if (r->k[normals]) {
-    *out = r->k[normals];
+static df_status get_kernel(df_rig *r, int normals, int wide, cl_kernel *out) {
+  cl_kernel *slot = &r->k[normals][wide];
+  if (*slot) {
+    *out = *slot;
     return DF_OK;
   }
   char opts[160];
   snprintf(opts, sizeof opts, "-cl-std=CL1.2 -DINFLUENCES=%u -DHAS_NORMALS=%d -DHAS_TANGENTS=0 -DBODIES=%d",
-           r->csr ? 0u : r->ref.influences, normals, RIG_BODIES);
+           r->csr ? 0u : r->ref.influences, normals, wide ? RIG_BODIES : 1);
   const char *names[2] = {"skin_common.clh", "morph_skin.cl"};
   char err[DF_ERROR_CAPACITY - 64];
   cl_program prog;
   cl_int rc = dfcl_program(r->ctx->cl, names, 2, opts, &prog, err, sizeof err);
   if (rc != CL_SUCCESS)
     return df_fail(r->ctx, rc == CL_BUILD_PROGRAM_FAILURE ? DF_ERR_KERNEL_BUILD : DF_ERR_OPENCL, "rig: %s", err);
-  r->k[normals] = clCreateKernel(prog, "morph_skin_lbs", &rc);
+  *slot = clCreateKernel(prog, "morph_skin_lbs", &rc);
   if (rc != CL_SUCCESS) {
-    r->k[normals] = NULL;
+    *slot = NULL;
     return df_fail(r->ctx, DF_ERR_OPENCL, "rig: clCreateKernel: %s", dfcl_error_string(rc));
   }
-  *out = r->k[normals];
+  *out = *slot;
   return DF_OK;
 }
 
@@ -231,8 +232,12 @@ static df_status get_kernel(df_rig *r, int normals, cl_kernel *out) {
 static df_status run_chunk(df_rig *r, const df_rig_frames *f, size_t b0, size_t nb, double *kms) {
   const size_t n = r->n;
   const int normals = f->normals != NULL;
+  /* a batch below RIG_BODIES runs one body per work-item: the wide
+     variant's unused lanes would cost as much as used ones */
+  const int wide = nb >= RIG_BODIES;
+  const size_t bodies = wide ? RIG_BODIES : 1;
   cl_kernel k;
-  df_status st = get_kernel(r, normals, &k);
+  df_status st = get_kernel(r, normals, wide, &k);
   if (st) return st;
   /* active targets: non-zero in some body of the chunk */
   cl_uint active = 0;
@@ -286,7 +291,7 @@ static df_status run_chunk(df_rig *r, const df_rig_frames *f, size_t b0, size_t 
     rc |= clSetKernelArg(k, a++, sizeof(cl_mem), &r->c_dn);
     rc |= clSetKernelArg(k, a++, sizeof(cl_mem), &r->c_out_n);
   }
-  size_t global[2] = {n, (nb + RIG_BODIES - 1) / RIG_BODIES};
+  size_t global[2] = {n, (nb + bodies - 1) / bodies};
   cl_event ev = NULL;
   if (rc == CL_SUCCESS) rc = clEnqueueNDRangeKernel(q, k, 2, NULL, global, NULL, 0, NULL, &ev);
   if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, r->c_out_p, CL_FALSE, 0, obytes, f->positions + 3 * n * b0, 0, NULL, NULL);

@@ -135,6 +135,7 @@ perf:
 	$(BUILD)/perf/bench_solve --csv out/perf/solve.csv --peer $(BUILD)/perf/peer_viennacl
 	$(BUILD)/perf/bench_rbf --csv out/perf/rbf.csv
 	$(BUILD)/perf/bench_blend --csv out/perf/blend.csv
+	$(BUILD)/perf/bench_body --csv out/perf/body.csv
 	@if /usr/bin/python3 -c 'import matplotlib' 2> /dev/null; then \
 	  /usr/bin/python3 perf/plot.py out/perf/skin.csv out/perf/skin.png && echo "plot: out/perf/skin.png"; \
 	else echo "plot skipped: apt-get install python3-matplotlib"; fi

@@ -218,6 +218,18 @@ expect rbf-ragged 1 "ragged.txt:2: 2 numbers, earlier lines have 3" -- "$D" rbf 
 expect rbf-bad-kernel 2 "--kernel 'cubic'" -- "$D" rbf --points "$tmp/pts.txt" --dim 2 --queries "$tmp/qs.txt" --out "$tmp/bad-r4.txt" --kernel cubic
 check rbf-bad-no-output -- test ! -e "$tmp/bad-r1.txt" -a ! -e "$tmp/bad-r2.txt" -a ! -e "$tmp/bad-r3.txt" -a ! -e "$tmp/bad-r4.txt"
 
+# deform smpl: the synthetic body, its file, a bent elbow, bad input
+expect smpl-help 0 "usage: deform smpl" -- "$D" smpl --help
+expect smpl-write-model 0 "" -- "$D" smpl --synthetic --write-model "$tmp/body.dfbody" -q
+expect smpl-pose 0 "7168 vertices, 24 joints" -- "$D" smpl --model "$tmp/body.dfbody" --betas 0 --joint 18=0,0,1.5707963 --out "$tmp/body.obj" --joints-out "$tmp/joints.txt"
+check smpl-obj -- grep -q "^# 7168 vertices" "$tmp/body.obj"
+check smpl-wrist -- test "$(sed -n 21p "$tmp/joints.txt" | awk '{printf "%.4f %.4f %.4f", $1, $2, $3}')" = "0.4500 1.6700 0.0000"
+head -c 100 "$tmp/body.dfbody" > "$tmp/short.dfbody"
+expect smpl-truncated 1 "truncated or padded" -- "$D" smpl --model "$tmp/short.dfbody" --out "$tmp/bad-s1.obj"
+expect smpl-bad-pose 2 "expected exactly 72" -- "$D" smpl --synthetic --pose 1,2,3 --out "$tmp/bad-s2.obj"
+expect smpl-bad-joint 2 "--joint '24=0,0,1'" -- "$D" smpl --synthetic --joint 24=0,0,1 --out "$tmp/bad-s3.obj"
+check smpl-bad-no-output -- test ! -e "$tmp/bad-s1.obj" -a ! -e "$tmp/bad-s2.obj" -a ! -e "$tmp/bad-s3.obj"
+
 # The benchmark still runs (tiny sizes; its numbers are not checked).
 expect bench-smoke 0 "lbs +opencl +1000 +4" -- "$BUILD/perf/bench_skin" --sizes 1000 --influences 4 --reps 2 --csv "$tmp/bench.csv"
 check bench-csv -- test "$(head -n 1 "$tmp/bench.csv" | cut -d, -f1-4)" = "method,backend,vertices,influences"
@@ -225,6 +237,7 @@ expect bench-bad-args 2 "usage: bench_skin" -- "$BUILD/perf/bench_skin" --bogus
 expect bench-solve-smoke 0 "^ +[0-9]+ +[0-9]+ \|" -- "$BUILD/perf/bench_solve" --sizes 600 --gap-max 0
 expect bench-rbf-smoke 0 "gaussian +1000 queries x 50 centers" -- "$BUILD/perf/bench_rbf" --queries 1000 --centers 50
 expect bench-blend-smoke 0 "blendshapes 2000 vertices x 5 dense targets" -- "$BUILD/perf/bench_blend" --vertices 2000 --targets 5
+expect bench-body-smoke 0 "batch +3:" -- "$BUILD/perf/bench_body" --batches 1,3 --rings 3
 expect bench-solve-bad-args 2 "usage: bench_solve" -- "$BUILD/perf/bench_solve" --bogus
 
 echo "cli: $pass passed, $fail failed"

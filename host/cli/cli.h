@@ -23,6 +23,9 @@ int cli_parse_common(int argc, char **argv, int *i, cli_common *c);
 int cli_write_obj(const char *path, const float *positions, const float *normals, size_t vertex_count,
                   const uint32_t *triangles, size_t triangle_count);
 
+/* Parses "a,b,c" (finite numbers, at most max) into out; -1 when malformed. */
+int cli_parse_floats(const char *text, float *out, size_t max, size_t *count);
+
 int cli_demo(int argc, char **argv);
 int cli_devices(int argc, char **argv);
 int cli_info(int argc, char **argv);
@@ -31,6 +34,7 @@ int cli_arap(int argc, char **argv);
 int cli_laplacian(int argc, char **argv);
 int cli_interpolate(int argc, char **argv);
 int cli_rbf(int argc, char **argv);
+int cli_smpl(int argc, char **argv);
 /* deform info for .gltf / .glb (info.c dispatches by extension). */
 int cli_info_gltf(const char *path);
 

@@ -2,6 +2,7 @@
  * 3 device (OpenCL) failure. */
 #include "cli.h"
 
+#include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -46,6 +47,20 @@ int cli_parse_common(int argc, char **argv, int *i, cli_common *c) {
   return 0;
 }
 
+int cli_parse_floats(const char *text, float *out, size_t max, size_t *count) {
+  size_t n = 0;
+  const char *s = text;
+  while (*s) {
+    char *end;
+    double x = strtod(s, &end);
+    if (end == s || !isfinite(x) || (*end && *end != ',') || n == max) return -1;
+    out[n++] = (float)x;
+    s = *end ? end + 1 : end;
+  }
+  *count = n;
+  return n ? 0 : -1;
+}
+
 static void usage(FILE *f) {
   fprintf(f,
           "usage: deform COMMAND [OPTIONS]\n"
@@ -61,6 +76,7 @@ static void usage(FILE *f) {
           "  laplacian Laplacian surface editing (naive or rotation-invariant) by a handles file\n"
           "  interpolate  as-rigid-as-possible interpolation of two poses (2D triangles, 3D tets)\n"
           "  rbf       radial basis function interpolation: fit points, evaluate queries (text files)\n"
+          "  smpl      pose an SMPL-style body model (.dfbody or the synthetic one) at a shape and pose\n"
           "  version   print the library version\n"
           "\n"
           "common options: --backend auto|opencl|reference, --device P:D|NAME, --check, --quiet\n"
@@ -90,6 +106,7 @@ int main(int argc, char **argv) {
   if (strcmp(cmd, "laplacian") == 0) return cli_laplacian(argc - 1, argv + 1);
   if (strcmp(cmd, "interpolate") == 0) return cli_interpolate(argc - 1, argv + 1);
   if (strcmp(cmd, "rbf") == 0) return cli_rbf(argc - 1, argv + 1);
+  if (strcmp(cmd, "smpl") == 0) return cli_smpl(argc - 1, argv + 1);
   fprintf(stderr, "deform: unknown command '%s'\n", cmd);
   usage(stderr);
   return 2;

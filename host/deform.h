@@ -866,6 +866,29 @@ df_status df_gltf_get_draw(const df_gltf *gltf, size_t draw, df_gltf_draw *out);
  * ("" when the file names none). */
 const char *df_gltf_target_name(const df_gltf *gltf, uint32_t mesh, uint32_t target);
 
+/* A draw's rest (unmorphed, unskinned, mesh-space) positions and normals
+ * (NULL when absent), vertex_count x 3; and morph target `target`'s dense
+ * deltas (sparse accessors expanded; NULL when the target has no such
+ * attribute). Valid while the df_gltf lives. */
+df_status df_gltf_draw_rest(const df_gltf *gltf, size_t draw, const float **positions, const float **normals);
+df_status df_gltf_draw_target(const df_gltf *gltf, size_t draw, uint32_t target, const float **positions,
+                              const float **normals);
+
+/* A triangle mesh with dense morph targets, written as .gltf / .glb (one
+ * node, its default weights; names in the mesh's extras.targetNames),
+ * through a temporary file. */
+typedef struct df_morph_mesh {
+  const char *name;            /* NULL: "mesh" */
+  size_t vertex_count, triangle_count;
+  const float *positions;      /* vertex_count x 3 */
+  const uint32_t *triangles;   /* triangle_count x 3 */
+  uint32_t target_count;
+  const float *targets;        /* target_count x vertex_count x 3 position deltas */
+  const char *const *target_names; /* target_count or NULL */
+  const float *weights;        /* default weights, target_count or NULL (0) */
+} df_morph_mesh;
+df_status df_morph_mesh_write_gltf(df_context *ctx, const char *path, const df_morph_mesh *mesh);
+
 typedef struct df_gltf_animation_info {
   const char *name;   /* "" when unnamed */
   double start, end;  /* seconds: smallest and largest key time of its samplers */
@@ -939,6 +962,89 @@ df_status df_gltf_writer_write(df_gltf_writer *w, const char *path);
 typedef enum df_interpolation { DF_INTERP_LINEAR = 0, DF_INTERP_STEP, DF_INTERP_CUBICSPLINE } df_interpolation;
 df_status df_anim_sample(df_interpolation interpolation, const float *times, size_t key_count, const float *values,
                          uint32_t comps, int rotation, double time, float *out);
+
+/* ------------------------------------------------------- facial rigs */
+
+/* X(beta, theta) = X0 + sum_i beta_i B_i^ID + sum_j theta_j B_j^Exp
+ * (identity and expression blendshapes, dense deltas), evaluated by
+ * df_blendshapes on the context's backend. Expression channels carry
+ * names, matched (case-insensitively) against ARKit's 52 blendshape names;
+ * names that match none are kept, counted and reported. */
+#define DF_ARKIT_COUNT 52
+const char *df_arkit_name(uint32_t index);  /* "eyeBlinkLeft" .. "tongueOut"; NULL past 51 */
+int df_arkit_index(const char *name);       /* -1 when not an ARKit name */
+
+typedef struct df_face_desc {
+  size_t vertex_count;
+  const float *base;                    /* vertex_count x 3 */
+  uint32_t identity_count;
+  const float *identity;                /* identity_count x vertex_count x 3 */
+  uint32_t expression_count;
+  const float *expressions;             /* expression_count x vertex_count x 3 */
+  const char *const *expression_names;  /* expression_count, or NULL (all unnamed) */
+} df_face_desc;
+
+typedef struct df_face_info {
+  size_t vertex_count;
+  uint32_t identity_count, expression_count;
+  const char *const *expression_names;  /* "" for unnamed */
+  const int *arkit_index;               /* per expression: its ARKit index or -1 */
+  uint32_t unknown_names, first_unknown;
+} df_face_info;
+
+typedef struct df_face df_face;
+
+/* Two expressions with the same ARKit name: DF_ERR_INVALID_ARGUMENT. */
+df_status df_face_create(df_context *ctx, const df_face_desc *desc, df_face **out);
+/* From a glTF draw's morph targets: targets named "identity...", "id_..."
+ * or "id:..." are identity channels, every other target an expression. */
+df_status df_face_from_gltf(df_context *ctx, const df_gltf *gltf, size_t draw, df_face **out);
+df_status df_face_get_info(const df_face *face, df_face_info *info);
+df_status df_face_eval(df_face *face, const float *identity, const float *expression, float *positions);
+void df_face_destroy(df_face *face);
+
+/* Fitting to tracked points Y (face tracking):
+ *   min over beta, theta of  sum_l |X_v(l)(beta, theta) - Y_l|^2
+ *                            + identity_regularization |beta|^2
+ *                            + expression_regularization |theta|^2
+ *   subject to 0 <= theta_j <= 1 and |beta_i| <= identity_bound,
+ * over all vertices (landmarks NULL: Y has vertex_count points) or a
+ * landmark subset (Y has landmark_count points, in the landmarks' order).
+ * Solved on the host in double by projected Newton on the normal equations
+ * (their Gram matrix is cached per landmark set, so tracking many frames
+ * with one set costs one pass over the landmarks per frame); the fitted
+ * face is evaluated on the device for the reported residual.
+ * Fewer equations (3 x landmarks) than unknowns without regularization of
+ * every channel, or a singular system: DF_ERR_INVALID_ARGUMENT. */
+typedef struct df_face_fit_options {
+  const uint32_t *landmarks;         /* vertex indices, distinct; NULL: every vertex */
+  size_t landmark_count;
+  double identity_regularization;    /* >= 0 */
+  double expression_regularization;  /* >= 0 */
+  double identity_bound;             /* > 0; 0: 3 */
+  uint32_t max_iterations;           /* 0: 100 */
+  double tolerance;                  /* projected gradient, relative; 0: 1e-10 */
+} df_face_fit_options;
+
+typedef struct df_face_fit_report {
+  uint32_t iterations;
+  int converged;
+  double rms;                        /* root mean square distance at the landmarks */
+  uint32_t at_lower, at_upper;       /* unknowns on a bound */
+  double ms;
+} df_face_fit_report;
+
+df_status df_face_fit(df_face *face, const float *target, const df_face_fit_options *options, float *identity,
+                      float *expression, df_face_fit_report *report);
+
+/* A synthetic face rig: a resolution x resolution grid on an ellipsoidal
+ * cap, identity_count smooth identity fields and the 52 ARKit expressions
+ * as localised bumps. With `mesh` non-NULL, its arrays (names
+ * "identity_00".., then the ARKit names) are handed over for writing with
+ * df_morph_mesh_write_gltf; free them with df_face_synthetic_free. */
+df_status df_face_synthetic(df_context *ctx, uint32_t resolution, uint32_t identity_count, df_face **out,
+                            df_morph_mesh *mesh);
+void df_face_synthetic_free(df_morph_mesh *mesh);
 
 /* -------------------------------------------------------- procedural rigs */
 

@@ -925,6 +925,28 @@ df_status df_gltf_get_draw(const df_gltf *g, size_t i, df_gltf_draw *out) {
   return DF_OK;
 }
 
+df_status df_gltf_draw_rest(const df_gltf *g, size_t i, const float **positions, const float **normals) {
+  if (!g || !positions) return DF_ERR_INVALID_ARGUMENT;
+  if (i >= g->draw_count)
+    return df_fail(g->ctx, DF_ERR_INVALID_ARGUMENT, "draw %zu does not exist (%zu draws)", i, g->draw_count);
+  *positions = g->draws[i].prim->pos;
+  if (normals) *normals = g->draws[i].prim->nrm;
+  return DF_OK;
+}
+
+df_status df_gltf_draw_target(const df_gltf *g, size_t i, uint32_t target, const float **positions, const float **normals) {
+  if (!g || !positions) return DF_ERR_INVALID_ARGUMENT;
+  if (i >= g->draw_count)
+    return df_fail(g->ctx, DF_ERR_INVALID_ARGUMENT, "draw %zu does not exist (%zu draws)", i, g->draw_count);
+  const gltf_prim *p = g->draws[i].prim;
+  if (target >= p->targets)
+    return df_fail(g->ctx, DF_ERR_INVALID_ARGUMENT, "draw %zu: morph target %u does not exist (%u targets)", i, target,
+                   p->targets);
+  *positions = p->dpos ? p->dpos[target] : NULL;
+  if (normals) *normals = p->dnrm ? p->dnrm[target] : NULL;
+  return DF_OK;
+}
+
 const char *df_gltf_target_name(const df_gltf *g, uint32_t mesh, uint32_t target) {
   if (!g || mesh >= g->doc.mesh_count) return "";
   const dfio_gltf_mesh *m = &g->doc.meshes[mesh];

@@ -528,3 +528,58 @@ df_status df_cylinder_write_gltf(df_context *ctx, const df_cylinder *c, const df
   free(pn), free(joints), free(weights), free(bulge), free(sidx), free(sval), free(ibm);
   return b_write(ctx, &b, path);
 }
+
+/* ------------------------------------------------------ morph meshes */
+
+df_status df_morph_mesh_write_gltf(df_context *ctx, const char *path, const df_morph_mesh *mm) {
+  if (!path || !mm || !mm->positions || !mm->triangles || mm->vertex_count == 0 || mm->triangle_count == 0 ||
+      (mm->target_count && !mm->targets))
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_morph_mesh_write_gltf: NULL argument or empty mesh");
+  const size_t n = mm->vertex_count;
+  for (size_t i = 0; i < 3 * mm->triangle_count; ++i)
+    if (mm->triangles[i] >= n)
+      return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_morph_mesh_write_gltf: triangle %zu corner %zu = %u is not below %zu",
+                     i / 3, i % 3, mm->triangles[i], n);
+  for (size_t i = 0; i < 3 * n; ++i)
+    if (!isfinite(mm->positions[i]))
+      return df_fail(ctx, DF_ERR_NON_FINITE, "df_morph_mesh_write_gltf: position %zu is not finite", i / 3);
+  for (uint32_t t = 0; t < mm->target_count; ++t)
+    for (size_t i = 0; i < 3 * n; ++i)
+      if (!isfinite(mm->targets[3 * n * t + i]))
+        return df_fail(ctx, DF_ERR_NON_FINITE, "df_morph_mesh_write_gltf: target %u delta of vertex %zu is not finite", t, i / 3);
+  builder b;
+  memset(&b, 0, sizeof b);
+  b.d.default_scene = -1;
+  dfio_gltf_mesh *m = b_mesh(&b);
+  if (m) {
+    dfio_gltf_primitive *p = &m->primitives[0];
+    p->position = b_floats(&b, mm->positions, n, 3, 0, 1);
+    p->indices = b_indices(&b, mm->triangles, 3 * mm->triangle_count, n);
+    if (mm->target_count) {
+      p->targets = calloc(mm->target_count, sizeof *p->targets);
+      m->target_names = calloc(mm->target_count, sizeof(char *));
+      if (!p->targets || !m->target_names) b.oom = 1;
+      else {
+        p->target_count = m->target_name_count = mm->target_count;
+        for (uint32_t t = 0; t < mm->target_count && !b.oom; ++t) {
+          p->targets[t] = (dfio_gltf_target){b_floats(&b, mm->targets + 3 * n * t, n, 3, 0, 1), -1, -1};
+          m->target_names[t] = b_strdup(&b, mm->target_names && mm->target_names[t] ? mm->target_names[t] : "");
+        }
+      }
+    }
+    m->name = b_strdup(&b, mm->name ? mm->name : "mesh");
+  }
+  dfio_gltf_node *nd = b_node(&b, mm->name ? mm->name : "mesh");
+  if (nd) {
+    nd->mesh = 0;
+    if (mm->target_count) {
+      nd->weights = calloc(mm->target_count, sizeof(double));
+      if (!nd->weights) b.oom = 1;
+      else {
+        nd->weight_count = mm->target_count;
+        for (uint32_t t = 0; t < mm->target_count && mm->weights; ++t) nd->weights[t] = mm->weights[t];
+      }
+    }
+  }
+  return b_write(ctx, &b, path);
+}

@@ -26,6 +26,11 @@ int cli_write_obj(const char *path, const float *positions, const float *normals
 /* Parses "a,b,c" (finite numbers, at most max) into out; -1 when malformed. */
 int cli_parse_floats(const char *text, float *out, size_t max, size_t *count);
 
+/* Reads a text table: whitespace-separated finite numbers, the same count
+ * on every non-empty line, '#' comments. Errors name cmd, the file and
+ * the line. 0, or -1 with the message printed. */
+int cli_read_table(const char *cmd, const char *path, size_t *rows, size_t *cols, float **out);
+
 int cli_demo(int argc, char **argv);
 int cli_devices(int argc, char **argv);
 int cli_info(int argc, char **argv);
@@ -35,6 +40,8 @@ int cli_laplacian(int argc, char **argv);
 int cli_interpolate(int argc, char **argv);
 int cli_rbf(int argc, char **argv);
 int cli_smpl(int argc, char **argv);
+int cli_face_fit(int argc, char **argv);
+int cli_morph(int argc, char **argv);
 /* deform info for .gltf / .glb (info.c dispatches by extension). */
 int cli_info_gltf(const char *path);
 

@@ -2,6 +2,8 @@
  * 3 device (OpenCL) failure. */
 #include "cli.h"
 
+#include <ctype.h>
+#include <errno.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -61,6 +63,70 @@ int cli_parse_floats(const char *text, float *out, size_t max, size_t *count) {
   return n ? 0 : -1;
 }
 
+/* Reads whitespace-separated numbers per line; every non-empty line must
+ * have the same count. */
+int cli_read_table(const char *cmd, const char *path, size_t *rows, size_t *cols, float **out) {
+  FILE *f = fopen(path, "r");
+  if (!f) {
+    fprintf(stderr, "%s: %s: cannot open: %s\n", cmd, path, strerror(errno));
+    return -1;
+  }
+  size_t cap = 1024, n = 0, r = 0, c = 0, line = 0;
+  float *v = malloc(sizeof(float) * cap);
+  char buf[8192];
+  int rc = 0;
+  while (v && fgets(buf, sizeof buf, f)) {
+    ++line;
+    if (!strchr(buf, '\n') && !feof(f)) {
+      fprintf(stderr, "%s: %s:%zu: line longer than %zu characters\n", cmd, path, line, sizeof buf - 1);
+      rc = -1;
+      break;
+    }
+    char *h = strchr(buf, '#');
+    if (h) *h = '\0';
+    char *s = buf, *end;
+    size_t k = 0;
+    for (;;) {
+      while (isspace((unsigned char)*s)) ++s;
+      if (!*s) break;
+      double x = strtod(s, &end);
+      if (end == s || !isfinite(x) || (*end && !isspace((unsigned char)*end))) {
+        fprintf(stderr, "%s: %s:%zu: '%.20s' is not a finite number\n", cmd, path, line, s);
+        rc = -1;
+        break;
+      }
+      if (n == cap) {
+        cap *= 2;
+        float *nv = realloc(v, sizeof(float) * cap);
+        if (!nv) {
+          rc = -1;
+          break;
+        }
+        v = nv;
+      }
+      v[n++] = (float)x, ++k, s = end;
+    }
+    if (rc) break;
+    if (k == 0) continue;
+    if (c == 0) c = k;
+    if (k != c) {
+      fprintf(stderr, "%s: %s:%zu: %zu numbers, earlier lines have %zu\n", cmd, path, line, k, c);
+      rc = -1;
+      break;
+    }
+    ++r;
+  }
+  fclose(f);
+  if (!v && !rc) fprintf(stderr, "%s: out of memory\n", cmd), rc = -1;
+  if (!rc && r == 0) fprintf(stderr, "%s: %s: no data lines\n", cmd, path), rc = -1;
+  if (rc) {
+    free(v);
+    return -1;
+  }
+  *rows = r, *cols = c, *out = v;
+  return 0;
+}
+
 static void usage(FILE *f) {
   fprintf(f,
           "usage: deform COMMAND [OPTIONS]\n"
@@ -76,6 +142,8 @@ static void usage(FILE *f) {
           "  laplacian Laplacian surface editing (naive or rotation-invariant) by a handles file\n"
           "  interpolate  as-rigid-as-possible interpolation of two poses (2D triangles, 3D tets)\n"
           "  rbf       radial basis function interpolation: fit points, evaluate queries (text files)\n"
+          "  morph     apply blendshape weights (glTF morph targets or target meshes)\n"
+          "  face-fit  fit a facial rig's identity and expression weights to tracked points\n"
           "  smpl      pose an SMPL-style body model (.dfbody or the synthetic one) at a shape and pose\n"
           "  version   print the library version\n"
           "\n"
@@ -107,6 +175,8 @@ int main(int argc, char **argv) {
   if (strcmp(cmd, "interpolate") == 0) return cli_interpolate(argc - 1, argv + 1);
   if (strcmp(cmd, "rbf") == 0) return cli_rbf(argc - 1, argv + 1);
   if (strcmp(cmd, "smpl") == 0) return cli_smpl(argc - 1, argv + 1);
+  if (strcmp(cmd, "face-fit") == 0) return cli_face_fit(argc - 1, argv + 1);
+  if (strcmp(cmd, "morph") == 0) return cli_morph(argc - 1, argv + 1);
   fprintf(stderr, "deform: unknown command '%s'\n", cmd);
   usage(stderr);
   return 2;

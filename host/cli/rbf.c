@@ -27,70 +27,6 @@ static void rbf_usage(FILE *f) {
           "'#' starts a comment in the input files.\n");
 }
 
-/* Reads whitespace-separated numbers per line; every non-empty line must
- * have the same count. */
-static int read_table(const char *path, size_t *rows, size_t *cols, float **out) {
-  FILE *f = fopen(path, "r");
-  if (!f) {
-    fprintf(stderr, "deform rbf: %s: cannot open: %s\n", path, strerror(errno));
-    return -1;
-  }
-  size_t cap = 1024, n = 0, r = 0, c = 0, line = 0;
-  float *v = malloc(sizeof(float) * cap);
-  char buf[8192];
-  int rc = 0;
-  while (v && fgets(buf, sizeof buf, f)) {
-    ++line;
-    if (!strchr(buf, '\n') && !feof(f)) {
-      fprintf(stderr, "deform rbf: %s:%zu: line longer than %zu characters\n", path, line, sizeof buf - 1);
-      rc = -1;
-      break;
-    }
-    char *h = strchr(buf, '#');
-    if (h) *h = '\0';
-    char *s = buf, *end;
-    size_t k = 0;
-    for (;;) {
-      while (isspace((unsigned char)*s)) ++s;
-      if (!*s) break;
-      double x = strtod(s, &end);
-      if (end == s || !isfinite(x) || (*end && !isspace((unsigned char)*end))) {
-        fprintf(stderr, "deform rbf: %s:%zu: '%.20s' is not a finite number\n", path, line, s);
-        rc = -1;
-        break;
-      }
-      if (n == cap) {
-        cap *= 2;
-        float *nv = realloc(v, sizeof(float) * cap);
-        if (!nv) {
-          rc = -1;
-          break;
-        }
-        v = nv;
-      }
-      v[n++] = (float)x, ++k, s = end;
-    }
-    if (rc) break;
-    if (k == 0) continue;
-    if (c == 0) c = k;
-    if (k != c) {
-      fprintf(stderr, "deform rbf: %s:%zu: %zu numbers, earlier lines have %zu\n", path, line, k, c);
-      rc = -1;
-      break;
-    }
-    ++r;
-  }
-  fclose(f);
-  if (!v && !rc) fprintf(stderr, "deform rbf: out of memory\n"), rc = -1;
-  if (!rc && r == 0) fprintf(stderr, "deform rbf: %s: no data lines\n", path), rc = -1;
-  if (rc) {
-    free(v);
-    return -1;
-  }
-  *rows = r, *cols = c, *out = v;
-  return 0;
-}
-
 int cli_rbf(int argc, char **argv) {
   cli_common common = {0};
   const char *pts = NULL, *qs = NULL, *out = NULL, *kernel = "gaussian", *tail = NULL;
@@ -160,7 +96,7 @@ int cli_rbf(int argc, char **argv) {
   df_context *ctx = NULL;
   df_rbf *rbf = NULL;
   int rc = 1;
-  if (read_table(pts, &np, &pc, &P) || read_table(qs, &nq, &qc, &Q)) goto done;
+  if (cli_read_table("deform rbf", pts, &np, &pc, &P) || cli_read_table("deform rbf", qs, &nq, &qc, &Q)) goto done;
   if (pc <= (size_t)dim) {
     fprintf(stderr, "deform rbf: %s: %zu numbers per line leave no values after %ld coordinates\n", pts, pc, dim);
     goto done;

@@ -230,6 +230,27 @@ expect smpl-bad-pose 2 "expected exactly 72" -- "$D" smpl --synthetic --pose 1,2
 expect smpl-bad-joint 2 "--joint '24=0,0,1'" -- "$D" smpl --synthetic --joint 24=0,0,1 --out "$tmp/bad-s3.obj"
 check smpl-bad-no-output -- test ! -e "$tmp/bad-s1.obj" -a ! -e "$tmp/bad-s2.obj" -a ! -e "$tmp/bad-s3.obj"
 
+# deform morph / face-fit: the synthetic face rig, morphs from glTF and from meshes, a fit
+expect face-write 0 "" -- "$D" face-fit --write-synthetic "$tmp/face.glb" --resolution 16 --identities 3
+expect face-info 0 "55 morph targets" -- "$D" info "$tmp/face.glb"
+expect morph-help 0 "usage: deform morph" -- "$D" morph --help
+expect morph-base 0 "0 of 55 targets active" -- "$D" morph "$tmp/face.glb" --out "$tmp/face0.obj"
+expect morph-jaw 0 "1 of 55 targets active" -- "$D" morph "$tmp/face.glb" --set jawOpen=1 --out "$tmp/jaw.obj"
+expect morph-half-gltf 0 "" -- "$D" morph "$tmp/face.glb" --set jawOpen=0.5 --out "$tmp/half1.obj" -q
+expect morph-half-mesh 0 "1 of 1 targets active" -- "$D" morph "$tmp/face0.obj" --target "$tmp/jaw.obj=0.5" --out "$tmp/half2.obj"
+check morph-mesh-equals-gltf -- test "$(paste -d' ' "$tmp/half1.obj" "$tmp/half2.obj" | awk '$1 == "v" { for (k = 2; k <= 4; ++k) { d = $k - $(k + 4); if (d < 0) d = -d; if (d > m) m = d } } END { print (m < 2e-6) ? "ok" : m }')" = ok
+expect morph-mismatch 1 "targets must correspond vertex by vertex" -- "$D" morph "$tmp/face0.obj" --target "$tmp/body.obj=1" --out "$tmp/bad-m1.obj"
+expect morph-unknown-target 1 "no morph target of that name or index" -- "$D" morph "$tmp/face.glb" --set jawClosed=1 --out "$tmp/bad-m2.obj"
+expect morph-bad-set 2 "expected NAME=W" -- "$D" morph "$tmp/face.glb" --set jawOpen --out "$tmp/bad-m3.obj"
+expect face-fit 0 "rms [0-9.e-]+ at 256 points" -- "$D" face-fit --rig "$tmp/face.glb" --target "$tmp/jaw.obj" --out "$tmp/w.txt" --mesh-out "$tmp/fit.obj"
+check face-fit-jaw -- test "$(awk '$1 == "jawOpen" { print ($2 > 0.999 && $2 <= 1) ? "ok" : $2 }' "$tmp/w.txt")" = ok
+check face-fit-others -- test "$(awk '!/^#/ && $1 != "jawOpen" { a = $2 < 0 ? -$2 : $2; if (a > m) m = a } END { print (m < 1e-3) ? "ok" : m }' "$tmp/w.txt")" = ok
+printf "3\n40\n77\n" > "$tmp/lm.txt"
+expect face-fit-underdetermined 1 "3 landmarks give 9 equations for 55 unknowns" -- "$D" face-fit --rig "$tmp/face.glb" --target "$tmp/jaw.obj" --landmarks "$tmp/lm.txt" --out "$tmp/bad-f1.txt"
+expect face-fit-regularized 0 "at 3 points" -- "$D" face-fit --rig "$tmp/face.glb" --target "$tmp/jaw.obj" --landmarks "$tmp/lm.txt" --identity-reg 0.01 --expression-reg 0.01 --out "$tmp/w3.txt"
+expect face-fit-count-mismatch 1 "the rig 256 vertices" -- "$D" face-fit --rig "$tmp/face.glb" --target "$tmp/body.obj" --out "$tmp/bad-f2.txt"
+check morph-face-bad-no-output -- test ! -e "$tmp/bad-m1.obj" -a ! -e "$tmp/bad-m2.obj" -a ! -e "$tmp/bad-m3.obj" -a ! -e "$tmp/bad-f1.txt" -a ! -e "$tmp/bad-f2.txt"
+
 # The benchmark still runs (tiny sizes; its numbers are not checked).
 expect bench-smoke 0 "lbs +opencl +1000 +4" -- "$BUILD/perf/bench_skin" --sizes 1000 --influences 4 --reps 2 --csv "$tmp/bench.csv"
 check bench-csv -- test "$(head -n 1 "$tmp/bench.csv" | cut -d, -f1-4)" = "method,backend,vertices,influences"

@@ -766,6 +766,63 @@ df_status df_rbf_eval(df_rbf *rbf, const float *queries, size_t count, float *ou
 df_status df_rbf_get_info(const df_rbf *rbf, df_rbf_info *info);
 void df_rbf_destroy(df_rbf *rbf);
 
+/* ------------------------------------------- pose-space deformation */
+
+/* Pose-space deformation (Lewis et al. 2000; docs/algorithms.md):
+ * correctives delta_k (rest space, vertex_count x 3) sculpted at example
+ * poses, interpolated over pose space and applied before LBS:
+ *   x' = SKIN(x + sum_k w_k(theta) delta_k).
+ * The pose feature: for each driver joint, the vector part of its local
+ * rotation quaternion taken with w >= 0 (sin(angle/2) axis; 3 numbers per
+ * driver). Per-shape (default): w(theta) = an RBF (df_rbf) through the
+ * example features with the unit vectors e_k as values, so w(theta_k) =
+ * e_k and each example pose reproduces its corrective exactly; morph and
+ * skin run in the fused rig kernel. Per-vertex (weighted PSD, Kurihara and
+ * Miyata 2004): vertex v measures pose distance with its skinning weights
+ * on the drivers, d_v^2 = sum_i m_vi |f_i - f_i(k)|^2 (all drivers alike
+ * when it has none), and has its own K x K system; Gaussian or inverse
+ * multiquadric kernels, positions only, evaluated on the host. A vertex
+ * under whose metric two examples coincide (they differ only in drivers
+ * that do not move it) cannot reproduce both: its system gets a 1e-9
+ * ridge, which averages them, and is counted in ridged_vertices. */
+typedef enum df_psd_mode { DF_PSD_PER_SHAPE = 0, DF_PSD_PER_VERTEX } df_psd_mode;
+
+typedef struct df_psd_desc {
+  df_skin_desc skin;               /* rest mesh and influences (df_skin_create's rules; no tangents) */
+  uint32_t driver_count;           /* 1..5 per-shape, 1..16 per-vertex */
+  const uint32_t *drivers;         /* joint indices */
+  uint32_t example_count;          /* 1..32 */
+  const float *example_rotations;  /* example_count x driver_count quaternions (x, y, z, w) */
+  const float *correctives;        /* example_count x vertex_count x 3 */
+  df_rbf_kernel kernel;            /* default Gaussian */
+  double shape;                    /* 0: 1 / mean nearest-example distance */
+  uint32_t power;                  /* polyharmonic kernels (per-shape) */
+  df_rbf_tail tail;
+  df_psd_mode mode;
+} df_psd_desc;
+
+typedef struct df_psd_info {
+  uint32_t examples, drivers;
+  df_psd_mode mode;
+  double shape;                    /* the shape parameter in use */
+  size_t undriven_vertices;        /* per-vertex: vertices with no weight on any driver */
+  size_t ridged_vertices;          /* per-vertex: systems that needed a 1e-9 ridge */
+  double last_run_ms;
+} df_psd_info;
+
+typedef struct df_psd df_psd;
+
+/* Coinciding example poses: DF_ERR_INVALID_ARGUMENT (per-shape, from the
+ * RBF fit, naming them). */
+df_status df_psd_create(df_context *ctx, const df_psd_desc *desc, df_psd **out);
+/* driver_rotations: driver_count local quaternions; joint_matrices: the
+ * skinning matrices (joint_count x 12); normals only per-shape (NULL for
+ * none); weights (NULL or example_count): the per-shape example weights. */
+df_status df_psd_run(df_psd *psd, const float *driver_rotations, const float *joint_matrices, float *positions,
+                     float *normals, float *weights);
+df_status df_psd_get_info(const df_psd *psd, df_psd_info *info);
+void df_psd_destroy(df_psd *psd);
+
 /* --------------------------------------------------- PCA shape spaces */
 
 /* Principal components of N example shapes in correspondence, each a

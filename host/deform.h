@@ -211,6 +211,68 @@ typedef struct df_skin_info {
 
 df_status df_skin_get_info(const df_skin *skin, df_skin_info *info);
 
+/* ------------------------------------------------ multi-linear skinning */
+
+/* Skinning models linear in per-vertex parameters, v' = X t with X the
+ * joints' 3x4 matrices M_j side by side (docs/algorithms.md):
+ *   animation space (Merry et al. 2006): 4 numbers p_k per influence,
+ *     v' = sum_k M_j(k) p_k, with sum_k p_k[3] = 1 (affine invariance);
+ *     LBS is p_k = w_k (x, y, z, 1);
+ *   multi-weight enveloping (Wang & Phillips 2002): 12 weights per
+ *     influence, one per entry of M (row-major 3x4),
+ *     v'_r = sum_k sum_c w_k,rc M_j(k)[r][c] xhat_c, xhat = (rest, 1);
+ *     LBS is every w_k,rc = w_k.
+ * Fixed layout: `influences` slots per vertex (1..8). */
+typedef enum df_mls_model { DF_MLS_ANIMATION_SPACE = 0, DF_MLS_MWE } df_mls_model;
+
+typedef struct df_mls_desc {
+  df_mls_model model;
+  size_t vertex_count;
+  uint32_t influences, joint_count;
+  const uint16_t *joints;        /* vertex_count x influences */
+  const float *params;           /* vertex_count x influences x (4 | 12) */
+  const float *rest_positions;   /* vertex_count x 3 (MWE; ignored by animation space) */
+} df_mls_desc;
+
+typedef struct df_mls df_mls;
+
+df_status df_mls_create(df_context *ctx, const df_mls_desc *desc, df_mls **out);
+/* mats: joint_count 3x4 row-major; positions: vertex_count x 3. Check mode
+ * compares with the reference (1e-4 relative). */
+df_status df_mls_run(df_mls *mls, const float *mats, float *positions);
+void df_mls_destroy(df_mls *mls);
+
+/* The parameters that reproduce LBS with these (normalised) weights. */
+df_status df_mls_from_lbs(df_mls_model model, size_t vertex_count, uint32_t influences, const float *rest_positions,
+                          const float *weights, float *params);
+
+/* Fits the parameters to example poses: per vertex (and per row for MWE),
+ *   min_t sum_e |X_e t - y_e|^2 + regularization |t - t_0|^2,
+ * t_0 the LBS parameters of prior_weights (equal weights when NULL), with
+ * animation space's constraint sum_k p_k[3] = 1 kept exactly (a KKT
+ * system), solved in double by LAPACK (dsysv). Fewer equations than
+ * unknowns with regularization 0, or a singular system:
+ * DF_ERR_INVALID_ARGUMENT naming the vertex. */
+typedef struct df_mls_fit_desc {
+  df_mls_model model;
+  size_t vertex_count;
+  uint32_t influences, joint_count;
+  const uint16_t *joints;          /* vertex_count x influences */
+  const float *rest_positions;     /* vertex_count x 3 */
+  const float *prior_weights;      /* vertex_count x influences, or NULL */
+  size_t example_count;
+  const float *example_matrices;   /* example_count x joint_count x 12 */
+  const float *example_positions;  /* example_count x vertex_count x 3 */
+  double regularization;           /* >= 0 */
+} df_mls_fit_desc;
+
+typedef struct df_mls_fit_report {
+  double rms;                      /* root mean square distance to the examples */
+  double ms;
+} df_mls_fit_report;
+
+df_status df_mls_fit(df_context *ctx, const df_mls_fit_desc *desc, float *params, df_mls_fit_report *report);
+
 /* ------------------------------------------------------------------ meshes */
 
 /* A polygon mesh. Face f has the vertices

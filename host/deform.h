@@ -993,6 +993,25 @@ df_status df_gltf_draw_rest(const df_gltf *gltf, size_t draw, const float **posi
 df_status df_gltf_draw_target(const df_gltf *gltf, size_t draw, uint32_t target, const float **positions,
                               const float **normals);
 
+/* A skinned draw's influences as loaded (vertex_count x influences joint
+ * indices into the skin and weights), the skin's joint nodes, and with
+ * mats non-NULL the current pose's joint matrices global(joint) x
+ * inverseBind (joint_count x 12), as df_gltf_pose uses them. */
+typedef struct df_gltf_skin_data {
+  uint32_t influences, joint_count;
+  const uint16_t *joints;
+  const float *weights;
+  const uint32_t *joint_nodes;
+} df_gltf_skin_data;
+df_status df_gltf_draw_skin(const df_gltf *gltf, size_t draw, df_gltf_skin_data *out, float *mats);
+
+/* The rotation of a node's current local transform (x, y, z, w; the
+ * rotation factor of its polar decomposition when it has scale). */
+df_status df_gltf_node_rotation(const df_gltf *gltf, uint32_t node, float q[4]);
+
+/* The node named `key`, else the node whose index `key` spells. */
+df_status df_gltf_find_node(const df_gltf *gltf, const char *key, uint32_t *node);
+
 /* A triangle mesh with dense morph targets, written as .gltf / .glb (one
  * node, its default weights; names in the mesh's extras.targetNames),
  * through a temporary file. */

@@ -947,6 +947,51 @@ df_status df_gltf_draw_target(const df_gltf *g, size_t i, uint32_t target, const
   return DF_OK;
 }
 
+df_status df_gltf_draw_skin(const df_gltf *g, size_t i, df_gltf_skin_data *out, float *mats) {
+  if (!g || !out) return DF_ERR_INVALID_ARGUMENT;
+  if (i >= g->draw_count)
+    return df_fail(g->ctx, DF_ERR_INVALID_ARGUMENT, "draw %zu does not exist (%zu draws)", i, g->draw_count);
+  const gltf_draw *dr = &g->draws[i];
+  if (dr->skin < 0) return df_fail(g->ctx, DF_ERR_INVALID_ARGUMENT, "draw %zu (node %u) is not skinned", i, dr->node);
+  const dfio_gltf_skin *sk = &g->doc.skins[dr->skin];
+  out->influences = dr->prim->influences, out->joint_count = sk->joint_count;
+  out->joints = dr->prim->joints, out->weights = dr->prim->weights;
+  out->joint_nodes = (const uint32_t *)sk->joints; /* validated >= 0 at load */
+  for (uint32_t j = 0; mats && j < sk->joint_count; ++j) {
+    double m[12];
+    affine_mul(g->global + 12 * (size_t)sk->joints[j], g->ibm[dr->skin] + 12 * j, m);
+    for (int k = 0; k < 12; ++k) mats[12 * j + k] = (float)m[k];
+  }
+  return DF_OK;
+}
+
+df_status df_gltf_node_rotation(const df_gltf *g, uint32_t node, float q[4]) {
+  float local[12];
+  df_status st = df_gltf_node_transform(g, node, local, NULL);
+  if (st) return st;
+  double a[9] = {local[0], local[1], local[2], local[4], local[5], local[6], local[8], local[9], local[10]}, r[9], sym[9], d[4];
+  df_polar3(a, r, sym);
+  df_quat_from_mat3(r, d);
+  for (int k = 0; k < 4; ++k) q[k] = (float)d[k];
+  return DF_OK;
+}
+
+df_status df_gltf_find_node(const df_gltf *g, const char *key, uint32_t *node) {
+  if (!g || !key || !node) return DF_ERR_INVALID_ARGUMENT;
+  for (uint32_t i = 0; i < g->doc.node_count; ++i)
+    if (g->doc.nodes[i].name && !strcmp(g->doc.nodes[i].name, key)) {
+      *node = i;
+      return DF_OK;
+    }
+  char *end;
+  unsigned long v = strtoul(key, &end, 10);
+  if (*key && !*end && v < g->doc.node_count) {
+    *node = (uint32_t)v;
+    return DF_OK;
+  }
+  return df_fail(g->ctx, DF_ERR_INVALID_ARGUMENT, "no node named '%s' (and not an index below %u)", key, g->doc.node_count);
+}
+
 const char *df_gltf_target_name(const df_gltf *g, uint32_t mesh, uint32_t target) {
   if (!g || mesh >= g->doc.mesh_count) return "";
   const dfio_gltf_mesh *m = &g->doc.meshes[mesh];

@@ -251,6 +251,25 @@ expect face-fit-regularized 0 "at 3 points" -- "$D" face-fit --rig "$tmp/face.gl
 expect face-fit-count-mismatch 1 "the rig 256 vertices" -- "$D" face-fit --rig "$tmp/face.glb" --target "$tmp/body.obj" --out "$tmp/bad-f2.txt"
 check morph-face-bad-no-output -- test ! -e "$tmp/bad-m1.obj" -a ! -e "$tmp/bad-m2.obj" -a ! -e "$tmp/bad-m3.obj" -a ! -e "$tmp/bad-f1.txt" -a ! -e "$tmp/bad-f2.txt"
 
+# deform psd: the demo rig's bulge as the corrective of a bent bone1
+RIG="$tmp/demo/demo_rig.glb"
+printf "drivers bone1\nexample - bone1=0,0,0,1\nexample bulge bone1=0,0,0.5,0.8660254\n" > "$tmp/ex.txt"
+expect psd-help 0 "usage: deform psd" -- "$D" psd --help
+expect psd-at-example 0 "2 examples over 1 drivers \(per shape\)" -- "$D" psd "$RIG" --examples "$tmp/ex.txt" --joint bone1=0,0,0.5,0.8660254 --out "$tmp/psd1.obj" --weights-out "$tmp/psdw.txt"
+check psd-weights-unit -- test "$(awk '{ v = $1 + 0; if (v < 0) v = -v; printf "%.5f;", v }' "$tmp/psdw.txt")" = "0.00000;1.00000;"
+expect psd-at-rest 0 "" -- "$D" psd "$RIG" --examples "$tmp/ex.txt" --out "$tmp/psd0.obj" --weights-out "$tmp/psdw0.txt" -q
+check psd-weights-rest -- test "$(awk '{ v = $1 + 0; if (v < 0) v = -v; printf "%.5f;", v }' "$tmp/psdw0.txt")" = "1.00000;0.00000;"
+expect psd-per-vertex 0 "per vertex" -- "$D" psd "$RIG" --examples "$tmp/ex.txt" --anim bend --time 0.5 --per-vertex --out "$tmp/psd2.obj"
+printf "drivers bone1\nexample bulgy bone1=0,0,0,1\n" > "$tmp/ex-bad1.txt"
+printf "example bulge bone1=0,0,0,1\n" > "$tmp/ex-bad2.txt"
+printf "drivers bone1\nexample bulge bone0=0,0,0,1\n" > "$tmp/ex-bad3.txt"
+printf "drivers bone1\nexample - bone1=0,0,0,1\nexample bulge bone1=0,0,0,1\n" > "$tmp/ex-bad4.txt"
+expect psd-unknown-target 1 "ex-bad1.txt:2: target 'bulgy'" -- "$D" psd "$RIG" --examples "$tmp/ex-bad1.txt" --out "$tmp/bad-p1.obj"
+expect psd-no-drivers 1 "ex-bad2.txt:1: 'example' before the 'drivers' line" -- "$D" psd "$RIG" --examples "$tmp/ex-bad2.txt" --out "$tmp/bad-p2.obj"
+expect psd-not-driver 1 "node 'bone0' is not a driver" -- "$D" psd "$RIG" --examples "$tmp/ex-bad3.txt" --out "$tmp/bad-p3.obj"
+expect psd-same-pose 1 "coincide" -- "$D" psd "$RIG" --examples "$tmp/ex-bad4.txt" --out "$tmp/bad-p4.obj"
+check psd-bad-no-output -- test ! -e "$tmp/bad-p1.obj" -a ! -e "$tmp/bad-p2.obj" -a ! -e "$tmp/bad-p3.obj" -a ! -e "$tmp/bad-p4.obj"
+
 # The benchmark still runs (tiny sizes; its numbers are not checked).
 expect bench-smoke 0 "lbs +opencl +1000 +4" -- "$BUILD/perf/bench_skin" --sizes 1000 --influences 4 --reps 2 --csv "$tmp/bench.csv"
 check bench-csv -- test "$(head -n 1 "$tmp/bench.csv" | cut -d, -f1-4)" = "method,backend,vertices,influences"

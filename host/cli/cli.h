@@ -42,6 +42,7 @@ int cli_rbf(int argc, char **argv);
 int cli_smpl(int argc, char **argv);
 int cli_face_fit(int argc, char **argv);
 int cli_morph(int argc, char **argv);
+int cli_psd(int argc, char **argv);
 /* deform info for .gltf / .glb (info.c dispatches by extension). */
 int cli_info_gltf(const char *path);
 

@@ -143,6 +143,7 @@ static void usage(FILE *f) {
           "  interpolate  as-rigid-as-possible interpolation of two poses (2D triangles, 3D tets)\n"
           "  rbf       radial basis function interpolation: fit points, evaluate queries (text files)\n"
           "  morph     apply blendshape weights (glTF morph targets or target meshes)\n"
+          "  psd       pose-space deformation: correctives from morph targets, example poses from a file\n"
           "  face-fit  fit a facial rig's identity and expression weights to tracked points\n"
           "  smpl      pose an SMPL-style body model (.dfbody or the synthetic one) at a shape and pose\n"
           "  version   print the library version\n"
@@ -177,6 +178,7 @@ int main(int argc, char **argv) {
   if (strcmp(cmd, "smpl") == 0) return cli_smpl(argc - 1, argv + 1);
   if (strcmp(cmd, "face-fit") == 0) return cli_face_fit(argc - 1, argv + 1);
   if (strcmp(cmd, "morph") == 0) return cli_morph(argc - 1, argv + 1);
+  if (strcmp(cmd, "psd") == 0) return cli_psd(argc - 1, argv + 1);
   fprintf(stderr, "deform: unknown command '%s'\n", cmd);
   usage(stderr);
   return 2;

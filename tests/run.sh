@@ -96,11 +96,16 @@ if command -v oclgrind > /dev/null 2>&1; then
   # process Oclgrind flags its fresh buffers (docs/architecture.md).
   # test_arap: its kernels, the rotation kernel and one global step (the
   # iteration tests would take hours in the simulator); not in the uninit
-  # pass, whose checker segfaults on the ARAP kernels as on DQS.
+  # pass, whose checker segfaults on the ARAP kernels as on DQS. The fused
+  # rig kernel (test_rig, test_body, test_psd) likewise runs the full pass
+  # only: the uninit checker dies silently on it.
   for run in "test_skin:full" "test_cl:full" "test_validation:full" "test_sparse:full" "test_solve:full" \
     "test_arap:full:test_kernels_*" "test_arap:full:test_rotation_vs_lapack" "test_arap:full:test_global_vs_lapack" \
     "test_rbf:full:test_kernel_vs_reference" "test_rbf:uninit:test_kernel_vs_reference" \
     "test_blendshape:full" \
+    "test_rig:full:test_fused_vs_reference_and_unfused" "test_body:full:test_batch_vs_reference" \
+    "test_psd:full:test_examples_exact" \
+    "test_mls:full:test_kernel_vs_reference" "test_mls:uninit:test_kernel_vs_reference" \
     "test_skin:uninit" "test_cl:uninit" "test_validation:uninit" "test_sparse:uninit" \
     "test_solve:uninit:test_cg_matches_direct" "test_solve:uninit:test_cg_large" "test_solve:uninit:test_jacobi" \
     "test_solve:uninit:test_not_converged"; do

@@ -87,7 +87,7 @@ static void test_lbs_special_case(void **state) {
 static void test_fit_recovers(void **state) {
   (void)state;
   const uint32_t K = 3, J = 6;
-  const size_t E = 12;
+  const size_t E = 24; /* MWE: E equations per row for 4K = 12 unknowns; square systems amplify the float rounding of the examples */
   tu_rig rig;
   tu_rig_random(&rig, 200, K, J);
   for (int model = 0; model < 2; ++model) {

@@ -12,6 +12,9 @@
 #include <string.h>
 
 #define RIG_BODIES 8            /* bodies per work-item (BODIES in the kernel) */
+#define RIG_VBLOCK 64           /* vertices per work-item of morph_skin_block, one body */
+#define RIG_VBLOCK_WIDE 16      /* ... and with RIG_BODIES bodies */
+#define RIG_BLOCK_GROUP 4       /* work-group size of the block kernels */
 #define RIG_LAUNCH_FLOATS (1u << 26) /* output floats per launch at most (256 MiB) */
 
 struct df_rig {
@@ -36,7 +39,9 @@ struct df_rig {
   /* OpenCL */
   cl_mem c_rest_p, c_rest_n, c_dp, c_dn, c_act, c_w, c_m, c_out_p, c_out_n;
   size_t c_wcap, c_mcap, c_outcap;
-  cl_kernel k[2][2];             /* [normals][one body per work-item, RIG_BODIES] */
+  cl_kernel k[2][4];             /* [normals][variant: 0/1 a vertex per work-item, 1/RIG_BODIES
+                                    bodies; 2/3 vertex blocks, 1/RIG_BODIES bodies] */
+  int block;                     /* vertex blocks (CPU devices) */
 };
 
 void df_rig_destroy(df_rig *r) {
@@ -44,8 +49,8 @@ void df_rig_destroy(df_rig *r) {
   cl_mem m[] = {r->c_rest_p, r->c_rest_n, r->c_dp, r->c_dn, r->c_act, r->c_w, r->c_m, r->c_out_p, r->c_out_n};
   for (size_t i = 0; i < sizeof m / sizeof m[0]; ++i)
     if (m[i]) clReleaseMemObject(m[i]);
-  for (int i = 0; i < 4; ++i)
-    if (r->k[i / 2][i % 2]) clReleaseKernel(r->k[i / 2][i % 2]);
+  for (int i = 0; i < 8; ++i)
+    if (r->k[i / 4][i % 4]) clReleaseKernel(r->k[i / 4][i % 4]);
   df_skin_destroy(r->skin);
   df_blendshapes_destroy(r->unfused);
   free(r->base_p), free(r->base_n), free(r->dp), free(r->dn), free(r->act), free(r->wtab), free(r->mtab), free(r->scratch);
@@ -123,6 +128,13 @@ df_status df_rig_create(df_context *ctx, const df_rig_desc *d, df_rig **out) {
     r->c_dp = dfcl_buffer(ctx->cl, CL_MEM_READ_ONLY, bytes, r->T ? r->dp : NULL, &rc);
     if (r->normals) r->c_dn = dfcl_buffer(ctx->cl, CL_MEM_READ_ONLY, bytes, r->T ? r->dn : NULL, &rc);
     r->c_act = dfcl_buffer(ctx->cl, CL_MEM_READ_ONLY, sizeof(uint32_t) * (r->T ? r->T : 1), NULL, &rc);
+    /* CPU devices: vertex blocks for small batches (contiguous streams per
+       target); others: a vertex per work-item. DF_RIG_KERNEL=block|vertex
+       overrides (the tests run both). */
+    cl_device_type type = CL_DEVICE_TYPE_CPU;
+    clGetDeviceInfo(dfcl_device(ctx->cl), CL_DEVICE_TYPE, sizeof type, &type, NULL);
+    const char *force = getenv("DF_RIG_KERNEL");
+    r->block = force && *force ? strcmp(force, "vertex") != 0 : (type & CL_DEVICE_TYPE_CPU) != 0;
     if (rc != CL_SUCCESS) {
       st = df_fail(ctx, DF_ERR_OPENCL, "df_rig_create: clCreateBuffer: %s", dfcl_error_string(rc));
       goto fail;
@@ -204,22 +216,25 @@ static df_status grow_dev(df_rig *r, cl_mem *buf, size_t *cap, size_t bytes, cl_
   return DF_OK;
 }
 
-static df_status get_kernel(df_rig *r, int normals, int wide, cl_kernel *out) {
-  cl_kernel *slot = &r->k[normals][wide];
+/* variant 0: a vertex of one body per work-item, 1: of RIG_BODIES bodies,
+   2: a block of RIG_VBLOCK vertices of one body, 3: RIG_VBLOCK_WIDE vertices
+   of RIG_BODIES bodies */
+static df_status get_kernel(df_rig *r, int normals, int variant, cl_kernel *out) {
+  cl_kernel *slot = &r->k[normals][variant];
   if (*slot) {
     *out = *slot;
     return DF_OK;
   }
   char opts[160];
-  snprintf(opts, sizeof opts, "-cl-std=CL1.2 -DINFLUENCES=%u -DHAS_NORMALS=%d -DHAS_TANGENTS=0 -DBODIES=%d",
-           r->csr ? 0u : r->ref.influences, normals, wide ? RIG_BODIES : 1);
+  snprintf(opts, sizeof opts, "-cl-std=CL1.2 -DINFLUENCES=%u -DHAS_NORMALS=%d -DHAS_TANGENTS=0 -DBODIES=%d -DVBLOCK=%d",
+           r->csr ? 0u : r->ref.influences, normals, variant % 2 ? RIG_BODIES : 1, variant == 3 ? RIG_VBLOCK_WIDE : RIG_VBLOCK);
   const char *names[2] = {"skin_common.clh", "morph_skin.cl"};
   char err[DF_ERROR_CAPACITY - 64];
   cl_program prog;
   cl_int rc = dfcl_program(r->ctx->cl, names, 2, opts, &prog, err, sizeof err);
   if (rc != CL_SUCCESS)
     return df_fail(r->ctx, rc == CL_BUILD_PROGRAM_FAILURE ? DF_ERR_KERNEL_BUILD : DF_ERR_OPENCL, "rig: %s", err);
-  *slot = clCreateKernel(prog, "morph_skin_lbs", &rc);
+  *slot = clCreateKernel(prog, variant >= 2 ? "morph_skin_block" : "morph_skin_lbs", &rc);
   if (rc != CL_SUCCESS) {
     *slot = NULL;
     return df_fail(r->ctx, DF_ERR_OPENCL, "rig: clCreateKernel: %s", dfcl_error_string(rc));
@@ -234,10 +249,10 @@ static df_status run_chunk(df_rig *r, const df_rig_frames *f, size_t b0, size_t 
   const int normals = f->normals != NULL;
   /* a batch below RIG_BODIES runs one body per work-item: the wide
      variant's unused lanes would cost as much as used ones */
-  const int wide = nb >= RIG_BODIES;
-  const size_t bodies = wide ? RIG_BODIES : 1;
+  const int wide = nb >= RIG_BODIES, blocks = r->block;
+  const size_t bodies = wide ? RIG_BODIES : 1, vblock = !blocks ? 1 : wide ? RIG_VBLOCK_WIDE : RIG_VBLOCK;
   cl_kernel k;
-  df_status st = get_kernel(r, normals, wide, &k);
+  df_status st = get_kernel(r, normals, 2 * blocks + wide, &k);
   if (st) return st;
   /* active targets: non-zero in some body of the chunk */
   cl_uint active = 0;
@@ -291,9 +306,13 @@ static df_status run_chunk(df_rig *r, const df_rig_frames *f, size_t b0, size_t 
     rc |= clSetKernelArg(k, a++, sizeof(cl_mem), &r->c_dn);
     rc |= clSetKernelArg(k, a++, sizeof(cl_mem), &r->c_out_n);
   }
-  size_t global[2] = {n, (nb + bodies - 1) / bodies};
+  size_t global[2] = {(n + vblock - 1) / vblock, (nb + bodies - 1) / bodies}, local[2] = {RIG_BLOCK_GROUP, 1};
+  /* The block kernels' private arrays are kilobytes per work-item, and
+     PoCL may keep a whole work-group's on one thread's stack: small groups
+     (a group size PoCL picks itself crashed at 1876 x 2). */
+  if (blocks) global[0] = (global[0] + RIG_BLOCK_GROUP - 1) / RIG_BLOCK_GROUP * RIG_BLOCK_GROUP;
   cl_event ev = NULL;
-  if (rc == CL_SUCCESS) rc = clEnqueueNDRangeKernel(q, k, 2, NULL, global, NULL, 0, NULL, &ev);
+  if (rc == CL_SUCCESS) rc = clEnqueueNDRangeKernel(q, k, 2, NULL, global, blocks ? local : NULL, 0, NULL, &ev);
   if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, r->c_out_p, CL_FALSE, 0, obytes, f->positions + 3 * n * b0, 0, NULL, NULL);
   if (rc == CL_SUCCESS && normals)
     rc = clEnqueueReadBuffer(q, r->c_out_n, CL_FALSE, 0, obytes, f->normals + 3 * n * b0, 0, NULL, NULL);

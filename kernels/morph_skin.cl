@@ -70,3 +70,92 @@ __kernel void morph_skin_lbs(uint vertex_count, uint batch, uint active, uint jo
 #endif
   }
 }
+
+/* VBLOCK consecutive vertices of BODIES bodies per work-item (CPU
+ * devices, where host/rig.c picks it): per target the work-item reads
+ * 3 VBLOCK contiguous floats as float8s, so 52 targets are 52 long streams
+ * instead of 52 interleaved 12-byte reads per vertex (the blend_dense
+ * lesson, docs/perf.md), and uses each float8 for BODIES bodies (a
+ * register-blocked product, weights x deltas); then it skins its vertices
+ * body by body. A last, partial block takes the scalar path. */
+#ifndef VBLOCK
+#define VBLOCK 32
+#endif
+#define VB8 (3 * VBLOCK / 8)
+
+__kernel void morph_skin_block(uint vertex_count, uint batch, uint active, uint joint_count,
+                               __global const float *restrict rest_positions, __global const float *restrict deltas,
+                               __global const uint *restrict target, __global const float *restrict w,
+                               __global const ushort *restrict joints, __global const float *restrict weights,
+                               __global const float4 *restrict mats, __global float *restrict out_positions
+                               OFFSETS_PARAM RIG_NORMALS_PARAM) {
+  const uint v0 = get_global_id(0) * VBLOCK, b0 = get_global_id(1) * BODIES;
+  if (v0 >= vertex_count || b0 >= batch) return;
+  const uint nv = min((uint)VBLOCK, vertex_count - v0), nb = min((uint)BODIES, batch - b0);
+  const size_t tstride = 3 * (size_t)vertex_count, o0 = 3 * (size_t)v0;
+  float8 acc[BODIES][VB8];
+#if HAS_NORMALS
+  float8 nacc[BODIES][VB8];
+#endif
+  if (nv == VBLOCK) {
+    for (uint i = 0; i < VB8; ++i) {
+      const float8 x = vload8(i, rest_positions + o0);
+      for (uint j = 0; j < BODIES; ++j) acc[j][i] = x;
+#if HAS_NORMALS
+      const float8 y = vload8(i, rest_normals + o0);
+      for (uint j = 0; j < BODIES; ++j) nacc[j][i] = y;
+#endif
+    }
+    for (uint a = 0; a < active; ++a) {
+      const size_t t = target[a] * tstride + o0;
+      __global const float *wa = w + (size_t)a * batch + b0;
+      float8 wj[BODIES];
+      for (uint j = 0; j < BODIES; ++j) wj[j] = (float8)(j < nb ? wa[j] : 0.0f);
+      for (uint i = 0; i < VB8; ++i) {
+        const float8 d = vload8(i, deltas + t);
+        for (uint j = 0; j < BODIES; ++j) acc[j][i] = fma(wj[j], d, acc[j][i]);
+#if HAS_NORMALS
+        const float8 dn = vload8(i, ndeltas + t);
+        for (uint j = 0; j < BODIES; ++j) nacc[j][i] = fma(wj[j], dn, nacc[j][i]);
+#endif
+      }
+    }
+  } else {
+    for (uint j = 0; j < nb; ++j) {
+      float *s = (float *)acc[j];
+      for (uint i = 0; i < 3 * nv; ++i) s[i] = rest_positions[o0 + i];
+#if HAS_NORMALS
+      float *sn = (float *)nacc[j];
+      for (uint i = 0; i < 3 * nv; ++i) sn[i] = rest_normals[o0 + i];
+#endif
+      for (uint a = 0; a < active; ++a) {
+        const size_t t = target[a] * tstride + o0;
+        const float wa = w[(size_t)a * batch + b0 + j];
+        for (uint i = 0; i < 3 * nv; ++i) s[i] = fma(wa, deltas[t + i], s[i]);
+#if HAS_NORMALS
+        for (uint i = 0; i < 3 * nv; ++i) sn[i] = fma(wa, ndeltas[t + i], sn[i]);
+#endif
+      }
+    }
+  }
+  for (uint j = 0; j < nb; ++j) {
+    __global const float4 *mb = mats + 4 * (size_t)joint_count * (b0 + j);
+    __global float *op = out_positions + (b0 + j) * tstride;
+    const float *s = (const float *)acc[j];
+#if HAS_NORMALS
+    __global float *on = out_normals + (b0 + j) * tstride;
+    const float *sn = (const float *)nacc[j];
+#endif
+    for (uint i = 0; i < nv; ++i) {
+      const uint v = v0 + i;
+      cols4 m = cols_zero();
+      SLOT_LOOP(k, v) { m = cols_madd(m, weights[k], mb + 4 * (size_t)joints[k]); }
+      const float4 x = (float4)(s[3 * i], s[3 * i + 1], s[3 * i + 2], 0.0f);
+      vstore3(affine_apply(m, x).xyz, v, op);
+#if HAS_NORMALS
+      const float4 nn = (float4)(sn[3 * i], sn[3 * i + 1], sn[3 * i + 2], 0.0f);
+      vstore3(safe_normalize(normal_apply(m, nn)).xyz, v, on);
+#endif
+    }
+  }
+}

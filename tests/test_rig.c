@@ -50,6 +50,7 @@ static void test_fused_vs_reference_and_unfused(void **state) {
   const size_t *ns = tu_small() ? ns_small : ns_full, nn = tu_small() ? 3 : 4;
   const size_t batches[] = {1, 3, 8, 13};
   const uint32_t Ks[] = {1, 4, 11}; /* 11: the CSR layout */
+  for (int kv = 0; kv < 2; ++kv)
   for (size_t a = 0; a < nn; ++a)
     for (size_t c = 0; c < 3; ++c) {
       const int normals = (a + c) % 2;
@@ -57,7 +58,11 @@ static void test_fused_vs_reference_and_unfused(void **state) {
       const uint32_t T = (uint32_t)(1 + 5 * c), J = 16;
       fixture f = make(ns[a], Ks[c], J, T, normals);
       df_rig *rc, *rr;
+      /* both kernel shapes, whatever the device (vertex blocks on CPUs, a
+         vertex per work-item elsewhere) */
+      setenv("DF_RIG_KERNEL", kv ? "vertex" : "block", 1);
       assert_int_equal(df_rig_create(tu_cl_ctx, &f.desc, &rc), DF_OK);
+      unsetenv("DF_RIG_KERNEL");
       assert_int_equal(df_rig_create(tu_ref_ctx, &f.desc, &rr), DF_OK);
       float *w = rnd(B * T, -1, 1), *m = malloc(sizeof(float) * 12 * J * B);
       for (size_t b = 0; b < B; ++b) tu_random_pose(m + 12 * J * b, J, (int)(b % 2));
@@ -74,7 +79,8 @@ static void test_fused_vs_reference_and_unfused(void **state) {
       for (size_t i = 0; i < out; ++i) scale = fmax(scale, fabs(p2[i]));
       double e_ref = max_abs_diff(p1, p2, out), e_unf = max_abs_diff(p1, p3, out);
       if (!(e_ref <= 2e-5 * scale) || !(e_unf <= 2e-5 * scale))
-        fail_msg("n=%zu K=%u T=%u B=%zu: fused vs reference %.3g, vs unfused %.3g", f.rig.n, Ks[c], T, B, e_ref, e_unf);
+        fail_msg("n=%zu K=%u T=%u B=%zu %s: fused vs reference %.3g, vs unfused %.3g", f.rig.n, Ks[c], T, B,
+                 kv ? "vertex" : "block", e_ref, e_unf);
       if (normals) { /* unit normals agree except where the blended matrix is near singular */
         size_t bad = 0;
         for (size_t i = 0; i < out / 3; ++i) {

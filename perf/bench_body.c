@@ -6,7 +6,12 @@
  * of the repeats. Arithmetic per body: 2 x 3 x 217 flops of morph and
  * about 2 x 12 x 3 + 2 x 12 of skinning per vertex.
  *
- *   bench_body [--batches 1,64,1024] [--rings R] [--csv FILE] */
+ * Second part: the fusion itself, on a character frame of --rig-vertices
+ * (100k) vertices, 52 dense targets, 4 influences: the fused kernel's time
+ * against the unfused stages' kernels (blend_dense, then skin_lbs), and
+ * both against the bandwidth floor (bytes each must move over the triad).
+ *
+ *   bench_body [--batches 1,64,1024] [--rings R] [--rig-vertices N] [--csv FILE] */
 #include "deform.h"
 #include "common.h"
 
@@ -14,15 +19,70 @@
 #include <stdlib.h>
 #include <string.h>
 
+static int fused_vs_unfused(df_context *cl, size_t n) {
+  const uint32_t T = 52, K = 4, J = 32;
+  float *base = malloc(12 * n), *d = malloc(12 * n * T), *w = malloc(4 * T), *wt = malloc(4 * n * K), *out = malloc(12 * n);
+  uint16_t *jt = malloc(2 * n * K);
+  float mats[12 * 32];
+  df_blendshape_target *tg = calloc(T, sizeof *tg);
+  if (!base || !d || !w || !wt || !out || !jt || !tg) return 1;
+  for (size_t i = 0; i < 3 * n; ++i) base[i] = (float)(i % 101) * 0.01f;
+  for (size_t i = 0; i < 3 * n * T; ++i) d[i] = (float)((i * 2654435761u) % 1000) * 1e-4f;
+  for (size_t v = 0; v < n; ++v)
+    for (uint32_t k = 0; k < K; ++k) jt[K * v + k] = (uint16_t)((v / 64 + 7 * k) % J), wt[K * v + k] = 0.25f;
+  for (uint32_t t = 0; t < T; ++t) w[t] = 0.01f * (float)(t + 1), tg[t].positions = d + 3 * n * t;
+  for (uint32_t j = 0; j < J; ++j) {
+    float *m = mats + 12 * j;
+    memset(m, 0, 48);
+    m[0] = m[5] = m[10] = 1, m[3] = 0.01f * (float)j;
+  }
+  df_skin_desc sd = {n, K, J, {base, 12 * n, 0}, {NULL, 0, 0}, {NULL, 0, 0}, {jt, 2 * n * K, 0}, {wt, 4 * n * K, 0}, DF_SKIN_LBS};
+  df_rig_desc rd = {sd, T, d, NULL};
+  df_blendshapes_desc bd = {n, T, base, NULL, tg};
+  df_rig *rig;
+  df_blendshapes *bs;
+  df_skin *skin;
+  if (df_rig_create(cl, &rd, &rig) || df_blendshapes_create(cl, &bd, &bs) || df_skin_create(cl, &sd, &skin)) {
+    fprintf(stderr, "bench_body: %s\n", df_last_error(cl));
+    return 1;
+  }
+  df_rig_frames fr = {1, w, mats, out, NULL};
+  df_skin_output so = {{out, 12 * n, 0}, {NULL, 0, 0}, {NULL, 0, 0}};
+  double fk[15], bk[15], sk[15];
+  df_rig_run(rig, &fr), df_blendshapes_run(bs, w, out, NULL), df_skin_run(skin, mats, &so); /* warm-up */
+  for (int r = 0; r < 15; ++r) {
+    df_rig_info ri;
+    df_blendshapes_info bi;
+    df_skin_info si;
+    df_rig_run(rig, &fr), df_rig_get_info(rig, &ri), fk[r] = ri.last_kernel_ms;
+    df_blendshapes_run(bs, w, out, NULL), df_blendshapes_get_info(bs, &bi), bk[r] = bi.last_kernel_ms;
+    df_skin_run(skin, mats, &so), df_skin_get_info(skin, &si), sk[r] = si.last_kernel_ms;
+  }
+  double f_ms = median(fk, 15), b_ms = median(bk, 15), s_ms = median(sk, 15), triad = triad_gbps(2, (size_t)1 << 24);
+  printf("triad %.1f GB/s (2 threads)\n", triad);
+  /* bytes: fused reads rest + deltas + influences, writes the output; unfused adds the
+     morphed shape written by the blend and read by the skin */
+  double infl = (double)K * 6, fused_b = (double)n * (12.0 * (T + 2) + infl), unfused_b = fused_b + 24.0 * (double)n;
+  printf("character frame %zu vertices x %u targets, %u influences: fused %.3f ms (%.2fx its floor); unfused blend %.3f + "
+         "skin %.3f = %.3f ms (%.2fx its floor); floors at %.1f GB/s triad\n",
+         n, T, K, f_ms, f_ms / (fused_b / (triad * 1e6)), b_ms, s_ms, b_ms + s_ms, (b_ms + s_ms) / (unfused_b / (triad * 1e6)),
+         triad);
+  df_rig_destroy(rig), df_blendshapes_destroy(bs), df_skin_destroy(skin);
+  free(base), free(d), free(w), free(wt), free(out), free(jt), free(tg);
+  return 0;
+}
+
 int main(int argc, char **argv) {
   const char *csv = NULL, *list = "1,64,1024";
   uint32_t rings = 16;
+  size_t rig_n = 100000;
   for (int i = 1; i < argc; ++i) {
     if (!strcmp(argv[i], "--batches") && i + 1 < argc) list = argv[++i];
     else if (!strcmp(argv[i], "--rings") && i + 1 < argc) rings = (uint32_t)strtoul(argv[++i], NULL, 10);
     else if (!strcmp(argv[i], "--csv") && i + 1 < argc) csv = argv[++i];
+    else if (!strcmp(argv[i], "--rig-vertices") && i + 1 < argc) rig_n = strtoul(argv[++i], NULL, 10);
     else {
-      fprintf(stderr, "usage: bench_body [--batches 1,64,1024] [--rings R] [--csv FILE]\n");
+      fprintf(stderr, "usage: bench_body [--batches 1,64,1024] [--rings R] [--rig-vertices N] [--csv FILE]\n");
       return 2;
     }
   }
@@ -45,6 +105,9 @@ int main(int argc, char **argv) {
          in.joint_count, in.shape_count, in.pose_count);
   FILE *f = csv ? fopen(csv, "w") : NULL;
   if (f) fprintf(f, "batch,wall_ms,kernel_ms,bodies_per_s,kernel_bodies_per_s,reference_bodies_per_s,speedup,gflops\n");
+  const double triad = triad_gbps(2, (size_t)1 << 24);
+  /* the bytes of one body when nothing is reused: rest + every direction + influences + output */
+  const double body_bytes = (double)V * (12.0 * (in.shape_count + in.pose_count + 2) + 6.0 * in.influences);
   const double flops_per_body = (double)V * (2.0 * 3 * (in.shape_count + in.pose_count) + 2.0 * 12 * 4 + 2.0 * 12);
   for (const char *p = list; *p;) {
     char *end;
@@ -77,13 +140,14 @@ int main(int argc, char **argv) {
     df_body_eval(br, &rp);
     double rps = RB / ((now_ms() - t0) / 1e3);
     double bps = B / (wms / 1e3), kbps = B / (kms / 1e3);
-    printf("batch %5zu: %9.3f ms wall (%8.0f bodies/s), kernel %9.3f ms (%8.0f bodies/s, %.1f GFLOP/s); reference %6.1f "
-           "bodies/s; %.0fx\n",
-           B, wms, bps, kms, kbps, flops_per_body * B / (kms * 1e6), rps, bps / rps);
+    printf("batch %5zu: %9.3f ms wall (%8.0f bodies/s), kernel %9.3f ms (%8.0f bodies/s, %.1f GFLOP/s; %.2fx one body's "
+           "bytes over the triad); reference %6.1f bodies/s; %.0fx\n",
+           B, wms, bps, kms, kbps, flops_per_body * B / (kms * 1e6), kms / (body_bytes / (triad * 1e6)), rps, bps / rps);
     if (f) fprintf(f, "%zu,%.4f,%.4f,%.1f,%.1f,%.2f,%.1f,%.2f\n", B, wms, kms, bps, kbps, rps, bps / rps, flops_per_body * B / (kms * 1e6));
     free(beta), free(pose), free(out);
   }
   if (f) fclose(f);
+  if (rig_n > 0 && fused_vs_unfused(cl, rig_n)) return 1;
   df_body_destroy(bc), df_body_destroy(br);
   df_context_destroy(cl), df_context_destroy(ref);
   return 0;

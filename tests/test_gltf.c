@@ -461,6 +461,13 @@ static void test_bad_json_and_ranges(void **state) {
     assert_int_equal(load_json(bad, cases[k].expect), cases[k].status);
     free(bad);
   }
+  /* a morph target with fewer elements than POSITION (its base and
+     target vertex counts disagree) */
+  bad = replace(strdup(j), "\"indices\":1}]", "\"indices\":1,\"targets\":[{\"POSITION\":5}]}]");
+  bad = replace(bad, "\"type\":\"MAT4\"}],",
+                "\"type\":\"MAT4\"},{\"bufferView\":0,\"componentType\":5126,\"count\":2,\"type\":\"VEC3\"}],");
+  assert_int_equal(load_json(bad, "target 0 POSITION: accessor 5 has 2 elements, POSITION has 3"), DF_ERR_INVALID_ARGUMENT);
+  free(bad);
   /* index past the vertex count */
   uint8_t bin[TRI_BYTES];
   triangle_bin(bin, -1);

@@ -14,7 +14,16 @@ struct df_spmat {
   cl_kernel k_csr1, k_csr3, k_ell3;
   /* solver state (square matrices; created on the first solve) */
   cl_mem s_b, s_r, s_z, s_p, s_q, s_x2, s_dinv, s_partial, s_scal;
-  cl_kernel k_dot, k_init, k_alpha, k_beta, k_xr, k_p, k_pre, k_jacobi;
+  cl_kernel k_dot, k_init, k_alpha, k_beta, k_xr, k_p, k_pre, k_jacobi, k_resid, k_padd;
+  /* multigrid (built on the first DF_SOLVE_PCG_AMG solve) */
+  df_amg *amg;
+  struct amg_dev {
+    size_t n;
+    cl_mem A[3], P[3], R[3]; /* offsets, columns, values; level 0's A is the matrix's own */
+    cl_mem wdinv, b, x, t, r;
+  } dl[DF_AMG_MAX_LEVELS];
+  cl_mem c_inv[3];
+  cl_mem s_scal2;
 };
 
 void df_spmat_destroy(df_spmat *m) {
@@ -24,8 +33,18 @@ void df_spmat_destroy(df_spmat *m) {
   for (size_t i = 0; i < sizeof bufs / sizeof bufs[0]; ++i)
     if (bufs[i]) clReleaseMemObject(bufs[i]);
   free(m->staging);
-  cl_kernel ks[] = {m->k_csr1, m->k_csr3, m->k_ell3, m->k_dot, m->k_init, m->k_alpha,
-                    m->k_beta, m->k_xr,   m->k_p,    m->k_pre, m->k_jacobi};
+  for (int l = 0; l < DF_AMG_MAX_LEVELS; ++l) {
+    struct amg_dev *d = &m->dl[l];
+    cl_mem b2[] = {d->A[0], d->A[1], d->A[2], d->P[0], d->P[1], d->P[2], d->R[0], d->R[1], d->R[2], d->wdinv, d->b, d->x, d->t, d->r};
+    for (size_t i = 0; i < sizeof b2 / sizeof b2[0]; ++i)
+      if (b2[i] && !(l == 0 && i < 3)) clReleaseMemObject(b2[i]);
+  }
+  for (int i = 0; i < 3; ++i)
+    if (m->c_inv[i]) clReleaseMemObject(m->c_inv[i]);
+  if (m->s_scal2) clReleaseMemObject(m->s_scal2);
+  df_amg_destroy(m->amg);
+  cl_kernel ks[] = {m->k_csr1, m->k_csr3, m->k_ell3, m->k_dot, m->k_init, m->k_alpha, m->k_beta,
+                    m->k_xr,   m->k_p,    m->k_pre,  m->k_jacobi, m->k_resid, m->k_padd};
   for (size_t i = 0; i < sizeof ks / sizeof ks[0]; ++i)
     if (ks[i]) clReleaseKernel(ks[i]);
   free(m);
@@ -206,6 +225,7 @@ static df_status solver_setup(df_spmat *m, const df_csr *a) {
   m->s_dinv = upload(m, sizeof(float) * n, dinv, &rc);
   m->s_partial = upload(m, 16 * groups, NULL, &rc);
   m->s_scal = upload(m, 16 * 3, NULL, &rc);
+  m->s_scal2 = upload(m, 16 * 3, NULL, &rc);
   free(dinv);
   if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_OPENCL, "solve: clCreateBuffer: %s", dfcl_error_string(rc));
   const char *names[1] = {"sparse.cl"};
@@ -218,7 +238,8 @@ static df_status solver_setup(df_spmat *m, const df_csr *a) {
     const char *name;
   } ks[] = {{&m->k_dot, "dot3_partial"}, {&m->k_init, "cg_init"},      {&m->k_alpha, "cg_alpha"},
             {&m->k_beta, "cg_beta"},     {&m->k_xr, "cg_update_xr"},   {&m->k_p, "cg_update_p"},
-            {&m->k_pre, "precond_jacobi"}, {&m->k_jacobi, "jacobi_sweep"}};
+            {&m->k_pre, "precond_jacobi"}, {&m->k_jacobi, "jacobi_sweep"}, {&m->k_resid, "csr_residual3"},
+            {&m->k_padd, "csr_spmv3_add"}};
   for (size_t i = 0; i < sizeof ks / sizeof ks[0] && rc == CL_SUCCESS; ++i) *ks[i].k = clCreateKernel(prog, ks[i].name, &rc);
   if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_OPENCL, "solve: clCreateKernel: %s", dfcl_error_string(rc));
   return DF_OK;
@@ -245,14 +266,94 @@ static cl_int launch(cl_command_queue q, cl_kernel k, size_t global, size_t loca
   return clEnqueueNDRangeKernel(q, k, 1, NULL, &global, local ? &local : NULL, 0, NULL, NULL);
 }
 
-/* dot3 of a and b into the partials, then `reduce` (init / alpha / beta). */
-static cl_int dot_then(df_spmat *m, cl_command_queue q, cl_mem *a, cl_mem *b, cl_kernel reduce) {
+/* dot3 of a and b into the partials, then `reduce` (init / alpha / beta)
+ * into `target` (the CG scalars, or s_scal2 for a residual norm). */
+static cl_int dot_into(df_spmat *m, cl_command_queue q, cl_mem *a, cl_mem *b, cl_kernel reduce, cl_mem *target) {
   cl_int rc = CL_SUCCESS;
   cl_uint n = (cl_uint)m->rows, groups = (cl_uint)((m->rows + DOT_WG - 1) / DOT_WG);
   ARGS(m->k_dot, &n, a, b, &m->s_partial);
   if (rc == CL_SUCCESS) rc = launch(q, m->k_dot, m->rows, DOT_WG);
-  ARGS(reduce, &groups, &m->s_partial, &m->s_scal);
+  ARGS(reduce, &groups, &m->s_partial, target);
   if (rc == CL_SUCCESS) rc = launch(q, reduce, 1, 0);
+  return rc;
+}
+
+static cl_int dot_then(df_spmat *m, cl_command_queue q, cl_mem *a, cl_mem *b, cl_kernel reduce) {
+  return dot_into(m, q, a, b, reduce, &m->s_scal);
+}
+
+/* Uploads a CSR matrix in float: offsets, columns, values. */
+static cl_int upload_csr(df_spmat *m, const df_csr *a, cl_mem out[3]) {
+  cl_int rc = CL_SUCCESS;
+  size_t nnz = a->row_offsets[a->rows];
+  float *v = malloc(sizeof(float) * (nnz ? nnz : 1));
+  if (!v) return CL_OUT_OF_HOST_MEMORY;
+  for (size_t k = 0; k < nnz; ++k) v[k] = (float)a->values[k];
+  out[0] = upload(m, sizeof(uint32_t) * (a->rows + 1), a->row_offsets, &rc);
+  out[1] = upload(m, sizeof(uint32_t) * (nnz ? nnz : 1), nnz ? (const void *)a->col_indices : (const void *)v, &rc);
+  out[2] = upload(m, sizeof(float) * (nnz ? nnz : 1), v, &rc);
+  free(v);
+  return rc;
+}
+
+/* The multigrid hierarchy of `a` (the matrix m holds), on the device. */
+static df_status amg_setup(df_spmat *m, const df_csr *a) {
+  if (m->amg) return DF_OK;
+  df_status st = df_amg_build(m->ctx, a, &m->amg);
+  if (st) return st;
+  cl_int rc = CL_SUCCESS;
+  for (int l = 0; l < m->amg->levels && rc == CL_SUCCESS; ++l) {
+    const df_amg_level *L = &m->amg->lv[l];
+    struct amg_dev *d = &m->dl[l];
+    d->n = L->A.rows;
+    if (l == 0) d->A[0] = m->b_offsets, d->A[1] = m->b_cols, d->A[2] = m->b_vals;
+    else rc = upload_csr(m, &L->A, d->A);
+    if (rc == CL_SUCCESS && l + 1 < m->amg->levels) rc = upload_csr(m, &L->P, d->P);
+    if (rc == CL_SUCCESS && l + 1 < m->amg->levels) rc = upload_csr(m, &L->R, d->R);
+    float *w = malloc(sizeof(float) * (d->n ? d->n : 1));
+    if (!w) return df_fail(m->ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
+    for (size_t i = 0; i < d->n; ++i) w[i] = (float)L->wdinv[i];
+    d->wdinv = upload(m, sizeof(float) * (d->n ? d->n : 1), w, &rc);
+    free(w);
+    const size_t bytes = 16 * (d->n ? d->n : 1);
+    if (l > 0) d->b = upload(m, bytes, NULL, &rc), d->x = upload(m, bytes, NULL, &rc);
+    d->t = upload(m, bytes, NULL, &rc), d->r = upload(m, bytes, NULL, &rc);
+  }
+  if (rc == CL_SUCCESS) rc = upload_csr(m, &m->amg->coarse_inverse, m->c_inv);
+  if (rc != CL_SUCCESS) return df_fail(m->ctx, DF_ERR_OPENCL, "solve: multigrid upload: %s", dfcl_error_string(rc));
+  return DF_OK;
+}
+
+/* z = M^-1 r: one V(1,1)-cycle, the sequence of df_ref_amg_apply. */
+static cl_int amg_cycle(df_spmat *m, cl_command_queue q, cl_mem *r0, cl_mem *z0) {
+  cl_int rc = CL_SUCCESS;
+  const int L = m->amg->levels;
+  for (int l = 0; l + 1 < L; ++l) { /* down: smooth from 0, residual, restrict */
+    struct amg_dev *d = &m->dl[l], *c = &m->dl[l + 1];
+    cl_mem *b = l ? &d->b : r0, *x = l ? &d->x : z0;
+    cl_uint n = (cl_uint)d->n, nc = (cl_uint)c->n;
+    ARGS(m->k_pre, &n, &d->wdinv, b, x);
+    if (rc == CL_SUCCESS) rc = launch(q, m->k_pre, d->n, 0);
+    ARGS(m->k_resid, &n, &d->A[0], &d->A[1], &d->A[2], b, x, &d->r);
+    if (rc == CL_SUCCESS) rc = launch(q, m->k_resid, d->n, 0);
+    ARGS(m->k_csr3, &nc, &d->R[0], &d->R[1], &d->R[2], &d->r, &c->b);
+    if (rc == CL_SUCCESS) rc = launch(q, m->k_csr3, c->n, 0);
+  }
+  { /* the coarsest level, directly */
+    struct amg_dev *d = &m->dl[L - 1];
+    cl_uint n = (cl_uint)d->n;
+    ARGS(m->k_csr3, &n, &m->c_inv[0], &m->c_inv[1], &m->c_inv[2], L > 1 ? &d->b : r0, L > 1 ? &d->x : z0);
+    if (rc == CL_SUCCESS) rc = launch(q, m->k_csr3, d->n, 0);
+  }
+  for (int l = L - 2; l >= 0; --l) { /* up: prolong and add, smooth */
+    struct amg_dev *d = &m->dl[l], *c = &m->dl[l + 1];
+    cl_mem *b = l ? &d->b : r0, *x = l ? &d->x : z0;
+    cl_uint n = (cl_uint)d->n;
+    ARGS(m->k_padd, &n, &d->P[0], &d->P[1], &d->P[2], &c->x, x, &d->t);
+    if (rc == CL_SUCCESS) rc = launch(q, m->k_padd, d->n, 0);
+    ARGS(m->k_jacobi, &n, &d->A[0], &d->A[1], &d->A[2], &d->wdinv, b, &d->t, x);
+    if (rc == CL_SUCCESS) rc = launch(q, m->k_jacobi, d->n, 0);
+  }
   return rc;
 }
 
@@ -261,6 +362,31 @@ static void to_float4(const double *src, float *dst, size_t n) {
     for (int c = 0; c < 3; ++c) dst[4 * i + c] = (float)src[3 * i + c];
     dst[4 * i + 3] = 0.0f;
   }
+}
+
+df_status df_spmat_amg_apply(df_spmat *m, const df_csr *a, const double *r, double *z) {
+  df_status st = solver_setup(m, a);
+  if (!st) st = amg_setup(m, a);
+  if (st) return st;
+  const size_t n = m->rows, padded = (n + DOT_WG - 1) / DOT_WG * DOT_WG;
+  float *buf = calloc(4 * (padded ? padded : 1), sizeof(float));
+  if (!buf) return df_fail(m->ctx, DF_ERR_OUT_OF_MEMORY, "amg: out of memory");
+  to_float4(r, buf, n);
+  cl_command_queue q = dfcl_queue(m->ctx->cl);
+  cl_int rc = clEnqueueWriteBuffer(q, m->s_r, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
+  if (rc == CL_SUCCESS) rc = dfcl_poison(m->ctx->cl, m->s_z, 16 * n);
+  if (rc == CL_SUCCESS) rc = amg_cycle(m, q, &m->s_r, &m->s_z);
+  if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, m->s_z, CL_TRUE, 0, 16 * n, buf, 0, NULL, NULL);
+  for (size_t i = 0; i < n && rc == CL_SUCCESS; ++i)
+    for (int c = 0; c < 3; ++c) z[3 * i + c] = buf[4 * i + c];
+  free(buf);
+  return rc == CL_SUCCESS ? DF_OK : df_fail(m->ctx, DF_ERR_OPENCL, "amg: %s", dfcl_error_string(rc));
+}
+
+int df_spmat_amg_levels(const df_spmat *m, size_t *sizes) {
+  if (!m->amg) return 0;
+  for (int l = 0; l < m->amg->levels && sizes; ++l) sizes[l] = m->amg->lv[l].A.rows;
+  return m->amg->levels;
 }
 
 df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *x, const df_solve_options *o,
@@ -273,12 +399,14 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
   if (opt.max_iterations <= 0) opt.max_iterations = 1000;
   if (!(opt.tolerance > 0)) opt.tolerance = 1e-5;
   if (opt.check_every <= 0) opt.check_every = 10;
-  if (opt.method != DF_SOLVE_CG && opt.method != DF_SOLVE_PCG_JACOBI && opt.method != DF_SOLVE_JACOBI)
+  if (opt.method != DF_SOLVE_CG && opt.method != DF_SOLVE_PCG_JACOBI && opt.method != DF_SOLVE_JACOBI &&
+      opt.method != DF_SOLVE_PCG_AMG)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "solve: unknown method %d", (int)opt.method);
   for (size_t i = 0; i < 3 * m->rows; ++i)
     if (!isfinite(b[i]) || !isfinite(x[i]))
       return df_fail(ctx, DF_ERR_NON_FINITE, "solve: %s[%zu][%zu] is not finite", isfinite(b[i]) ? "x" : "b", i / 3, i % 3);
   df_status st = solver_setup(m, a);
+  if (!st && opt.method == DF_SOLVE_PCG_AMG) st = amg_setup(m, a);
   if (st) return st;
   size_t n = m->rows;
   df_solve_report report = {0};
@@ -327,8 +455,8 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
   if (rc == CL_SUCCESS) rc = clEnqueueWriteBuffer(q, m->s_b, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
   to_float4(r0, buf, n);
   if (rc == CL_SUCCESS) rc = clEnqueueWriteBuffer(q, m->s_r, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
-  int pre = opt.method == DF_SOLVE_PCG_JACOBI;
-  cl_mem *z = pre ? &m->s_z : &m->s_r; /* plain CG: z is r */
+  const int pre = opt.method == DF_SOLVE_PCG_JACOBI, amg = opt.method == DF_SOLVE_PCG_AMG;
+  cl_mem *z = pre || amg ? &m->s_z : &m->s_r; /* plain CG: z is r */
   int it = 0;
   double rel = 0;
   cl_float scal[12];
@@ -357,14 +485,18 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
       if (pre) {
         ARGS(m->k_pre, &rows, &m->s_dinv, &m->s_r, &m->s_z);
         if (rc == CL_SUCCESS) rc = launch(q, m->k_pre, n, 0);
-      }
+      } else if (amg && rc == CL_SUCCESS)
+        rc = amg_cycle(m, q, &m->s_r, &m->s_z);
       if (rc == CL_SUCCESS) rc = clEnqueueCopyBuffer(q, *z, m->s_p, 0, 0, 16 * padded, 0, NULL, NULL);
       if (rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_r, z, m->k_init);
       int first = 1;
       for (; rc == CL_SUCCESS; ++it, first = 0) {
         if (it % opt.check_every == 0 || it == opt.max_iterations || first) {
-          /* the residual from the recurrence's r . z: |r|^2 for CG, |r|^2 in the D^-1 norm for PCG */
-          rc = clEnqueueReadBuffer(q, m->s_scal, CL_TRUE, 0, sizeof scal, scal, 0, NULL, NULL);
+          /* the residual from the recurrence's r . z: |r|^2 for CG, |r|^2 in the D^-1 norm for
+             Jacobi PCG; with multigrid r . z is the M^-1 norm, so |r|^2 is a dot of its own */
+          if (amg) rc = dot_into(m, q, &m->s_r, &m->s_r, m->k_init, &m->s_scal2);
+          if (rc == CL_SUCCESS)
+            rc = clEnqueueReadBuffer(q, amg ? m->s_scal2 : m->s_scal, CL_TRUE, 0, sizeof scal, scal, 0, NULL, NULL);
           rel = 0;
           for (int c = 0; c < 3; ++c) rel = fmax(rel, sqrt(fmax((double)scal[c], 0.0)) / bnorm[c]);
           if (rel <= opt.tolerance || it == opt.max_iterations) break;
@@ -378,7 +510,8 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
         if (pre) {
           ARGS(m->k_pre, &rows, &m->s_dinv, &m->s_r, &m->s_z);
           if (rc == CL_SUCCESS) rc = launch(q, m->k_pre, n, 0);
-        }
+        } else if (amg && rc == CL_SUCCESS)
+          rc = amg_cycle(m, q, &m->s_r, &m->s_z);
         if (rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_r, z, m->k_beta);
         ARGS(m->k_p, &rows, &m->s_scal, z, &m->s_p);
         if (rc == CL_SUCCESS) rc = launch(q, m->k_p, n, 0);

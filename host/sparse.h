@@ -23,7 +23,9 @@ df_status df_spmat_mul(df_spmat *m, df_sparse_layout layout, int nrhs, const flo
 typedef enum df_solve_method {
   DF_SOLVE_CG = 0,      /* conjugate gradients */
   DF_SOLVE_PCG_JACOBI,  /* CG preconditioned by the diagonal */
-  DF_SOLVE_JACOBI       /* Jacobi iteration (needs a diagonally dominant matrix) */
+  DF_SOLVE_JACOBI,      /* Jacobi iteration (needs a diagonally dominant matrix) */
+  DF_SOLVE_PCG_AMG      /* CG preconditioned by one smoothed-aggregation multigrid V(1,1)-cycle
+                           (host/amg.c; residuals in the plain norm) */
 } df_solve_method;
 
 /* Zero means default for every field. */
@@ -65,5 +67,32 @@ double df_ref_relative_residual_w(const df_csr *a, const double *b, const double
 
 /* Reference: y = A x in double, nrhs interleaved as above. */
 void df_ref_csr_mul(const df_csr *a, int nrhs, const double *x, double *y);
+
+/* Smoothed-aggregation multigrid (host/amg.c): per level the matrix, the
+ * prolongator P (to this level from the next), R = P^T, and the Jacobi
+ * smoother's weights omega / a_ii; the coarsest level's inverse, dense, as
+ * a full CSR matrix (so the device applies it with the SpMV kernel). */
+#define DF_AMG_MAX_LEVELS 12
+typedef struct df_amg_level {
+  df_csr A, P, R;  /* level 0's A is borrowed from the caller */
+  double *wdinv;
+} df_amg_level;
+typedef struct df_amg {
+  int levels;
+  df_amg_level lv[DF_AMG_MAX_LEVELS];
+  df_csr coarse_inverse;
+} df_amg;
+/* Builds the hierarchy of a symmetric positive definite `a` (which must
+ * outlive it). */
+df_status df_amg_build(df_context *ctx, const df_csr *a, df_amg **out);
+void df_amg_destroy(df_amg *amg);
+/* z = M^-1 r, one V(1,1)-cycle, 3 interleaved right-hand sides, in double;
+ * work: df_amg_work_size(amg) doubles. */
+size_t df_amg_work_size(const df_amg *amg);
+/* Test hooks: one device V-cycle z = M^-1 r (building the hierarchy of `a`,
+ * m's matrix, when needed); the level sizes (returns the level count). */
+df_status df_spmat_amg_apply(df_spmat *m, const df_csr *a, const double *r, double *z);
+int df_spmat_amg_levels(const df_spmat *m, size_t *sizes);
+void df_ref_amg_apply(const df_amg *amg, const double *r, double *z, double *work);
 
 #endif

@@ -137,3 +137,21 @@ __kernel void jacobi_sweep(uint rows, __global const uint *restrict row_offsets,
   if (i >= rows) return;
   x_new[i] = x[i] + dinv[i] * (b[i] - csr_row3(i, row_offsets, cols, vals, x));
 }
+
+/* Multigrid building blocks (host/amg.c, host/sparse.c), three systems in
+ * the lanes: r = b - A x, and x_out = x_in + A x_c (a prolongation added). */
+__kernel void csr_residual3(uint rows, __global const uint *restrict row_offsets, __global const uint *restrict cols,
+                            __global const float *restrict vals, __global const float4 *restrict b,
+                            __global const float4 *restrict x, __global float4 *restrict r) {
+  uint i = get_global_id(0);
+  if (i >= rows) return;
+  r[i] = b[i] - csr_row3(i, row_offsets, cols, vals, x);
+}
+
+__kernel void csr_spmv3_add(uint rows, __global const uint *restrict row_offsets, __global const uint *restrict cols,
+                            __global const float *restrict vals, __global const float4 *restrict xc,
+                            __global const float4 *restrict x_in, __global float4 *restrict x_out) {
+  uint i = get_global_id(0);
+  if (i >= rows) return;
+  x_out[i] = x_in[i] + csr_row3(i, row_offsets, cols, vals, xc);
+}

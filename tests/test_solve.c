@@ -82,8 +82,9 @@ static void test_cg_matches_direct(void **state) {
   dense_solve(&A, b, xd);
   df_spmat *m;
   assert_int_equal(df_spmat_create(ctx, &A, 0, &m), DF_OK);
-  for (int method = 0; method < 2; ++method) {
-    df_solve_options o = {.method = method ? DF_SOLVE_PCG_JACOBI : DF_SOLVE_CG, .tolerance = 1e-10, .max_iterations = 2000};
+  for (int method = 0; method < 3; ++method) {
+    const df_solve_method ms[3] = {DF_SOLVE_CG, DF_SOLVE_PCG_JACOBI, DF_SOLVE_PCG_AMG};
+    df_solve_options o = {.method = ms[method], .tolerance = 1e-10, .max_iterations = 2000};
     memset(x, 0, sizeof(double) * 3 * n);
     df_solve_report rep;
     assert_int_equal(df_ref_solve(NULL, &A, b, x, &o, &rep), DF_OK);
@@ -174,9 +175,66 @@ static void test_not_converged(void **state) {
   df_csr_free(&A);
 }
 
+/* Multigrid: the device V-cycle is the reference's; AMG-PCG matches the
+ * direct solve; on a 20k-unknown cotan system it needs a fraction of the
+ * iterations of Jacobi-PCG, on both paths. */
+static void test_amg(void **state) {
+  (void)state;
+  const uint32_t rings = tu_small() ? 24 : 160, segs = tu_small() ? 24 : 128; /* small: still two levels */
+  df_csr A = system_matrix(rings, segs, DF_LAPLACIAN_COTAN, 1e-3);
+  const size_t n = A.rows;
+  df_amg *g;
+  assert_int_equal(df_amg_build(NULL, &A, &g), DF_OK);
+  assert_true(g->levels >= (tu_small() ? 2 : 3));
+  for (int l = 1; l < g->levels; ++l) assert_true(g->lv[l].A.rows < g->lv[l - 1].A.rows);
+  double *r = random_rhs(n), *z = malloc(sizeof(double) * 3 * n), *zd = malloc(sizeof(double) * 3 * n);
+  double *work = malloc(sizeof(double) * df_amg_work_size(g));
+  df_ref_amg_apply(g, r, z, work);
+  /* symmetric positive: r . M^-1 r > 0, and M^-1 is symmetric (s . M^-1 r = r . M^-1 s) */
+  double *s2 = random_rhs(n), *zs = malloc(sizeof(double) * 3 * n), rz = 0, sz = 0, rzs = 0;
+  df_ref_amg_apply(g, s2, zs, work);
+  for (size_t i = 0; i < 3 * n; ++i) rz += r[i] * z[i], sz += s2[i] * z[i], rzs += r[i] * zs[i];
+  assert_true(rz > 0);
+  assert_true(fabs(sz - rzs) <= 1e-9 * fabs(sz) + 1e-12);
+  df_spmat *m;
+  assert_int_equal(df_spmat_create(ctx, &A, 0, &m), DF_OK);
+  assert_int_equal(df_spmat_amg_apply(m, &A, r, zd), DF_OK);
+  assert_int_equal(df_spmat_amg_levels(m, NULL), g->levels);
+  double e = rel_diff(zd, z, 3 * n);
+  if (!(e < 1e-4)) fail_msg("device V-cycle vs reference: %.3g", e);
+  /* solves */
+  df_solve_options oa = {.method = DF_SOLVE_PCG_AMG, .tolerance = 1e-6, .max_iterations = 3000, .check_every = 1};
+  df_solve_options oj = oa;
+  oj.method = DF_SOLVE_PCG_JACOBI;
+  double *b = random_rhs(n), *xa = calloc(3 * n, sizeof(double)), *xj = calloc(3 * n, sizeof(double));
+  df_solve_report ra, rj;
+  assert_int_equal(df_ref_solve(NULL, &A, b, xa, &oa, &ra), DF_OK);
+  assert_int_equal(df_ref_solve(NULL, &A, b, xj, &oj, &rj), DF_OK);
+  assert_true(rel_diff(xa, xj, 3 * n) < 1e-4);
+  if (!tu_small() && !(5 * ra.iterations <= rj.iterations))
+    fail_msg("reference: AMG-PCG %d iterations against Jacobi-PCG %d", ra.iterations, rj.iterations);
+  double *xd = calloc(3 * n, sizeof(double));
+  oa.tolerance = 1e-5;
+  df_solve_report rd;
+  df_status st = df_spmat_solve(m, &A, b, xd, &oa, &rd);
+  if (st) print_error("%s\n", df_last_error(ctx));
+  assert_int_equal(st, DF_OK);
+  assert_true(rd.true_residual <= 1e-5);
+  assert_true(rel_diff(xd, xa, 3 * n) < 1e-3);
+  if (!tu_small() && !(5 * rd.iterations <= rj.iterations))
+    fail_msg("device: AMG-PCG %d iterations against Jacobi-PCG %d (reference)", rd.iterations, rj.iterations);
+  print_message("amg: %d levels, %zu unknowns; iterations to 1e-6: AMG-PCG %d, Jacobi-PCG %d (reference); device "
+                "AMG-PCG to 1e-5: %d\n", g->levels, n, ra.iterations, rj.iterations, rd.iterations);
+  df_spmat_destroy(m);
+  df_amg_destroy(g);
+  free(r), free(z), free(zd), free(work), free(s2), free(zs), free(b), free(xa), free(xj), free(xd);
+  df_csr_free(&A);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_cg_matches_direct),
+      cmocka_unit_test(test_amg),
       cmocka_unit_test(test_cg_large),
       cmocka_unit_test(test_jacobi),
       cmocka_unit_test(test_not_converged),

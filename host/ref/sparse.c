@@ -98,8 +98,30 @@ df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double
       for (size_t i = 0; i < m; ++i) r[i] = b[i] - q[i];
     }
   } else {
-    int pre = opt.method == DF_SOLVE_PCG_JACOBI;
-    for (size_t i = 0; i < m; ++i) p[i] = z[i] = pre ? dinv[i / 3] * r[i] : r[i];
+    const int pre = opt.method == DF_SOLVE_PCG_JACOBI, amg = opt.method == DF_SOLVE_PCG_AMG;
+    df_amg *mg = NULL;
+    double *work = NULL;
+    if (amg) {
+      df_status st = df_amg_build(ctx, a, &mg);
+      if (st) {
+        free(r), free(z), free(p), free(q), free(dinv);
+        return st;
+      }
+      if (!(work = malloc(sizeof(double) * df_amg_work_size(mg)))) {
+        df_amg_destroy(mg);
+        free(r), free(z), free(p), free(q), free(dinv);
+        return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
+      }
+    }
+    /* z = M^-1 r for the three systems at once (the V-cycle takes all three) */
+#define PRECONDITION()                                                     \
+  do {                                                                     \
+    if (amg) df_ref_amg_apply(mg, r, z, work);                             \
+    else                                                                   \
+      for (size_t i_ = 0; i_ < m; ++i_) z[i_] = pre ? dinv[i_ / 3] * r[i_] : r[i_]; \
+  } while (0)
+    PRECONDITION();
+    memcpy(p, z, sizeof(double) * m);
     double rz[3] = {0, 0, 0};
     for (size_t i = 0; i < n; ++i)
       for (int c = 0; c < 3; ++c) rz[c] += r[3 * i + c] * z[3 * i + c];
@@ -114,8 +136,10 @@ df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double
         for (size_t i = 0; i < n; ++i) {
           x[3 * i + c] += alpha * p[3 * i + c];
           r[3 * i + c] -= alpha * q[3 * i + c];
-          z[3 * i + c] = pre ? dinv[i] * r[3 * i + c] : r[3 * i + c];
         }
+      }
+      PRECONDITION();
+      for (int c = 0; c < 3; ++c) {
         double rz_new = 0;
         for (size_t i = 0; i < n; ++i) rz_new += r[3 * i + c] * z[3 * i + c];
         double beta = rz[c] != 0 ? rz_new / rz[c] : 0.0;
@@ -123,6 +147,9 @@ df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double
         for (size_t i = 0; i < n; ++i) p[3 * i + c] = z[3 * i + c] + beta * p[3 * i + c];
       }
     }
+#undef PRECONDITION
+    df_amg_destroy(mg);
+    free(work);
   }
   report.iterations = it;
   report.recurrence_residual = rel;

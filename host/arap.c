@@ -258,6 +258,8 @@ df_status df_arap_create(df_context *ctx, const df_mesh *m, const uint32_t *hand
   if (opt.energy_tolerance == 0) opt.energy_tolerance = 1e-4;
   if (opt.max_iterations == 0) opt.max_iterations = 100;
   if (opt.cg_tolerance == 0) opt.cg_tolerance = 1e-5;
+  if ((unsigned)opt.preconditioner > DF_PRECONDITIONER_JACOBI)
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap_create: unknown preconditioner %d", (int)opt.preconditioner);
   if (opt.cg_max_iterations == 0) opt.cg_max_iterations = 2000;
   df_arap *a = calloc(1, sizeof *a);
   if (!a) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_arap_create: out of memory");
@@ -349,7 +351,10 @@ static df_status global_step(df_arap *a, double *ms, int *cg_iterations, int *in
     for (int c = 0; c < 3; ++c)
       a->bf[3 * r + (size_t)c] = a->b[3 * (size_t)a->con.free_list[r] + (size_t)c],
                           a->xf[3 * r + (size_t)c] = a->x[3 * (size_t)a->con.free_list[r] + (size_t)c];
-  df_solve_options so = {DF_SOLVE_CG, a->opt.cg_max_iterations, a->opt.cg_tolerance, 0};
+  const df_solve_method method = a->opt.preconditioner == DF_PRECONDITIONER_NONE     ? DF_SOLVE_CG
+                                 : a->opt.preconditioner == DF_PRECONDITIONER_JACOBI ? DF_SOLVE_PCG_JACOBI
+                                                                                     : DF_SOLVE_PCG_AMG;
+  df_solve_options so = {method, a->opt.cg_max_iterations, a->opt.cg_tolerance, 0};
   df_solve_report rep;
   df_status st = a->ctx->backend == DF_BACKEND_OPENCL ? df_spmat_solve(a->sp, &a->Lff, a->bf, a->xf, &so, &rep)
                                                       : df_ref_solve(a->ctx, &a->Lff, a->bf, a->xf, &so, &rep);

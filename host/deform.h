@@ -415,6 +415,15 @@ typedef enum df_arap_energy {
  * until the energy changes by at most energy_tolerance relative to the
  * previous iteration (CGAL's rule), at most max_iterations times
  * (DF_ERR_NOT_CONVERGED beyond, positions then hold the last iterate). */
+/* The preconditioner of a CG solve: one smoothed-aggregation multigrid
+ * V(1,1)-cycle (the default; its hierarchy is built once per handle set),
+ * none, or the diagonal (docs/algorithms.md). */
+typedef enum df_preconditioner {
+  DF_PRECONDITIONER_MULTIGRID = 0,
+  DF_PRECONDITIONER_NONE,
+  DF_PRECONDITIONER_JACOBI
+} df_preconditioner;
+
 typedef struct df_arap_options {
   df_arap_energy energy;
   int iterations;           /* > 0: fixed count */
@@ -425,6 +434,7 @@ typedef struct df_arap_options {
                                (df_arap_report.inexact_steps), not an error */
   void (*progress)(void *user, int iteration, double energy); /* after each local step; may be NULL */
   void *user;
+  df_preconditioner preconditioner; /* of the global step's CG; default multigrid */
 } df_arap_options;
 
 typedef struct df_arap_report {

@@ -136,6 +136,21 @@ static void cholmod_peer(const df_csr *a, row *r, cholmod_common *cc, cholmod_fa
 
 static int cg_cap; /* --cg-cap: CG iterations per ARAP global step (0: the library's default) */
 
+typedef struct gap_track {
+  double estar, t0;
+  int it_1e3, it_1e6;
+  double ms_1e3, ms_1e6, gap;
+  int last_it;
+} gap_track;
+
+static void track_gap(void *user, int it, double energy) {
+  gap_track *t = user;
+  t->gap = (energy - t->estar) / t->estar, t->last_it = it;
+  double ms = now_ms() - t->t0;
+  if (t->it_1e3 < 0 && t->gap <= 1e-3) t->it_1e3 = it, t->ms_1e3 = ms;
+  if (t->it_1e6 < 0 && t->gap <= 1e-6) t->it_1e6 = it, t->ms_1e6 = ms;
+}
+
 static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t gap_max, int threads, row *r,
                        df_context *cl, df_context *ref) {
   memset(r, 0, sizeof *r);
@@ -284,29 +299,18 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
     }
 #endif
     if (isfinite(estar)) {
-      /* our ARAP, one warm-started iteration per solve so the time to each gap is measured */
+      /* our ARAP as one continuous solve; the progress callback (after each
+         local step) stamps the time and the gap of every iteration */
+      gap_track tr = {estar, now_ms(), -1, -1, 0, 0, NAN, 0};
       df_arap_options go = {0};
-      go.iterations = 1;
+      go.iterations = n <= 20000 ? 600 : 1000;
       go.cg_max_iterations = cg_cap;
-      df_arap_create(cl, &m, h, hc, &go, &a);
-      double elapsed = 0, gap = NAN;
-      int k = 1;
-      df_status st = DF_OK;
-      for (; k <= 1000; ++k) {
-        t0 = now_ms();
-        st = df_arap_solve(a, t, out, &ar);
-        elapsed += now_ms() - t0;
-        if (st) break;
-        gap = (ar.energy - estar) / estar;
-        if (r->it_1e3 < 0 && gap <= 1e-3) r->it_1e3 = k, r->ms_1e3 = elapsed;
-        if (r->it_1e6 < 0 && gap <= 1e-6) {
-          r->it_1e6 = k, r->ms_1e6 = elapsed;
-          break;
-        }
-        if (r->it_1e3 >= 0 && k >= 4 * r->it_1e3 + 50) break; /* 1e-6 out of reach in float */
-      }
-      fprintf(stderr, "  [%zu vertices: our ARAP stopped at iteration %d (%s), gap %.3g, %.0f ms]\n", n, k,
-              st ? df_status_string(st) : "ok", gap, elapsed);
+      go.progress = track_gap, go.user = &tr;
+      df_status st = df_arap_create(cl, &m, h, hc, &go, &a);
+      if (!st) st = df_arap_solve(a, t, out, &ar);
+      r->it_1e3 = tr.it_1e3, r->ms_1e3 = tr.ms_1e3, r->it_1e6 = tr.it_1e6, r->ms_1e6 = tr.ms_1e6;
+      fprintf(stderr, "  [%zu vertices: our ARAP ran %d iterations (%s), gap %.3g, %.0f ms, %d CG iterations, %d inexact steps]\n",
+              n, tr.last_it, st ? df_status_string(st) : "ok", tr.gap, now_ms() - tr.t0, ar.cg_iterations, ar.inexact_steps);
       df_arap_destroy(a);
     }
   }

@@ -35,6 +35,7 @@ struct df_arap {
   /* OpenCL */
   cl_mem c_rest, c_cur, c_ring_off, c_ring_cols, c_ring_w, c_fixed, c_R, c_b, c_vt_off, c_vt, c_tris, c_tw;
   cl_kernel k_local, k_rhs;
+  int lanes;                    /* the local step with 8 vertices per work-item (CPU devices) */
   cl_uint fixed_arg; /* the rhs kernel's argument index of the fixed flags */
   float *staging; /* 12 n floats */
 };
@@ -111,6 +112,18 @@ static void to_float4(const double *src, float *dst, size_t n) {
   }
 }
 
+/* CPU devices: the local step's SVD in float8 lanes, 8 vertices per
+ * work-item (PoCL does not vectorise float4 code across work-items);
+ * others: a vertex per work-item. DF_ARAP_KERNEL=lanes|vertex overrides
+ * (the tests run both). */
+static int use_lanes(df_context *ctx) {
+  const char *force = getenv("DF_ARAP_KERNEL");
+  if (force && *force) return strcmp(force, "vertex") != 0;
+  cl_device_type type = CL_DEVICE_TYPE_CPU;
+  clGetDeviceInfo(dfcl_device(ctx->cl), CL_DEVICE_TYPE, sizeof type, &type, NULL);
+  return (type & CL_DEVICE_TYPE_CPU) != 0;
+}
+
 static df_status upload_static(df_arap *a) {
   dfcl_runtime *rt = a->ctx->cl;
   const size_t n = a->n, nnz = a->ring_offsets[n];
@@ -148,7 +161,9 @@ static df_status upload_static(df_arap *a) {
   rc = dfcl_program(rt, names, 1, "-cl-std=CL1.2", &prog, err, sizeof err);
   if (rc != CL_SUCCESS) return df_fail(a->ctx, DF_ERR_KERNEL_BUILD, "arap: %s", err);
   const int rims = a->data.rims;
-  a->k_local = clCreateKernel(prog, rims ? "arap_local_rims" : "arap_local_spokes", &rc);
+  a->lanes = use_lanes(a->ctx);
+  a->k_local = clCreateKernel(prog, rims ? (a->lanes ? "arap_local_rims8" : "arap_local_rims")
+                                          : (a->lanes ? "arap_local_spokes8" : "arap_local_spokes"), &rc);
   if (rc == CL_SUCCESS) a->k_rhs = clCreateKernel(prog, rims ? "arap_rhs_rims" : "arap_rhs_spokes", &rc);
   if (rc != CL_SUCCESS) return cl_err(a, rc, "clCreateKernel");
   /* arguments: n, then the buffers in the kernels' order (arap.cl) */
@@ -315,7 +330,7 @@ static df_status local_step(df_arap *a, double *ms) {
     to_float4(a->x, a->staging, n);
     cl_int rc = clEnqueueWriteBuffer(q, a->c_cur, CL_FALSE, 0, 16 * n, a->staging, 0, NULL, NULL);
     if (rc == CL_SUCCESS) rc = dfcl_poison(a->ctx->cl, a->c_R, 48 * n);
-    size_t g = n;
+    size_t g = a->lanes ? (n + 7) / 8 : n;
     if (rc == CL_SUCCESS) rc = clEnqueueNDRangeKernel(q, a->k_local, 1, NULL, &g, NULL, 0, NULL, NULL);
     if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, a->c_R, CL_TRUE, 0, 48 * n, a->staging, 0, NULL, NULL);
     if (rc != CL_SUCCESS) return cl_err(a, rc, "local step");
@@ -474,12 +489,13 @@ df_status df_closest_rotations_cl(df_context *ctx, const float *S, float *R, siz
     for (int r = 0; r < 3; ++r) memcpy(buf + 12 * i + 4 * (size_t)r, S + 9 * i + 3 * (size_t)r, 12);
   cl_mem bs = dfcl_buffer(ctx->cl, CL_MEM_READ_ONLY, 48 * count, buf, &rc);
   cl_mem br = dfcl_buffer(ctx->cl, CL_MEM_READ_WRITE, 48 * count, NULL, &rc);
-  cl_kernel k = rc == CL_SUCCESS ? clCreateKernel(prog, "closest_rotations", &rc) : NULL;
+  const int lanes = use_lanes(ctx);
+  cl_kernel k = rc == CL_SUCCESS ? clCreateKernel(prog, lanes ? "closest_rotations8" : "closest_rotations", &rc) : NULL;
   cl_uint n = (cl_uint)count;
   if (rc == CL_SUCCESS) rc = clSetKernelArg(k, 0, sizeof n, &n);
   if (rc == CL_SUCCESS) rc = clSetKernelArg(k, 1, sizeof bs, &bs);
   if (rc == CL_SUCCESS) rc = clSetKernelArg(k, 2, sizeof br, &br);
-  size_t g = count;
+  size_t g = lanes ? (count + 7) / 8 : count;
   cl_command_queue q = dfcl_queue(ctx->cl);
   if (rc == CL_SUCCESS) rc = dfcl_poison(ctx->cl, br, 48 * count);
   if (rc == CL_SUCCESS) rc = clEnqueueNDRangeKernel(q, k, 1, NULL, &g, NULL, 0, NULL, NULL);

@@ -91,9 +91,8 @@ static void assert_rotation(const double r[9], double tol) {
   assert_float_equal(df_det3(r), 1.0, tol);
 }
 
-static void test_rotation_vs_lapack(void **state) {
-  (void)state;
-  const size_t per = tu_small() ? 100 : 2000, kinds = 6, n = per * kinds;
+static void rotation_vs_lapack(void) {
+  const size_t per = tu_small() ? 101 : 2001, kinds = 6, n = per * kinds; /* not whole lanes of 8 */
   double *s = malloc(sizeof(double) * 9 * n);
   float *sf = malloc(sizeof(float) * 9 * n), *rf = malloc(sizeof(float) * 9 * n);
   for (size_t i = 0; i < n; ++i) {
@@ -141,10 +140,23 @@ static void test_rotation_vs_lapack(void **state) {
   free(s), free(sf), free(rf);
 }
 
+/* Both kernel shapes, whatever the device: float8 lanes of 8 matrices
+ * (CPUs) and one matrix per work-item. */
+static void test_rotation_vs_lapack(void **state) {
+  (void)state;
+  const char *shapes[2] = {"lanes", "vertex"};
+  for (int k = 0; k < 2; ++k) {
+    setenv("DF_ARAP_KERNEL", shapes[k], 1);
+    printf("%s: ", shapes[k]);
+    rotation_vs_lapack();
+  }
+  unsetenv("DF_ARAP_KERNEL");
+}
+
 /* ------------------------------------------- kernels vs the reference */
 
 static void kernels_vs_reference(df_arap_energy energy) {
-  const uint32_t rings = 24, segs = 20;
+  const uint32_t rings = 23, segs = 20; /* 460 vertices: a partial lane group of 8 */
   df_mesh m = tu_tube(rings, segs);
   uint32_t h[64];
   size_t hc = ring_handles(rings, segs, h);
@@ -178,14 +190,22 @@ static void kernels_vs_reference(df_arap_energy energy) {
   df_mesh_free(&m);
 }
 
+static void kernels_both_shapes(df_arap_energy energy) {
+  setenv("DF_ARAP_KERNEL", "lanes", 1);
+  kernels_vs_reference(energy);
+  setenv("DF_ARAP_KERNEL", "vertex", 1);
+  kernels_vs_reference(energy);
+  unsetenv("DF_ARAP_KERNEL");
+}
+
 static void test_kernels_spokes(void **state) {
   (void)state;
-  kernels_vs_reference(DF_ARAP_SPOKES);
+  kernels_both_shapes(DF_ARAP_SPOKES);
 }
 
 static void test_kernels_rims(void **state) {
   (void)state;
-  kernels_vs_reference(DF_ARAP_SPOKES_AND_RIMS);
+  kernels_both_shapes(DF_ARAP_SPOKES_AND_RIMS);
 }
 
 /* ------------------------------------- global step vs a dense solve */

@@ -458,7 +458,7 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
   const int pre = opt.method == DF_SOLVE_PCG_JACOBI, amg = opt.method == DF_SOLVE_PCG_AMG;
   cl_mem *z = pre || amg ? &m->s_z : &m->s_r; /* plain CG: z is r */
   int it = 0;
-  double rel = 0;
+  double rel = 0, known_true = NAN;
   cl_float scal[12];
   if (opt.method == DF_SOLVE_JACOBI) {
     cl_mem *cur = &m->b_x, *nxt = &m->s_x2;
@@ -530,7 +530,10 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
         }
       for (int c = 0; c < 3; ++c)
         if (!(sqrt(rn[c]) / bnorm[c] <= worst)) worst = sqrt(rn[c]) / bnorm[c]; /* NaN: not converged */
-      if (worst <= opt.tolerance) break;
+      if (worst <= opt.tolerance) {
+        known_true = worst; /* the true residual of this x, in double: no need to compute it again */
+        break;
+      }
       ++report.restarts;
       memset(buf, 0, sizeof(float) * 4 * padded);
       to_float4(r0, buf, n);
@@ -546,7 +549,7 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
   }
   report.iterations = it;
   report.recurrence_residual = rel;
-  report.true_residual = df_ref_relative_residual_w(a, b, x, w);
+  report.true_residual = isnan(known_true) ? df_ref_relative_residual_w(a, b, x, w) : known_true;
   free(w);
   report.converged = report.true_residual <= opt.tolerance;
   if (rep) *rep = report;

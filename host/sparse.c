@@ -445,6 +445,12 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
       bnorm[c] += (w ? w[i] : 1.0) * b[3 * i + c] * b[3 * i + c];
     }
   for (int c = 0; c < 3; ++c) bnorm[c] = bnorm[c] > 0 ? sqrt(bnorm[c]) : 1.0;
+  if (opt.reduction > 0) /* the stopping scale: |r| <= max(tol |b|, reduction |r0|) */
+    for (int c = 0; c < 3; ++c) {
+      double r0n = 0;
+      for (size_t i = 0; i < n; ++i) r0n += (w ? w[i] : 1.0) * r0[3 * i + c] * r0[3 * i + c];
+      bnorm[c] = fmax(bnorm[c], opt.reduction * sqrt(r0n) / opt.tolerance);
+    }
   cl_command_queue q = dfcl_queue(ctx->cl);
   cl_int rc = CL_SUCCESS;
   cl_uint rows = (cl_uint)n;
@@ -455,6 +461,14 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
   if (rc == CL_SUCCESS) rc = clEnqueueWriteBuffer(q, m->s_b, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
   to_float4(r0, buf, n);
   if (rc == CL_SUCCESS) rc = clEnqueueWriteBuffer(q, m->s_r, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
+  /* CG solves for the correction d (A d = r0, d from 0 on the device) and
+     adds it to x in double on the host: mixed-precision iterative
+     refinement, so float limits each solve's accuracy relative to its own
+     r0, not to |b| (a warm start close to the answer is not stuck at
+     float's floor) */
+  const float zero4[4] = {0, 0, 0, 0};
+  if (rc == CL_SUCCESS && opt.method != DF_SOLVE_JACOBI)
+    rc = clEnqueueFillBuffer(q, m->b_x, zero4, sizeof zero4, 0, 16 * n, 0, NULL, NULL);
   const int pre = opt.method == DF_SOLVE_PCG_JACOBI, amg = opt.method == DF_SOLVE_PCG_AMG;
   cl_mem *z = pre || amg ? &m->s_z : &m->s_r; /* plain CG: z is r */
   int it = 0;
@@ -519,7 +533,7 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
       if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, m->b_x, CL_TRUE, 0, 16 * n, buf, 0, NULL, NULL);
       if (rc != CL_SUCCESS) break;
       for (size_t i = 0; i < n; ++i)
-        for (int c = 0; c < 3; ++c) x[3 * i + c] = buf[4 * i + c];
+        for (int c = 0; c < 3; ++c) x[3 * i + c] += buf[4 * i + c]; /* the correction, in double */
       if (it >= opt.max_iterations || restart == 4) break;
       df_ref_csr_mul(a, 3, x, r0);
       double worst = 0, rn[3] = {0, 0, 0};
@@ -538,19 +552,32 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
       memset(buf, 0, sizeof(float) * 4 * padded);
       to_float4(r0, buf, n);
       rc = clEnqueueWriteBuffer(q, m->s_r, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
+      if (rc == CL_SUCCESS) rc = clEnqueueFillBuffer(q, m->b_x, zero4, sizeof zero4, 0, 16 * n, 0, NULL, NULL);
       if (rc != CL_SUCCESS) break;
     }
   }
-  free(r0);
   free(buf);
   if (rc != CL_SUCCESS) {
-    free(w);
+    free(w), free(r0);
     return df_fail(ctx, DF_ERR_OPENCL, "solve: %s", dfcl_error_string(rc));
   }
   report.iterations = it;
   report.recurrence_residual = rel;
-  report.true_residual = isnan(known_true) ? df_ref_relative_residual_w(a, b, x, w) : known_true;
-  free(w);
+  if (isnan(known_true)) { /* |b - A x| over the stopping scale, in double */
+    df_ref_csr_mul(a, 3, x, r0);
+    known_true = 0;
+    for (int c = 0; c < 3; ++c) {
+      double rn = 0;
+      for (size_t i = 0; i < n; ++i) {
+        double d = b[3 * i + c] - r0[3 * i + c];
+        rn += (w ? w[i] : 1.0) * d * d;
+      }
+      double e = sqrt(rn) / bnorm[c];
+      if (!(e <= known_true)) known_true = e;
+    }
+  }
+  report.true_residual = known_true;
+  free(w), free(r0);
   report.converged = report.true_residual <= opt.tolerance;
   if (rep) *rep = report;
   if (!report.converged)

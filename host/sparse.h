@@ -36,6 +36,10 @@ typedef struct df_solve_options {
                          D^-1 norm (|v|^2 = sum v_i^2 / a_ii), which stays meaningful when rows are
                          scaled very differently (soft constraints with large weights) */
   int check_every;    /* read the residual back every k iterations; default 10 */
+  double reduction;   /* > 0: also done once |r| <= reduction |r0|, r0 the warm start's residual (a
+                         warm-started outer iteration then still moves when the warm start already
+                         meets tolerance x |b|); the reported residuals are then relative to
+                         max(|b|, reduction |r0| / tolerance). 0: off */
 } df_solve_options;
 
 typedef struct df_solve_report {

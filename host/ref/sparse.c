@@ -87,6 +87,12 @@ df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double
   for (int c = 0; c < 3; ++c) bnorm[c] = bnorm[c] > 0 ? sqrt(bnorm[c]) : 1.0;
   df_ref_csr_mul(a, 3, x, q);
   for (size_t i = 0; i < m; ++i) r[i] = b[i] - q[i];
+  if (opt.reduction > 0) /* the stopping scale: |r| <= max(tol |b|, reduction |r0|) */
+    for (int c = 0; c < 3; ++c) {
+      double r0n = 0;
+      for (size_t i = 0; i < n; ++i) r0n += (w ? w[i] : 1.0) * r[3 * i + c] * r[3 * i + c];
+      bnorm[c] = fmax(bnorm[c], opt.reduction * sqrt(r0n) / opt.tolerance);
+    }
   int it = 0;
   double rel = 0;
   if (opt.method == DF_SOLVE_JACOBI) {
@@ -153,7 +159,9 @@ df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double
   }
   report.iterations = it;
   report.recurrence_residual = rel;
-  report.true_residual = df_ref_relative_residual_w(a, b, x, w);
+  df_ref_csr_mul(a, 3, x, q); /* |b - A x| over the stopping scale */
+  for (size_t i = 0; i < m; ++i) r[i] = b[i] - q[i];
+  report.true_residual = max_relative_norm(r, bnorm, n, w);
   report.converged = report.true_residual <= opt.tolerance;
   if (rep) *rep = report;
   free(r), free(z), free(p), free(q), free(dinv);

@@ -272,7 +272,10 @@ df_status df_arap_create(df_context *ctx, const df_mesh *m, const uint32_t *hand
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap_create: negative or NaN option");
   if (opt.energy_tolerance == 0) opt.energy_tolerance = 1e-4;
   if (opt.max_iterations == 0) opt.max_iterations = 100;
-  if (opt.cg_tolerance == 0) opt.cg_tolerance = 1e-5;
+  if (opt.cg_tolerance == 0) opt.cg_tolerance = 1e-6;
+  if (!(opt.cg_reduction >= 0) || opt.cg_reduction >= 1)
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap_create: cg_reduction %g is not in [0, 1)", opt.cg_reduction);
+  if (opt.cg_reduction == 0) opt.cg_reduction = 0.3;
   if ((unsigned)opt.preconditioner > DF_PRECONDITIONER_JACOBI)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap_create: unknown preconditioner %d", (int)opt.preconditioner);
   if (opt.cg_max_iterations == 0) opt.cg_max_iterations = 2000;
@@ -369,7 +372,7 @@ static df_status global_step(df_arap *a, double *ms, int *cg_iterations, int *in
   const df_solve_method method = a->opt.preconditioner == DF_PRECONDITIONER_NONE     ? DF_SOLVE_CG
                                  : a->opt.preconditioner == DF_PRECONDITIONER_JACOBI ? DF_SOLVE_PCG_JACOBI
                                                                                      : DF_SOLVE_PCG_AMG;
-  df_solve_options so = {method, a->opt.cg_max_iterations, a->opt.cg_tolerance, 0};
+  df_solve_options so = {method, a->opt.cg_max_iterations, a->opt.cg_tolerance, 0, a->opt.cg_reduction};
   df_solve_report rep;
   df_status st = a->ctx->backend == DF_BACKEND_OPENCL ? df_spmat_solve(a->sp, &a->Lff, a->bf, a->xf, &so, &rep)
                                                       : df_ref_solve(a->ctx, &a->Lff, a->bf, a->xf, &so, &rep);

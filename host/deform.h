@@ -429,12 +429,18 @@ typedef struct df_arap_options {
   int iterations;           /* > 0: fixed count */
   double energy_tolerance;  /* default 1e-4 */
   int max_iterations;       /* default 100 */
-  double cg_tolerance;      /* global step: relative residual, default 1e-5 */
+  double cg_tolerance;      /* global step: done once |r| <= max(cg_tolerance |b|, cg_reduction |r0|)
+                               (r0: the warm start's residual); default 1e-6. The solve refines x in
+                               double, so this is not limited by float */
   int cg_max_iterations;    /* per global step, default 2000; a step stopped by the cap is inexact
                                (df_arap_report.inexact_steps), not an error */
   void (*progress)(void *user, int iteration, double energy); /* after each local step; may be NULL */
   void *user;
   df_preconditioner preconditioner; /* of the global step's CG; default multigrid */
+  double cg_reduction;      /* in [0, 1), default 0.3: each global step only needs to take the
+                               residual down by this factor (an inexact step that still lowers the
+                               energy); ARAP stalls where the warm start already meets
+                               cg_tolerance |b| (docs/perf.md: at 1e-5 it stalled at a 5e-3 gap) */
 } df_arap_options;
 
 typedef struct df_arap_report {

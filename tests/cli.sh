@@ -160,7 +160,7 @@ expect arap-runs 0 "energy change below tolerance.*wrote" -- "$D" arap "$cyl" --
 check arap-output -- test "$(grep -c '^v ' "$tmp/arap.obj")" -eq 3120 -a "$(grep -c '^f ' "$tmp/arap.obj")" -eq 6144
 expect arap-progress 0 "iteration +1 +energy" -- "$D" arap "$cyl" --handles "$tmp/h.txt" --iters 2 --energy rims --out "$tmp/arap2.ply"
 expect arap-fixed-count 0 "2 iterations \(fixed count\)" -- "$D" arap "$cyl" --handles "$tmp/h.txt" --iters 2 --out "$tmp/arap2.ply"
-expect arap-inexact 0 "global steps stopped at --cg-iters" -- "$D" arap "$cyl" --handles "$tmp/h.txt" --iters 3 --cg-iters 2 --out "$tmp/arap5.obj"
+expect arap-inexact 0 "global steps stopped at --cg-iters" -- "$D" arap "$cyl" --handles "$tmp/h.txt" --iters 3 --cg-iters 2 --cg-tol 1e-12 --cg-reduction 1e-9 --out "$tmp/arap5.obj"
 expect arap-reference 0 "wrote" -- "$D" arap "$cyl" --handles "$tmp/h.txt" --iters 2 --backend reference --out "$tmp/arap3.obj"
 expect arap-zero 0 "2 iterations \(fixed count\), energy [0-9.e+-]+ -> [0-9.e+-]+, 0 CG iterations" -- "$D" arap "$cyl" --handles "$tmp/h-zero.txt" --iters 2 --out "$tmp/arap4.obj"
 expect arap-handles-syntax 1 "h-syntax.txt:3: unknown directive 'shove'" -- "$D" arap "$cyl" --handles "$tmp/h-syntax.txt" --out "$tmp/bad-a1.obj"

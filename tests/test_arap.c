@@ -441,6 +441,7 @@ static void test_stopping_rules(void **state) {
   o.iterations = 8;
   o.cg_max_iterations = 2;
   o.cg_tolerance = 1e-9;
+  o.cg_reduction = 1e-9; /* neither rule reachable in 2 iterations */
   assert_int_equal(df_arap_create(tu_cl_ctx, &m, h, hc, &o, &a), DF_OK);
   assert_int_equal(df_arap_solve(a, t, out, &rep), DF_OK);
   assert_int_equal(rep.inexact_steps, 8);

@@ -11,14 +11,15 @@
 static void arap_usage(FILE *f) {
   fprintf(f,
           "usage: deform arap MESH --handles FILE [--iters N | --tol E] [--max-iters N]\n"
-          "                   [--energy spokes|rims] [--cg-tol E] --out OUT [common options]\n"
+          "                   [--energy spokes|rims] [--cg-tol E] [--cg-reduction R] --out OUT [common options]\n"
           "As-rigid-as-possible modelling (Sorkine & Alexa 2007): the handles of FILE move,\n"
           "every one-ring stays as rigid as possible (cotan weights, local SVD + global CG).\n"
           "  --iters N       exactly N local/global iterations (libigl's rule)\n"
           "  --tol E         iterate until the energy changes by <= E relative (CGAL's rule;\n"
           "                  default 1e-4, at most --max-iters, default 100)\n"
           "  --energy        spokes (default) or rims (spokes and rims, Chao et al. 2010)\n"
-          "  --cg-tol E      relative residual of each global step (default 1e-5)\n"
+          "  --cg-tol E      each global step ends at |r| <= max(E |b|, R |r0|) (default 1e-6)\n"
+          "  --cg-reduction R  (default 0.3; r0: the warm start's residual)\n"
           "  --cg-iters N    at most N CG iterations per global step (default 2000); a step cut\n"
           "                  short is inexact (counted; the energy still does not increase)\n"
           "  --out OUT       result mesh (.obj .off .ply .stl), same faces as MESH\n"
@@ -223,6 +224,11 @@ int cli_arap(int argc, char **argv) {
     } else if (!strcmp(a, "--cg-iters") && more) {
       if (parse_int(argv[++i], 1, 1000000, &o.cg_max_iterations)) {
         fprintf(stderr, "deform arap: --cg-iters '%s': expected a whole number >= 1\n", argv[i]);
+        return 2;
+      }
+    } else if (!strcmp(a, "--cg-reduction") && more) {
+      if (parse_pos(argv[++i], &o.cg_reduction) || o.cg_reduction >= 1) {
+        fprintf(stderr, "deform arap: --cg-reduction '%s': expected a number in (0, 1)\n", argv[i]);
         return 2;
       }
     } else if (!strcmp(a, "--energy") && more) {

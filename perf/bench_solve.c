@@ -90,7 +90,9 @@ typedef struct row {
   size_t n, nnz;
   double spmv_csr_ms, spmv_ell_ms, spmv_bytes, cg_iter_ms, cg_bytes, triad;
   double vcl_iter_ms;
-  double local_ms, global_ms;
+  double local_ms, global_ms;   /* the first 10 iterations (multigrid setup included) */
+  double global_mean_ms;        /* mean over the whole gap run (steady state, warm-started) */
+  double cg_per_step;
   int it_1e3, it_1e6;
   double ms_1e3, ms_1e6;
   double chol_factor_ms, chol_solve_ms, chol_arap_1e3_ms;
@@ -135,6 +137,8 @@ static void cholmod_peer(const df_csr *a, row *r, cholmod_common *cc, cholmod_fa
 #endif
 
 static int cg_cap; /* --cg-cap: CG iterations per ARAP global step (0: the library's default) */
+static double given_estar = NAN; /* --estar: E* given (from an earlier run at the same size): the peer's ARAP is skipped */
+static double cg_tol_opt, cg_red_opt; /* --cg-tol / --cg-reduction: ARAP's global-step stopping rule (0: defaults) */
 
 typedef struct gap_track {
   double estar, t0;
@@ -190,7 +194,7 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
   /* CG iterations: 60 iterations from zero with an unreachable tolerance */
   double *b = malloc(sizeof(double) * 3 * nf), *x = calloc(3 * nf, sizeof(double));
   for (size_t i = 0; i < 3 * nf; ++i) b[i] = 1.0 + (double)(i % 7);
-  df_solve_options so = {DF_SOLVE_CG, 60, 1e-30, 1000};
+  df_solve_options so = {DF_SOLVE_CG, 60, 1e-30, 1000, 0};
   df_solve_report rep;
   df_spmat_solve(sp, &Lff, b, x, &so, &rep); /* warm-up (kernel builds) */
   memset(x, 0, sizeof(double) * 3 * nf);
@@ -229,9 +233,9 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
    * energy stops changing (1e-12 relative), which is also the peer's
    * time-to-gap; without it the reference backend (small meshes only). */
   if (n <= gap_max) {
-    double estar = NAN;
+    double estar = given_estar;
 #ifdef HAVE_CHOLMOD
-    int max_it = 2000, ne = 0;
+    int max_it = isnan(given_estar) ? 2000 : 0, ne = 0;
     double *eseq = malloc(sizeof(double) * (size_t)(max_it + 1)), *tseq = malloc(sizeof(double) * (size_t)(max_it + 1));
     cholmod_common cc;
     cholmod_start(&cc);
@@ -270,10 +274,12 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
       eseq[ne] = df_ref_arap_energy(d, xx, R), tseq[ne] = el, ++ne;
       if (fabs(eseq[ne - 1] - eseq[ne - 2]) <= 1e-12 * fabs(eseq[ne - 2])) break;
     }
-    estar = eseq[ne - 1];
-    fprintf(stderr, "  [%zu vertices: CHOLMOD ARAP ran %d iterations, E* = %.12g (last change %.2g)]\n", n, ne - 1, estar,
-            ne > 1 ? fabs(eseq[ne - 1] - eseq[ne - 2]) / fabs(eseq[ne - 2]) : 0.0);
-    for (int k = 0; k < ne; ++k)
+    if (isnan(given_estar)) {
+      estar = eseq[ne - 1];
+      fprintf(stderr, "  [%zu vertices: CHOLMOD ARAP ran %d iterations, E* = %.12g (last change %.2g)]\n", n, ne - 1, estar,
+              ne > 1 ? fabs(eseq[ne - 1] - eseq[ne - 2]) / fabs(eseq[ne - 2]) : 0.0);
+    }
+    for (int k = 0; k < ne && isnan(given_estar); ++k)
       if ((eseq[k] - estar) / estar <= 1e-3) {
         r->chol_arap_1e3_ms = tseq[k];
         break;
@@ -303,12 +309,15 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
          local step) stamps the time and the gap of every iteration */
       gap_track tr = {estar, now_ms(), -1, -1, 0, 0, NAN, 0};
       df_arap_options go = {0};
-      go.iterations = n <= 20000 ? 600 : 1000;
+      go.iterations = n <= 20000 ? 600 : 2500;
       go.cg_max_iterations = cg_cap;
+      go.cg_tolerance = cg_tol_opt, go.cg_reduction = cg_red_opt;
       go.progress = track_gap, go.user = &tr;
       df_status st = df_arap_create(cl, &m, h, hc, &go, &a);
       if (!st) st = df_arap_solve(a, t, out, &ar);
       r->it_1e3 = tr.it_1e3, r->ms_1e3 = tr.ms_1e3, r->it_1e6 = tr.it_1e6, r->ms_1e6 = tr.ms_1e6;
+      if (!st && ar.iterations > 0)
+        r->global_mean_ms = ar.global_ms / ar.iterations, r->cg_per_step = (double)ar.cg_iterations / ar.iterations;
       fprintf(stderr, "  [%zu vertices: our ARAP ran %d iterations (%s), gap %.3g, %.0f ms, %d CG iterations, %d inexact steps]\n",
               n, tr.last_it, st ? df_status_string(st) : "ok", tr.gap, now_ms() - tr.t0, ar.cg_iterations, ar.inexact_steps);
       df_arap_destroy(a);
@@ -331,6 +340,9 @@ int main(int argc, char **argv) {
     else if (!strcmp(argv[i], "--gap-max") && i + 1 < argc) gap_max = strtoul(argv[++i], NULL, 10);
     else if (!strcmp(argv[i], "--threads") && i + 1 < argc) threads = atoi(argv[++i]);
     else if (!strcmp(argv[i], "--cg-cap") && i + 1 < argc) cg_cap = atoi(argv[++i]);
+    else if (!strcmp(argv[i], "--estar") && i + 1 < argc) given_estar = atof(argv[++i]);
+    else if (!strcmp(argv[i], "--cg-tol") && i + 1 < argc) cg_tol_opt = atof(argv[++i]);
+    else if (!strcmp(argv[i], "--cg-reduction") && i + 1 < argc) cg_red_opt = atof(argv[++i]);
     else if (!strcmp(argv[i], "--sizes") && i + 1 < argc) {
       ns = 0;
       for (char *s = strtok(argv[++i], ","); s && ns < 8; s = strtok(NULL, ",")) sizes[ns++] = strtoul(s, NULL, 10);
@@ -355,9 +367,12 @@ int main(int argc, char **argv) {
   printf("%9s %9s | %8s %8s %6s | %8s %6s | %9s | %7s %8s | %11s %11s | %9s %9s %9s\n", "vertices", "nnz", "spmvCSR",
          "spmvELL", "%triad", "CG it ms", "%triad", "VCL it ms", "local", "global", "1e-3 it/ms", "1e-6 it/ms", "chol fac",
          "chol sol3", "chol 1e-3");
+  printf("(global: mean of the first 10 steps, multigrid setup included; the steady state follows each row)\n");
   for (size_t k = 0; k < ns; ++k) {
     uint32_t segs = (uint32_t)fmax(16, round(sqrt((double)sizes[k] / 2))), rings = (uint32_t)(sizes[k] / segs);
     row r;
+    memset(&r, 0, sizeof r);
+    r.global_mean_ms = r.cg_per_step = NAN;
     bench_size(rings, segs, peer, gap_max, threads, &r, cl, ref);
     double sg = r.spmv_bytes / (r.spmv_csr_ms * 1e-3) / 1e9, cg = r.cg_bytes / (r.cg_iter_ms * 1e-3) / 1e9;
     char g3[32] = "-", g6[32] = "-";
@@ -367,6 +382,9 @@ int main(int argc, char **argv) {
     printf("%9zu %9zu | %8.3f %8.3f %5.0f%% | %8.3f %5.0f%% | %9.3f | %7.2f %8.2f | %11s %11s | %9.1f %9.2f %9.1f\n", r.n,
            r.nnz, r.spmv_csr_ms, r.spmv_ell_ms, 100 * sg / r.triad, r.cg_iter_ms, 100 * cg / r.triad, r.vcl_iter_ms,
            r.local_ms, r.global_ms, g3, g6, r.chol_factor_ms, r.chol_solve_ms, r.chol_arap_1e3_ms);
+    if (isfinite(r.global_mean_ms))
+      printf("%9s global step over the gap run: %.2f ms (%.1f CG iterations per step)%s%.2fx CHOLMOD's 3-column solve\n", "",
+             r.global_mean_ms, r.cg_per_step, r.chol_solve_ms > 0 ? ", " : "", r.chol_solve_ms > 0 ? r.global_mean_ms / r.chol_solve_ms : 0.0);
     fflush(stdout);
     if (csv)
       fprintf(csv, "%zu,%zu,%.4f,%.4f,%.2f,%.3f,%.4f,%.2f,%.3f,%.4f,%.3f,%.3f,%d,%.1f,%d,%.1f,%.2f,%.3f,%.1f,%.2f\n", r.n,

@@ -382,7 +382,7 @@ int main(int argc, char **argv) {
     printf("%9zu %9zu | %8.3f %8.3f %5.0f%% | %8.3f %5.0f%% | %9.3f | %7.2f %8.2f | %11s %11s | %9.1f %9.2f %9.1f\n", r.n,
            r.nnz, r.spmv_csr_ms, r.spmv_ell_ms, 100 * sg / r.triad, r.cg_iter_ms, 100 * cg / r.triad, r.vcl_iter_ms,
            r.local_ms, r.global_ms, g3, g6, r.chol_factor_ms, r.chol_solve_ms, r.chol_arap_1e3_ms);
-    if (isfinite(r.global_mean_ms))
+    if (isfinite(r.global_mean_ms) && r.global_mean_ms > 0)
       printf("%9s global step over the gap run: %.2f ms (%.1f CG iterations per step)%s%.2fx CHOLMOD's 3-column solve\n", "",
              r.global_mean_ms, r.cg_per_step, r.chol_solve_ms > 0 ? ", " : "", r.chol_solve_ms > 0 ? r.global_mean_ms / r.chol_solve_ms : 0.0);
     fflush(stdout);

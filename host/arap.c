@@ -116,13 +116,7 @@ static void to_float4(const double *src, float *dst, size_t n) {
  * work-item (PoCL does not vectorise float4 code across work-items);
  * others: a vertex per work-item. DF_ARAP_KERNEL=lanes|vertex overrides
  * (the tests run both). */
-static int use_lanes(df_context *ctx) {
-  const char *force = getenv("DF_ARAP_KERNEL");
-  if (force && *force) return strcmp(force, "vertex") != 0;
-  cl_device_type type = CL_DEVICE_TYPE_CPU;
-  clGetDeviceInfo(dfcl_device(ctx->cl), CL_DEVICE_TYPE, sizeof type, &type, NULL);
-  return (type & CL_DEVICE_TYPE_CPU) != 0;
-}
+static int use_lanes(df_context *ctx) { return df_use_cpu_kernel(ctx, "DF_ARAP_KERNEL", "vertex"); }
 
 static df_status upload_static(df_arap *a) {
   dfcl_runtime *rt = a->ctx->cl;

@@ -137,3 +137,11 @@ void df_context_destroy(df_context *ctx) {
 df_backend df_context_backend(const df_context *ctx) { return ctx->backend; }
 const char *df_context_device_name(const df_context *ctx) { return ctx->device_name; }
 int df_context_check_enabled(const df_context *ctx) { return (ctx->flags & DF_CONTEXT_CHECK) != 0; }
+
+int df_use_cpu_kernel(df_context *ctx, const char *env, const char *other) {
+  const char *force = getenv(env);
+  if (force && *force) return strcmp(force, other) != 0;
+  cl_device_type type = CL_DEVICE_TYPE_CPU;
+  clGetDeviceInfo(dfcl_device(ctx->cl), CL_DEVICE_TYPE, sizeof type, &type, NULL);
+  return (type & CL_DEVICE_TYPE_CPU) != 0;
+}

@@ -69,4 +69,11 @@ df_status df_closest_rotations_cl(df_context *ctx, const float *S, float *R, siz
 struct df_ref_skin_data;
 void df_skin_packed(const df_skin *s, struct df_ref_skin_data *ref, int *csr, cl_mem dev[3]);
 
+/* Which of a kernel's two shapes to run on OpenCL: 1 for the one written
+ * for CPU devices (SIMD in vector lanes, PoCL not vectorising across
+ * work-items), 0 for the other. The environment variable `env` decides
+ * when set (its value `other` picks the other shape, anything else the CPU
+ * one; the tests run both), else the device type. */
+int df_use_cpu_kernel(df_context *ctx, const char *env, const char *other);
+
 #endif

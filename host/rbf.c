@@ -153,10 +153,7 @@ static df_status upload(df_rbf *r) {
   if (rc != CL_SUCCESS) return df_fail(r->ctx, DF_ERR_KERNEL_BUILD, "rbf: %s", err);
   /* CPU devices: 8 queries per work-item in float8 lanes; others: tiles in
    * local memory. DF_RBF_KERNEL=tiled|vec8 overrides (tests run both). */
-  cl_device_type type = CL_DEVICE_TYPE_CPU;
-  clGetDeviceInfo(dfcl_device(rt), CL_DEVICE_TYPE, sizeof type, &type, NULL);
-  const char *force = getenv("DF_RBF_KERNEL");
-  r->vec8 = force && *force ? strcmp(force, "tiled") != 0 : (type & CL_DEVICE_TYPE_CPU) != 0;
+  r->vec8 = df_use_cpu_kernel(r->ctx, "DF_RBF_KERNEL", "tiled");
   r->k = clCreateKernel(prog, r->vec8 ? "rbf_eval8" : "rbf_eval", &rc);
   if (rc != CL_SUCCESS) return df_fail(r->ctx, DF_ERR_OPENCL, "rbf: clCreateKernel: %s", dfcl_error_string(rc));
   return DF_OK;

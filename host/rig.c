@@ -131,10 +131,7 @@ df_status df_rig_create(df_context *ctx, const df_rig_desc *d, df_rig **out) {
     /* CPU devices: vertex blocks for small batches (contiguous streams per
        target); others: a vertex per work-item. DF_RIG_KERNEL=block|vertex
        overrides (the tests run both). */
-    cl_device_type type = CL_DEVICE_TYPE_CPU;
-    clGetDeviceInfo(dfcl_device(ctx->cl), CL_DEVICE_TYPE, sizeof type, &type, NULL);
-    const char *force = getenv("DF_RIG_KERNEL");
-    r->block = force && *force ? strcmp(force, "vertex") != 0 : (type & CL_DEVICE_TYPE_CPU) != 0;
+    r->block = df_use_cpu_kernel(ctx, "DF_RIG_KERNEL", "vertex");
     if (rc != CL_SUCCESS) {
       st = df_fail(ctx, DF_ERR_OPENCL, "df_rig_create: clCreateBuffer: %s", dfcl_error_string(rc));
       goto fail;

@@ -337,8 +337,9 @@ DF_INLINE void put_lane(float sv[9][8], uint l, mat3 m) {
   sv[6][l] = m.r2.x, sv[7][l] = m.r2.y, sv[8][l] = m.r2.z;
 }
 
-DF_INLINE void load_lanes(float sv[9][8], float8 s[9]) {
-  for (int k = 0; k < 9; ++k) s[k] = vload8(0, sv[k]);
+DF_INLINE void zero_lanes(float sv[9][8]) {
+  for (int k = 0; k < 9; ++k)
+    for (int l = 0; l < 8; ++l) sv[k][l] = 0.0f;
 }
 
 DF_INLINE void store_lanes(__global float4 *R, uint i0, uint n, const float8 r[9]) {
@@ -352,18 +353,23 @@ DF_INLINE void store_lanes(__global float4 *R, uint i0, uint n, const float8 r[9
   }
 }
 
+/* The 8 covariances in sv -> their closest rotations, stored for the
+ * vertices i0 .. i0 + 7 below n. */
+DF_INLINE void rotations_of_lanes(float sv[9][8], __global float4 *R, uint i0, uint n) {
+  float8 s[9], r[9];
+  for (int k = 0; k < 9; ++k) s[k] = vload8(0, sv[k]);
+  closest_rotation8(s, r);
+  store_lanes(R, i0, n, r);
+}
+
 /* closest_rotations with 8 matrices per work-item (for the tests). */
 __kernel void closest_rotations8(uint n, __global const float4 *restrict S, __global float4 *restrict R) {
   const uint i0 = get_global_id(0) * 8;
   if (i0 >= n) return;
   float sv[9][8], (*svp)[8] = sv;
-  float8 s[9], r[9];
-  for (int k = 0; k < 9; ++k)
-    for (int l = 0; l < 8; ++l) sv[k][l] = 0.0f;
+  zero_lanes(svp);
   for (uint l = 0; l < 8 && i0 + l < n; ++l) put_lane(svp, l, load_rot(S, i0 + l));
-  load_lanes(svp, s);
-  closest_rotation8(s, r);
-  store_lanes(R, i0, n, r);
+  rotations_of_lanes(svp, R, i0, n);
 }
 
 __kernel void arap_local_spokes8(uint n, __global const uint *restrict ring_offsets,
@@ -373,9 +379,7 @@ __kernel void arap_local_spokes8(uint n, __global const uint *restrict ring_offs
   const uint i0 = get_global_id(0) * 8;
   if (i0 >= n) return;
   float sv[9][8], (*svp)[8] = sv;
-  float8 s[9], r[9];
-  for (int k = 0; k < 9; ++k)
-    for (int l = 0; l < 8; ++l) sv[k][l] = 0.0f;
+  zero_lanes(svp);
   for (uint l = 0; l < 8 && i0 + l < n; ++l) {
     const uint i = i0 + l;
     float4 pi = rest[i], xi = cur[i];
@@ -386,9 +390,7 @@ __kernel void arap_local_spokes8(uint n, __global const uint *restrict ring_offs
     }
     put_lane(svp, l, m);
   }
-  load_lanes(svp, s);
-  closest_rotation8(s, r);
-  store_lanes(R, i0, n, r);
+  rotations_of_lanes(svp, R, i0, n);
 }
 
 __kernel void arap_local_rims8(uint n, __global const uint *restrict vt_offsets, __global const uint *restrict vt,
@@ -398,9 +400,7 @@ __kernel void arap_local_rims8(uint n, __global const uint *restrict vt_offsets,
   const uint i0 = get_global_id(0) * 8;
   if (i0 >= n) return;
   float sv[9][8], (*svp)[8] = sv;
-  float8 s[9], r[9];
-  for (int k = 0; k < 9; ++k)
-    for (int l = 0; l < 8; ++l) sv[k][l] = 0.0f;
+  zero_lanes(svp);
   for (uint l = 0; l < 8 && i0 + l < n; ++l) {
     const uint i = i0 + l;
     mat3 m = mat3_zero();
@@ -416,7 +416,5 @@ __kernel void arap_local_rims8(uint n, __global const uint *restrict vt_offsets,
     }
     put_lane(svp, l, m);
   }
-  load_lanes(svp, s);
-  closest_rotation8(s, r);
-  store_lanes(R, i0, n, r);
+  rotations_of_lanes(svp, R, i0, n);
 }

@@ -23,6 +23,10 @@ int cli_parse_common(int argc, char **argv, int *i, cli_common *c);
 int cli_write_obj(const char *path, const float *positions, const float *normals, size_t vertex_count,
                   const uint32_t *triangles, size_t triangle_count);
 
+/* Parses a whole number in lo..hi for option `opt` of command `cmd`;
+ * -1 with the message printed when it is not one. */
+int cli_parse_long(const char *cmd, const char *opt, const char *text, long lo, long hi, long *out);
+
 /* Parses "a,b,c" (finite numbers, at most max) into out; -1 when malformed. */
 int cli_parse_floats(const char *text, float *out, size_t max, size_t *count);
 

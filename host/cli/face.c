@@ -36,16 +36,6 @@ static int parse_nonneg(const char *opt, const char *s, double *v) {
   return 0;
 }
 
-static int parse_count(const char *opt, const char *s, long lo, long hi, long *v) {
-  char *end;
-  *v = strtol(s, &end, 10);
-  if (end == s || *end || *v < lo || *v > hi) {
-    fprintf(stderr, "deform face-fit: %s '%s': expected %ld..%ld\n", opt, s, lo, hi);
-    return -1;
-  }
-  return 0;
-}
-
 /* Points from a mesh file or a text table of 3 columns. */
 static int read_points(df_context *ctx, const char *path, size_t *count, float **out) {
   const char *dot = strrchr(path, '.');
@@ -109,11 +99,11 @@ int cli_face_fit(int argc, char **argv) {
     else if (!strcmp(a, "--mesh-out") && more) mesh_out = argv[++i];
     else if (!strcmp(a, "--write-synthetic") && more) synth = argv[++i];
     else if (!strcmp(a, "--draw") && more) {
-      if (parse_count(a, argv[++i], 0, 1L << 30, &draw)) return 2;
+      if (cli_parse_long("deform face-fit", a, argv[++i], 0, 1L << 30, &draw)) return 2;
     } else if (!strcmp(a, "--resolution") && more) {
-      if (parse_count(a, argv[++i], 4, 1024, &res)) return 2;
+      if (cli_parse_long("deform face-fit", a, argv[++i], 4, 1024, &res)) return 2;
     } else if (!strcmp(a, "--identities") && more) {
-      if (parse_count(a, argv[++i], 0, 64, &ids)) return 2;
+      if (cli_parse_long("deform face-fit", a, argv[++i], 0, 64, &ids)) return 2;
     } else if (!strcmp(a, "--identity-reg") && more) {
       if (parse_nonneg(a, argv[++i], &o.identity_regularization)) return 2;
     } else if (!strcmp(a, "--expression-reg") && more) {

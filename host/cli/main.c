@@ -49,6 +49,17 @@ int cli_parse_common(int argc, char **argv, int *i, cli_common *c) {
   return 0;
 }
 
+int cli_parse_long(const char *cmd, const char *opt, const char *text, long lo, long hi, long *out) {
+  char *end;
+  long v = strtol(text, &end, 10);
+  if (end == text || *end || v < lo || v > hi) {
+    fprintf(stderr, "%s: %s '%s': expected a whole number in %ld..%ld\n", cmd, opt, text, lo, hi);
+    return -1;
+  }
+  *out = v;
+  return 0;
+}
+
 int cli_parse_floats(const char *text, float *out, size_t max, size_t *count) {
   size_t n = 0;
   const char *s = text;

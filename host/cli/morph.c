@@ -63,12 +63,7 @@ int cli_morph(int argc, char **argv) {
     else if (!strcmp(a, "--set") && more && nset < MAX_TARGETS) sets[nset++] = argv[++i];
     else if (!strcmp(a, "--target") && more && ntgt < MAX_TARGETS) tgts[ntgt++] = argv[++i];
     else if (!strcmp(a, "--draw") && more) {
-      char *end;
-      draw = strtol(argv[++i], &end, 10);
-      if (*end || end == argv[i] || draw < 0) {
-        fprintf(stderr, "deform morph: --draw '%s': expected an index >= 0\n", argv[i]);
-        return 2;
-      }
+      if (cli_parse_long("deform morph", a, argv[++i], 0, 1L << 30, &draw)) return 2;
     } else if (a[0] != '-' && !in) in = a;
     else {
       fprintf(stderr, "deform morph: unknown option or missing value '%s'\n", a);

@@ -166,11 +166,7 @@ int cli_psd(int argc, char **argv) {
         return 2;
       }
     } else if (!strcmp(a, "--draw") && more) {
-      draw = strtol(argv[++i], &end, 10);
-      if (*end || end == argv[i] || draw < 0) {
-        fprintf(stderr, "deform psd: --draw '%s': expected an index >= 0\n", argv[i]);
-        return 2;
-      }
+      if (cli_parse_long("deform psd", a, argv[++i], 0, 1L << 30, &draw)) return 2;
     } else if (a[0] != '-' && !in) in = a;
     else {
       fprintf(stderr, "deform psd: unknown option or missing value '%s'\n", a);

@@ -466,9 +466,12 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
      refinement, so float limits each solve's accuracy relative to its own
      r0, not to |b| (a warm start close to the answer is not stuck at
      float's floor) */
-  const float zero4[4] = {0, 0, 0, 0};
-  if (rc == CL_SUCCESS && opt.method != DF_SOLVE_JACOBI)
-    rc = clEnqueueFillBuffer(q, m->b_x, zero4, sizeof zero4, 0, 16 * n, 0, NULL, NULL);
+  /* zeros written whole (the writes above are blocking, buf is free):
+     Oclgrind 21.10 does not count clEnqueueFillBuffer as initialising */
+  if (rc == CL_SUCCESS && opt.method != DF_SOLVE_JACOBI) {
+    memset(buf, 0, 16 * n);
+    rc = clEnqueueWriteBuffer(q, m->b_x, CL_TRUE, 0, 16 * n, buf, 0, NULL, NULL);
+  }
   const int pre = opt.method == DF_SOLVE_PCG_JACOBI, amg = opt.method == DF_SOLVE_PCG_AMG;
   cl_mem *z = pre || amg ? &m->s_z : &m->s_r; /* plain CG: z is r */
   int it = 0;
@@ -552,7 +555,8 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
       memset(buf, 0, sizeof(float) * 4 * padded);
       to_float4(r0, buf, n);
       rc = clEnqueueWriteBuffer(q, m->s_r, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
-      if (rc == CL_SUCCESS) rc = clEnqueueFillBuffer(q, m->b_x, zero4, sizeof zero4, 0, 16 * n, 0, NULL, NULL);
+      memset(buf, 0, 16 * n);
+      if (rc == CL_SUCCESS) rc = clEnqueueWriteBuffer(q, m->b_x, CL_TRUE, 0, 16 * n, buf, 0, NULL, NULL);
       if (rc != CL_SUCCESS) break;
     }
   }

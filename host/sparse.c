@@ -15,6 +15,7 @@ struct df_spmat {
   /* solver state (square matrices; created on the first solve) */
   cl_mem s_b, s_r, s_z, s_p, s_q, s_x2, s_dinv, s_partial, s_scal;
   cl_kernel k_dot, k_init, k_alpha, k_beta, k_xr, k_p, k_pre, k_jacobi, k_resid, k_padd;
+  cl_kernel k_init1, k_alpha1, k_beta1; /* one right-hand side (df_spmat_solve1) */
   /* multigrid (built on the first DF_SOLVE_PCG_AMG solve) */
   df_amg *amg;
   struct amg_dev {
@@ -44,7 +45,8 @@ void df_spmat_destroy(df_spmat *m) {
   if (m->s_scal2) clReleaseMemObject(m->s_scal2);
   df_amg_destroy(m->amg);
   cl_kernel ks[] = {m->k_csr1, m->k_csr3, m->k_ell3, m->k_dot, m->k_init, m->k_alpha, m->k_beta,
-                    m->k_xr,   m->k_p,    m->k_pre,  m->k_jacobi, m->k_resid, m->k_padd};
+                    m->k_xr,   m->k_p,    m->k_pre,  m->k_jacobi, m->k_resid, m->k_padd,
+                    m->k_init1, m->k_alpha1, m->k_beta1};
   for (size_t i = 0; i < sizeof ks / sizeof ks[0]; ++i)
     if (ks[i]) clReleaseKernel(ks[i]);
   free(m);
@@ -239,7 +241,8 @@ static df_status solver_setup(df_spmat *m, const df_csr *a) {
   } ks[] = {{&m->k_dot, "dot3_partial"}, {&m->k_init, "cg_init"},      {&m->k_alpha, "cg_alpha"},
             {&m->k_beta, "cg_beta"},     {&m->k_xr, "cg_update_xr"},   {&m->k_p, "cg_update_p"},
             {&m->k_pre, "precond_jacobi"}, {&m->k_jacobi, "jacobi_sweep"}, {&m->k_resid, "csr_residual3"},
-            {&m->k_padd, "csr_spmv3_add"}};
+            {&m->k_padd, "csr_spmv3_add"}, {&m->k_init1, "cg1_init"}, {&m->k_alpha1, "cg1_alpha"},
+            {&m->k_beta1, "cg1_beta"}};
   for (size_t i = 0; i < sizeof ks / sizeof ks[0] && rc == CL_SUCCESS; ++i) *ks[i].k = clCreateKernel(prog, ks[i].name, &rc);
   if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_OPENCL, "solve: clCreateKernel: %s", dfcl_error_string(rc));
   return DF_OK;
@@ -362,6 +365,110 @@ static void to_float4(const double *src, float *dst, size_t n) {
     for (int c = 0; c < 3; ++c) dst[4 * i + c] = (float)src[3 * i + c];
     dst[4 * i + 3] = 0.0f;
   }
+}
+
+/* dot of the n/4-float4 vectors a and b into `reduce` (cg1_*). */
+static cl_int dot1_then(df_spmat *m, cl_command_queue q, size_t n4, cl_mem *a, cl_mem *b, cl_kernel reduce) {
+  cl_int rc = CL_SUCCESS;
+  cl_uint n = (cl_uint)n4, groups = (cl_uint)((n4 + DOT_WG - 1) / DOT_WG);
+  ARGS(m->k_dot, &n, a, b, &m->s_partial);
+  if (rc == CL_SUCCESS) rc = launch(q, m->k_dot, n4, DOT_WG);
+  ARGS(reduce, &groups, &m->s_partial, &m->s_scal);
+  if (rc == CL_SUCCESS) rc = launch(q, reduce, 1, 0);
+  return rc;
+}
+
+df_status df_spmat_solve1(df_spmat *m, const df_csr *a, const double *b, double *x, const df_solve_options *o,
+                          df_solve_report *rep) {
+  if (!m || !a || !b || !x) return DF_ERR_INVALID_ARGUMENT;
+  df_context *ctx = m->ctx;
+  df_solve_options opt = o ? *o : (df_solve_options){0};
+  if (opt.method != DF_SOLVE_CG)
+    return df_fail(ctx, DF_ERR_UNSUPPORTED, "solve1: only plain CG takes one right-hand side");
+  if (m->rows != m->cols || a->rows != m->rows)
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "solve1: needs the square matrix the solver was made from");
+  if (opt.max_iterations <= 0) opt.max_iterations = 1000;
+  if (!(opt.tolerance > 0)) opt.tolerance = 1e-5;
+  if (opt.check_every <= 0) opt.check_every = 10;
+  const size_t n = m->rows;
+  for (size_t i = 0; i < n; ++i)
+    if (!isfinite(b[i]) || !isfinite(x[i])) return df_fail(ctx, DF_ERR_NON_FINITE, "solve1: b or x[%zu] is not finite", i);
+  df_status st = solver_setup(m, a);
+  if (st) return st;
+  /* n floats as n4 float4s; the solver's vectors hold rows float4s, padded */
+  const size_t n4 = (n + 3) / 4, padded = (n + DOT_WG - 1) / DOT_WG * DOT_WG;
+  double *r0 = malloc(sizeof(double) * (n ? n : 1)), *ax = malloc(sizeof(double) * (n ? n : 1));
+  float *buf = calloc(4 * (padded ? padded : 1), sizeof(float));
+  if (!r0 || !ax || !buf) {
+    free(r0), free(ax), free(buf);
+    return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve1: out of memory");
+  }
+  double bn = 0;
+  for (size_t i = 0; i < n; ++i) bn += b[i] * b[i];
+  bn = bn > 0 ? sqrt(bn) : 1.0;
+  if (opt.reduction > 0) {
+    df_ref_csr_mul(a, 1, x, ax);
+    double rn = 0;
+    for (size_t i = 0; i < n; ++i) rn += (b[i] - ax[i]) * (b[i] - ax[i]);
+    bn = fmax(bn, opt.reduction * sqrt(rn) / opt.tolerance);
+  }
+  cl_command_queue q = dfcl_queue(ctx->cl);
+  cl_int rc = CL_SUCCESS;
+  cl_uint rows = (cl_uint)n, rows4 = (cl_uint)n4;
+  df_solve_report report = {0};
+  int it = 0;
+  double rel = 0, known = NAN;
+  cl_float scal[12];
+  for (int restart = 0; rc == CL_SUCCESS; ++restart) {
+    /* r0 = b - A x in double; the device solves A d = r0 from d = 0 (as df_spmat_solve) */
+    df_ref_csr_mul(a, 1, x, ax);
+    double rn = 0;
+    for (size_t i = 0; i < n; ++i) r0[i] = b[i] - ax[i], rn += r0[i] * r0[i];
+    if (restart > 0 && sqrt(rn) / bn <= opt.tolerance) {
+      known = sqrt(rn) / bn;
+      break;
+    }
+    if (restart > 0) ++report.restarts;
+    if (restart > 4 || it >= opt.max_iterations) {
+      known = sqrt(rn) / bn;
+      break;
+    }
+    memset(buf, 0, sizeof(float) * 4 * padded);
+    for (size_t i = 0; i < n; ++i) buf[i] = (float)r0[i];
+    /* r and p = r0 (the padding zero, as dot3_partial needs); q's padding
+       is zero from solver_setup and csr_spmv1 only writes its n floats */
+    rc = clEnqueueWriteBuffer(q, m->s_r, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
+    if (rc == CL_SUCCESS) rc = clEnqueueCopyBuffer(q, m->s_r, m->s_p, 0, 0, 16 * padded, 0, NULL, NULL);
+    memset(buf, 0, sizeof(float) * n);
+    if (rc == CL_SUCCESS) rc = clEnqueueWriteBuffer(q, m->b_x, CL_TRUE, 0, 16 * n, buf, 0, NULL, NULL);
+    if (rc == CL_SUCCESS) rc = dot1_then(m, q, n4, &m->s_r, &m->s_r, m->k_init1);
+    for (int first = 1; rc == CL_SUCCESS; ++it, first = 0) {
+      if (it % opt.check_every == 0 || it == opt.max_iterations || first) {
+        rc = clEnqueueReadBuffer(q, m->s_scal, CL_TRUE, 0, sizeof scal, scal, 0, NULL, NULL);
+        rel = sqrt(fmax((double)scal[0], 0.0)) / bn;
+        if (rel <= opt.tolerance || it == opt.max_iterations) break;
+      }
+      ARGS(m->k_csr1, &rows, &m->b_offsets, &m->b_cols, &m->b_vals, &m->s_p, &m->s_q);
+      if (rc == CL_SUCCESS) rc = launch(q, m->k_csr1, n, 0);
+      if (rc == CL_SUCCESS) rc = dot1_then(m, q, n4, &m->s_p, &m->s_q, m->k_alpha1);
+      ARGS(m->k_xr, &rows4, &m->s_scal, &m->s_p, &m->s_q, &m->b_x, &m->s_r);
+      if (rc == CL_SUCCESS) rc = launch(q, m->k_xr, n4, 0);
+      if (rc == CL_SUCCESS) rc = dot1_then(m, q, n4, &m->s_r, &m->s_r, m->k_beta1);
+      ARGS(m->k_p, &rows4, &m->s_scal, &m->s_r, &m->s_p);
+      if (rc == CL_SUCCESS) rc = launch(q, m->k_p, n4, 0);
+    }
+    if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, m->b_x, CL_TRUE, 0, sizeof(float) * n, buf, 0, NULL, NULL);
+    for (size_t i = 0; i < n && rc == CL_SUCCESS; ++i) x[i] += buf[i]; /* the correction, in double */
+  }
+  free(r0), free(ax), free(buf);
+  if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_OPENCL, "solve1: %s", dfcl_error_string(rc));
+  report.iterations = it, report.recurrence_residual = rel, report.true_residual = known;
+  report.converged = known <= opt.tolerance;
+  if (rep) *rep = report;
+  if (!report.converged)
+    return df_fail(ctx, DF_ERR_NOT_CONVERGED, "solve1: true relative residual %.3g after %d iterations is above %.3g",
+                   known, it, opt.tolerance);
+  return DF_OK;
 }
 
 df_status df_spmat_amg_apply(df_spmat *m, const df_csr *a, const double *r, double *z) {

@@ -62,6 +62,12 @@ typedef struct df_solve_report {
 df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *x, const df_solve_options *opts,
                          df_solve_report *report);
 
+/* The same for one right-hand side (b, x: rows doubles), plain CG only
+ * (DF_ERR_UNSUPPORTED otherwise): scalar problems such as harmonic
+ * weights, and the like-for-like comparison with ViennaCL's CG. */
+df_status df_spmat_solve1(df_spmat *m, const df_csr *a, const double *b, double *x, const df_solve_options *opts,
+                          df_solve_report *report);
+
 /* Reference: the same methods in double on the host, and |b - A x| / |b|. */
 df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double *x, const df_solve_options *opts,
                        df_solve_report *report);

@@ -155,3 +155,24 @@ __kernel void csr_spmv3_add(uint rows, __global const uint *restrict row_offsets
   if (i >= rows) return;
   x_out[i] = x_in[i] + csr_row3(i, row_offsets, cols, vals, xc);
 }
+
+/* One right-hand side with the float4 machinery: a length-n vector is
+ * n/4 float4s (the padding zero), dot3_partial's lane sums add up to the
+ * dot product, and these reductions broadcast one scalar to every lane, so
+ * cg_update_xr / cg_update_p apply it unchanged. */
+__kernel void cg1_init(uint groups, __global const float4 *restrict partial, __global float4 *restrict scal) {
+  if (get_global_id(0) == 0) scal[0] = (float4)(dot(sum_partials(groups, partial), (float4)(1.0f)));
+}
+
+__kernel void cg1_alpha(uint groups, __global const float4 *restrict partial, __global float4 *restrict scal) {
+  if (get_global_id(0) != 0) return;
+  float4 pq = (float4)(dot(sum_partials(groups, partial), (float4)(1.0f)));
+  scal[1] = select(scal[0] / pq, (float4)(0.0f), isequal(pq, (float4)(0.0f)));
+}
+
+__kernel void cg1_beta(uint groups, __global const float4 *restrict partial, __global float4 *restrict scal) {
+  if (get_global_id(0) != 0) return;
+  float4 rz = (float4)(dot(sum_partials(groups, partial), (float4)(1.0f)));
+  scal[2] = select(rz / scal[0], (float4)(0.0f), isequal(scal[0], (float4)(0.0f)));
+  scal[0] = rz;
+}

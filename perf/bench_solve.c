@@ -90,6 +90,7 @@ typedef struct row {
   size_t n, nnz;
   double spmv_csr_ms, spmv_ell_ms, spmv_bytes, cg_iter_ms, cg_bytes, triad;
   double vcl_iter_ms;
+  double cg1_iter_ms;           /* our CG with one right-hand side, like ViennaCL's */
   double local_ms, global_ms;   /* the first 10 iterations (multigrid setup included) */
   double global_mean_ms;        /* mean over the whole gap run (steady state, warm-started) */
   double cg_per_step;
@@ -201,6 +202,16 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
   double t0 = now_ms();
   df_spmat_solve(sp, &Lff, b, x, &so, &rep);
   r->cg_iter_ms = (now_ms() - t0) / rep.iterations;
+  { /* one right-hand side, the like-for-like comparison with ViennaCL */
+    double *b1 = malloc(sizeof(double) * nf), *x1 = calloc(nf, sizeof(double));
+    for (size_t i = 0; i < nf; ++i) b1[i] = b[3 * i];
+    df_spmat_solve1(sp, &Lff, b1, x1, &so, &rep); /* warm-up */
+    memset(x1, 0, sizeof(double) * nf);
+    t0 = now_ms();
+    df_spmat_solve1(sp, &Lff, b1, x1, &so, &rep);
+    r->cg1_iter_ms = (now_ms() - t0) / rep.iterations;
+    free(b1), free(x1);
+  }
   /* ViennaCL's CG on the same matrix (one right-hand side per solve) */
   char mpath[256];
   snprintf(mpath, sizeof mpath, "/tmp/libdeform-bench-%d.csr", (int)getpid());
@@ -382,6 +393,8 @@ int main(int argc, char **argv) {
     printf("%9zu %9zu | %8.3f %8.3f %5.0f%% | %8.3f %5.0f%% | %9.3f | %7.2f %8.2f | %11s %11s | %9.1f %9.2f %9.1f\n", r.n,
            r.nnz, r.spmv_csr_ms, r.spmv_ell_ms, 100 * sg / r.triad, r.cg_iter_ms, 100 * cg / r.triad, r.vcl_iter_ms,
            r.local_ms, r.global_ms, g3, g6, r.chol_factor_ms, r.chol_solve_ms, r.chol_arap_1e3_ms);
+    printf("%9s CG iteration with one right-hand side: %.3f ms%s", "", r.cg1_iter_ms, r.vcl_iter_ms > 0 ? "" : "\n");
+    if (r.vcl_iter_ms > 0) printf(", %.2fx ViennaCL's\n", r.cg1_iter_ms / r.vcl_iter_ms);
     if (isfinite(r.global_mean_ms) && r.global_mean_ms > 0)
       printf("%9s global step over the gap run: %.2f ms (%.1f CG iterations per step)%s%.2fx CHOLMOD's 3-column solve\n", "",
              r.global_mean_ms, r.cg_per_step, r.chol_solve_ms > 0 ? ", " : "", r.chol_solve_ms > 0 ? r.global_mean_ms / r.chol_solve_ms : 0.0);

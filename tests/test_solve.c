@@ -175,6 +175,39 @@ static void test_not_converged(void **state) {
   df_csr_free(&A);
 }
 
+/* One right-hand side: the device CG solves like the three-rhs one does
+ * for each of x, y, z (the same system as three scalar solves). */
+static void test_cg_one_rhs(void **state) {
+  (void)state;
+  df_csr A = system_matrix(tu_small() ? 10 : 60, tu_small() ? 12 : 64, DF_LAPLACIAN_COTAN, 0.05);
+  const size_t n = A.rows;
+  double *b3 = random_rhs(n), *x3 = calloc(3 * n, sizeof(double)), *b = malloc(sizeof(double) * n),
+         *x = calloc(n, sizeof(double));
+  df_solve_options o = {.method = DF_SOLVE_CG, .tolerance = 1e-6, .max_iterations = 5000, .check_every = 5};
+  df_solve_report r3, r1;
+  assert_int_equal(df_ref_solve(NULL, &A, b3, x3, &o, &r3), DF_OK);
+  df_spmat *m;
+  assert_int_equal(df_spmat_create(ctx, &A, 0, &m), DF_OK);
+  for (int c = 0; c < 3; ++c) {
+    for (size_t i = 0; i < n; ++i) b[i] = b3[3 * i + (size_t)c], x[i] = 0;
+    df_status st = df_spmat_solve1(m, &A, b, x, &o, &r1);
+    if (st) print_error("%s\n", df_last_error(ctx));
+    assert_int_equal(st, DF_OK);
+    assert_true(r1.converged && r1.true_residual <= 1e-6 && r1.iterations > 0);
+    double num = 0, den = 0;
+    for (size_t i = 0; i < n; ++i) num += (x[i] - x3[3 * i + (size_t)c]) * (x[i] - x3[3 * i + (size_t)c]), den += x[i] * x[i];
+    if (!(sqrt(num / den) < 1e-4)) fail_msg("component %d: %.3g from the reference", c, sqrt(num / den));
+    /* warm start at the solution: no iteration */
+    assert_int_equal(df_spmat_solve1(m, &A, b, x, &o, &r1), DF_OK);
+    assert_int_equal(r1.iterations, 0);
+  }
+  o.method = DF_SOLVE_PCG_JACOBI;
+  assert_int_equal(df_spmat_solve1(m, &A, b, x, &o, &r1), DF_ERR_UNSUPPORTED);
+  df_spmat_destroy(m);
+  free(b3), free(x3), free(b), free(x);
+  df_csr_free(&A);
+}
+
 /* Multigrid: the device V-cycle is the reference's; AMG-PCG matches the
  * direct solve; on a 20k-unknown cotan system it needs a fraction of the
  * iterations of Jacobi-PCG, on both paths. */
@@ -235,6 +268,7 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_cg_matches_direct),
       cmocka_unit_test(test_amg),
+      cmocka_unit_test(test_cg_one_rhs),
       cmocka_unit_test(test_cg_large),
       cmocka_unit_test(test_jacobi),
       cmocka_unit_test(test_not_converged),

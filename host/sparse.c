@@ -16,6 +16,9 @@ struct df_spmat {
   cl_mem s_b, s_r, s_z, s_p, s_q, s_x2, s_dinv, s_partial, s_scal;
   cl_kernel k_dot, k_init, k_alpha, k_beta, k_xr, k_p, k_pre, k_jacobi, k_resid, k_padd;
   cl_kernel k_init1, k_alpha1, k_beta1; /* one right-hand side (df_spmat_solve1) */
+  cl_kernel k_sell; /* its SpMV: sliced ELL, 4 rows per work-item */
+  cl_mem sell_off, sell_w, sell_cols, sell_vals;
+  size_t slices;
   /* multigrid (built on the first DF_SOLVE_PCG_AMG solve) */
   df_amg *amg;
   struct amg_dev {
@@ -43,10 +46,13 @@ void df_spmat_destroy(df_spmat *m) {
   for (int i = 0; i < 3; ++i)
     if (m->c_inv[i]) clReleaseMemObject(m->c_inv[i]);
   if (m->s_scal2) clReleaseMemObject(m->s_scal2);
+  cl_mem sb[] = {m->sell_off, m->sell_w, m->sell_cols, m->sell_vals};
+  for (int i = 0; i < 4; ++i)
+    if (sb[i]) clReleaseMemObject(sb[i]);
   df_amg_destroy(m->amg);
   cl_kernel ks[] = {m->k_csr1, m->k_csr3, m->k_ell3, m->k_dot, m->k_init, m->k_alpha, m->k_beta,
                     m->k_xr,   m->k_p,    m->k_pre,  m->k_jacobi, m->k_resid, m->k_padd,
-                    m->k_init1, m->k_alpha1, m->k_beta1};
+                    m->k_init1, m->k_alpha1, m->k_beta1, m->k_sell};
   for (size_t i = 0; i < sizeof ks / sizeof ks[0]; ++i)
     if (ks[i]) clReleaseKernel(ks[i]);
   free(m);
@@ -242,7 +248,7 @@ static df_status solver_setup(df_spmat *m, const df_csr *a) {
             {&m->k_beta, "cg_beta"},     {&m->k_xr, "cg_update_xr"},   {&m->k_p, "cg_update_p"},
             {&m->k_pre, "precond_jacobi"}, {&m->k_jacobi, "jacobi_sweep"}, {&m->k_resid, "csr_residual3"},
             {&m->k_padd, "csr_spmv3_add"}, {&m->k_init1, "cg1_init"}, {&m->k_alpha1, "cg1_alpha"},
-            {&m->k_beta1, "cg1_beta"}};
+            {&m->k_beta1, "cg1_beta"}, {&m->k_sell, "sell4_spmv1"}};
   for (size_t i = 0; i < sizeof ks / sizeof ks[0] && rc == CL_SUCCESS; ++i) *ks[i].k = clCreateKernel(prog, ks[i].name, &rc);
   if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_OPENCL, "solve: clCreateKernel: %s", dfcl_error_string(rc));
   return DF_OK;
@@ -367,6 +373,47 @@ static void to_float4(const double *src, float *dst, size_t n) {
   }
 }
 
+/* The sliced-ELL copy of the matrix for sell4_spmv1 (built on the first
+ * one-right-hand-side solve). */
+static df_status sell_setup(df_spmat *m, const df_csr *a) {
+  if (m->sell_vals) return DF_OK;
+  const size_t n = a->rows, S = (n + 3) / 4;
+  uint32_t *off = malloc(sizeof(uint32_t) * (S ? S : 1)), *wd = malloc(sizeof(uint32_t) * (S ? S : 1));
+  size_t total = 0;
+  if (!off || !wd) {
+    free(off), free(wd);
+    return df_fail(m->ctx, DF_ERR_OUT_OF_MEMORY, "solve1: out of memory");
+  }
+  for (size_t s = 0; s < S; ++s) {
+    uint32_t w = 0;
+    for (size_t l = 0; l < 4 && 4 * s + l < n; ++l) {
+      uint32_t len = a->row_offsets[4 * s + l + 1] - a->row_offsets[4 * s + l];
+      if (len > w) w = len;
+    }
+    off[s] = (uint32_t)(4 * total), wd[s] = w, total += w;
+  }
+  uint32_t *cols = calloc(4 * (total ? total : 1), sizeof(uint32_t));
+  float *vals = calloc(4 * (total ? total : 1), sizeof(float));
+  if (!cols || !vals) {
+    free(off), free(wd), free(cols), free(vals);
+    return df_fail(m->ctx, DF_ERR_OUT_OF_MEMORY, "solve1: out of memory");
+  }
+  for (size_t s = 0; s < S; ++s)
+    for (size_t l = 0; l < 4 && 4 * s + l < n; ++l) {
+      const size_t r = 4 * s + l;
+      for (uint32_t k = a->row_offsets[r], j = 0; k < a->row_offsets[r + 1]; ++k, ++j)
+        cols[off[s] + 4 * j + l] = a->col_indices[k], vals[off[s] + 4 * j + l] = (float)a->values[k];
+    }
+  cl_int rc = CL_SUCCESS;
+  m->sell_off = upload(m, sizeof(uint32_t) * (S ? S : 1), off, &rc);
+  m->sell_w = upload(m, sizeof(uint32_t) * (S ? S : 1), wd, &rc);
+  m->sell_cols = upload(m, sizeof(uint32_t) * 4 * (total ? total : 1), cols, &rc);
+  m->sell_vals = upload(m, sizeof(float) * 4 * (total ? total : 1), vals, &rc);
+  m->slices = S;
+  free(off), free(wd), free(cols), free(vals);
+  return rc == CL_SUCCESS ? DF_OK : df_fail(m->ctx, DF_ERR_OPENCL, "solve1: %s", dfcl_error_string(rc));
+}
+
 /* dot of the n/4-float4 vectors a and b into `reduce` (cg1_*). */
 static cl_int dot1_then(df_spmat *m, cl_command_queue q, size_t n4, cl_mem *a, cl_mem *b, cl_kernel reduce) {
   cl_int rc = CL_SUCCESS;
@@ -394,6 +441,7 @@ df_status df_spmat_solve1(df_spmat *m, const df_csr *a, const double *b, double 
   for (size_t i = 0; i < n; ++i)
     if (!isfinite(b[i]) || !isfinite(x[i])) return df_fail(ctx, DF_ERR_NON_FINITE, "solve1: b or x[%zu] is not finite", i);
   df_status st = solver_setup(m, a);
+  if (!st) st = sell_setup(m, a);
   if (st) return st;
   /* n floats as n4 float4s; the solver's vectors hold rows float4s, padded */
   const size_t n4 = (n + 3) / 4, padded = (n + DOT_WG - 1) / DOT_WG * DOT_WG;
@@ -414,7 +462,7 @@ df_status df_spmat_solve1(df_spmat *m, const df_csr *a, const double *b, double 
   }
   cl_command_queue q = dfcl_queue(ctx->cl);
   cl_int rc = CL_SUCCESS;
-  cl_uint rows = (cl_uint)n, rows4 = (cl_uint)n4;
+  cl_uint rows4 = (cl_uint)n4;
   df_solve_report report = {0};
   int it = 0;
   double rel = 0, known = NAN;
@@ -448,8 +496,9 @@ df_status df_spmat_solve1(df_spmat *m, const df_csr *a, const double *b, double 
         rel = sqrt(fmax((double)scal[0], 0.0)) / bn;
         if (rel <= opt.tolerance || it == opt.max_iterations) break;
       }
-      ARGS(m->k_csr1, &rows, &m->b_offsets, &m->b_cols, &m->b_vals, &m->s_p, &m->s_q);
-      if (rc == CL_SUCCESS) rc = launch(q, m->k_csr1, n, 0);
+      cl_uint slices = (cl_uint)m->slices;
+      ARGS(m->k_sell, &slices, &m->sell_off, &m->sell_w, &m->sell_cols, &m->sell_vals, &m->s_p, &m->s_q);
+      if (rc == CL_SUCCESS) rc = launch(q, m->k_sell, m->slices, 0);
       if (rc == CL_SUCCESS) rc = dot1_then(m, q, n4, &m->s_p, &m->s_q, m->k_alpha1);
       ARGS(m->k_xr, &rows4, &m->s_scal, &m->s_p, &m->s_q, &m->b_x, &m->s_r);
       if (rc == CL_SUCCESS) rc = launch(q, m->k_xr, n4, 0);

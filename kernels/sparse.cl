@@ -176,3 +176,22 @@ __kernel void cg1_beta(uint groups, __global const float4 *restrict partial, __g
   scal[2] = select(rz / scal[0], (float4)(0.0f), isequal(scal[0], (float4)(0.0f)));
   scal[0] = rz;
 }
+
+/* y = A x for one right-hand side, 4 rows per work-item in the lanes of
+ * float4 (sliced ELL with slices of 4 rows: slice s has width[s] slots
+ * from offset[s], slot k of its row l at offset[s] + 4 k + l, padded with
+ * value 0 and column 0). PoCL does not vectorise csr_spmv1's row loop
+ * across work-items; here the loads and FMAs are float4 and only the
+ * gather of x is scalar. y has the rows rounded up to 4. */
+__kernel void sell4_spmv1(uint slices, __global const uint *restrict offset, __global const uint *restrict width,
+                          __global const uint4 *restrict cols, __global const float4 *restrict vals,
+                          __global const float *restrict x, __global float4 *restrict y) {
+  uint s = get_global_id(0);
+  if (s >= slices) return;
+  float4 acc = (float4)(0.0f);
+  for (uint k = 0, o = offset[s] / 4, w = width[s]; k < w; ++k) {
+    uint4 c = cols[o + k];
+    acc = fma(vals[o + k], (float4)(x[c.x], x[c.y], x[c.z], x[c.w]), acc);
+  }
+  y[s] = acc;
+}

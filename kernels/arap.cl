@@ -133,28 +133,24 @@ __kernel void closest_rotations(uint n, __global const float4 *restrict S, __glo
 
 /* Local step, spokes: S_i = sum_j w_ij e_ij e'_ij^T, e = p_i - p_j (rest),
  * e' = x_i - x_j (current); R_i = closest rotation. */
-__kernel void arap_local_spokes(uint n, __global const uint *restrict ring_offsets,
-                                __global const uint *restrict ring_cols, __global const float *restrict ring_w,
-                                __global const float4 *restrict rest, __global const float4 *restrict cur,
-                                __global float4 *restrict R) {
-  uint i = get_global_id(0);
-  if (i >= n) return;
+/* The covariance S_i of vertex i: spokes (its one-ring) and spokes and
+ * rims (every edge of its triangles). Shared by the per-vertex kernels and
+ * the lanes kernels below; no `restrict` (inlined helpers, Oclgrind). */
+DF_INLINE mat3 covariance_spokes(uint i, __global const uint *ring_offsets, __global const uint *ring_cols,
+                                 __global const float *ring_w, __global const float4 *rest,
+                                 __global const float4 *cur) {
   float4 pi = rest[i], xi = cur[i];
   mat3 s = mat3_zero();
   for (uint k = ring_offsets[i], e = ring_offsets[i + 1]; k < e; ++k) {
     uint j = ring_cols[k];
     add_outer(&s, ring_w[k], pi - rest[j], xi - cur[j]);
   }
-  store_rot(R, i, closest_rotation(s));
+  return s;
 }
 
-/* Local step, spokes and rims: every edge of every triangle around i. */
-__kernel void arap_local_rims(uint n, __global const uint *restrict vt_offsets, __global const uint *restrict vt,
-                              __global const uint4 *restrict tris, __global const float4 *restrict tw,
-                              __global const float4 *restrict rest, __global const float4 *restrict cur,
-                              __global float4 *restrict R) {
-  uint i = get_global_id(0);
-  if (i >= n) return;
+DF_INLINE mat3 covariance_rims(uint i, __global const uint *vt_offsets, __global const uint *vt,
+                               __global const uint4 *tris, __global const float4 *tw, __global const float4 *rest,
+                               __global const float4 *cur) {
   mat3 s = mat3_zero();
   for (uint k = vt_offsets[i], e = vt_offsets[i + 1]; k < e; ++k) {
     uint t = vt[k];
@@ -166,7 +162,26 @@ __kernel void arap_local_rims(uint n, __global const uint *restrict vt_offsets, 
     add_outer(&s, w.y, p2 - p0, x2 - x0);
     add_outer(&s, w.z, p0 - p1, x0 - x1);
   }
-  store_rot(R, i, closest_rotation(s));
+  return s;
+}
+
+__kernel void arap_local_spokes(uint n, __global const uint *restrict ring_offsets,
+                                __global const uint *restrict ring_cols, __global const float *restrict ring_w,
+                                __global const float4 *restrict rest, __global const float4 *restrict cur,
+                                __global float4 *restrict R) {
+  uint i = get_global_id(0);
+  if (i >= n) return;
+  store_rot(R, i, closest_rotation(covariance_spokes(i, ring_offsets, ring_cols, ring_w, rest, cur)));
+}
+
+/* Local step, spokes and rims: every edge of every triangle around i. */
+__kernel void arap_local_rims(uint n, __global const uint *restrict vt_offsets, __global const uint *restrict vt,
+                              __global const uint4 *restrict tris, __global const float4 *restrict tw,
+                              __global const float4 *restrict rest, __global const float4 *restrict cur,
+                              __global float4 *restrict R) {
+  uint i = get_global_id(0);
+  if (i >= n) return;
+  store_rot(R, i, closest_rotation(covariance_rims(i, vt_offsets, vt, tris, tw, rest, cur)));
 }
 
 /* Right-hand side, spokes: for a free vertex i,
@@ -380,16 +395,8 @@ __kernel void arap_local_spokes8(uint n, __global const uint *restrict ring_offs
   if (i0 >= n) return;
   float sv[9][8], (*svp)[8] = sv;
   zero_lanes(svp);
-  for (uint l = 0; l < 8 && i0 + l < n; ++l) {
-    const uint i = i0 + l;
-    float4 pi = rest[i], xi = cur[i];
-    mat3 m = mat3_zero();
-    for (uint k = ring_offsets[i], e = ring_offsets[i + 1]; k < e; ++k) {
-      uint j = ring_cols[k];
-      add_outer(&m, ring_w[k], pi - rest[j], xi - cur[j]);
-    }
-    put_lane(svp, l, m);
-  }
+  for (uint l = 0; l < 8 && i0 + l < n; ++l)
+    put_lane(svp, l, covariance_spokes(i0 + l, ring_offsets, ring_cols, ring_w, rest, cur));
   rotations_of_lanes(svp, R, i0, n);
 }
 
@@ -401,20 +408,6 @@ __kernel void arap_local_rims8(uint n, __global const uint *restrict vt_offsets,
   if (i0 >= n) return;
   float sv[9][8], (*svp)[8] = sv;
   zero_lanes(svp);
-  for (uint l = 0; l < 8 && i0 + l < n; ++l) {
-    const uint i = i0 + l;
-    mat3 m = mat3_zero();
-    for (uint k = vt_offsets[i], e = vt_offsets[i + 1]; k < e; ++k) {
-      uint t = vt[k];
-      uint4 c = tris[t];
-      float4 w = tw[t];
-      float4 p0 = rest[c.x], p1 = rest[c.y], p2 = rest[c.z];
-      float4 x0 = cur[c.x], x1 = cur[c.y], x2 = cur[c.z];
-      add_outer(&m, w.x, p1 - p2, x1 - x2);
-      add_outer(&m, w.y, p2 - p0, x2 - x0);
-      add_outer(&m, w.z, p0 - p1, x0 - x1);
-    }
-    put_lane(svp, l, m);
-  }
+  for (uint l = 0; l < 8 && i0 + l < n; ++l) put_lane(svp, l, covariance_rims(i0 + l, vt_offsets, vt, tris, tw, rest, cur));
   rotations_of_lanes(svp, R, i0, n);
 }

@@ -229,6 +229,8 @@ expect smpl-truncated 1 "truncated or padded" -- "$D" smpl --model "$tmp/short.d
 expect smpl-bad-pose 2 "expected exactly 72" -- "$D" smpl --synthetic --pose 1,2,3 --out "$tmp/bad-s2.obj"
 expect smpl-bad-joint 2 "--joint '24=0,0,1'" -- "$D" smpl --synthetic --joint 24=0,0,1 --out "$tmp/bad-s3.obj"
 check smpl-bad-no-output -- test ! -e "$tmp/bad-s1.obj" -a ! -e "$tmp/bad-s2.obj" -a ! -e "$tmp/bad-s3.obj"
+expect smpl-unwritable-mesh 1 "" -- "$D" smpl --synthetic --joints-out "$tmp/bad-s4.txt" --out /proc/libdeform-no-such-dir/b.obj
+check smpl-unwritable-no-side-file -- test ! -e "$tmp/bad-s4.txt" -a ! -e "$tmp/bad-s4.txt.tmp"
 
 # deform morph / face-fit: the synthetic face rig, morphs from glTF and from meshes, a fit
 expect face-write 0 "" -- "$D" face-fit --write-synthetic "$tmp/face.glb" --resolution 16 --identities 3
@@ -269,6 +271,8 @@ expect psd-no-drivers 1 "ex-bad2.txt:1: 'example' before the 'drivers' line" -- 
 expect psd-not-driver 1 "node 'bone0' is not a driver" -- "$D" psd "$RIG" --examples "$tmp/ex-bad3.txt" --out "$tmp/bad-p3.obj"
 expect psd-same-pose 1 "coincide" -- "$D" psd "$RIG" --examples "$tmp/ex-bad4.txt" --out "$tmp/bad-p4.obj"
 check psd-bad-no-output -- test ! -e "$tmp/bad-p1.obj" -a ! -e "$tmp/bad-p2.obj" -a ! -e "$tmp/bad-p3.obj" -a ! -e "$tmp/bad-p4.obj"
+expect psd-unwritable-mesh 1 "" -- "$D" psd "$RIG" --examples "$tmp/ex.txt" --weights-out "$tmp/bad-p5.txt" --out /proc/libdeform-no-such-dir/p.obj
+check psd-unwritable-no-side-file -- test ! -e "$tmp/bad-p5.txt" -a ! -e "$tmp/bad-p5.txt.tmp"
 
 # The benchmark still runs (tiny sizes; its numbers are not checked).
 expect bench-smoke 0 "lbs +opencl +1000 +4" -- "$BUILD/perf/bench_skin" --sizes 1000 --influences 4 --reps 2 --csv "$tmp/bench.csv"

@@ -17,6 +17,14 @@ int cli_exit_code(df_status st);
  * value (message printed). */
 int cli_parse_common(int argc, char **argv, int *i, cli_common *c);
 
+/* A text output: cli_output_open creates a temporary file next to `path`
+ * (its name in tmp); cli_output_commit closes it and renames it into
+ * place, or removes it when anything failed. Both print the reason (named
+ * by cmd) and return NULL / -1 on failure. */
+#include <stdio.h>
+FILE *cli_output_open(const char *cmd, const char *path, char *tmp, size_t cap);
+int cli_output_commit(const char *cmd, FILE *f, const char *tmp, const char *path);
+
 /* Writes a triangle mesh as OBJ (positions, optional normals) through a
  * temporary file renamed into place. Returns 0 or -1 with errno-style
  * message printed. */

@@ -184,12 +184,8 @@ int cli_face_fit(int argc, char **argv) {
     goto done;
   }
   char tmp[4096];
-  snprintf(tmp, sizeof tmp, "%s.tmp%ld", out, (long)getpid());
-  FILE *f = fopen(tmp, "w");
-  if (!f) {
-    fprintf(stderr, "deform face-fit: cannot create %s: %s\n", tmp, strerror(errno));
-    goto done;
-  }
+  FILE *f = cli_output_open("deform face-fit", out, tmp, sizeof tmp);
+  if (!f) goto done;
   fprintf(f, "# deform face-fit: %u identity, %u expression weights; rms %.6g at %zu points\n", in.identity_count,
           in.expression_count, rep.rms, o.landmarks ? o.landmark_count : in.vertex_count);
   for (uint32_t i = 0; i < in.identity_count; ++i) fprintf(f, "identity_%02u %.7g\n", i, beta[i]);
@@ -197,11 +193,7 @@ int cli_face_fit(int argc, char **argv) {
     if (in.expression_names[j][0]) fprintf(f, "%s %.7g\n", in.expression_names[j], theta[j]);
     else fprintf(f, "expression_%02u %.7g\n", j, theta[j]);
   }
-  if (fclose(f) != 0 || rename(tmp, out) != 0) {
-    fprintf(stderr, "deform face-fit: cannot write %s: %s\n", out, strerror(errno));
-    remove(tmp);
-    goto done;
-  }
+  if (cli_output_commit("deform face-fit", f, tmp, out)) goto done;
   if (mesh_out) {
     df_gltf_draw dr;
     df_gltf_get_draw(gl, (size_t)draw, &dr);

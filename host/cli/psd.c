@@ -272,16 +272,18 @@ int cli_psd(int argc, char **argv) {
   }
   if (!(offsets = malloc(sizeof(uint32_t) * (dr.triangle_count + 1)))) goto done;
   for (size_t f = 0; f <= dr.triangle_count; ++f) offsets[f] = (uint32_t)(3 * f);
+  if (wout) { /* the weights first; removed again if the mesh cannot be written */
+    char tmp[4096];
+    FILE *f = cli_output_open("deform psd", wout, tmp, sizeof tmp);
+    if (!f) goto done;
+    for (uint32_t k = 0; k < ex.K; ++k) fprintf(f, "%.7g\n", w[k]);
+    if (cli_output_commit("deform psd", f, tmp, wout)) goto done;
+  }
   df_mesh m = {n, dr.triangle_count, pos, NULL, offsets, (uint32_t *)dr.triangles};
   if ((st = df_mesh_write(ctx, out, &m, 0))) {
     fprintf(stderr, "deform psd: %s: %s\n", df_status_string(st), df_last_error(ctx));
+    if (wout) remove(wout);
     goto done;
-  }
-  if (wout) {
-    FILE *f = fopen(wout, "w");
-    if (!f) goto done;
-    for (uint32_t k = 0; k < ex.K; ++k) fprintf(f, "%.7g\n", w[k]);
-    if (fclose(f)) goto done;
   }
   if (!common.quiet) {
     fprintf(stderr, "deform psd: %u examples over %u drivers (%s) -> %s;", ex.K, ex.D, per_vertex ? "per vertex" : "per shape", out);

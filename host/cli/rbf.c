@@ -125,19 +125,11 @@ int cli_rbf(int argc, char **argv) {
     goto done;
   }
   char tmp[4096];
-  snprintf(tmp, sizeof tmp, "%s.tmp%ld", out, (long)getpid());
-  FILE *f = fopen(tmp, "w");
-  if (!f) {
-    fprintf(stderr, "deform rbf: cannot create %s: %s\n", tmp, strerror(errno));
-    goto done;
-  }
+  FILE *f = cli_output_open("deform rbf", out, tmp, sizeof tmp);
+  if (!f) goto done;
   for (size_t i = 0; i < nq; ++i)
     for (size_t o = 0; o < m; ++o) fprintf(f, "%.9g%c", R[i * m + o], o + 1 < m ? ' ' : '\n');
-  if (fclose(f) != 0 || rename(tmp, out) != 0) {
-    fprintf(stderr, "deform rbf: writing %s failed: %s\n", out, strerror(errno));
-    remove(tmp);
-    goto done;
-  }
+  if (cli_output_commit("deform rbf", f, tmp, out)) goto done;
   df_rbf_info info;
   df_rbf_get_info(rbf, &info);
   if (!common.quiet)

@@ -123,6 +123,13 @@ int cli_smpl(int argc, char **argv) {
     rc = cli_exit_code(st);
     goto done;
   }
+  if (joints_out) { /* the joints first; removed again if the mesh cannot be written */
+    char tmp[4096];
+    FILE *f = cli_output_open("deform smpl", joints_out, tmp, sizeof tmp);
+    if (!f) goto done;
+    for (uint32_t j = 0; j < J; ++j) fprintf(f, "%.7g %.7g %.7g\n", jts[3 * j], jts[3 * j + 1], jts[3 * j + 2]);
+    if (cli_output_commit("deform smpl", f, tmp, joints_out)) goto done;
+  }
   uint32_t *offsets = malloc(sizeof(uint32_t) * (in.face_count + 1));
   if (!offsets) goto done;
   for (uint32_t f = 0; f <= in.face_count; ++f) offsets[f] = 3 * f;
@@ -131,16 +138,8 @@ int cli_smpl(int argc, char **argv) {
   free(offsets);
   if (st) {
     fprintf(stderr, "deform smpl: %s: %s\n", df_status_string(st), df_last_error(ctx));
+    if (joints_out) remove(joints_out);
     goto done;
-  }
-  if (joints_out) {
-    FILE *f = fopen(joints_out, "w");
-    if (!f) {
-      fprintf(stderr, "deform smpl: cannot create %s\n", joints_out);
-      goto done;
-    }
-    for (uint32_t j = 0; j < J; ++j) fprintf(f, "%.7g %.7g %.7g\n", jts[3 * j], jts[3 * j + 1], jts[3 * j + 2]);
-    if (fclose(f)) goto done;
   }
   if (!common.quiet) {
     df_body_get_info(body, &in);

@@ -2,13 +2,11 @@
  * tracked points; or write the synthetic rig. */
 #include "cli.h"
 
-#include <errno.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 #include <strings.h>
-#include <unistd.h>
 
 static void face_usage(FILE *f) {
   fprintf(f,

@@ -2,12 +2,10 @@
 #include "cli.h"
 
 #include <ctype.h>
-#include <errno.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
-#include <unistd.h>
 
 static void rbf_usage(FILE *f) {
   fprintf(f,

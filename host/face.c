@@ -321,8 +321,7 @@ df_status df_face_fit(df_face *f, const float *target, const df_face_fit_options
   memcpy(H, f->gram, sizeof(double) * m * m);
   for (size_t k = 0; k < m; ++k) {
     H[k * m + k] += k < f->nb ? ar : er;
-    lo[k] = k < f->nb ? -bound : 0, hi[k] = k < f->nb ? bound : 1;
-    x[k] = k < f->nb ? 0 : 0;
+    lo[k] = k < f->nb ? -bound : 0, hi[k] = k < f->nb ? bound : 1; /* x starts at 0 (calloc) */
     for (size_t l = 0; l < L; ++l)
       for (int c = 0; c < 3; ++c) {
         size_t v = f->lm[l];

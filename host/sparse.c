@@ -454,12 +454,6 @@ df_status df_spmat_solve1(df_spmat *m, const df_csr *a, const double *b, double 
   double bn = 0;
   for (size_t i = 0; i < n; ++i) bn += b[i] * b[i];
   bn = bn > 0 ? sqrt(bn) : 1.0;
-  if (opt.reduction > 0) {
-    df_ref_csr_mul(a, 1, x, ax);
-    double rn = 0;
-    for (size_t i = 0; i < n; ++i) rn += (b[i] - ax[i]) * (b[i] - ax[i]);
-    bn = fmax(bn, opt.reduction * sqrt(rn) / opt.tolerance);
-  }
   cl_command_queue q = dfcl_queue(ctx->cl);
   cl_int rc = CL_SUCCESS;
   cl_uint rows4 = (cl_uint)n4;
@@ -472,6 +466,7 @@ df_status df_spmat_solve1(df_spmat *m, const df_csr *a, const double *b, double 
     df_ref_csr_mul(a, 1, x, ax);
     double rn = 0;
     for (size_t i = 0; i < n; ++i) r0[i] = b[i] - ax[i], rn += r0[i] * r0[i];
+    if (restart == 0 && opt.reduction > 0) bn = fmax(bn, opt.reduction * sqrt(rn) / opt.tolerance); /* as df_spmat_solve */
     if (restart > 0 && sqrt(rn) / bn <= opt.tolerance) {
       known = sqrt(rn) / bn;
       break;

@@ -16,9 +16,14 @@ struct df_spmat {
   cl_mem s_b, s_r, s_z, s_p, s_q, s_x2, s_dinv, s_partial, s_scal;
   cl_kernel k_dot, k_init, k_alpha, k_beta, k_xr, k_p, k_pre, k_jacobi, k_resid, k_padd;
   cl_kernel k_init1, k_alpha1, k_beta1; /* one right-hand side (df_spmat_solve1) */
-  cl_kernel k_sell; /* its SpMV: sliced ELL, 4 rows per work-item */
+  cl_kernel k_sell; /* its SpMV: sliced ELL, slices of sell_h rows, a slice per work-item */
   cl_mem sell_off, sell_w, sell_cols, sell_vals;
-  size_t slices;
+  size_t slices, sell_h;
+  /* the kernel shape of the reductions: chunked (CPUs: a work-item sums
+     DOT_CHUNK rows, no barriers) or work-groups of DOT_WG (a tree in local
+     memory); DF_SPARSE_KERNEL=chunks|groups overrides the device's choice */
+  int chunked;
+  cl_kernel k_dotc, k_xrdot; /* dot3_chunk, cg_update_xr_dot */
   /* multigrid (built on the first DF_SOLVE_PCG_AMG solve) */
   df_amg *amg;
   struct amg_dev {
@@ -52,7 +57,7 @@ void df_spmat_destroy(df_spmat *m) {
   df_amg_destroy(m->amg);
   cl_kernel ks[] = {m->k_csr1, m->k_csr3, m->k_ell3, m->k_dot, m->k_init, m->k_alpha, m->k_beta,
                     m->k_xr,   m->k_p,    m->k_pre,  m->k_jacobi, m->k_resid, m->k_padd,
-                    m->k_init1, m->k_alpha1, m->k_beta1, m->k_sell};
+                    m->k_init1, m->k_alpha1, m->k_beta1, m->k_sell, m->k_dotc, m->k_xrdot};
   for (size_t i = 0; i < sizeof ks / sizeof ks[0]; ++i)
     if (ks[i]) clReleaseKernel(ks[i]);
   free(m);
@@ -83,6 +88,7 @@ df_status df_spmat_create(df_context *ctx, const df_csr *a, int ell, df_spmat **
     return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_spmat_create: out of memory");
   }
   m->ctx = ctx;
+  m->chunked = df_use_cpu_kernel(ctx, "DF_SPARSE_KERNEL", "groups");
   m->rows = a->rows;
   m->cols = a->cols;
   m->nnz = nnz;
@@ -202,6 +208,7 @@ df_status df_spmat_mul(df_spmat *m, df_sparse_layout layout, int nrhs, const flo
 /* ------------------------------------------------------------------ solves */
 
 #define DOT_WG 64
+#define DOT_CHUNK 8 /* kernels/sparse.cl */
 
 static df_status solver_setup(df_spmat *m, const df_csr *a) {
   if (m->s_scal) return DF_OK;
@@ -231,7 +238,9 @@ static df_status solver_setup(df_spmat *m, const df_csr *a) {
   }
   free(zeros);
   m->s_dinv = upload(m, sizeof(float) * n, dinv, &rc);
-  m->s_partial = upload(m, 16 * groups, NULL, &rc);
+  /* partials: one per work-group, or per chunk of rows (of the padded
+     vectors, which also bounds the one-rhs SpMV's slices of 8 rows) */
+  m->s_partial = upload(m, 16 * (m->chunked ? (groups * DOT_WG + DOT_CHUNK - 1) / DOT_CHUNK : groups), NULL, &rc);
   m->s_scal = upload(m, 16 * 3, NULL, &rc);
   m->s_scal2 = upload(m, 16 * 3, NULL, &rc);
   free(dinv);
@@ -248,7 +257,8 @@ static df_status solver_setup(df_spmat *m, const df_csr *a) {
             {&m->k_beta, "cg_beta"},     {&m->k_xr, "cg_update_xr"},   {&m->k_p, "cg_update_p"},
             {&m->k_pre, "precond_jacobi"}, {&m->k_jacobi, "jacobi_sweep"}, {&m->k_resid, "csr_residual3"},
             {&m->k_padd, "csr_spmv3_add"}, {&m->k_init1, "cg1_init"}, {&m->k_alpha1, "cg1_alpha"},
-            {&m->k_beta1, "cg1_beta"}, {&m->k_sell, "sell4_spmv1"}};
+            {&m->k_beta1, "cg1_beta"}, {&m->k_sell, m->chunked ? "sell8_spmv1_dot" : "sell4_spmv1"},
+            {&m->k_dotc, "dot3_chunk"}, {&m->k_xrdot, "cg_update_xr_dot"}};
   for (size_t i = 0; i < sizeof ks / sizeof ks[0] && rc == CL_SUCCESS; ++i) *ks[i].k = clCreateKernel(prog, ks[i].name, &rc);
   if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_OPENCL, "solve: clCreateKernel: %s", dfcl_error_string(rc));
   return DF_OK;
@@ -275,13 +285,23 @@ static cl_int launch(cl_command_queue q, cl_kernel k, size_t global, size_t loca
   return clEnqueueNDRangeKernel(q, k, 1, NULL, &global, local ? &local : NULL, 0, NULL, NULL);
 }
 
+/* The partial sums of a . b over `rows` float4s into s_partial, in the
+ * shape m->chunked picks; *count = how many partials. */
+static cl_int dot_partials(df_spmat *m, cl_command_queue q, size_t rows, cl_mem *a, cl_mem *b, cl_uint *count) {
+  cl_int rc = CL_SUCCESS;
+  cl_uint n = (cl_uint)rows;
+  cl_kernel k = m->chunked ? m->k_dotc : m->k_dot;
+  *count = (cl_uint)(m->chunked ? (rows + DOT_CHUNK - 1) / DOT_CHUNK : (rows + DOT_WG - 1) / DOT_WG);
+  ARGS(k, &n, a, b, &m->s_partial);
+  if (rc == CL_SUCCESS) rc = m->chunked ? launch(q, k, *count, 0) : launch(q, k, rows, DOT_WG);
+  return rc;
+}
+
 /* dot3 of a and b into the partials, then `reduce` (init / alpha / beta)
  * into `target` (the CG scalars, or s_scal2 for a residual norm). */
 static cl_int dot_into(df_spmat *m, cl_command_queue q, cl_mem *a, cl_mem *b, cl_kernel reduce, cl_mem *target) {
-  cl_int rc = CL_SUCCESS;
-  cl_uint n = (cl_uint)m->rows, groups = (cl_uint)((m->rows + DOT_WG - 1) / DOT_WG);
-  ARGS(m->k_dot, &n, a, b, &m->s_partial);
-  if (rc == CL_SUCCESS) rc = launch(q, m->k_dot, m->rows, DOT_WG);
+  cl_uint groups;
+  cl_int rc = dot_partials(m, q, m->rows, a, b, &groups);
   ARGS(reduce, &groups, &m->s_partial, target);
   if (rc == CL_SUCCESS) rc = launch(q, reduce, 1, 0);
   return rc;
@@ -373,11 +393,12 @@ static void to_float4(const double *src, float *dst, size_t n) {
   }
 }
 
-/* The sliced-ELL copy of the matrix for sell4_spmv1 (built on the first
- * one-right-hand-side solve). */
+/* The sliced-ELL copy of the matrix for the one-rhs SpMV (built on the
+ * first one-right-hand-side solve): slices of h = 8 rows in the chunked
+ * shape (sell8_spmv1_dot), of 4 otherwise (sell4_spmv1). */
 static df_status sell_setup(df_spmat *m, const df_csr *a) {
   if (m->sell_vals) return DF_OK;
-  const size_t n = a->rows, S = (n + 3) / 4;
+  const size_t h = m->chunked ? 8 : 4, n = a->rows, S = (n + h - 1) / h;
   uint32_t *off = malloc(sizeof(uint32_t) * (S ? S : 1)), *wd = malloc(sizeof(uint32_t) * (S ? S : 1));
   size_t total = 0;
   if (!off || !wd) {
@@ -386,40 +407,38 @@ static df_status sell_setup(df_spmat *m, const df_csr *a) {
   }
   for (size_t s = 0; s < S; ++s) {
     uint32_t w = 0;
-    for (size_t l = 0; l < 4 && 4 * s + l < n; ++l) {
-      uint32_t len = a->row_offsets[4 * s + l + 1] - a->row_offsets[4 * s + l];
+    for (size_t l = 0; l < h && h * s + l < n; ++l) {
+      uint32_t len = a->row_offsets[h * s + l + 1] - a->row_offsets[h * s + l];
       if (len > w) w = len;
     }
-    off[s] = (uint32_t)(4 * total), wd[s] = w, total += w;
+    off[s] = (uint32_t)(h * total), wd[s] = w, total += w;
   }
-  uint32_t *cols = calloc(4 * (total ? total : 1), sizeof(uint32_t));
-  float *vals = calloc(4 * (total ? total : 1), sizeof(float));
+  uint32_t *cols = calloc(h * (total ? total : 1), sizeof(uint32_t));
+  float *vals = calloc(h * (total ? total : 1), sizeof(float));
   if (!cols || !vals) {
     free(off), free(wd), free(cols), free(vals);
     return df_fail(m->ctx, DF_ERR_OUT_OF_MEMORY, "solve1: out of memory");
   }
   for (size_t s = 0; s < S; ++s)
-    for (size_t l = 0; l < 4 && 4 * s + l < n; ++l) {
-      const size_t r = 4 * s + l;
+    for (size_t l = 0; l < h && h * s + l < n; ++l) {
+      const size_t r = h * s + l;
       for (uint32_t k = a->row_offsets[r], j = 0; k < a->row_offsets[r + 1]; ++k, ++j)
-        cols[off[s] + 4 * j + l] = a->col_indices[k], vals[off[s] + 4 * j + l] = (float)a->values[k];
+        cols[off[s] + h * j + l] = a->col_indices[k], vals[off[s] + h * j + l] = (float)a->values[k];
     }
   cl_int rc = CL_SUCCESS;
   m->sell_off = upload(m, sizeof(uint32_t) * (S ? S : 1), off, &rc);
   m->sell_w = upload(m, sizeof(uint32_t) * (S ? S : 1), wd, &rc);
-  m->sell_cols = upload(m, sizeof(uint32_t) * 4 * (total ? total : 1), cols, &rc);
-  m->sell_vals = upload(m, sizeof(float) * 4 * (total ? total : 1), vals, &rc);
-  m->slices = S;
+  m->sell_cols = upload(m, sizeof(uint32_t) * h * (total ? total : 1), cols, &rc);
+  m->sell_vals = upload(m, sizeof(float) * h * (total ? total : 1), vals, &rc);
+  m->slices = S, m->sell_h = h;
   free(off), free(wd), free(cols), free(vals);
   return rc == CL_SUCCESS ? DF_OK : df_fail(m->ctx, DF_ERR_OPENCL, "solve1: %s", dfcl_error_string(rc));
 }
 
 /* dot of the n/4-float4 vectors a and b into `reduce` (cg1_*). */
 static cl_int dot1_then(df_spmat *m, cl_command_queue q, size_t n4, cl_mem *a, cl_mem *b, cl_kernel reduce) {
-  cl_int rc = CL_SUCCESS;
-  cl_uint n = (cl_uint)n4, groups = (cl_uint)((n4 + DOT_WG - 1) / DOT_WG);
-  ARGS(m->k_dot, &n, a, b, &m->s_partial);
-  if (rc == CL_SUCCESS) rc = launch(q, m->k_dot, n4, DOT_WG);
+  cl_uint groups;
+  cl_int rc = dot_partials(m, q, n4, a, b, &groups);
   ARGS(reduce, &groups, &m->s_partial, &m->s_scal);
   if (rc == CL_SUCCESS) rc = launch(q, reduce, 1, 0);
   return rc;
@@ -492,12 +511,24 @@ df_status df_spmat_solve1(df_spmat *m, const df_csr *a, const double *b, double 
         if (rel <= opt.tolerance || it == opt.max_iterations) break;
       }
       cl_uint slices = (cl_uint)m->slices;
-      ARGS(m->k_sell, &slices, &m->sell_off, &m->sell_w, &m->sell_cols, &m->sell_vals, &m->s_p, &m->s_q);
-      if (rc == CL_SUCCESS) rc = launch(q, m->k_sell, m->slices, 0);
-      if (rc == CL_SUCCESS) rc = dot1_then(m, q, n4, &m->s_p, &m->s_q, m->k_alpha1);
-      ARGS(m->k_xr, &rows4, &m->s_scal, &m->s_p, &m->s_q, &m->b_x, &m->s_r);
-      if (rc == CL_SUCCESS) rc = launch(q, m->k_xr, n4, 0);
-      if (rc == CL_SUCCESS) rc = dot1_then(m, q, n4, &m->s_r, &m->s_r, m->k_beta1);
+      if (m->chunked) { /* q = A p with p . q, then x, r with r . r: two passes, each with its dot */
+        cl_uint chunks = (cl_uint)((n4 + DOT_CHUNK - 1) / DOT_CHUNK);
+        ARGS(m->k_sell, &slices, &m->sell_off, &m->sell_w, &m->sell_cols, &m->sell_vals, &m->s_p, &m->s_q, &m->s_partial);
+        if (rc == CL_SUCCESS) rc = launch(q, m->k_sell, m->slices, 0);
+        ARGS(m->k_alpha1, &slices, &m->s_partial, &m->s_scal);
+        if (rc == CL_SUCCESS) rc = launch(q, m->k_alpha1, 1, 0);
+        ARGS(m->k_xrdot, &rows4, &m->s_scal, &m->s_p, &m->s_q, &m->b_x, &m->s_r, &m->s_partial);
+        if (rc == CL_SUCCESS) rc = launch(q, m->k_xrdot, chunks, 0);
+        ARGS(m->k_beta1, &chunks, &m->s_partial, &m->s_scal);
+        if (rc == CL_SUCCESS) rc = launch(q, m->k_beta1, 1, 0);
+      } else {
+        ARGS(m->k_sell, &slices, &m->sell_off, &m->sell_w, &m->sell_cols, &m->sell_vals, &m->s_p, &m->s_q);
+        if (rc == CL_SUCCESS) rc = launch(q, m->k_sell, m->slices, 0);
+        if (rc == CL_SUCCESS) rc = dot1_then(m, q, n4, &m->s_p, &m->s_q, m->k_alpha1);
+        ARGS(m->k_xr, &rows4, &m->s_scal, &m->s_p, &m->s_q, &m->b_x, &m->s_r);
+        if (rc == CL_SUCCESS) rc = launch(q, m->k_xr, n4, 0);
+        if (rc == CL_SUCCESS) rc = dot1_then(m, q, n4, &m->s_r, &m->s_r, m->k_beta1);
+      }
       ARGS(m->k_p, &rows4, &m->s_scal, &m->s_r, &m->s_p);
       if (rc == CL_SUCCESS) rc = launch(q, m->k_p, n4, 0);
     }

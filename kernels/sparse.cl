@@ -75,11 +75,31 @@ __kernel __attribute__((reqd_work_group_size(DOT_WG, 1, 1))) void dot3_partial(
   if (l == 0) partial[get_group_id(0)] = acc[0];
 }
 
-/* Sum of the partials, per lane. */
-__attribute__((always_inline)) inline float4 sum_partials(uint groups, __global const float4 *restrict partial) {
+/* The CPU shape of the same partial sums (host/sparse.c picks it on CPU
+ * devices): each work-item adds DOT_CHUNK consecutive rows into its own
+ * partial, with no local memory and no barrier. PoCL runs each barrier
+ * region of a work-group as a loop of its own, and the tree above cost
+ * three times this at 100k rows. `rows` bounds the last chunk. */
+#ifndef DOT_CHUNK
+#define DOT_CHUNK 8
+#endif
+__kernel void dot3_chunk(uint rows, __global const float4 *restrict a, __global const float4 *restrict b,
+                         __global float4 *restrict partial) {
+  uint g = get_global_id(0);
   float4 s = (float4)(0.0f);
-  for (uint g = 0; g < groups; ++g) s += partial[g];
-  return s;
+  for (uint i = g * DOT_CHUNK, e = min(i + DOT_CHUNK, rows); i < e; ++i) s = fma(a[i], b[i], s);
+  partial[g] = s;
+}
+
+/* Sum of the partials, per lane (four running sums: the chunked shape
+ * leaves rows / 8 partials, and one chain of dependent adds over them
+ * would be latency-bound). */
+__attribute__((always_inline)) inline float4 sum_partials(uint groups, __global const float4 *restrict partial) {
+  float4 s0 = (float4)(0.0f), s1 = s0, s2 = s0, s3 = s0;
+  uint g = 0;
+  for (; g + 4 <= groups; g += 4) s0 += partial[g], s1 += partial[g + 1], s2 += partial[g + 2], s3 += partial[g + 3];
+  for (; g < groups; ++g) s0 += partial[g];
+  return (s0 + s1) + (s2 + s3);
 }
 
 /* scal.rz = sum(partial) (r . z at the start). */
@@ -194,4 +214,42 @@ __kernel void sell4_spmv1(uint slices, __global const uint *restrict offset, __g
     acc = fma(vals[o + k], (float4)(x[c.x], x[c.y], x[c.z], x[c.w]), acc);
   }
   y[s] = acc;
+}
+
+/* The CPU shape of the one-rhs iteration (host/sparse.c): y = A x with
+ * slices of 8 rows in float8 lanes (as sell4_spmv1, slot k of row l of
+ * slice s at offset[s] + 8 k + l), and in the same pass partial[s] = the
+ * x . y of those rows, its lanes to be added (cg1_alpha does). x and y
+ * hold at least 8 x slices floats, the padding zero. */
+__kernel void sell8_spmv1_dot(uint slices, __global const uint *restrict offset, __global const uint *restrict width,
+                              __global const uint8 *restrict cols, __global const float8 *restrict vals,
+                              __global const float *restrict x, __global float8 *restrict y,
+                              __global float4 *restrict partial) {
+  uint s = get_global_id(0);
+  if (s >= slices) return;
+  float8 acc = (float8)(0.0f);
+  for (uint k = 0, o = offset[s] / 8, w = width[s]; k < w; ++k) {
+    uint8 c = cols[o + k];
+    acc = fma(vals[o + k], (float8)(x[c.s0], x[c.s1], x[c.s2], x[c.s3], x[c.s4], x[c.s5], x[c.s6], x[c.s7]), acc);
+  }
+  y[s] = acc;
+  float8 d = acc * vload8(s, x);
+  partial[s] = d.lo + d.hi;
+}
+
+/* x += alpha p; r -= alpha q; and the partial r . r of DOT_CHUNK rows per
+ * work-item (as dot3_chunk): cg_update_xr and the dot after it in one
+ * pass. */
+__kernel void cg_update_xr_dot(uint rows, __global const float4 *restrict scal, __global const float4 *restrict p,
+                               __global const float4 *restrict q, __global float4 *restrict x,
+                               __global float4 *restrict r, __global float4 *restrict partial) {
+  uint g = get_global_id(0);
+  float4 alpha = scal[1], s = (float4)(0.0f);
+  for (uint i = g * DOT_CHUNK, e = min(i + DOT_CHUNK, rows); i < e; ++i) {
+    x[i] += alpha * p[i];
+    float4 ri = r[i] - alpha * q[i];
+    r[i] = ri;
+    s = fma(ri, ri, s);
+  }
+  partial[g] = s;
 }

@@ -108,7 +108,8 @@ if command -v oclgrind > /dev/null 2>&1; then
     "test_mls:full:test_kernel_vs_reference" "test_mls:uninit:test_kernel_vs_reference" \
     "test_skin:uninit" "test_cl:uninit" "test_validation:uninit" "test_sparse:uninit" \
     "test_solve:uninit:test_cg_matches_direct" "test_solve:uninit:test_cg_large" "test_solve:uninit:test_jacobi" \
-    "test_solve:uninit:test_not_converged" "test_solve:uninit:test_amg" "test_solve:uninit:test_cg_one_rhs"; do
+    "test_solve:uninit:test_not_converged" "test_solve:uninit:test_amg" "test_solve:uninit:test_cg_one_rhs" \
+    "test_solve:uninit:test_cg_iterates"; do
     t=${run%%:*}
     pass=${run#*:}
     filter=""

@@ -113,7 +113,7 @@ static double rigid_error(df_context *ctx, df_lapedit_mode mode, double soft, do
   df_lapedit_options o = {0};
   o.mode = mode;
   o.soft_weight = soft;
-  o.cg_tolerance = ctx == tu_ref_ctx ? 1e-12 : 0; /* OpenCL: the default 1e-5 (the float floor is near 1e-6) */
+  o.cg_tolerance = ctx == tu_ref_ctx ? 1e-12 : 1e-7; /* OpenCL: float CG refined in double (host/sparse.c) */
   df_lapedit *e;
   assert_int_equal(df_lapedit_create(ctx, &m, h, hc, &o, &e), DF_OK);
   df_lapedit_report rep;

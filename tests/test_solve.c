@@ -67,6 +67,18 @@ static double rel_diff(const double *a, const double *b, size_t n) {
   return sqrt(num / (den > 0 ? den : 1));
 }
 
+/* The reductions' two kernel shapes (host/sparse.c, DF_SPARSE_KERNEL):
+ * every device solve below runs in both. */
+static const char *const shapes[2] = {"chunks", "groups"};
+
+static df_spmat *spmat_shaped(const df_csr *A, int shape) {
+  setenv("DF_SPARSE_KERNEL", shapes[shape], 1); /* read by df_spmat_create */
+  df_spmat *m;
+  assert_int_equal(df_spmat_create(ctx, A, 0, &m), DF_OK);
+  unsetenv("DF_SPARSE_KERNEL");
+  return m;
+}
+
 static double *random_rhs(size_t n) {
   double *b = malloc(sizeof(double) * 3 * n);
   for (size_t i = 0; i < 3 * n; ++i) b[i] = tu_uniform(-1, 1);
@@ -80,8 +92,8 @@ static void test_cg_matches_direct(void **state) {
   size_t n = A.rows;
   double *b = random_rhs(n), *xd = malloc(sizeof(double) * 3 * n), *x = malloc(sizeof(double) * 3 * n);
   dense_solve(&A, b, xd);
-  df_spmat *m;
-  assert_int_equal(df_spmat_create(ctx, &A, 0, &m), DF_OK);
+  for (int shape = 0; shape < 2; ++shape) {
+  df_spmat *m = spmat_shaped(&A, shape);
   for (int method = 0; method < 3; ++method) {
     const df_solve_method ms[3] = {DF_SOLVE_CG, DF_SOLVE_PCG_JACOBI, DF_SOLVE_PCG_AMG};
     df_solve_options o = {.method = ms[method], .tolerance = 1e-10, .max_iterations = 2000};
@@ -100,6 +112,7 @@ static void test_cg_matches_direct(void **state) {
     assert_true(rel_diff(x, xd, 3 * n) < 1e-3); /* residual 1e-5 and a modest condition number */
   }
   df_spmat_destroy(m);
+  }
   free(b), free(x), free(xd);
   df_csr_free(&A);
 }
@@ -113,8 +126,9 @@ static void test_cg_large(void **state) {
   df_solve_options o = {.method = DF_SOLVE_PCG_JACOBI, .tolerance = 1e-5, .max_iterations = 5000, .check_every = 5};
   df_solve_report rr, rd;
   assert_int_equal(df_ref_solve(NULL, &A, b, xr, &o, &rr), DF_OK);
-  df_spmat *m;
-  assert_int_equal(df_spmat_create(ctx, &A, 0, &m), DF_OK);
+  for (int shape = 0; shape < 2; ++shape) {
+  df_spmat *m = spmat_shaped(&A, shape);
+  memset(x, 0, sizeof(double) * 3 * n);
   df_status st = df_spmat_solve(m, &A, b, x, &o, &rd);
   if (st) print_error("%s\n", df_last_error(ctx));
   assert_int_equal(st, DF_OK);
@@ -125,6 +139,7 @@ static void test_cg_large(void **state) {
   assert_int_equal(df_spmat_solve(m, &A, b, xr, &o, &warm), DF_OK);
   assert_int_equal(warm.iterations, 0);
   df_spmat_destroy(m);
+  }
   free(b), free(x), free(xr);
   df_csr_free(&A);
 }
@@ -186,8 +201,8 @@ static void test_cg_one_rhs(void **state) {
   df_solve_options o = {.method = DF_SOLVE_CG, .tolerance = 1e-6, .max_iterations = 5000, .check_every = 5};
   df_solve_report r3, r1;
   assert_int_equal(df_ref_solve(NULL, &A, b3, x3, &o, &r3), DF_OK);
-  df_spmat *m;
-  assert_int_equal(df_spmat_create(ctx, &A, 0, &m), DF_OK);
+  for (int shape = 0; shape < 2; ++shape) {
+  df_spmat *m = spmat_shaped(&A, shape);
   for (int c = 0; c < 3; ++c) {
     for (size_t i = 0; i < n; ++i) b[i] = b3[3 * i + (size_t)c], x[i] = 0;
     df_status st = df_spmat_solve1(m, &A, b, x, &o, &r1);
@@ -203,8 +218,49 @@ static void test_cg_one_rhs(void **state) {
   }
   o.method = DF_SOLVE_PCG_JACOBI;
   assert_int_equal(df_spmat_solve1(m, &A, b, x, &o, &r1), DF_ERR_UNSUPPORTED);
+  o.method = DF_SOLVE_CG;
   df_spmat_destroy(m);
+  }
   free(b3), free(x3), free(b), free(x);
+  df_csr_free(&A);
+}
+
+/* The device iterates follow the reference's (double) iteration by
+ * iteration: after a few iterations from zero, short of convergence, x
+ * agrees to float's accuracy. A solve's final answer cannot show a wrong
+ * reduction (CG with slightly wrong alpha or beta still converges, and
+ * the restarts in double mend the rest); the iterates do. Both shapes;
+ * three right-hand sides (CG, Jacobi-PCG, multigrid-PCG) and one. */
+static void test_cg_iterates(void **state) {
+  (void)state;
+  df_csr A = system_matrix(24, 24, DF_LAPLACIAN_COTAN, 0.05); /* two multigrid levels */
+  const size_t n = A.rows;
+  double *b = random_rhs(n), *xr = malloc(sizeof(double) * 3 * n), *x = malloc(sizeof(double) * 3 * n);
+  double *b1 = malloc(sizeof(double) * n), *x1 = malloc(sizeof(double) * n), *xr1 = malloc(sizeof(double) * n);
+  const df_solve_method ms[3] = {DF_SOLVE_CG, DF_SOLVE_PCG_JACOBI, DF_SOLVE_PCG_AMG};
+  df_spmat *kept[2]; /* alive to the end, as in test_amg (Oclgrind) */
+  for (int shape = 0; shape < 2; ++shape) {
+    df_spmat *m = kept[shape] = spmat_shaped(&A, shape);
+    for (int k = 0; k < 3; ++k) {
+      df_solve_options o = {.method = ms[k], .tolerance = 1e-12, .max_iterations = 8, .check_every = 1};
+      df_solve_report rep;
+      memset(xr, 0, sizeof(double) * 3 * n), memset(x, 0, sizeof(double) * 3 * n);
+      assert_int_equal(df_ref_solve(NULL, &A, b, xr, &o, &rep), DF_ERR_NOT_CONVERGED);
+      assert_int_equal(df_spmat_solve(m, &A, b, x, &o, &rep), DF_ERR_NOT_CONVERGED);
+      assert_int_equal(rep.iterations, 8);
+      double e = rel_diff(x, xr, 3 * n);
+      if (!(e < 1e-4)) fail_msg("%s, method %d: iterate 8 is %.3g from the reference's", shapes[shape], k, e);
+      if (k == 0)
+        for (size_t c = 0; c < 3; ++c) { /* one right-hand side: column c of the same iteration */
+          for (size_t i = 0; i < n; ++i) b1[i] = b[3 * i + c], xr1[i] = xr[3 * i + c], x1[i] = 0;
+          assert_int_equal(df_spmat_solve1(m, &A, b1, x1, &o, &rep), DF_ERR_NOT_CONVERGED);
+          e = rel_diff(x1, xr1, n);
+          if (!(e < 1e-4)) fail_msg("%s, one rhs, column %zu: iterate 8 is %.3g from the reference's", shapes[shape], c, e);
+        }
+    }
+  }
+  df_spmat_destroy(kept[0]), df_spmat_destroy(kept[1]);
+  free(b), free(xr), free(x), free(b1), free(x1), free(xr1);
   df_csr_free(&A);
 }
 
@@ -248,17 +304,27 @@ static void test_amg(void **state) {
     fail_msg("reference: AMG-PCG %d iterations against Jacobi-PCG %d", ra.iterations, rj.iterations);
   double *xd = calloc(3 * n, sizeof(double));
   oa.tolerance = 1e-5;
-  df_solve_report rd;
-  df_status st = df_spmat_solve(m, &A, b, xd, &oa, &rd);
-  if (st) print_error("%s\n", df_last_error(ctx));
-  assert_int_equal(st, DF_OK);
-  assert_true(rd.true_residual <= 1e-5);
-  assert_true(rel_diff(xd, xa, 3 * n) < 1e-3);
-  if (!tu_small() && !(5 * rd.iterations <= rj.iterations))
-    fail_msg("device: AMG-PCG %d iterations against Jacobi-PCG %d (reference)", rd.iterations, rj.iterations);
-  print_message("amg: %d levels, %zu unknowns; iterations to 1e-6: AMG-PCG %d, Jacobi-PCG %d (reference); device "
-                "AMG-PCG to 1e-5: %d\n", g->levels, n, ra.iterations, rj.iterations, rd.iterations);
-  df_spmat_destroy(m);
+  df_spmat *first = m;
+  /* the solvers stay alive to the end: Oclgrind 21.10's uninitialised-value
+     checker reports false positives in a multigrid solve whose buffers
+     reuse a released solver's memory */
+  df_spmat *ms[2];
+  for (int shape = 0; shape < 2; ++shape) {
+    m = ms[shape] = spmat_shaped(&A, shape);
+    memset(xd, 0, sizeof(double) * 3 * n);
+    df_solve_report rd;
+    df_status st = df_spmat_solve(m, &A, b, xd, &oa, &rd);
+    if (st) print_error("%s\n", df_last_error(ctx));
+    assert_int_equal(st, DF_OK);
+    assert_true(rd.true_residual <= 1e-5);
+    assert_true(rel_diff(xd, xa, 3 * n) < 1e-3);
+    if (!tu_small() && !(5 * rd.iterations <= rj.iterations))
+      fail_msg("device (%s): AMG-PCG %d iterations against Jacobi-PCG %d (reference)", shapes[shape], rd.iterations,
+               rj.iterations);
+    print_message("amg: %d levels, %zu unknowns; iterations to 1e-6: AMG-PCG %d, Jacobi-PCG %d (reference); device "
+                  "AMG-PCG to 1e-5 (%s): %d\n", g->levels, n, ra.iterations, rj.iterations, shapes[shape], rd.iterations);
+  }
+  df_spmat_destroy(ms[0]), df_spmat_destroy(ms[1]), df_spmat_destroy(first);
   df_amg_destroy(g);
   free(r), free(z), free(zd), free(work), free(s2), free(zs), free(b), free(xa), free(xj), free(xd);
   df_csr_free(&A);
@@ -269,6 +335,7 @@ int main(void) {
       cmocka_unit_test(test_cg_matches_direct),
       cmocka_unit_test(test_amg),
       cmocka_unit_test(test_cg_one_rhs),
+      cmocka_unit_test(test_cg_iterates),
       cmocka_unit_test(test_cg_large),
       cmocka_unit_test(test_jacobi),
       cmocka_unit_test(test_not_converged),

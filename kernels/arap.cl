@@ -34,6 +34,12 @@ DF_INLINE void add_outer(mat3 *m, float w, float4 a, float4 b) {
 
 DF_INLINE float4 mat3_vec(mat3 m, float4 v) { return (float4)(dot(m.r0, v), dot(m.r1, v), dot(m.r2, v), 0.0f); }
 
+/* (sum of a0's lanes, of a1's, of a2's, 0): the three rows of a matrix
+ * product accumulated elementwise (the w lanes are 0). */
+DF_INLINE float4 row_sums(float4 a0, float4 a1, float4 a2) {
+  return (float4)(a0.x + a0.y + a0.z, a1.x + a1.y + a1.z, a2.x + a2.y + a2.z, 0.0f);
+}
+
 /* One Hestenes (one-sided Jacobi) rotation making columns bp and bq of B
  * orthogonal, applied to the columns vp, vq of V as well. Working on B = S V
  * directly (not on S^T S) keeps the accuracy of small singular values:
@@ -196,16 +202,21 @@ __kernel void arap_rhs_spokes(uint n, __global const uint *restrict ring_offsets
   if (i >= n) return;
   float4 acc = (float4)(0.0f);
   if (!fixed[i]) {
-    mat3 ri = load_rot(R, i);
-    float4 pi = rest[i];
+    /* sum_j w R_i d_ij = R_i sum_j w d_ij: one product per vertex; and
+       sum_j w R_j d_ij as three running sums of row_k(R_j) * (w d_ij),
+       elementwise, added across at the end: no horizontal dot per
+       neighbour (6 of them per neighbour made this kernel cost as much as
+       a CG iteration's SpMV) */
+    float4 pi = rest[i], sd = (float4)(0.0f), a0 = sd, a1 = sd, a2 = sd, fx = sd;
     for (uint k = ring_offsets[i], e = ring_offsets[i + 1]; k < e; ++k) {
       uint j = ring_cols[k];
       float w = ring_w[k];
-      mat3 rj = load_rot(R, j);
-      float4 d = pi - rest[j];
-      acc += (0.5f * w) * (mat3_vec(ri, d) + mat3_vec(rj, d));
-      if (fixed[j]) acc += w * cur[j];
+      float4 wd = w * (pi - rest[j]);
+      sd += wd;
+      a0 = fma(R[3 * j], wd, a0), a1 = fma(R[3 * j + 1], wd, a1), a2 = fma(R[3 * j + 2], wd, a2);
+      if (fixed[j]) fx += w * cur[j];
     }
+    acc = 0.5f * (mat3_vec(load_rot(R, i), sd) + row_sums(a0, a1, a2)) + fx;
   }
   acc.w = 0.0f;
   b[i] = acc;
@@ -223,7 +234,7 @@ __kernel void arap_rhs_rims(uint n, __global const uint *restrict vt_offsets, __
   if (a >= n) return;
   float4 acc = (float4)(0.0f);
   if (!fixed[a]) {
-    float4 pa = rest[a];
+    float4 pa = rest[a], a0 = acc, a1 = acc, a2 = acc;
     for (uint k = vt_offsets[a], e = vt_offsets[a + 1]; k < e; ++k) {
       uint t = vt[k];
       uint4 c = tris[t];
@@ -239,8 +250,10 @@ __kernel void arap_rhs_rims(uint n, __global const uint *restrict vt_offsets, __
       if (c.x == a) bb = c.y, cc = c.z, wb = w.z, wc = w.y;      /* edge 0-1 opposite 2, edge 0-2 opposite 1 */
       else if (c.y == a) bb = c.z, cc = c.x, wb = w.x, wc = w.z; /* edge 1-2 opposite 0, edge 1-0 opposite 2 */
       else bb = c.x, cc = c.y, wb = w.y, wc = w.x;               /* edge 2-0 opposite 1, edge 2-1 opposite 0 */
-      acc += wb * mat3_vec(rs, pa - rest[bb]) + wc * mat3_vec(rs, pa - rest[cc]);
+      float4 et = wb * (pa - rest[bb]) + wc * (pa - rest[cc]);
+      a0 = fma(rs.r0, et, a0), a1 = fma(rs.r1, et, a1), a2 = fma(rs.r2, et, a2);
     }
+    acc = row_sums(a0, a1, a2); /* sum_t R_t e_t, the rows added across once (as the spokes kernel) */
     for (uint k = ring_offsets[a], e = ring_offsets[a + 1]; k < e; ++k)
       if (fixed[ring_cols[k]]) acc += ring_w[k] * cur[ring_cols[k]];
   }

@@ -33,6 +33,12 @@ struct df_spmat {
   } dl[DF_AMG_MAX_LEVELS];
   cl_mem c_inv[3];
   cl_mem s_scal2;
+  /* the last x a 3-rhs solve returned and A x, in double (its final
+     residual check computes it): a warm-started solve from that same x
+     (ARAP's next global step) takes its initial residual from here
+     instead of another host SpMV; have_last says whether they match */
+  double *last_x, *last_ax;
+  int have_last;
 };
 
 void df_spmat_destroy(df_spmat *m) {
@@ -41,7 +47,7 @@ void df_spmat_destroy(df_spmat *m) {
                    m->s_z, m->s_p, m->s_q, m->s_x2, m->s_dinv, m->s_partial, m->s_scal};
   for (size_t i = 0; i < sizeof bufs / sizeof bufs[0]; ++i)
     if (bufs[i]) clReleaseMemObject(bufs[i]);
-  free(m->staging);
+  free(m->staging), free(m->last_x), free(m->last_ax);
   for (int l = 0; l < DF_AMG_MAX_LEVELS; ++l) {
     struct amg_dev *d = &m->dl[l];
     cl_mem b2[] = {d->A[0], d->A[1], d->A[2], d->P[0], d->P[1], d->P[2], d->R[0], d->R[1], d->R[2], d->wdinv, d->b, d->x, d->t, d->r};
@@ -386,6 +392,21 @@ static cl_int amg_cycle(df_spmat *m, cl_command_queue q, cl_mem *r0, cl_mem *z0)
   return rc;
 }
 
+/* y = A x for three right-hand sides in double, on the host: the solves'
+ * initial residuals and true-residual checks. The arithmetic of
+ * df_ref_csr_mul (each sum in the same order) in one pass
+ * over each row instead of three. */
+static void csr_mul3(const df_csr *a, const double *x, double *y) {
+  for (size_t r = 0; r < a->rows; ++r) {
+    double s0 = 0.0, s1 = 0.0, s2 = 0.0;
+    for (uint32_t k = a->row_offsets[r]; k < a->row_offsets[r + 1]; ++k) {
+      const double v = a->values[k], *xc = x + 3 * (size_t)a->col_indices[k];
+      s0 += v * xc[0], s1 += v * xc[1], s2 += v * xc[2];
+    }
+    y[3 * r] = s0, y[3 * r + 1] = s1, y[3 * r + 2] = s2;
+  }
+}
+
 static void to_float4(const double *src, float *dst, size_t n) {
   for (size_t i = 0; i < n; ++i) {
     for (int c = 0; c < 3; ++c) dst[4 * i + c] = (float)src[3 * i + c];
@@ -598,11 +619,14 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
   size_t padded = (n + DOT_WG - 1) / DOT_WG * DOT_WG;
   double *r0 = malloc(sizeof(double) * 3 * (n ? n : 1));
   float *buf = calloc(4 * (padded ? padded : 1), sizeof(float));
-  if (!r0 || !buf) {
+  if (!m->last_x) m->last_x = malloc(sizeof(double) * 3 * (n ? n : 1));
+  if (!m->last_ax) m->last_ax = malloc(sizeof(double) * 3 * (n ? n : 1));
+  if (!r0 || !buf || !m->last_x || !m->last_ax) {
     free(r0);
     free(buf);
     return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
   }
+  double *ax = m->last_ax; /* A x of the current x, when it is computed */
   /* PCG measures residuals in the D^-1 norm (sparse.h) */
   double *w = NULL;
   if (opt.method == DF_SOLVE_PCG_JACOBI) {
@@ -618,8 +642,11 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
       w[i] = d != 0 ? (double)(float)(1.0 / d) : 0.0; /* the device's float D^-1 */
     }
   }
-  /* r0 = b - A x in double (the warm start may already be close) */
-  df_ref_csr_mul(a, 3, x, r0);
+  /* r0 = b - A x in double (the warm start may already be close); A x
+     kept from the last solve when x is its answer */
+  if (!(m->have_last && !memcmp(m->last_x, x, sizeof(double) * 3 * n))) csr_mul3(a, x, ax);
+  m->have_last = 0; /* x changes from here */
+  memcpy(r0, ax, sizeof(double) * 3 * n);
   double bnorm[3] = {0, 0, 0};
   for (size_t i = 0; i < n; ++i)
     for (int c = 0; c < 3; ++c) {
@@ -636,11 +663,13 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
   cl_command_queue q = dfcl_queue(ctx->cl);
   cl_int rc = CL_SUCCESS;
   cl_uint rows = (cl_uint)n;
-  to_float4(x, buf, n);
-  rc = clEnqueueWriteBuffer(q, m->s_x2, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
-  if (rc == CL_SUCCESS) rc = clEnqueueCopyBuffer(q, m->s_x2, m->b_x, 0, 0, 16 * n, 0, NULL, NULL);
-  to_float4(b, buf, n);
-  if (rc == CL_SUCCESS) rc = clEnqueueWriteBuffer(q, m->s_b, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
+  if (opt.method == DF_SOLVE_JACOBI) { /* Jacobi iterates on x itself, from b; CG needs only r0 */
+    to_float4(x, buf, n);
+    rc = clEnqueueWriteBuffer(q, m->s_x2, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
+    if (rc == CL_SUCCESS) rc = clEnqueueCopyBuffer(q, m->s_x2, m->b_x, 0, 0, 16 * n, 0, NULL, NULL);
+    to_float4(b, buf, n);
+    if (rc == CL_SUCCESS) rc = clEnqueueWriteBuffer(q, m->s_b, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
+  }
   to_float4(r0, buf, n);
   if (rc == CL_SUCCESS) rc = clEnqueueWriteBuffer(q, m->s_r, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
   /* CG solves for the correction d (A d = r0, d from 0 on the device) and
@@ -720,11 +749,11 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
       for (size_t i = 0; i < n; ++i)
         for (int c = 0; c < 3; ++c) x[3 * i + c] += buf[4 * i + c]; /* the correction, in double */
       if (it >= opt.max_iterations || restart == 4) break;
-      df_ref_csr_mul(a, 3, x, r0);
+      csr_mul3(a, x, ax);
       double worst = 0, rn[3] = {0, 0, 0};
       for (size_t i = 0; i < n; ++i)
         for (int c = 0; c < 3; ++c) {
-          r0[3 * i + c] = b[3 * i + c] - r0[3 * i + c];
+          r0[3 * i + c] = b[3 * i + c] - ax[3 * i + c];
           rn[c] += (w ? w[i] : 1.0) * r0[3 * i + c] * r0[3 * i + c];
         }
       for (int c = 0; c < 3; ++c)
@@ -750,12 +779,12 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
   report.iterations = it;
   report.recurrence_residual = rel;
   if (isnan(known_true)) { /* |b - A x| over the stopping scale, in double */
-    df_ref_csr_mul(a, 3, x, r0);
+    csr_mul3(a, x, ax);
     known_true = 0;
     for (int c = 0; c < 3; ++c) {
       double rn = 0;
       for (size_t i = 0; i < n; ++i) {
-        double d = b[3 * i + c] - r0[3 * i + c];
+        double d = b[3 * i + c] - ax[3 * i + c];
         rn += (w ? w[i] : 1.0) * d * d;
       }
       double e = sqrt(rn) / bnorm[c];
@@ -763,6 +792,7 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
     }
   }
   report.true_residual = known_true;
+  memcpy(m->last_x, x, sizeof(double) * 3 * n), m->have_last = 1; /* ax is A x of this x */
   free(w), free(r0);
   report.converged = report.true_residual <= opt.tolerance;
   if (rep) *rep = report;

@@ -15,6 +15,7 @@
 
 #define AMG_MAX_COARSE 300 /* a level this small is solved directly */
 #define AMG_STALL 0.85     /* stop coarsening when a level keeps more than this fraction */
+#define AMG_THETA 0.08     /* strength of connection on the finest level */
 
 static void csr_zero(df_csr *m) { memset(m, 0, sizeof *m); }
 
@@ -107,43 +108,57 @@ static double spectral_radius(const df_csr *a, const double *dinv) {
   return 1.1 * lam;
 }
 
-/* Standard aggregation over the matrix graph (every off-diagonal entry a
- * strong connection): 1) a node whose neighbours are all free seeds an
- * aggregate with them; 2) a free node joins a neighbour's aggregate;
- * 3) what is left seeds new aggregates with its free neighbours. */
-static size_t aggregate(const df_csr *a, uint32_t *agg) {
+/* Standard aggregation over the strong connections (Vanek, Mandel &
+ * Brezina: j is strongly connected to i when |a_ij| >= theta
+ * sqrt(a_ii a_jj)): 1) a node whose strong neighbours are all free seeds
+ * an aggregate with them; 2) a free node joins a strong neighbour's
+ * aggregate; 3) what is left seeds new aggregates with its free strong
+ * neighbours. A node without strong neighbours is an aggregate of its own.
+ * With theta = 0 every off-diagonal entry is strong, which on anisotropic
+ * cotan weights (the 100k tube's cells are 3:1, its couplings ~9:1) makes
+ * isotropic aggregates the smoother cannot serve: 53 CG iterations to
+ * 1e-6 there, 11 with theta = 0.08. */
+static size_t aggregate(const df_csr *a, double theta, uint32_t *agg) {
   const size_t n = a->rows;
   size_t count = 0;
-  for (size_t i = 0; i < n; ++i) agg[i] = UINT32_MAX;
+  double *d = malloc(sizeof(double) * (n ? n : 1));
+  uint32_t *pass2 = malloc(sizeof(uint32_t) * (n ? n : 1));
+  if (!d || !pass2) {
+    free(d), free(pass2);
+    return 0;
+  }
+  for (size_t i = 0; i < n; ++i) d[i] = fabs(diag_of(a, i)), agg[i] = UINT32_MAX;
+#define STRONG(i, k) \
+  (a->col_indices[k] != (i) && fabs(a->values[k]) >= theta * sqrt(d[i] * d[a->col_indices[k]]))
   for (size_t i = 0; i < n; ++i) {
-    int free_nbrs = 1;
+    int free_nbrs = agg[i] == UINT32_MAX;
     for (uint32_t k = a->row_offsets[i]; k < a->row_offsets[i + 1] && free_nbrs; ++k)
-      if (agg[a->col_indices[k]] != UINT32_MAX) free_nbrs = 0;
-    if (!free_nbrs || agg[i] != UINT32_MAX) continue;
+      if (STRONG(i, k) && agg[a->col_indices[k]] != UINT32_MAX) free_nbrs = 0;
+    if (!free_nbrs) continue;
     agg[i] = (uint32_t)count;
-    for (uint32_t k = a->row_offsets[i]; k < a->row_offsets[i + 1]; ++k) agg[a->col_indices[k]] = (uint32_t)count;
+    for (uint32_t k = a->row_offsets[i]; k < a->row_offsets[i + 1]; ++k)
+      if (STRONG(i, k)) agg[a->col_indices[k]] = (uint32_t)count;
     ++count;
   }
-  uint32_t *pass2 = malloc(sizeof(uint32_t) * (n ? n : 1));
-  if (!pass2) return 0;
   memcpy(pass2, agg, sizeof(uint32_t) * n);
   for (size_t i = 0; i < n; ++i) {
     if (agg[i] != UINT32_MAX) continue;
     for (uint32_t k = a->row_offsets[i]; k < a->row_offsets[i + 1]; ++k)
-      if (agg[a->col_indices[k]] != UINT32_MAX) {
+      if (STRONG(i, k) && agg[a->col_indices[k]] != UINT32_MAX) {
         pass2[i] = agg[a->col_indices[k]];
         break;
       }
   }
   memcpy(agg, pass2, sizeof(uint32_t) * n);
-  free(pass2);
   for (size_t i = 0; i < n; ++i) {
     if (agg[i] != UINT32_MAX) continue;
     agg[i] = (uint32_t)count;
     for (uint32_t k = a->row_offsets[i]; k < a->row_offsets[i + 1]; ++k)
-      if (agg[a->col_indices[k]] == UINT32_MAX) agg[a->col_indices[k]] = (uint32_t)count;
+      if (STRONG(i, k) && agg[a->col_indices[k]] == UINT32_MAX) agg[a->col_indices[k]] = (uint32_t)count;
     ++count;
   }
+#undef STRONG
+  free(d), free(pass2);
   return count;
 }
 
@@ -187,7 +202,7 @@ df_status df_amg_build(df_context *ctx, const df_csr *a, df_amg **out) {
     }
     uint32_t *agg = malloc(sizeof(uint32_t) * n);
     if (!agg) goto oom;
-    size_t nc = aggregate(&L->A, agg);
+    size_t nc = aggregate(&L->A, AMG_THETA * pow(0.5, l), agg); /* Vanek et al.'s 0.08 (1/2)^l */
     if (nc == 0 || (double)nc > AMG_STALL * (double)n) { /* coarsening stalled: solve this level directly */
       free(agg);
       for (size_t i = 0; i < n; ++i) L->wdinv[i] *= omega;

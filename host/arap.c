@@ -366,11 +366,13 @@ static df_status global_step(df_arap *a, double *ms, int *cg_iterations, int *in
   const df_solve_method method = a->opt.preconditioner == DF_PRECONDITIONER_NONE     ? DF_SOLVE_CG
                                  : a->opt.preconditioner == DF_PRECONDITIONER_JACOBI ? DF_SOLVE_PCG_JACOBI
                                                                                      : DF_SOLVE_PCG_AMG;
-  /* residual checks every 3 iterations: a multigrid step often meets the
-     reduction rule within 1-3 iterations, and the default 10 made most
-     steps run 10 (10k tube: 1e-3 gap 0.73 -> 0.67-0.70 s; every iteration:
-     worse, each check is a blocking read) */
-  df_solve_options so = {method, a->opt.cg_max_iterations, a->opt.cg_tolerance, 3, a->opt.cg_reduction};
+  /* residual checks after every iteration: with strength-of-connection
+     aggregation a multigrid step meets the reduction rule in 1-2
+     iterations, and a check (a blocking read) costs little next to a
+     V-cycle; checks every 3 made every step run 3 and, oddly, the outer
+     iteration slower (100k tube, time to a 1e-3 gap: 25 s checking every
+     iteration, 32 s every 2, 47 s every 3; docs/perf.md) */
+  df_solve_options so = {method, a->opt.cg_max_iterations, a->opt.cg_tolerance, 1, a->opt.cg_reduction};
   df_solve_report rep;
   df_status st = a->ctx->backend == DF_BACKEND_OPENCL ? df_spmat_solve(a->sp, &a->Lff, a->bf, a->xf, &so, &rep)
                                                       : df_ref_solve(a->ctx, &a->Lff, a->bf, a->xf, &so, &rep);

@@ -264,6 +264,37 @@ static void test_cg_iterates(void **state) {
   df_csr_free(&A);
 }
 
+/* A warm start from the x a solve returned reuses its A x (host/sparse.c);
+ * from any other x it must not. Either way the answer is the one a fresh
+ * solver gives from the same x and b. */
+static void test_warm_start_cache(void **state) {
+  (void)state;
+  df_csr A = system_matrix(12, 16, DF_LAPLACIAN_COTAN, 0.05);
+  const size_t n = A.rows;
+  double *b = random_rhs(n), *x = calloc(3 * n, sizeof(double)), *y = malloc(sizeof(double) * 3 * n);
+  df_solve_options o = {.method = DF_SOLVE_PCG_AMG, .tolerance = 1e-6, .max_iterations = 500, .check_every = 1};
+  df_solve_report rep;
+  df_spmat *m;
+  assert_int_equal(df_spmat_create(ctx, &A, 0, &m), DF_OK);
+  assert_int_equal(df_spmat_solve(m, &A, b, x, &o, &rep), DF_OK);
+  for (int round = 0; round < 2; ++round) {
+    for (size_t i = 0; i < 3 * n; ++i) b[i] += 0.1 * tu_uniform(-1, 1); /* the next step's right-hand side */
+    if (round == 1) x[7] += 0.25;                                      /* not the returned x any more */
+    memcpy(y, x, sizeof(double) * 3 * n);
+    assert_int_equal(df_spmat_solve(m, &A, b, x, &o, &rep), DF_OK);
+    df_spmat *fresh;
+    df_solve_report rf;
+    assert_int_equal(df_spmat_create(ctx, &A, 0, &fresh), DF_OK);
+    assert_int_equal(df_spmat_solve(fresh, &A, b, y, &o, &rf), DF_OK);
+    assert_int_equal(rep.iterations, rf.iterations);
+    assert_memory_equal(x, y, sizeof(double) * 3 * n);
+    df_spmat_destroy(fresh);
+  }
+  df_spmat_destroy(m);
+  free(b), free(x), free(y);
+  df_csr_free(&A);
+}
+
 /* Multigrid: the device V-cycle is the reference's; AMG-PCG matches the
  * direct solve; on a 20k-unknown cotan system it needs a fraction of the
  * iterations of Jacobi-PCG, on both paths. */
@@ -336,6 +367,7 @@ int main(void) {
       cmocka_unit_test(test_amg),
       cmocka_unit_test(test_cg_one_rhs),
       cmocka_unit_test(test_cg_iterates),
+      cmocka_unit_test(test_warm_start_cache),
       cmocka_unit_test(test_cg_large),
       cmocka_unit_test(test_jacobi),
       cmocka_unit_test(test_not_converged),

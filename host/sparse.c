@@ -317,6 +317,20 @@ static cl_int dot_then(df_spmat *m, cl_command_queue q, cl_mem *a, cl_mem *b, cl
   return dot_into(m, q, a, b, reduce, &m->s_scal);
 }
 
+/* The recurrence's relative residual: max over the three systems of
+ * sqrt(scal[c]) / bnorm[c], scal from s_scal (r . z, as the last beta
+ * reduction left it) or, with own_dot, from a dot r . r of its own into
+ * s_scal2. A blocking read. */
+static cl_int read_residual(df_spmat *m, cl_command_queue q, int own_dot, const double bnorm[3], double *rel) {
+  cl_int rc = own_dot ? dot_into(m, q, &m->s_r, &m->s_r, m->k_init, &m->s_scal2) : CL_SUCCESS;
+  cl_float scal[12] = {0};
+  if (rc == CL_SUCCESS)
+    rc = clEnqueueReadBuffer(q, own_dot ? m->s_scal2 : m->s_scal, CL_TRUE, 0, sizeof scal, scal, 0, NULL, NULL);
+  *rel = 0;
+  for (int c = 0; c < 3; ++c) *rel = fmax(*rel, sqrt(fmax((double)scal[c], 0.0)) / bnorm[c]);
+  return rc;
+}
+
 /* Uploads a CSR matrix in float: offsets, columns, values. */
 static cl_int upload_csr(df_spmat *m, const df_csr *a, cl_mem out[3]) {
   cl_int rc = CL_SUCCESS;
@@ -687,7 +701,6 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
   cl_mem *z = pre || amg ? &m->s_z : &m->s_r; /* plain CG: z is r */
   int it = 0;
   double rel = 0, known_true = NAN;
-  cl_float scal[12];
   if (opt.method == DF_SOLVE_JACOBI) {
     cl_mem *cur = &m->b_x, *nxt = &m->s_x2;
     for (; rc == CL_SUCCESS && it <= opt.max_iterations; ++it) {
@@ -710,23 +723,26 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
      * residual is computed in double; above the tolerance, CG restarts from
      * the current x with r = b - A x from double (at most 4 restarts). */
     for (int restart = 0;; ++restart) {
-      if (pre) {
+      /* the residual from the recurrence's r . z: |r|^2 for CG, |r|^2 in
+         the D^-1 norm for Jacobi PCG; with multigrid r . z is the M^-1
+         norm, so |r|^2 is a dot of its own, taken as soon as r is updated:
+         a solve that is done then skips the V-cycle that would follow (ARAP's
+         steps, 1-2 iterations each, ran 2.8 V-cycles for 1.8 iterations) */
+      int done = 0;
+      if (amg) {
+        rc = read_residual(m, q, 1, bnorm, &rel);
+        done = rel <= opt.tolerance;
+      }
+      if (!done && pre) {
         ARGS(m->k_pre, &rows, &m->s_dinv, &m->s_r, &m->s_z);
         if (rc == CL_SUCCESS) rc = launch(q, m->k_pre, n, 0);
-      } else if (amg && rc == CL_SUCCESS)
+      } else if (!done && amg && rc == CL_SUCCESS)
         rc = amg_cycle(m, q, &m->s_r, &m->s_z);
-      if (rc == CL_SUCCESS) rc = clEnqueueCopyBuffer(q, *z, m->s_p, 0, 0, 16 * padded, 0, NULL, NULL);
-      if (rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_r, z, m->k_init);
-      int first = 1;
-      for (; rc == CL_SUCCESS; ++it, first = 0) {
-        if (it % opt.check_every == 0 || it == opt.max_iterations || first) {
-          /* the residual from the recurrence's r . z: |r|^2 for CG, |r|^2 in the D^-1 norm for
-             Jacobi PCG; with multigrid r . z is the M^-1 norm, so |r|^2 is a dot of its own */
-          if (amg) rc = dot_into(m, q, &m->s_r, &m->s_r, m->k_init, &m->s_scal2);
-          if (rc == CL_SUCCESS)
-            rc = clEnqueueReadBuffer(q, amg ? m->s_scal2 : m->s_scal, CL_TRUE, 0, sizeof scal, scal, 0, NULL, NULL);
-          rel = 0;
-          for (int c = 0; c < 3; ++c) rel = fmax(rel, sqrt(fmax((double)scal[c], 0.0)) / bnorm[c]);
+      if (!done && rc == CL_SUCCESS) rc = clEnqueueCopyBuffer(q, *z, m->s_p, 0, 0, 16 * padded, 0, NULL, NULL);
+      if (!done && rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_r, z, m->k_init);
+      for (int first = 1; !done && rc == CL_SUCCESS; ++it, first = 0) {
+        if (!amg && (it % opt.check_every == 0 || it == opt.max_iterations || first)) {
+          rc = read_residual(m, q, 0, bnorm, &rel);
           if (rel <= opt.tolerance || it == opt.max_iterations) break;
         }
         /* q = A p; alpha = rz / p.q; x += alpha p; r -= alpha q; z = M^-1 r; beta; p = z + beta p */
@@ -735,6 +751,13 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
         if (rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_p, &m->s_q, m->k_alpha);
         ARGS(m->k_xr, &rows, &m->s_scal, &m->s_p, &m->s_q, &m->b_x, &m->s_r);
         if (rc == CL_SUCCESS) rc = launch(q, m->k_xr, n, 0);
+        if (amg && rc == CL_SUCCESS && ((it + 1) % opt.check_every == 0 || it + 1 == opt.max_iterations)) {
+          rc = read_residual(m, q, 1, bnorm, &rel);
+          if (rel <= opt.tolerance || it + 1 == opt.max_iterations) {
+            ++it;
+            break;
+          }
+        }
         if (pre) {
           ARGS(m->k_pre, &rows, &m->s_dinv, &m->s_r, &m->s_z);
           if (rc == CL_SUCCESS) rc = launch(q, m->k_pre, n, 0);

@@ -39,6 +39,11 @@ struct df_spmat {
      instead of another host SpMV; have_last says whether they match */
   double *last_x, *last_ax;
   int have_last;
+  /* a 3-rhs solve's host staging, kept between solves: r0 (3 x rows
+     doubles) and the float4 vectors (rows padded to DOT_WG, the padding
+     zero: only the first rows x float4 are ever written) */
+  double *h_r0;
+  float *h_buf;
 };
 
 void df_spmat_destroy(df_spmat *m) {
@@ -47,7 +52,7 @@ void df_spmat_destroy(df_spmat *m) {
                    m->s_z, m->s_p, m->s_q, m->s_x2, m->s_dinv, m->s_partial, m->s_scal};
   for (size_t i = 0; i < sizeof bufs / sizeof bufs[0]; ++i)
     if (bufs[i]) clReleaseMemObject(bufs[i]);
-  free(m->staging), free(m->last_x), free(m->last_ax);
+  free(m->staging), free(m->last_x), free(m->last_ax), free(m->h_r0), free(m->h_buf);
   for (int l = 0; l < DF_AMG_MAX_LEVELS; ++l) {
     struct amg_dev *d = &m->dl[l];
     cl_mem b2[] = {d->A[0], d->A[1], d->A[2], d->P[0], d->P[1], d->P[2], d->R[0], d->R[1], d->R[2], d->wdinv, d->b, d->x, d->t, d->r};
@@ -631,24 +636,18 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
    * Oclgrind 21.10 forgets that the rest of a buffer was initialised when
    * only part of it is written */
   size_t padded = (n + DOT_WG - 1) / DOT_WG * DOT_WG;
-  double *r0 = malloc(sizeof(double) * 3 * (n ? n : 1));
-  float *buf = calloc(4 * (padded ? padded : 1), sizeof(float));
+  if (!m->h_r0) m->h_r0 = malloc(sizeof(double) * 3 * (n ? n : 1));
+  if (!m->h_buf) m->h_buf = calloc(4 * (padded ? padded : 1), sizeof(float));
   if (!m->last_x) m->last_x = malloc(sizeof(double) * 3 * (n ? n : 1));
   if (!m->last_ax) m->last_ax = malloc(sizeof(double) * 3 * (n ? n : 1));
-  if (!r0 || !buf || !m->last_x || !m->last_ax) {
-    free(r0);
-    free(buf);
-    return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
-  }
-  double *ax = m->last_ax; /* A x of the current x, when it is computed */
+  if (!m->h_r0 || !m->h_buf || !m->last_x || !m->last_ax) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
+  double *r0 = m->h_r0, *ax = m->last_ax; /* ax: A x of the current x, when it is computed */
+  float *buf = m->h_buf;
   /* PCG measures residuals in the D^-1 norm (sparse.h) */
   double *w = NULL;
   if (opt.method == DF_SOLVE_PCG_JACOBI) {
     w = malloc(sizeof(double) * (n ? n : 1));
-    if (!w) {
-      free(r0), free(buf);
-      return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
-    }
+    if (!w) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
     for (size_t i = 0; i < n; ++i) {
       double d = 0;
       for (uint32_t k = a->row_offsets[i]; k < a->row_offsets[i + 1]; ++k)
@@ -660,32 +659,34 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
      kept from the last solve when x is its answer */
   if (!(m->have_last && !memcmp(m->last_x, x, sizeof(double) * 3 * n))) csr_mul3(a, x, ax);
   m->have_last = 0; /* x changes from here */
-  memcpy(r0, ax, sizeof(double) * 3 * n);
-  double bnorm[3] = {0, 0, 0};
-  for (size_t i = 0; i < n; ++i)
+  /* r0, |b| and |r0| (weighted for Jacobi-PCG), and r0 as float4 for the
+     device, in one pass */
+  double bnorm[3] = {0, 0, 0}, r0n[3] = {0, 0, 0};
+  for (size_t i = 0; i < n; ++i) {
+    const double wi = w ? w[i] : 1.0;
     for (int c = 0; c < 3; ++c) {
-      r0[3 * i + c] = b[3 * i + c] - r0[3 * i + c];
-      bnorm[c] += (w ? w[i] : 1.0) * b[3 * i + c] * b[3 * i + c];
+      const double d = b[3 * i + c] - ax[3 * i + c];
+      r0[3 * i + c] = d, buf[4 * i + c] = (float)d;
+      bnorm[c] += wi * b[3 * i + c] * b[3 * i + c], r0n[c] += wi * d * d;
     }
-  for (int c = 0; c < 3; ++c) bnorm[c] = bnorm[c] > 0 ? sqrt(bnorm[c]) : 1.0;
-  if (opt.reduction > 0) /* the stopping scale: |r| <= max(tol |b|, reduction |r0|) */
-    for (int c = 0; c < 3; ++c) {
-      double r0n = 0;
-      for (size_t i = 0; i < n; ++i) r0n += (w ? w[i] : 1.0) * r0[3 * i + c] * r0[3 * i + c];
-      bnorm[c] = fmax(bnorm[c], opt.reduction * sqrt(r0n) / opt.tolerance);
-    }
+    buf[4 * i + 3] = 0.0f;
+  }
+  for (int c = 0; c < 3; ++c) {
+    bnorm[c] = bnorm[c] > 0 ? sqrt(bnorm[c]) : 1.0;
+    if (opt.reduction > 0) /* the stopping scale: |r| <= max(tol |b|, reduction |r0|) */
+      bnorm[c] = fmax(bnorm[c], opt.reduction * sqrt(r0n[c]) / opt.tolerance);
+  }
   cl_command_queue q = dfcl_queue(ctx->cl);
   cl_int rc = CL_SUCCESS;
   cl_uint rows = (cl_uint)n;
-  if (opt.method == DF_SOLVE_JACOBI) { /* Jacobi iterates on x itself, from b; CG needs only r0 */
+  rc = clEnqueueWriteBuffer(q, m->s_r, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
+  if (rc == CL_SUCCESS && opt.method == DF_SOLVE_JACOBI) { /* Jacobi iterates on x itself, from b; CG needs only r0 */
     to_float4(x, buf, n);
     rc = clEnqueueWriteBuffer(q, m->s_x2, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
     if (rc == CL_SUCCESS) rc = clEnqueueCopyBuffer(q, m->s_x2, m->b_x, 0, 0, 16 * n, 0, NULL, NULL);
     to_float4(b, buf, n);
     if (rc == CL_SUCCESS) rc = clEnqueueWriteBuffer(q, m->s_b, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
   }
-  to_float4(r0, buf, n);
-  if (rc == CL_SUCCESS) rc = clEnqueueWriteBuffer(q, m->s_r, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
   /* CG solves for the correction d (A d = r0, d from 0 on the device) and
      adds it to x in double on the host: mixed-precision iterative
      refinement, so float limits each solve's accuracy relative to its own
@@ -786,7 +787,6 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
         break;
       }
       ++report.restarts;
-      memset(buf, 0, sizeof(float) * 4 * padded);
       to_float4(r0, buf, n);
       rc = clEnqueueWriteBuffer(q, m->s_r, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
       memset(buf, 0, 16 * n);
@@ -794,9 +794,8 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
       if (rc != CL_SUCCESS) break;
     }
   }
-  free(buf);
   if (rc != CL_SUCCESS) {
-    free(w), free(r0);
+    free(w);
     return df_fail(ctx, DF_ERR_OPENCL, "solve: %s", dfcl_error_string(rc));
   }
   report.iterations = it;
@@ -816,7 +815,7 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
   }
   report.true_residual = known_true;
   memcpy(m->last_x, x, sizeof(double) * 3 * n), m->have_last = 1; /* ax is A x of this x */
-  free(w), free(r0);
+  free(w);
   report.converged = report.true_residual <= opt.tolerance;
   if (rep) *rep = report;
   if (!report.converged)

@@ -104,9 +104,35 @@ static void test_fit_recovers(void **state) {
     float *fit = malloc(sizeof(float) * rig.n * K * per((df_mls_model)model));
     df_mls_fit_report rep;
     assert_int_equal(df_mls_fit(tu_ref_ctx, &fd, fit, &rep), DF_OK);
+    /* MWE's weight w_k,rc multiplies the rest coordinate xhat_c: the
+       examples determine w_k,rc xhat_c, so a coordinate near 0 leaves its
+       weights free up to float noise / |xhat_c| (seeds with |x_c| ~ 1e-3
+       failed a plain parameter check); the weights are compared scaled by
+       it. Animation space has no such factor. */
     double e = 0;
-    for (size_t i = 0; i < rig.n * K * per((df_mls_model)model); ++i) e = tu_max(e, fabs((double)fit[i] - truth[i]));
+    for (size_t i = 0; i < rig.n * K * per((df_mls_model)model); ++i) {
+      const size_t v = i / ((size_t)K * per((df_mls_model)model)), c = i % 4;
+      const double scale = model == DF_MLS_MWE && c < 3 ? fabs((double)rig.positions[3 * v + c]) : 1.0;
+      e = tu_max(e, fabs((double)fit[i] - truth[i]) * scale);
+    }
     if (!(e < 1e-3) || !(rep.rms < 1e-4)) fail_msg("model %d: parameters off by %.3g, rms %.3g", model, e, rep.rms);
+    { /* and the fitted model poses new joints like the true one */
+      df_mls_desc fdsc = d;
+      fdsc.params = fit;
+      df_mls *mf;
+      assert_int_equal(df_mls_create(tu_ref_ctx, &fdsc, &mf), DF_OK);
+      float *pose = malloc(sizeof(float) * 12 * J), *a = malloc(12 * rig.n), *b = malloc(12 * rig.n);
+      double worst = 0;
+      for (int trial = 0; trial < 4; ++trial) {
+        tu_random_pose(pose, J, 1);
+        assert_int_equal(df_mls_run(m, pose, a), DF_OK);
+        assert_int_equal(df_mls_run(mf, pose, b), DF_OK);
+        for (size_t i = 0; i < 3 * rig.n; ++i) worst = tu_max(worst, fabs((double)a[i] - b[i]));
+      }
+      if (!(worst < 1e-3)) fail_msg("model %d: a new pose is %.3g from the true model's", model, worst);
+      df_mls_destroy(mf);
+      free(pose), free(a), free(b);
+    }
     /* LBS examples are fitted by the LBS parameters */
     df_skin_desc sd = tu_rig_desc(&rig, DF_SKIN_LBS, 0, 0);
     df_skin *skin;

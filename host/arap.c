@@ -356,13 +356,16 @@ static df_status global_step(df_arap *a, double *ms, int *cg_iterations, int *in
     if (rc == CL_SUCCESS) rc = clEnqueueNDRangeKernel(q, a->k_rhs, 1, NULL, &g, NULL, 0, NULL, NULL);
     if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, a->c_b, CL_TRUE, 0, 16 * n, a->staging, 0, NULL, NULL);
     if (rc != CL_SUCCESS) return cl_err(a, rc, "right-hand side");
-    for (size_t i = 0; i < n; ++i)
-      for (int c = 0; c < 3; ++c) a->b[3 * i + (size_t)c] = a->staging[4 * i + (size_t)c];
   }
-  for (size_t r = 0; r < a->con.nfree; ++r)
+  /* the free rows of b (float4 rows from the device, or the reference's
+     doubles) and of x */
+  const float *b4 = a->ctx->backend == DF_BACKEND_OPENCL ? a->staging : NULL;
+  for (size_t r = 0; r < a->con.nfree; ++r) {
+    const size_t v = a->con.free_list[r];
     for (int c = 0; c < 3; ++c)
-      a->bf[3 * r + (size_t)c] = a->b[3 * (size_t)a->con.free_list[r] + (size_t)c],
-                          a->xf[3 * r + (size_t)c] = a->x[3 * (size_t)a->con.free_list[r] + (size_t)c];
+      a->bf[3 * r + (size_t)c] = b4 ? b4[4 * v + (size_t)c] : a->b[3 * v + (size_t)c],
+                          a->xf[3 * r + (size_t)c] = a->x[3 * v + (size_t)c];
+  }
   const df_solve_method method = a->opt.preconditioner == DF_PRECONDITIONER_NONE     ? DF_SOLVE_CG
                                  : a->opt.preconditioner == DF_PRECONDITIONER_JACOBI ? DF_SOLVE_PCG_JACOBI
                                                                                      : DF_SOLVE_PCG_AMG;

@@ -14,6 +14,7 @@ struct df_spmat {
   cl_kernel k_csr1, k_csr3, k_ell3;
   /* solver state (square matrices; created on the first solve) */
   cl_mem s_b, s_r, s_z, s_p, s_q, s_x2, s_dinv, s_partial, s_scal;
+  cl_mem s_zero; /* padded float4 zeros, written once: a solve's d = 0 is a device copy */
   cl_kernel k_dot, k_init, k_alpha, k_beta, k_xr, k_p, k_pre, k_jacobi, k_resid, k_padd;
   cl_kernel k_init1, k_alpha1, k_beta1; /* one right-hand side (df_spmat_solve1) */
   cl_kernel k_sell; /* its SpMV: sliced ELL, slices of sell_h rows, a slice per work-item */
@@ -49,7 +50,7 @@ struct df_spmat {
 void df_spmat_destroy(df_spmat *m) {
   if (!m) return;
   cl_mem bufs[] = {m->b_offsets, m->b_cols, m->b_vals, m->b_ell_cols, m->b_ell_vals, m->b_x, m->b_y, m->s_b, m->s_r,
-                   m->s_z, m->s_p, m->s_q, m->s_x2, m->s_dinv, m->s_partial, m->s_scal};
+                   m->s_z, m->s_p, m->s_q, m->s_x2, m->s_dinv, m->s_partial, m->s_scal, m->s_zero};
   for (size_t i = 0; i < sizeof bufs / sizeof bufs[0]; ++i)
     if (bufs[i]) clReleaseMemObject(bufs[i]);
   free(m->staging), free(m->last_x), free(m->last_ax), free(m->h_r0), free(m->h_buf);
@@ -236,13 +237,13 @@ static df_status solver_setup(df_spmat *m, const df_csr *a) {
   cl_int rc = CL_SUCCESS;
   /* vectors padded to whole dot3 work-groups, the padding zero (see dot3_partial) */
   size_t padded = groups * DOT_WG;
-  cl_mem *vecs[] = {&m->s_b, &m->s_r, &m->s_z, &m->s_p, &m->s_q, &m->s_x2};
+  cl_mem *vecs[] = {&m->s_b, &m->s_r, &m->s_z, &m->s_p, &m->s_q, &m->s_x2, &m->s_zero};
   float *zeros = calloc(4 * (padded ? padded : 1), sizeof(float));
   if (!zeros) {
     free(dinv);
     return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
   }
-  for (size_t i = 0; i < 6; ++i) {
+  for (size_t i = 0; i < sizeof vecs / sizeof vecs[0]; ++i) {
     *vecs[i] = upload(m, 16 * padded, NULL, &rc);
     if (rc == CL_SUCCESS && padded)
       rc = clEnqueueWriteBuffer(dfcl_queue(ctx->cl), *vecs[i], CL_TRUE, 0, 16 * padded, zeros, 0, NULL, NULL);
@@ -692,12 +693,10 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
      refinement, so float limits each solve's accuracy relative to its own
      r0, not to |b| (a warm start close to the answer is not stuck at
      float's floor) */
-  /* zeros written whole (the writes above are blocking, buf is free):
-     Oclgrind 21.10 does not count clEnqueueFillBuffer as initialising */
-  if (rc == CL_SUCCESS && opt.method != DF_SOLVE_JACOBI) {
-    memset(buf, 0, 16 * n);
-    rc = clEnqueueWriteBuffer(q, m->b_x, CL_TRUE, 0, 16 * n, buf, 0, NULL, NULL);
-  }
+  /* d = 0: copied from zeros written at setup (Oclgrind 21.10 does not
+     count clEnqueueFillBuffer as initialising; a copy it follows) */
+  if (rc == CL_SUCCESS && opt.method != DF_SOLVE_JACOBI)
+    rc = clEnqueueCopyBuffer(q, m->s_zero, m->b_x, 0, 0, 16 * n, 0, NULL, NULL);
   const int pre = opt.method == DF_SOLVE_PCG_JACOBI, amg = opt.method == DF_SOLVE_PCG_AMG;
   cl_mem *z = pre || amg ? &m->s_z : &m->s_r; /* plain CG: z is r */
   int it = 0;
@@ -789,8 +788,7 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
       ++report.restarts;
       to_float4(r0, buf, n);
       rc = clEnqueueWriteBuffer(q, m->s_r, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
-      memset(buf, 0, 16 * n);
-      if (rc == CL_SUCCESS) rc = clEnqueueWriteBuffer(q, m->b_x, CL_TRUE, 0, 16 * n, buf, 0, NULL, NULL);
+      if (rc == CL_SUCCESS) rc = clEnqueueCopyBuffer(q, m->s_zero, m->b_x, 0, 0, 16 * n, 0, NULL, NULL);
       if (rc != CL_SUCCESS) break;
     }
   }

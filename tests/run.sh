@@ -109,7 +109,7 @@ if command -v oclgrind > /dev/null 2>&1; then
     "test_skin:uninit" "test_cl:uninit" "test_validation:uninit" "test_sparse:uninit" \
     "test_solve:uninit:test_cg_matches_direct" "test_solve:uninit:test_cg_large" "test_solve:uninit:test_jacobi" \
     "test_solve:uninit:test_not_converged" "test_solve:uninit:test_amg" "test_solve:uninit:test_cg_one_rhs" \
-    "test_solve:uninit:test_cg_iterates"; do
+    "test_solve:uninit:test_cg_iterates" "test_solve:uninit:test_warm_start_cache"; do
     t=${run%%:*}
     pass=${run#*:}
     filter=""

@@ -126,8 +126,9 @@ static void test_cg_large(void **state) {
   df_solve_options o = {.method = DF_SOLVE_PCG_JACOBI, .tolerance = 1e-5, .max_iterations = 5000, .check_every = 5};
   df_solve_report rr, rd;
   assert_int_equal(df_ref_solve(NULL, &A, b, xr, &o, &rr), DF_OK);
+  df_spmat *kept[2]; /* alive to the end, as in test_amg (Oclgrind) */
   for (int shape = 0; shape < 2; ++shape) {
-  df_spmat *m = spmat_shaped(&A, shape);
+  df_spmat *m = kept[shape] = spmat_shaped(&A, shape);
   memset(x, 0, sizeof(double) * 3 * n);
   df_status st = df_spmat_solve(m, &A, b, x, &o, &rd);
   if (st) print_error("%s\n", df_last_error(ctx));
@@ -138,8 +139,8 @@ static void test_cg_large(void **state) {
   df_solve_report warm;
   assert_int_equal(df_spmat_solve(m, &A, b, xr, &o, &warm), DF_OK);
   assert_int_equal(warm.iterations, 0);
-  df_spmat_destroy(m);
   }
+  df_spmat_destroy(kept[0]), df_spmat_destroy(kept[1]);
   free(b), free(x), free(xr);
   df_csr_free(&A);
 }
@@ -277,19 +278,19 @@ static void test_warm_start_cache(void **state) {
   df_spmat *m;
   assert_int_equal(df_spmat_create(ctx, &A, 0, &m), DF_OK);
   assert_int_equal(df_spmat_solve(m, &A, b, x, &o, &rep), DF_OK);
+  df_spmat *fresh[2];
   for (int round = 0; round < 2; ++round) {
     for (size_t i = 0; i < 3 * n; ++i) b[i] += 0.1 * tu_uniform(-1, 1); /* the next step's right-hand side */
     if (round == 1) x[7] += 0.25;                                      /* not the returned x any more */
     memcpy(y, x, sizeof(double) * 3 * n);
     assert_int_equal(df_spmat_solve(m, &A, b, x, &o, &rep), DF_OK);
-    df_spmat *fresh;
     df_solve_report rf;
-    assert_int_equal(df_spmat_create(ctx, &A, 0, &fresh), DF_OK);
-    assert_int_equal(df_spmat_solve(fresh, &A, b, y, &o, &rf), DF_OK);
+    assert_int_equal(df_spmat_create(ctx, &A, 0, &fresh[round]), DF_OK); /* alive to the end (Oclgrind, test_amg) */
+    assert_int_equal(df_spmat_solve(fresh[round], &A, b, y, &o, &rf), DF_OK);
     assert_int_equal(rep.iterations, rf.iterations);
     assert_memory_equal(x, y, sizeof(double) * 3 * n);
-    df_spmat_destroy(fresh);
   }
+  df_spmat_destroy(fresh[0]), df_spmat_destroy(fresh[1]);
   df_spmat_destroy(m);
   free(b), free(x), free(y);
   df_csr_free(&A);

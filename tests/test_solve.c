@@ -92,8 +92,9 @@ static void test_cg_matches_direct(void **state) {
   size_t n = A.rows;
   double *b = random_rhs(n), *xd = malloc(sizeof(double) * 3 * n), *x = malloc(sizeof(double) * 3 * n);
   dense_solve(&A, b, xd);
+  df_spmat *kept[2]; /* alive to the end, as in test_amg (Oclgrind) */
   for (int shape = 0; shape < 2; ++shape) {
-  df_spmat *m = spmat_shaped(&A, shape);
+  df_spmat *m = kept[shape] = spmat_shaped(&A, shape);
   for (int method = 0; method < 3; ++method) {
     const df_solve_method ms[3] = {DF_SOLVE_CG, DF_SOLVE_PCG_JACOBI, DF_SOLVE_PCG_AMG};
     df_solve_options o = {.method = ms[method], .tolerance = 1e-10, .max_iterations = 2000};
@@ -111,8 +112,8 @@ static void test_cg_matches_direct(void **state) {
     assert_true(rep.iterations > 0 && rep.iterations < 2000);
     assert_true(rel_diff(x, xd, 3 * n) < 1e-3); /* residual 1e-5 and a modest condition number */
   }
-  df_spmat_destroy(m);
   }
+  df_spmat_destroy(kept[0]), df_spmat_destroy(kept[1]);
   free(b), free(x), free(xd);
   df_csr_free(&A);
 }
@@ -202,8 +203,9 @@ static void test_cg_one_rhs(void **state) {
   df_solve_options o = {.method = DF_SOLVE_CG, .tolerance = 1e-6, .max_iterations = 5000, .check_every = 5};
   df_solve_report r3, r1;
   assert_int_equal(df_ref_solve(NULL, &A, b3, x3, &o, &r3), DF_OK);
+  df_spmat *kept[2]; /* alive to the end, as in test_amg (Oclgrind) */
   for (int shape = 0; shape < 2; ++shape) {
-  df_spmat *m = spmat_shaped(&A, shape);
+  df_spmat *m = kept[shape] = spmat_shaped(&A, shape);
   for (int c = 0; c < 3; ++c) {
     for (size_t i = 0; i < n; ++i) b[i] = b3[3 * i + (size_t)c], x[i] = 0;
     df_status st = df_spmat_solve1(m, &A, b, x, &o, &r1);
@@ -220,8 +222,8 @@ static void test_cg_one_rhs(void **state) {
   o.method = DF_SOLVE_PCG_JACOBI;
   assert_int_equal(df_spmat_solve1(m, &A, b, x, &o, &r1), DF_ERR_UNSUPPORTED);
   o.method = DF_SOLVE_CG;
-  df_spmat_destroy(m);
   }
+  df_spmat_destroy(kept[0]), df_spmat_destroy(kept[1]);
   free(b3), free(x3), free(b), free(x);
   df_csr_free(&A);
 }

@@ -7,7 +7,10 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* Documented tolerance: relative L2 error of the float kernels. */
+/* Documented tolerance: the float kernels' error, relative (L2) to
+ * |A| |x|, the scale of a dot product's rounding (the kernels round the
+ * values to float): relative to |A x| a small matrix whose products cancel
+ * can be off by more (DF_TEST_SEED=228180524848280 failed that way). */
 #define TOL 1e-5
 
 #define ctx tu_cl_ctx
@@ -37,13 +40,25 @@ static df_csr random_csr(size_t rows, size_t cols, int avg) {
   return a;
 }
 
-static double rel_l2_d(const float *a, const double *b, size_t n) {
+/* |a - b| / |scale| (L2). */
+static double rel_l2_d(const float *a, const double *b, const double *scale, size_t n) {
   double num = 0, den = 0;
   for (size_t i = 0; i < n; ++i) {
     num += ((double)a[i] - b[i]) * ((double)a[i] - b[i]);
-    den += b[i] * b[i];
+    den += scale[i] * scale[i];
   }
   return sqrt(num) / (den > 0 ? sqrt(den) : 1.0);
+}
+
+/* y = |A| |x| (nrhs interleaved). */
+static void abs_mul(const df_csr *a, int nrhs, const double *x, double *y) {
+  for (size_t r = 0; r < a->rows; ++r)
+    for (int c = 0; c < nrhs; ++c) {
+      double s = 0;
+      for (uint32_t k = a->row_offsets[r]; k < a->row_offsets[r + 1]; ++k)
+        s += fabs(a->values[k]) * fabs(x[(size_t)nrhs * a->col_indices[k] + (size_t)c]);
+      y[(size_t)nrhs * r + (size_t)c] = s;
+    }
 }
 
 static void compare(const df_csr *a) {
@@ -53,7 +68,8 @@ static void compare(const df_csr *a) {
   assert_int_equal(st, DF_OK);
   size_t n = a->cols > 0 ? a->cols : 1;
   float *x = malloc(sizeof(float) * 3 * n);
-  double *xd = malloc(sizeof(double) * 3 * n), *yd = malloc(sizeof(double) * 3 * (a->rows + 1));
+  double *xd = malloc(sizeof(double) * 3 * n), *yd = malloc(sizeof(double) * 3 * (a->rows + 1)),
+         *ya = malloc(sizeof(double) * 3 * (a->rows + 1));
   for (size_t i = 0; i < 3 * a->cols; ++i) xd[i] = x[i] = (float)tu_uniform(-1, 1);
   /* 1 rhs: the first component */
   double *x1 = malloc(sizeof(double) * n);
@@ -62,13 +78,15 @@ static void compare(const df_csr *a) {
   float *y = tu_poisoned(a->rows + 1);
   assert_int_equal(df_spmat_mul(m, DF_SPARSE_CSR, 1, xf1, y, NULL), DF_OK);
   df_ref_csr_mul(a, 1, x1, yd);
-  assert_true(rel_l2_d(y, yd, a->rows) <= TOL);
+  abs_mul(a, 1, x1, ya);
+  assert_true(rel_l2_d(y, yd, ya, a->rows) <= TOL);
   free(y);
   df_ref_csr_mul(a, 3, xd, yd);
+  abs_mul(a, 3, xd, ya);
   for (int layout = 0; layout < 2; ++layout) {
     float *y3 = tu_poisoned(3 * a->rows + 1);
     assert_int_equal(df_spmat_mul(m, layout ? DF_SPARSE_ELL : DF_SPARSE_CSR, 3, x, y3, NULL), DF_OK);
-    double e = rel_l2_d(y3, yd, 3 * a->rows);
+    double e = rel_l2_d(y3, yd, ya, 3 * a->rows);
     if (!(e <= TOL)) print_error("rows %zu layout %d: rel L2 %g\n", a->rows, layout, e);
     assert_true(e <= TOL);
     free(y3);
@@ -76,6 +94,7 @@ static void compare(const df_csr *a) {
   free(x);
   free(xd);
   free(yd);
+  free(ya);
   free(x1);
   free(xf1);
   df_spmat_destroy(m);

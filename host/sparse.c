@@ -17,9 +17,9 @@ struct df_spmat {
   cl_mem s_zero; /* padded float4 zeros, written once: a solve's d = 0 is a device copy */
   cl_kernel k_dot, k_init, k_alpha, k_beta, k_xr, k_p, k_pre, k_jacobi, k_resid, k_padd;
   cl_kernel k_init1, k_alpha1, k_beta1; /* one right-hand side (df_spmat_solve1) */
-  cl_kernel k_sell; /* its SpMV: sliced ELL, slices of sell_h rows, a slice per work-item */
+  cl_kernel k_sell; /* its SpMV: sliced ELL, a slice (8 rows chunked, else 4) per work-item */
   cl_mem sell_off, sell_w, sell_cols, sell_vals;
-  size_t slices, sell_h;
+  size_t slices;
   /* the kernel shape of the reductions: chunked (CPUs: a work-item sums
      DOT_CHUNK rows, no barriers) or work-groups of DOT_WG (a tree in local
      memory); DF_SPARSE_KERNEL=chunks|groups overrides the device's choice */
@@ -471,7 +471,7 @@ static df_status sell_setup(df_spmat *m, const df_csr *a) {
   m->sell_w = upload(m, sizeof(uint32_t) * (S ? S : 1), wd, &rc);
   m->sell_cols = upload(m, sizeof(uint32_t) * h * (total ? total : 1), cols, &rc);
   m->sell_vals = upload(m, sizeof(float) * h * (total ? total : 1), vals, &rc);
-  m->slices = S, m->sell_h = h;
+  m->slices = S;
   free(off), free(wd), free(cols), free(vals);
   return rc == CL_SUCCESS ? DF_OK : df_fail(m->ctx, DF_ERR_OPENCL, "solve1: %s", dfcl_error_string(rc));
 }

@@ -71,13 +71,20 @@ static double rel_diff(const double *a, const double *b, size_t n) {
  * every device solve below runs in both. */
 static const char *const shapes[2] = {"chunks", "groups"};
 
-static df_spmat *spmat_shaped(const df_csr *A, int shape) {
-  setenv("DF_SPARSE_KERNEL", shapes[shape], 1); /* read by df_spmat_create */
-  df_spmat *m;
-  assert_int_equal(df_spmat_create(ctx, A, 0, &m), DF_OK);
+/* One solver of A per shape, both created before either solves and kept
+ * alive to the end of the test: Oclgrind 21.10's uninitialised-value
+ * checker reports false positives in a solve whose buffers reuse a
+ * released solver's memory (nothing when either solver runs alone, or
+ * both stay alive). */
+static void spmats_shaped(const df_csr *A, df_spmat *m[2]) {
+  for (int shape = 0; shape < 2; ++shape) {
+    setenv("DF_SPARSE_KERNEL", shapes[shape], 1); /* read by df_spmat_create */
+    assert_int_equal(df_spmat_create(ctx, A, 0, &m[shape]), DF_OK);
+  }
   unsetenv("DF_SPARSE_KERNEL");
-  return m;
 }
+
+static void spmats_destroy(df_spmat *m[2]) { df_spmat_destroy(m[0]), df_spmat_destroy(m[1]); }
 
 static double *random_rhs(size_t n) {
   double *b = malloc(sizeof(double) * 3 * n);
@@ -92,9 +99,10 @@ static void test_cg_matches_direct(void **state) {
   size_t n = A.rows;
   double *b = random_rhs(n), *xd = malloc(sizeof(double) * 3 * n), *x = malloc(sizeof(double) * 3 * n);
   dense_solve(&A, b, xd);
-  df_spmat *kept[2]; /* alive to the end, as in test_amg (Oclgrind) */
+  df_spmat *kept[2];
+  spmats_shaped(&A, kept);
   for (int shape = 0; shape < 2; ++shape) {
-  df_spmat *m = kept[shape] = spmat_shaped(&A, shape);
+  df_spmat *m = kept[shape];
   for (int method = 0; method < 3; ++method) {
     const df_solve_method ms[3] = {DF_SOLVE_CG, DF_SOLVE_PCG_JACOBI, DF_SOLVE_PCG_AMG};
     df_solve_options o = {.method = ms[method], .tolerance = 1e-10, .max_iterations = 2000};
@@ -113,7 +121,7 @@ static void test_cg_matches_direct(void **state) {
     assert_true(rel_diff(x, xd, 3 * n) < 1e-3); /* residual 1e-5 and a modest condition number */
   }
   }
-  df_spmat_destroy(kept[0]), df_spmat_destroy(kept[1]);
+  spmats_destroy(kept);
   free(b), free(x), free(xd);
   df_csr_free(&A);
 }
@@ -127,9 +135,10 @@ static void test_cg_large(void **state) {
   df_solve_options o = {.method = DF_SOLVE_PCG_JACOBI, .tolerance = 1e-5, .max_iterations = 5000, .check_every = 5};
   df_solve_report rr, rd;
   assert_int_equal(df_ref_solve(NULL, &A, b, xr, &o, &rr), DF_OK);
-  df_spmat *kept[2]; /* alive to the end, as in test_amg (Oclgrind) */
+  df_spmat *kept[2];
+  spmats_shaped(&A, kept);
   for (int shape = 0; shape < 2; ++shape) {
-  df_spmat *m = kept[shape] = spmat_shaped(&A, shape);
+  df_spmat *m = kept[shape];
   memset(x, 0, sizeof(double) * 3 * n);
   df_status st = df_spmat_solve(m, &A, b, x, &o, &rd);
   if (st) print_error("%s\n", df_last_error(ctx));
@@ -141,7 +150,7 @@ static void test_cg_large(void **state) {
   assert_int_equal(df_spmat_solve(m, &A, b, xr, &o, &warm), DF_OK);
   assert_int_equal(warm.iterations, 0);
   }
-  df_spmat_destroy(kept[0]), df_spmat_destroy(kept[1]);
+  spmats_destroy(kept);
   free(b), free(x), free(xr);
   df_csr_free(&A);
 }
@@ -203,9 +212,10 @@ static void test_cg_one_rhs(void **state) {
   df_solve_options o = {.method = DF_SOLVE_CG, .tolerance = 1e-6, .max_iterations = 5000, .check_every = 5};
   df_solve_report r3, r1;
   assert_int_equal(df_ref_solve(NULL, &A, b3, x3, &o, &r3), DF_OK);
-  df_spmat *kept[2]; /* alive to the end, as in test_amg (Oclgrind) */
+  df_spmat *kept[2];
+  spmats_shaped(&A, kept);
   for (int shape = 0; shape < 2; ++shape) {
-  df_spmat *m = kept[shape] = spmat_shaped(&A, shape);
+  df_spmat *m = kept[shape];
   for (int c = 0; c < 3; ++c) {
     for (size_t i = 0; i < n; ++i) b[i] = b3[3 * i + (size_t)c], x[i] = 0;
     df_status st = df_spmat_solve1(m, &A, b, x, &o, &r1);
@@ -223,7 +233,7 @@ static void test_cg_one_rhs(void **state) {
   assert_int_equal(df_spmat_solve1(m, &A, b, x, &o, &r1), DF_ERR_UNSUPPORTED);
   o.method = DF_SOLVE_CG;
   }
-  df_spmat_destroy(kept[0]), df_spmat_destroy(kept[1]);
+  spmats_destroy(kept);
   free(b3), free(x3), free(b), free(x);
   df_csr_free(&A);
 }
@@ -241,9 +251,10 @@ static void test_cg_iterates(void **state) {
   double *b = random_rhs(n), *xr = malloc(sizeof(double) * 3 * n), *x = malloc(sizeof(double) * 3 * n);
   double *b1 = malloc(sizeof(double) * n), *x1 = malloc(sizeof(double) * n), *xr1 = malloc(sizeof(double) * n);
   const df_solve_method ms[3] = {DF_SOLVE_CG, DF_SOLVE_PCG_JACOBI, DF_SOLVE_PCG_AMG};
-  df_spmat *kept[2]; /* alive to the end, as in test_amg (Oclgrind) */
+  df_spmat *kept[2];
+  spmats_shaped(&A, kept);
   for (int shape = 0; shape < 2; ++shape) {
-    df_spmat *m = kept[shape] = spmat_shaped(&A, shape);
+    df_spmat *m = kept[shape];
     for (int k = 0; k < 3; ++k) {
       df_solve_options o = {.method = ms[k], .tolerance = 1e-12, .max_iterations = 8, .check_every = 1};
       df_solve_report rep;
@@ -262,7 +273,7 @@ static void test_cg_iterates(void **state) {
         }
     }
   }
-  df_spmat_destroy(kept[0]), df_spmat_destroy(kept[1]);
+  spmats_destroy(kept);
   free(b), free(xr), free(x), free(b1), free(x1), free(xr1);
   df_csr_free(&A);
 }
@@ -287,7 +298,7 @@ static void test_warm_start_cache(void **state) {
     memcpy(y, x, sizeof(double) * 3 * n);
     assert_int_equal(df_spmat_solve(m, &A, b, x, &o, &rep), DF_OK);
     df_solve_report rf;
-    assert_int_equal(df_spmat_create(ctx, &A, 0, &fresh[round]), DF_OK); /* alive to the end (Oclgrind, test_amg) */
+    assert_int_equal(df_spmat_create(ctx, &A, 0, &fresh[round]), DF_OK); /* alive to the end (Oclgrind, spmats_shaped) */
     assert_int_equal(df_spmat_solve(fresh[round], &A, b, y, &o, &rf), DF_OK);
     assert_int_equal(rep.iterations, rf.iterations);
     assert_memory_equal(x, y, sizeof(double) * 3 * n);
@@ -339,12 +350,10 @@ static void test_amg(void **state) {
   double *xd = calloc(3 * n, sizeof(double));
   oa.tolerance = 1e-5;
   df_spmat *first = m;
-  /* the solvers stay alive to the end: Oclgrind 21.10's uninitialised-value
-     checker reports false positives in a multigrid solve whose buffers
-     reuse a released solver's memory */
   df_spmat *ms[2];
+  spmats_shaped(&A, ms);
   for (int shape = 0; shape < 2; ++shape) {
-    m = ms[shape] = spmat_shaped(&A, shape);
+    m = ms[shape];
     memset(xd, 0, sizeof(double) * 3 * n);
     df_solve_report rd;
     df_status st = df_spmat_solve(m, &A, b, xd, &oa, &rd);
@@ -358,7 +367,7 @@ static void test_amg(void **state) {
     print_message("amg: %d levels, %zu unknowns; iterations to 1e-6: AMG-PCG %d, Jacobi-PCG %d (reference); device "
                   "AMG-PCG to 1e-5 (%s): %d\n", g->levels, n, ra.iterations, rj.iterations, shapes[shape], rd.iterations);
   }
-  df_spmat_destroy(ms[0]), df_spmat_destroy(ms[1]), df_spmat_destroy(first);
+  spmats_destroy(ms), df_spmat_destroy(first);
   df_amg_destroy(g);
   free(r), free(z), free(zd), free(work), free(s2), free(zs), free(b), free(xa), free(xj), free(xd);
   df_csr_free(&A);

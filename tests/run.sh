@@ -26,7 +26,7 @@ count_cmocka() {
   if [ "$f" -ne 0 ]; then
     failures="$failures $2"
     echo "---- $2 failed (exit $3); log: $1"
-    grep -E "ERROR|FAILED|error|Assertion|Sanitizer" "$1" | head -n 40
+    grep -E "ERROR|FAILED|error|Assertion|Sanitizer|DF_TEST_SEED" "$1" | head -n 40
   fi
   echo "$2: $p passed, $f failed"
 }

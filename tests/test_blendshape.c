@@ -24,8 +24,10 @@ static float *rnd(size_t n, double lo, double hi) {
   return p;
 }
 
-/* T targets, every third one sparse (about a tenth of the vertices). */
-static set make_set(size_t n, uint32_t T, int normals) {
+/* T targets, every third one sparse (about a tenth of the vertices, and at
+ * least min_sparse of them while n allows: test_bad_input needs two entries
+ * to repeat one; elsewhere an empty sparse target is a case worth drawing). */
+static set make_set(size_t n, uint32_t T, int normals, size_t min_sparse) {
   set s = {n, T, rnd(3 * n, -1, 1), NULL, calloc(T, sizeof(float *)), calloc(T, sizeof(float *)), calloc(T, sizeof(float *)),
            calloc(T, sizeof(float *)), calloc(T, sizeof(uint32_t *)), calloc(T, sizeof(size_t)), calloc(T ? T : 1, sizeof(df_blendshape_target))};
   if (normals) {
@@ -39,9 +41,12 @@ static set make_set(size_t n, uint32_t T, int normals) {
   for (uint32_t t = 0; t < T; ++t) {
     if (t % 3 == 2) {
       size_t c = 0;
-      s.idx[t] = malloc(sizeof(uint32_t) * n);
-      for (size_t v = 0; v < n; ++v)
-        if (tu_below(10) == 0) s.idx[t][c++] = (uint32_t)v;
+      s.idx[t] = malloc(sizeof(uint32_t) * (n ? n : 1));
+      for (int first = 1; first || (c < min_sparse && c < n); first = 0) {
+        c = 0;
+        for (size_t v = 0; v < n; ++v)
+          if (tu_below(10) == 0) s.idx[t][c++] = (uint32_t)v;
+      }
       s.count[t] = c;
       s.sp[t] = rnd(3 * c, -0.3, 0.3);
       if (normals) s.sn[t] = rnd(3 * c, -0.2, 0.2);
@@ -73,7 +78,7 @@ static void test_kernel_vs_reference(void **state) {
   for (size_t a = 0; a < nn; ++a)
     for (size_t b = 0; b < 3; ++b) {
       int normals = (a + b) % 2;
-      set s = make_set(ns[a], Ts[b], normals);
+      set s = make_set(ns[a], Ts[b], normals, 0);
       df_blendshapes_desc d = desc_of(&s);
       df_blendshapes *bc, *br;
       assert_int_equal(df_blendshapes_create(tu_cl_ctx, &d, &bc), DF_OK);
@@ -102,7 +107,7 @@ static void test_kernel_vs_reference(void **state) {
 
 static void test_exact_cases(void **state) {
   (void)state;
-  set s = make_set(500, 5, 0);
+  set s = make_set(500, 5, 0, 0);
   df_blendshapes_desc d = desc_of(&s);
   df_context *ctxs[2] = {tu_ref_ctx, tu_cl_ctx};
   for (int b = 0; b < 2; ++b) {
@@ -131,19 +136,18 @@ static void test_exact_cases(void **state) {
 
 static void test_bad_input(void **state) {
   (void)state;
-  set s = make_set(50, 3, 1);
+  set s = make_set(50, 3, 1, 2);
   df_blendshapes_desc d = desc_of(&s);
   df_blendshapes *bs = NULL;
   s.dp[0][7] = NAN;
   assert_int_equal(df_blendshapes_create(tu_ref_ctx, &d, &bs), DF_ERR_NON_FINITE);
   assert_non_null(strstr(df_last_error(tu_ref_ctx), "target 0 position delta[2][1] is not finite"));
   s.dp[0][7] = 0;
+  assert_true(s.count[2] >= 2);
   uint32_t keep = s.idx[2][0];
-  if (s.count[2] >= 2) {
-    s.idx[2][0] = s.idx[2][1];
-    assert_int_equal(df_blendshapes_create(tu_ref_ctx, &d, &bs), DF_ERR_INVALID_ARGUMENT);
-    assert_non_null(strstr(df_last_error(tu_ref_ctx), "appears twice"));
-  }
+  s.idx[2][0] = s.idx[2][1];
+  assert_int_equal(df_blendshapes_create(tu_ref_ctx, &d, &bs), DF_ERR_INVALID_ARGUMENT);
+  assert_non_null(strstr(df_last_error(tu_ref_ctx), "appears twice"));
   s.idx[2][0] = 999;
   assert_int_equal(df_blendshapes_create(tu_ref_ctx, &d, &bs), DF_ERR_INVALID_ARGUMENT);
   assert_non_null(strstr(df_last_error(tu_ref_ctx), "vertex 999 is not below 50"));

@@ -40,10 +40,9 @@ struct df_spmat {
      instead of another host SpMV; have_last says whether they match */
   double *last_x, *last_ax;
   int have_last;
-  /* a 3-rhs solve's host staging, kept between solves: r0 (3 x rows
-     doubles) and the float4 vectors (rows padded to DOT_WG, the padding
-     zero: only the first rows x float4 are ever written) */
-  double *h_r0;
+  /* a 3-rhs solve's host staging, kept between solves: the float4
+     vectors (rows padded to DOT_WG, the padding zero: only the first rows
+     x float4 are ever written) */
   float *h_buf;
 };
 
@@ -53,7 +52,7 @@ void df_spmat_destroy(df_spmat *m) {
                    m->s_z, m->s_p, m->s_q, m->s_x2, m->s_dinv, m->s_partial, m->s_scal, m->s_zero};
   for (size_t i = 0; i < sizeof bufs / sizeof bufs[0]; ++i)
     if (bufs[i]) clReleaseMemObject(bufs[i]);
-  free(m->staging), free(m->last_x), free(m->last_ax), free(m->h_r0), free(m->h_buf);
+  free(m->staging), free(m->last_x), free(m->last_ax), free(m->h_buf);
   for (int l = 0; l < DF_AMG_MAX_LEVELS; ++l) {
     struct amg_dev *d = &m->dl[l];
     cl_mem b2[] = {d->A[0], d->A[1], d->A[2], d->P[0], d->P[1], d->P[2], d->R[0], d->R[1], d->R[2], d->wdinv, d->b, d->x, d->t, d->r};
@@ -412,19 +411,47 @@ static cl_int amg_cycle(df_spmat *m, cl_command_queue q, cl_mem *r0, cl_mem *z0)
   return rc;
 }
 
-/* y = A x for three right-hand sides in double, on the host: the solves'
- * initial residuals and true-residual checks. The arithmetic of
- * df_ref_csr_mul (each sum in the same order) in one pass
- * over each row instead of three. */
-static void csr_mul3(const df_csr *a, const double *x, double *y) {
+/* One pass over the rows for three right-hand sides in double, on the
+ * host (the 3-rhs solves' initial residuals and true-residual checks):
+ * with spmv, ax = A x first (the arithmetic of df_ref_csr_mul, each sum in
+ * the same order), else ax is given (A x of this x, kept from the last
+ * solve); then r = b - ax, rn[c] = sum_i w_i r_ic^2 (w NULL: 1), r as
+ * float4 rows into r4 and bn[c] = sum_i w_i b_ic^2 where those are not
+ * NULL. A non-finite b or x shows as a non-finite rn. */
+static void residual3(const df_csr *a, const double *b, const double *x, const double *w, int spmv, double *ax,
+                      double rn[3], float *r4, double *bn) {
+  double s[3] = {0, 0, 0}, sb[3] = {0, 0, 0};
   for (size_t r = 0; r < a->rows; ++r) {
-    double s0 = 0.0, s1 = 0.0, s2 = 0.0;
-    for (uint32_t k = a->row_offsets[r]; k < a->row_offsets[r + 1]; ++k) {
-      const double v = a->values[k], *xc = x + 3 * (size_t)a->col_indices[k];
-      s0 += v * xc[0], s1 += v * xc[1], s2 += v * xc[2];
+    double *y = ax + 3 * r;
+    if (spmv) {
+      double s0 = 0.0, s1 = 0.0, s2 = 0.0;
+      for (uint32_t k = a->row_offsets[r]; k < a->row_offsets[r + 1]; ++k) {
+        const double v = a->values[k], *xc = x + 3 * (size_t)a->col_indices[k];
+        s0 += v * xc[0], s1 += v * xc[1], s2 += v * xc[2];
+      }
+      y[0] = s0, y[1] = s1, y[2] = s2;
     }
-    y[3 * r] = s0, y[3 * r + 1] = s1, y[3 * r + 2] = s2;
+    const double wi = w ? w[r] : 1.0, *br = b + 3 * r, *xr = x + 3 * r;
+    for (int c = 0; c < 3; ++c) {
+      const double d = br[c] - y[c];
+      s[c] += wi * d * d + 0.0 * xr[c], sb[c] += wi * br[c] * br[c]; /* 0 x: NaN for a non-finite x */
+      if (r4) r4[4 * r + (size_t)c] = (float)d;
+    }
+    if (r4) r4[4 * r + 3] = 0.0f;
   }
+  for (int c = 0; c < 3; ++c) {
+    rn[c] = s[c];
+    if (bn) bn[c] = sb[c];
+  }
+}
+
+/* The relative residual of rn (squared norms) over the stopping scale:
+ * the worst of the three, NaN counting as worst. */
+static double worst_of(const double rn[3], const double scale[3]) {
+  double worst = 0;
+  for (int c = 0; c < 3; ++c)
+    if (!(sqrt(rn[c]) / scale[c] <= worst)) worst = sqrt(rn[c]) / scale[c];
+  return worst;
 }
 
 static void to_float4(const double *src, float *dst, size_t n) {
@@ -625,24 +652,17 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
   if (opt.method != DF_SOLVE_CG && opt.method != DF_SOLVE_PCG_JACOBI && opt.method != DF_SOLVE_JACOBI &&
       opt.method != DF_SOLVE_PCG_AMG)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "solve: unknown method %d", (int)opt.method);
-  for (size_t i = 0; i < 3 * m->rows; ++i)
-    if (!isfinite(b[i]) || !isfinite(x[i]))
-      return df_fail(ctx, DF_ERR_NON_FINITE, "solve: %s[%zu][%zu] is not finite", isfinite(b[i]) ? "x" : "b", i / 3, i % 3);
-  df_status st = solver_setup(m, a);
-  if (!st && opt.method == DF_SOLVE_PCG_AMG) st = amg_setup(m, a);
-  if (st) return st;
   size_t n = m->rows;
   df_solve_report report = {0};
   /* host staging padded like the device vectors, and written whole:
    * Oclgrind 21.10 forgets that the rest of a buffer was initialised when
    * only part of it is written */
   size_t padded = (n + DOT_WG - 1) / DOT_WG * DOT_WG;
-  if (!m->h_r0) m->h_r0 = malloc(sizeof(double) * 3 * (n ? n : 1));
   if (!m->h_buf) m->h_buf = calloc(4 * (padded ? padded : 1), sizeof(float));
   if (!m->last_x) m->last_x = malloc(sizeof(double) * 3 * (n ? n : 1));
   if (!m->last_ax) m->last_ax = malloc(sizeof(double) * 3 * (n ? n : 1));
-  if (!m->h_r0 || !m->h_buf || !m->last_x || !m->last_ax) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
-  double *r0 = m->h_r0, *ax = m->last_ax; /* ax: A x of the current x, when it is computed */
+  if (!m->h_buf || !m->last_x || !m->last_ax) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
+  double *ax = m->last_ax; /* A x of the current x, when it is computed */
   float *buf = m->h_buf;
   /* PCG measures residuals in the D^-1 norm (sparse.h) */
   double *w = NULL;
@@ -656,26 +676,29 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
       w[i] = d != 0 ? (double)(float)(1.0 / d) : 0.0; /* the device's float D^-1 */
     }
   }
-  /* r0 = b - A x in double (the warm start may already be close); A x
-     kept from the last solve when x is its answer */
-  if (!(m->have_last && !memcmp(m->last_x, x, sizeof(double) * 3 * n))) csr_mul3(a, x, ax);
+  /* r0 = b - A x in double (the warm start may already be close), as
+     float4 for the device, with |b| and |r0| (weighted for Jacobi-PCG), in
+     one pass; A x kept from the last solve when x is its answer */
+  const int cached = m->have_last && !memcmp(m->last_x, x, sizeof(double) * 3 * n);
   m->have_last = 0; /* x changes from here */
-  /* r0, |b| and |r0| (weighted for Jacobi-PCG), and r0 as float4 for the
-     device, in one pass */
-  double bnorm[3] = {0, 0, 0}, r0n[3] = {0, 0, 0};
-  for (size_t i = 0; i < n; ++i) {
-    const double wi = w ? w[i] : 1.0;
-    for (int c = 0; c < 3; ++c) {
-      const double d = b[3 * i + c] - ax[3 * i + c];
-      r0[3 * i + c] = d, buf[4 * i + c] = (float)d;
-      bnorm[c] += wi * b[3 * i + c] * b[3 * i + c], r0n[c] += wi * d * d;
-    }
-    buf[4 * i + 3] = 0.0f;
-  }
+  double bnorm[3], r0n[3];
+  residual3(a, b, x, w, !cached, ax, r0n, buf, bnorm);
+  if (!isfinite(r0n[0] + r0n[1] + r0n[2] + bnorm[0] + bnorm[1] + bnorm[2]))
+    for (size_t i = 0; i < 3 * n; ++i) /* name the first non-finite input (the sums may only overflow) */
+      if (!isfinite(b[i]) || !isfinite(x[i])) {
+        free(w);
+        return df_fail(ctx, DF_ERR_NON_FINITE, "solve: %s[%zu][%zu] is not finite", isfinite(b[i]) ? "x" : "b", i / 3, i % 3);
+      }
   for (int c = 0; c < 3; ++c) {
     bnorm[c] = bnorm[c] > 0 ? sqrt(bnorm[c]) : 1.0;
     if (opt.reduction > 0) /* the stopping scale: |r| <= max(tol |b|, reduction |r0|) */
       bnorm[c] = fmax(bnorm[c], opt.reduction * sqrt(r0n[c]) / opt.tolerance);
+  }
+  df_status st = solver_setup(m, a);
+  if (!st && opt.method == DF_SOLVE_PCG_AMG) st = amg_setup(m, a);
+  if (st) {
+    free(w);
+    return st;
   }
   cl_command_queue q = dfcl_queue(ctx->cl);
   cl_int rc = CL_SUCCESS;
@@ -772,21 +795,15 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
       for (size_t i = 0; i < n; ++i)
         for (int c = 0; c < 3; ++c) x[3 * i + c] += buf[4 * i + c]; /* the correction, in double */
       if (it >= opt.max_iterations || restart == 4) break;
-      csr_mul3(a, x, ax);
-      double worst = 0, rn[3] = {0, 0, 0};
-      for (size_t i = 0; i < n; ++i)
-        for (int c = 0; c < 3; ++c) {
-          r0[3 * i + c] = b[3 * i + c] - ax[3 * i + c];
-          rn[c] += (w ? w[i] : 1.0) * r0[3 * i + c] * r0[3 * i + c];
-        }
-      for (int c = 0; c < 3; ++c)
-        if (!(sqrt(rn[c]) / bnorm[c] <= worst)) worst = sqrt(rn[c]) / bnorm[c]; /* NaN: not converged */
+      /* the true residual in double, and r0 for a restart as float4 */
+      double rn[3];
+      residual3(a, b, x, w, 1, ax, rn, buf, NULL);
+      const double worst = worst_of(rn, bnorm);
       if (worst <= opt.tolerance) {
         known_true = worst; /* the true residual of this x, in double: no need to compute it again */
         break;
       }
       ++report.restarts;
-      to_float4(r0, buf, n);
       rc = clEnqueueWriteBuffer(q, m->s_r, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
       if (rc == CL_SUCCESS) rc = clEnqueueCopyBuffer(q, m->s_zero, m->b_x, 0, 0, 16 * n, 0, NULL, NULL);
       if (rc != CL_SUCCESS) break;
@@ -799,17 +816,9 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
   report.iterations = it;
   report.recurrence_residual = rel;
   if (isnan(known_true)) { /* |b - A x| over the stopping scale, in double */
-    csr_mul3(a, x, ax);
-    known_true = 0;
-    for (int c = 0; c < 3; ++c) {
-      double rn = 0;
-      for (size_t i = 0; i < n; ++i) {
-        double d = b[3 * i + c] - ax[3 * i + c];
-        rn += (w ? w[i] : 1.0) * d * d;
-      }
-      double e = sqrt(rn) / bnorm[c];
-      if (!(e <= known_true)) known_true = e;
-    }
+    double rn[3];
+    residual3(a, b, x, w, 1, ax, rn, NULL, NULL);
+    known_true = worst_of(rn, bnorm);
   }
   report.true_residual = known_true;
   memcpy(m->last_x, x, sizeof(double) * 3 * n), m->have_last = 1; /* ax is A x of this x */

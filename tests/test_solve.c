@@ -5,6 +5,7 @@
 #include "../host/sparse.h"
 
 #include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -194,8 +195,22 @@ static void test_not_converged(void **state) {
   for (size_t i = 0; i < 3 * n; ++i) assert_true(isfinite(x[i]));
   memset(x, 0, sizeof(double) * 3 * n);
   assert_int_equal(df_ref_solve(NULL, &A, b, x, &o, &rep), DF_ERR_NOT_CONVERGED);
+  /* non-finite input, named: with x from the last solve (its A x reused)
+     and with an x of its own */
+  memset(x, 0, sizeof(double) * 3 * n);
+  assert_int_equal(df_spmat_solve(m, &A, b, x, &o, &rep), DF_ERR_NOT_CONVERGED);
+  const double b5 = b[5];
   b[5] = NAN;
   assert_int_equal(df_spmat_solve(m, &A, b, x, &o, &rep), DF_ERR_NON_FINITE);
+  assert_non_null(strstr(df_last_error(ctx), "solve: b[1][2] is not finite"));
+  b[5] = b5, x[7] = INFINITY;
+  assert_int_equal(df_spmat_solve(m, &A, b, x, &o, &rep), DF_ERR_NON_FINITE);
+  assert_non_null(strstr(df_last_error(ctx), "solve: x[2][1] is not finite"));
+  x[7] = 0, b[3 * n - 1] = -INFINITY;
+  assert_int_equal(df_spmat_solve(m, &A, b, x, &o, &rep), DF_ERR_NON_FINITE);
+  char want[64];
+  snprintf(want, sizeof want, "solve: b[%zu][2] is not finite", n - 1);
+  assert_non_null(strstr(df_last_error(ctx), want));
   df_spmat_destroy(m);
   free(b), free(x);
   df_csr_free(&A);

@@ -34,9 +34,11 @@ struct df_arap {
   df_arap_info info;
   /* OpenCL */
   cl_mem c_rest, c_cur, c_ring_off, c_ring_cols, c_ring_w, c_fixed, c_R, c_b, c_vt_off, c_vt, c_tris, c_tw;
+  cl_mem c_free; /* the free vertices (the rhs kernel's rows) */
   cl_kernel k_local, k_rhs;
   int lanes;                    /* the local step with 8 vertices per work-item (CPU devices) */
   cl_uint fixed_arg; /* the rhs kernel's argument index of the fixed flags */
+  int xf_valid;      /* xf holds the free rows of x (they change only in the global step) */
   float *staging; /* 12 n floats */
 };
 
@@ -163,26 +165,26 @@ static df_status upload_static(df_arap *a) {
   /* arguments: n, then the buffers in the kernels' order (arap.cl) */
   cl_uint nn = (cl_uint)n;
   cl_mem *tri[] = {&a->c_vt_off, &a->c_vt, &a->c_tris, &a->c_tw}, *ring[] = {&a->c_ring_off, &a->c_ring_cols, &a->c_ring_w};
-  cl_mem *local[8], *rhs[13];
-  int nl = 0, nr = 0;
+  cl_mem *local[8], *rhs[14];
+  int nl = 0, nr = 1; /* rhs: 0 nfree and 1 free_list, set with the handles */
   for (int q = 0; q < (rims ? 4 : 3); ++q) local[nl++] = rims ? tri[q] : ring[q];
   local[nl++] = &a->c_rest, local[nl++] = &a->c_cur, local[nl++] = &a->c_R;
   for (int q = 0; rims && q < 4; ++q) rhs[nr++] = tri[q];
   for (int q = 0; q < 3; ++q) rhs[nr++] = ring[q];
   a->fixed_arg = (cl_uint)nr + 1;
-  rhs[nr++] = &a->c_fixed; /* set again when the handles change */
+  rhs[nr++] = &a->c_fixed; /* set with the handles */
   rhs[nr++] = &a->c_rest, rhs[nr++] = &a->c_cur, rhs[nr++] = &a->c_R, rhs[nr++] = &a->c_b;
   rc |= clSetKernelArg(a->k_local, 0, sizeof nn, &nn);
-  rc |= clSetKernelArg(a->k_rhs, 0, sizeof nn, &nn);
   for (int q = 0; q < nl; ++q) rc |= clSetKernelArg(a->k_local, (cl_uint)q + 1, sizeof(cl_mem), local[q]);
-  for (int q = 0; q < nr; ++q) rc |= clSetKernelArg(a->k_rhs, (cl_uint)q + 1, sizeof(cl_mem), rhs[q]);
+  for (int q = 1; q < nr; ++q)
+    if (rhs[q] != &a->c_fixed) rc |= clSetKernelArg(a->k_rhs, (cl_uint)q + 1, sizeof(cl_mem), rhs[q]);
   if (rc != CL_SUCCESS) return cl_err(a, rc, "clSetKernelArg");
   return DF_OK;
 }
 
 void df_arap_destroy(df_arap *a) {
   if (!a) return;
-  cl_mem bufs[] = {a->c_rest, a->c_cur, a->c_ring_off, a->c_ring_cols, a->c_ring_w, a->c_fixed,
+  cl_mem bufs[] = {a->c_rest, a->c_cur, a->c_ring_off, a->c_ring_cols, a->c_ring_w, a->c_fixed, a->c_free,
                    a->c_R,    a->c_b,   a->c_vt_off,   a->c_vt,        a->c_tris,   a->c_tw};
   for (size_t i = 0; i < sizeof bufs / sizeof bufs[0]; ++i)
     if (bufs[i]) clReleaseMemObject(bufs[i]);
@@ -214,7 +216,7 @@ df_status df_arap_set_handles(df_arap *a, const uint32_t *handles, size_t count)
     return st;
   }
   df_spmat *sp = NULL;
-  cl_mem cfixed = NULL;
+  cl_mem cfixed = NULL, cfree = NULL;
   double *bf = malloc(sizeof(double) * 3 * (con.nfree ? con.nfree : 1));
   double *xf = malloc(sizeof(double) * 3 * (con.nfree ? con.nfree : 1));
   if (!bf || !xf) {
@@ -225,6 +227,10 @@ df_status df_arap_set_handles(df_arap *a, const uint32_t *handles, size_t count)
     if ((st = df_spmat_create(ctx, &ff, 0, &sp))) goto fail;
     cl_int rc = CL_SUCCESS;
     cfixed = dfcl_buffer(ctx->cl, CL_MEM_READ_ONLY, a->n, con.fixed, &rc);
+    cfree = dfcl_buffer(ctx->cl, CL_MEM_READ_ONLY, sizeof(uint32_t) * con.nfree, con.free_list, &rc);
+    const cl_uint nf = (cl_uint)con.nfree;
+    if (rc == CL_SUCCESS) rc = clSetKernelArg(a->k_rhs, 0, sizeof nf, &nf);
+    if (rc == CL_SUCCESS) rc = clSetKernelArg(a->k_rhs, 1, sizeof(cl_mem), &cfree);
     if (rc == CL_SUCCESS) rc = clSetKernelArg(a->k_rhs, a->fixed_arg, sizeof(cl_mem), &cfixed);
     if (rc != CL_SUCCESS) {
       st = cl_err(a, rc, "uploading the handle set");
@@ -236,8 +242,10 @@ df_status df_arap_set_handles(df_arap *a, const uint32_t *handles, size_t count)
   df_csr_free(&a->Lff);
   df_spmat_destroy(a->sp);
   if (a->c_fixed) clReleaseMemObject(a->c_fixed);
+  if (a->c_free) clReleaseMemObject(a->c_free);
   free(a->bf), free(a->xf);
-  a->con = con, a->Lff = ff, a->sp = sp, a->c_fixed = cfixed, a->bf = bf, a->xf = xf;
+  a->con = con, a->Lff = ff, a->sp = sp, a->c_fixed = cfixed, a->c_free = cfree, a->bf = bf, a->xf = xf;
+  a->xf_valid = 0;
   a->info.handles = count, a->info.free_vertices = con.nfree, a->info.isolated_vertices = con.isolated;
   for (size_t i = 0; i < a->n; ++i) /* isolated vertices stay at rest */
     if (con.fixed[i] == 2) memcpy(a->x + 3 * i, a->rest + 3 * i, sizeof(double) * 3);
@@ -246,6 +254,7 @@ fail:
   free(bf), free(xf);
   df_spmat_destroy(sp);
   if (cfixed) clReleaseMemObject(cfixed);
+  if (cfree) clReleaseMemObject(cfree);
   df_csr_free(&ff);
   df_constraints_free(&con);
   return st;
@@ -310,6 +319,7 @@ df_status df_arap_get_info(const df_arap *a, df_arap_info *info) {
 df_status df_arap_reset(df_arap *a) {
   if (!a) return DF_ERR_INVALID_ARGUMENT;
   memcpy(a->x, a->rest, sizeof(double) * 3 * a->n);
+  a->xf_valid = 0;
   return DF_OK;
 }
 
@@ -346,26 +356,22 @@ static df_status local_step(df_arap *a, double *ms) {
  * counts such steps). Non-finite results and device errors fail. */
 static df_status global_step(df_arap *a, double *ms, int *cg_iterations, int *inexact) {
   double t0 = df_now_ms();
-  const size_t n = a->n;
-  if (a->ctx->backend != DF_BACKEND_OPENCL) {
+  const size_t nf = a->con.nfree;
+  const int ocl = a->ctx->backend == DF_BACKEND_OPENCL;
+  if (!ocl) { /* b for every vertex, then its free rows */
     df_ref_arap_rhs(&a->data, a->con.fixed, a->x, a->R, a->b);
-  } else {
+    for (size_t r = 0; r < nf; ++r) memcpy(a->bf + 3 * r, a->b + 3 * (size_t)a->con.free_list[r], sizeof(double) * 3);
+  } else { /* the free rows of b as float4s, in the reduced system's order: the solve takes them as they are */
     cl_command_queue q = dfcl_queue(a->ctx->cl);
-    size_t g = n;
-    cl_int rc = dfcl_poison(a->ctx->cl, a->c_b, 16 * n);
+    size_t g = nf ? nf : 1;
+    cl_int rc = dfcl_poison(a->ctx->cl, a->c_b, 16 * a->n);
     if (rc == CL_SUCCESS) rc = clEnqueueNDRangeKernel(q, a->k_rhs, 1, NULL, &g, NULL, 0, NULL, NULL);
-    if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, a->c_b, CL_TRUE, 0, 16 * n, a->staging, 0, NULL, NULL);
+    if (rc == CL_SUCCESS && nf) rc = clEnqueueReadBuffer(q, a->c_b, CL_TRUE, 0, 16 * nf, a->staging, 0, NULL, NULL);
     if (rc != CL_SUCCESS) return cl_err(a, rc, "right-hand side");
   }
-  /* the free rows of b (float4 rows from the device, or the reference's
-     doubles) and of x */
-  const float *b4 = a->ctx->backend == DF_BACKEND_OPENCL ? a->staging : NULL;
-  for (size_t r = 0; r < a->con.nfree; ++r) {
-    const size_t v = a->con.free_list[r];
-    for (int c = 0; c < 3; ++c)
-      a->bf[3 * r + (size_t)c] = b4 ? b4[4 * v + (size_t)c] : a->b[3 * v + (size_t)c],
-                          a->xf[3 * r + (size_t)c] = a->x[3 * v + (size_t)c];
-  }
+  if (!a->xf_valid) /* the free rows of x (after a reset or a handle change; else xf is them) */
+    for (size_t r = 0; r < nf; ++r) memcpy(a->xf + 3 * r, a->x + 3 * (size_t)a->con.free_list[r], sizeof(double) * 3);
+  a->xf_valid = 0; /* the solve changes xf */
   const df_solve_method method = a->opt.preconditioner == DF_PRECONDITIONER_NONE     ? DF_SOLVE_CG
                                  : a->opt.preconditioner == DF_PRECONDITIONER_JACOBI ? DF_SOLVE_PCG_JACOBI
                                                                                      : DF_SOLVE_PCG_AMG;
@@ -377,8 +383,8 @@ static df_status global_step(df_arap *a, double *ms, int *cg_iterations, int *in
      iteration, 32 s every 2, 47 s every 3; docs/perf.md) */
   df_solve_options so = {method, a->opt.cg_max_iterations, a->opt.cg_tolerance, 1, a->opt.cg_reduction};
   df_solve_report rep;
-  df_status st = a->ctx->backend == DF_BACKEND_OPENCL ? df_spmat_solve(a->sp, &a->Lff, a->bf, a->xf, &so, &rep)
-                                                      : df_ref_solve(a->ctx, &a->Lff, a->bf, a->xf, &so, &rep);
+  df_status st = ocl ? df_spmat_solve_b4(a->sp, &a->Lff, a->staging, a->xf, &so, &rep)
+                      : df_ref_solve(a->ctx, &a->Lff, a->bf, a->xf, &so, &rep);
   *cg_iterations += rep.iterations;
   if (st == DF_ERR_NOT_CONVERGED) {
     for (size_t i = 0; i < 3 * a->con.nfree; ++i)
@@ -387,8 +393,8 @@ static df_status global_step(df_arap *a, double *ms, int *cg_iterations, int *in
     st = DF_OK;
   }
   if (st) return st;
-  for (size_t r = 0; r < a->con.nfree; ++r)
-    memcpy(a->x + 3 * (size_t)a->con.free_list[r], a->xf + 3 * r, sizeof(double) * 3);
+  for (size_t r = 0; r < nf; ++r) memcpy(a->x + 3 * (size_t)a->con.free_list[r], a->xf + 3 * r, sizeof(double) * 3);
+  a->xf_valid = 1;
   *ms += df_now_ms() - t0;
   return DF_OK;
 }
@@ -458,6 +464,7 @@ df_status df_arap_solve(df_arap *a, const float *targets, float *positions, df_a
 df_status df_arap_kernel_steps(df_arap *a, const double *x, double *R, double *b) {
   if (!a || !x || !R || !b) return DF_ERR_INVALID_ARGUMENT;
   memcpy(a->x, x, sizeof(double) * 3 * a->n);
+  a->xf_valid = 0;
   double ms = 0;
   df_status st = local_step(a, &ms);
   if (st) return st;
@@ -467,13 +474,15 @@ df_status df_arap_kernel_steps(df_arap *a, const double *x, double *R, double *b
     return DF_OK;
   }
   cl_command_queue q = dfcl_queue(a->ctx->cl);
-  size_t g = a->n;
+  const size_t nf = a->con.nfree;
+  size_t g = nf ? nf : 1;
   cl_int rc = dfcl_poison(a->ctx->cl, a->c_b, 16 * a->n);
   if (rc == CL_SUCCESS) rc = clEnqueueNDRangeKernel(q, a->k_rhs, 1, NULL, &g, NULL, 0, NULL, NULL);
-  if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, a->c_b, CL_TRUE, 0, 16 * a->n, a->staging, 0, NULL, NULL);
+  if (rc == CL_SUCCESS && nf) rc = clEnqueueReadBuffer(q, a->c_b, CL_TRUE, 0, 16 * nf, a->staging, 0, NULL, NULL);
   if (rc != CL_SUCCESS) return cl_err(a, rc, "right-hand side");
-  for (size_t i = 0; i < a->n; ++i)
-    for (int c = 0; c < 3; ++c) b[3 * i + (size_t)c] = a->staging[4 * i + (size_t)c];
+  memset(b, 0, sizeof(double) * 3 * a->n); /* fixed vertices: 0, as the reference */
+  for (size_t r = 0; r < nf; ++r)
+    for (int c = 0; c < 3; ++c) b[3 * (size_t)a->con.free_list[r] + (size_t)c] = a->staging[4 * r + (size_t)c];
   return DF_OK;
 }
 

@@ -415,11 +415,12 @@ static cl_int amg_cycle(df_spmat *m, cl_command_queue q, cl_mem *r0, cl_mem *z0)
  * host (the 3-rhs solves' initial residuals and true-residual checks):
  * with spmv, ax = A x first (the arithmetic of df_ref_csr_mul, each sum in
  * the same order), else ax is given (A x of this x, kept from the last
- * solve); then r = b - ax, rn[c] = sum_i w_i r_ic^2 (w NULL: 1), r as
+ * solve); then r = b - ax (b from b, or from the float4 rows b4 when b is
+ * NULL), rn[c] = sum_i w_i r_ic^2 (w NULL: 1), r as
  * float4 rows into r4 and bn[c] = sum_i w_i b_ic^2 where those are not
  * NULL. A non-finite b or x shows as a non-finite rn. */
-static void residual3(const df_csr *a, const double *b, const double *x, const double *w, int spmv, double *ax,
-                      double rn[3], float *r4, double *bn) {
+static void residual3(const df_csr *a, const double *b, const float *b4, const double *x, const double *w, int spmv,
+                      double *ax, double rn[3], float *r4, double *bn) {
   double s[3] = {0, 0, 0}, sb[3] = {0, 0, 0};
   for (size_t r = 0; r < a->rows; ++r) {
     double *y = ax + 3 * r;
@@ -431,10 +432,10 @@ static void residual3(const df_csr *a, const double *b, const double *x, const d
       }
       y[0] = s0, y[1] = s1, y[2] = s2;
     }
-    const double wi = w ? w[r] : 1.0, *br = b + 3 * r, *xr = x + 3 * r;
+    const double wi = w ? w[r] : 1.0, *xr = x + 3 * r;
     for (int c = 0; c < 3; ++c) {
-      const double d = br[c] - y[c];
-      s[c] += wi * d * d + 0.0 * xr[c], sb[c] += wi * br[c] * br[c]; /* 0 x: NaN for a non-finite x */
+      const double bc = b ? b[3 * r + (size_t)c] : (double)b4[4 * r + (size_t)c], d = bc - y[c];
+      s[c] += wi * d * d + 0.0 * xr[c], sb[c] += wi * bc * bc; /* 0 x: NaN for a non-finite x */
       if (r4) r4[4 * r + (size_t)c] = (float)d;
     }
     if (r4) r4[4 * r + 3] = 0.0f;
@@ -639,9 +640,11 @@ int df_spmat_amg_levels(const df_spmat *m, size_t *sizes) {
   return m->amg->levels;
 }
 
-df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *x, const df_solve_options *o,
-                         df_solve_report *rep) {
-  if (!m || !a || !b || !x) return DF_ERR_INVALID_ARGUMENT;
+/* df_spmat_solve and df_spmat_solve_b4: b is b, or the float4 rows b4
+ * when b is NULL (Jacobi, which iterates on b itself, takes a double copy) */
+static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const float *b4, double *x,
+                        const df_solve_options *o, df_solve_report *rep) {
+  if (!m || !a || !(b || b4) || !x) return DF_ERR_INVALID_ARGUMENT;
   df_context *ctx = m->ctx;
   if (m->rows != m->cols || a->rows != m->rows)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "solve: needs the square matrix the solver was made from");
@@ -682,12 +685,12 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
   const int cached = m->have_last && !memcmp(m->last_x, x, sizeof(double) * 3 * n);
   m->have_last = 0; /* x changes from here */
   double bnorm[3], r0n[3];
-  residual3(a, b, x, w, !cached, ax, r0n, buf, bnorm);
+  residual3(a, b, b4, x, w, !cached, ax, r0n, buf, bnorm);
   if (!isfinite(r0n[0] + r0n[1] + r0n[2] + bnorm[0] + bnorm[1] + bnorm[2]))
     for (size_t i = 0; i < 3 * n; ++i) /* name the first non-finite input (the sums may only overflow) */
-      if (!isfinite(b[i]) || !isfinite(x[i])) {
+      if (!isfinite(b ? b[i] : b4[4 * (i / 3) + i % 3]) || !isfinite(x[i])) {
         free(w);
-        return df_fail(ctx, DF_ERR_NON_FINITE, "solve: %s[%zu][%zu] is not finite", isfinite(b[i]) ? "x" : "b", i / 3, i % 3);
+        return df_fail(ctx, DF_ERR_NON_FINITE, "solve: %s[%zu][%zu] is not finite", isfinite(x[i]) ? "b" : "x", i / 3, i % 3);
       }
   for (int c = 0; c < 3; ++c) {
     bnorm[c] = bnorm[c] > 0 ? sqrt(bnorm[c]) : 1.0;
@@ -797,7 +800,7 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
       if (it >= opt.max_iterations || restart == 4) break;
       /* the true residual in double, and r0 for a restart as float4 */
       double rn[3];
-      residual3(a, b, x, w, 1, ax, rn, buf, NULL);
+      residual3(a, b, b4, x, w, 1, ax, rn, buf, NULL);
       const double worst = worst_of(rn, bnorm);
       if (worst <= opt.tolerance) {
         known_true = worst; /* the true residual of this x, in double: no need to compute it again */
@@ -817,7 +820,7 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
   report.recurrence_residual = rel;
   if (isnan(known_true)) { /* |b - A x| over the stopping scale, in double */
     double rn[3];
-    residual3(a, b, x, w, 1, ax, rn, NULL, NULL);
+    residual3(a, b, b4, x, w, 1, ax, rn, NULL, NULL);
     known_true = worst_of(rn, bnorm);
   }
   report.true_residual = known_true;
@@ -831,4 +834,21 @@ df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *
                    "estimate %.3g)",
                    report.true_residual, it, opt.tolerance, rel);
   return DF_OK;
+}
+
+df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *x, const df_solve_options *o,
+                         df_solve_report *rep) {
+  return b ? solve3(m, a, b, NULL, x, o, rep) : DF_ERR_INVALID_ARGUMENT;
+}
+
+df_status df_spmat_solve_b4(df_spmat *m, const df_csr *a, const float *b4, double *x, const df_solve_options *o,
+                            df_solve_report *rep) {
+  if (!m || !a || !b4 || !x) return DF_ERR_INVALID_ARGUMENT;
+  if (!(o && o->method == DF_SOLVE_JACOBI)) return solve3(m, a, NULL, b4, x, o, rep);
+  double *b = malloc(sizeof(double) * 3 * (m->rows ? m->rows : 1)); /* Jacobi iterates on b itself */
+  if (!b) return df_fail(m->ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
+  for (size_t i = 0; i < 3 * m->rows; ++i) b[i] = b4[4 * (i / 3) + i % 3];
+  df_status st = solve3(m, a, b, NULL, x, o, rep);
+  free(b);
+  return st;
 }

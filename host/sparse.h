@@ -62,6 +62,11 @@ typedef struct df_solve_report {
 df_status df_spmat_solve(df_spmat *m, const df_csr *a, const double *b, double *x, const df_solve_options *opts,
                          df_solve_report *report);
 
+/* df_spmat_solve with b as rows x float4 (x, y, z, the fourth ignored):
+ * a right-hand side a kernel made (ARAP's), read back and used as it is. */
+df_status df_spmat_solve_b4(df_spmat *m, const df_csr *a, const float *b4, double *x, const df_solve_options *opts,
+                            df_solve_report *report);
+
 /* The same for one right-hand side (b, x: rows doubles), plain CG only
  * (DF_ERR_UNSUPPORTED otherwise): scalar problems such as harmonic
  * weights, and the like-for-like comparison with ViennaCL's CG. */

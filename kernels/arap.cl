@@ -192,73 +192,74 @@ __kernel void arap_local_rims(uint n, __global const uint *restrict vt_offsets, 
 
 /* Right-hand side, spokes: for a free vertex i,
  *   b_i = sum_j (w_ij / 2) (R_i + R_j) (p_i - p_j) + sum_{j fixed} w_ij x_j
- * (the second sum moves the fixed columns of L to the right). Fixed
- * vertices get b = 0. */
-__kernel void arap_rhs_spokes(uint n, __global const uint *restrict ring_offsets, __global const uint *restrict ring_cols,
+ * (the second sum moves the fixed columns of L to the right), for the
+ * free vertices only: row r of b is free_list[r]'s, the reduced system's
+ * row order, so the solve takes b as it is. */
+__kernel void arap_rhs_spokes(uint nfree, __global const uint *restrict free_list,
+                              __global const uint *restrict ring_offsets, __global const uint *restrict ring_cols,
                               __global const float *restrict ring_w, __global const uchar *restrict fixed,
                               __global const float4 *restrict rest, __global const float4 *restrict cur,
                               __global const float4 *restrict R, __global float4 *restrict b) {
-  uint i = get_global_id(0);
-  if (i >= n) return;
-  float4 acc = (float4)(0.0f);
-  if (!fixed[i]) {
-    /* sum_j w R_i d_ij = R_i sum_j w d_ij: one product per vertex; and
-       sum_j w R_j d_ij as three running sums of row_k(R_j) * (w d_ij),
-       elementwise, added across at the end: no horizontal dot per
-       neighbour (6 of them per neighbour made this kernel cost as much as
-       a CG iteration's SpMV) */
-    float4 pi = rest[i], sd = (float4)(0.0f), a0 = sd, a1 = sd, a2 = sd, fx = sd;
-    for (uint k = ring_offsets[i], e = ring_offsets[i + 1]; k < e; ++k) {
-      uint j = ring_cols[k];
-      float w = ring_w[k];
-      float4 wd = w * (pi - rest[j]);
-      sd += wd;
-      a0 = fma(R[3 * j], wd, a0), a1 = fma(R[3 * j + 1], wd, a1), a2 = fma(R[3 * j + 2], wd, a2);
-      if (fixed[j]) fx += w * cur[j];
-    }
-    acc = 0.5f * (mat3_vec(load_rot(R, i), sd) + row_sums(a0, a1, a2)) + fx;
+  const uint r = get_global_id(0);
+  if (r >= nfree) return;
+  const uint i = free_list[r];
+  /* sum_j w R_i d_ij = R_i sum_j w d_ij: one product per vertex; and
+     sum_j w R_j d_ij as three running sums of row_k(R_j) * (w d_ij),
+     elementwise, added across at the end: no horizontal dot per
+     neighbour (6 of them per neighbour made this kernel cost as much as
+     a CG iteration's SpMV) */
+  float4 pi = rest[i], sd = (float4)(0.0f), a0 = sd, a1 = sd, a2 = sd, fx = sd;
+  for (uint k = ring_offsets[i], e = ring_offsets[i + 1]; k < e; ++k) {
+    uint j = ring_cols[k];
+    float w = ring_w[k];
+    float4 wd = w * (pi - rest[j]);
+    sd += wd;
+    a0 = fma(R[3 * j], wd, a0), a1 = fma(R[3 * j + 1], wd, a1), a2 = fma(R[3 * j + 2], wd, a2);
+    if (fixed[j]) fx += w * cur[j];
   }
+  float4 acc = 0.5f * (mat3_vec(load_rot(R, i), sd) + row_sums(a0, a1, a2)) + fx;
   acc.w = 0.0f;
-  b[i] = acc;
+  b[r] = acc;
 }
 
 /* Right-hand side, spokes and rims: b_a = sum_{t at a} sum_{b in t, b != a}
- * w^t_ab ((R_t0 + R_t1 + R_t2) / 3) (p_a - p_b) + sum_{j fixed} w_aj x_j. */
-__kernel void arap_rhs_rims(uint n, __global const uint *restrict vt_offsets, __global const uint *restrict vt,
+ * w^t_ab ((R_t0 + R_t1 + R_t2) / 3) (p_a - p_b) + sum_{j fixed} w_aj x_j,
+ * for the free vertices in free_list's order (as arap_rhs_spokes). */
+__kernel void arap_rhs_rims(uint nfree, __global const uint *restrict free_list,
+                            __global const uint *restrict vt_offsets, __global const uint *restrict vt,
                             __global const uint4 *restrict tris, __global const float4 *restrict tw,
                             __global const uint *restrict ring_offsets, __global const uint *restrict ring_cols,
                             __global const float *restrict ring_w, __global const uchar *restrict fixed,
                             __global const float4 *restrict rest, __global const float4 *restrict cur,
                             __global const float4 *restrict R, __global float4 *restrict b) {
-  uint a = get_global_id(0);
-  if (a >= n) return;
+  const uint r = get_global_id(0);
+  if (r >= nfree) return;
+  const uint a = free_list[r];
   float4 acc = (float4)(0.0f);
-  if (!fixed[a]) {
-    float4 pa = rest[a], a0 = acc, a1 = acc, a2 = acc;
-    for (uint k = vt_offsets[a], e = vt_offsets[a + 1]; k < e; ++k) {
-      uint t = vt[k];
-      uint4 c = tris[t];
-      float4 w = tw[t];
-      mat3 r0 = load_rot(R, c.x), r1 = load_rot(R, c.y), r2 = load_rot(R, c.z);
-      mat3 rs;
-      rs.r0 = (r0.r0 + r1.r0 + r2.r0) * (1.0f / 3.0f);
-      rs.r1 = (r0.r1 + r1.r1 + r2.r1) * (1.0f / 3.0f);
-      rs.r2 = (r0.r2 + r1.r2 + r2.r2) * (1.0f / 3.0f);
-      /* the two edges of t at a: (a, b) with weight of the corner opposite */
-      uint bb, cc;
-      float wb, wc;
-      if (c.x == a) bb = c.y, cc = c.z, wb = w.z, wc = w.y;      /* edge 0-1 opposite 2, edge 0-2 opposite 1 */
-      else if (c.y == a) bb = c.z, cc = c.x, wb = w.x, wc = w.z; /* edge 1-2 opposite 0, edge 1-0 opposite 2 */
-      else bb = c.x, cc = c.y, wb = w.y, wc = w.x;               /* edge 2-0 opposite 1, edge 2-1 opposite 0 */
-      float4 et = wb * (pa - rest[bb]) + wc * (pa - rest[cc]);
-      a0 = fma(rs.r0, et, a0), a1 = fma(rs.r1, et, a1), a2 = fma(rs.r2, et, a2);
-    }
-    acc = row_sums(a0, a1, a2); /* sum_t R_t e_t, the rows added across once (as the spokes kernel) */
-    for (uint k = ring_offsets[a], e = ring_offsets[a + 1]; k < e; ++k)
-      if (fixed[ring_cols[k]]) acc += ring_w[k] * cur[ring_cols[k]];
+  float4 pa = rest[a], a0 = acc, a1 = acc, a2 = acc;
+  for (uint k = vt_offsets[a], e = vt_offsets[a + 1]; k < e; ++k) {
+    uint t = vt[k];
+    uint4 c = tris[t];
+    float4 w = tw[t];
+    mat3 r0 = load_rot(R, c.x), r1 = load_rot(R, c.y), r2 = load_rot(R, c.z);
+    mat3 rs;
+    rs.r0 = (r0.r0 + r1.r0 + r2.r0) * (1.0f / 3.0f);
+    rs.r1 = (r0.r1 + r1.r1 + r2.r1) * (1.0f / 3.0f);
+    rs.r2 = (r0.r2 + r1.r2 + r2.r2) * (1.0f / 3.0f);
+    /* the two edges of t at a: (a, b) with weight of the corner opposite */
+    uint bb, cc;
+    float wb, wc;
+    if (c.x == a) bb = c.y, cc = c.z, wb = w.z, wc = w.y;      /* edge 0-1 opposite 2, edge 0-2 opposite 1 */
+    else if (c.y == a) bb = c.z, cc = c.x, wb = w.x, wc = w.z; /* edge 1-2 opposite 0, edge 1-0 opposite 2 */
+    else bb = c.x, cc = c.y, wb = w.y, wc = w.x;               /* edge 2-0 opposite 1, edge 2-1 opposite 0 */
+    float4 et = wb * (pa - rest[bb]) + wc * (pa - rest[cc]);
+    a0 = fma(rs.r0, et, a0), a1 = fma(rs.r1, et, a1), a2 = fma(rs.r2, et, a2);
   }
+  acc = row_sums(a0, a1, a2); /* sum_t R_t e_t, the rows added across once (as the spokes kernel) */
+  for (uint k = ring_offsets[a], e = ring_offsets[a + 1]; k < e; ++k)
+    if (fixed[ring_cols[k]]) acc += ring_w[k] * cur[ring_cols[k]];
   acc.w = 0.0f;
-  b[a] = acc;
+  b[r] = acc;
 }
 
 /* ------------------------------------------------------------------------

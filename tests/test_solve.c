@@ -324,6 +324,43 @@ static void test_warm_start_cache(void **state) {
   df_csr_free(&A);
 }
 
+/* b as float4 rows (df_spmat_solve_b4, ARAP's kernel-made right-hand
+ * side) solves exactly as the same values in double do: bit for bit, for
+ * every method, Jacobi (which takes a double copy) included; a non-finite
+ * b4 entry is named. */
+static void test_solve_b4(void **state) {
+  (void)state;
+  df_csr A = system_matrix(10, 16, DF_LAPLACIAN_COTAN, 0.5);
+  const size_t n = A.rows;
+  float *b4 = malloc(sizeof(float) * 4 * n);
+  double *b = malloc(sizeof(double) * 3 * n), *x = malloc(sizeof(double) * 3 * n), *y = malloc(sizeof(double) * 3 * n);
+  for (size_t i = 0; i < n; ++i) {
+    for (int c = 0; c < 3; ++c) b4[4 * i + c] = (float)tu_uniform(-1, 1), b[3 * i + c] = b4[4 * i + c];
+    b4[4 * i + 3] = (float)tu_uniform(-1, 1); /* ignored */
+  }
+  df_spmat *kept[2];
+  spmats_shaped(&A, kept);
+  const df_solve_method ms[4] = {DF_SOLVE_CG, DF_SOLVE_PCG_JACOBI, DF_SOLVE_PCG_AMG, DF_SOLVE_JACOBI};
+  for (int k = 0; k < 8; ++k) { /* 4 methods x 2 shapes; one solver per shape for both */
+    df_solve_options o = {.method = ms[k % 4], .tolerance = 1e-6, .max_iterations = 3000, .check_every = 2};
+    df_solve_report r1, r2;
+    for (size_t i = 0; i < 3 * n; ++i) x[i] = y[i] = 0.01 * (double)(i % 7);
+    assert_int_equal(df_spmat_solve(kept[k / 4], &A, b, x, &o, &r1), DF_OK);
+    assert_int_equal(df_spmat_solve_b4(kept[k / 4], &A, b4, y, &o, &r2), DF_OK);
+    assert_int_equal(r1.iterations, r2.iterations);
+    assert_true(r1.true_residual == r2.true_residual);
+    assert_memory_equal(x, y, sizeof(double) * 3 * n);
+  }
+  df_solve_options o = {.method = DF_SOLVE_CG, .tolerance = 1e-6, .max_iterations = 100};
+  df_solve_report rep;
+  b4[4 * 3 + 1] = NAN;
+  assert_int_equal(df_spmat_solve_b4(kept[1], &A, b4, y, &o, &rep), DF_ERR_NON_FINITE);
+  assert_non_null(strstr(df_last_error(ctx), "solve: b[3][1] is not finite"));
+  spmats_destroy(kept);
+  free(b4), free(b), free(x), free(y);
+  df_csr_free(&A);
+}
+
 /* Multigrid: the device V-cycle is the reference's; AMG-PCG matches the
  * direct solve; on a 20k-unknown cotan system it needs a fraction of the
  * iterations of Jacobi-PCG, on both paths. */
@@ -395,6 +432,7 @@ int main(void) {
       cmocka_unit_test(test_cg_one_rhs),
       cmocka_unit_test(test_cg_iterates),
       cmocka_unit_test(test_warm_start_cache),
+      cmocka_unit_test(test_solve_b4),
       cmocka_unit_test(test_cg_large),
       cmocka_unit_test(test_jacobi),
       cmocka_unit_test(test_not_converged),

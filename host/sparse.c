@@ -25,6 +25,8 @@ struct df_spmat {
      memory); DF_SPARSE_KERNEL=chunks|groups overrides the device's choice */
   int chunked;
   cl_kernel k_dotc, k_xrdot; /* dot3_chunk, cg_update_xr_dot */
+  cl_kernel k_spmvdot, k_jacdot; /* csr_spmv3_dot, jacobi_sweep_dot: the chunked shape's fused passes */
+  cl_kernel k_j0r;               /* jacobi0_residual3: a V-cycle's first smoothing and residual */
   /* multigrid (built on the first DF_SOLVE_PCG_AMG solve) */
   df_amg *amg;
   struct amg_dev {
@@ -68,7 +70,8 @@ void df_spmat_destroy(df_spmat *m) {
   df_amg_destroy(m->amg);
   cl_kernel ks[] = {m->k_csr1, m->k_csr3, m->k_ell3, m->k_dot, m->k_init, m->k_alpha, m->k_beta,
                     m->k_xr,   m->k_p,    m->k_pre,  m->k_jacobi, m->k_resid, m->k_padd,
-                    m->k_init1, m->k_alpha1, m->k_beta1, m->k_sell, m->k_dotc, m->k_xrdot};
+                    m->k_init1, m->k_alpha1, m->k_beta1, m->k_sell, m->k_dotc, m->k_xrdot,
+                    m->k_spmvdot, m->k_jacdot, m->k_j0r};
   for (size_t i = 0; i < sizeof ks / sizeof ks[0]; ++i)
     if (ks[i]) clReleaseKernel(ks[i]);
   free(m);
@@ -269,7 +272,8 @@ static df_status solver_setup(df_spmat *m, const df_csr *a) {
             {&m->k_pre, "precond_jacobi"}, {&m->k_jacobi, "jacobi_sweep"}, {&m->k_resid, "csr_residual3"},
             {&m->k_padd, "csr_spmv3_add"}, {&m->k_init1, "cg1_init"}, {&m->k_alpha1, "cg1_alpha"},
             {&m->k_beta1, "cg1_beta"}, {&m->k_sell, m->chunked ? "sell8_spmv1_dot" : "sell4_spmv1"},
-            {&m->k_dotc, "dot3_chunk"}, {&m->k_xrdot, "cg_update_xr_dot"}};
+            {&m->k_dotc, "dot3_chunk"}, {&m->k_xrdot, "cg_update_xr_dot"}, {&m->k_spmvdot, "csr_spmv3_dot"},
+            {&m->k_jacdot, "jacobi_sweep_dot"}, {&m->k_j0r, "jacobi0_residual3"}};
   for (size_t i = 0; i < sizeof ks / sizeof ks[0] && rc == CL_SUCCESS; ++i) *ks[i].k = clCreateKernel(prog, ks[i].name, &rc);
   if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_OPENCL, "solve: clCreateKernel: %s", dfcl_error_string(rc));
   return DF_OK;
@@ -308,31 +312,46 @@ static cl_int dot_partials(df_spmat *m, cl_command_queue q, size_t rows, cl_mem 
   return rc;
 }
 
-/* dot3 of a and b into the partials, then `reduce` (init / alpha / beta)
+/* `reduce` (init / alpha / beta) of the `count` partials in s_partial
  * into `target` (the CG scalars, or s_scal2 for a residual norm). */
-static cl_int dot_into(df_spmat *m, cl_command_queue q, cl_mem *a, cl_mem *b, cl_kernel reduce, cl_mem *target) {
-  cl_uint groups;
-  cl_int rc = dot_partials(m, q, m->rows, a, b, &groups);
-  ARGS(reduce, &groups, &m->s_partial, target);
+static cl_int reduce_into(df_spmat *m, cl_command_queue q, cl_uint count, cl_kernel reduce, cl_mem *target) {
+  cl_int rc = CL_SUCCESS;
+  ARGS(reduce, &count, &m->s_partial, target);
   if (rc == CL_SUCCESS) rc = launch(q, reduce, 1, 0);
   return rc;
 }
+
+/* dot3 of a and b into the partials, then reduce_into. */
+static cl_int dot_into(df_spmat *m, cl_command_queue q, cl_mem *a, cl_mem *b, cl_kernel reduce, cl_mem *target) {
+  cl_uint groups;
+  cl_int rc = dot_partials(m, q, m->rows, a, b, &groups);
+  if (rc == CL_SUCCESS) rc = reduce_into(m, q, groups, reduce, target);
+  return rc;
+}
+
+/* The chunked shape's partial count for the solver's rows (a fused
+ * kernel's launch size). */
+static cl_uint chunks_of(const df_spmat *m) { return (cl_uint)((m->rows + DOT_CHUNK - 1) / DOT_CHUNK); }
 
 static cl_int dot_then(df_spmat *m, cl_command_queue q, cl_mem *a, cl_mem *b, cl_kernel reduce) {
   return dot_into(m, q, a, b, reduce, &m->s_scal);
 }
 
 /* The recurrence's relative residual: max over the three systems of
- * sqrt(scal[c]) / bnorm[c], scal from s_scal (r . z, as the last beta
- * reduction left it) or, with own_dot, from a dot r . r of its own into
- * s_scal2. A blocking read. */
-static cl_int read_residual(df_spmat *m, cl_command_queue q, int own_dot, const double bnorm[3], double *rel) {
-  cl_int rc = own_dot ? dot_into(m, q, &m->s_r, &m->s_r, m->k_init, &m->s_scal2) : CL_SUCCESS;
+ * sqrt(scal[c]) / bnorm[c], scal read from scal_buf. A blocking read. */
+static cl_int read_scal(cl_command_queue q, cl_mem scal_buf, const double bnorm[3], double *rel) {
   cl_float scal[12] = {0};
-  if (rc == CL_SUCCESS)
-    rc = clEnqueueReadBuffer(q, own_dot ? m->s_scal2 : m->s_scal, CL_TRUE, 0, sizeof scal, scal, 0, NULL, NULL);
+  cl_int rc = clEnqueueReadBuffer(q, scal_buf, CL_TRUE, 0, sizeof scal, scal, 0, NULL, NULL);
   *rel = 0;
   for (int c = 0; c < 3; ++c) *rel = fmax(*rel, sqrt(fmax((double)scal[c], 0.0)) / bnorm[c]);
+  return rc;
+}
+
+/* read_scal of s_scal (r . z, as the last beta reduction left it) or,
+ * with own_dot, of a dot r . r of its own into s_scal2. */
+static cl_int read_residual(df_spmat *m, cl_command_queue q, int own_dot, const double bnorm[3], double *rel) {
+  cl_int rc = own_dot ? dot_into(m, q, &m->s_r, &m->s_r, m->k_init, &m->s_scal2) : CL_SUCCESS;
+  if (rc == CL_SUCCESS) rc = read_scal(q, own_dot ? m->s_scal2 : m->s_scal, bnorm, rel);
   return rc;
 }
 
@@ -378,18 +397,20 @@ static df_status amg_setup(df_spmat *m, const df_csr *a) {
   return DF_OK;
 }
 
-/* z = M^-1 r: one V(1,1)-cycle, the sequence of df_ref_amg_apply. */
-static cl_int amg_cycle(df_spmat *m, cl_command_queue q, cl_mem *r0, cl_mem *z0) {
+/* z = M^-1 r: one V(1,1)-cycle, the sequence of df_ref_amg_apply. With
+ * dot non-NULL, in the chunked shape and with a level below the finest,
+ * the finest level's last sweep also leaves the partials of r . z in
+ * s_partial and *dot says how many; else *dot = 0 (the caller dots). */
+static cl_int amg_cycle(df_spmat *m, cl_command_queue q, cl_mem *r0, cl_mem *z0, cl_uint *dot) {
   cl_int rc = CL_SUCCESS;
   const int L = m->amg->levels;
-  for (int l = 0; l + 1 < L; ++l) { /* down: smooth from 0, residual, restrict */
+  if (dot) *dot = 0;
+  for (int l = 0; l + 1 < L; ++l) { /* down: smooth from 0 and the residual (one pass), restrict */
     struct amg_dev *d = &m->dl[l], *c = &m->dl[l + 1];
     cl_mem *b = l ? &d->b : r0, *x = l ? &d->x : z0;
     cl_uint n = (cl_uint)d->n, nc = (cl_uint)c->n;
-    ARGS(m->k_pre, &n, &d->wdinv, b, x);
-    if (rc == CL_SUCCESS) rc = launch(q, m->k_pre, d->n, 0);
-    ARGS(m->k_resid, &n, &d->A[0], &d->A[1], &d->A[2], b, x, &d->r);
-    if (rc == CL_SUCCESS) rc = launch(q, m->k_resid, d->n, 0);
+    ARGS(m->k_j0r, &n, &d->A[0], &d->A[1], &d->A[2], &d->wdinv, b, x, &d->r);
+    if (rc == CL_SUCCESS) rc = launch(q, m->k_j0r, d->n, 0);
     ARGS(m->k_csr3, &nc, &d->R[0], &d->R[1], &d->R[2], &d->r, &c->b);
     if (rc == CL_SUCCESS) rc = launch(q, m->k_csr3, c->n, 0);
   }
@@ -405,8 +426,14 @@ static cl_int amg_cycle(df_spmat *m, cl_command_queue q, cl_mem *r0, cl_mem *z0)
     cl_uint n = (cl_uint)d->n;
     ARGS(m->k_padd, &n, &d->P[0], &d->P[1], &d->P[2], &c->x, x, &d->t);
     if (rc == CL_SUCCESS) rc = launch(q, m->k_padd, d->n, 0);
-    ARGS(m->k_jacobi, &n, &d->A[0], &d->A[1], &d->A[2], &d->wdinv, b, &d->t, x);
-    if (rc == CL_SUCCESS) rc = launch(q, m->k_jacobi, d->n, 0);
+    if (l == 0 && dot && m->chunked) {
+      ARGS(m->k_jacdot, &n, &d->A[0], &d->A[1], &d->A[2], &d->wdinv, b, &d->t, x, &m->s_partial);
+      if (rc == CL_SUCCESS) rc = launch(q, m->k_jacdot, chunks_of(m), 0);
+      *dot = chunks_of(m);
+    } else {
+      ARGS(m->k_jacobi, &n, &d->A[0], &d->A[1], &d->A[2], &d->wdinv, b, &d->t, x);
+      if (rc == CL_SUCCESS) rc = launch(q, m->k_jacobi, d->n, 0);
+    }
   }
   return rc;
 }
@@ -626,7 +653,7 @@ df_status df_spmat_amg_apply(df_spmat *m, const df_csr *a, const double *r, doub
   cl_command_queue q = dfcl_queue(m->ctx->cl);
   cl_int rc = clEnqueueWriteBuffer(q, m->s_r, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
   if (rc == CL_SUCCESS) rc = dfcl_poison(m->ctx->cl, m->s_z, 16 * n);
-  if (rc == CL_SUCCESS) rc = amg_cycle(m, q, &m->s_r, &m->s_z);
+  if (rc == CL_SUCCESS) rc = amg_cycle(m, q, &m->s_r, &m->s_z, NULL);
   if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, m->s_z, CL_TRUE, 0, 16 * n, buf, 0, NULL, NULL);
   for (size_t i = 0; i < n && rc == CL_SUCCESS; ++i)
     for (int c = 0; c < 3; ++c) z[3 * i + c] = buf[4 * i + c];
@@ -755,6 +782,7 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
          a solve that is done then skips the V-cycle that would follow (ARAP's
          steps, 1-2 iterations each, ran 2.8 V-cycles for 1.8 iterations) */
       int done = 0;
+      cl_uint fused = 0; /* partials a fused kernel left in s_partial (the chunked shape), 0: none */
       if (amg) {
         rc = read_residual(m, q, 1, bnorm, &rel);
         done = rel <= opt.tolerance;
@@ -763,33 +791,52 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
         ARGS(m->k_pre, &rows, &m->s_dinv, &m->s_r, &m->s_z);
         if (rc == CL_SUCCESS) rc = launch(q, m->k_pre, n, 0);
       } else if (!done && amg && rc == CL_SUCCESS)
-        rc = amg_cycle(m, q, &m->s_r, &m->s_z);
+        rc = amg_cycle(m, q, &m->s_r, &m->s_z, &fused);
       if (!done && rc == CL_SUCCESS) rc = clEnqueueCopyBuffer(q, *z, m->s_p, 0, 0, 16 * padded, 0, NULL, NULL);
-      if (!done && rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_r, z, m->k_init);
+      if (!done && rc == CL_SUCCESS)
+        rc = fused ? reduce_into(m, q, fused, m->k_init, &m->s_scal) : dot_then(m, q, &m->s_r, z, m->k_init);
       for (int first = 1; !done && rc == CL_SUCCESS; ++it, first = 0) {
         if (!amg && (it % opt.check_every == 0 || it == opt.max_iterations || first)) {
           rc = read_residual(m, q, 0, bnorm, &rel);
           if (rel <= opt.tolerance || it == opt.max_iterations) break;
         }
-        /* q = A p; alpha = rz / p.q; x += alpha p; r -= alpha q; z = M^-1 r; beta; p = z + beta p */
-        ARGS(m->k_csr3, &rows, &m->b_offsets, &m->b_cols, &m->b_vals, &m->s_p, &m->s_q);
-        if (rc == CL_SUCCESS) rc = launch(q, m->k_csr3, n, 0);
-        if (rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_p, &m->s_q, m->k_alpha);
-        ARGS(m->k_xr, &rows, &m->s_scal, &m->s_p, &m->s_q, &m->b_x, &m->s_r);
-        if (rc == CL_SUCCESS) rc = launch(q, m->k_xr, n, 0);
-        if (amg && rc == CL_SUCCESS && ((it + 1) % opt.check_every == 0 || it + 1 == opt.max_iterations)) {
-          rc = read_residual(m, q, 1, bnorm, &rel);
+        /* q = A p; alpha = rz / p.q; x += alpha p; r -= alpha q; z = M^-1 r; beta; p = z + beta p.
+           The chunked shape fuses each dot into the pass before it (p . q into
+           the SpMV, r . r into the update, r . z into the V-cycle's last sweep) */
+        if (m->chunked) {
+          ARGS(m->k_spmvdot, &rows, &m->b_offsets, &m->b_cols, &m->b_vals, &m->s_p, &m->s_q, &m->s_partial);
+          if (rc == CL_SUCCESS) rc = launch(q, m->k_spmvdot, chunks_of(m), 0);
+          if (rc == CL_SUCCESS) rc = reduce_into(m, q, chunks_of(m), m->k_alpha, &m->s_scal);
+        } else {
+          ARGS(m->k_csr3, &rows, &m->b_offsets, &m->b_cols, &m->b_vals, &m->s_p, &m->s_q);
+          if (rc == CL_SUCCESS) rc = launch(q, m->k_csr3, n, 0);
+          if (rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_p, &m->s_q, m->k_alpha);
+        }
+        const int check = amg && ((it + 1) % opt.check_every == 0 || it + 1 == opt.max_iterations);
+        fused = 0;
+        if (m->chunked && (check || !(pre || amg))) { /* r . r: the residual check's, or plain CG's r . z */
+          ARGS(m->k_xrdot, &rows, &m->s_scal, &m->s_p, &m->s_q, &m->b_x, &m->s_r, &m->s_partial);
+          if (rc == CL_SUCCESS) rc = launch(q, m->k_xrdot, chunks_of(m), 0);
+          fused = chunks_of(m);
+        } else {
+          ARGS(m->k_xr, &rows, &m->s_scal, &m->s_p, &m->s_q, &m->b_x, &m->s_r);
+          if (rc == CL_SUCCESS) rc = launch(q, m->k_xr, n, 0);
+        }
+        if (check && rc == CL_SUCCESS) {
+          rc = fused ? reduce_into(m, q, fused, m->k_init, &m->s_scal2) : dot_into(m, q, &m->s_r, &m->s_r, m->k_init, &m->s_scal2);
+          if (rc == CL_SUCCESS) rc = read_scal(q, m->s_scal2, bnorm, &rel);
           if (rel <= opt.tolerance || it + 1 == opt.max_iterations) {
             ++it;
             break;
           }
+          fused = 0;
         }
         if (pre) {
           ARGS(m->k_pre, &rows, &m->s_dinv, &m->s_r, &m->s_z);
           if (rc == CL_SUCCESS) rc = launch(q, m->k_pre, n, 0);
         } else if (amg && rc == CL_SUCCESS)
-          rc = amg_cycle(m, q, &m->s_r, &m->s_z);
-        if (rc == CL_SUCCESS) rc = dot_then(m, q, &m->s_r, z, m->k_beta);
+          rc = amg_cycle(m, q, &m->s_r, &m->s_z, &fused);
+        if (rc == CL_SUCCESS) rc = fused ? reduce_into(m, q, fused, m->k_beta, &m->s_scal) : dot_then(m, q, &m->s_r, z, m->k_beta);
         ARGS(m->k_p, &rows, &m->s_scal, z, &m->s_p);
         if (rc == CL_SUCCESS) rc = launch(q, m->k_p, n, 0);
       }

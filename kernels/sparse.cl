@@ -168,6 +168,24 @@ __kernel void csr_residual3(uint rows, __global const uint *restrict row_offsets
   r[i] = b[i] - csr_row3(i, row_offsets, cols, vals, x);
 }
 
+/* The first smoothing from x = 0 and the residual after it, in one pass
+ * (a V-cycle's way down): x = wdinv b, r = b - A x, A x formed from
+ * wdinv_j b_j as precond_jacobi stores x_j (the same floats). */
+__kernel void jacobi0_residual3(uint rows, __global const uint *restrict row_offsets, __global const uint *restrict cols,
+                                __global const float *restrict vals, __global const float *restrict wdinv,
+                                __global const float4 *restrict b, __global float4 *restrict x,
+                                __global float4 *restrict r) {
+  uint i = get_global_id(0);
+  if (i >= rows) return;
+  float4 s = (float4)(0.0f);
+  for (uint k = row_offsets[i], e = row_offsets[i + 1]; k < e; ++k) {
+    const uint j = cols[k];
+    s += vals[k] * (wdinv[j] * b[j]);
+  }
+  x[i] = wdinv[i] * b[i];
+  r[i] = b[i] - s;
+}
+
 __kernel void csr_spmv3_add(uint rows, __global const uint *restrict row_offsets, __global const uint *restrict cols,
                             __global const float *restrict vals, __global const float4 *restrict xc,
                             __global const float4 *restrict x_in, __global float4 *restrict x_out) {
@@ -235,6 +253,37 @@ __kernel void sell8_spmv1_dot(uint slices, __global const uint *restrict offset,
   y[s] = acc;
   float8 d = acc * vload8(s, x);
   partial[s] = d.lo + d.hi;
+}
+
+/* The CPU shape's fused passes of the three-rhs CG (DOT_CHUNK rows per
+ * work-item, a partial per work-item, as dot3_chunk): q = A p with the
+ * partial p . q; and the finest level's last Jacobi sweep (a V-cycle's
+ * output z) with the partial b . z, b being the CG residual r there. */
+__kernel void csr_spmv3_dot(uint rows, __global const uint *restrict row_offsets, __global const uint *restrict cols,
+                            __global const float *restrict vals, __global const float4 *restrict p,
+                            __global float4 *restrict q, __global float4 *restrict partial) {
+  uint g = get_global_id(0);
+  float4 d = (float4)(0.0f);
+  for (uint i = g * DOT_CHUNK, e = min(i + DOT_CHUNK, rows); i < e; ++i) {
+    float4 qi = csr_row3(i, row_offsets, cols, vals, p);
+    q[i] = qi;
+    d = fma(p[i], qi, d);
+  }
+  partial[g] = d;
+}
+
+__kernel void jacobi_sweep_dot(uint rows, __global const uint *restrict row_offsets, __global const uint *restrict cols,
+                               __global const float *restrict vals, __global const float *restrict dinv,
+                               __global const float4 *restrict b, __global const float4 *restrict x,
+                               __global float4 *restrict x_new, __global float4 *restrict partial) {
+  uint g = get_global_id(0);
+  float4 d = (float4)(0.0f);
+  for (uint i = g * DOT_CHUNK, e = min(i + DOT_CHUNK, rows); i < e; ++i) {
+    float4 z = x[i] + dinv[i] * (b[i] - csr_row3(i, row_offsets, cols, vals, x));
+    x_new[i] = z;
+    d = fma(b[i], z, d);
+  }
+  partial[g] = d;
 }
 
 /* x += alpha p; r -= alpha q; and the partial r . r of DOT_CHUNK rows per

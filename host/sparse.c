@@ -724,6 +724,7 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
     if (opt.reduction > 0) /* the stopping scale: |r| <= max(tol |b|, reduction |r0|) */
       bnorm[c] = fmax(bnorm[c], opt.reduction * sqrt(r0n[c]) / opt.tolerance);
   }
+  double start_rel = worst_of(r0n, bnorm); /* the relative residual a CG run starts from, in double */
   df_status st = solver_setup(m, a);
   if (!st && opt.method == DF_SOLVE_PCG_AMG) st = amg_setup(m, a);
   if (st) {
@@ -783,8 +784,8 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
          steps, 1-2 iterations each, ran 2.8 V-cycles for 1.8 iterations) */
       int done = 0;
       cl_uint fused = 0; /* partials a fused kernel left in s_partial (the chunked shape), 0: none */
-      if (amg) {
-        rc = read_residual(m, q, 1, bnorm, &rel);
+      if (amg) { /* r0's residual is known here, in double */
+        rel = start_rel;
         done = rel <= opt.tolerance;
       }
       if (!done && pre) {
@@ -853,6 +854,7 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
         known_true = worst; /* the true residual of this x, in double: no need to compute it again */
         break;
       }
+      start_rel = worst;
       ++report.restarts;
       rc = clEnqueueWriteBuffer(q, m->s_r, CL_TRUE, 0, 16 * padded, buf, 0, NULL, NULL);
       if (rc == CL_SUCCESS) rc = clEnqueueCopyBuffer(q, m->s_zero, m->b_x, 0, 0, 16 * n, 0, NULL, NULL);

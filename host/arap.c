@@ -369,7 +369,11 @@ static df_status global_step(df_arap *a, double *ms, int *cg_iterations, int *in
     if (rc == CL_SUCCESS && nf) rc = clEnqueueReadBuffer(q, a->c_b, CL_TRUE, 0, 16 * nf, a->staging, 0, NULL, NULL);
     if (rc != CL_SUCCESS) return cl_err(a, rc, "right-hand side");
   }
-  if (!a->xf_valid) /* the free rows of x (after a reset or a handle change; else xf is them) */
+  /* the free rows of x: xf already, unless a reset or a handle change came
+     in between; then xf is also the last solve's answer, whose A x the
+     solve reuses */
+  const int x_from_last = a->xf_valid;
+  if (!a->xf_valid)
     for (size_t r = 0; r < nf; ++r) memcpy(a->xf + 3 * r, a->x + 3 * (size_t)a->con.free_list[r], sizeof(double) * 3);
   a->xf_valid = 0; /* the solve changes xf */
   const df_solve_method method = a->opt.preconditioner == DF_PRECONDITIONER_NONE     ? DF_SOLVE_CG
@@ -381,7 +385,7 @@ static df_status global_step(df_arap *a, double *ms, int *cg_iterations, int *in
      V-cycle; checks every 3 made every step run 3 and, oddly, the outer
      iteration slower (100k tube, time to a 1e-3 gap: 25 s checking every
      iteration, 32 s every 2, 47 s every 3; docs/perf.md) */
-  df_solve_options so = {method, a->opt.cg_max_iterations, a->opt.cg_tolerance, 1, a->opt.cg_reduction};
+  df_solve_options so = {method, a->opt.cg_max_iterations, a->opt.cg_tolerance, 1, a->opt.cg_reduction, x_from_last};
   df_solve_report rep;
   df_status st = ocl ? df_spmat_solve_b4(a->sp, &a->Lff, a->staging, a->xf, &so, &rep)
                       : df_ref_solve(a->ctx, &a->Lff, a->bf, a->xf, &so, &rep);

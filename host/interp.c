@@ -296,7 +296,7 @@ df_status df_interp_eval(df_interp *ip, double t, float *positions, df_interp_re
       ip->xf[3 * r + (size_t)c] = c < dim ? ip->x[3 * i + (size_t)c] : 0.0;
     }
   }
-  df_solve_options so = {DF_SOLVE_PCG_JACOBI, ip->opt.cg_max_iterations, ip->opt.cg_tolerance, 0, 0};
+  df_solve_options so = {DF_SOLVE_PCG_JACOBI, ip->opt.cg_max_iterations, ip->opt.cg_tolerance, 0, 0, 0};
   df_solve_report rep = {0};
   df_status st = ip->ctx->backend == DF_BACKEND_OPENCL ? df_spmat_solve(ip->sp, &ip->Kff, ip->bf, ip->xf, &so, &rep)
                                                        : df_ref_solve(ip->ctx, &ip->Kff, ip->bf, ip->xf, &so, &rep);

@@ -367,7 +367,7 @@ df_status df_lapedit_solve(df_lapedit *e, const float *targets, float *positions
   double t0 = df_now_ms();
   df_status st = build_rhs(e, targets);
   if (st) return st;
-  df_solve_options so = {DF_SOLVE_PCG_JACOBI, e->opt.cg_max_iterations, e->opt.cg_tolerance, 0, 0};
+  df_solve_options so = {DF_SOLVE_PCG_JACOBI, e->opt.cg_max_iterations, e->opt.cg_tolerance, 0, 0, 0};
   df_solve_report rep = {0};
   st = ctx->backend == DF_BACKEND_OPENCL ? df_spmat_solve(e->sp, &e->M, e->b, e->xu, &so, &rep)
                                          : df_ref_solve(ctx, &e->M, e->b, e->xu, &so, &rep);

@@ -39,7 +39,8 @@ struct df_spmat {
   /* the last x a 3-rhs solve returned and A x, in double (its final
      residual check computes it): a warm-started solve from that same x
      (ARAP's next global step) takes its initial residual from here
-     instead of another host SpMV; have_last says whether they match */
+     instead of another host SpMV; have_last says whether they match (and
+     that x was finite) */
   double *last_x, *last_ax;
   int have_last;
   /* a 3-rhs solve's host staging, kept between solves: the float4
@@ -445,9 +446,10 @@ static cl_int amg_cycle(df_spmat *m, cl_command_queue q, cl_mem *r0, cl_mem *z0,
  * solve); then r = b - ax (b from b, or from the float4 rows b4 when b is
  * NULL), rn[c] = sum_i w_i r_ic^2 (w NULL: 1), r as
  * float4 rows into r4 and bn[c] = sum_i w_i b_ic^2 where those are not
- * NULL. A non-finite b or x shows as a non-finite rn. */
+ * NULL. A non-finite b, or with probe a non-finite x, shows as a
+ * non-finite rn (without spmv and probe x is not read). */
 static void residual3(const df_csr *a, const double *b, const float *b4, const double *x, const double *w, int spmv,
-                      double *ax, double rn[3], float *r4, double *bn) {
+                      int probe, double *ax, double rn[3], float *r4, double *bn) {
   double s[3] = {0, 0, 0}, sb[3] = {0, 0, 0};
   for (size_t r = 0; r < a->rows; ++r) {
     double *y = ax + 3 * r;
@@ -459,10 +461,10 @@ static void residual3(const df_csr *a, const double *b, const float *b4, const d
       }
       y[0] = s0, y[1] = s1, y[2] = s2;
     }
-    const double wi = w ? w[r] : 1.0, *xr = x + 3 * r;
+    const double wi = w ? w[r] : 1.0, *xr = probe ? x + 3 * r : NULL;
     for (int c = 0; c < 3; ++c) {
       const double bc = b ? b[3 * r + (size_t)c] : (double)b4[4 * r + (size_t)c], d = bc - y[c];
-      s[c] += wi * d * d + 0.0 * xr[c], sb[c] += wi * bc * bc; /* 0 x: NaN for a non-finite x */
+      s[c] += wi * d * d + (probe ? 0.0 * xr[c] : 0.0), sb[c] += wi * bc * bc; /* 0 x: NaN for a non-finite x */
       if (r4) r4[4 * r + (size_t)c] = (float)d;
     }
     if (r4) r4[4 * r + 3] = 0.0f;
@@ -709,10 +711,12 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
   /* r0 = b - A x in double (the warm start may already be close), as
      float4 for the device, with |b| and |r0| (weighted for Jacobi-PCG), in
      one pass; A x kept from the last solve when x is its answer */
-  const int cached = m->have_last && !memcmp(m->last_x, x, sizeof(double) * 3 * n);
+  int cached = m->have_last && (opt.x_from_last || !memcmp(m->last_x, x, sizeof(double) * 3 * n));
+  if (cached && opt.x_from_last && df_context_check_enabled(ctx) && memcmp(m->last_x, x, sizeof(double) * 3 * n))
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "solve: x_from_last is set but x is not the last solve's answer");
   m->have_last = 0; /* x changes from here */
   double bnorm[3], r0n[3];
-  residual3(a, b, b4, x, w, !cached, ax, r0n, buf, bnorm);
+  residual3(a, b, b4, x, w, !cached, !cached, ax, r0n, buf, bnorm); /* a reused x was probed when it was returned */
   if (!isfinite(r0n[0] + r0n[1] + r0n[2] + bnorm[0] + bnorm[1] + bnorm[2]))
     for (size_t i = 0; i < 3 * n; ++i) /* name the first non-finite input (the sums may only overflow) */
       if (!isfinite(b ? b[i] : b4[4 * (i / 3) + i % 3]) || !isfinite(x[i])) {
@@ -843,12 +847,16 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
       }
       if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, m->b_x, CL_TRUE, 0, 16 * n, buf, 0, NULL, NULL);
       if (rc != CL_SUCCESS) break;
+      double *last = m->last_x; /* follows x */
       for (size_t i = 0; i < n; ++i)
-        for (int c = 0; c < 3; ++c) x[3 * i + c] += buf[4 * i + c]; /* the correction, in double */
+        for (int c = 0; c < 3; ++c) {
+          const double v = x[3 * i + c] + buf[4 * i + c]; /* the correction, in double */
+          x[3 * i + c] = v, last[3 * i + c] = v;
+        }
       if (it >= opt.max_iterations || restart == 4) break;
       /* the true residual in double, and r0 for a restart as float4 */
       double rn[3];
-      residual3(a, b, b4, x, w, 1, ax, rn, buf, NULL);
+      residual3(a, b, b4, x, w, 1, 1, ax, rn, buf, NULL);
       const double worst = worst_of(rn, bnorm);
       if (worst <= opt.tolerance) {
         known_true = worst; /* the true residual of this x, in double: no need to compute it again */
@@ -869,11 +877,12 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
   report.recurrence_residual = rel;
   if (isnan(known_true)) { /* |b - A x| over the stopping scale, in double */
     double rn[3];
-    residual3(a, b, b4, x, w, 1, ax, rn, NULL, NULL);
+    residual3(a, b, b4, x, w, 1, 1, ax, rn, NULL, NULL);
     known_true = worst_of(rn, bnorm);
   }
   report.true_residual = known_true;
-  memcpy(m->last_x, x, sizeof(double) * 3 * n), m->have_last = 1; /* ax is A x of this x */
+  if (opt.method == DF_SOLVE_JACOBI) memcpy(m->last_x, x, sizeof(double) * 3 * n); /* CG's add pass keeps it */
+  m->have_last = isfinite(known_true); /* ax is A x of this x, and x was finite */
   free(w);
   report.converged = report.true_residual <= opt.tolerance;
   if (rep) *rep = report;

@@ -40,6 +40,10 @@ typedef struct df_solve_options {
                          warm-started outer iteration then still moves when the warm start already
                          meets tolerance x |b|); the reported residuals are then relative to
                          max(|b|, reduction |r0| / tolerance). 0: off */
+  int x_from_last;    /* 3 rhs: x is the x the last solve on this solver returned, unchanged since
+                         (ARAP's consecutive global steps): that solve's A x is reused without
+                         comparing x (a context with DF_CONTEXT_CHECK compares anyway and fails
+                         when they differ). 0: x is compared with it */
 } df_solve_options;
 
 typedef struct df_solve_report {

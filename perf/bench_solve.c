@@ -195,7 +195,7 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
   /* CG iterations: 60 iterations from zero with an unreachable tolerance */
   double *b = malloc(sizeof(double) * 3 * nf), *x = calloc(3 * nf, sizeof(double));
   for (size_t i = 0; i < 3 * nf; ++i) b[i] = 1.0 + (double)(i % 7);
-  df_solve_options so = {DF_SOLVE_CG, 60, 1e-30, 1000, 0};
+  df_solve_options so = {DF_SOLVE_CG, 60, 1e-30, 1000, 0, 0};
   df_solve_report rep;
   df_spmat_solve(sp, &Lff, b, x, &so, &rep); /* warm-up (kernel builds) */
   memset(x, 0, sizeof(double) * 3 * nf);

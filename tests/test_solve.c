@@ -318,6 +318,28 @@ static void test_warm_start_cache(void **state) {
     assert_int_equal(rep.iterations, rf.iterations);
     assert_memory_equal(x, y, sizeof(double) * 3 * n);
   }
+  /* x_from_last: the caller's word instead of the comparison, the same
+     answer bit for bit; a checking context compares anyway and names a
+     broken promise */
+  for (size_t i = 0; i < 3 * n; ++i) b[i] += 0.1 * tu_uniform(-1, 1);
+  memcpy(y, x, sizeof(double) * 3 * n);
+  df_solve_report rf;
+  df_solve_options of = o;
+  of.x_from_last = 1;
+  assert_int_equal(df_spmat_solve(m, &A, b, x, &of, &rep), DF_OK);
+  assert_int_equal(df_spmat_solve(fresh[0], &A, b, y, &o, &rf), DF_OK);
+  assert_int_equal(rep.iterations, rf.iterations);
+  assert_memory_equal(x, y, sizeof(double) * 3 * n);
+  df_context *check = tu_context(DF_BACKEND_OPENCL, DF_CONTEXT_CHECK | DF_CONTEXT_QUIET);
+  df_spmat *mc;
+  assert_int_equal(df_spmat_create(check, &A, 0, &mc), DF_OK);
+  assert_int_equal(df_spmat_solve(mc, &A, b, x, &o, &rep), DF_OK);
+  assert_int_equal(df_spmat_solve(mc, &A, b, x, &of, &rep), DF_OK); /* kept: fine */
+  x[4] += 1e-3;
+  assert_int_equal(df_spmat_solve(mc, &A, b, x, &of, &rep), DF_ERR_INVALID_ARGUMENT);
+  assert_non_null(strstr(df_last_error(check), "x_from_last is set but x is not the last solve's answer"));
+  df_spmat_destroy(mc);
+  df_context_destroy(check);
   df_spmat_destroy(fresh[0]), df_spmat_destroy(fresh[1]);
   df_spmat_destroy(m);
   free(b), free(x), free(y);

@@ -69,6 +69,19 @@ df_status df_closest_rotations_cl(df_context *ctx, const float *S, float *R, siz
 struct df_ref_skin_data;
 void df_skin_packed(const df_skin *s, struct df_ref_skin_data *ref, int *csr, cl_mem dev[3]);
 
+/* Host work in parallel (host/parallel.c): fn(ctx, k) for every block k
+ * below nblocks, the blocks shared in order among up to df_host_threads()
+ * threads, the caller's among them. fn must write only what belongs to
+ * its block; results that depend on the blocks alone (per-block sums added
+ * in block order) are then the same for any thread count. */
+void df_parallel_blocks(size_t nblocks, void (*fn)(void *ctx, size_t block), void *ctx);
+/* DF_HOST_THREADS when set (1: none besides the caller's), else the online
+ * cores; at most 8. Read once. */
+int df_host_threads(void);
+/* For tests, not thread-safe: use `count` threads from now on (0: the
+ * count above again). */
+void df_host_threads_set(int count);
+
 /* Which of a kernel's two shapes to run on OpenCL: 1 for the one written
  * for CPU devices (SIMD in vector lanes, PoCL not vectorising across
  * work-items), 0 for the other. The environment variable `env` decides

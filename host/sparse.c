@@ -47,6 +47,7 @@ struct df_spmat {
      vectors (rows padded to DOT_WG, the padding zero: only the first rows
      x float4 are ever written) */
   float *h_buf;
+  double *h_sums; /* residual3's per-block sums */
 };
 
 void df_spmat_destroy(df_spmat *m) {
@@ -55,7 +56,7 @@ void df_spmat_destroy(df_spmat *m) {
                    m->s_z, m->s_p, m->s_q, m->s_x2, m->s_dinv, m->s_partial, m->s_scal, m->s_zero};
   for (size_t i = 0; i < sizeof bufs / sizeof bufs[0]; ++i)
     if (bufs[i]) clReleaseMemObject(bufs[i]);
-  free(m->staging), free(m->last_x), free(m->last_ax), free(m->h_buf);
+  free(m->staging), free(m->last_x), free(m->last_ax), free(m->h_buf), free(m->h_sums);
   for (int l = 0; l < DF_AMG_MAX_LEVELS; ++l) {
     struct amg_dev *d = &m->dl[l];
     cl_mem b2[] = {d->A[0], d->A[1], d->A[2], d->P[0], d->P[1], d->P[2], d->R[0], d->R[1], d->R[2], d->wdinv, d->b, d->x, d->t, d->r};
@@ -447,13 +448,30 @@ static cl_int amg_cycle(df_spmat *m, cl_command_queue q, cl_mem *r0, cl_mem *z0,
  * NULL), rn[c] = sum_i w_i r_ic^2 (w NULL: 1), r as
  * float4 rows into r4 and bn[c] = sum_i w_i b_ic^2 where those are not
  * NULL. A non-finite b, or with probe a non-finite x, shows as a
- * non-finite rn (without spmv and probe x is not read). */
-static void residual3(const df_csr *a, const double *b, const float *b4, const double *x, const double *w, int spmv,
-                      int probe, double *ax, double rn[3], float *r4, double *bn) {
+ * non-finite rn (without spmv and probe x is not read). In parallel: */
+/* residual3's rows are cut into blocks of RESID_BLOCK, run in parallel
+ * (df_parallel_blocks); each block's sums land in its own six doubles and
+ * are added in block order, the same for any thread count. */
+#define RESID_BLOCK 4096
+typedef struct resid_job {
+  const df_csr *a;
+  const double *b, *x, *w;
+  const float *b4;
+  int spmv, probe;
+  double *ax, *sums; /* sums: 6 per block (r . r, b . b) */
+  float *r4;
+} resid_job;
+
+static void resid_block(void *arg, size_t block) {
+  const resid_job *j = arg;
+  const df_csr *a = j->a;
+  const double *b = j->b, *x = j->x, *w = j->w;
+  const float *b4 = j->b4;
   double s[3] = {0, 0, 0}, sb[3] = {0, 0, 0};
-  for (size_t r = 0; r < a->rows; ++r) {
-    double *y = ax + 3 * r;
-    if (spmv) {
+  const size_t r1 = (block + 1) * RESID_BLOCK < a->rows ? (block + 1) * RESID_BLOCK : a->rows;
+  for (size_t r = block * RESID_BLOCK; r < r1; ++r) {
+    double *y = j->ax + 3 * r;
+    if (j->spmv) {
       double s0 = 0.0, s1 = 0.0, s2 = 0.0;
       for (uint32_t k = a->row_offsets[r]; k < a->row_offsets[r + 1]; ++k) {
         const double v = a->values[k], *xc = x + 3 * (size_t)a->col_indices[k];
@@ -461,17 +479,46 @@ static void residual3(const df_csr *a, const double *b, const float *b4, const d
       }
       y[0] = s0, y[1] = s1, y[2] = s2;
     }
-    const double wi = w ? w[r] : 1.0, *xr = probe ? x + 3 * r : NULL;
+    const double wi = w ? w[r] : 1.0, *xr = j->probe ? x + 3 * r : NULL;
     for (int c = 0; c < 3; ++c) {
       const double bc = b ? b[3 * r + (size_t)c] : (double)b4[4 * r + (size_t)c], d = bc - y[c];
-      s[c] += wi * d * d + (probe ? 0.0 * xr[c] : 0.0), sb[c] += wi * bc * bc; /* 0 x: NaN for a non-finite x */
-      if (r4) r4[4 * r + (size_t)c] = (float)d;
+      s[c] += wi * d * d + (xr ? 0.0 * xr[c] : 0.0), sb[c] += wi * bc * bc; /* 0 x: NaN for a non-finite x */
+      if (j->r4) j->r4[4 * r + (size_t)c] = (float)d;
     }
-    if (r4) r4[4 * r + 3] = 0.0f;
+    if (j->r4) j->r4[4 * r + 3] = 0.0f;
   }
+  for (int c = 0; c < 3; ++c) j->sums[6 * block + (size_t)c] = s[c], j->sums[6 * block + 3 + (size_t)c] = sb[c];
+}
+
+/* x += d (the float4 correction) in double, and last = x, by blocks */
+typedef struct add_job {
+  size_t rows;
+  double *x, *last;
+  const float *d;
+} add_job;
+
+static void add_block(void *arg, size_t block) {
+  const add_job *j = arg;
+  const size_t r1 = (block + 1) * RESID_BLOCK < j->rows ? (block + 1) * RESID_BLOCK : j->rows;
+  for (size_t i = block * RESID_BLOCK; i < r1; ++i)
+    for (int c = 0; c < 3; ++c) {
+      const double v = j->x[3 * i + c] + j->d[4 * i + c];
+      j->x[3 * i + c] = v, j->last[3 * i + c] = v;
+    }
+}
+
+/* sums: 6 x the blocks of a->rows (the solver's scratch) */
+static void residual3(const df_csr *a, const double *b, const float *b4, const double *x, const double *w, int spmv,
+                      int probe, double *ax, double rn[3], float *r4, double *bn, double *sums) {
+  const size_t blocks = (a->rows + RESID_BLOCK - 1) / RESID_BLOCK;
+  resid_job j = {a, b, x, w, b4, spmv, probe, ax, sums, r4};
+  df_parallel_blocks(blocks, resid_block, &j);
+  double s[6] = {0, 0, 0, 0, 0, 0};
+  for (size_t k = 0; k < blocks; ++k)
+    for (int c = 0; c < 6; ++c) s[c] += sums[6 * k + (size_t)c];
   for (int c = 0; c < 3; ++c) {
     rn[c] = s[c];
-    if (bn) bn[c] = sb[c];
+    if (bn) bn[c] = s[3 + c];
   }
 }
 
@@ -693,7 +740,8 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
   if (!m->h_buf) m->h_buf = calloc(4 * (padded ? padded : 1), sizeof(float));
   if (!m->last_x) m->last_x = malloc(sizeof(double) * 3 * (n ? n : 1));
   if (!m->last_ax) m->last_ax = malloc(sizeof(double) * 3 * (n ? n : 1));
-  if (!m->h_buf || !m->last_x || !m->last_ax) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
+  if (!m->h_sums) m->h_sums = malloc(sizeof(double) * 6 * ((n + RESID_BLOCK - 1) / RESID_BLOCK + 1));
+  if (!m->h_buf || !m->last_x || !m->last_ax || !m->h_sums) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
   double *ax = m->last_ax; /* A x of the current x, when it is computed */
   float *buf = m->h_buf;
   /* PCG measures residuals in the D^-1 norm (sparse.h) */
@@ -716,7 +764,7 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "solve: x_from_last is set but x is not the last solve's answer");
   m->have_last = 0; /* x changes from here */
   double bnorm[3], r0n[3];
-  residual3(a, b, b4, x, w, !cached, !cached, ax, r0n, buf, bnorm); /* a reused x was probed when it was returned */
+  residual3(a, b, b4, x, w, !cached, !cached, ax, r0n, buf, bnorm, m->h_sums); /* a reused x was probed when it was returned */
   if (!isfinite(r0n[0] + r0n[1] + r0n[2] + bnorm[0] + bnorm[1] + bnorm[2]))
     for (size_t i = 0; i < 3 * n; ++i) /* name the first non-finite input (the sums may only overflow) */
       if (!isfinite(b ? b[i] : b4[4 * (i / 3) + i % 3]) || !isfinite(x[i])) {
@@ -847,16 +895,12 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
       }
       if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, m->b_x, CL_TRUE, 0, 16 * n, buf, 0, NULL, NULL);
       if (rc != CL_SUCCESS) break;
-      double *last = m->last_x; /* follows x */
-      for (size_t i = 0; i < n; ++i)
-        for (int c = 0; c < 3; ++c) {
-          const double v = x[3 * i + c] + buf[4 * i + c]; /* the correction, in double */
-          x[3 * i + c] = v, last[3 * i + c] = v;
-        }
+      add_job aj = {n, x, m->last_x, buf}; /* x += d in double; last_x follows x */
+      df_parallel_blocks((n + RESID_BLOCK - 1) / RESID_BLOCK, add_block, &aj);
       if (it >= opt.max_iterations || restart == 4) break;
       /* the true residual in double, and r0 for a restart as float4 */
       double rn[3];
-      residual3(a, b, b4, x, w, 1, 1, ax, rn, buf, NULL);
+      residual3(a, b, b4, x, w, 1, 1, ax, rn, buf, NULL, m->h_sums);
       const double worst = worst_of(rn, bnorm);
       if (worst <= opt.tolerance) {
         known_true = worst; /* the true residual of this x, in double: no need to compute it again */
@@ -877,7 +921,7 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
   report.recurrence_residual = rel;
   if (isnan(known_true)) { /* |b - A x| over the stopping scale, in double */
     double rn[3];
-    residual3(a, b, b4, x, w, 1, 1, ax, rn, NULL, NULL);
+    residual3(a, b, b4, x, w, 1, 1, ax, rn, NULL, NULL, m->h_sums);
     known_true = worst_of(rn, bnorm);
   }
   report.true_residual = known_true;

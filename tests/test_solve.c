@@ -346,6 +346,33 @@ static void test_warm_start_cache(void **state) {
   df_csr_free(&A);
 }
 
+/* The host's double passes run in blocks over threads: any thread count
+ * gives the same answer, bit for bit (a system of several blocks). */
+static void test_host_threads(void **state) {
+  (void)state;
+  df_csr A = system_matrix(tu_small() ? 60 : 120, 128, DF_LAPLACIAN_COTAN, 0.05); /* 7.7k / 15k rows */
+  const size_t n = A.rows;
+  double *b = random_rhs(n), *x[3];
+  df_solve_options o = {.method = DF_SOLVE_PCG_AMG, .tolerance = 1e-7, .max_iterations = 500, .check_every = 1};
+  df_spmat *m;
+  assert_int_equal(df_spmat_create(ctx, &A, 0, &m), DF_OK);
+  const int counts[3] = {1, 2, 5};
+  df_solve_report rep[3];
+  for (int k = 0; k < 3; ++k) {
+    x[k] = calloc(3 * n, sizeof(double));
+    df_host_threads_set(counts[k]);
+    assert_int_equal(df_spmat_solve(m, &A, b, x[k], &o, &rep[k]), DF_OK);
+  }
+  df_host_threads_set(0);
+  for (int k = 1; k < 3; ++k) {
+    assert_true(rep[k].true_residual == rep[0].true_residual);
+    assert_memory_equal(x[k], x[0], sizeof(double) * 3 * n);
+  }
+  df_spmat_destroy(m);
+  free(b), free(x[0]), free(x[1]), free(x[2]);
+  df_csr_free(&A);
+}
+
 /* b as float4 rows (df_spmat_solve_b4, ARAP's kernel-made right-hand
  * side) solves exactly as the same values in double do: bit for bit, for
  * every method, Jacobi (which takes a double copy) included; a non-finite
@@ -455,6 +482,7 @@ int main(void) {
       cmocka_unit_test(test_cg_iterates),
       cmocka_unit_test(test_warm_start_cache),
       cmocka_unit_test(test_solve_b4),
+      cmocka_unit_test(test_host_threads),
       cmocka_unit_test(test_cg_large),
       cmocka_unit_test(test_jacobi),
       cmocka_unit_test(test_not_converged),

@@ -30,6 +30,7 @@ struct df_arap {
   df_spmat *sp;
   /* state */
   double *x, *R, *b, *bf, *xf, *energies;
+  double *energy_sums; /* one per block of HOST_BLOCK vertices (below) */
   int energy_count;
   df_arap_info info;
   /* OpenCL */
@@ -41,6 +42,8 @@ struct df_arap {
   int xf_valid;      /* xf holds the free rows of x (they change only in the global step) */
   float *staging; /* 12 n floats */
 };
+
+#define HOST_BLOCK 4096 /* vertices per block of the host's parallel passes */
 
 /* ------------------------------------------------------------ setup */
 
@@ -196,7 +199,7 @@ void df_arap_destroy(df_arap *a) {
   free(a->rest), free(a->ring_offsets), free(a->ring_cols), free(a->ring_w), free(a->tris), free(a->tw);
   free(a->vt_offsets), free(a->vt), free(a->component);
   df_constraints_free(&a->con);
-  free(a->x), free(a->R), free(a->b), free(a->bf), free(a->xf), free(a->energies);
+  free(a->x), free(a->R), free(a->b), free(a->bf), free(a->xf), free(a->energies), free(a->energy_sums);
   free(a->staging);
   free(a);
 }
@@ -290,7 +293,8 @@ df_status df_arap_create(df_context *ctx, const df_mesh *m, const uint32_t *hand
   a->x = malloc(sizeof(double) * 3 * (n ? n : 1));
   a->R = malloc(sizeof(double) * 9 * (n ? n : 1));
   a->b = malloc(sizeof(double) * 3 * (n ? n : 1));
-  if (!a->rest || !a->x || !a->R || !a->b) {
+  a->energy_sums = malloc(sizeof(double) * (n / HOST_BLOCK + 1));
+  if (!a->rest || !a->x || !a->R || !a->b || !a->energy_sums) {
     st = oom(a, "the vertices");
     goto fail;
   }
@@ -325,6 +329,40 @@ df_status df_arap_reset(df_arap *a) {
 
 /* ------------------------------------------------------------ solve */
 
+/* Host work of an outer iteration in blocks of vertices over the host
+ * threads (host/parallel.c): the rotations from the device's float4 rows
+ * into doubles, and the energy, its blocks added in order (the same bits
+ * for any thread count). */
+typedef struct host_job {
+  df_arap *a;
+  double *sums; /* the energy of each block */
+} host_job;
+
+static size_t block_end(const df_arap *a, size_t block) {
+  return (block + 1) * HOST_BLOCK < a->n ? (block + 1) * HOST_BLOCK : a->n;
+}
+
+static void rotations_block(void *arg, size_t block) {
+  df_arap *a = ((host_job *)arg)->a;
+  for (size_t i = block * HOST_BLOCK, e = block_end(a, block); i < e; ++i)
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) a->R[9 * i + 3 * (size_t)r + (size_t)c] = a->staging[12 * i + 4 * (size_t)r + (size_t)c];
+}
+
+static void energy_block(void *arg, size_t block) {
+  host_job *j = arg;
+  j->sums[block] = df_ref_arap_energy_range(&j->a->data, j->a->x, j->a->R, block * HOST_BLOCK, block_end(j->a, block));
+}
+
+static double energy(df_arap *a) {
+  const size_t blocks = (a->n + HOST_BLOCK - 1) / HOST_BLOCK;
+  host_job j = {a, a->energy_sums};
+  df_parallel_blocks(blocks, energy_block, &j);
+  double e = 0;
+  for (size_t k = 0; k < blocks; ++k) e += j.sums[k];
+  return e;
+}
+
 /* Local step into a->R (both backends; OpenCL leaves R on the device and
  * reads it back for the energy). */
 static df_status local_step(df_arap *a, double *ms) {
@@ -341,9 +379,8 @@ static df_status local_step(df_arap *a, double *ms) {
     if (rc == CL_SUCCESS) rc = clEnqueueNDRangeKernel(q, a->k_local, 1, NULL, &g, NULL, 0, NULL, NULL);
     if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, a->c_R, CL_TRUE, 0, 48 * n, a->staging, 0, NULL, NULL);
     if (rc != CL_SUCCESS) return cl_err(a, rc, "local step");
-    for (size_t i = 0; i < n; ++i)
-      for (int r = 0; r < 3; ++r)
-        for (int c = 0; c < 3; ++c) a->R[9 * i + 3 * (size_t)r + (size_t)c] = a->staging[12 * i + 4 * (size_t)r + (size_t)c];
+    host_job j = {a, NULL};
+    df_parallel_blocks((n + HOST_BLOCK - 1) / HOST_BLOCK, rotations_block, &j);
   }
   *ms += df_now_ms() - t0;
   return DF_OK;
@@ -424,7 +461,7 @@ df_status df_arap_solve(df_arap *a, const float *targets, float *positions, df_a
   int it = 0;
   for (;;) {
     if ((st = local_step(a, &rep.local_ms))) break;
-    double e = df_ref_arap_energy(&a->data, a->x, a->R);
+    double e = energy(a);
     a->energies[it] = e;
     if (o->progress) o->progress(o->user, it, e);
     if (it > 0 && !fixed_count) {

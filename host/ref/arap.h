@@ -38,7 +38,9 @@ void df_ref_arap_local(const df_arap_data *d, const double *x, double *R);
  * with the fixed vertices' columns moved to the right using x. */
 void df_ref_arap_rhs(const df_arap_data *d, const uint8_t *fixed, const double *x, const double *R, double *b);
 
-/* The energy for positions x and rotations R (n x 9). */
+/* The energy for positions x and rotations R (n x 9); _range: the terms
+ * of the cells of vertices [v0, v1) only (the energy in pieces). */
 double df_ref_arap_energy(const df_arap_data *d, const double *x, const double *R);
+double df_ref_arap_energy_range(const df_arap_data *d, const double *x, const double *R, size_t v0, size_t v1);
 
 #endif

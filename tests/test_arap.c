@@ -332,6 +332,45 @@ static void test_energy_decreases(void **state) {
   energy_decreases(tu_cl_ctx, DF_ARAP_SPOKES_AND_RIMS);
 }
 
+/* The host's passes (energy, rotations, the solve's double work) run in
+ * blocks over threads: 1, 2 or 5 of them give the same energies and
+ * positions, bit for bit, on a tube of several blocks (both backends). */
+static void test_host_threads(void **state) {
+  (void)state;
+  const uint32_t rings = 80, segs = 128; /* 10k vertices: three blocks */
+  df_mesh m = tu_tube(rings, segs);
+  uint32_t h[256];
+  size_t hc = ring_handles(rings, segs, h);
+  float *t = malloc(sizeof(float) * 3 * hc), *out[3];
+  bend_targets(&m, h, hc, 1.2f, t);
+  df_context *ctxs[2] = {tu_ref_ctx, tu_cl_ctx};
+  for (int b = 0; b < 2; ++b) {
+    df_arap_report rep[3];
+    double e0[16]; /* the first run's energies (a report's go with its solver) */
+    const int counts[3] = {1, 2, 5};
+    for (int k = 0; k < 3; ++k) {
+      df_arap_options o = {0};
+      o.iterations = tu_small() ? 3 : 8;
+      df_arap *a;
+      assert_int_equal(df_arap_create(ctxs[b], &m, h, hc, &o, &a), DF_OK);
+      out[k] = malloc(sizeof(float) * 3 * m.vertex_count);
+      df_host_threads_set(counts[k]);
+      assert_int_equal(df_arap_solve(a, t, out[k], &rep[k]), DF_OK);
+      df_host_threads_set(0);
+      if (!k) memcpy(e0, rep[0].energies, sizeof(double) * (size_t)(rep[0].iterations + 1));
+      else {
+        assert_int_equal(rep[k].iterations, rep[0].iterations);
+        for (int i = 0; i <= rep[0].iterations; ++i) assert_true(rep[k].energies[i] == e0[i]);
+        assert_memory_equal(out[k], out[0], sizeof(float) * 3 * m.vertex_count);
+      }
+      df_arap_destroy(a);
+    }
+    for (int k = 0; k < 3; ++k) free(out[k]);
+  }
+  free(t);
+  df_mesh_free(&m);
+}
+
 /* All handles moved by one rigid motion: the exact ARAP solution is the
  * mesh moved rigidly (energy 0). Handles spread over the whole tube. */
 static void rigid_motion(df_context *ctx, df_arap_energy energy) {
@@ -616,7 +655,7 @@ int main(void) {
       cmocka_unit_test(test_energy_decreases),   cmocka_unit_test(test_rigid_motion),
       cmocka_unit_test(test_zero_displacement),  cmocka_unit_test(test_stopping_rules),
       cmocka_unit_test(test_bad_input),          cmocka_unit_test(test_defective_mesh),
-      cmocka_unit_test(test_handles_file),
+      cmocka_unit_test(test_handles_file),      cmocka_unit_test(test_host_threads),
   };
   return TU_RUN_GROUP("arap", tests, tu_setup_both, tu_teardown_both);
 }

@@ -30,7 +30,7 @@ struct df_arap {
   df_spmat *sp;
   /* state */
   double *x, *R, *b, *bf, *xf, *energies;
-  double *energy_sums; /* one per block of HOST_BLOCK vertices (below) */
+  double *energy_sums; /* one per block of DF_HOST_BLOCK vertices */
   int energy_count;
   df_arap_info info;
   /* OpenCL */
@@ -42,8 +42,6 @@ struct df_arap {
   int xf_valid;      /* xf holds the free rows of x (they change only in the global step) */
   float *staging; /* 12 n floats */
 };
-
-#define HOST_BLOCK 4096 /* vertices per block of the host's parallel passes */
 
 /* ------------------------------------------------------------ setup */
 
@@ -293,7 +291,7 @@ df_status df_arap_create(df_context *ctx, const df_mesh *m, const uint32_t *hand
   a->x = malloc(sizeof(double) * 3 * (n ? n : 1));
   a->R = malloc(sizeof(double) * 9 * (n ? n : 1));
   a->b = malloc(sizeof(double) * 3 * (n ? n : 1));
-  a->energy_sums = malloc(sizeof(double) * (n / HOST_BLOCK + 1));
+  a->energy_sums = malloc(sizeof(double) * (df_block_count(n) + 1));
   if (!a->rest || !a->x || !a->R || !a->b || !a->energy_sums) {
     st = oom(a, "the vertices");
     goto fail;
@@ -338,24 +336,21 @@ typedef struct host_job {
   double *sums; /* the energy of each block */
 } host_job;
 
-static size_t block_end(const df_arap *a, size_t block) {
-  return (block + 1) * HOST_BLOCK < a->n ? (block + 1) * HOST_BLOCK : a->n;
-}
-
 static void rotations_block(void *arg, size_t block) {
   df_arap *a = ((host_job *)arg)->a;
-  for (size_t i = block * HOST_BLOCK, e = block_end(a, block); i < e; ++i)
+  for (size_t i = block * DF_HOST_BLOCK, e = df_block_end(block, a->n); i < e; ++i)
     for (int r = 0; r < 3; ++r)
       for (int c = 0; c < 3; ++c) a->R[9 * i + 3 * (size_t)r + (size_t)c] = a->staging[12 * i + 4 * (size_t)r + (size_t)c];
 }
 
 static void energy_block(void *arg, size_t block) {
   host_job *j = arg;
-  j->sums[block] = df_ref_arap_energy_range(&j->a->data, j->a->x, j->a->R, block * HOST_BLOCK, block_end(j->a, block));
+  j->sums[block] = df_ref_arap_energy_range(&j->a->data, j->a->x, j->a->R, block * DF_HOST_BLOCK,
+                                              df_block_end(block, j->a->n));
 }
 
 static double energy(df_arap *a) {
-  const size_t blocks = (a->n + HOST_BLOCK - 1) / HOST_BLOCK;
+  const size_t blocks = df_block_count(a->n);
   host_job j = {a, a->energy_sums};
   df_parallel_blocks(blocks, energy_block, &j);
   double e = 0;
@@ -380,7 +375,7 @@ static df_status local_step(df_arap *a, double *ms) {
     if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, a->c_R, CL_TRUE, 0, 48 * n, a->staging, 0, NULL, NULL);
     if (rc != CL_SUCCESS) return cl_err(a, rc, "local step");
     host_job j = {a, NULL};
-    df_parallel_blocks((n + HOST_BLOCK - 1) / HOST_BLOCK, rotations_block, &j);
+    df_parallel_blocks(df_block_count(n), rotations_block, &j);
   }
   *ms += df_now_ms() - t0;
   return DF_OK;

@@ -75,6 +75,13 @@ void df_skin_packed(const df_skin *s, struct df_ref_skin_data *ref, int *csr, cl
  * its block; results that depend on the blocks alone (per-block sums added
  * in block order) are then the same for any thread count. */
 void df_parallel_blocks(size_t nblocks, void (*fn)(void *ctx, size_t block), void *ctx);
+/* The block size of the solvers' host passes (rows or vertices), how many
+ * blocks n items make, and where block k ends. */
+#define DF_HOST_BLOCK 4096
+static inline size_t df_block_count(size_t n) { return (n + DF_HOST_BLOCK - 1) / DF_HOST_BLOCK; }
+static inline size_t df_block_end(size_t block, size_t n) {
+  return (block + 1) * DF_HOST_BLOCK < n ? (block + 1) * DF_HOST_BLOCK : n;
+}
 /* DF_HOST_THREADS when set (1: none besides the caller's), else the online
  * cores; at most 8. Read once. */
 int df_host_threads(void);

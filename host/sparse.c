@@ -15,7 +15,7 @@ struct df_spmat {
   /* solver state (square matrices; created on the first solve) */
   cl_mem s_b, s_r, s_z, s_p, s_q, s_x2, s_dinv, s_partial, s_scal;
   cl_mem s_zero; /* padded float4 zeros, written once: a solve's d = 0 is a device copy */
-  cl_kernel k_dot, k_init, k_alpha, k_beta, k_xr, k_p, k_pre, k_jacobi, k_resid, k_padd;
+  cl_kernel k_dot, k_init, k_alpha, k_beta, k_xr, k_p, k_pre, k_jacobi, k_padd;
   cl_kernel k_init1, k_alpha1, k_beta1; /* one right-hand side (df_spmat_solve1) */
   cl_kernel k_sell; /* its SpMV: sliced ELL, a slice (8 rows chunked, else 4) per work-item */
   cl_mem sell_off, sell_w, sell_cols, sell_vals;
@@ -71,7 +71,7 @@ void df_spmat_destroy(df_spmat *m) {
     if (sb[i]) clReleaseMemObject(sb[i]);
   df_amg_destroy(m->amg);
   cl_kernel ks[] = {m->k_csr1, m->k_csr3, m->k_ell3, m->k_dot, m->k_init, m->k_alpha, m->k_beta,
-                    m->k_xr,   m->k_p,    m->k_pre,  m->k_jacobi, m->k_resid, m->k_padd,
+                    m->k_xr,   m->k_p,    m->k_pre,  m->k_jacobi, m->k_padd,
                     m->k_init1, m->k_alpha1, m->k_beta1, m->k_sell, m->k_dotc, m->k_xrdot,
                     m->k_spmvdot, m->k_jacdot, m->k_j0r};
   for (size_t i = 0; i < sizeof ks / sizeof ks[0]; ++i)
@@ -271,7 +271,7 @@ static df_status solver_setup(df_spmat *m, const df_csr *a) {
     const char *name;
   } ks[] = {{&m->k_dot, "dot3_partial"}, {&m->k_init, "cg_init"},      {&m->k_alpha, "cg_alpha"},
             {&m->k_beta, "cg_beta"},     {&m->k_xr, "cg_update_xr"},   {&m->k_p, "cg_update_p"},
-            {&m->k_pre, "precond_jacobi"}, {&m->k_jacobi, "jacobi_sweep"}, {&m->k_resid, "csr_residual3"},
+            {&m->k_pre, "precond_jacobi"}, {&m->k_jacobi, "jacobi_sweep"},
             {&m->k_padd, "csr_spmv3_add"}, {&m->k_init1, "cg1_init"}, {&m->k_alpha1, "cg1_alpha"},
             {&m->k_beta1, "cg1_beta"}, {&m->k_sell, m->chunked ? "sell8_spmv1_dot" : "sell4_spmv1"},
             {&m->k_dotc, "dot3_chunk"}, {&m->k_xrdot, "cg_update_xr_dot"}, {&m->k_spmvdot, "csr_spmv3_dot"},
@@ -440,25 +440,13 @@ static cl_int amg_cycle(df_spmat *m, cl_command_queue q, cl_mem *r0, cl_mem *z0,
   return rc;
 }
 
-/* One pass over the rows for three right-hand sides in double, on the
- * host (the 3-rhs solves' initial residuals and true-residual checks):
- * with spmv, ax = A x first (the arithmetic of df_ref_csr_mul, each sum in
- * the same order), else ax is given (A x of this x, kept from the last
- * solve); then r = b - ax (b from b, or from the float4 rows b4 when b is
- * NULL), rn[c] = sum_i w_i r_ic^2 (w NULL: 1), r as
- * float4 rows into r4 and bn[c] = sum_i w_i b_ic^2 where those are not
- * NULL. A non-finite b, or with probe a non-finite x, shows as a
- * non-finite rn (without spmv and probe x is not read). In parallel: */
-/* residual3's rows are cut into blocks of RESID_BLOCK, run in parallel
- * (df_parallel_blocks); each block's sums land in its own six doubles and
- * are added in block order, the same for any thread count. */
-#define RESID_BLOCK 4096
+/* residual3's job: its arguments, and 6 sums per block (r . r, b . b) */
 typedef struct resid_job {
   const df_csr *a;
   const double *b, *x, *w;
   const float *b4;
   int spmv, probe;
-  double *ax, *sums; /* sums: 6 per block (r . r, b . b) */
+  double *ax, *sums;
   float *r4;
 } resid_job;
 
@@ -468,8 +456,7 @@ static void resid_block(void *arg, size_t block) {
   const double *b = j->b, *x = j->x, *w = j->w;
   const float *b4 = j->b4;
   double s[3] = {0, 0, 0}, sb[3] = {0, 0, 0};
-  const size_t r1 = (block + 1) * RESID_BLOCK < a->rows ? (block + 1) * RESID_BLOCK : a->rows;
-  for (size_t r = block * RESID_BLOCK; r < r1; ++r) {
+  for (size_t r = block * DF_HOST_BLOCK, r1 = df_block_end(block, a->rows); r < r1; ++r) {
     double *y = j->ax + 3 * r;
     if (j->spmv) {
       double s0 = 0.0, s1 = 0.0, s2 = 0.0;
@@ -499,18 +486,28 @@ typedef struct add_job {
 
 static void add_block(void *arg, size_t block) {
   const add_job *j = arg;
-  const size_t r1 = (block + 1) * RESID_BLOCK < j->rows ? (block + 1) * RESID_BLOCK : j->rows;
-  for (size_t i = block * RESID_BLOCK; i < r1; ++i)
+  for (size_t i = block * DF_HOST_BLOCK, r1 = df_block_end(block, j->rows); i < r1; ++i)
     for (int c = 0; c < 3; ++c) {
       const double v = j->x[3 * i + c] + j->d[4 * i + c];
       j->x[3 * i + c] = v, j->last[3 * i + c] = v;
     }
 }
 
-/* sums: 6 x the blocks of a->rows (the solver's scratch) */
+/* One pass over the rows for three right-hand sides in double, on the
+ * host (the 3-rhs solves' initial residuals and true-residual checks):
+ * with spmv, ax = A x first (the arithmetic of df_ref_csr_mul, each sum in
+ * the same order), else ax is given (A x of this x, kept from the last
+ * solve); then r = b - ax (b from b, or from the float4 rows b4 when b is
+ * NULL), rn[c] = sum_i w_i r_ic^2 (w NULL: 1), r as float4 rows into r4
+ * and bn[c] = sum_i w_i b_ic^2 where those are not NULL. A non-finite b,
+ * or with probe a non-finite x, shows as a non-finite rn (without spmv
+ * and probe x is not read). The rows run in blocks over the host threads
+ * (df_parallel_blocks), each block's sums in `sums` (6 per block, the
+ * solver's scratch), added in block order: the same bits for any thread
+ * count. */
 static void residual3(const df_csr *a, const double *b, const float *b4, const double *x, const double *w, int spmv,
                       int probe, double *ax, double rn[3], float *r4, double *bn, double *sums) {
-  const size_t blocks = (a->rows + RESID_BLOCK - 1) / RESID_BLOCK;
+  const size_t blocks = df_block_count(a->rows);
   resid_job j = {a, b, x, w, b4, spmv, probe, ax, sums, r4};
   df_parallel_blocks(blocks, resid_block, &j);
   double s[6] = {0, 0, 0, 0, 0, 0};
@@ -740,7 +737,7 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
   if (!m->h_buf) m->h_buf = calloc(4 * (padded ? padded : 1), sizeof(float));
   if (!m->last_x) m->last_x = malloc(sizeof(double) * 3 * (n ? n : 1));
   if (!m->last_ax) m->last_ax = malloc(sizeof(double) * 3 * (n ? n : 1));
-  if (!m->h_sums) m->h_sums = malloc(sizeof(double) * 6 * ((n + RESID_BLOCK - 1) / RESID_BLOCK + 1));
+  if (!m->h_sums) m->h_sums = malloc(sizeof(double) * 6 * (df_block_count(n) + 1));
   if (!m->h_buf || !m->last_x || !m->last_ax || !m->h_sums) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
   double *ax = m->last_ax; /* A x of the current x, when it is computed */
   float *buf = m->h_buf;
@@ -896,7 +893,7 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
       if (rc == CL_SUCCESS) rc = clEnqueueReadBuffer(q, m->b_x, CL_TRUE, 0, 16 * n, buf, 0, NULL, NULL);
       if (rc != CL_SUCCESS) break;
       add_job aj = {n, x, m->last_x, buf}; /* x += d in double; last_x follows x */
-      df_parallel_blocks((n + RESID_BLOCK - 1) / RESID_BLOCK, add_block, &aj);
+      df_parallel_blocks(df_block_count(n), add_block, &aj);
       if (it >= opt.max_iterations || restart == 4) break;
       /* the true residual in double, and r0 for a restart as float4 */
       double rn[3];

@@ -159,17 +159,8 @@ __kernel void jacobi_sweep(uint rows, __global const uint *restrict row_offsets,
 }
 
 /* Multigrid building blocks (host/amg.c, host/sparse.c), three systems in
- * the lanes: r = b - A x, and x_out = x_in + A x_c (a prolongation added). */
-__kernel void csr_residual3(uint rows, __global const uint *restrict row_offsets, __global const uint *restrict cols,
-                            __global const float *restrict vals, __global const float4 *restrict b,
-                            __global const float4 *restrict x, __global float4 *restrict r) {
-  uint i = get_global_id(0);
-  if (i >= rows) return;
-  r[i] = b[i] - csr_row3(i, row_offsets, cols, vals, x);
-}
-
-/* The first smoothing from x = 0 and the residual after it, in one pass
- * (a V-cycle's way down): x = wdinv b, r = b - A x, A x formed from
+ * the lanes. The first smoothing from x = 0 and the residual after it, in
+ * one pass (a V-cycle's way down): x = wdinv b, r = b - A x, A x formed from
  * wdinv_j b_j as precond_jacobi stores x_j (the same floats). */
 __kernel void jacobi0_residual3(uint rows, __global const uint *restrict row_offsets, __global const uint *restrict cols,
                                 __global const float *restrict vals, __global const float *restrict wdinv,
@@ -186,6 +177,7 @@ __kernel void jacobi0_residual3(uint rows, __global const uint *restrict row_off
   r[i] = b[i] - s;
 }
 
+/* x_out = x_in + A x_c (a prolongation added). */
 __kernel void csr_spmv3_add(uint rows, __global const uint *restrict row_offsets, __global const uint *restrict cols,
                             __global const float *restrict vals, __global const float4 *restrict xc,
                             __global const float4 *restrict x_in, __global float4 *restrict x_out) {

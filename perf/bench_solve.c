@@ -5,6 +5,11 @@
  * with CHOLMOD), the direct approach libigl-style ARAP uses.
  *
  *   bench_solve [--csv FILE] [--sizes N,N,...] [--peer PATH] [--gap-max N] [--cg-cap N] [--threads T]
+ *               [--estar E] [--step-runs K]
+ *
+ * --step-runs K times K single ARAP iterations after a 10-iteration
+ * warm-up and prints the global step's minimum and median (a noisy
+ * machine's mean hides a change that the minimum and median show).
  *
  * --cg-cap N caps the CG iterations of each ARAP global step in the
  * time-to-gap runs (inexact steps; 0: the library default of 2000).
@@ -93,6 +98,7 @@ typedef struct row {
   double cg1_iter_ms;           /* our CG with one right-hand side, like ViennaCL's */
   double local_ms, global_ms;   /* the first 10 iterations (multigrid setup included) */
   double global_mean_ms;        /* mean over the whole gap run (steady state, warm-started) */
+  double step_min_ms, step_median_ms; /* --step-runs: single steps after the 10 */
   double cg_per_step;
   int it_1e3, it_1e6;
   double ms_1e3, ms_1e6;
@@ -138,6 +144,7 @@ static void cholmod_peer(const df_csr *a, row *r, cholmod_common *cc, cholmod_fa
 #endif
 
 static int cg_cap; /* --cg-cap: CG iterations per ARAP global step (0: the library's default) */
+static int step_runs; /* --step-runs: single ARAP iterations timed after the first 10 (0: none) */
 static double given_estar = NAN; /* --estar: E* given (from an earlier run at the same size): the peer's ARAP is skipped */
 static double cg_tol_opt, cg_red_opt; /* --cg-tol / --cg-reduction: ARAP's global-step stopping rule (0: defaults) */
 
@@ -226,6 +233,19 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
   df_arap_solve(a, t, out, &ar);
   r->local_ms = ar.local_ms / (ar.iterations + 1), r->global_ms = ar.global_ms / ar.iterations;
   df_arap_destroy(a);
+  r->step_min_ms = r->step_median_ms = NAN;
+  if (step_runs > 0) { /* single iterations, each continuing from the last */
+    ao.iterations = 1;
+    double *g = malloc(sizeof(double) * (size_t)step_runs);
+    df_arap_create(cl, &m, h, hc, &ao, &a);
+    for (int k = 0; k < 10; ++k) df_arap_solve(a, t, out, &ar); /* setup and warm-up */
+    for (int k = 0; k < step_runs; ++k) df_arap_solve(a, t, out, &ar), g[k] = ar.global_ms;
+    r->step_min_ms = g[0];
+    for (int k = 1; k < step_runs; ++k) r->step_min_ms = fmin(r->step_min_ms, g[k]);
+    r->step_median_ms = median(g, step_runs);
+    df_arap_destroy(a);
+    free(g);
+  }
 #ifdef HAVE_CHOLMOD
   if (n > gap_max) { /* factor and solve times only */
     cholmod_common cc;
@@ -351,6 +371,7 @@ int main(int argc, char **argv) {
     else if (!strcmp(argv[i], "--gap-max") && i + 1 < argc) gap_max = strtoul(argv[++i], NULL, 10);
     else if (!strcmp(argv[i], "--threads") && i + 1 < argc) threads = atoi(argv[++i]);
     else if (!strcmp(argv[i], "--cg-cap") && i + 1 < argc) cg_cap = atoi(argv[++i]);
+    else if (!strcmp(argv[i], "--step-runs") && i + 1 < argc) step_runs = atoi(argv[++i]);
     else if (!strcmp(argv[i], "--estar") && i + 1 < argc) given_estar = atof(argv[++i]);
     else if (!strcmp(argv[i], "--cg-tol") && i + 1 < argc) cg_tol_opt = atof(argv[++i]);
     else if (!strcmp(argv[i], "--cg-reduction") && i + 1 < argc) cg_red_opt = atof(argv[++i]);
@@ -358,7 +379,8 @@ int main(int argc, char **argv) {
       ns = 0;
       for (char *s = strtok(argv[++i], ","); s && ns < 8; s = strtok(NULL, ",")) sizes[ns++] = strtoul(s, NULL, 10);
     } else {
-      fprintf(stderr, "usage: bench_solve [--csv FILE] [--sizes N,N,...] [--peer PATH] [--gap-max N] [--cg-cap N] [--threads T]\n");
+      fprintf(stderr, "usage: bench_solve [--csv FILE] [--sizes N,N,...] [--peer PATH] [--gap-max N] [--cg-cap N] [--threads T] "
+                      "[--estar E] [--step-runs K]\n");
       return 2;
     }
   }
@@ -398,6 +420,10 @@ int main(int argc, char **argv) {
     if (isfinite(r.global_mean_ms) && r.global_mean_ms > 0)
       printf("%9s global step over the gap run: %.2f ms (%.1f CG iterations per step)%s%.2fx CHOLMOD's 3-column solve\n", "",
              r.global_mean_ms, r.cg_per_step, r.chol_solve_ms > 0 ? ", " : "", r.chol_solve_ms > 0 ? r.global_mean_ms / r.chol_solve_ms : 0.0);
+    if (isfinite(r.step_median_ms))
+      printf("%9s single steps (%d after 10): global step min %.2f, median %.2f ms%s%.2fx CHOLMOD's 3-column solve\n", "",
+             step_runs, r.step_min_ms, r.step_median_ms, r.chol_solve_ms > 0 ? ", median " : "",
+             r.chol_solve_ms > 0 ? r.step_median_ms / r.chol_solve_ms : 0.0);
     fflush(stdout);
     if (csv)
       fprintf(csv, "%zu,%zu,%.4f,%.4f,%.2f,%.3f,%.4f,%.2f,%.3f,%.4f,%.3f,%.3f,%d,%.1f,%d,%.1f,%.2f,%.3f,%.1f,%.2f\n", r.n,

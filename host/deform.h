@@ -51,6 +51,7 @@ typedef enum df_status {
   DF_ERR_CHECK_MISMATCH,     /* check mode: OpenCL and reference differ beyond tolerance */
   DF_ERR_IO,                 /* a file could not be read or written */
   DF_ERR_NOT_CONVERGED,      /* an iterative solve hit its iteration cap above tolerance */
+  DF_ERR_LIMIT,              /* an input exceeds a documented limit (size, depth); an option raises it */
   DF_STATUS_COUNT_
 } df_status;
 
@@ -962,6 +963,37 @@ df_status df_gltf_read(df_context *ctx, const char *path, df_gltf **out);
  * resolve against base_dir; with base_dir NULL no file is ever opened. */
 df_status df_gltf_read_memory(df_context *ctx, const void *data, size_t size, const char *base_dir,
                               df_gltf **out);
+
+/* What a glTF load trusts, for files from elsewhere. df_gltf_read and
+ * df_gltf_read_memory use the defaults (every field 0).
+ * - External files: a buffer or image uri (percent-decoded) must name a
+ *   file inside the asset's folder: an absolute path, a URI scheme other
+ *   than data:, a '..' component or a symbolic link leading out is
+ *   DF_ERR_IO naming the uri, unless flags has DF_GLTF_ALLOW_OUTSIDE_PATHS.
+ * - JSON: at most max_json_bytes (the .gltf file, or a .glb's JSON chunk)
+ *   and max_json_depth nested arrays / objects, checked by a scan of our
+ *   own before tinygltf's recursive parser sees it (DF_ERR_IO naming the
+ *   byte offset).
+ * - Decoded data: an accessor without a bufferView (zeros, or sparse) may
+ *   not have more elements than the largest one the file's buffers back,
+ *   and all accessors decoded together (8 bytes per component while
+ *   decoding) may not exceed max_decoded_bytes (DF_ERR_LIMIT naming the
+ *   accessor and the sizes). */
+#define DF_GLTF_ALLOW_OUTSIDE_PATHS 1u
+#define DF_GLTF_DEFAULT_MAX_JSON_BYTES ((uint64_t)256 << 20)
+#define DF_GLTF_DEFAULT_MAX_JSON_DEPTH 128u
+#define DF_GLTF_DEFAULT_MAX_DECODED_BYTES ((uint64_t)4 << 30)
+typedef struct df_gltf_read_options {
+  uint32_t flags;             /* DF_GLTF_ALLOW_OUTSIDE_PATHS */
+  uint32_t max_json_depth;    /* 0: DF_GLTF_DEFAULT_MAX_JSON_DEPTH */
+  uint64_t max_json_bytes;    /* 0: DF_GLTF_DEFAULT_MAX_JSON_BYTES */
+  uint64_t max_decoded_bytes; /* 0: DF_GLTF_DEFAULT_MAX_DECODED_BYTES */
+} df_gltf_read_options;
+
+/* df_gltf_read / df_gltf_read_memory with options (NULL: the defaults). */
+df_status df_gltf_read_with(df_context *ctx, const char *path, const df_gltf_read_options *options, df_gltf **out);
+df_status df_gltf_read_memory_with(df_context *ctx, const void *data, size_t size, const char *base_dir,
+                                   const df_gltf_read_options *options, df_gltf **out);
 void df_gltf_destroy(df_gltf *gltf);
 
 typedef struct df_gltf_info {

@@ -162,9 +162,23 @@ static df_status decode(df_gltf *g, int32_t ai, const char *who, int want_comps,
     if (a->offset % component_size(a->component_type))
       warn(g, "accessor %d: byteOffset %zu is not a multiple of its component size (read anyway)", ai, a->offset);
     base += a->offset;
-  } else if (!a->sparse) {
-    warn(g, "accessor %d (%s): no bufferView and not sparse: all zeros", ai, who);
+  } else {
+    /* Zeros (or a sparse base) cost the file nothing: the count must be one
+       its buffers can justify, else a 500-byte file asks for gigabytes. */
+    if (n > g->backed_count)
+      return df_fail(g->ctx, DF_ERR_LIMIT,
+                     "accessor %d (%s): %zu elements without a bufferView, more than the %zu that any accessor's "
+                     "buffer data backs",
+                     ai, who, n, g->backed_count);
+    if (!a->sparse) warn(g, "accessor %d (%s): no bufferView and not sparse: all zeros", ai, who);
   }
+  if (total > g->limits.max_decoded_bytes - g->decoded_bytes)
+    return df_fail(g->ctx, DF_ERR_LIMIT,
+                   "accessor %d (%s): decoding %zu more bytes would pass the limit of %llu decoded bytes "
+                   "(max_decoded_bytes; %llu decoded so far)",
+                   ai, who, total, (unsigned long long)g->limits.max_decoded_bytes,
+                   (unsigned long long)g->decoded_bytes);
+  g->decoded_bytes += total;
   double *v = malloc(total ? total : 1);
   if (!v) return df_fail(g->ctx, DF_ERR_OUT_OF_MEMORY, "accessor %d: out of memory for %zu elements", ai, n);
   for (size_t i = 0; i < n; ++i)
@@ -818,20 +832,67 @@ static df_status load(df_gltf *g) {
   return df_gltf_reset_pose(g);
 }
 
+/* The most elements an accessor's buffer data can back: a count is only
+ * possible when its bufferView has at least that many bytes (elements are
+ * >= 1 byte) and the view lies in its buffer; sparse values likewise. */
+static size_t backed_count(const dfio_gltf *d) {
+  size_t best = 0;
+  for (uint32_t i = 0; i < d->accessor_count; ++i) {
+    const dfio_gltf_accessor *a = &d->accessors[i];
+    int32_t views[2] = {a->view, a->sparse ? a->sparse_value_view : -1};
+    size_t counts[2] = {a->count, a->sparse ? a->sparse_count : 0};
+    for (int k = 0; k < 2; ++k) {
+      if (views[k] < 0 || (uint32_t)views[k] >= d->view_count) continue;
+      const dfio_gltf_view *v = &d->views[views[k]];
+      if (v->buffer < 0 || (uint32_t)v->buffer >= d->buffer_count || v->offset > d->buffers[v->buffer].size ||
+          v->length > d->buffers[v->buffer].size - v->offset)
+        continue;
+      if (counts[k] <= v->length && counts[k] > best) best = counts[k];
+    }
+  }
+  return best;
+}
+
+static df_gltf_limits limits_of(const df_gltf_read_options *o) {
+  df_gltf_limits l = {0, DF_GLTF_DEFAULT_MAX_JSON_DEPTH, DF_GLTF_DEFAULT_MAX_JSON_BYTES,
+                      DF_GLTF_DEFAULT_MAX_DECODED_BYTES};
+  if (o) {
+    l.flags = o->flags;
+    if (o->max_json_depth) l.max_json_depth = o->max_json_depth;
+    if (o->max_json_bytes) l.max_json_bytes = o->max_json_bytes;
+    if (o->max_decoded_bytes) l.max_decoded_bytes = o->max_decoded_bytes;
+  }
+  return l;
+}
+
 df_status df_gltf_read_memory(df_context *ctx, const void *data, size_t size, const char *base_dir, df_gltf **out) {
+  return df_gltf_read_memory_with(ctx, data, size, base_dir, NULL, out);
+}
+
+df_status df_gltf_read_memory_with(df_context *ctx, const void *data, size_t size, const char *base_dir,
+                                   const df_gltf_read_options *options, df_gltf **out) {
   if (!out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_gltf_read_memory: out is NULL");
   *out = NULL;
   if (!ctx) return df_fail(NULL, DF_ERR_INVALID_ARGUMENT, "df_gltf_read_memory: ctx is NULL");
   if (!data && size) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_gltf_read_memory: data is NULL");
+  if (options && (options->flags & ~DF_GLTF_ALLOW_OUTSIDE_PATHS))
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_gltf_read_options: unknown flags 0x%x",
+                   options->flags & ~DF_GLTF_ALLOW_OUTSIDE_PATHS);
+  const df_gltf_limits limits = limits_of(options);
+  df_status st = df_gltf_prescan(ctx, data ? data : "", size, &limits);
+  if (st) return st;
   df_gltf *g = calloc(1, sizeof *g);
   if (!g) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_gltf_read: out of memory");
   g->ctx = ctx;
+  g->limits = limits;
   char err[DF_ERROR_CAPACITY - 64];
-  if (dfio_gltf_parse(data ? data : "", size, base_dir, &g->doc, err, sizeof err)) {
+  unsigned io_flags = (limits.flags & DF_GLTF_ALLOW_OUTSIDE_PATHS) ? DFIO_GLTF_ALLOW_OUTSIDE : 0;
+  if (dfio_gltf_parse(data ? data : "", size, base_dir, io_flags, &g->doc, err, sizeof err)) {
     free(g);
     return df_fail(ctx, DF_ERR_IO, "%s", err);
   }
-  df_status st = load(g);
+  g->backed_count = backed_count(&g->doc);
+  st = load(g);
   if (st) {
     df_gltf_destroy(g);
     return st;
@@ -841,6 +902,10 @@ df_status df_gltf_read_memory(df_context *ctx, const void *data, size_t size, co
 }
 
 df_status df_gltf_read(df_context *ctx, const char *path, df_gltf **out) {
+  return df_gltf_read_with(ctx, path, NULL, out);
+}
+
+df_status df_gltf_read_with(df_context *ctx, const char *path, const df_gltf_read_options *options, df_gltf **out) {
   if (!out || !path) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_gltf_read: %s is NULL", path ? "out" : "path");
   *out = NULL;
   char *data;
@@ -851,7 +916,7 @@ df_status df_gltf_read(df_context *ctx, const char *path, df_gltf **out) {
   const char *slash = strrchr(path, '/');
   if (slash) snprintf(dir, sizeof dir, "%.*s", (int)(slash - path), path);
   else snprintf(dir, sizeof dir, ".");
-  st = df_gltf_read_memory(ctx, data, size, dir, out);
+  st = df_gltf_read_memory_with(ctx, data, size, dir, options, out);
   free(data);
   if (st) {
     /* Prefix the file name to the message. */

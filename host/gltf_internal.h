@@ -49,8 +49,21 @@ typedef struct gltf_anim {
   double start, end;
 } gltf_anim;
 
+/* df_gltf_read_options with the defaults filled in. */
+typedef struct df_gltf_limits {
+  uint32_t flags, max_json_depth;
+  uint64_t max_json_bytes, max_decoded_bytes;
+} df_gltf_limits;
+
+/* The GLB container and the JSON's size and nesting, checked before
+ * tinygltf parses (host/gltf_prescan.c). */
+df_status df_gltf_prescan(df_context *ctx, const void *data, size_t size, const df_gltf_limits *limits);
+
 struct df_gltf {
   df_context *ctx;
+  df_gltf_limits limits;
+  uint64_t decoded_bytes;  /* decoded so far, against limits.max_decoded_bytes */
+  size_t backed_count;     /* the most elements any accessor's buffer data can back */
   dfio_gltf doc;
   int32_t scene;
   int32_t *parent;       /* node_count */

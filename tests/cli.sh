@@ -143,6 +143,19 @@ expect gltf-missing-buffer 1 "nope.bin" -- "$D" skin "$tmp/extbuf.gltf" --out "$
 expect gltf-truncated-glb 1 "trunc.glb" -- "$D" skin "$tmp/trunc.glb" --out "$tmp/bad6.glb"
 check gltf-bad-no-output -- test ! -e "$tmp/bad1.obj" -a ! -e "$tmp/bad2.obj" -a ! -e "$tmp/bad3.obj" -a ! -e "$tmp/bad4.obj" -a ! -e "$tmp/bad5.obj" -a ! -e "$tmp/bad6.glb"
 check gltf-no-temp-files -- test -z "$(ls -a "$tmp" | grep '\.tmp')"
+# a buffer uri leaving the asset's folder is refused unless the user allows it
+mkdir -p "$tmp/asset"
+printf '\0\0\0\0\0\0\0\0\0\0\0\0\0\0\200\77\0\0\0\0\0\0\200\77\0\0\0\0\0\0\0\0\0\0\200\77' > "$tmp/outside.bin"
+tri 3 36 "" | sed 's|"uri":"[^"]*"|"uri":"../outside.bin"|' > "$tmp/asset/escape.gltf"
+expect gltf-uri-escape 1 "uri '../outside.bin' leaves the asset's folder" -- "$D" skin "$tmp/asset/escape.gltf" --out "$tmp/bad7.obj"
+expect gltf-uri-escape-info 1 "leaves the asset's folder" -- "$D" info "$tmp/asset/escape.gltf"
+check gltf-uri-escape-no-output -- test ! -e "$tmp/bad7.obj"
+expect gltf-uri-allowed 0 "wrote" -- "$D" skin "$tmp/asset/escape.gltf" --allow-outside-paths --out "$tmp/outside.obj"
+check gltf-uri-allowed-data -- test "$(grep -c '^v ' "$tmp/outside.obj")" -eq 3
+expect gltf-uri-allowed-info 0 "draws +1 \(3 vertices" -- "$D" info --allow-outside-paths "$tmp/asset/escape.gltf"
+# an allocation bomb: 250M vertices without a bufferView in 300 bytes
+printf '{"asset":{"version":"2.0"},"meshes":[{"primitives":[{"attributes":{"POSITION":0}}]}],"nodes":[{"mesh":0}],"accessors":[{"componentType":5126,"count":250000000,"type":"VEC3"}]}' > "$tmp/bomb.gltf"
+expect gltf-bomb 1 "250000000 elements without a bufferView" -- "$D" info "$tmp/bomb.gltf"
 
 # deform arap on the demo's cylinder (3120 vertices, 65 rings of 48)
 cyl="$tmp/demo/demo_lbs_0000.obj"

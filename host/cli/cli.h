@@ -13,7 +13,7 @@ typedef struct cli_common {
 int cli_exit_code(df_status st);
 
 /* Consumes a common option at argv[*i] (--backend, --device, --check,
- * --quiet). Returns 1 when consumed, 0 when not a common option, -1 on a bad
+ * --quiet, --allow-outside-paths). Returns 1 when consumed, 0 when not a common option, -1 on a bad
  * value (message printed). */
 int cli_parse_common(int argc, char **argv, int *i, cli_common *c);
 
@@ -55,6 +55,9 @@ int cli_smpl(int argc, char **argv);
 int cli_face_fit(int argc, char **argv);
 int cli_morph(int argc, char **argv);
 int cli_psd(int argc, char **argv);
+/* df_gltf_read with the common options' read flags (--allow-outside-paths). */
+df_status cli_read_gltf(df_context *ctx, const char *path, df_gltf **out);
+
 /* deform info for .gltf / .glb (info.c dispatches by extension). */
 int cli_info_gltf(const char *path);
 

@@ -135,7 +135,7 @@ int cli_face_fit(int argc, char **argv) {
   float *y = NULL, *lmf = NULL, *sel = NULL, *beta = NULL, *theta = NULL, *fit = NULL;
   uint32_t *lm = NULL;
   size_t ny = 0;
-  if ((st = df_gltf_read(ctx, rig, &gl)) || (st = df_face_from_gltf(ctx, gl, (size_t)draw, &face))) {
+  if ((st = cli_read_gltf(ctx, rig, &gl)) || (st = df_face_from_gltf(ctx, gl, (size_t)draw, &face))) {
     fprintf(stderr, "deform face-fit: %s: %s\n", df_status_string(st), df_last_error(ctx));
     rc = cli_exit_code(st);
     goto done;

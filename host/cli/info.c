@@ -24,6 +24,9 @@ int cli_info(int argc, char **argv) {
     if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
       info_usage(stdout);
       return 0;
+    } else if (!strcmp(argv[i], "--allow-outside-paths")) {
+      cli_common ignored = {0};
+      cli_parse_common(argc, argv, &i, &ignored);
     } else if (!strcmp(argv[i], "--weld")) {
       flags |= DF_MESH_WELD;
     } else if (argv[i][0] == '-') {
@@ -102,7 +105,7 @@ int cli_info_gltf(const char *path) {
     return cli_exit_code(st);
   }
   df_gltf *g;
-  if ((st = df_gltf_read(ctx, path, &g))) {
+  if ((st = cli_read_gltf(ctx, path, &g))) {
     fprintf(stderr, "deform info: %s: %s\n", df_status_string(st), df_last_error(ctx));
     df_context_destroy(ctx);
     return cli_exit_code(st);

@@ -20,8 +20,20 @@ int cli_exit_code(df_status st) {
   }
 }
 
+/* Set by --allow-outside-paths; every glTF the command reads uses it. */
+static uint32_t gltf_read_flags;
+
+df_status cli_read_gltf(df_context *ctx, const char *path, df_gltf **out) {
+  df_gltf_read_options o = {.flags = gltf_read_flags};
+  return df_gltf_read_with(ctx, path, &o, out);
+}
+
 int cli_parse_common(int argc, char **argv, int *i, cli_common *c) {
   const char *a = argv[*i];
+  if (strcmp(a, "--allow-outside-paths") == 0) {
+    gltf_read_flags |= DF_GLTF_ALLOW_OUTSIDE_PATHS;
+    return 1;
+  }
   if (strcmp(a, "--backend") == 0 && *i + 1 < argc) {
     const char *b = argv[++*i];
     if (strcmp(b, "auto") == 0) c->options.backend = DF_BACKEND_AUTO;
@@ -159,7 +171,8 @@ static void usage(FILE *f) {
           "  smpl      pose an SMPL-style body model (.dfbody or the synthetic one) at a shape and pose\n"
           "  version   print the library version\n"
           "\n"
-          "common options: --backend auto|opencl|reference, --device P:D|NAME, --check, --quiet\n"
+          "common options: --backend auto|opencl|reference, --device P:D|NAME, --check, --quiet,\n"
+          "                --allow-outside-paths (a glTF's external files may lie outside its folder)\n"
           "environment: DF_BACKEND, DF_DEVICE, DF_CHECK=1, DF_KERNEL_DIR\n"
           "'deform COMMAND --help' describes one command.\n");
 }

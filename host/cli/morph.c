@@ -105,7 +105,7 @@ int cli_morph(int argc, char **argv) {
   const uint32_t *tris = NULL;
   if (gltf) {
     df_gltf_draw dr;
-    if ((st = df_gltf_read(ctx, in, &gl)) || (st = df_gltf_get_draw(gl, (size_t)draw, &dr)) ||
+    if ((st = cli_read_gltf(ctx, in, &gl)) || (st = df_gltf_get_draw(gl, (size_t)draw, &dr)) ||
         (st = df_gltf_draw_rest(gl, (size_t)draw, &bp, &bn))) {
       fprintf(stderr, "deform morph: %s: %s\n", df_status_string(st), df_last_error(ctx));
       rc = cli_exit_code(st);

@@ -189,7 +189,7 @@ int cli_psd(int argc, char **argv) {
   const float *rest;
   examples ex;
   df_status st = df_context_create(&common.options, &ctx);
-  if (!st) st = df_gltf_read(ctx, in, &gl);
+  if (!st) st = cli_read_gltf(ctx, in, &gl);
   if (!st) st = df_gltf_get_draw(gl, (size_t)draw, &dr);
   if (!st) st = df_gltf_draw_skin(gl, (size_t)draw, &sk, NULL);
   if (!st) st = df_gltf_draw_rest(gl, (size_t)draw, &rest, NULL);

@@ -150,7 +150,7 @@ int cli_skin(int argc, char **argv) {
   df_gltf *g = NULL;
   df_gltf_writer *w = NULL;
   int rc = 0;
-  if ((st = df_gltf_read(ctx, path, &g))) {
+  if ((st = cli_read_gltf(ctx, path, &g))) {
     rc = fail("", st, ctx);
     goto done;
   }

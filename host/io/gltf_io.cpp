@@ -8,6 +8,7 @@
 
 #include <sys/stat.h>
 
+#include <cctype>
 #include <climits>
 #include <cstdarg>
 #include <cstdio>
@@ -23,19 +24,96 @@ namespace {
 using dfio::set_err;
 
 // tinygltf's default ExpandFilePath runs wordexp() on URIs from the file;
-// these callbacks take paths literally and read only when a base folder was
-// given (never for in-memory parsing without one, e.g. the fuzzer).
+// these callbacks take paths literally, read only when a base folder was
+// given (never for in-memory parsing without one, e.g. the fuzzer), and
+// keep every external file inside that folder: tinygltf hands them
+// JoinPath(base, percent-decoded uri) and then JoinPath(".", uri), the
+// current folder, which is refused outright. A refusal is kept to replace
+// tinygltf's "File not found" with the reason.
 struct FsState {
-  bool allow;
+  bool allow;          // a base folder was given
+  bool allow_outside;  // DFIO_GLTF_ALLOW_OUTSIDE: no confinement
+  std::string base;    // the base folder as given ("" -> ".")
+  std::string refusal; // the first refused uri's reason
 };
-bool fs_exists(const std::string &path, void *user) {
-  if (!static_cast<FsState *>(user)->allow) return false;
+
+bool is_dotdot_free(const std::string &uri) {
+  size_t start = 0;
+  while (start <= uri.size()) {
+    size_t end = uri.find('/', start);
+    if (end == std::string::npos) end = uri.size();
+    if (uri.compare(start, end - start, "..") == 0) return false;
+    start = end + 1;
+  }
+  return true;
+}
+
+bool has_scheme(const std::string &uri) {  // RFC 3986: ALPHA *( ALPHA / DIGIT / "+" / "-" / "." ) ":"
+  if (uri.empty() || !std::isalpha(static_cast<unsigned char>(uri[0]))) return false;
+  for (size_t i = 1; i < uri.size(); ++i) {
+    unsigned char c = static_cast<unsigned char>(uri[i]);
+    if (c == ':') return true;
+    if (!std::isalnum(c) && c != '+' && c != '-' && c != '.') return false;
+  }
+  return false;
+}
+
+std::string printable(const std::string &s) {  // for messages: no control bytes, bounded
+  std::string o;
+  for (size_t i = 0; i < s.size() && o.size() < 200; ++i) {
+    unsigned char c = static_cast<unsigned char>(s[i]);
+    if (c < 32 || c == 127) {
+      char hex[8];
+      std::snprintf(hex, sizeof hex, "\\x%02x", c);
+      o += hex;
+    } else {
+      o += static_cast<char>(c);
+    }
+  }
+  if (o.size() >= 200) o += "...";
+  return o;
+}
+
+// The file to open for `joined` (what tinygltf built), or "" when refused.
+std::string confine(FsState *st, const std::string &joined) {
+  if (!st->allow) return std::string();
+  const std::string base = st->base.empty() ? std::string(".") : st->base;
+  const std::string prefix = base.back() == '/' ? base : base + "/";
+  if (joined.compare(0, prefix.size(), prefix) != 0) return std::string();  // tinygltf's "." fallback
+  const std::string uri = joined.substr(prefix.size());
+  auto refuse = [&](const char *why) {
+    if (st->refusal.empty())
+      st->refusal = "uri '" + printable(uri) + "' " + why +
+                    " (external files are read only from the asset's folder; "
+                    "DF_GLTF_ALLOW_OUTSIDE_PATHS / --allow-outside-paths lifts this)";
+    return std::string();
+  };
+  if (uri.empty()) return refuse("is empty");
+  if (st->allow_outside) return uri[0] == '/' ? uri : joined;
+  if (uri[0] == '/') return refuse("is an absolute path");
+  if (has_scheme(uri)) return refuse("is not a relative path (it has a URI scheme)");
+  if (!is_dotdot_free(uri)) return refuse("leaves the asset's folder ('..')");
+  // Symbolic links: the resolved file must still lie below the resolved folder.
+  char *real_base = realpath(base.c_str(), nullptr);
+  char *real_file = realpath(joined.c_str(), nullptr);
+  std::string rb = real_base ? real_base : "", rf = real_file ? real_file : "";
+  std::free(real_base);
+  std::free(real_file);
+  if (rf.empty()) return joined;  // does not exist: tinygltf reports it as missing
+  if (rb.empty()) return refuse("cannot be checked (the asset's folder does not resolve)");
+  const std::string rprefix = rb.back() == '/' ? rb : rb + "/";
+  if (rf.compare(0, rprefix.size(), rprefix) != 0) return refuse("resolves (through a symbolic link) outside the asset's folder");
+  return rf;
+}
+
+bool fs_exists(const std::string &path, void *) {
+  if (path.empty()) return false;
   struct stat st;
   return stat(path.c_str(), &st) == 0 && S_ISREG(st.st_mode);
 }
-std::string fs_expand(const std::string &path, void *) { return path; }
+std::string fs_expand(const std::string &path, void *user) { return confine(static_cast<FsState *>(user), path); }
 bool fs_read(std::vector<unsigned char> *out, std::string *err, const std::string &path, void *user) {
-  if (!static_cast<FsState *>(user)->allow) {
+  if (!static_cast<FsState *>(user)->allow || path.empty()) {
     if (err) *err += "external file '" + path + "' not read (no base folder)\n";
     return false;
   }
@@ -431,8 +509,8 @@ tinygltf::Model to_model(const dfio_gltf *d) {
 
 }  // namespace
 
-extern "C" int dfio_gltf_parse(const void *data, size_t size, const char *base_dir, dfio_gltf *out, char *err,
-                               size_t err_size) {
+extern "C" int dfio_gltf_parse(const void *data, size_t size, const char *base_dir, unsigned flags, dfio_gltf *out,
+                               char *err, size_t err_size) {
   std::memset(out, 0, sizeof *out);
   out->default_scene = -1;
   if (size > UINT_MAX) {
@@ -440,7 +518,7 @@ extern "C" int dfio_gltf_parse(const void *data, size_t size, const char *base_d
     return -1;
   }
   try {
-    FsState fs_state{base_dir != nullptr};
+    FsState fs_state{base_dir != nullptr, (flags & DFIO_GLTF_ALLOW_OUTSIDE) != 0, base_dir ? base_dir : "", ""};
     tinygltf::TinyGLTF loader;
     loader.SetImageLoader(no_images, nullptr);
     loader.SetFsCallbacks({fs_exists, fs_expand, fs_read, fs_write, &fs_state});
@@ -453,6 +531,7 @@ extern "C" int dfio_gltf_parse(const void *data, size_t size, const char *base_d
                   : loader.LoadASCIIFromString(&model, &e, &w, static_cast<const char *>(data),
                                                static_cast<unsigned>(size), dir);
     if (!ok) {
+      if (!fs_state.refusal.empty()) e = fs_state.refusal;
       set_err(err, err_size, "%s", trim(e.empty() ? std::string("tinygltf refused the file") : e).c_str());
       return -1;
     }

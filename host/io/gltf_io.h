@@ -133,8 +133,14 @@ typedef struct dfio_gltf {
 
 /* Parses a .gltf (JSON, buffers embedded as data URIs or external files
  * next to it) or .glb (by the "glTF" magic, not the name). Images are not
- * decoded. `base_dir` resolves external URIs ("" for none). */
-int dfio_gltf_parse(const void *data, size_t size, const char *base_dir, dfio_gltf *out, char *err, size_t err_size);
+ * decoded. External URIs (percent-decoded) resolve against `base_dir`
+ * ("" is the current folder; NULL: no file is opened) and must stay inside
+ * it: no absolute path, URI scheme or '..' component, and the resolved
+ * file (symbolic links followed) below the resolved folder, unless
+ * `flags` has DFIO_GLTF_ALLOW_OUTSIDE. */
+#define DFIO_GLTF_ALLOW_OUTSIDE 1u
+int dfio_gltf_parse(const void *data, size_t size, const char *base_dir, unsigned flags, dfio_gltf *out, char *err,
+                    size_t err_size);
 
 /* Writes `doc` to `path` exactly: binary (.glb, one BIN chunk) when `binary`,
  * else JSON with buffers embedded as base64 data URIs. Materials are not

@@ -255,10 +255,10 @@ static uint32_t get32(const unsigned char *p) {
 df_status df_body_write(const df_body *b, const char *path) {
   if (!b || !path) return DF_ERR_INVALID_ARGUMENT;
   df_context *ctx = b->ctx;
-  char tmp[4096];
-  if (df_temp_path(path, tmp, sizeof tmp)) return df_fail(ctx, DF_ERR_IO, "%s: path too long", path);
-  FILE *f = fopen(tmp, "wb");
-  if (!f) return df_fail(ctx, DF_ERR_IO, "%s: cannot create: %s", tmp, strerror(errno));
+  df_output out;
+  df_status st = df_output_open(ctx, path, &out);
+  if (st) return st;
+  FILE *f = out.f;
   body_header h = {b->V, b->J, b->S, b->F, b->K, 0, 0};
   h.payload = payload_bytes(&h);
   unsigned char hd[BODY_HEADER] = {0};
@@ -276,12 +276,7 @@ df_status df_body_write(const df_body *b, const char *path) {
   fwrite(b->joints, sizeof(uint16_t), V * b->K, f);
   if ((V * b->K) % 2) fwrite("\0\0", 1, 2, f);
   fwrite(b->weights, sizeof(float), V * b->K, f);
-  int bad = ferror(f);
-  if (fclose(f) != 0 || bad) {
-    remove(tmp);
-    return df_fail(ctx, DF_ERR_IO, "%s: write failed; nothing written", path);
-  }
-  return df_commit_temp(ctx, tmp, path);
+  return df_output_commit(ctx, &out);
 }
 
 df_status df_body_read(df_context *ctx, const char *path, df_body **out) {

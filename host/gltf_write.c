@@ -167,17 +167,15 @@ static df_status b_write(df_context *ctx, builder *b, const char *path) {
   for (uint32_t i = 0; i < b->d.node_count; ++i)
     if (!child[i]) b->d.scenes[0].nodes[b->d.scenes[0].node_count++] = (int32_t)i;
   free(child);
-  char tmp[4096], err[DF_ERROR_CAPACITY - 64];
-  if (df_temp_path(path, tmp, sizeof tmp)) {
-    st = df_fail(ctx, DF_ERR_IO, "%s: path too long", path);
-    goto done;
-  }
-  if (dfio_gltf_write(tmp, &b->d, binary, err, sizeof err)) {
-    remove(tmp);
+  char err[DF_ERROR_CAPACITY - 64];
+  unsigned char *bytes;
+  size_t size;
+  if (dfio_gltf_write_memory(&b->d, binary, &bytes, &size, err, sizeof err)) {
     st = df_fail(ctx, DF_ERR_IO, "%s: %s; nothing written", path, err);
     goto done;
   }
-  st = df_commit_temp(ctx, tmp, path);
+  st = df_output_write_all(ctx, path, bytes, size);
+  free(bytes);
 done:
   free(b->bin);
   dfio_gltf_free(&b->d);

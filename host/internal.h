@@ -46,12 +46,7 @@ double df_now_ms(void);
 /* The whole file, malloc'ed and NUL-terminated (host/fileutil.c). */
 df_status df_read_file(df_context *ctx, const char *path, char **data, size_t *size);
 
-/* A temporary name next to `path` with the same extension; -1 when it does
- * not fit in cap. */
-int df_temp_path(const char *path, char *tmp, size_t cap);
-
-/* Renames tmp to path (removing tmp on failure). */
-df_status df_commit_temp(df_context *ctx, const char *tmp, const char *path);
+#include "output.h"
 
 /* Test hooks of host/arap.c: the local step and right-hand side of the
  * context's backend for positions x (n x 3) -> R (n x 9), b (n x 3); the

@@ -191,7 +191,7 @@ static df_status scan_ply(df_context *ctx, const char *path, const char *data, s
   for (const char *q = data; q < hdr_end; ++q)
     if ((unsigned char)*q >= 127 || ((unsigned char)*q < 32 && *q != '\n' && *q != '\r' && *q != '\t'))
       return df_fail(ctx, DF_ERR_IO, "%s: byte %zu of the PLY header is not printable ASCII", path, (size_t)(q - data));
-  static ply_element el[PLY_MAX_ELEMENTS]; /* static: ~20 KiB; mesh I/O is not thread-safe anyway (OpenMesh) */
+  static _Thread_local ply_element el[PLY_MAX_ELEMENTS]; /* ~20 KiB: off the stack, one per thread */
   int nel = 0, format = -1; /* 0 ascii, 1 little, 2 big */
   const char *p = data, *line;
   size_t len, lineno = 0;
@@ -426,13 +426,83 @@ static df_status scan_off(df_context *ctx, const char *path, const char *data, s
   return DF_OK;
 }
 
+/* Does the line hold exactly `keywords` (space-separated words, matched
+ * without case) followed by `numbers` numbers (finite ones when `finite`)
+ * and nothing else? */
+static int stl_line(const char *s, const char *e, const char *keywords, int numbers, int finite) {
+  const char *w, *nx;
+  while (*keywords) {
+    const char *k = keywords, *ke = strchr(k, ' ');
+    size_t kl = ke ? (size_t)(ke - k) : strlen(k);
+    size_t wl = word(s, e, &w, &nx);
+    if (wl != kl || strncasecmp(w, k, kl)) return 0;
+    s = nx;
+    keywords = ke ? ke + 1 : k + kl;
+  }
+  for (int i = 0; i < numbers; ++i) {
+    size_t wl = word(s, e, &w, &nx);
+    char *stop;
+    if (wl == 0) return 0;
+    double v = strtod(w, &stop);
+    if (stop != nx || (finite && !isfinite(v))) return 0;
+    s = nx;
+  }
+  return word(s, e, &w, &nx) == 0;
+}
+
+/* ASCII STL, line by line: solid NAME, then per facet "facet normal n n n",
+ * "outer loop", three "vertex x y z", "endloop", "endfacet"; "endsolid".
+ * OpenMesh's reader takes anything after "solid" (a "vertex 0 0 zzz" or a
+ * two-vertex facet came out as 2 vertices and no face). */
+static df_status scan_stl_ascii(df_context *ctx, const char *path, const char *data, size_t size) {
+  static const char *const expect[] = {"facet normal", "outer loop", "vertex", "vertex", "vertex", "endloop",
+                                       "endfacet"};
+  static const int numbers[] = {3, 0, 3, 3, 3, 0, 0};
+  const char *p = data, *end = data + size, *line;
+  size_t len, lineno = 0, facets = 0;
+  int state = -1; /* -1 before "solid", 0..6 the next line of a facet, 7 after endsolid */
+  while ((line = next_line(&p, end, &len))) {
+    ++lineno;
+    const char *e = line + len, *w, *nx;
+    size_t wl = word(line, e, &w, &nx);
+    if (wl == 0) continue;
+    if (state == -1) {
+      state = 0; /* "solid" was checked by the caller; a name may follow */
+      continue;
+    }
+    if (state == 7) return df_fail(ctx, DF_ERR_IO, "%s:%zu: text after 'endsolid'", path, lineno);
+    if (state == 0 && wl == 8 && !strncasecmp(w, "endsolid", 8)) {
+      state = 7;
+      continue;
+    }
+    /* facet normals are not read (OpenMesh ignores them), and writers put
+       NaN there for degenerate triangles: only the vertices must be finite */
+    if (!stl_line(line, e, expect[state], numbers[state], state != 0)) {
+      const char *what = numbers[state] ? (state ? " and 3 finite numbers" : " and 3 numbers") : "";
+      char shown[64];
+      size_t n = (size_t)(e - w) < 40 ? (size_t)(e - w) : 40;
+      while (n && (w[n - 1] == '\r' || w[n - 1] == ' ')) --n;
+      return df_fail(ctx, DF_ERR_IO, "%s:%zu: facet %zu: expected '%s'%s, found '%s'", path, lineno, facets,
+                     expect[state], what, df_printable(w, n, shown, sizeof shown));
+    }
+    if (++state == 7) state = 0, ++facets;
+  }
+  if (state != 7 && state != 0)
+    return df_fail(ctx, DF_ERR_IO, "%s: facet %zu is cut off at the end of the file (expected '%s')", path, facets,
+                   expect[state < 0 ? 0 : state]);
+  if (state == 0 || state == -1)
+    return df_fail(ctx, DF_ERR_IO, "%s: no 'endsolid' line at the end of the ASCII STL", path);
+  if (facets == 0) return df_fail(ctx, DF_ERR_IO, "%s: the ASCII STL has no facets", path);
+  return DF_OK;
+}
+
 static df_status scan_stl(df_context *ctx, const char *path, const char *data, size_t size) {
   if (size >= 84) {
     uint32_t count;
     memcpy(&count, data + 80, 4);
     if (size == 84 + 50 * (size_t)count) return DF_OK; /* binary */
   }
-  if (size >= 5 && !strncasecmp(data, "solid", 5) && strstr(data, "facet")) return DF_OK; /* ASCII */
+  if (size >= 5 && !strncasecmp(data, "solid", 5)) return scan_stl_ascii(ctx, path, data, size);
   if (size < 84) return df_fail(ctx, DF_ERR_IO, "%s: not an STL file (%zu bytes, no 'solid ... facet')", path, size);
   uint32_t count;
   memcpy(&count, data + 80, 4);
@@ -494,8 +564,99 @@ fail:
   return st;
 }
 
+/* OBJ is written here rather than by OpenMesh, whose writer prints fixed
+ * point with 6 decimals (a mesh 2e-3 across lost 2.3e-4 of it): %.9g
+ * round-trips every float. */
+static df_status write_obj(df_context *ctx, const char *path, const df_mesh *m) {
+  df_output out;
+  df_status st = df_output_open(ctx, path, &out);
+  if (st) return st;
+  FILE *f = out.f;
+  fprintf(f, "# %zu vertices, %zu faces, written by libdeform\n", m->vertex_count, m->face_count);
+  for (size_t v = 0; v < m->vertex_count; ++v) {
+    const float *p = m->positions + 3 * v;
+    fprintf(f, "v %.9g %.9g %.9g\n", p[0], p[1], p[2]);
+  }
+  if (m->normals)
+    for (size_t v = 0; v < m->vertex_count; ++v) {
+      const float *n = m->normals + 3 * v;
+      fprintf(f, "vn %.9g %.9g %.9g\n", n[0], n[1], n[2]);
+    }
+  for (size_t fc = 0; fc < m->face_count; ++fc) {
+    fputc('f', f);
+    for (uint32_t k = m->face_offsets[fc]; k < m->face_offsets[fc + 1]; ++k) {
+      uint32_t i = m->face_indices[k] + 1;
+      if (m->normals) fprintf(f, " %u//%u", i, i);
+      else fprintf(f, " %u", i);
+    }
+    fputc('\n', f);
+  }
+  return df_output_commit(ctx, &out);
+}
+
+/* The unit normal of triangle abc in double (zero when degenerate):
+ * OpenMesh's STL writer computes it in float, which for a mesh 1e-30
+ * across underflows to NaN. */
+static void face_normal(const float *a, const float *b, const float *c, float n[3]) {
+  double u[3], v[3], w[3];
+  for (int d = 0; d < 3; ++d) u[d] = (double)b[d] - a[d], v[d] = (double)c[d] - a[d];
+  double su = fmax(fmax(fabs(u[0]), fabs(u[1])), fabs(u[2])), sv = fmax(fmax(fabs(v[0]), fabs(v[1])), fabs(v[2]));
+  for (int d = 0; d < 3; ++d) u[d] = su > 0 ? u[d] / su : 0, v[d] = sv > 0 ? v[d] / sv : 0;
+  w[0] = u[1] * v[2] - u[2] * v[1], w[1] = u[2] * v[0] - u[0] * v[2], w[2] = u[0] * v[1] - u[1] * v[0];
+  double len = sqrt(w[0] * w[0] + w[1] * w[1] + w[2] * w[2]);
+  for (int d = 0; d < 3; ++d) n[d] = len > 0 ? (float)(w[d] / len) : 0.0f;
+}
+
+static void put_le32(unsigned char *p, uint32_t v) {
+  p[0] = (unsigned char)v, p[1] = (unsigned char)(v >> 8), p[2] = (unsigned char)(v >> 16), p[3] = (unsigned char)(v >> 24);
+}
+
+/* STL, ASCII or binary (80-byte header, count, 50 bytes per triangle);
+ * the caller has checked that every face is a triangle. */
+static df_status write_stl(df_context *ctx, const char *path, const df_mesh *m, int binary) {
+  if (binary && m->face_count > UINT32_MAX)
+    return df_fail(ctx, DF_ERR_LIMIT, "%s: %zu triangles do not fit binary STL's 32-bit count", path, m->face_count);
+  df_output out;
+  df_status st = df_output_open(ctx, path, &out);
+  if (st) return st;
+  FILE *f = out.f;
+  if (binary) {
+    unsigned char head[84] = {0};
+    snprintf((char *)head, 80, "binary STL written by libdeform");
+    put_le32(head + 80, (uint32_t)m->face_count);
+    fwrite(head, 1, sizeof head, f);
+  } else {
+    fprintf(f, "solid libdeform\n");
+  }
+  for (size_t t = 0; t < m->face_count; ++t) {
+    const uint32_t *c = m->face_indices + m->face_offsets[t];
+    const float *p[3] = {m->positions + 3 * c[0], m->positions + 3 * c[1], m->positions + 3 * c[2]};
+    float n[3];
+    face_normal(p[0], p[1], p[2], n);
+    if (binary) {
+      unsigned char rec[50] = {0};
+      float v[12] = {n[0], n[1], n[2], p[0][0], p[0][1], p[0][2], p[1][0], p[1][1], p[1][2], p[2][0], p[2][1], p[2][2]};
+      for (int k = 0; k < 12; ++k) {
+        uint32_t bits;
+        memcpy(&bits, &v[k], 4);
+        put_le32(rec + 4 * k, bits);
+      }
+      fwrite(rec, 1, sizeof rec, f);
+    } else {
+      fprintf(f, "facet normal %.9g %.9g %.9g\nouter loop\n", n[0], n[1], n[2]);
+      for (int k = 0; k < 3; ++k) fprintf(f, "vertex %.9g %.9g %.9g\n", p[k][0], p[k][1], p[k][2]);
+      fprintf(f, "endloop\nendfacet\n");
+    }
+  }
+  if (!binary) fprintf(f, "endsolid libdeform\n");
+  return df_output_commit(ctx, &out);
+}
+
 df_status df_mesh_write(df_context *ctx, const char *path, const df_mesh *mesh, uint32_t flags) {
   if (!path || !mesh) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_mesh_write: %s is NULL", path ? "mesh" : "path");
+  const size_t len = strlen(path);
+  if (len && path[len - 1] == '/')
+    return df_fail(ctx, DF_ERR_IO, "%s: is a folder; give the output a file name", path);
   const char *ext = extension(path);
   if (!known_extension(ext))
     return df_fail(ctx, DF_ERR_IO, "%s: unknown mesh extension '.%s' (expected .obj, .off, .ply or .stl)", path, ext);
@@ -524,14 +685,16 @@ df_status df_mesh_write(df_context *ctx, const char *path, const df_mesh *mesh, 
                          mesh->face_indices[k]);
     }
   }
-  char tmp[4096];
-  if (df_temp_path(path, tmp, sizeof tmp)) return df_fail(ctx, DF_ERR_IO, "%s: path too long", path);
+  if (!strcasecmp(ext, "obj")) return write_obj(ctx, path, mesh);
+  if (!strcasecmp(ext, "stl")) return write_stl(ctx, path, mesh, (flags & DF_MESH_BINARY) != 0);
   dfio_mesh m = {mesh->vertex_count, mesh->face_count, mesh->positions, mesh->normals, mesh->face_offsets,
                  mesh->face_indices};
   char err[DF_ERROR_CAPACITY - 16];
-  if (dfio_openmesh_write(tmp, &m, (flags & DF_MESH_BINARY) != 0, err, sizeof err)) {
-    remove(tmp);
+  unsigned char *bytes;
+  size_t size;
+  if (dfio_openmesh_write_memory(ext, &m, (flags & DF_MESH_BINARY) != 0, &bytes, &size, err, sizeof err))
     return df_fail(ctx, DF_ERR_IO, "%s: %s; nothing written", path, err);
-  }
-  return df_commit_temp(ctx, tmp, path);
+  df_status st = df_output_write_all(ctx, path, bytes, size);
+  free(bytes);
+  return st;
 }

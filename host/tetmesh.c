@@ -114,22 +114,17 @@ df_status df_tetmesh_write(df_context *ctx, const char *path, const df_tetmesh *
     if (t->tets[k] >= t->vertex_count)
       return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_tetmesh_write: tet %zu: vertex %u is not below the vertex count %zu",
                      k / 4, t->tets[k], t->vertex_count);
-  char tmp[4096];
-  if (df_temp_path(path, tmp, sizeof tmp)) return df_fail(ctx, DF_ERR_IO, "%s: path too long", path);
-  FILE *f = fopen(tmp, "w");
-  if (!f) return df_fail(ctx, DF_ERR_IO, "%s: cannot create: %s", tmp, strerror(errno));
+  df_output out;
+  df_status st = df_output_open(ctx, path, &out);
+  if (st) return st;
+  FILE *f = out.f;
   fprintf(f, "tet 1\n# written by libdeform\nvertices %zu\n", t->vertex_count);
   for (size_t v = 0; v < t->vertex_count; ++v)
     fprintf(f, "%.9g %.9g %.9g\n", t->positions[3 * v], t->positions[3 * v + 1], t->positions[3 * v + 2]);
   fprintf(f, "tets %zu\n", t->tet_count);
   for (size_t k = 0; k < t->tet_count; ++k)
     fprintf(f, "%u %u %u %u\n", t->tets[4 * k], t->tets[4 * k + 1], t->tets[4 * k + 2], t->tets[4 * k + 3]);
-  int bad = ferror(f);
-  if (fclose(f) != 0 || bad) {
-    remove(tmp);
-    return df_fail(ctx, DF_ERR_IO, "%s: write failed; nothing written", path);
-  }
-  return df_commit_temp(ctx, tmp, path);
+  return df_output_commit(ctx, &out);
 }
 
 df_status df_tetmesh_box(uint32_t nx, uint32_t ny, uint32_t nz, float size, df_tetmesh *out) {

@@ -119,6 +119,10 @@ expect skin-bad-method 2 "--method 'fancy'" -- "$D" skin "$rig" --method fancy
 expect skin-bad-anim 1 "no animation 'walk' \(the file has 1: 0 'bend'\)" -- "$D" skin "$rig" --anim walk
 expect skin-no-device 3 "DF_ERR_NO_DEVICE" -- env OCL_ICD_VENDORS="$noicd" "$D" skin "$rig" --backend opencl
 expect skin-not-gltf 1 "skin" -- "$D" skin "$tmp/one.obj"
+expect skin-stl-normals 0 "wrote" -- "$D" skin "$rig" --time 0.5 --out "$tmp/r.stl"
+check skin-stl-facets -- test "$(grep -c '^facet normal' "$tmp/r.stl")" -eq 6144
+expect skin-out-folder 1 "is a folder; give the output a file name" -- "$D" skin "$rig" --time 0.5 --out "$tmp/"
+check skin-no-stray-temp -- test -z "$(ls -a "$tmp" | grep '\.tmp')"
 check skin-quiet-silent -- test -z "$("$D" skin "$rig" --frames 0:2 --quiet --out "$tmp/q_%04d.obj" 2>&1)"
 # bad files: a non-zero exit, a message naming the element, no output file
 z48=AAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAAA

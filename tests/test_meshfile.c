@@ -1,5 +1,6 @@
 /* Mesh files through OpenMesh: round trips, flags, and bad files. */
 #include "test_util.h"
+#include "output.h"
 
 #include <dirent.h>
 #include <math.h>
@@ -250,7 +251,24 @@ static void test_bad_files(void **state) {
   uint32_t two_tris = 2; /* header says 2 triangles (184 bytes); the file has 1 */
   memcpy(stl + 80, &two_tris, 4);
   expect_read_error("short.stl", stl, sizeof stl, DF_ERR_IO, "header says 2 triangles (184 bytes), the file has 134");
-  expect_read_error("tiny.stl", "solid", 5, DF_ERR_IO, "not an STL file");
+  expect_read_error("tiny.stl", "solid", 5, DF_ERR_IO, "no 'endsolid' line");
+  expect_read_error("tinybin.stl", "\x01\x02", 2, DF_ERR_IO, "not an STL file");
+  /* ASCII STL is checked line by line (OpenMesh took "vertex 0 0 zzz" and a
+     two-vertex facet as 2 vertices and no face) */
+  const char zzz[] = "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 zzz\nvertex 1 0 0\nvertex 0 1 0\n"
+                     "endloop\nendfacet\nendsolid x\n";
+  expect_read_error("zzz.stl", zzz, sizeof zzz - 1, DF_ERR_IO,
+                    "zzz.stl:4: facet 0: expected 'vertex' and 3 finite numbers, found 'vertex 0 0 zzz'");
+  const char twov[] = "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nendloop\nendfacet\n"
+                      "endsolid x\n";
+  expect_read_error("twov.stl", twov, sizeof twov - 1, DF_ERR_IO, "twov.stl:6: facet 0: expected 'vertex'");
+  const char cut[] = "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\n";
+  expect_read_error("cut.stl", cut, sizeof cut - 1, DF_ERR_IO, "facet 0 is cut off at the end of the file");
+  const char after[] = "solid x\nfacet normal 0 0 1\nouter loop\nvertex 0 0 0\nvertex 1 0 0\nvertex 0 1 0\n"
+                       "endloop\nendfacet\nendsolid x\nfacet\n";
+  expect_read_error("after.stl", after, sizeof after - 1, DF_ERR_IO, "after.stl:10: text after 'endsolid'");
+  const char ctl[] = "solid x\nfacet normal 0 0 1\nouter \x1b[2Jloop\n";
+  expect_read_error("ctl.stl", ctl, sizeof ctl - 1, DF_ERR_IO, "found 'outer \\x1b[2Jloop'");
 }
 
 static void test_write_errors_leave_nothing(void **state) {
@@ -279,6 +297,167 @@ static void test_write_errors_leave_nothing(void **state) {
   df_mesh_free(&fin);
 }
 
+/* STL output of a mesh with normals (OpenMesh's writer refused it: "could
+ * not write the file"), ASCII and binary; the face normals come out right. */
+static void test_stl_with_normals(void **state) {
+  (void)state;
+  const uint32_t flags[2] = {0, DF_MESH_BINARY};
+  for (int b = 0; b < 2; ++b) {
+    df_mesh m = cube(1), r;
+    assert_int_equal(df_mesh_triangulate(NULL, &m, NULL), DF_OK);
+    const char *name = b ? "normals_bin.stl" : "normals.stl";
+    df_status st = df_mesh_write(NULL, path_of(name), &m, flags[b]);
+    if (st) fail_msg("%s: %s", name, df_last_error(NULL));
+    assert_int_equal(df_mesh_read(NULL, path_of(name), DF_MESH_WELD, &r, NULL), DF_OK);
+    assert_int_equal(r.vertex_count, 8);
+    assert_int_equal(r.face_count, 12);
+    df_mesh_free(&r);
+    df_mesh_free(&m);
+  }
+  assert_int_equal(stray_files(), 0);
+}
+
+/* Every text format keeps enough digits to give back the same floats, for
+ * coordinates far below and far above 1 (OBJ kept 6 decimals: a mesh 2e-3
+ * across lost 2.3e-4 of it; PLY / OFF 6 significant digits). */
+static void test_float_round_trip(void **state) {
+  (void)state;
+  const double scales[] = {2e-3, 1e-30, 3e30, 1.0};
+  const char *names[] = {"r.obj", "r.ply", "r.off", "r.stl"};
+  for (size_t s = 0; s < sizeof scales / sizeof scales[0]; ++s)
+    for (size_t k = 0; k < sizeof names / sizeof names[0]; ++k) {
+      df_mesh m = cube(k < 3), r;
+      if (k == 3) assert_int_equal(df_mesh_triangulate(NULL, &m, NULL), DF_OK);
+      for (size_t i = 0; i < 3 * m.vertex_count; ++i)
+        m.positions[i] = (float)((m.positions[i] + tu_uniform(0.1, 0.9)) * scales[s]);
+      for (size_t i = 0; m.normals && i < 3 * m.vertex_count; ++i) m.normals[i] = (float)tu_uniform(-1, 1);
+      assert_int_equal(df_mesh_write(NULL, path_of(names[k]), &m, 0), DF_OK);
+      if (df_mesh_read(NULL, path_of(names[k]), k == 3 ? DF_MESH_WELD : 0, &r, NULL))
+        fail_msg("%s at scale %g: %s", names[k], scales[s], df_last_error(NULL));
+      assert_int_equal(r.vertex_count, m.vertex_count);
+      /* STL's reader merges corners in its own order: compare each face's corners */
+      for (size_t f = 0; f < m.face_count; ++f)
+        for (uint32_t c = 0; c < m.face_offsets[f + 1] - m.face_offsets[f]; ++c) {
+          const float *a = m.positions + 3 * m.face_indices[m.face_offsets[f] + c];
+          const float *b = r.positions + 3 * r.face_indices[r.face_offsets[f] + c];
+          for (int d = 0; d < 3; ++d)
+            if (a[d] != b[d])
+              fail_msg("%s at scale %g: face %zu corner %u coordinate %d: wrote %.9g, read %.9g", names[k], scales[s],
+                       f, c, d, a[d], b[d]);
+        }
+      for (size_t i = 0; k < 3 && i < 3 * m.vertex_count; ++i)
+        if (m.normals[i] != r.normals[i]) fail_msg("%s: normal %zu: wrote %.9g, read %.9g", names[k], i, m.normals[i], r.normals[i]);
+      df_mesh_free(&r);
+      df_mesh_free(&m);
+    }
+}
+
+/* A path naming a folder gets a message saying so. */
+static void test_write_to_folder(void **state) {
+  (void)state;
+  df_mesh m = cube(0);
+  char p[700];
+  snprintf(p, sizeof p, "%s/", dir);
+  assert_int_equal(df_mesh_write(NULL, p, &m, 0), DF_ERR_IO);
+  assert_non_null(strstr(df_last_error(NULL), "is a folder; give the output a file name"));
+  mkdir(path_of("folder.obj"), 0700);
+  assert_int_equal(df_mesh_write(NULL, path_of("folder.obj"), &m, 0), DF_ERR_IO);
+  assert_non_null(strstr(df_last_error(NULL), "is a folder"));
+  rmdir(path_of("folder.obj"));
+  /* writing over an existing file replaces it whole */
+  assert_int_equal(df_mesh_write(NULL, path_of("again.obj"), &m, 0), DF_OK);
+  m.positions[0] = 7;
+  assert_int_equal(df_mesh_write(NULL, path_of("again.obj"), &m, 0), DF_OK);
+  df_mesh r;
+  assert_int_equal(df_mesh_read(NULL, path_of("again.obj"), 0, &r, NULL), DF_OK);
+  assert_true(r.positions[0] == 7);
+  df_mesh_free(&r);
+  df_mesh_free(&m);
+  assert_int_equal(stray_files(), 0);
+}
+
+/* An output killed before its commit leaves nothing behind (an unnamed
+ * O_TMPFILE), and the target keeps its old content. */
+#include <signal.h>
+#include <sys/wait.h>
+static void test_killed_output(void **state) {
+  (void)state;
+  df_mesh m = cube(0);
+  assert_int_equal(df_mesh_write(NULL, path_of("kept.obj"), &m, 0), DF_OK);
+  df_mesh_free(&m);
+  pid_t child = fork();
+  assert_true(child >= 0);
+  if (child == 0) {
+    df_output o;
+    if (df_output_open(NULL, path_of("kept.obj"), &o)) _exit(3);
+    fputs("half a file", o.f);
+    fflush(o.f);
+    raise(SIGKILL);
+    _exit(4);
+  }
+  int status;
+  assert_int_equal(waitpid(child, &status, 0), child);
+  assert_true(WIFSIGNALED(status) && WTERMSIG(status) == SIGKILL);
+  assert_int_equal(stray_files(), 0);
+  DIR *d = opendir(dir);
+  struct dirent *e;
+  while ((e = readdir(d))) assert_null(strstr(e->d_name, "kept.obj."));
+  closedir(d);
+  df_mesh r;
+  assert_int_equal(df_mesh_read(NULL, path_of("kept.obj"), 0, &r, NULL), DF_OK);
+  assert_int_equal(r.vertex_count, 8);
+  df_mesh_free(&r);
+}
+
+/* Mesh I/O from several threads at once (OpenMesh's readers share global
+ * state: 2 of 3 runs crashed): each thread must read what the file holds. */
+#include <pthread.h>
+typedef struct reader_job {
+  const char *path;
+  size_t vertices, faces;
+  int rounds, bad;
+} reader_job;
+
+static void *reader(void *arg) {
+  reader_job *j = arg;
+  df_context_options o = {.backend = DF_BACKEND_REFERENCE, .flags = DF_CONTEXT_QUIET};
+  df_context *c;
+  if (df_context_create(&o, &c)) {
+    j->bad = -1;
+    return NULL;
+  }
+  for (int r = 0; r < j->rounds; ++r) {
+    df_mesh m;
+    if (df_mesh_read(c, j->path, 0, &m, NULL)) {
+      ++j->bad;
+      continue;
+    }
+    if (m.vertex_count != j->vertices || m.face_count != j->faces) ++j->bad;
+    df_mesh_free(&m);
+  }
+  df_context_destroy(c);
+  return NULL;
+}
+
+static void test_threads(void **state) {
+  (void)state;
+  df_mesh a = tu_tube(9, 11), b = cube(1);
+  char pa[700], pb[700];
+  snprintf(pa, sizeof pa, "%s", path_of("tube.ply"));
+  assert_int_equal(df_mesh_write(NULL, pa, &a, DF_MESH_BINARY), DF_OK);
+  snprintf(pb, sizeof pb, "%s", path_of("cube_t.ply"));
+  assert_int_equal(df_mesh_write(NULL, pb, &b, 0), DF_OK);
+  reader_job jobs[4] = {{pa, a.vertex_count, a.face_count, 40, 0}, {pb, 8, 6, 40, 0},
+                        {pa, a.vertex_count, a.face_count, 40, 0}, {pb, 8, 6, 40, 0}};
+  pthread_t t[4];
+  for (int k = 0; k < 4; ++k) assert_int_equal(pthread_create(&t[k], NULL, reader, &jobs[k]), 0);
+  for (int k = 0; k < 4; ++k) pthread_join(t[k], NULL);
+  for (int k = 0; k < 4; ++k)
+    if (jobs[k].bad) fail_msg("thread %d: %d of %d reads wrong", k, jobs[k].bad, jobs[k].rounds);
+  df_mesh_free(&a);
+  df_mesh_free(&b);
+}
+
 int main(void) {
   tu_seed_init();
   const struct CMUnitTest tests[] = {
@@ -289,6 +468,11 @@ int main(void) {
       cmocka_unit_test(test_read_keeps_nonmanifold_and_flags),
       cmocka_unit_test(test_bad_files),
       cmocka_unit_test(test_write_errors_leave_nothing),
+      cmocka_unit_test(test_stl_with_normals),
+      cmocka_unit_test(test_float_round_trip),
+      cmocka_unit_test(test_write_to_folder),
+      cmocka_unit_test(test_killed_output),
+      cmocka_unit_test(test_threads),
   };
   return cmocka_run_group_tests_name("meshfile", tests, setup, teardown);
 }

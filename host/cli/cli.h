@@ -17,13 +17,14 @@ int cli_exit_code(df_status st);
  * value (message printed). */
 int cli_parse_common(int argc, char **argv, int *i, cli_common *c);
 
-/* A text output: cli_output_open creates a temporary file next to `path`
- * (its name in tmp); cli_output_commit closes it and renames it into
- * place, or removes it when anything failed. Both print the reason (named
- * by cmd) and return NULL / -1 on failure. */
-#include <stdio.h>
-FILE *cli_output_open(const char *cmd, const char *path, char *tmp, size_t cap);
-int cli_output_commit(const char *cmd, FILE *f, const char *tmp, const char *path);
+/* A text output (host/output.h): cli_output_open creates it unnamed next
+ * to `path`; cli_output_commit puts it in place, or drops it when anything
+ * failed (a killed run leaves nothing). Both print the reason (named by
+ * cmd) and return NULL / -1 on failure. An output never committed is
+ * dropped with df_output_abort. */
+#include "output.h"
+FILE *cli_output_open(const char *cmd, const char *path, df_output *o);
+int cli_output_commit(const char *cmd, df_output *o);
 
 /* Writes a triangle mesh as OBJ (positions, optional normals) through a
  * temporary file renamed into place. Returns 0 or -1 with errno-style

@@ -181,8 +181,8 @@ int cli_face_fit(int argc, char **argv) {
     rc = cli_exit_code(st);
     goto done;
   }
-  char tmp[4096];
-  FILE *f = cli_output_open("deform face-fit", out, tmp, sizeof tmp);
+  df_output tmp;
+  FILE *f = cli_output_open("deform face-fit", out, &tmp);
   if (!f) goto done;
   fprintf(f, "# deform face-fit: %u identity, %u expression weights; rms %.6g at %zu points\n", in.identity_count,
           in.expression_count, rep.rms, o.landmarks ? o.landmark_count : in.vertex_count);
@@ -191,7 +191,7 @@ int cli_face_fit(int argc, char **argv) {
     if (in.expression_names[j][0]) fprintf(f, "%s %.7g\n", in.expression_names[j], theta[j]);
     else fprintf(f, "expression_%02u %.7g\n", j, theta[j]);
   }
-  if (cli_output_commit("deform face-fit", f, tmp, out)) goto done;
+  if (cli_output_commit("deform face-fit", &tmp)) goto done;
   if (mesh_out) {
     df_gltf_draw dr;
     df_gltf_get_draw(gl, (size_t)draw, &dr);

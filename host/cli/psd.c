@@ -273,11 +273,11 @@ int cli_psd(int argc, char **argv) {
   if (!(offsets = malloc(sizeof(uint32_t) * (dr.triangle_count + 1)))) goto done;
   for (size_t f = 0; f <= dr.triangle_count; ++f) offsets[f] = (uint32_t)(3 * f);
   if (wout) { /* the weights first; removed again if the mesh cannot be written */
-    char tmp[4096];
-    FILE *f = cli_output_open("deform psd", wout, tmp, sizeof tmp);
+    df_output tmp;
+    FILE *f = cli_output_open("deform psd", wout, &tmp);
     if (!f) goto done;
     for (uint32_t k = 0; k < ex.K; ++k) fprintf(f, "%.7g\n", w[k]);
-    if (cli_output_commit("deform psd", f, tmp, wout)) goto done;
+    if (cli_output_commit("deform psd", &tmp)) goto done;
   }
   df_mesh m = {n, dr.triangle_count, pos, NULL, offsets, (uint32_t *)dr.triangles};
   if ((st = df_mesh_write(ctx, out, &m, 0))) {

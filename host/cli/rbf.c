@@ -122,12 +122,12 @@ int cli_rbf(int argc, char **argv) {
     rc = cli_exit_code(st);
     goto done;
   }
-  char tmp[4096];
-  FILE *f = cli_output_open("deform rbf", out, tmp, sizeof tmp);
+  df_output tmp;
+  FILE *f = cli_output_open("deform rbf", out, &tmp);
   if (!f) goto done;
   for (size_t i = 0; i < nq; ++i)
     for (size_t o = 0; o < m; ++o) fprintf(f, "%.9g%c", R[i * m + o], o + 1 < m ? ' ' : '\n');
-  if (cli_output_commit("deform rbf", f, tmp, out)) goto done;
+  if (cli_output_commit("deform rbf", &tmp)) goto done;
   df_rbf_info info;
   df_rbf_get_info(rbf, &info);
   if (!common.quiet)

@@ -124,11 +124,11 @@ int cli_smpl(int argc, char **argv) {
     goto done;
   }
   if (joints_out) { /* the joints first; removed again if the mesh cannot be written */
-    char tmp[4096];
-    FILE *f = cli_output_open("deform smpl", joints_out, tmp, sizeof tmp);
+    df_output tmp;
+    FILE *f = cli_output_open("deform smpl", joints_out, &tmp);
     if (!f) goto done;
     for (uint32_t j = 0; j < J; ++j) fprintf(f, "%.7g %.7g %.7g\n", jts[3 * j], jts[3 * j + 1], jts[3 * j + 2]);
-    if (cli_output_commit("deform smpl", f, tmp, joints_out)) goto done;
+    if (cli_output_commit("deform smpl", &tmp)) goto done;
   }
   uint32_t *offsets = malloc(sizeof(uint32_t) * (in.face_count + 1));
   if (!offsets) goto done;

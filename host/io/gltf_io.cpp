@@ -16,6 +16,7 @@
 #include <cstring>
 #include <fstream>
 #include <new>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -550,24 +551,23 @@ extern "C" int dfio_gltf_parse(const void *data, size_t size, const char *base_d
   return -1;
 }
 
-extern "C" int dfio_gltf_write(const char *path, const dfio_gltf *doc, int binary, char *err, size_t err_size) {
+extern "C" int dfio_gltf_write_memory(const dfio_gltf *doc, int binary, unsigned char **data, size_t *size, char *err,
+                                      size_t err_size) {
+  *data = nullptr;
+  *size = 0;
   try {
     tinygltf::Model model = to_model(doc);
-    std::ofstream f(path, std::ios::binary | std::ios::trunc);
-    if (!f) {
-      set_err(err, err_size, "cannot create '%s'", path);
-      return -1;
-    }
+    std::ostringstream f(std::ios::binary);
     tinygltf::TinyGLTF writer;
     if (!writer.WriteGltfSceneToStream(&model, f, !binary, binary != 0)) {
       set_err(err, err_size, "tinygltf could not serialise the document");
       return -1;
     }
-    f.flush();
-    if (!f) {
-      set_err(err, err_size, "writing '%s' failed", path);
-      return -1;
-    }
+    const std::string bytes = f.str();
+    *data = static_cast<unsigned char *>(std::malloc(bytes.size() ? bytes.size() : 1));
+    if (!*data) throw std::bad_alloc();
+    std::memcpy(*data, bytes.data(), bytes.size());
+    *size = bytes.size();
     return 0;
   } catch (const std::bad_alloc &) {
     set_err(err, err_size, "out of memory");

@@ -142,10 +142,11 @@ typedef struct dfio_gltf {
 int dfio_gltf_parse(const void *data, size_t size, const char *base_dir, unsigned flags, dfio_gltf *out, char *err,
                     size_t err_size);
 
-/* Writes `doc` to `path` exactly: binary (.glb, one BIN chunk) when `binary`,
- * else JSON with buffers embedded as base64 data URIs. Materials are not
- * written. */
-int dfio_gltf_write(const char *path, const dfio_gltf *doc, int binary, char *err, size_t err_size);
+/* Serialises `doc`: binary (.glb, one BIN chunk) when `binary`, else JSON
+ * with buffers embedded as base64 data URIs, into a malloc'ed *data of
+ * *size bytes (the caller writes it). Materials are not written. */
+int dfio_gltf_write_memory(const dfio_gltf *doc, int binary, unsigned char **data, size_t *size, char *err,
+                           size_t err_size);
 
 void dfio_gltf_free(dfio_gltf *doc);
 

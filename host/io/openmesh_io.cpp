@@ -12,6 +12,8 @@
 #include <cstdio>
 #include <cstdlib>
 #include <cstring>
+#include <mutex>
+#include <sstream>
 #include <string>
 #include <vector>
 
@@ -152,9 +154,15 @@ void free_mesh(dfio_mesh *m) {
   std::memset(m, 0, sizeof *m);
 }
 
-// Runs body() and turns any exception into -1 with a message.
+// OpenMesh keeps global state (the IOManager singleton, its log streams,
+// the PLY reader's per-file fields), so two threads reading at once crashed
+// or swapped data: every call into it is serialised here.
+std::mutex openmesh_mutex;
+
+// Runs body() under the lock and turns any exception into -1 with a message.
 template <class Body>
 int guarded(const char *path, char *err, size_t err_size, Body &&body) {
+  std::lock_guard<std::mutex> lock(openmesh_mutex);
   try {
     return body();
   } catch (const std::exception &e) {
@@ -198,8 +206,11 @@ extern "C" int dfio_openmesh_read(const char *path, dfio_mesh *out, char *err, s
   return rc;
 }
 
-extern "C" int dfio_openmesh_write(const char *path, const dfio_mesh *m, int binary, char *err, size_t err_size) {
-  return guarded(path, err, err_size, [&]() -> int {
+extern "C" int dfio_openmesh_write_memory(const char *ext, const dfio_mesh *m, int binary, unsigned char **data,
+                                          size_t *size, char *err, size_t err_size) {
+  *data = nullptr;
+  *size = 0;
+  return guarded(ext, err, err_size, [&]() -> int {
     SilenceOpenMesh quiet;
     Mesh mesh;
     if (m->normals) mesh.request_vertex_normals();
@@ -222,10 +233,19 @@ extern "C" int dfio_openmesh_write(const char *path, const dfio_mesh *m, int bin
     IO::Options opt;
     if (m->normals) opt += IO::Options::VertexNormal;
     if (binary) opt += IO::Options::Binary;
-    if (!IO::write_mesh(mesh, path, opt)) {
-      set_err(err, err_size, "%s: OpenMesh could not write the file", path);
+    std::ostringstream os(std::ios::binary);
+    if (!IO::write_mesh(mesh, os, std::string(".") + ext, opt, DFIO_FLOAT_DIGITS)) {
+      set_err(err, err_size, "OpenMesh could not write the .%s file", ext);
       return -1;
     }
+    const std::string bytes = os.str();
+    *data = static_cast<unsigned char *>(std::malloc(bytes.size() ? bytes.size() : 1));
+    if (!*data) {
+      set_err(err, err_size, "out of memory for %zu bytes", bytes.size());
+      return -1;
+    }
+    std::memcpy(*data, bytes.data(), bytes.size());
+    *size = bytes.size();
     return 0;
   });
 }

@@ -1,7 +1,8 @@
 /* C interface of the OpenMesh shim (openmesh_io.cpp). Internal: the public
  * API is df_mesh_read / df_mesh_write in deform.h (host/meshfile.c). Every
  * exception is caught inside the shim. Functions return 0, or -1 with a
- * message in err. Not thread-safe: OpenMesh's error streams are global. */
+ * message in err. OpenMesh's state is global, so the shim serialises every
+ * call behind one lock: callers on several threads are safe. */
 #ifndef LIBDEFORM_IO_OPENMESH_H
 #define LIBDEFORM_IO_OPENMESH_H
 
@@ -23,9 +24,14 @@ typedef struct dfio_mesh {
  * mesh is built). On success the arrays are malloc'ed. */
 int dfio_openmesh_read(const char *path, dfio_mesh *out, char *err, size_t err_size);
 
-/* Writes to `path` exactly (format by its extension); binary for PLY/STL
- * when `binary`. normals may be NULL. */
-int dfio_openmesh_write(const char *path, const dfio_mesh *mesh, int binary, char *err, size_t err_size);
+/* Significant digits of written coordinates: enough to round-trip a float. */
+#define DFIO_FLOAT_DIGITS 9
+
+/* Serialises the mesh in the format of `ext` ("ply", "off"; binary PLY
+ * when `binary`) into a malloc'ed *data of *size bytes. normals may be
+ * NULL. (OBJ and STL are written by host/meshfile.c itself.) */
+int dfio_openmesh_write_memory(const char *ext, const dfio_mesh *mesh, int binary, unsigned char **data, size_t *size,
+                               char *err, size_t err_size);
 
 #ifdef __cplusplus
 }

@@ -598,6 +598,10 @@ df_status df_spmat_solve1(df_spmat *m, const df_csr *a, const double *b, double 
   if (opt.max_iterations <= 0) opt.max_iterations = 1000;
   if (!(opt.tolerance > 0)) opt.tolerance = 1e-5;
   if (opt.check_every <= 0) opt.check_every = 10;
+  if (m->rows == 0) {
+    if (rep) *rep = (df_solve_report){.converged = 1};
+    return DF_OK;
+  }
   const size_t n = m->rows;
   for (size_t i = 0; i < n; ++i)
     if (!isfinite(b[i]) || !isfinite(x[i])) return df_fail(ctx, DF_ERR_NON_FINITE, "solve1: b or x[%zu] is not finite", i);
@@ -730,6 +734,10 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "solve: unknown method %d", (int)opt.method);
   size_t n = m->rows;
   df_solve_report report = {0};
+  if (n == 0) { /* every vertex a handle: nothing to solve, and nothing to enqueue */
+    if (rep) *rep = (df_solve_report){.converged = 1};
+    return DF_OK;
+  }
   /* host staging padded like the device vectors, and written whole:
    * Oclgrind 21.10 forgets that the rest of a buffer was initialised when
    * only part of it is written */

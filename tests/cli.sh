@@ -180,6 +180,14 @@ expect arap-fixed-count 0 "2 iterations \(fixed count\)" -- "$D" arap "$cyl" --h
 expect arap-inexact 0 "global steps stopped at --cg-iters" -- "$D" arap "$cyl" --handles "$tmp/h.txt" --iters 3 --cg-iters 2 --cg-tol 1e-12 --cg-reduction 1e-9 --out "$tmp/arap5.obj"
 expect arap-reference 0 "wrote" -- "$D" arap "$cyl" --handles "$tmp/h.txt" --iters 2 --backend reference --out "$tmp/arap3.obj"
 expect arap-zero 0 "2 iterations \(fixed count\), energy [0-9.e+-]+ -> [0-9.e+-]+, 0 CG iterations" -- "$D" arap "$cyl" --handles "$tmp/h-zero.txt" --iters 2 --out "$tmp/arap4.obj"
+# every vertex a handle: nothing to solve is success on both backends, and
+# the output is the handles' targets (here: the mesh moved by 1 in x)
+printf 'offset 0-3119 1 0 0\n' > "$tmp/h-all.txt"
+for b in opencl reference; do
+  expect arap-all-handles-$b 0 "0 CG iterations.*wrote" -- "$D" arap "$cyl" --handles "$tmp/h-all.txt" --backend $b --out "$tmp/all-$b.obj"
+  check arap-all-handles-$b-moved -- test "$(paste -d' ' "$cyl" "$tmp/all-$b.obj" | awk '$1 == "v" { n++; d = $6 - $2 - 1; if (d < 0) d = -d; if (d > m) m = d } END { print (n == 3120 && m < 1e-6) ? "ok" : n " vertices, max " m }')" = ok
+  expect lap-all-handles-$b 0 "0 unknowns.*wrote" -- "$D" laplacian "$cyl" --handles "$tmp/h-all.txt" --backend $b --out "$tmp/lall-$b.obj"
+done
 expect arap-handles-syntax 1 "h-syntax.txt:3: unknown directive 'shove'" -- "$D" arap "$cyl" --handles "$tmp/h-syntax.txt" --out "$tmp/bad-a1.obj"
 expect arap-handles-range 1 "h-range.txt:1: vertex 5000 is not below the vertex count 3120" -- "$D" arap "$cyl" --handles "$tmp/h-range.txt" --out "$tmp/bad-a2.obj"
 expect arap-handles-twice 1 "h-twice.txt:2: vertex 40 is given twice \(first on line 1\)" -- "$D" arap "$cyl" --handles "$tmp/h-twice.txt" --out "$tmp/bad-a3.obj"
@@ -257,13 +265,13 @@ expect morph-base 0 "0 of 55 targets active" -- "$D" morph "$tmp/face.glb" --out
 expect morph-jaw 0 "1 of 55 targets active" -- "$D" morph "$tmp/face.glb" --set jawOpen=1 --out "$tmp/jaw.obj"
 expect morph-half-gltf 0 "" -- "$D" morph "$tmp/face.glb" --set jawOpen=0.5 --out "$tmp/half1.obj" -q
 expect morph-half-mesh 0 "1 of 1 targets active" -- "$D" morph "$tmp/face0.obj" --target "$tmp/jaw.obj=0.5" --out "$tmp/half2.obj"
-check morph-mesh-equals-gltf -- test "$(paste -d' ' "$tmp/half1.obj" "$tmp/half2.obj" | awk '$1 == "v" { for (k = 2; k <= 4; ++k) { d = $k - $(k + 4); if (d < 0) d = -d; if (d > m) m = d } } END { print (m < 2e-6) ? "ok" : m }')" = ok
+check morph-mesh-equals-gltf -- test "$(paste -d' ' "$tmp/half1.obj" "$tmp/half2.obj" | awk '$1 == "v" { n++; for (k = 2; k <= 4; ++k) { d = $k - $(k + 4); if (d < 0) d = -d; if (d > m) m = d } } END { print (n > 0 && m < 2e-6) ? "ok" : n " vertices, max " m }')" = ok
 expect morph-mismatch 1 "targets must correspond vertex by vertex" -- "$D" morph "$tmp/face0.obj" --target "$tmp/body.obj=1" --out "$tmp/bad-m1.obj"
 expect morph-unknown-target 1 "no morph target of that name or index" -- "$D" morph "$tmp/face.glb" --set jawClosed=1 --out "$tmp/bad-m2.obj"
 expect morph-bad-set 2 "expected NAME=W" -- "$D" morph "$tmp/face.glb" --set jawOpen --out "$tmp/bad-m3.obj"
 expect face-fit 0 "rms [0-9.e-]+ at 256 points" -- "$D" face-fit --rig "$tmp/face.glb" --target "$tmp/jaw.obj" --out "$tmp/w.txt" --mesh-out "$tmp/fit.obj"
 check face-fit-jaw -- test "$(awk '$1 == "jawOpen" { print ($2 > 0.999 && $2 <= 1) ? "ok" : $2 }' "$tmp/w.txt")" = ok
-check face-fit-others -- test "$(awk '!/^#/ && $1 != "jawOpen" { a = $2 < 0 ? -$2 : $2; if (a > m) m = a } END { print (m < 1e-3) ? "ok" : m }' "$tmp/w.txt")" = ok
+check face-fit-others -- test "$(awk '!/^#/ && $1 != "jawOpen" { n++; a = $2 < 0 ? -$2 : $2; if (a > m) m = a } END { print (n == 54 && m < 1e-3) ? "ok" : n " weights, max " m }' "$tmp/w.txt")" = ok
 printf "3\n40\n77\n" > "$tmp/lm.txt"
 expect face-fit-underdetermined 1 "3 landmarks give 9 equations for 55 unknowns" -- "$D" face-fit --rig "$tmp/face.glb" --target "$tmp/jaw.obj" --landmarks "$tmp/lm.txt" --out "$tmp/bad-f1.txt"
 expect face-fit-regularized 0 "at 3 points" -- "$D" face-fit --rig "$tmp/face.glb" --target "$tmp/jaw.obj" --landmarks "$tmp/lm.txt" --identity-reg 0.01 --expression-reg 0.01 --out "$tmp/w3.txt"

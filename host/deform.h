@@ -843,6 +843,11 @@ df_status df_rbf_fit(df_context *ctx, const df_rbf_desc *desc, df_rbf **out);
  * output). */
 df_status df_rbf_eval(df_rbf *rbf, const float *queries, size_t count, float *out);
 df_status df_rbf_get_info(const df_rbf *rbf, df_rbf_info *info);
+/* The fitted coefficients in double: weights (center_count x outputs, w_k
+ * of center k and output o at k * outputs + o) and, unless NULL, the tail
+ * ((1 + dim) x outputs: the constant row, then one row per coordinate;
+ * zeros where the tail is shorter or absent). */
+df_status df_rbf_get_weights(const df_rbf *rbf, double *weights, double *tail);
 void df_rbf_destroy(df_rbf *rbf);
 
 /* ------------------------------------------- pose-space deformation */

@@ -257,6 +257,14 @@ df_status df_rbf_get_info(const df_rbf *r, df_rbf_info *info) {
   return DF_OK;
 }
 
+df_status df_rbf_get_weights(const df_rbf *r, double *weights, double *tail) {
+  if (!r || !weights) return DF_ERR_INVALID_ARGUMENT;
+  const size_t K = r->d.center_count, m = r->d.outputs;
+  memcpy(weights, r->weights, sizeof(double) * K * m);
+  if (tail) memcpy(tail, r->tail, sizeof(double) * (1 + r->d.dim) * m);
+  return DF_OK;
+}
+
 static void ref_eval(const df_rbf *r, const float *q, size_t n, float *out) {
   df_ref_rbf_eval((int)r->d.kernel, (int)r->d.power, r->d.shape, (int)r->d.tail - 1, r->d.dim, r->d.outputs,
                   r->d.center_count, r->centers, r->weights, r->tail, n, q, out);

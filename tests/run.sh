@@ -2,11 +2,14 @@
 # The test runner behind `make test`:  sh tests/run.sh BUILD_DIR...
 # For each build directory (release, sanitize, ...): every test binary on
 # PoCL, the kernel tests again under Oclgrind (small sizes, zero errors
-# allowed), and the CLI tests. Prints one closing line "N passed, N failed".
+# allowed), and the CLI tests. Prints one closing line
+# "N passed, N failed, N skipped". A suite that runs no test (a filter that
+# matches nothing) and a test binary that is missing both count as failed.
 set -u
 [ $# -ge 1 ] || { echo "usage: sh tests/run.sh BUILD_DIR..." >&2; exit 2; }
 passed=0
 failed=0
+skipped=0
 failures=""
 # ASan must not insist on coming first when Oclgrind preloads its runtime.
 export ASAN_OPTIONS="${ASAN_OPTIONS:-}${ASAN_OPTIONS:+:}verify_asan_link_order=0"
@@ -18,17 +21,33 @@ export LSAN_OPTIONS="${LSAN_OPTIONS:-}${LSAN_OPTIONS:+:}suppressions=$(pwd)/test
 count_cmocka() {
   p=$(sed -n 's/^\[  PASSED  \] \([0-9]*\) test(s)\./\1/p' "$1" | tail -n 1)
   f=$(sed -n 's/^\[  FAILED  \] \([0-9]*\) test(s), listed below:/\1/p' "$1" | tail -n 1)
+  s=$(sed -n 's/^\[  SKIPPED \] \([0-9]*\) test(s), listed below:/\1/p' "$1" | tail -n 1)
   p=${p:-0}
   f=${f:-0}
+  s=${s:-0}
   if [ "$3" -ne 0 ] && [ "$f" -eq 0 ]; then f=1; fi # crashed before its summary
+  if [ $((p + f + s)) -eq 0 ]; then # a filter that matches nothing, or no tests at all
+    f=1
+    echo "---- $2 ran no test"
+  fi
   passed=$((passed + p))
   failed=$((failed + f))
+  skipped=$((skipped + s))
   if [ "$f" -ne 0 ]; then
     failures="$failures $2"
     echo "---- $2 failed (exit $3); log: $1"
     grep -E "ERROR|FAILED|error|Assertion|Sanitizer|DF_TEST_SEED" "$1" | head -n 40
   fi
-  echo "$2: $p passed, $f failed"
+  if [ "$s" -ne 0 ]; then grep "^\[  SKIPPED \] [a-z_]" "$1" | sed "s|^|     $2 |"; fi
+  echo "$2: $p passed, $f failed, $s skipped"
+}
+
+# A test binary that should exist and does not (a build that silently
+# dropped one) is a failure, not a suite that is never run.
+missing_binary() {
+  failed=$((failed + 1))
+  failures="$failures $1"
+  echo "---- $1: the test binary is missing"
 }
 
 # Runs a shell test script ($2) whose closing line is "$1: N passed, N failed".
@@ -50,15 +69,44 @@ run_script() {
   echo "$tag/$1: $p passed, $f failed"
 }
 
+# The runner's own rules, checked on real cmocka output before anything
+# relies on them: a filter that matches nothing must count as a failure, a
+# skip as a skip, and a missing binary as a failure.
+runner_self_test() {
+  d=$(mktemp -d /tmp/libdeform-runner-XXXXXX)
+  ok=1
+  DF_TEST_FILTER=no_such_test CMOCKA_MESSAGE_OUTPUT=stdout "$1/tests/test_xform" > "$d/none.log" 2>&1
+  r=$( (passed=0 failed=0 skipped=0 failures=""; count_cmocka "$d/none.log" x $? > /dev/null; echo "$passed $failed $skipped") )
+  [ "$r" = "0 1 0" ] || { ok=0; echo "runner-self-test: a filter matching nothing counted '$r', not '0 1 0'"; }
+  printf '[  PASSED  ] 2 test(s).\n[  SKIPPED ] 1 test(s), listed below:\n[  SKIPPED ] test_a\n' > "$d/skip.log"
+  r=$( (passed=0 failed=0 skipped=0 failures=""; count_cmocka "$d/skip.log" x 0 > /dev/null; echo "$passed $failed $skipped") )
+  [ "$r" = "2 0 1" ] || { ok=0; echo "runner-self-test: a skip counted '$r', not '2 0 1'"; }
+  r=$( (passed=0 failed=0 skipped=0 failures=""; missing_binary x > /dev/null; echo "$passed $failed $skipped") )
+  [ "$r" = "0 1 0" ] || { ok=0; echo "runner-self-test: a missing binary counted '$r', not '0 1 0'"; }
+  rm -rf "$d"
+  if [ "$ok" = 1 ]; then
+    passed=$((passed + 1))
+    echo "runner-self-test: 1 passed, 0 failed"
+  else
+    failed=$((failed + 1))
+    failures="$failures runner-self-test"
+  fi
+}
+
 run_build() {
 BUILD=$1
 export BUILD
 tag=$(basename "$BUILD")
 logdir="$BUILD/test-logs"
 mkdir -p "$logdir"
-for t in "$BUILD"/tests/test_*; do
-  [ -x "$t" ] || continue
-  name=$(basename "$t")
+for src in tests/test_*.c; do
+  name=$(basename "$src" .c)
+  [ "$name" = test_util ] && continue
+  t="$BUILD/tests/$name"
+  if [ ! -x "$t" ]; then
+    missing_binary "$tag/$name"
+    continue
+  fi
   # a hang (e.g. a sanitizer deadlock at exit) fails the suite instead of stalling CI
   CMOCKA_MESSAGE_OUTPUT=stdout timeout 900 "$t" > "$logdir/$name.log" 2>&1
   count_cmocka "$logdir/$name.log" "$tag/$name" $?
@@ -117,7 +165,10 @@ if command -v oclgrind > /dev/null 2>&1; then
       uninit:*) filter=${pass#uninit:}; pass=uninit-$filter ;;
       full:*) filter=${pass#full:}; pass=full-$(echo "$filter" | tr -d '*') ;;
     esac
-    [ -x "$BUILD/tests/$t" ] || continue
+    if [ ! -x "$BUILD/tests/$t" ]; then
+      missing_binary "$tag/oclgrind-$t-$pass"
+      continue
+    fi
     log="$logdir/oclgrind-$t-$pass.log"
     rm -f "$log"
     case "$pass" in uninit*) pass_uninit=1 ;; *) pass_uninit=0 ;; esac
@@ -145,6 +196,25 @@ else
   echo "oclgrind is not installed (make deps installs it)"
 fi
 
+# The RBF kernel test must catch a thin-plate kernel that is off by a
+# factor of 2 in the tiled (GPU-shape) kernel: its old tolerance did not.
+if [ "$tag" = release ]; then
+  bad="$BUILD/test-logs/tps-kernels"
+  rm -rf "$bad" && mkdir -p "$bad" && cp kernels/* "$bad/"
+  sed -i 's/  return 0\.5f \* p \* log(r2);/  return 1.0f * p * log(r2);/' "$bad/rbf.cl"
+  if ! grep -q "return 1.0f \* p \* log(r2);" "$bad/rbf.cl"; then
+    failed=$((failed + 1)); failures="$failures rbf-detects-tps-x2"
+    echo "rbf-detects-tps-x2: the sabotage no longer matches kernels/rbf.cl"
+  elif DF_KERNEL_DIR="$bad" DF_TEST_FILTER=test_kernel_vs_reference CMOCKA_MESSAGE_OUTPUT=stdout \
+      "$BUILD/tests/test_rbf" > "$logdir/rbf-sabotage.log" 2>&1; then
+    failed=$((failed + 1)); failures="$failures rbf-detects-tps-x2"
+    echo "rbf-detects-tps-x2: test_rbf passed with a thin-plate kernel off by 2x"
+  else
+    passed=$((passed + 1))
+    echo "rbf-detects-tps-x2: 1 passed, 0 failed"
+  fi
+fi
+
 # CLI tests.
 run_script cli tests/cli.sh
 
@@ -154,11 +224,12 @@ run_script cli tests/cli.sh
 
 }
 
+runner_self_test "$1"
 for b in "$@"; do
   echo "== $b"
   run_build "$b"
 done
 
 [ -n "$failures" ] && echo "failed:$failures"
-echo "$passed passed, $failed failed"
+echo "$passed passed, $failed failed, $skipped skipped"
 [ "$failed" -eq 0 ]

@@ -218,5 +218,5 @@ int main(void) {
       cmocka_unit_test(test_event_timing),
       cmocka_unit_test(test_check_mode_catches_wrong_kernel),
   };
-  return cmocka_run_group_tests_name("cl", tests, NULL, NULL);
+  return TU_RUN_GROUP("cl", tests, NULL, NULL);
 }

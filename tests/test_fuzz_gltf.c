@@ -76,7 +76,7 @@ int main(void) {
       cmocka_unit_test(test_gltf_seeds),
       cmocka_unit_test(test_gltf_regressions),
   };
-  int rc = cmocka_run_group_tests_name("fuzz_gltf", tests, NULL, NULL);
+  int rc = TU_RUN_GROUP("fuzz_gltf", tests, NULL, NULL);
   df_context_destroy(ctx);
   return rc;
 }

@@ -83,5 +83,5 @@ int main(void) {
       cmocka_unit_test(test_meshfile_regressions),
       cmocka_unit_test(test_seed_corpus_reads),
   };
-  return cmocka_run_group_tests_name("fuzz_regressions", tests, NULL, NULL);
+  return TU_RUN_GROUP("fuzz_regressions", tests, NULL, NULL);
 }

@@ -218,5 +218,5 @@ int main(void) {
       cmocka_unit_test(test_cotan_known_weights), cmocka_unit_test(test_mass),
       cmocka_unit_test(test_degenerate_no_nan),   cmocka_unit_test(test_bad_input),
   };
-  return cmocka_run_group_tests_name("laplacian", tests, NULL, NULL);
+  return TU_RUN_GROUP("laplacian", tests, NULL, NULL);
 }

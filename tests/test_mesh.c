@@ -197,5 +197,5 @@ int main(void) {
       cmocka_unit_test(test_triangulate),       cmocka_unit_test(test_weld),
       cmocka_unit_test(test_cylinder_topology),
   };
-  return cmocka_run_group_tests_name("mesh", tests, NULL, NULL);
+  return TU_RUN_GROUP("mesh", tests, NULL, NULL);
 }

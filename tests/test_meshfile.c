@@ -474,5 +474,5 @@ int main(void) {
       cmocka_unit_test(test_killed_output),
       cmocka_unit_test(test_threads),
   };
-  return cmocka_run_group_tests_name("meshfile", tests, setup, teardown);
+  return TU_RUN_GROUP("meshfile", tests, setup, teardown);
 }

@@ -30,18 +30,20 @@ static const kcase cases[] = {
     {DF_RBF_POLYHARMONIC_LOG, 2, 0, DF_RBF_TAIL_LINEAR, "thin plate"},
 };
 
+static double df_rbf_phi_of(const kcase *kc, double r) {
+  switch (kc->kernel) {
+    case DF_RBF_GAUSSIAN: return exp(-(kc->shape * r) * (kc->shape * r));
+    case DF_RBF_INVERSE_MULTIQUADRIC: return 1 / sqrt(1 + (kc->shape * r) * (kc->shape * r));
+    case DF_RBF_POLYHARMONIC: return pow(r, kc->power);
+    default: return r > 0 ? pow(r, kc->power) * log(r) : 0;
+  }
+}
+
 static df_rbf_desc desc_of(const kcase *c, uint32_t dim, uint32_t m, size_t k, const float *centers, const float *values) {
   df_rbf_desc d = {0};
   d.dim = dim, d.outputs = m, d.center_count = k, d.centers = centers, d.values = values;
   d.kernel = c->kernel, d.power = c->power, d.shape = c->shape, d.tail = c->tail;
   return d;
-}
-
-/* max |a - b| over max(|b|, floor): errors relative to the data's scale */
-static double rel_err_floor(const float *a, const float *b, size_t n, double floor) {
-  double e = 0, s = floor;
-  for (size_t i = 0; i < n; ++i) e = tu_max(e, fabs((double)a[i] - b[i])), s = tu_max(s, fabs(b[i]));
-  return e / s;
 }
 
 static double rel_err(const float *a, const float *b, size_t n) {
@@ -121,34 +123,84 @@ static void test_reproduces_polynomials(void **state) {
   free(c), free(q), free(v), free(out), free(want);
 }
 
-static void kernel_vs_reference(void) {
-  const size_t qs_full[] = {1, 63, 64, 65, 1000, 100003}, qs_small[] = {1, 63, 65, 300};
+/* |r phi'(r)|: how a relative error in the distance r shows in phi (the
+ * Gaussian's 2 (e r)^2 is 44 at r = 2.2: far from a center its float
+ * value carries tens of ulps from r alone). */
+static double r_dphi(const kcase *kc, double r) {
+  double er2 = (kc->shape * r) * (kc->shape * r);
+  switch (kc->kernel) {
+    case DF_RBF_GAUSSIAN: return 2 * er2 * exp(-er2);
+    case DF_RBF_INVERSE_MULTIQUADRIC: return er2 / pow(1 + er2, 1.5);
+    case DF_RBF_POLYHARMONIC: return kc->power * pow(r, kc->power);
+    default: return r > 0 ? pow(r, kc->power) * fabs(kc->power * log(r) + 1) : 0;
+  }
+}
+
+/* The rounding bound of a float evaluation of s(q), output o: the sum of
+ * nc terms w_k phi(r_k) adds at most (nc + 16) ulps of sum |w_k phi|
+ * (recursive summation, phi's own few ulps), and phi's argument is off:
+ * r^2 by dim + 2 ulps relative (differences, squares, their sum), and the
+ * kernels' (e r)^2 by two more (e^2 and the product), i.e. r by
+ * (dim + 4) / 2, which phi amplifies by |r phi'|; each tail term carries
+ * a few ulps of itself. A real bug (a wrong kernel, a term counted twice) is off
+ * by a fraction of the value, thousands of times more. */
+static double rounding_bound(const kcase *kc, uint32_t dim, uint32_t m, size_t nc, const float *c, const double *w,
+                             const double *t, const float *q, uint32_t o) {
+  double tail = fabs(t[o]);
+  for (uint32_t d = 0; kc->tail == DF_RBF_TAIL_LINEAR && d < dim; ++d) tail += fabs(t[(1 + d) * m + o] * q[d]);
+  double sum = 0, dist = 0;
+  for (size_t k = 0; k < nc; ++k) {
+    double r2 = 0;
+    for (uint32_t d = 0; d < dim; ++d) r2 += ((double)q[d] - c[k * dim + d]) * ((double)q[d] - c[k * dim + d]);
+    sum += fabs(w[k * m + o] * df_rbf_phi_of(kc, sqrt(r2)));
+    dist += fabs(w[k * m + o]) * r_dphi(kc, sqrt(r2));
+  }
+  return 0x1p-24 * ((double)(nc + 16) * (sum + tail) + 0.5 * (dim + 4) * dist);
+}
+
+static void kernel_vs_reference(const char *variant) {
+  const size_t qs_full[] = {1, 63, 64, 65, 1000, 10007}, qs_small[] = {1, 63, 65, 300};
   const size_t *qs = tu_small() ? qs_small : qs_full, nq = tu_small() ? 4 : 6;
   const size_t ks[] = {1, 65, 300};
   const uint32_t dims[] = {1, 2, 3, 7}, ms[] = {1, 3, 5};
-  for (size_t a = 0; a < nq; ++a)
-    for (size_t b = 0; b < 3; ++b) {
-      uint32_t dim = dims[(a + b) % 4], m = ms[(a + 2 * b) % 3];
-      const kcase *kc = &cases[(a + b) % 5];
-      if (ks[b] < (kc->tail == DF_RBF_TAIL_LINEAR ? dim + 1u : 1u)) continue; /* too few centers for the tail */
-      float *c = random_points(ks[b], dim, -1, 1), *v = random_points(ks[b], m, -1, 1), *q = random_points(qs[a], dim, -1.5, 1.5);
-      df_rbf_desc d = desc_of(kc, dim, m, ks[b], c, v);
-      d.smoothing = 1e-6; /* keeps random point sets well posed; the comparison is of the evaluation */
-      df_rbf *rc, *rr;
-      assert_int_equal(df_rbf_fit(tu_cl_ctx, &d, &rc), DF_OK);
-      assert_int_equal(df_rbf_fit(tu_ref_ctx, &d, &rr), DF_OK);
-      float *o1 = tu_poisoned(qs[a] * m), *o2 = tu_poisoned(qs[a] * m);
-      assert_int_equal(df_rbf_eval(rc, q, qs[a], o1), DF_OK);
-      assert_int_equal(df_rbf_eval(rr, q, qs[a], o2), DF_OK);
-      df_rbf_info info;
-      df_rbf_get_info(rc, &info);
-      double vmax = 0; /* the values' scale (|f| <= 1 here): far from a Gaussian's centers the outputs are tiny */
-      for (size_t i = 0; i < ks[b] * m; ++i) vmax = fmax(vmax, fabs(v[i]));
-      double e = rel_err_floor(o1, o2, qs[a] * m, vmax);
-      if (!(e < 1e-6 * fmax(1.0, info.eval_condition))) fail_msg("%s, %zu queries x %zu centers, dim %u, %u outputs: error %.3g (evaluation condition %.3g)", kc->name, qs[a], ks[b], dim, m, e, info.eval_condition);
-      df_rbf_destroy(rc), df_rbf_destroy(rr);
-      free(c), free(v), free(q), free(o1), free(o2);
-    }
+  double worst = 0;
+  char worst_at[160] = "";
+  for (size_t kk = 0; kk < sizeof cases / sizeof cases[0]; ++kk) /* every kernel on every shape */
+    for (size_t a = 0; a < nq; ++a)
+      for (size_t b = 0; b < 3; ++b) {
+        uint32_t dim = dims[(a + b + kk) % 4], m = ms[(a + 2 * b) % 3];
+        const kcase *kc = &cases[kk];
+        size_t nc = ks[b];
+        if (nc < (kc->tail == DF_RBF_TAIL_LINEAR ? dim + 1u : 1u)) nc = dim + 1u; /* enough centers for the tail */
+        float *c = random_points(nc, dim, -1, 1), *v = random_points(nc, m, -1, 1), *q = random_points(qs[a], dim, -1.5, 1.5);
+        df_rbf_desc d = desc_of(kc, dim, m, nc, c, v);
+        d.smoothing = 1e-6; /* keeps random point sets well posed; the comparison is of the evaluation */
+        df_rbf *rc, *rr;
+        assert_int_equal(df_rbf_fit(tu_cl_ctx, &d, &rc), DF_OK);
+        assert_int_equal(df_rbf_fit(tu_ref_ctx, &d, &rr), DF_OK);
+        float *o1 = tu_poisoned(qs[a] * m), *o2 = tu_poisoned(qs[a] * m);
+        assert_int_equal(df_rbf_eval(rc, q, qs[a], o1), DF_OK);
+        assert_int_equal(df_rbf_eval(rr, q, qs[a], o2), DF_OK);
+        double *w = malloc(sizeof(double) * nc * m), *t = malloc(sizeof(double) * (1 + dim) * m);
+        assert_int_equal(df_rbf_get_weights(rc, w, t), DF_OK);
+        for (size_t i = 0; i < qs[a]; ++i)
+          for (uint32_t o = 0; o < m; ++o) {
+            double tol = rounding_bound(kc, dim, m, nc, c, w, t, q + i * dim, o) + 1e-35;
+            double e = fabs((double)o1[i * m + o] - o2[i * m + o]);
+            if (!(e <= tol))
+              fail_msg("%s kernel, %s, %zu queries x %zu centers, dim %u, %u outputs: query %zu output %u: "
+                       "%.9g against %.9g, error %.3g above the rounding bound %.3g",
+                       variant, kc->name, qs[a], nc, dim, m, i, o, o1[i * m + o], o2[i * m + o], e, tol);
+            if (e / tol > worst) {
+              worst = e / tol;
+              snprintf(worst_at, sizeof worst_at, "%s, %zu centers, dim %u, value %.3g", kc->name, nc, dim,
+                       o2[i * m + o]);
+            }
+          }
+        df_rbf_destroy(rc), df_rbf_destroy(rr);
+        free(c), free(v), free(q), free(o1), free(o2), free(w), free(t);
+      }
+  printf("%s kernel: worst error %.3f of the rounding bound (%s)\n", variant, worst, worst_at);
 }
 
 /* Both kernels: the float8 one (CPU devices) and the tiled one. */
@@ -157,7 +209,7 @@ static void test_kernel_vs_reference(void **state) {
   const char *variants[] = {"vec8", "tiled"};
   for (int v = 0; v < 2; ++v) {
     setenv("DF_RBF_KERNEL", variants[v], 1);
-    kernel_vs_reference();
+    kernel_vs_reference(variants[v]);
   }
   unsetenv("DF_RBF_KERNEL");
 }

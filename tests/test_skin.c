@@ -427,5 +427,5 @@ int main(void) {
       cmocka_unit_test(test_dqs_antipodality),
       cmocka_unit_test(test_check_mode_passes),
   };
-  return cmocka_run_group_tests_name("skin", tests, setup, teardown);
+  return TU_RUN_GROUP("skin", tests, setup, teardown);
 }

@@ -160,5 +160,5 @@ int main(void) {
       cmocka_unit_test(test_laplacian_matrix),
       cmocka_unit_test(test_bad_arguments),
   };
-  return cmocka_run_group_tests_name("sparse", tests, tu_setup_cl, tu_teardown_cl);
+  return TU_RUN_GROUP("sparse", tests, tu_setup_cl, tu_teardown_cl);
 }

@@ -317,5 +317,5 @@ int main(void) {
       cmocka_unit_test(test_run_rules),
       cmocka_unit_test(test_status_strings),
   };
-  return cmocka_run_group_tests_name("validation", tests, setup, teardown);
+  return TU_RUN_GROUP("validation", tests, setup, teardown);
 }

@@ -123,5 +123,5 @@ int main(void) {
       cmocka_unit_test(test_dual_quaternion_transform),
       cmocka_unit_test(test_cofactor_is_det_times_inverse_transpose),
   };
-  return cmocka_run_group_tests_name("xform", tests, NULL, NULL);
+  return TU_RUN_GROUP("xform", tests, NULL, NULL);
 }

@@ -1058,9 +1058,15 @@ typedef struct df_gltf_skin_data {
 } df_gltf_skin_data;
 df_status df_gltf_draw_skin(const df_gltf *gltf, size_t draw, df_gltf_skin_data *out, float *mats);
 
-/* The rotation of a node's current local transform (x, y, z, w; the
- * rotation factor of its polar decomposition when it has scale). */
+/* The rotation of a node's current local transform (x, y, z, w): its
+ * normalised `rotation` for TRS nodes (whatever the signs of its scale),
+ * the rotation factor of the matrix's polar decomposition for matrix
+ * nodes (a mirror stays in the stretch; of equally good rotations the one
+ * closest to the identity). */
 df_status df_gltf_node_rotation(const df_gltf *gltf, uint32_t node, float q[4]);
+/* Replaces only that rotation: translation and scale (signs, shear of a
+ * matrix node) are kept. q is normalised. */
+df_status df_gltf_set_node_rotation(df_gltf *gltf, uint32_t node, const float q[4]);
 
 /* The node named `key`, else the node whose index `key` spells. */
 df_status df_gltf_find_node(const df_gltf *gltf, const char *key, uint32_t *node);

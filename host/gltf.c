@@ -1031,13 +1031,49 @@ df_status df_gltf_draw_skin(const df_gltf *g, size_t i, df_gltf_skin_data *out, 
 }
 
 df_status df_gltf_node_rotation(const df_gltf *g, uint32_t node, float q[4]) {
-  float local[12];
-  df_status st = df_gltf_node_transform(g, node, local, NULL);
-  if (st) return st;
-  double a[9] = {local[0], local[1], local[2], local[4], local[5], local[6], local[8], local[9], local[10]}, r[9], sym[9], d[4];
-  df_polar3(a, r, sym);
+  if (!g || !q) return DF_ERR_INVALID_ARGUMENT;
+  if (node >= g->doc.node_count)
+    return df_fail(g->ctx, DF_ERR_INVALID_ARGUMENT, "node %u does not exist (the file has %u)", node, g->doc.node_count);
+  const gltf_node_state *ns = &g->state[node];
+  if (!ns->use_matrix) { /* T R S: the rotation is the file's own, whatever the scale's signs */
+    double n = 0;
+    for (int k = 0; k < 4; ++k) n += (double)ns->r[k] * ns->r[k];
+    n = sqrt(n);
+    for (int k = 0; k < 4; ++k) q[k] = n > 0 ? (float)(ns->r[k] / n) : (k == 3 ? 1.0f : 0.0f);
+    return DF_OK;
+  }
+  const double *l = ns->matrix;
+  double a[9] = {l[0], l[1], l[2], l[4], l[5], l[6], l[8], l[9], l[10]}, r[9], sym[9], d[4];
+  df_polar3(a, r, sym); /* a mirror stays in sym; r the turn closest to the identity */
   df_quat_from_mat3(r, d);
   for (int k = 0; k < 4; ++k) q[k] = (float)d[k];
+  return DF_OK;
+}
+
+df_status df_gltf_set_node_rotation(df_gltf *g, uint32_t node, const float q[4]) {
+  if (!g || !q) return DF_ERR_INVALID_ARGUMENT;
+  if (node >= g->doc.node_count)
+    return df_fail(g->ctx, DF_ERR_INVALID_ARGUMENT, "node %u does not exist (the file has %u)", node, g->doc.node_count);
+  double n = 0;
+  for (int k = 0; k < 4; ++k) {
+    if (!isfinite(q[k])) return df_fail(g->ctx, DF_ERR_NON_FINITE, "df_gltf_set_node_rotation: node %u: q[%d] is not finite", node, k);
+    n += (double)q[k] * q[k];
+  }
+  if (!(n > 0)) return df_fail(g->ctx, DF_ERR_INVALID_ARGUMENT, "df_gltf_set_node_rotation: node %u: q is zero", node);
+  gltf_node_state *ns = &g->state[node];
+  if (!ns->use_matrix) {
+    memcpy(ns->r, q, sizeof ns->r);
+  } else { /* T (R S) -> T (R' S): the stretch, mirror and shear kept */
+    double *l = ns->matrix;
+    double a[9] = {l[0], l[1], l[2], l[4], l[5], l[6], l[8], l[9], l[10]}, r[9], sym[9], rn[12];
+    df_polar3(a, r, sym);
+    const float t0[3] = {0, 0, 0}, s1[3] = {1, 1, 1};
+    trs_matrix(t0, q, s1, rn); /* the new rotation, normalised there */
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j)
+        l[4 * i + j] = rn[4 * i] * sym[j] + rn[4 * i + 1] * sym[3 + j] + rn[4 * i + 2] * sym[6 + j];
+  }
+  update_globals(g);
   return DF_OK;
 }
 

@@ -106,12 +106,24 @@ static df_status setup(df_interp *ip) {
         for (int m = 0; m < dim; ++m) s += Q[dim * r + m] * Pinv[dim * m + c];
         A[dim * r + c] = s;
       }
-    double A3[9] = {1, 0, 0, 0, 1, 0, 0, 0, 1}, R[9];
-    for (int r = 0; r < dim; ++r)
-      for (int c = 0; c < dim; ++c) A3[3 * r + c] = A[dim * r + c];
-    df_polar3(A3, R, ip->S + 9 * e);
-    if (dim == 2) ip->rot[4 * e] = atan2(R[3], R[0]);
-    else df_quat_from_mat3(R, ip->rot + 4 * e);
+    if (dim == 2) {
+      /* In the plane: A = R(theta) S, theta = atan2(c - b, a + d) the rotation
+         maximising tr(R^T A), which makes S = R^T A symmetric. A reflection
+         stays in S (a negative eigenvalue), so t = 1 gives A back; embedded
+         in 3D as [A 0; 0 1], the 3D decomposition moved it into z and kept
+         only a 180-degree turn of the plane. For a pure reflection every
+         theta is optimal and atan2(0, 0) = 0 keeps R = I. */
+      double th = atan2(A[2] - A[1], A[0] + A[3]), cs = cos(th), sn = sin(th);
+      double *S = ip->S + 9 * e;
+      const double S3[9] = {cs * A[0] + sn * A[2], cs * A[1] + sn * A[3], 0, -sn * A[0] + cs * A[2], -sn * A[1] + cs * A[3],
+                            0, 0, 0, 1};
+      memcpy(S, S3, sizeof S3);
+      ip->rot[4 * e] = th;
+    } else {
+      double R[9];
+      df_polar3(A, R, ip->S + 9 * e); /* a reflection lands in S (df_polar3) */
+      df_quat_from_mat3(R, ip->rot + 4 * e);
+    }
     const uint32_t *el = ip->elems + (size_t)k * e;
     double sw = sqrt(ip->w[e]);
     for (int j = 0; j < dim; ++j) {

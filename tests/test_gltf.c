@@ -529,6 +529,43 @@ static void test_bad_json_and_ranges(void **state) {
   free(j);
 }
 
+/* A mirrored joint (scale (-1, 1, 1), identity rotation; or a mirror
+ * matrix) has the identity as its rotation, and replacing the rotation
+ * keeps the mirror (PSD read such a driver as a 180-degree turn, and
+ * --joint dropped the sign). */
+static void test_mirrored_nodes(void **state) {
+  (void)state;
+  char *j = good_json(-1);
+  j = replace(j, "{\"name\":\"joint\"}", "{\"name\":\"joint\",\"scale\":[-1,1,1],\"translation\":[0,2,0]}");
+  j = replace(j, "{\"mesh\":0,\"skin\":0}", "{\"mesh\":0,\"skin\":0,\"matrix\":[1,0,0,0,0,-1,0,0,0,0,1,0,0,0,0,1]}");
+  df_gltf *g = NULL;
+  assert_int_equal(df_gltf_read_memory(ref_ctx, j, strlen(j), NULL, &g), DF_OK);
+  for (uint32_t node = 0; node < 2; ++node) {
+    float q[4], l[12];
+    assert_int_equal(df_gltf_node_rotation(g, node, q), DF_OK);
+    if (fabsf(q[3]) < 1 - 1e-6f) fail_msg("node %u: rotation (%g %g %g %g), not the identity", node, q[0], q[1], q[2], q[3]);
+    /* a quarter turn about z: the mirror is kept, after the turn */
+    const float qz[4] = {0, 0, 0.70710678f, 0.70710678f};
+    assert_int_equal(df_gltf_set_node_rotation(g, node, qz), DF_OK);
+    assert_int_equal(df_gltf_node_transform(g, node, l, NULL), DF_OK);
+    /* R_z(90) diag(-1,1,1) = [0 -1 0; -1 0 0; 0 0 1]; R_z(90) diag(1,-1,1) = [0 1 0; 1 0 0; 0 0 1] */
+    const float want[2][9] = {{0, 1, 0, 1, 0, 0, 0, 0, 1}, {0, -1, 0, -1, 0, 0, 0, 0, 1}};
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c)
+        if (fabsf(l[4 * r + c] - want[node][3 * r + c]) > 1e-6f)
+          fail_msg("node %u: local[%d][%d] = %g, want %g", node, r, c, l[4 * r + c], want[node][3 * r + c]);
+    /* a TRS node gives the turn back; a matrix node only has its matrix, and
+       a turned mirror matrix is a mirror about another plane: identity again */
+    assert_int_equal(df_gltf_node_rotation(g, node, q), DF_OK);
+    if (node == 1) assert_true(fabsf(q[2] - qz[2]) < 1e-6f && fabsf(q[3] - qz[3]) < 1e-6f);
+    else assert_true(fabsf(q[3]) > 1 - 1e-6f);
+  }
+  const float zero[4] = {0, 0, 0, 0};
+  assert_int_equal(df_gltf_set_node_rotation(g, 0, zero), DF_ERR_INVALID_ARGUMENT);
+  df_gltf_destroy(g);
+  free(j);
+}
+
 static void test_bad_glb(void **state) {
   (void)state;
   df_cylinder c;
@@ -660,6 +697,7 @@ int main(void) {
       cmocka_unit_test(test_rig_structure),
       cmocka_unit_test(test_writer_frames),
       cmocka_unit_test(test_bad_json_and_ranges),
+      cmocka_unit_test(test_mirrored_nodes),
       cmocka_unit_test(test_bad_glb),
       cmocka_unit_test(test_assets),
   };

@@ -106,6 +106,42 @@ static void test_2d(void **state) {
   df_mesh_free(&m);
 }
 
+/* A square and its mirror image (x -> -x): t = 1 is the mirror image, not
+ * the square turned by 180 degrees (which the 3D polar decomposition of
+ * the embedded map [A 0; 0 1] gave: the reflection went into z). */
+static void test_2d_mirror(void **state) {
+  (void)state;
+  df_mesh m = grid(3, 2);
+  const size_t n = m.vertex_count;
+  float *b = malloc(12 * n), *x = malloc(12 * n);
+  df_context *ctxs[2] = {tu_ref_ctx, tu_cl_ctx};
+  for (int mirror = 0; mirror < 2; ++mirror)
+    for (int k = 0; k < 2; ++k) {
+      const double tol = k == 0 ? 1e-6 : 1e-4;
+      /* mirror 0: x -> -x; mirror 1: the same turned by 30 degrees, scaled 1.5 */
+      double c = cos(M_PI / 6), s = sin(M_PI / 6), f = mirror ? 1.5 : 1.0;
+      for (size_t i = 0; i < n; ++i) {
+        double px = -m.positions[3 * i], py = m.positions[3 * i + 1];
+        b[3 * i] = (float)(mirror ? f * (c * px - s * py) : px);
+        b[3 * i + 1] = (float)(mirror ? f * (s * px + c * py) : py);
+        b[3 * i + 2] = 0;
+      }
+      df_interp *ip;
+      assert_int_equal(df_interp_create_2d(ctxs[k], &m, b, NULL, &ip), DF_OK);
+      df_interp_report rep;
+      assert_int_equal(df_interp_eval(ip, 1.0, x, &rep), DF_OK);
+      double e = 0;
+      for (size_t i = 0; i < 3 * n; ++i) e = tu_max(e, fabs(x[i] - b[i]));
+      printf("%s mirror %d: t = 1 is the target to %.2e\n", k ? "opencl" : "reference", mirror, e);
+      assert_true(e < tol);
+      assert_int_equal(df_interp_eval(ip, 0.0, x, &rep), DF_OK);
+      for (size_t i = 0; i < 3 * n; ++i) assert_true(fabs(x[i] - m.positions[i]) < tol);
+      df_interp_destroy(ip);
+    }
+  free(b), free(x);
+  df_mesh_free(&m);
+}
+
 static double tet_volume(const float *p, const uint32_t *t) {
   double a[3], b[3], c[3];
   for (int r = 0; r < 3; ++r)
@@ -236,6 +272,7 @@ static void test_bad_input(void **state) {
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_2d),
+      cmocka_unit_test(test_2d_mirror),
       cmocka_unit_test(test_3d),
       cmocka_unit_test(test_tet_file),
       cmocka_unit_test(test_bad_input),

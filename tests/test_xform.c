@@ -58,6 +58,51 @@ static void test_polar_special(void **state) {
   for (int i = 0; i < 9; ++i) assert_true(fabs(rr[i] - r[i]) < 1e-12 && fabs(s[i] - (i % 4 == 0)) < 1e-12);
 }
 
+/* Negative determinants: the reflection stays in s (one negative
+ * eigenvalue, on the smallest singular value), r is a proper rotation,
+ * and where that singular value is repeated r is the rotation closest to
+ * the identity (largest trace): a mirror about any plane gives r = I (a
+ * mirror in x gave a 180-degree turn about y). */
+static void test_polar_reflections(void **state) {
+  (void)state;
+  for (int it = 0; it < 500; ++it) {
+    double q[9], a[9], r[9], s[9], n[3], nn = 0;
+    tu_random_rotation(q);
+    for (int i = 0; i < 3; ++i) n[i] = tu_uniform(-1, 1), nn += n[i] * n[i];
+    nn = sqrt(nn);
+    /* a = q h scale, h = I - 2 n n^T a mirror about a random plane */
+    double scale = it % 2 ? 1.0 : tu_uniform(0.1, 10), h[9];
+    for (int i = 0; i < 3; ++i)
+      for (int j = 0; j < 3; ++j) h[3 * i + j] = scale * ((i == j) - 2 * n[i] * n[j] / (nn * nn));
+    matmul3(q, h, a);
+    check_polar(a);
+    df_polar3(a, r, s);
+    /* q h = (q h h') h' for every mirror h': r is the one with the largest
+       trace, so at least q's; and s is a scaled mirror (eigenvalues
+       scale, scale, -scale) */
+    if (r[0] + r[4] + r[8] < q[0] + q[4] + q[8] - 1e-9)
+      fail_msg("turned mirror %d: tr r = %.12g below the turn's %.12g", it, r[0] + r[4] + r[8], q[0] + q[4] + q[8]);
+    double lam[3], v[9];
+    df_sym3_eigen(s, lam, v);
+    assert_true(fabs(lam[0] - scale) < 1e-9 * scale && fabs(lam[1] - scale) < 1e-9 * scale &&
+                fabs(lam[2] + scale) < 1e-9 * scale);
+    /* an untouched mirror: r = I exactly where a identity turn exists */
+    df_polar3(h, r, s);
+    for (int i = 0; i < 9; ++i) assert_true(fabs(r[i] - (i % 4 == 0)) < 1e-9 && fabs(s[i] - h[i]) < 1e-9 * scale);
+    /* distinct singular values: the sign goes to the smallest */
+    double d[9] = {2.5, 0, 0, 0, -0.4, 0, 0, 0, 1.25}, qd[9];
+    matmul3(q, d, qd);
+    check_polar(qd);
+    df_polar3(qd, r, s);
+    df_sym3_eigen(s, lam, v);
+    assert_true(fabs(lam[0] - 2.5) < 1e-9 && fabs(lam[1] - 1.25) < 1e-9 && fabs(lam[2] + 0.4) < 1e-9);
+  }
+  /* the plain mirror in x: r = I */
+  double mirror[9] = {-1, 0, 0, 0, 1, 0, 0, 0, 1}, r[9], s[9];
+  df_polar3(mirror, r, s);
+  for (int i = 0; i < 9; ++i) assert_true(fabs(r[i] - (i % 4 == 0)) < 1e-12 && fabs(s[i] - mirror[i]) < 1e-12);
+}
+
 static void test_eigen(void **state) {
   (void)state;
   for (int it = 0; it < 500; ++it) {
@@ -119,6 +164,7 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_polar_random),
       cmocka_unit_test(test_polar_special),
+      cmocka_unit_test(test_polar_reflections),
       cmocka_unit_test(test_eigen),
       cmocka_unit_test(test_dual_quaternion_transform),
       cmocka_unit_test(test_cofactor_is_det_times_inverse_transpose),

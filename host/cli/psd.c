@@ -245,7 +245,7 @@ int cli_psd(int argc, char **argv) {
     char name[256];
     const char *eq = strrchr(joints[i], '=');
     uint32_t node;
-    float q[4], local[12];
+    float q[4];
     if (!eq || (size_t)(eq - joints[i]) >= sizeof name) {
       fprintf(stderr, "deform psd: --joint '%s': expected NODE=QX,QY,QZ,QW\n", joints[i]);
       rc = 2;
@@ -257,10 +257,12 @@ int cli_psd(int argc, char **argv) {
       fprintf(stderr, "deform psd: --joint '%s': %s\n", joints[i], df_last_error(ctx)[0] ? df_last_error(ctx) : "expected a non-zero quaternion");
       goto done;
     }
-    df_gltf_node_transform(gl, node, local, NULL);
-    float t[3] = {local[3], local[7], local[11]}, s[3];
-    for (int c = 0; c < 3; ++c) s[c] = sqrtf(local[c] * local[c] + local[4 + c] * local[4 + c] + local[8 + c] * local[8 + c]);
-    df_gltf_set_node_trs(gl, node, t, q, s);
+    /* the rotation only: rebuilding the scale from column norms dropped a mirror's sign */
+    if ((st = df_gltf_set_node_rotation(gl, node, q))) {
+      fprintf(stderr, "deform psd: --joint '%s': %s\n", joints[i], df_last_error(ctx));
+      rc = cli_exit_code(st);
+      goto done;
+    }
   }
   float drot[MAX_DRIVERS * 4];
   for (uint32_t i = 0; i < ex.D; ++i) df_gltf_node_rotation(gl, ex.drivers[i], drot + 4 * i);

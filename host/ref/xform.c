@@ -128,6 +128,57 @@ void df_polar3(const double a[9], double r[9], double s[9]) {
   for (int i = 0; i < 3; ++i) u[2][i] = sgn * c2[i];
   for (int i = 0; i < 3; ++i)
     for (int j = 0; j < 3; ++j) r[i * 3 + j] = u[0][i] * v[j * 3 + 0] + u[1][i] * v[j * 3 + 1] + u[2][i] * v[j * 3 + 2];
+  /* A reflection sits on the smallest singular value's direction. When that
+   * value is repeated (a mirror matrix has three equal ones) any unit n in
+   * the tied subspace E serves, and the eigen-solver's basis picks one at
+   * random: a mirror in x came out as a turn of 180 degrees about y. Take
+   * the n that brings r closest to the identity (largest trace), the n in
+   * E minimising n^T a n; a pure mirror then gives r = I, s = a. */
+  if (df_det3(a) < 0 && rank == 2) {
+    double sig[3];
+    for (int c = 0; c < 3; ++c) sig[c] = sqrt(fmax(lam[c], 0.0));
+    int first = 2;
+    while (first > 0 && sig[first - 1] - sig[2] <= 1e-6 * sig[0]) --first;
+    if (first < 2 && sig[2] > 1e-9 * sig[0]) {
+      /* m = B^T sym(a) B over E's basis B (columns first..2 of v), padded
+       * with a large diagonal so its smallest eigenvector stays in E */
+      double m[9] = {0}, big = 1.0;
+      for (int i = 0; i < 9; ++i) big += fabs(a[i]);
+      for (int i = 0; i < 3; ++i)
+        for (int j = 0; j < 3; ++j) {
+          if (i < first || j < first) {
+            m[3 * i + j] = i == j ? big : 0.0;
+            continue;
+          }
+          double acc = 0;
+          for (int p = 0; p < 3; ++p)
+            for (int q = 0; q < 3; ++q) acc += v[3 * p + i] * 0.5 * (a[3 * p + q] + a[3 * q + p]) * v[3 * q + j];
+          m[3 * i + j] = acc;
+        }
+      double ml[3], mv[9], n[3] = {0, 0, 0};
+      df_sym3_eigen(m, ml, mv);
+      for (int i = first; i < 3; ++i)
+        for (int p = 0; p < 3; ++p) n[p] += mv[3 * i + 2] * v[3 * p + i];
+      double nn = norm3(n);
+      for (int p = 0; p < 3; ++p) n[p] /= nn;
+      /* r_n = a s_n^-1, s_n^-1 = sum_{c<first} v_c v_c^T / sig_c + (P_E - 2 n n^T) / sig_2:
+       * orthogonal up to the tie's width, then made exact by its own polar
+       * decomposition (det > 0 there, so no recursion into this branch) */
+      double inv[9];
+      for (int p = 0; p < 3; ++p)
+        for (int q = 0; q < 3; ++q) {
+          double acc = -2.0 * n[p] * n[q] / sig[2];
+          for (int c = 0; c < 3; ++c) acc += v[3 * p + c] * v[3 * q + c] / (c < first ? sig[c] : sig[2]);
+          inv[3 * p + q] = acc;
+        }
+      double rn[9], rs[9];
+      for (int p = 0; p < 3; ++p)
+        for (int q = 0; q < 3; ++q) rn[3 * p + q] = a[3 * p] * inv[q] + a[3 * p + 1] * inv[3 + q] + a[3 * p + 2] * inv[6 + q];
+      if (df_det3(rn) > 0) {
+        df_polar3(rn, r, rs);
+      }
+    }
+  }
   /* s = r^T a: symmetric up to round-off, and r s reproduces a exactly
    * (no symmetrisation, which would break that). */
   for (int i = 0; i < 3; ++i)

@@ -93,9 +93,11 @@ static df_status parse_line(parser *p, char *line) {
   word[wl] = '\0';
   s += wl;
   int kind = !strcmp(word, "fixed") ? 0 : !strcmp(word, "move") ? 1 : !strcmp(word, "offset") ? 2 : !strcmp(word, "rotate") ? 3 : -1;
-  if (kind < 0)
+  if (kind < 0) {
+    char shown[80];
     return df_fail(p->ctx, DF_ERR_IO, "%s:%zu: unknown directive '%s' (expected fixed, move, offset or rotate)", p->path,
-                   p->line, word);
+                   p->line, df_printable(word, wl, shown, sizeof shown));
+  }
   /* the vertex list: every range token before the numbers */
   unsigned long ranges[256][2];
   int nr = 0;
@@ -113,8 +115,13 @@ static df_status parse_line(parser *p, char *line) {
     }
     if (left <= want_numbers) break;
     if (nr == 256) return df_fail(p->ctx, DF_ERR_IO, "%s:%zu: more than 256 vertex ranges on one line", p->path, p->line);
-    if (parse_range(&s, &ranges[nr][0], &ranges[nr][1]))
-      return df_fail(p->ctx, DF_ERR_IO, "%s:%zu: '%.20s' is not a vertex index or range A-B", p->path, p->line, s);
+    if (parse_range(&s, &ranges[nr][0], &ranges[nr][1])) {
+      char shown[96];
+      size_t n = 0;
+      while (s[n] && !isspace((unsigned char)s[n]) && n < 20) ++n;
+      return df_fail(p->ctx, DF_ERR_IO, "%s:%zu: '%s' is not a vertex index or range A-B", p->path, p->line,
+                     df_printable(s, n, shown, sizeof shown));
+    }
     ++nr;
   }
   if (nr == 0)

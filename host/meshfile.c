@@ -215,6 +215,11 @@ static df_status scan_ply(df_context *ctx, const char *path, const char *data, s
       const char *name;
       size_t nl = word(nx, e, &name, &nx);
       char *stop;
+      const char *digits = nx;
+      while (digits < e && (*digits == ' ' || *digits == '\t')) ++digits;
+      if (digits < e && (*digits == '-' || *digits == '+'))
+        return df_fail(ctx, DF_ERR_IO, "%s:%zu: element '%.*s' has a signed count (a count is a whole number >= 0)", path,
+                       lineno, (int)nl, name);
       unsigned long long count = strtoull(nx, &stop, 10);
       const char *rest;
       if (nl == 0 || nl >= sizeof el[0].name || stop == nx || word(stop, e, &rest, &nx) != 0)
@@ -377,6 +382,10 @@ static df_status scan_off(df_context *ctx, const char *path, const char *data, s
       return df_fail(ctx, DF_ERR_IO, "%s:%zu: expected only numbers on this line", path, lineno);
     if (!have_counts) {
       char *stop;
+      for (const char *c = w; c < e; ++c)
+        if (*c == '-' || *c == '+')
+          return df_fail(ctx, DF_ERR_IO, "%s:%zu: a signed count in the OFF header (counts are whole numbers >= 0)", path,
+                         lineno);
       counts[0] = strtoull(w, &stop, 10);
       if (stop == w) return df_fail(ctx, DF_ERR_IO, "%s:%zu: expected the vertex and face counts", path, lineno);
       const char *q = stop;

@@ -68,7 +68,7 @@ check demo-obj-content -- test "$(grep -c '^v ' "$tmp/demo/demo_lbs_0001.obj")" 
 expect demo-report 0 "DQS mean 0\.2500 \(100\.0% of rest\)" -- "$D" demo --no-write --frames 2
 expect demo-unwritable-dir 1 "cannot create" -- "$D" demo --out /proc/libdeform-no-such-dir --frames 2
 expect demo-reference 0 "device +reference \(CPU, double\)" -- env DF_BACKEND=reference "$D" demo --no-write --frames 2
-expect demo-bad-env-backend 1 "DF_BACKEND='bogus'" -- env DF_BACKEND=bogus "$D" demo --no-write --frames 2
+expect demo-bad-env-backend 2 "DF_BACKEND='bogus'" -- env DF_BACKEND=bogus "$D" demo --no-write --frames 2
 
 expect devices-lists 0 "^\* [0-9]+:[0-9]+ " -- "$D" devices
 expect devices-no-match 3 "no device 9 on platform 9" -- "$D" devices --device 9:9
@@ -116,12 +116,19 @@ expect skin-frames-to-obj 2 "use a %04d pattern" -- "$D" skin "$rig" --frames 0:
 expect skin-time-and-frames 2 "exclude each other" -- "$D" skin "$rig" --frames 0:3 --time 1
 expect skin-bad-frames 2 "--frames '3:1'" -- "$D" skin "$rig" --frames 3:1
 expect skin-bad-method 2 "--method 'fancy'" -- "$D" skin "$rig" --method fancy
-expect skin-bad-anim 1 "no animation 'walk' \(the file has 1: 0 'bend'\)" -- "$D" skin "$rig" --anim walk
+expect skin-bad-anim 2 "no animation 'walk' \(the file has 1: 0 'bend'\)" -- "$D" skin "$rig" --anim walk
 expect skin-no-device 3 "DF_ERR_NO_DEVICE" -- env OCL_ICD_VENDORS="$noicd" "$D" skin "$rig" --backend opencl
 expect skin-not-gltf 1 "skin" -- "$D" skin "$tmp/one.obj"
 expect skin-stl-normals 0 "wrote" -- "$D" skin "$rig" --time 0.5 --out "$tmp/r.stl"
 check skin-stl-facets -- test "$(grep -c '^facet normal' "$tmp/r.stl")" -eq 6144
-expect skin-out-folder 1 "is a folder; give the output a file name" -- "$D" skin "$rig" --time 0.5 --out "$tmp/"
+expect skin-out-folder 2 "is a folder; give the output a file name" -- "$D" skin "$rig" --time 0.5 --out "$tmp/"
+# usage errors exit 2 (docs/cli.md): an output format nothing can write, an
+# animation index past the file's, a malformed environment setting
+expect skin-bad-out-ext 2 "cannot write '.xyz'" -- "$D" skin "$rig" --time 0.5 --out "$tmp/x.xyz"
+expect skin-anim-past 2 "--anim '7'" -- "$D" skin "$rig" --anim 7 --out "$tmp/x.obj"
+expect skin-bad-env-backend 2 "DF_BACKEND='bogus'" -- env DF_BACKEND=bogus "$D" skin "$rig" --time 0.5
+expect arap-bad-out-ext 2 "cannot write '.xyz'" -- "$D" arap "$tmp/demo/demo_lbs_0000.obj" --handles "$tmp/none.txt" --out "$tmp/a.xyz"
+check usage-no-output -- test ! -e "$tmp/x.xyz" -a ! -e "$tmp/x.obj" -a ! -e "$tmp/a.xyz"
 check skin-no-stray-temp -- test -z "$(ls -a "$tmp" | grep '\.tmp')"
 check skin-quiet-silent -- test -z "$("$D" skin "$rig" --frames 0:2 --quiet --out "$tmp/q_%04d.obj" 2>&1)"
 # bad files: a non-zero exit, a message naming the element, no output file
@@ -157,6 +164,18 @@ check gltf-uri-escape-no-output -- test ! -e "$tmp/bad7.obj"
 expect gltf-uri-allowed 0 "wrote" -- "$D" skin "$tmp/asset/escape.gltf" --allow-outside-paths --out "$tmp/outside.obj"
 check gltf-uri-allowed-data -- test "$(grep -c '^v ' "$tmp/outside.obj")" -eq 3
 expect gltf-uri-allowed-info 0 "draws +1 \(3 vertices" -- "$D" info --allow-outside-paths "$tmp/asset/escape.gltf"
+# info runs the checks skin runs: all-zero weights load but cannot be skinned
+{ printf '\0\0\0\0\0\0\0\0\0\0\0\0\0\0\200\77\0\0\0\0\0\0\0\0\0\0\0\0\0\0\200\77\0\0\0\0'
+  head -c 60 /dev/zero; } > "$tmp/zw.bin"
+zw=$(base64 -w0 "$tmp/zw.bin")
+printf '{"asset":{"version":"2.0"},"scenes":[{"nodes":[0,1]}],"nodes":[{"mesh":0,"skin":0},{"name":"j"}],"skins":[{"joints":[1]}],' > "$tmp/zw.gltf"
+printf '"meshes":[{"primitives":[{"attributes":{"POSITION":0,"JOINTS_0":1,"WEIGHTS_0":2}}]}],' >> "$tmp/zw.gltf"
+printf '"accessors":[{"bufferView":0,"componentType":5126,"count":3,"type":"VEC3"},{"bufferView":1,"componentType":5121,"count":3,"type":"VEC4"},{"bufferView":2,"componentType":5126,"count":3,"type":"VEC4"}],' >> "$tmp/zw.gltf"
+printf '"bufferViews":[{"buffer":0,"byteLength":36},{"buffer":0,"byteOffset":36,"byteLength":12},{"buffer":0,"byteOffset":48,"byteLength":48}],' >> "$tmp/zw.gltf"
+printf '"buffers":[{"byteLength":96,"uri":"data:application/octet-stream;base64,%s"}]}\n' "$zw" >> "$tmp/zw.gltf"
+expect info-zero-weights 1 "posing +refused: DF_ERR_ZERO_WEIGHTS" -- "$D" info "$tmp/zw.gltf"
+expect skin-zero-weights 1 "DF_ERR_ZERO_WEIGHTS" -- "$D" skin "$tmp/zw.gltf" --out "$tmp/zw.obj"
+expect info-rig-poses 0 "posing +the rest pose skins and morphs cleanly" -- "$D" info "$rig"
 # an allocation bomb: 250M vertices without a bufferView in 300 bytes
 printf '{"asset":{"version":"2.0"},"meshes":[{"primitives":[{"attributes":{"POSITION":0}}]}],"nodes":[{"mesh":0}],"accessors":[{"componentType":5126,"count":250000000,"type":"VEC3"}]}' > "$tmp/bomb.gltf"
 expect gltf-bomb 1 "250000000 elements without a bufferView" -- "$D" info "$tmp/bomb.gltf"
@@ -165,6 +184,7 @@ expect gltf-bomb 1 "250000000 elements without a bufferView" -- "$D" info "$tmp/
 cyl="$tmp/demo/demo_lbs_0000.obj"
 printf '# bottom ring fixed, top ring turned 60 degrees\nfixed 0-47\nrotate 3072-3119 0 0 1 60 0 2 0\n' > "$tmp/h.txt"
 printf 'fixed 0-47\nmove 3072 0 2.5 0\nshove 7\n' > "$tmp/h-syntax.txt"
+printf 'fixed 0-47\nsh\033[2Jove 7\n' > "$tmp/h-ctl.txt"
 printf 'fixed 0-47 5000\n' > "$tmp/h-range.txt"
 printf 'fixed 0-47\nfixed 40\n' > "$tmp/h-twice.txt"
 printf '# nothing\n' > "$tmp/h-empty.txt"
@@ -189,6 +209,7 @@ for b in opencl reference; do
   expect lap-all-handles-$b 0 "0 unknowns.*wrote" -- "$D" laplacian "$cyl" --handles "$tmp/h-all.txt" --backend $b --out "$tmp/lall-$b.obj"
 done
 expect arap-handles-syntax 1 "h-syntax.txt:3: unknown directive 'shove'" -- "$D" arap "$cyl" --handles "$tmp/h-syntax.txt" --out "$tmp/bad-a1.obj"
+expect arap-handles-control-bytes 1 "h-ctl.txt:2: unknown directive 'sh\\\\x1b\\[2Jove'" -- "$D" arap "$cyl" --handles "$tmp/h-ctl.txt" --out "$tmp/bad-a6.obj"
 expect arap-handles-range 1 "h-range.txt:1: vertex 5000 is not below the vertex count 3120" -- "$D" arap "$cyl" --handles "$tmp/h-range.txt" --out "$tmp/bad-a2.obj"
 expect arap-handles-twice 1 "h-twice.txt:2: vertex 40 is given twice \(first on line 1\)" -- "$D" arap "$cyl" --handles "$tmp/h-twice.txt" --out "$tmp/bad-a3.obj"
 expect arap-handles-empty 1 "no handles in the file" -- "$D" arap "$cyl" --handles "$tmp/h-empty.txt" --out "$tmp/bad-a4.obj"
@@ -267,7 +288,7 @@ expect morph-half-gltf 0 "" -- "$D" morph "$tmp/face.glb" --set jawOpen=0.5 --ou
 expect morph-half-mesh 0 "1 of 1 targets active" -- "$D" morph "$tmp/face0.obj" --target "$tmp/jaw.obj=0.5" --out "$tmp/half2.obj"
 check morph-mesh-equals-gltf -- test "$(paste -d' ' "$tmp/half1.obj" "$tmp/half2.obj" | awk '$1 == "v" { n++; for (k = 2; k <= 4; ++k) { d = $k - $(k + 4); if (d < 0) d = -d; if (d > m) m = d } } END { print (n > 0 && m < 2e-6) ? "ok" : n " vertices, max " m }')" = ok
 expect morph-mismatch 1 "targets must correspond vertex by vertex" -- "$D" morph "$tmp/face0.obj" --target "$tmp/body.obj=1" --out "$tmp/bad-m1.obj"
-expect morph-unknown-target 1 "no morph target of that name or index" -- "$D" morph "$tmp/face.glb" --set jawClosed=1 --out "$tmp/bad-m2.obj"
+expect morph-unknown-target 2 "no morph target of that name or index" -- "$D" morph "$tmp/face.glb" --set jawClosed=1 --out "$tmp/bad-m2.obj"
 expect morph-bad-set 2 "expected NAME=W" -- "$D" morph "$tmp/face.glb" --set jawOpen --out "$tmp/bad-m3.obj"
 expect face-fit 0 "rms [0-9.e-]+ at 256 points" -- "$D" face-fit --rig "$tmp/face.glb" --target "$tmp/jaw.obj" --out "$tmp/w.txt" --mesh-out "$tmp/fit.obj"
 check face-fit-jaw -- test "$(awk '$1 == "jawOpen" { print ($2 > 0.999 && $2 <= 1) ? "ok" : $2 }' "$tmp/w.txt")" = ok

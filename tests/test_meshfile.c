@@ -226,6 +226,10 @@ static void test_bad_files(void **state) {
   const char shortply[] = "ply\nformat ascii 1.0\nelement vertex 3\nproperty float x\nproperty float y\nproperty float z\n"
                           "end_header\n0 0 0\n1 0 0\n";
   expect_read_error("shortascii.ply", shortply, sizeof shortply - 1, DF_ERR_IO, "in element 'vertex' 2");
+  const char negply[] = "ply\nformat ascii 1.0\nelement vertex -3\nproperty float x\nend_header\n";
+  expect_read_error("neg.ply", negply, sizeof negply - 1, DF_ERR_IO, "neg.ply:3: element 'vertex' has a signed count");
+  const char negoff[] = "OFF\n-3 1 0\n0 0 0\n";
+  expect_read_error("neg.off", negoff, sizeof negoff - 1, DF_ERR_IO, "neg.off:2: a signed count in the OFF header");
   const char notply[] = "plywood\n";
   expect_read_error("wood.ply", notply, sizeof notply - 1, DF_ERR_IO, "not a PLY file");
   const char off[] = "OFF\n99999999 1 0\n0 0 0\n";

@@ -9,8 +9,14 @@ typedef struct cli_common {
   int quiet;
 } cli_common;
 
-/* Exit status for a library status: 1 bad input, 3 device failure. */
+/* Exit status for a library status: 1 bad input, 3 device failure (2,
+ * usage, is the commands' own: docs/cli.md, "Exit status"). */
 int cli_exit_code(df_status st);
+
+/* Creates the command's context from the common options; 0, or the exit
+ * status with the message printed (2 for a malformed DF_BACKEND,
+ * DF_DEVICE or DF_LOCAL_SIZE, 3 when no device can be had). */
+int cli_context(const char *cmd, const cli_common *c, df_context **ctx);
 
 /* Consumes a common option at argv[*i] (--backend, --device, --check,
  * --quiet, --allow-outside-paths). Returns 1 when consumed, 0 when not a common option, -1 on a bad
@@ -56,6 +62,11 @@ int cli_smpl(int argc, char **argv);
 int cli_face_fit(int argc, char **argv);
 int cli_morph(int argc, char **argv);
 int cli_psd(int argc, char **argv);
+/* A usage check of --out before any work: a mesh extension (.obj .off .ply
+ * .stl, or .gltf / .glb when `gltf`) and not a folder. 0, or 2 with the
+ * message printed. NULL out is fine. */
+int cli_check_out(const char *cmd, const char *out, int gltf);
+
 /* df_gltf_read with the common options' read flags (--allow-outside-paths). */
 df_status cli_read_gltf(df_context *ctx, const char *path, df_gltf **out);
 

@@ -91,11 +91,9 @@ int cli_demo(int argc, char **argv) {
   /* The demo always compares against the reference. */
   common.options.flags |= DF_CONTEXT_CHECK;
   df_context *ctx = NULL;
-  df_status st = df_context_create(&common.options, &ctx);
-  if (st) {
-    fprintf(stderr, "deform demo: %s: %s\n", df_status_string(st), df_last_error(NULL));
-    return cli_exit_code(st);
-  }
+  int crc = cli_context("deform demo", &common, &ctx);
+  if (crc) return crc;
+  df_status st = DF_OK;
   const uint32_t rings = 65, segments = 48;
   df_cylinder cyl;
   if ((st = df_cylinder_create(rings, segments, 0.25f, 2.0f, 2, 0.25f, &cyl))) {

@@ -82,7 +82,11 @@ static int edit_load(const edit_args *e, df_context *ctx, df_mesh *m, df_handles
 }
 
 static int edit_check_paths(const edit_args *e, void (*usage)(FILE *)) {
-  if (e->mesh && e->handles && e->out) return 0;
+  if (e->mesh && e->handles && e->out) {
+    char who[64];
+    snprintf(who, sizeof who, "deform %s", e->cmd);
+    return cli_check_out(who, e->out, 0);
+  }
   if (e->mesh) fprintf(stderr, "deform %s: %s is required\n", e->cmd, !e->handles ? "--handles FILE" : "--out OUT");
   usage(stderr);
   return 2;
@@ -110,11 +114,11 @@ typedef df_status (*edit_solver)(const edit_args *e, df_context *ctx, const df_m
 /* Context, mesh and handles, the solver, the result file, the summary. */
 static int edit_main(const edit_args *e, edit_solver solve, const void *opts) {
   df_context *ctx;
-  df_status st = df_context_create(&e->common.options, &ctx);
-  if (st) {
-    fprintf(stderr, "deform %s: %s: %s\n", e->cmd, df_status_string(st), df_last_error(NULL));
-    return cli_exit_code(st);
-  }
+  char who[64];
+  snprintf(who, sizeof who, "deform %s", e->cmd);
+  int crc = cli_context(who, &e->common, &ctx);
+  if (crc) return crc;
+  df_status st = DF_OK;
   df_mesh m = {0};
   df_handles h = {0};
   float *res = NULL;
@@ -364,11 +368,9 @@ int cli_interpolate(int argc, char **argv) {
     return 2;
   }
   df_context *ctx;
-  df_status st = df_context_create(&common.options, &ctx);
-  if (st) {
-    fprintf(stderr, "deform interpolate: %s: %s\n", df_status_string(st), df_last_error(NULL));
-    return cli_exit_code(st);
-  }
+  int crc = cli_context("deform interpolate", &common, &ctx);
+  if (crc) return crc;
+  df_status st = DF_OK;
   int rc = 0;
   df_mesh ma = {0}, mb = {0};
   df_tetmesh ta = {0}, tb = {0};

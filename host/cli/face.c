@@ -119,11 +119,9 @@ int cli_face_fit(int argc, char **argv) {
     return 2;
   }
   df_context *ctx = NULL;
-  df_status st = df_context_create(&common.options, &ctx);
-  if (st) {
-    fprintf(stderr, "deform face-fit: %s: %s\n", df_status_string(st), df_last_error(NULL));
-    return cli_exit_code(st);
-  }
+  int crc = cli_context("deform face-fit", &common, &ctx);
+  if (crc) return crc;
+  df_status st = DF_OK;
   if (synth) {
     int rc = write_synthetic(ctx, synth, res, ids);
     df_context_destroy(ctx);

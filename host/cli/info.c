@@ -139,7 +139,18 @@ int cli_info_gltf(const char *path) {
   }
   printf("  warnings     %zu\n", in.warning_count);
   for (size_t k = 0; k < in.warning_count; ++k) printf("    %s\n", df_gltf_warning(g, k));
+  /* the checks `deform skin` runs beyond loading (the skin's weights and
+     joints, the morph, the rest pose): a file skin refuses is not fine here */
+  int bad = 0;
+  if ((st = df_gltf_reset_pose(g)) || (st = df_gltf_pose(g, DF_SKIN_LBS))) {
+    printf("  posing       refused: %s: %s\n", df_status_string(st), df_last_error(ctx));
+    fprintf(stderr, "deform info: %s: %s: %s\n", path, df_status_string(st), df_last_error(ctx));
+    bad = cli_exit_code(st);
+  } else {
+    printf("  posing       the rest pose skins and morphs cleanly\n");
+  }
   df_gltf_destroy(g);
   df_context_destroy(ctx);
+  if (bad) return bad;
   return 0;
 }

@@ -8,6 +8,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 
 int cli_exit_code(df_status st) {
   switch (st) {
@@ -18,6 +19,35 @@ int cli_exit_code(df_status st) {
     case DF_ERR_CHECK_MISMATCH: return 3;
     default: return 1;
   }
+}
+
+int cli_context(const char *cmd, const cli_common *c, df_context **ctx) {
+  df_status st = df_context_create(&c->options, ctx);
+  if (!st) return 0;
+  fprintf(stderr, "%s: %s: %s\n", cmd, df_status_string(st), df_last_error(NULL));
+  /* a bad DF_BACKEND / DF_DEVICE / DF_LOCAL_SIZE is a usage error, like a bad --backend */
+  return st == DF_ERR_INVALID_ARGUMENT ? 2 : cli_exit_code(st);
+}
+
+int cli_check_out(const char *cmd, const char *out, int gltf) {
+  if (!out) return 0;
+  size_t n = strlen(out);
+  const char *slash = strrchr(out, '/'), *dot = strrchr(out, '.');
+  const char *ext = dot && (!slash || dot > slash) ? dot + 1 : "";
+  static const char *const mesh[] = {"obj", "off", "ply", "stl"};
+  int ok = 0;
+  for (size_t k = 0; k < 4; ++k) ok |= !strcasecmp(ext, mesh[k]);
+  if (gltf) ok |= !strcasecmp(ext, "gltf") || !strcasecmp(ext, "glb");
+  if (n && out[n - 1] == '/') {
+    fprintf(stderr, "%s: --out '%s' is a folder; give the output a file name\n", cmd, out);
+    return 2;
+  }
+  if (!ok) {
+    fprintf(stderr, "%s: --out '%s': cannot write '.%s' (expected .obj, .off, .ply, .stl%s)\n", cmd, out, ext,
+            gltf ? ", .gltf or .glb" : "");
+    return 2;
+  }
+  return 0;
 }
 
 /* Set by --allow-outside-paths; every glTF the command reads uses it. */
@@ -114,7 +144,10 @@ int cli_read_table(const char *cmd, const char *path, size_t *rows, size_t *cols
       if (!*s) break;
       double x = strtod(s, &end);
       if (end == s || !isfinite(x) || (*end && !isspace((unsigned char)*end))) {
-        fprintf(stderr, "%s: %s:%zu: '%.20s' is not a finite number\n", cmd, path, line, s);
+        char shown[96];
+        size_t k2 = 0;
+        while (s[k2] && !isspace((unsigned char)s[k2]) && k2 < 20) ++k2;
+        fprintf(stderr, "%s: %s:%zu: '%s' is not a finite number\n", cmd, path, line, df_printable(s, k2, shown, sizeof shown));
         rc = -1;
         break;
       }

@@ -75,6 +75,7 @@ int cli_morph(int argc, char **argv) {
     morph_usage(stderr);
     return 2;
   }
+  if (cli_check_out("deform morph", out, 0)) return 2;
   const char *dot = strrchr(in, '.');
   const int gltf = dot && (!strcasecmp(dot, ".glb") || !strcasecmp(dot, ".gltf"));
   if (gltf && ntgt) {
@@ -86,11 +87,9 @@ int cli_morph(int argc, char **argv) {
     return 2;
   }
   df_context *ctx = NULL;
-  df_status st = df_context_create(&common.options, &ctx);
-  if (st) {
-    fprintf(stderr, "deform morph: %s: %s\n", df_status_string(st), df_last_error(NULL));
-    return cli_exit_code(st);
-  }
+  int crc = cli_context("deform morph", &common, &ctx);
+  if (crc) return crc;
+  df_status st = DF_OK;
   int rc = 1;
   df_gltf *gl = NULL;
   df_mesh base = {0}, tm = {0};
@@ -153,6 +152,7 @@ int cli_morph(int argc, char **argv) {
       }
       if (idx < 0) {
         fprintf(stderr, "deform morph: --set '%s': no morph target of that name or index (%u targets)\n", sets[s], T);
+        rc = 2;
         goto done;
       }
       w[idx] = (float)v;

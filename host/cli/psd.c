@@ -178,6 +178,7 @@ int cli_psd(int argc, char **argv) {
     psd_usage(stderr);
     return 2;
   }
+  if (cli_check_out("deform psd", out, 0)) return 2;
   df_context *ctx = NULL;
   df_gltf *gl = NULL;
   df_psd *psd = NULL;
@@ -188,8 +189,9 @@ int cli_psd(int argc, char **argv) {
   df_gltf_skin_data sk;
   const float *rest;
   examples ex;
-  df_status st = df_context_create(&common.options, &ctx);
-  if (!st) st = cli_read_gltf(ctx, in, &gl);
+  if ((rc = cli_context("deform psd", &common, &ctx))) goto done;
+  rc = 1;
+  df_status st = cli_read_gltf(ctx, in, &gl);
   if (!st) st = df_gltf_get_draw(gl, (size_t)draw, &dr);
   if (!st) st = df_gltf_draw_skin(gl, (size_t)draw, &sk, NULL);
   if (!st) st = df_gltf_draw_rest(gl, (size_t)draw, &rest, NULL);
@@ -236,7 +238,12 @@ int cli_psd(int argc, char **argv) {
   /* the evaluation pose */
   if (anim) {
     uint32_t a;
-    if ((st = df_gltf_find_animation(gl, anim, &a)) || (st = df_gltf_animate(gl, a, time))) {
+    if ((st = df_gltf_find_animation(gl, anim, &a))) { /* --anim names what the file lacks: usage */
+      fprintf(stderr, "deform psd: --anim '%s': %s\n", anim, df_last_error(ctx));
+      rc = 2;
+      goto done;
+    }
+    if ((st = df_gltf_animate(gl, a, time))) {
       fprintf(stderr, "deform psd: %s: %s\n", df_status_string(st), df_last_error(ctx));
       goto done;
     }
@@ -255,6 +262,7 @@ int cli_psd(int argc, char **argv) {
     name[eq - joints[i]] = '\0';
     if (df_gltf_find_node(gl, name, &node) || parse_quat(eq + 1, q)) {
       fprintf(stderr, "deform psd: --joint '%s': %s\n", joints[i], df_last_error(ctx)[0] ? df_last_error(ctx) : "expected a non-zero quaternion");
+      rc = 2;
       goto done;
     }
     /* the rotation only: rebuilding the scale from column norms dropped a mirror's sign */

@@ -114,8 +114,9 @@ int cli_rbf(int argc, char **argv) {
     memcpy(V + i * m, P + i * pc + dim, sizeof(float) * m);
   }
   d.outputs = (uint32_t)m, d.center_count = np, d.centers = C, d.values = V;
-  df_status st = df_context_create(&common.options, &ctx);
-  if (!st) st = df_rbf_fit(ctx, &d, &rbf);
+  if ((rc = cli_context("deform rbf", &common, &ctx))) goto done;
+  rc = 1;
+  df_status st = df_rbf_fit(ctx, &d, &rbf);
   if (!st) st = df_rbf_eval(rbf, Q, nq, R);
   if (st) {
     fprintf(stderr, "deform rbf: %s: %s\n", df_status_string(st), df_last_error(ctx));

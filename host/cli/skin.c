@@ -139,14 +139,16 @@ int cli_skin(int argc, char **argv) {
     fprintf(stderr, "deform skin: --time and --frames exclude each other\n");
     return 2;
   }
+  if (cli_check_out("deform skin", out, 1)) return 2;
   const int frames = have_frames ? (int)(fb - fa + 1) : 1;
   if (out && frames > 1 && !has_pattern(out) && !gltf_ext(out)) {
     fprintf(stderr, "deform skin: %d frames into '%s': use a %%04d pattern or a .gltf/.glb file\n", frames, out);
     return 2;
   }
   df_context *ctx;
-  df_status st = df_context_create(&common.options, &ctx);
-  if (st) return fail("", st, NULL);
+  int crc = cli_context("deform skin", &common, &ctx);
+  if (crc) return crc;
+  df_status st = DF_OK;
   df_gltf *g = NULL;
   df_gltf_writer *w = NULL;
   int rc = 0;
@@ -166,8 +168,9 @@ int cli_skin(int argc, char **argv) {
   int have_anim = info.animation_count > 0;
   uint32_t anim = 0;
   if (anim_key) {
-    if ((st = df_gltf_find_animation(g, anim_key, &anim))) {
-      rc = fail(path, st, ctx);
+    if ((st = df_gltf_find_animation(g, anim_key, &anim))) { /* --anim names what the file lacks: usage */
+      fprintf(stderr, "deform skin: --anim '%s': %s\n", anim_key, df_last_error(ctx));
+      rc = 2;
       goto done;
     }
   }

@@ -61,12 +61,14 @@ int cli_smpl(int argc, char **argv) {
     smpl_usage(stderr);
     return 2;
   }
+  if (cli_check_out("deform smpl", out, 0)) return 2;
   df_context *ctx = NULL;
   df_body *body = NULL;
   float *beta = NULL, *theta = NULL, *pos = NULL, *jts = NULL;
   int rc = 1;
-  df_status st = df_context_create(&common.options, &ctx);
-  if (!st) st = model ? df_body_read(ctx, model, &body) : df_body_synthetic(ctx, NULL, &body);
+  if ((rc = cli_context("deform smpl", &common, &ctx))) goto done;
+  rc = 1;
+  df_status st = model ? df_body_read(ctx, model, &body) : df_body_synthetic(ctx, NULL, &body);
   if (st) {
     fprintf(stderr, "deform smpl: %s: %s\n", df_status_string(st), df_last_error(ctx));
     rc = cli_exit_code(st);

@@ -326,6 +326,12 @@ df_status df_mesh_triangulate(df_context *ctx, df_mesh *mesh, size_t *split);
  * NULL) receives the number of vertices merged away. */
 df_status df_mesh_weld(df_context *ctx, df_mesh *mesh, size_t *removed);
 
+/* Vertex normals from the faces, in place: each vertex gets the normalised
+ * sum of its faces' area-weighted normals (polygons as fans from their
+ * first corner); a vertex on no face, or whose faces cancel, gets (0, 0, 0).
+ * mesh->normals is allocated when NULL. */
+df_status df_mesh_compute_normals(df_context *ctx, df_mesh *mesh);
+
 /* Frees the arrays (allocated with malloc, by the library or the caller). */
 void df_mesh_free(df_mesh *mesh);
 
@@ -1213,12 +1219,15 @@ void df_face_destroy(df_face *face);
  * face is evaluated on the device for the reported residual.
  * Fewer equations (3 x landmarks) than unknowns without regularization of
  * every channel, or a singular system: DF_ERR_INVALID_ARGUMENT. */
+#define DF_FACE_DEFAULT_IDENTITY_BOUND 3.0
+#define DF_FACE_FIT_HOLD_IDENTITY 1u
 typedef struct df_face_fit_options {
   const uint32_t *landmarks;         /* vertex indices, distinct; NULL: every vertex */
   size_t landmark_count;
   double identity_regularization;    /* >= 0 */
   double expression_regularization;  /* >= 0 */
-  double identity_bound;             /* > 0; 0: 3 */
+  double identity_bound;             /* > 0; 0: DF_FACE_DEFAULT_IDENTITY_BOUND */
+  uint32_t flags;                    /* DF_FACE_FIT_HOLD_IDENTITY: identity weights held at 0 (a bound of 0) */
   uint32_t max_iterations;           /* 0: 100 */
   double tolerance;                  /* projected gradient, relative; 0: 1e-10 */
 } df_face_fit_options;

@@ -290,7 +290,13 @@ df_status df_face_fit(df_face *f, const float *target, const df_face_fit_options
   const uint32_t *lm = o && o->landmarks ? o->landmarks : NULL;
   const size_t L = lm ? o->landmark_count : n;
   const double ar = o ? o->identity_regularization : 0, er = o ? o->expression_regularization : 0;
-  const double bound = o && o->identity_bound > 0 ? o->identity_bound : 3.0;
+  if (o && (!(o->identity_bound >= 0) || !isfinite(o->identity_bound)))
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_face_fit: identity_bound %g must be finite and >= 0", o->identity_bound);
+  if (o && (o->flags & ~DF_FACE_FIT_HOLD_IDENTITY))
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_face_fit: unknown flags 0x%x", o->flags & ~DF_FACE_FIT_HOLD_IDENTITY);
+  const double bound = o && (o->flags & DF_FACE_FIT_HOLD_IDENTITY) ? 0.0
+                       : o && o->identity_bound > 0 ? o->identity_bound
+                                                    : DF_FACE_DEFAULT_IDENTITY_BOUND;
   if (lm && L == 0) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_face_fit: landmarks given but landmark_count is 0");
   if (!(ar >= 0) || !(er >= 0) || !isfinite(ar) || !isfinite(er))
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_face_fit: regularization weights must be finite and >= 0");

@@ -14,6 +14,38 @@ void df_mesh_free(df_mesh *m) {
   memset(m, 0, sizeof *m);
 }
 
+df_status df_mesh_compute_normals(df_context *ctx, df_mesh *m) {
+  df_status st = df_check_mesh(ctx, "df_mesh_compute_normals", m, 0, 1);
+  if (st) return st;
+  double *acc = calloc(3 * (m->vertex_count ? m->vertex_count : 1), sizeof(double));
+  float *nrm = m->normals ? m->normals : malloc(sizeof(float) * 3 * (m->vertex_count ? m->vertex_count : 1));
+  if (!acc || !nrm) {
+    free(acc);
+    if (nrm != m->normals) free(nrm);
+    return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_mesh_compute_normals: out of memory");
+  }
+  for (size_t f = 0; f < m->face_count; ++f) {
+    const uint32_t b = m->face_offsets[f], e = m->face_offsets[f + 1];
+    const float *p0 = m->positions + 3 * (size_t)m->face_indices[b];
+    double fn[3] = {0, 0, 0}; /* twice the polygon's area vector (its fan's cross products) */
+    for (uint32_t k = b + 1; k + 1 < e; ++k) {
+      const float *p1 = m->positions + 3 * (size_t)m->face_indices[k], *p2 = m->positions + 3 * (size_t)m->face_indices[k + 1];
+      double u[3], v[3];
+      for (int c = 0; c < 3; ++c) u[c] = (double)p1[c] - p0[c], v[c] = (double)p2[c] - p0[c];
+      fn[0] += u[1] * v[2] - u[2] * v[1], fn[1] += u[2] * v[0] - u[0] * v[2], fn[2] += u[0] * v[1] - u[1] * v[0];
+    }
+    for (uint32_t k = b; k < e; ++k)
+      for (int c = 0; c < 3; ++c) acc[3 * (size_t)m->face_indices[k] + (size_t)c] += fn[c];
+  }
+  for (size_t v = 0; v < m->vertex_count; ++v) {
+    double *a = acc + 3 * v, len = sqrt(a[0] * a[0] + a[1] * a[1] + a[2] * a[2]);
+    for (int c = 0; c < 3; ++c) nrm[3 * v + (size_t)c] = len > 0 ? (float)(a[c] / len) : 0.0f;
+  }
+  free(acc);
+  m->normals = nrm;
+  return DF_OK;
+}
+
 df_status df_check_mesh(df_context *ctx, const char *what, const df_mesh *m, int triangles, int finite) {
   if (!m) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: mesh is NULL", what);
   if (m->vertex_count && !m->positions) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: positions is NULL", what);

@@ -287,6 +287,11 @@ expect morph-jaw 0 "1 of 55 targets active" -- "$D" morph "$tmp/face.glb" --set 
 expect morph-half-gltf 0 "" -- "$D" morph "$tmp/face.glb" --set jawOpen=0.5 --out "$tmp/half1.obj" -q
 expect morph-half-mesh 0 "1 of 1 targets active" -- "$D" morph "$tmp/face0.obj" --target "$tmp/jaw.obj=0.5" --out "$tmp/half2.obj"
 check morph-mesh-equals-gltf -- test "$(paste -d' ' "$tmp/half1.obj" "$tmp/half2.obj" | awk '$1 == "v" { n++; for (k = 2; k <= 4; ++k) { d = $k - $(k + 4); if (d < 0) d = -d; if (d > m) m = d } } END { print (n > 0 && m < 2e-6) ? "ok" : n " vertices, max " m }')" = ok
+# mesh targets: the normals are recomputed from the morphed surface (the
+# base's were kept: 1.47 off DQS's normals of frame 1; recomputed 0.37, the
+# largest at the open ends)
+expect morph-mesh-normals 0 "1 of 1 targets active" -- "$D" morph "$tmp/demo/demo_dqs_0000.obj" --target "$tmp/demo/demo_dqs_0001.obj=1" --out "$tmp/mn.obj"
+check morph-mesh-normals-follow -- test "$(paste -d' ' "$tmp/mn.obj" "$tmp/demo/demo_dqs_0001.obj" | awk '$1 == "vn" { n++; d = 0; for (k = 2; k <= 4; ++k) { x = $k - $(k + 4); d += x * x } d = sqrt(d); if (d > m) m = d } END { print (n == 3120 && m < 0.5) ? "ok" : n " normals, max " m }')" = ok
 expect morph-mismatch 1 "targets must correspond vertex by vertex" -- "$D" morph "$tmp/face0.obj" --target "$tmp/body.obj=1" --out "$tmp/bad-m1.obj"
 expect morph-unknown-target 2 "no morph target of that name or index" -- "$D" morph "$tmp/face.glb" --set jawClosed=1 --out "$tmp/bad-m2.obj"
 expect morph-bad-set 2 "expected NAME=W" -- "$D" morph "$tmp/face.glb" --set jawOpen --out "$tmp/bad-m3.obj"
@@ -296,6 +301,17 @@ check face-fit-others -- test "$(awk '!/^#/ && $1 != "jawOpen" { n++; a = $2 < 0
 printf "3\n40\n77\n" > "$tmp/lm.txt"
 expect face-fit-underdetermined 1 "3 landmarks give 9 equations for 55 unknowns" -- "$D" face-fit --rig "$tmp/face.glb" --target "$tmp/jaw.obj" --landmarks "$tmp/lm.txt" --out "$tmp/bad-f1.txt"
 expect face-fit-regularized 0 "at 3 points" -- "$D" face-fit --rig "$tmp/face.glb" --target "$tmp/jaw.obj" --landmarks "$tmp/lm.txt" --identity-reg 0.01 --expression-reg 0.01 --out "$tmp/w3.txt"
+# a mesh target is indexed by vertex, whatever the landmarks' order: every
+# vertex listed backwards (read as one point per landmark before: rms 0.16)
+awk 'BEGIN { for (v = 255; v >= 0; --v) print v }' > "$tmp/lm-all.txt"
+expect face-fit-all-landmarks 0 "rms [0-9.]+e-(0[6-9]|[1-9][0-9]) at 256 points" -- "$D" face-fit --rig "$tmp/face.glb" --target "$tmp/jaw.obj" --landmarks "$tmp/lm-all.txt" --out "$tmp/w4.txt"
+check face-fit-all-landmarks-jaw -- test "$(awk '$1 == "jawOpen" { print ($2 > 0.999 && $2 <= 1) ? "ok" : $2 }' "$tmp/w4.txt")" = ok
+# --identity-bound 0 holds the identity at the mean face (it meant the default 3)
+expect morph-identity 0 "" -- "$D" morph "$tmp/face.glb" --set identity_00=1 --set jawOpen=1 --out "$tmp/idjaw.obj" -q
+expect face-fit-hold-identity 0 "rms" -- "$D" face-fit --rig "$tmp/face.glb" --target "$tmp/idjaw.obj" --identity-bound 0 --out "$tmp/w5.txt"
+check face-fit-hold-identity-zero -- test "$(awk '/^identity_/ { n++; if ($2 != 0) bad++ } END { print (n == 3 && !bad) ? "ok" : n " identities, " bad " non-zero" }' "$tmp/w5.txt")" = ok
+expect face-fit-free-identity 0 "rms" -- "$D" face-fit --rig "$tmp/face.glb" --target "$tmp/idjaw.obj" --out "$tmp/w6.txt"
+check face-fit-free-identity-found -- test "$(awk '$1 == "identity_00" { print ($2 > 0.99 && $2 < 1.01) ? "ok" : $2 }' "$tmp/w6.txt")" = ok
 expect face-fit-count-mismatch 1 "the rig 256 vertices" -- "$D" face-fit --rig "$tmp/face.glb" --target "$tmp/body.obj" --out "$tmp/bad-f2.txt"
 check morph-face-bad-no-output -- test ! -e "$tmp/bad-m1.obj" -a ! -e "$tmp/bad-m2.obj" -a ! -e "$tmp/bad-m3.obj" -a ! -e "$tmp/bad-f1.txt" -a ! -e "$tmp/bad-f2.txt"
 

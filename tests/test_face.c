@@ -117,7 +117,7 @@ static void test_fit_recovers_weights(void **state) {
       lm[l] = (uint32_t)((l * 7919) % n);
       memcpy(yl + 3 * l, y + 3 * lm[l], 12);
     }
-    df_face_fit_options o = {lm, 150, 0, 0, 0, 0, 0};
+    df_face_fit_options o = {.landmarks = lm, .landmark_count = 150};
     assert_int_equal(df_face_fit(f, yl, &o, beta, theta, &rep), DF_OK);
     e = 0;
     for (uint32_t i = 0; i < nb; ++i) e = tu_max(e, fabs(beta[i] - t.beta[i]));
@@ -142,7 +142,7 @@ static void test_fit_refusals(void **state) {
   float y[60] = {0}, beta[4], theta[DF_ARKIT_COUNT];
   uint32_t lm[20];
   for (uint32_t l = 0; l < 20; ++l) lm[l] = 5 * l;
-  df_face_fit_options o = {lm, 10, 0, 0, 0, 0, 0}; /* 30 equations, 56 unknowns */
+  df_face_fit_options o = {.landmarks = lm, .landmark_count = 10}; /* 30 equations, 56 unknowns */
   assert_int_equal(df_face_fit(f, y, &o, beta, theta, NULL), DF_ERR_INVALID_ARGUMENT);
   assert_non_null(strstr(df_last_error(tu_cl_ctx), "10 landmarks give 30 equations for 56 unknowns"));
   o.identity_regularization = 0.1; /* still not every channel */

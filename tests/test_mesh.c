@@ -1,6 +1,8 @@
 /* In-memory mesh operations and topology (host/mesh.c, host/topology.c). */
 #include "test_util.h"
 
+#include <math.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
@@ -165,6 +167,50 @@ static void test_weld(void **state) {
 
 /* The procedural cylinder: every vertex has 6 neighbours except on the
  * two boundary rings (4), which are exactly the boundary vertices. */
+/* Normals from faces: a paraboloid z = (x^2 + y^2) / 2 sampled on a fine
+ * grid against its analytic normal (-x, -y, 1) / |.|, interior vertices;
+ * a vertex on no face gets zero. */
+static void test_compute_normals(void **state) {
+  (void)state;
+  const uint32_t k = 41;
+  df_mesh m = {0};
+  m.vertex_count = (size_t)k * k + 1, m.face_count = 2 * (size_t)(k - 1) * (k - 1);
+  m.positions = malloc(sizeof(float) * 3 * m.vertex_count);
+  m.face_offsets = malloc(sizeof(uint32_t) * (m.face_count + 1));
+  m.face_indices = malloc(sizeof(uint32_t) * 3 * m.face_count);
+  for (uint32_t j = 0; j < k; ++j)
+    for (uint32_t i = 0; i < k; ++i) {
+      float x = -1 + 2.0f * i / (k - 1), y = -1 + 2.0f * j / (k - 1), *p = m.positions + 3 * (j * k + i);
+      p[0] = x, p[1] = y, p[2] = 0.5f * (x * x + y * y);
+    }
+  float *iso = m.positions + 3 * (size_t)k * k;
+  iso[0] = 5, iso[1] = 5, iso[2] = 5;
+  size_t f = 0;
+  for (uint32_t j = 0; j + 1 < k; ++j)
+    for (uint32_t i = 0; i + 1 < k; ++i) {
+      uint32_t a = j * k + i, b = a + 1, c = a + k, d = c + 1, t[6] = {a, b, d, a, d, c};
+      memcpy(m.face_indices + 3 * f, t, sizeof t);
+      f += 2;
+    }
+  for (size_t q = 0; q <= m.face_count; ++q) m.face_offsets[q] = (uint32_t)(3 * q);
+  assert_int_equal(df_mesh_compute_normals(NULL, &m), DF_OK);
+  double worst = 0;
+  for (uint32_t j = 1; j + 1 < k; ++j)
+    for (uint32_t i = 1; i + 1 < k; ++i) {
+      const float *p = m.positions + 3 * (j * k + i), *n = m.normals + 3 * (j * k + i);
+      double l = sqrt(p[0] * p[0] + p[1] * p[1] + 1.0), e = 0;
+      double want[3] = {-p[0] / l, -p[1] / l, 1 / l};
+      for (int c = 0; c < 3; ++c) e += (n[c] - want[c]) * (n[c] - want[c]);
+      worst = tu_max(worst, sqrt(e));
+    }
+  printf("paraboloid normals: max error %.2e (grid step %.3f)\n", worst, 2.0 / (k - 1));
+  assert_true(worst < 1e-5); /* seen 5e-7: on this symmetric grid the fan sums cancel the curvature terms */
+  for (int c = 0; c < 3; ++c) assert_true(m.normals[3 * (size_t)k * k + (size_t)c] == 0);
+  m.positions[0] = NAN;
+  assert_int_equal(df_mesh_compute_normals(NULL, &m), DF_ERR_NON_FINITE);
+  df_mesh_free(&m);
+}
+
 static void test_cylinder_topology(void **state) {
   (void)state;
   df_cylinder c;
@@ -195,6 +241,7 @@ int main(void) {
       cmocka_unit_test(test_cube_topology),     cmocka_unit_test(test_grid_boundary),
       cmocka_unit_test(test_defects_reported),  cmocka_unit_test(test_topology_bad_input),
       cmocka_unit_test(test_triangulate),       cmocka_unit_test(test_weld),
+      cmocka_unit_test(test_compute_normals),
       cmocka_unit_test(test_cylinder_topology),
   };
   return TU_RUN_GROUP("mesh", tests, NULL, NULL);

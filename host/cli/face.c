@@ -35,9 +35,12 @@ static int parse_nonneg(const char *opt, const char *s, double *v) {
 }
 
 /* Points from a mesh file or a text table of 3 columns. */
-static int read_points(df_context *ctx, const char *path, size_t *count, float **out) {
+/* The target's points; *is_mesh says whether they are a mesh's vertices
+ * (always indexed by vertex) or a bare point file. */
+static int read_points(df_context *ctx, const char *path, size_t *count, float **out, int *is_mesh) {
   const char *dot = strrchr(path, '.');
-  if (dot && (!strcasecmp(dot, ".obj") || !strcasecmp(dot, ".ply") || !strcasecmp(dot, ".off") || !strcasecmp(dot, ".stl"))) {
+  *is_mesh = dot && (!strcasecmp(dot, ".obj") || !strcasecmp(dot, ".ply") || !strcasecmp(dot, ".off") || !strcasecmp(dot, ".stl"));
+  if (*is_mesh) {
     df_mesh m;
     df_status st = df_mesh_read(ctx, path, 0, &m, NULL);
     if (st) {
@@ -108,6 +111,7 @@ int cli_face_fit(int argc, char **argv) {
       if (parse_nonneg(a, argv[++i], &o.expression_regularization)) return 2;
     } else if (!strcmp(a, "--identity-bound") && more) {
       if (parse_nonneg(a, argv[++i], &o.identity_bound)) return 2;
+      if (o.identity_bound == 0) o.flags |= DF_FACE_FIT_HOLD_IDENTITY; /* 0 in the struct means the default */
     } else {
       fprintf(stderr, "deform face-fit: unknown option or missing value '%s'\n", a);
       face_usage(stderr);
@@ -140,7 +144,8 @@ int cli_face_fit(int argc, char **argv) {
   }
   df_face_info in;
   df_face_get_info(face, &in);
-  if (read_points(ctx, target, &ny, &y)) goto done;
+  int target_is_mesh;
+  if (read_points(ctx, target, &ny, &y, &target_is_mesh)) goto done;
   const float *tp = y;
   if (lmfile) {
     size_t rows, cols;
@@ -157,7 +162,17 @@ int cli_face_fit(int argc, char **argv) {
       lm[l] = (uint32_t)lmf[l];
     }
     o.landmarks = lm, o.landmark_count = L;
-    if (ny == in.vertex_count && ny != L) { /* a full mesh: take the landmarks' points */
+    /* A mesh target is indexed by vertex, never ambiguous: take the
+       landmarks' vertices from it. A bare point file is read as one point
+       per landmark, in the landmarks' order, when it has exactly as many
+       rows as landmarks; else, with one row per rig vertex, as indexed by
+       vertex (docs/cli.md). */
+    if (target_is_mesh && ny != in.vertex_count) {
+      fprintf(stderr, "deform face-fit: %s has %zu vertices, the rig %zu: a mesh target must match the rig\n", target,
+              ny, in.vertex_count);
+      goto done;
+    }
+    if (target_is_mesh || (ny == in.vertex_count && ny != L)) {
       if (!(sel = malloc(sizeof(float) * 3 * L))) goto done;
       for (size_t l = 0; l < L; ++l) memcpy(sel + 3 * l, y + 3 * (size_t)lm[l], 12);
       tp = sel;

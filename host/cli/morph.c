@@ -14,7 +14,8 @@ static void morph_usage(FILE *f) {
   fprintf(f,
           "usage: deform morph FILE.glb|.gltf [--draw N] [--set NAME|INDEX=W]... [--weights W0,W1,...] --out OUT\n"
           "       deform morph BASE.obj --target MESH=W [--target MESH=W]... --out OUT\n"
-          "Applies blendshape weights: X = X0 + sum_i w_i D_i (normals renormalised when the base has them).\n"
+          "Applies blendshape weights: X = X0 + sum_i w_i D_i. Normals, when the base has them: a glTF's normal\n"
+          "deltas blended and renormalised; with mesh targets recomputed from the morphed faces.\n"
           "  glTF: the draw's morph targets (sparse ones included); weights start from 0; --weights sets them\n"
           "        in order, --set one by its extras.targetNames name or index\n"
           "  meshes: each target mesh must have the base's vertex count; its deltas are MESH - BASE\n"
@@ -206,6 +207,17 @@ int cli_morph(int argc, char **argv) {
     fprintf(stderr, "deform morph: %s: %s\n", df_status_string(st), df_last_error(ctx));
     rc = cli_exit_code(st);
     goto done;
+  }
+  if (!gltf && nrm) {
+    /* Mesh targets carry positions only (their normals are not deltas the
+       blend can use), and the base's normals would be off the morphed
+       surface: recompute them from it. */
+    df_mesh mm = {n, faces, pos, nrm, base.face_offsets, base.face_indices};
+    if ((st = df_mesh_compute_normals(ctx, &mm))) {
+      fprintf(stderr, "deform morph: %s: %s\n", df_status_string(st), df_last_error(ctx));
+      rc = cli_exit_code(st);
+      goto done;
+    }
   }
   if (gltf) {
     if (!(offsets = malloc(sizeof(uint32_t) * (faces + 1)))) goto done;

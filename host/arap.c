@@ -31,6 +31,7 @@ struct df_arap {
   /* state */
   double *x, *R, *b, *bf, *xf, *energies;
   double *energy_sums; /* one per block of DF_HOST_BLOCK vertices */
+  double weight_sum;   /* sum of |w| over the energy's terms (the rounding floor's scale) */
   int energy_count;
   df_arap_info info;
   /* OpenCL */
@@ -101,6 +102,7 @@ static df_status build_tables(df_arap *a, const df_mesh *m) {
   free(fill);
   a->data = (df_arap_data){n,         nt,     a->rest,      a->ring_offsets, a->ring_cols,
                            a->ring_w, a->tris, a->tw, a->vt_offsets, a->vt, a->opt.energy == DF_ARAP_SPOKES_AND_RIMS};
+  a->weight_sum = df_ref_arap_weight_sum(&a->data);
   return DF_OK;
 }
 
@@ -448,6 +450,14 @@ df_status df_arap_solve(df_arap *a, const float *targets, float *positions, df_a
   const df_arap_options *o = &a->opt;
   const int fixed_count = o->iterations > 0;
   const int cap = fixed_count ? o->iterations : o->max_iterations;
+  /* The energy that rounding the positions alone gives: each term
+     w |(x_i - x_j) - R e|^2 off by an ulp of the largest coordinate P, in
+     the precision the local step sees (float on OpenCL, double on the
+     reference). At and below it the energy's relative change is noise. */
+  double pmax = 0;
+  for (size_t i = 0; i < 3 * a->n; ++i) pmax = fmax(pmax, fabs(a->x[i])), pmax = fmax(pmax, fabs(a->rest[i]));
+  const double ulp = ctx->backend == DF_BACKEND_OPENCL ? 0x1p-24 : 0x1p-53;
+  const double energy_floor = DF_ARAP_ENERGY_FLOOR_ULPS * ulp * ulp * pmax * pmax * a->weight_sum;
   free(a->energies);
   a->energies = malloc(sizeof(double) * (size_t)(cap + 1));
   if (!a->energies) return oom(a, "the energies");
@@ -461,12 +471,14 @@ df_status df_arap_solve(df_arap *a, const float *targets, float *positions, df_a
     if (o->progress) o->progress(o->user, it, e);
     if (it > 0 && !fixed_count) {
       double prev = a->energies[it - 1];
-      if (fabs(prev - e) <= o->energy_tolerance * fabs(prev) || e == 0) {
+      /* the relative change, or an energy at the rounding floor, where the
+         relative change is noise and would never settle */
+      if (fabs(prev - e) <= o->energy_tolerance * fabs(prev) || e <= energy_floor) {
         rep.converged = 1;
         break;
       }
     }
-    if (fixed_count && e == 0) rep.converged = 1;
+    if (fixed_count && e <= energy_floor) rep.converged = 1;
     if (it == cap) break;
     int cg = 0;
     st = global_step(a, &rep.global_ms, &cg, &rep.inexact_steps);

@@ -431,6 +431,14 @@ typedef enum df_preconditioner {
   DF_PRECONDITIONER_JACOBI
 } df_preconditioner;
 
+/* The tolerance rule's absolute floor: an energy at or below
+ * DF_ARAP_ENERGY_FLOOR_ULPS x (u P)^2 x sum |w| (P the largest coordinate,
+ * the sum over the energy's terms, u = 2^-24 on OpenCL whose local step
+ * reads float positions, 2^-53 on the reference) is what rounding the
+ * positions alone gives; there the relative change is noise and would
+ * never settle (a rigid motion on OpenCL ended NOT_CONVERGED), so it
+ * counts as converged. */
+#define DF_ARAP_ENERGY_FLOOR_ULPS 1.0 /* one ulp of P per term: where the OpenCL energy settles */
 typedef struct df_arap_options {
   df_arap_energy energy;
   int iterations;           /* > 0: fixed count */

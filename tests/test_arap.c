@@ -395,8 +395,9 @@ static void rigid_motion(df_context *ctx, df_arap_energy energy) {
   }
   df_arap_report rep;
   df_status st = df_arap_solve(a, t, out, &rep);
-  if (st && ctx != tu_ref_ctx && st == DF_ERR_NOT_CONVERGED) st = DF_OK; /* float energy noise floor: checked below */
-  assert_int_equal(st, DF_OK);
+  /* the energy reaches its rounding floor (DF_ARAP_ENERGY_FLOOR_ULPS), where
+     the relative-change rule alone never settled on OpenCL */
+  if (st) fail_msg("%s: %s", ctx == tu_ref_ctx ? "reference" : "opencl", df_last_error(ctx));
   double err = 0;
   for (size_t i = 0; i < m.vertex_count; ++i) {
     const float *p = m.positions + 3 * i;
@@ -416,6 +417,53 @@ static void test_rigid_motion(void **state) {
   rigid_motion(tu_ref_ctx, DF_ARAP_SPOKES_AND_RIMS);
   rigid_motion(tu_cl_ctx, DF_ARAP_SPOKES);
   rigid_motion(tu_cl_ctx, DF_ARAP_SPOKES_AND_RIMS);
+}
+
+/* What the defaults deliver (docs/algorithms.md states it): a rigid motion
+ * of both end rings, every option at 0. Seen at most 1.2e-5 of the
+ * bounding box's diagonal over 80 runs. */
+static void test_rigid_motion_defaults(void **state) {
+  (void)state;
+  df_context *ctxs[2] = {tu_ref_ctx, tu_cl_ctx};
+  for (int b = 0; b < 2; ++b)
+    for (int en = 0; en < 2; ++en) {
+      const uint32_t rings = 12, segs = 12;
+      df_mesh m = tu_tube(rings, segs);
+      uint32_t h[64];
+      size_t hc = ring_handles(rings, segs, h);
+      df_arap_options o = {0};
+      o.energy = en ? DF_ARAP_SPOKES_AND_RIMS : DF_ARAP_SPOKES;
+      df_arap *a;
+      assert_int_equal(df_arap_create(ctxs[b], &m, h, hc, &o, &a), DF_OK);
+      double rot[9];
+      tu_random_rotation(rot);
+      const double shift[3] = {0.3, -1.1, 2.0};
+      float *t = malloc(sizeof(float) * 3 * hc), *out = malloc(sizeof(float) * 3 * m.vertex_count);
+      for (size_t k = 0; k < hc; ++k) {
+        const float *p = m.positions + 3 * (size_t)h[k];
+        for (int r = 0; r < 3; ++r)
+          t[3 * k + (size_t)r] = (float)(rot[3 * r] * p[0] + rot[3 * r + 1] * p[1] + rot[3 * r + 2] * p[2] + shift[r]);
+      }
+      df_arap_report rep;
+      df_status st = df_arap_solve(a, t, out, &rep);
+      if (st) fail_msg("defaults: %s", df_last_error(ctxs[b]));
+      double err = 0, lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+      for (size_t i = 0; i < m.vertex_count; ++i) {
+        const float *p = m.positions + 3 * i;
+        for (int r = 0; r < 3; ++r) {
+          lo[r] = fmin(lo[r], p[r]), hi[r] = fmax(hi[r], p[r]);
+          err = tu_max(err, fabs(out[3 * i + (size_t)r] -
+                                 (rot[3 * r] * p[0] + rot[3 * r + 1] * p[1] + rot[3 * r + 2] * p[2] + shift[r])));
+        }
+      }
+      double diag = sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) + (hi[2] - lo[2]) * (hi[2] - lo[2]));
+      printf("%s %s defaults: rigid motion to %.2e of the diagonal in %d iterations\n", b ? "opencl" : "reference",
+             en ? "rims" : "spokes", err / diag, rep.iterations);
+      assert_true(err < 2.5e-5 * diag);
+      df_arap_destroy(a);
+      free(t), free(out);
+      df_mesh_free(&m);
+    }
 }
 
 static void test_zero_displacement(void **state) {
@@ -653,6 +701,7 @@ int main(void) {
       cmocka_unit_test(test_rotation_vs_lapack), cmocka_unit_test(test_kernels_spokes),
       cmocka_unit_test(test_kernels_rims),       cmocka_unit_test(test_global_vs_lapack),
       cmocka_unit_test(test_energy_decreases),   cmocka_unit_test(test_rigid_motion),
+      cmocka_unit_test(test_rigid_motion_defaults),
       cmocka_unit_test(test_zero_displacement),  cmocka_unit_test(test_stopping_rules),
       cmocka_unit_test(test_bad_input),          cmocka_unit_test(test_defective_mesh),
       cmocka_unit_test(test_handles_file),      cmocka_unit_test(test_host_threads),

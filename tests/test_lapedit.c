@@ -87,6 +87,21 @@ static void test_naive_vs_lapack(void **state) {
   /* hard handles exactly on their targets */
   for (size_t k = 0; k < hc; ++k)
     for (int c = 0; c < 3; ++c) assert_true(out2[3 * (size_t)h[k] + (size_t)c] == t[3 * k + (size_t)c]);
+  /* what the defaults deliver (docs/algorithms.md states it): every option 0 */
+  df_context *ctxs[2] = {tu_ref_ctx, tu_cl_ctx};
+  for (int b = 0; b < 2; ++b) {
+    df_lapedit_options d0 = {0};
+    assert_int_equal(df_lapedit_create(ctxs[b], &m, h, hc, &d0, &e), DF_OK);
+    assert_int_equal(df_lapedit_solve(e, t, out2, &rep), DF_OK);
+    df_lapedit_destroy(e);
+    double ed = 0;
+    for (size_t i = 0; i < n; ++i)
+      if (idx[i] != SIZE_MAX)
+        for (int c = 0; c < 3; ++c) ed = tu_max(ed, fabs(out2[3 * i + (size_t)c] - B[3 * idx[i] + (size_t)c]));
+    printf("naive editing (%s, defaults) vs LAPACK dgels: max error %.2e of the height (%d CG iterations)\n",
+           b ? "opencl" : "reference", ed / 2, rep.cg_iterations);
+    assert_true(ed / 2 < 1e-6); /* seen 6e-8 / 1.7e-7 here; the error grows with the mesh (docs) */
+  }
   df_csr_free(&L);
   free(fixed), free(idx), free(A), free(B), free(xc), free(t), free(out), free(out2);
   df_mesh_free(&m);

@@ -142,6 +142,17 @@ double df_ref_arap_energy(const df_arap_data *d, const double *x, const double *
   return df_ref_arap_energy_range(d, x, R, 0, d->n);
 }
 
+double df_ref_arap_weight_sum(const df_arap_data *d) {
+  double sum = 0, w;
+  for (size_t i = 0; i < d->n; ++i)
+    for (size_t k = 0, m = edge_count(d, i); k < m; ++k) {
+      size_t a, b;
+      vertex_edge(d, i, k, &a, &b, &w);
+      sum += fabs(w);
+    }
+  return sum;
+}
+
 double df_ref_arap_energy_range(const df_arap_data *d, const double *x, const double *R, size_t v0, size_t v1) {
   double sum = 0, e[3], f[3], w;
   for (size_t i = v0; i < v1; ++i) {

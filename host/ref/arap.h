@@ -41,6 +41,10 @@ void df_ref_arap_rhs(const df_arap_data *d, const uint8_t *fixed, const double *
 /* The energy for positions x and rotations R (n x 9); _range: the terms
  * of the cells of vertices [v0, v1) only (the energy in pieces). */
 double df_ref_arap_energy(const df_arap_data *d, const double *x, const double *R);
+/* The sum of |w| over the energy's terms: with the coordinates' magnitude
+ * P, 3 (2 u P)^2 times this is the energy that rounding the positions to a
+ * precision u alone gives (an absolute stopping floor). */
+double df_ref_arap_weight_sum(const df_arap_data *d);
 double df_ref_arap_energy_range(const df_arap_data *d, const double *x, const double *R, size_t v0, size_t v1);
 
 #endif

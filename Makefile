@@ -1,4 +1,4 @@
-# libdeform — make [all|deps|demo|test|perf|install|clean] [config=release|debug|sanitize]
+# libdeform — make [all|deps|demo|test|perf|install|clean] [config=release|debug|sanitize|tsan]
 config ?= release
 PREFIX ?= /usr/local
 BUILD := build/$(config)
@@ -13,12 +13,14 @@ else ifeq ($(config),debug)
   OPT := -O0 -g3
 else ifeq ($(config),sanitize)
   OPT := -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined -fno-sanitize-recover=undefined
+else ifeq ($(config),tsan)
+  OPT := -O1 -g -fno-omit-frame-pointer -fsanitize=thread
 else ifeq ($(config),fuzz)
   CC := clang
   CXX := clang++
   OPT := -O1 -g -fno-omit-frame-pointer -fsanitize=address,undefined,fuzzer-no-link -fno-sanitize-recover=undefined
 else
-  $(error config must be release, debug, sanitize or fuzz)
+  $(error config must be release, debug, sanitize, tsan or fuzz)
 endif
 CFLAGS_ALL := $(CSTD) $(OPT) $(CFLAGS)
 LDFLAGS_ALL := $(OPT) $(LDFLAGS)
@@ -117,14 +119,18 @@ demo:
 
 # make test runs the suite on the release build and again under ASan/UBSan.
 TEST_BUILDS ?= build/release build/sanitize
+# ThreadSanitizer: the library and the threaded tests only (tests/run.sh
+# runs them with TSAN_BUILD).
+TSAN_TESTS := build/tsan/tests/test_threads build/tsan/tests/test_meshfile
 test:
 	@$(MAKE) --no-print-directory deps
 	@$(MAKE) --no-print-directory all config=release
 	@$(MAKE) --no-print-directory all config=sanitize
+	@$(MAKE) --no-print-directory config=tsan $(TSAN_TESTS)
 	@$(MAKE) --no-print-directory test-run
 
 test-run:
-	@sh tests/run.sh $(TEST_BUILDS)
+	@TSAN_BUILD=build/tsan sh tests/run.sh $(TEST_BUILDS)
 
 perf:
 	@$(MAKE) --no-print-directory deps

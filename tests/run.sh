@@ -230,6 +230,31 @@ for b in "$@"; do
   run_build "$b"
 done
 
+# ThreadSanitizer (make test builds build/tsan): two contexts in two
+# threads, mesh I/O from several threads. Any report fails the run.
+if [ -n "${TSAN_BUILD:-}" ]; then
+  echo "== $TSAN_BUILD"
+  mkdir -p "$TSAN_BUILD/test-logs"
+  for run in "test_threads:" "test_meshfile:test_threads"; do
+    t=${run%%:*}
+    filter=${run#*:}
+    log="$TSAN_BUILD/test-logs/$t.log"
+    if [ ! -x "$TSAN_BUILD/tests/$t" ]; then
+      missing_binary "tsan/$t"
+      continue
+    fi
+    TSAN_OPTIONS="${TSAN_OPTIONS:-}${TSAN_OPTIONS:+:}halt_on_error=1:exitcode=66" DF_TEST_FILTER=$filter \
+      CMOCKA_MESSAGE_OUTPUT=stdout timeout 900 "$TSAN_BUILD/tests/$t" > "$log" 2>&1
+    status=$?
+    if grep -q "WARNING: ThreadSanitizer" "$log"; then
+      grep -A 20 "WARNING: ThreadSanitizer" "$log" | head -n 40
+      status=1
+      echo "[  FAILED  ] 1 test(s), listed below:" >> "$log"
+    fi
+    count_cmocka "$log" "tsan/$t" $status
+  done
+fi
+
 [ -n "$failures" ] && echo "failed:$failures"
 echo "$passed passed, $failed failed, $skipped skipped"
 [ "$failed" -eq 0 ]

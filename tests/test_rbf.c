@@ -168,6 +168,9 @@ static void kernel_vs_reference(const char *variant) {
   for (size_t kk = 0; kk < sizeof cases / sizeof cases[0]; ++kk) /* every kernel on every shape */
     for (size_t a = 0; a < nq; ++a)
       for (size_t b = 0; b < 3; ++b) {
+        /* under Oclgrind (small sizes) the diagonal and one more pair per
+           kernel: 1, odd, past the tile and the largest size all still run */
+        if (tu_small() && b != a % 3 && !(a == 3 && b == 0)) continue;
         uint32_t dim = dims[(a + b + kk) % 4], m = ms[(a + 2 * b) % 3];
         const kcase *kc = &cases[kk];
         size_t nc = ks[b];

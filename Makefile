@@ -157,22 +157,37 @@ install: $(STATIC) $(SHARED) $(DEFORM)
 	  .ci/libdeform.pc.in > $(DESTDIR)$(PREFIX)/lib/pkgconfig/libdeform.pc
 
 # make fuzz: each libFuzzer target for FUZZ_SECONDS (default 60) from its
-# seed corpus in tests/fuzz/; crashes land in build/fuzz/crashes/ and become
+# seed corpus in tests/fuzz/ (and tests/fuzz/NAME.dict when there is one),
+# leak checking on; crashes land in build/fuzz/crashes/ and become
 # regression tests (tests/fuzz/regressions/, replayed by make test).
+# FUZZ_RUNS=N runs N inputs per target instead (the documented campaign,
+# docs/reliability.md); each run's last stats line goes to
+# build/fuzz/NAME.stats.
 FUZZ_SECONDS ?= 60
+FUZZ_RUNS ?=
 FUZZERS := $(patsubst tests/fuzz/%.c,build/fuzz/%,$(wildcard tests/fuzz/fuzz_*.c))
 fuzz:
 	@sh .ci/deps fuzz
 	@$(MAKE) --no-print-directory config=fuzz build/fuzz/libdeform.a
-	@$(MAKE) --no-print-directory config=fuzz $(FUZZERS)
-	@mkdir -p build/fuzz/crashes
+	@$(MAKE) --no-print-directory config=fuzz $(FUZZERS) build/fuzz/make_seeds
+	@mkdir -p build/fuzz/crashes build/fuzz/seeds/corpus_body build/fuzz/seeds/corpus_tet
+	@build/fuzz/make_seeds build/fuzz/seeds
 	@for f in $(FUZZERS); do \
 	  name=$$(basename $$f | sed 's/^fuzz_//'); \
-	  mkdir -p build/fuzz/corpus_$$name; \
-	  echo "== $$f for $(FUZZ_SECONDS) s"; \
-	  $$f -max_total_time=$(FUZZ_SECONDS) -max_len=65536 -timeout=10 -rss_limit_mb=2048 \
-	    -artifact_prefix=build/fuzz/crashes/ build/fuzz/corpus_$$name tests/fuzz/corpus_$$name || exit 1; \
+	  mkdir -p build/fuzz/corpus_$$name tests/fuzz/corpus_$$name; \
+	  dict=""; [ -f tests/fuzz/$$name.dict ] && dict="-dict=tests/fuzz/$$name.dict"; \
+	  seeds=""; [ -d build/fuzz/seeds/corpus_$$name ] && seeds="build/fuzz/seeds/corpus_$$name"; \
+	  if [ -n "$(FUZZ_RUNS)" ]; then limit="-runs=$(FUZZ_RUNS)"; else limit="-max_total_time=$(FUZZ_SECONDS)"; fi; \
+	  echo "== $$f ($$limit)"; \
+	  $$f $$limit -max_len=65536 -timeout=10 -rss_limit_mb=2048 -detect_leaks=1 -print_final_stats=1 $$dict \
+	    -artifact_prefix=build/fuzz/crashes/ build/fuzz/corpus_$$name tests/fuzz/corpus_$$name $$seeds \
+	    2> build/fuzz/$$name.log || { tail -n 40 build/fuzz/$$name.log; exit 1; }; \
+	  grep -E "^stat::|Done [0-9]+ runs" build/fuzz/$$name.log > build/fuzz/$$name.stats; \
+	  cat build/fuzz/$$name.stats; \
 	done
+
+build/fuzz/make_seeds: tests/fuzz/make_seeds.c build/fuzz/libdeform.a
+	clang $(CPPFLAGS) -std=c11 -O1 -g -fsanitize=address,undefined -o $@ $< build/fuzz/libdeform.a $(LIBS)
 
 build/fuzz/fuzz_%: tests/fuzz/fuzz_%.c build/fuzz/libdeform.a
 	clang $(CPPFLAGS) -std=c11 -O1 -g -fsanitize=address,undefined -fsanitize=fuzzer-no-link -c -o $@.o $<

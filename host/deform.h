@@ -73,7 +73,8 @@ typedef enum df_backend {
 } df_backend;
 
 enum {
-  DF_CONTEXT_CHECK = 1u << 0, /* every run also runs the reference and compares (also DF_CHECK=1) */
+  DF_CONTEXT_CHECK = 1u << 0, /* skinning, blendshapes, MLS, RBF and rig runs also run the reference and
+                                  compare (also DF_CHECK=1); solvers are not re-run (docs/reliability.md) */
   DF_CONTEXT_QUIET = 1u << 1  /* no notices on stderr */
 };
 

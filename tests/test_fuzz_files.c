@@ -1,0 +1,132 @@
+/* The handles, .tet and .dfbody fuzzers' harnesses, compiled into the
+ * normal build so they cannot rot: each replays its seeds and every input
+ * it once crashed or hung on (tests/fuzz/regressions/NAME/, when present),
+ * and the seeds must parse (the harness is not vacuous). The .tet and
+ * .dfbody seeds are the files make_seeds writes; they are made here the
+ * same way. Run from the repository root. */
+#include "test_util.h"
+
+#include <dirent.h>
+#include <signal.h>
+#include <stdio.h>
+#include <stdlib.h>
+#include <string.h>
+#include <sys/stat.h>
+#include <unistd.h>
+
+#define LLVMFuzzerTestOneInput fuzz_handles_one
+#include "fuzz/fuzz_handles.c"
+#undef LLVMFuzzerTestOneInput
+#define LLVMFuzzerTestOneInput fuzz_tet_one
+#include "fuzz/fuzz_tet.c"
+#undef LLVMFuzzerTestOneInput
+#define LLVMFuzzerTestOneInput fuzz_body_one
+#include "fuzz/fuzz_body.c"
+#undef LLVMFuzzerTestOneInput
+#define main make_seeds_main
+#include "fuzz/make_seeds.c"
+#undef main
+
+static void on_alarm(int sig) {
+  (void)sig;
+  static const char msg[] = "fuzz replay: an input hung for 60 s\n";
+  if (write(2, msg, sizeof msg - 1) < 0) _exit(3);
+  _exit(3);
+}
+
+/* Every file of dirname through fn; how many (0 when the folder is absent). */
+static int replay(const char *dirname, int (*fn)(const uint8_t *, size_t)) {
+  DIR *d = opendir(dirname);
+  if (!d) return 0;
+  signal(SIGALRM, on_alarm);
+  struct dirent *e;
+  int n = 0;
+  static uint8_t buf[1 << 20];
+  while ((e = readdir(d))) {
+    if (e->d_name[0] == '.') continue;
+    char path[600];
+    snprintf(path, sizeof path, "%s/%s", dirname, e->d_name);
+    FILE *f = fopen(path, "rb");
+    assert_non_null(f);
+    size_t len = fread(buf, 1, sizeof buf, f);
+    fclose(f);
+    alarm(60);
+    fn(buf, len);
+    alarm(0);
+    ++n;
+  }
+  closedir(d);
+  return n;
+}
+
+static char seeds[256];
+
+static void test_handles(void **state) {
+  (void)state;
+  assert_true(replay("tests/fuzz/corpus_handles", fuzz_handles_one) >= 2);
+  replay("tests/fuzz/regressions/handles", fuzz_handles_one);
+  /* the seeds parse against the harness's 100-vertex mesh */
+  float pos[300] = {0};
+  df_mesh m = {100, 0, pos, NULL, NULL, NULL};
+  const char *names[] = {"rotate.txt", "mixed.txt"};
+  for (int k = 0; k < 2; ++k) {
+    char p[300];
+    snprintf(p, sizeof p, "tests/fuzz/corpus_handles/%s", names[k]);
+    df_handles h;
+    if (df_handles_read(NULL, p, &m, &h)) fail_msg("%s: %s", p, df_last_error(NULL));
+    assert_true(h.count > 0);
+    df_handles_free(&h);
+  }
+}
+
+static void test_tet_and_body(void **state) {
+  (void)state;
+  char p[300];
+  snprintf(p, sizeof p, "%s/corpus_tet/box.tet", seeds);
+  df_tetmesh t;
+  if (df_tetmesh_read(NULL, p, &t)) fail_msg("%s: %s", p, df_last_error(NULL));
+  assert_int_equal(t.tet_count, 12);
+  df_tetmesh_free(&t);
+  snprintf(p, sizeof p, "%s/corpus_body/tiny.dfbody", seeds);
+  df_context *ctx = tu_context(DF_BACKEND_REFERENCE, DF_CONTEXT_QUIET);
+  df_body *b;
+  if (df_body_read(ctx, p, &b)) fail_msg("%s: %s", p, df_last_error(ctx));
+  df_body_destroy(b);
+  df_context_destroy(ctx);
+  char d[300];
+  snprintf(d, sizeof d, "%s/corpus_tet", seeds);
+  assert_int_equal(replay(d, fuzz_tet_one), 1);
+  snprintf(d, sizeof d, "%s/corpus_body", seeds);
+  assert_int_equal(replay(d, fuzz_body_one), 1);
+  replay("tests/fuzz/regressions/tet", fuzz_tet_one);
+  replay("tests/fuzz/regressions/body", fuzz_body_one);
+}
+
+static int setup(void **state) {
+  (void)state;
+  tu_seed_init();
+  snprintf(seeds, sizeof seeds, "/tmp/libdeform-seeds-XXXXXX");
+  if (!mkdtemp(seeds)) return -1;
+  char p[300];
+  snprintf(p, sizeof p, "%s/corpus_tet", seeds);
+  mkdir(p, 0700);
+  snprintf(p, sizeof p, "%s/corpus_body", seeds);
+  mkdir(p, 0700);
+  char *argv[] = {"make_seeds", seeds, NULL};
+  return make_seeds_main(2, argv);
+}
+
+static int teardown(void **state) {
+  (void)state;
+  char p[400];
+  snprintf(p, sizeof p, "rm -rf '%s'", seeds);
+  return system(p) == 0 ? 0 : -1;
+}
+
+int main(void) {
+  const struct CMUnitTest tests[] = {
+      cmocka_unit_test(test_handles),
+      cmocka_unit_test(test_tet_and_body),
+  };
+  return TU_RUN_GROUP("fuzz_files", tests, setup, teardown);
+}

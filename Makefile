@@ -29,7 +29,7 @@ LIBS := -lOpenMeshCore -ltinygltf -llapacke -llapack -lstdc++ -lOpenCL -lm -pthr
 # -Wmaybe-uninitialized inside std::vector, so that one warning is off there.
 CXXFLAGS_ALL := -std=c++17 -Wall -Wextra -Wno-maybe-uninitialized -fPIC $(OPT) $(CXXFLAGS)
 
-LIB_SRC := cl/dfcl.c host/context.c host/fileutil.c host/gltf.c host/gltf_prescan.c host/gltf_write.c host/anim.c host/skin.c host/mesh.c host/meshfile.c host/topology.c host/laplacian.c host/sparse.c host/procedural.c \
+LIB_SRC := cl/dfcl.c host/context.c host/fileutil.c host/gltf.c host/gltf_prescan.c host/gltf_write.c host/gltf_frames.c host/anim.c host/skin.c host/mesh.c host/meshfile.c host/topology.c host/laplacian.c host/sparse.c host/procedural.c \
            host/ref/xform.c host/ref/skin.c host/ref/sparse.c host/ref/arap.c host/arap.c host/handles.c host/editing.c host/lapedit.c host/interp.c host/tetmesh.c host/rbf.c host/ref/rbf.c host/blendshape.c host/pca.c host/rig.c host/body.c host/face.c host/psd.c host/mls.c host/amg.c host/parallel.c
 LIB_CXX := host/io/openmesh_io.cpp host/io/gltf_io.cpp
 KERNELS := $(sort $(wildcard kernels/*.clh)) $(sort $(wildcard kernels/*.cl))

@@ -1,7 +1,7 @@
-/* Writing glTF: posed frames (df_gltf_writer) and the procedural cylinder
- * rig as a skinned, morphing, animated asset (df_cylinder_write_gltf).
- * Both build a dfio_gltf document in memory and hand it to the tinygltf
- * shim, which writes a temporary file that is renamed into place. */
+/* Writing glTF: the procedural cylinder rig as a skinned, morphing,
+ * animated asset (df_cylinder_write_gltf), built as a dfio_gltf document
+ * in memory and serialised by the tinygltf shim. (Posed frames stream
+ * through host/gltf_frames.c instead.) */
 #include "internal.h"
 #include "gltf_internal.h"
 
@@ -180,136 +180,6 @@ done:
   free(b->bin);
   dfio_gltf_free(&b->d);
   return st;
-}
-
-/* ------------------------------------------------------------- writer */
-
-typedef struct frame_draw {
-  size_t n, tris;
-  float *pos, *nrm;
-  uint32_t *idx;
-  char name[80];
-} frame_draw;
-
-typedef struct frame {
-  double time;
-  size_t draw_count;
-  frame_draw *draws;
-} frame;
-
-struct df_gltf_writer {
-  df_context *ctx;
-  frame *frames;
-  size_t count, cap;
-};
-
-df_status df_gltf_writer_create(df_context *ctx, df_gltf_writer **out) {
-  if (!out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_gltf_writer_create: out is NULL");
-  *out = calloc(1, sizeof **out);
-  if (!*out) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_gltf_writer_create: out of memory");
-  (*out)->ctx = ctx;
-  return DF_OK;
-}
-
-static void free_frame(frame *f) {
-  for (size_t i = 0; i < f->draw_count; ++i) free(f->draws[i].pos), free(f->draws[i].nrm), free(f->draws[i].idx);
-  free(f->draws);
-}
-
-void df_gltf_writer_destroy(df_gltf_writer *w) {
-  if (!w) return;
-  for (size_t i = 0; i < w->count; ++i) free_frame(&w->frames[i]);
-  free(w->frames);
-  free(w);
-}
-
-df_status df_gltf_writer_add_frame(df_gltf_writer *w, const df_gltf *g, double time) {
-  if (!w || !g) return DF_ERR_INVALID_ARGUMENT;
-  if (!isfinite(time)) return df_fail(w->ctx, DF_ERR_NON_FINITE, "df_gltf_writer_add_frame: time is not finite");
-  if (w->count && !(time > w->frames[w->count - 1].time))
-    return df_fail(w->ctx, DF_ERR_INVALID_ARGUMENT, "df_gltf_writer_add_frame: time %g is not after the last frame's %g",
-                   time, w->frames[w->count - 1].time);
-  if (grow((void **)&w->frames, w->count + 1, &w->cap, sizeof *w->frames))
-    return df_fail(w->ctx, DF_ERR_OUT_OF_MEMORY, "df_gltf_writer_add_frame: out of memory");
-  frame *f = &w->frames[w->count];
-  memset(f, 0, sizeof *f);
-  f->time = time;
-  f->draws = calloc(g->draw_count ? g->draw_count : 1, sizeof *f->draws);
-  if (!f->draws) return df_fail(w->ctx, DF_ERR_OUT_OF_MEMORY, "df_gltf_writer_add_frame: out of memory");
-  for (size_t i = 0; i < g->draw_count; ++i) {
-    const gltf_draw *dr = &g->draws[i];
-    if (!dr->posed) {
-      free_frame(f);
-      return df_fail(w->ctx, DF_ERR_INVALID_ARGUMENT, "df_gltf_writer_add_frame: call df_gltf_pose first");
-    }
-    frame_draw *fd = &f->draws[f->draw_count++];
-    fd->n = dr->prim->n, fd->tris = dr->prim->tri_count;
-    fd->pos = malloc(sizeof(float) * 3 * (fd->n ? fd->n : 1));
-    fd->nrm = dr->out_nrm ? malloc(sizeof(float) * 3 * (fd->n ? fd->n : 1)) : NULL;
-    fd->idx = malloc(sizeof(uint32_t) * 3 * (fd->tris ? fd->tris : 1));
-    if (!fd->pos || (dr->out_nrm && !fd->nrm) || !fd->idx) {
-      free_frame(f);
-      return df_fail(w->ctx, DF_ERR_OUT_OF_MEMORY, "df_gltf_writer_add_frame: out of memory");
-    }
-    memcpy(fd->pos, dr->out_pos, sizeof(float) * 3 * fd->n);
-    if (fd->nrm) memcpy(fd->nrm, dr->out_nrm, sizeof(float) * 3 * fd->n);
-    memcpy(fd->idx, dr->prim->tris, sizeof(uint32_t) * 3 * fd->tris);
-    const char *nn = g->doc.nodes[dr->node].name;
-    snprintf(fd->name, sizeof fd->name, "%s", nn && *nn ? nn : "node");
-  }
-  ++w->count;
-  return DF_OK;
-}
-
-df_status df_gltf_writer_write(df_gltf_writer *w, const char *path) {
-  if (!w || !path) return DF_ERR_INVALID_ARGUMENT;
-  if (w->count == 0) return df_fail(w->ctx, DF_ERR_INVALID_ARGUMENT, "%s: no frames to write", path);
-  builder b;
-  memset(&b, 0, sizeof b);
-  b.d.default_scene = -1;
-  size_t total_nodes = 0;
-  for (size_t f = 0; f < w->count; ++f) total_nodes += w->frames[f].draw_count;
-  for (size_t f = 0; f < w->count && !b.oom; ++f) {
-    for (size_t i = 0; i < w->frames[f].draw_count && !b.oom; ++i) {
-      const frame_draw *fd = &w->frames[f].draws[i];
-      dfio_gltf_mesh *m = b_mesh(&b);
-      if (!m) break;
-      dfio_gltf_primitive *p = &m->primitives[0];
-      p->position = b_floats(&b, fd->pos, fd->n, 3, 0, 1);
-      if (fd->nrm) p->normal = b_floats(&b, fd->nrm, fd->n, 3, 0, 0);
-      if (fd->tris) p->indices = b_indices(&b, fd->idx, 3 * fd->tris, fd->n);
-      else p->mode = 0; /* points */
-      char name[128];
-      if (w->count > 1) snprintf(name, sizeof name, "frame%04zu/%s", f, fd->name);
-      else snprintf(name, sizeof name, "%s", fd->name);
-      dfio_gltf_node *n = b_node(&b, name);
-      if (!n) break;
-      n->mesh = (int32_t)(b.d.mesh_count - 1);
-      if (f > 0) n->s[0] = n->s[1] = n->s[2] = 0; /* static viewers show frame 0 */
-    }
-  }
-  if (w->count > 1 && !b.oom) {
-    /* One STEP scale channel per node: 1 during its frame, 0 otherwise. */
-    float *times = malloc(sizeof(float) * w->count);
-    float *scale = malloc(sizeof(float) * 3 * w->count);
-    dfio_gltf_animation *an = times && scale ? b_animation(&b, "frames", total_nodes) : NULL;
-    if (!an) b.oom = 1;
-    else {
-      for (size_t f = 0; f < w->count; ++f) times[f] = (float)(w->frames[f].time - w->frames[0].time);
-      int32_t input = b_floats(&b, times, w->count, 1, 0, 1);
-      size_t node = 0;
-      for (size_t f = 0; f < w->count && !b.oom; ++f)
-        for (size_t i = 0; i < w->frames[f].draw_count && !b.oom; ++i, ++node) {
-          for (size_t k = 0; k < w->count; ++k) scale[3 * k] = scale[3 * k + 1] = scale[3 * k + 2] = k == f ? 1.0f : 0.0f;
-          an->samplers[node] = (dfio_gltf_sampler){input, b_floats(&b, scale, w->count, 3, 0, 0), DFIO_INTERP_STEP};
-          an->channels[node] = (dfio_gltf_channel){(int32_t)node, (int32_t)node, DFIO_PATH_SCALE};
-        }
-      an->sampler_count = an->channel_count = (uint32_t)node;
-    }
-    free(times);
-    free(scale);
-  }
-  return b_write(w->ctx, &b, path);
 }
 
 /* ------------------------------------------------------- cylinder rig */

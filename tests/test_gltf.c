@@ -317,6 +317,65 @@ static void test_writer_frames(void **state) {
   df_cylinder_free(&c);
 }
 
+/* Many frames stream to disk: the index list is stored once, the
+ * animation keys are O(frames), and .glb and .gltf of one writer read back
+ * the same. */
+static void test_writer_streams(void **state) {
+  (void)state;
+  df_cylinder c;
+  assert_int_equal(df_cylinder_create(40, 40, 0.5f, 4.0f, 4, 0.25f, &c), DF_OK);
+  assert_int_equal(df_cylinder_write_gltf(ref_ctx, &c, &rig_opts, path_of("s2.glb")), DF_OK);
+  df_gltf *g;
+  assert_int_equal(df_gltf_read(ref_ctx, path_of("s2.glb"), &g), DF_OK);
+  df_gltf_writer *w;
+  assert_int_equal(df_gltf_writer_create(ref_ctx, &w), DF_OK);
+  const size_t frames = 200;
+  for (size_t f = 0; f < frames; ++f) {
+    assert_int_equal(df_gltf_animate(g, 0, 0.01 * (double)f), DF_OK);
+    assert_int_equal(df_gltf_pose(g, DF_SKIN_LBS), DF_OK);
+    assert_int_equal(df_gltf_writer_add_frame(w, g, 0.01 * (double)f), DF_OK);
+  }
+  assert_int_equal(df_gltf_writer_write(w, path_of("many.glb")), DF_OK);
+  assert_int_equal(df_gltf_writer_write(w, path_of("many.gltf")), DF_OK);
+  df_gltf_writer_destroy(w);
+  struct stat st;
+  assert_int_equal(stat(path_of("many.glb"), &st), 0);
+  /* per frame: positions and normals (24 bytes a vertex), about 1 KB of
+     JSON and 48 bytes of keys; the indices (6 bytes a triangle) once */
+  const size_t n = c.vertex_count, tris = c.triangle_count;
+  const size_t bound = frames * (24 * n + 1200) + 6 * tris + 4096;
+  printf("200 frames of %zu vertices: %lld bytes (bound %zu; indices once would be %zu more per frame)\n", n,
+         (long long)st.st_size, bound, 6 * tris);
+  assert_true((size_t)st.st_size < bound);
+  df_gltf *a, *b;
+  assert_int_equal(df_gltf_read(ref_ctx, path_of("many.glb"), &a), DF_OK);
+  assert_int_equal(df_gltf_read(ref_ctx, path_of("many.gltf"), &b), DF_OK);
+  for (size_t f = 0; f < frames; f += 37) {
+    /* inside each frame's interval that frame alone is drawn (its key is
+       the float nearest 0.01 f, so not exactly at it) */
+    assert_int_equal(df_gltf_animate(a, 0, 0.01 * (double)f + 0.005), DF_OK);
+    assert_int_equal(df_gltf_animate(b, 0, 0.01 * (double)f + 0.005), DF_OK);
+    assert_int_equal(df_gltf_animate(g, 0, 0.01 * (double)f), DF_OK);
+    assert_int_equal(df_gltf_pose(a, DF_SKIN_LBS), DF_OK);
+    assert_int_equal(df_gltf_pose(b, DF_SKIN_LBS), DF_OK);
+    assert_int_equal(df_gltf_pose(g, DF_SKIN_LBS), DF_OK);
+    df_gltf_draw da, db, dg;
+    assert_int_equal(df_gltf_get_draw(a, f, &da), DF_OK);
+    assert_int_equal(df_gltf_get_draw(b, f, &db), DF_OK);
+    assert_int_equal(df_gltf_get_draw(g, 0, &dg), DF_OK);
+    assert_memory_equal(da.positions, dg.positions, 12 * n);
+    assert_memory_equal(db.positions, dg.positions, 12 * n);
+    assert_memory_equal(da.triangles, dg.triangles, 12 * tris);
+    df_gltf_draw other;
+    assert_int_equal(df_gltf_get_draw(a, (f + 1) % frames, &other), DF_OK);
+    for (size_t i = 0; i < 3 * n; ++i) assert_true(other.positions[i] == 0);
+  }
+  df_gltf_destroy(a);
+  df_gltf_destroy(b);
+  df_gltf_destroy(g);
+  df_cylinder_free(&c);
+}
+
 /* ---------------------------------------------------------- bad files */
 
 static char *base64(const uint8_t *p, size_t n) {
@@ -696,6 +755,7 @@ int main(void) {
       cmocka_unit_test(test_rig_roundtrip_gltf),
       cmocka_unit_test(test_rig_structure),
       cmocka_unit_test(test_writer_frames),
+      cmocka_unit_test(test_writer_streams),
       cmocka_unit_test(test_bad_json_and_ranges),
       cmocka_unit_test(test_mirrored_nodes),
       cmocka_unit_test(test_bad_glb),

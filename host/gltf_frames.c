@@ -59,16 +59,6 @@ struct df_gltf_writer {
   int broken; /* a failed write left the temporary file unusable */
 };
 
-static int grow(void **arr, size_t need, size_t *cap, size_t elem) {
-  if (need <= *cap) return 0;
-  size_t c = *cap ? *cap : 8;
-  while (c < need) c *= 2;
-  void *p = realloc(*arr, c * elem);
-  if (!p) return -1;
-  *arr = p, *cap = c;
-  return 0;
-}
-
 df_status df_gltf_writer_create(df_context *ctx, df_gltf_writer **out) {
   if (!out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_gltf_writer_create: out is NULL");
   *out = calloc(1, sizeof **out);
@@ -114,7 +104,7 @@ static df_status index_set_of(df_gltf_writer *w, const gltf_prim *p, size_t *out
       *out = s;
       return DF_OK;
     }
-  if (grow((void **)&w->sets, w->set_count + 1, &w->set_cap, sizeof *w->sets))
+  if (df_grow((void **)&w->sets, w->set_count + 1, &w->set_cap, sizeof *w->sets))
     return df_fail(w->ctx, DF_ERR_OUT_OF_MEMORY, "df_gltf_writer_add_frame: out of memory");
   index_set *is = &w->sets[w->set_count];
   *is = (index_set){p, count, p->n, h, 0, p->n <= 65535};
@@ -144,9 +134,9 @@ df_status df_gltf_writer_add_frame(df_gltf_writer *w, const df_gltf *g, double t
     if (!g->draws[i].posed) return df_fail(w->ctx, DF_ERR_INVALID_ARGUMENT, "df_gltf_writer_add_frame: call df_gltf_pose first");
   if (!w->bin && !(w->bin = tmpfile()))
     return df_fail(w->ctx, DF_ERR_IO, "df_gltf_writer_add_frame: cannot create a temporary file: %s", strerror(errno));
-  if (grow((void **)&w->times, w->count + 1, &w->frame_cap, sizeof *w->times) ||
-      grow((void **)&w->first_draw, w->count + 2, &w->first_cap, sizeof *w->first_draw) ||
-      grow((void **)&w->draws, w->draw_count + g->draw_count, &w->draw_cap, sizeof *w->draws))
+  if (df_grow((void **)&w->times, w->count + 1, &w->frame_cap, sizeof *w->times) ||
+      df_grow((void **)&w->first_draw, w->count + 2, &w->first_cap, sizeof *w->first_draw) ||
+      df_grow((void **)&w->draws, w->draw_count + g->draw_count, &w->draw_cap, sizeof *w->draws))
     return df_fail(w->ctx, DF_ERR_OUT_OF_MEMORY, "df_gltf_writer_add_frame: out of memory");
   df_status st = DF_OK;
   const size_t first = w->draw_count;

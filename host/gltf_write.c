@@ -21,22 +21,11 @@ typedef struct builder {
   int oom;
 } builder;
 
-static int grow(void **arr, size_t need, size_t *cap, size_t elem) {
-  if (need <= *cap) return 0;
-  size_t c = *cap ? *cap : 8;
-  while (c < need) c *= 2;
-  void *p = realloc(*arr, c * elem);
-  if (!p) return -1;
-  memset((char *)p + *cap * elem, 0, (c - *cap) * elem);
-  *arr = p, *cap = c;
-  return 0;
-}
-
 /* Appends `bytes` at a 4-byte boundary and makes a bufferView of them. */
 static int32_t b_view(builder *b, const void *data, size_t bytes, size_t stride) {
   size_t off = (b->size + 3) & ~(size_t)3;
-  if (grow((void **)&b->bin, off + bytes, &b->cap, 1) ||
-      grow((void **)&b->d.views, b->d.view_count + 1, &b->view_cap, sizeof *b->d.views)) {
+  if (df_grow((void **)&b->bin, off + bytes, &b->cap, 1) ||
+      df_grow((void **)&b->d.views, b->d.view_count + 1, &b->view_cap, sizeof *b->d.views)) {
     b->oom = 1;
     return -1;
   }
@@ -49,7 +38,7 @@ static int32_t b_view(builder *b, const void *data, size_t bytes, size_t stride)
 
 static int32_t b_accessor(builder *b, int32_t view, size_t offset, int32_t ctype, int comps, int matrix,
                           size_t count) {
-  if (b->oom || grow((void **)&b->d.accessors, b->d.accessor_count + 1, &b->acc_cap, sizeof *b->d.accessors)) {
+  if (b->oom || df_grow((void **)&b->d.accessors, b->d.accessor_count + 1, &b->acc_cap, sizeof *b->d.accessors)) {
     b->oom = 1;
     return -1;
   }
@@ -91,7 +80,7 @@ static int32_t b_indices(builder *b, const uint32_t *idx, size_t count, size_t v
 }
 
 static dfio_gltf_mesh *b_mesh(builder *b) {
-  if (grow((void **)&b->d.meshes, b->d.mesh_count + 1, &b->mesh_cap, sizeof *b->d.meshes)) return b->oom = 1, NULL;
+  if (df_grow((void **)&b->d.meshes, b->d.mesh_count + 1, &b->mesh_cap, sizeof *b->d.meshes)) return b->oom = 1, NULL;
   dfio_gltf_mesh *m = &b->d.meshes[b->d.mesh_count++];
   m->primitives = calloc(1, sizeof *m->primitives);
   if (!m->primitives) return b->oom = 1, NULL;
@@ -103,7 +92,7 @@ static dfio_gltf_mesh *b_mesh(builder *b) {
 }
 
 static dfio_gltf_node *b_node(builder *b, const char *name) {
-  if (grow((void **)&b->d.nodes, b->d.node_count + 1, &b->node_cap, sizeof *b->d.nodes)) return b->oom = 1, NULL;
+  if (df_grow((void **)&b->d.nodes, b->d.node_count + 1, &b->node_cap, sizeof *b->d.nodes)) return b->oom = 1, NULL;
   dfio_gltf_node *n = &b->d.nodes[b->d.node_count++];
   n->mesh = n->skin = -1;
   n->r[3] = 1, n->s[0] = n->s[1] = n->s[2] = 1;

@@ -6,6 +6,8 @@
 #include "../cl/dfcl.h"
 
 #include <stddef.h>
+#include <stdlib.h>
+#include <string.h>
 
 #define DF_ERROR_CAPACITY 4096
 
@@ -37,6 +39,19 @@ df_status df_check_view(df_context *ctx, const char *name, const void *data, siz
  * from 0 and non-decreasing, indices below vertex_count; with `triangles`
  * every face has 3 corners, with `finite` every position is finite. */
 df_status df_check_mesh(df_context *ctx, const char *what, const df_mesh *m, int triangles, int finite);
+
+/* Grows *arr (elements of elem bytes, capacity *cap) to hold need, doubling
+ * from 8; new elements are zeroed. 0, or -1 (unchanged) out of memory. */
+static inline int df_grow(void **arr, size_t need, size_t *cap, size_t elem) {
+  if (need <= *cap) return 0;
+  size_t c = *cap ? *cap : 8;
+  while (c < need) c *= 2;
+  void *p = realloc(*arr, c * elem);
+  if (!p) return -1;
+  memset((char *)p + *cap * elem, 0, (c - *cap) * elem);
+  *arr = p, *cap = c;
+  return 0;
+}
 
 /* a*b into *out; 0 when it overflows. */
 int df_mul_ok(size_t a, size_t b, size_t *out);

@@ -373,16 +373,21 @@ static void test_host_threads(void **state) {
 
 /* All handles moved by one rigid motion: the exact ARAP solution is the
  * mesh moved rigidly (energy 0). Handles spread over the whole tube. */
-static void rigid_motion(df_context *ctx, df_arap_energy energy) {
+/* Both end rings of a tube moved by one random rigid motion; the result
+ * must be that motion to within `bound` of the bounding box's diagonal.
+ * Tight options (the default run: every option 0). */
+static void rigid_motion(df_context *ctx, df_arap_energy energy, int defaults, double bound) {
   const uint32_t rings = 12, segs = 12;
   df_mesh m = tu_tube(rings, segs);
   uint32_t h[64];
   size_t hc = ring_handles(rings, segs, h);
   df_arap_options o = {0};
   o.energy = energy;
-  o.energy_tolerance = 1e-10;
-  o.max_iterations = 500;
-  o.cg_tolerance = ctx == tu_ref_ctx ? 1e-12 : 1e-6;
+  if (!defaults) {
+    o.energy_tolerance = 1e-10;
+    o.max_iterations = 500;
+    o.cg_tolerance = ctx == tu_ref_ctx ? 1e-12 : 1e-6;
+  }
   df_arap *a;
   assert_int_equal(df_arap_create(ctx, &m, h, hc, &o, &a), DF_OK);
   double rot[9];
@@ -394,76 +399,45 @@ static void rigid_motion(df_context *ctx, df_arap_energy energy) {
     for (int r = 0; r < 3; ++r) t[3 * k + (size_t)r] = (float)(rot[3 * r] * p[0] + rot[3 * r + 1] * p[1] + rot[3 * r + 2] * p[2] + shift[r]);
   }
   df_arap_report rep;
-  df_status st = df_arap_solve(a, t, out, &rep);
   /* the energy reaches its rounding floor (DF_ARAP_ENERGY_FLOOR_ULPS), where
      the relative-change rule alone never settled on OpenCL */
-  if (st) fail_msg("%s: %s", ctx == tu_ref_ctx ? "reference" : "opencl", df_last_error(ctx));
-  double err = 0;
+  if (df_arap_solve(a, t, out, &rep)) fail_msg("%s: %s", ctx == tu_ref_ctx ? "reference" : "opencl", df_last_error(ctx));
+  double err = 0, lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
   for (size_t i = 0; i < m.vertex_count; ++i) {
     const float *p = m.positions + 3 * i;
-    for (int r = 0; r < 3; ++r)
+    for (int r = 0; r < 3; ++r) {
+      lo[r] = fmin(lo[r], p[r]), hi[r] = fmax(hi[r], p[r]);
       err = tu_max(err, fabs(out[3 * i + (size_t)r] - (rot[3 * r] * p[0] + rot[3 * r + 1] * p[1] + rot[3 * r + 2] * p[2] + shift[r])));
+    }
   }
-  printf("%s rigid motion: max error %.2e after %d iterations\n", ctx == tu_ref_ctx ? "reference" : "opencl", err, rep.iterations);
-  assert_true(err < (ctx == tu_ref_ctx ? 1e-6 : 1e-4));
+  double diag = sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) + (hi[2] - lo[2]) * (hi[2] - lo[2]));
+  printf("%s %s%s: rigid motion to %.2e of the diagonal after %d iterations\n", ctx == tu_ref_ctx ? "reference" : "opencl",
+         energy == DF_ARAP_SPOKES ? "spokes" : "rims", defaults ? " (defaults)" : "", err / diag, rep.iterations);
+  assert_true(err < bound * diag);
   df_arap_destroy(a);
   free(t), free(out);
   df_mesh_free(&m);
 }
 
+/* Tight settings: the reference to 1e-6 of the diagonal (seen 6e-8), OpenCL
+ * to 4e-5 (seen 8e-6 at its energy floor). */
 static void test_rigid_motion(void **state) {
   (void)state;
-  rigid_motion(tu_ref_ctx, DF_ARAP_SPOKES);
-  rigid_motion(tu_ref_ctx, DF_ARAP_SPOKES_AND_RIMS);
-  rigid_motion(tu_cl_ctx, DF_ARAP_SPOKES);
-  rigid_motion(tu_cl_ctx, DF_ARAP_SPOKES_AND_RIMS);
+  rigid_motion(tu_ref_ctx, DF_ARAP_SPOKES, 0, 1e-6);
+  rigid_motion(tu_ref_ctx, DF_ARAP_SPOKES_AND_RIMS, 0, 1e-6);
+  rigid_motion(tu_cl_ctx, DF_ARAP_SPOKES, 0, 4e-5);
+  rigid_motion(tu_cl_ctx, DF_ARAP_SPOKES_AND_RIMS, 0, 4e-5);
 }
 
-/* What the defaults deliver (docs/algorithms.md states it): a rigid motion
- * of both end rings, every option at 0. Seen at most 1.2e-5 of the
- * bounding box's diagonal over 80 runs. */
+/* What the defaults deliver (docs/algorithms.md states it): every option
+ * 0. Seen at most 1.2e-5 of the diagonal over 80 runs. */
 static void test_rigid_motion_defaults(void **state) {
   (void)state;
   df_context *ctxs[2] = {tu_ref_ctx, tu_cl_ctx};
-  for (int b = 0; b < 2; ++b)
-    for (int en = 0; en < 2; ++en) {
-      const uint32_t rings = 12, segs = 12;
-      df_mesh m = tu_tube(rings, segs);
-      uint32_t h[64];
-      size_t hc = ring_handles(rings, segs, h);
-      df_arap_options o = {0};
-      o.energy = en ? DF_ARAP_SPOKES_AND_RIMS : DF_ARAP_SPOKES;
-      df_arap *a;
-      assert_int_equal(df_arap_create(ctxs[b], &m, h, hc, &o, &a), DF_OK);
-      double rot[9];
-      tu_random_rotation(rot);
-      const double shift[3] = {0.3, -1.1, 2.0};
-      float *t = malloc(sizeof(float) * 3 * hc), *out = malloc(sizeof(float) * 3 * m.vertex_count);
-      for (size_t k = 0; k < hc; ++k) {
-        const float *p = m.positions + 3 * (size_t)h[k];
-        for (int r = 0; r < 3; ++r)
-          t[3 * k + (size_t)r] = (float)(rot[3 * r] * p[0] + rot[3 * r + 1] * p[1] + rot[3 * r + 2] * p[2] + shift[r]);
-      }
-      df_arap_report rep;
-      df_status st = df_arap_solve(a, t, out, &rep);
-      if (st) fail_msg("defaults: %s", df_last_error(ctxs[b]));
-      double err = 0, lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
-      for (size_t i = 0; i < m.vertex_count; ++i) {
-        const float *p = m.positions + 3 * i;
-        for (int r = 0; r < 3; ++r) {
-          lo[r] = fmin(lo[r], p[r]), hi[r] = fmax(hi[r], p[r]);
-          err = tu_max(err, fabs(out[3 * i + (size_t)r] -
-                                 (rot[3 * r] * p[0] + rot[3 * r + 1] * p[1] + rot[3 * r + 2] * p[2] + shift[r])));
-        }
-      }
-      double diag = sqrt((hi[0] - lo[0]) * (hi[0] - lo[0]) + (hi[1] - lo[1]) * (hi[1] - lo[1]) + (hi[2] - lo[2]) * (hi[2] - lo[2]));
-      printf("%s %s defaults: rigid motion to %.2e of the diagonal in %d iterations\n", b ? "opencl" : "reference",
-             en ? "rims" : "spokes", err / diag, rep.iterations);
-      assert_true(err < 2.5e-5 * diag);
-      df_arap_destroy(a);
-      free(t), free(out);
-      df_mesh_free(&m);
-    }
+  for (int b = 0; b < 2; ++b) {
+    rigid_motion(ctxs[b], DF_ARAP_SPOKES, 1, 2.5e-5);
+    rigid_motion(ctxs[b], DF_ARAP_SPOKES_AND_RIMS, 1, 2.5e-5);
+  }
 }
 
 static void test_zero_displacement(void **state) {

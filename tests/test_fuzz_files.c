@@ -6,8 +6,6 @@
  * same way. Run from the repository root. */
 #include "test_util.h"
 
-#include <dirent.h>
-#include <signal.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -27,44 +25,12 @@
 #include "fuzz/make_seeds.c"
 #undef main
 
-static void on_alarm(int sig) {
-  (void)sig;
-  static const char msg[] = "fuzz replay: an input hung for 60 s\n";
-  if (write(2, msg, sizeof msg - 1) < 0) _exit(3);
-  _exit(3);
-}
-
-/* Every file of dirname through fn; how many (0 when the folder is absent). */
-static int replay(const char *dirname, int (*fn)(const uint8_t *, size_t)) {
-  DIR *d = opendir(dirname);
-  if (!d) return 0;
-  signal(SIGALRM, on_alarm);
-  struct dirent *e;
-  int n = 0;
-  static uint8_t buf[1 << 20];
-  while ((e = readdir(d))) {
-    if (e->d_name[0] == '.') continue;
-    char path[600];
-    snprintf(path, sizeof path, "%s/%s", dirname, e->d_name);
-    FILE *f = fopen(path, "rb");
-    assert_non_null(f);
-    size_t len = fread(buf, 1, sizeof buf, f);
-    fclose(f);
-    alarm(60);
-    fn(buf, len);
-    alarm(0);
-    ++n;
-  }
-  closedir(d);
-  return n;
-}
-
 static char seeds[256];
 
 static void test_handles(void **state) {
   (void)state;
-  assert_true(replay("tests/fuzz/corpus_handles", fuzz_handles_one) >= 2);
-  replay("tests/fuzz/regressions/handles", fuzz_handles_one);
+  assert_true(tu_replay_dir("tests/fuzz/corpus_handles", fuzz_handles_one) >= 2);
+  tu_replay_dir("tests/fuzz/regressions/handles", fuzz_handles_one);
   /* the seeds parse against the harness's 100-vertex mesh */
   float pos[300] = {0};
   df_mesh m = {100, 0, pos, NULL, NULL, NULL};
@@ -95,11 +61,11 @@ static void test_tet_and_body(void **state) {
   df_context_destroy(ctx);
   char d[300];
   snprintf(d, sizeof d, "%s/corpus_tet", seeds);
-  assert_int_equal(replay(d, fuzz_tet_one), 1);
+  assert_int_equal(tu_replay_dir(d, fuzz_tet_one), 1);
   snprintf(d, sizeof d, "%s/corpus_body", seeds);
-  assert_int_equal(replay(d, fuzz_body_one), 1);
-  replay("tests/fuzz/regressions/tet", fuzz_tet_one);
-  replay("tests/fuzz/regressions/body", fuzz_body_one);
+  assert_int_equal(tu_replay_dir(d, fuzz_body_one), 1);
+  tu_replay_dir("tests/fuzz/regressions/tet", fuzz_tet_one);
+  tu_replay_dir("tests/fuzz/regressions/body", fuzz_body_one);
 }
 
 static int setup(void **state) {

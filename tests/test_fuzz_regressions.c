@@ -13,39 +13,10 @@
 
 #include "fuzz/fuzz_meshfile.c"
 
-static void on_alarm(int sig) {
-  (void)sig;
-  static const char msg[] = "fuzz regression: an input hung for 60 s\n";
-  if (write(2, msg, sizeof msg - 1) < 0) _exit(3);
-  _exit(3);
-}
-
 static void test_meshfile_regressions(void **state) {
   (void)state;
-  const char *dirname = "tests/fuzz/regressions/meshfile";
-  DIR *d = opendir(dirname);
-  if (!d) {
-    print_error("cannot open %s (run from the repository root)\n", dirname);
-    fail();
-  }
-  signal(SIGALRM, on_alarm);
-  struct dirent *e;
-  int replayed = 0;
-  while ((e = readdir(d))) {
-    if (e->d_name[0] == '.') continue;
-    char path[600];
-    snprintf(path, sizeof path, "%s/%s", dirname, e->d_name);
-    FILE *f = fopen(path, "rb");
-    assert_non_null(f);
-    static uint8_t buf[1 << 16];
-    size_t n = fread(buf, 1, sizeof buf, f);
-    fclose(f);
-    alarm(60);
-    LLVMFuzzerTestOneInput(buf, n);
-    alarm(0);
-    ++replayed;
-  }
-  closedir(d);
+  int replayed = tu_replay_dir("tests/fuzz/regressions/meshfile", LLVMFuzzerTestOneInput);
+  if (replayed < 0) fail_msg("cannot open tests/fuzz/regressions/meshfile (run from the repository root)");
   assert_true(replayed >= 9); /* the corpus of found inputs is not empty */
 }
 

@@ -1,5 +1,9 @@
 #include "test_util.h"
 
+#include <dirent.h>
+#include <signal.h>
+#include <unistd.h>
+
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -214,4 +218,35 @@ df_mesh tu_tube(uint32_t rings, uint32_t segments) {
   c.triangles = NULL;
   df_cylinder_free(&c);
   return m;
+}
+
+static void replay_alarm(int sig) {
+  (void)sig;
+  static const char msg[] = "fuzz replay: an input hung for 60 s\n";
+  if (write(2, msg, sizeof msg - 1) < 0) _exit(3);
+  _exit(3);
+}
+
+int tu_replay_dir(const char *dir, int (*fn)(const uint8_t *, size_t)) {
+  DIR *d = opendir(dir);
+  if (!d) return -1;
+  signal(SIGALRM, replay_alarm);
+  static uint8_t buf[1 << 20];
+  struct dirent *e;
+  int n = 0;
+  while ((e = readdir(d))) {
+    if (e->d_name[0] == '.') continue;
+    char path[1024];
+    snprintf(path, sizeof path, "%s/%s", dir, e->d_name);
+    FILE *f = fopen(path, "rb");
+    if (!f) continue;
+    size_t len = fread(buf, 1, sizeof buf, f);
+    fclose(f);
+    alarm(60);
+    fn(buf, len);
+    alarm(0);
+    ++n;
+  }
+  closedir(d);
+  return n;
 }

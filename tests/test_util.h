@@ -77,4 +77,9 @@ df_context *tu_context(df_backend backend, uint32_t flags);
  * triangle df_mesh; free with df_mesh_free. */
 df_mesh tu_tube(uint32_t rings, uint32_t segments);
 
+/* Every file of `dir` (dot files skipped) through fn, each under a 60 s
+ * alarm that fails the process on a hang; how many, or -1 when the folder
+ * does not exist. For replaying fuzzer seeds and found inputs. */
+int tu_replay_dir(const char *dir, int (*fn)(const uint8_t *, size_t));
+
 #endif

@@ -215,8 +215,10 @@ if [ "$tag" = release ]; then
   fi
 fi
 
-# CLI tests.
+# CLI tests, and the malformed-input corpus (every kind of file the command
+# reads, each refused with its own message, nothing written).
 run_script cli tests/cli.sh
+run_script corpus tests/corpus.sh
 
 # Installing and building the README example against the install (release
 # only: the sanitize library needs the sanitizer runtimes at link time).

@@ -378,18 +378,6 @@ static void test_writer_streams(void **state) {
 
 /* ---------------------------------------------------------- bad files */
 
-static char *base64(const uint8_t *p, size_t n) {
-  static const char *t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
-  char *o = malloc(4 * ((n + 2) / 3) + 1), *q = o;
-  for (size_t i = 0; i < n; i += 3) {
-    uint32_t v = (uint32_t)p[i] << 16 | (i + 1 < n ? (uint32_t)p[i + 1] << 8 : 0) | (i + 2 < n ? p[i + 2] : 0);
-    *q++ = t[v >> 18 & 63], *q++ = t[v >> 12 & 63];
-    *q++ = i + 1 < n ? t[v >> 6 & 63] : '=';
-    *q++ = i + 2 < n ? t[v & 63] : '=';
-  }
-  *q = 0;
-  return o;
-}
 
 /* A skinned triangle: positions (36 B at 0), indices (6 B at 36), joints
  * (12 B at 44), weights (48 B at 56), one inverse bind matrix (64 B at 104). */
@@ -433,7 +421,7 @@ static char *triangle_json(const char *uri) {
 }
 
 static char *data_uri(const uint8_t *bin) {
-  char *b = base64(bin, TRI_BYTES);
+  char *b = tu_base64(bin, TRI_BYTES);
   char *u = malloc(strlen(b) + 64);
   sprintf(u, "data:application/octet-stream;base64,%s", b);
   free(b);

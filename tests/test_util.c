@@ -250,3 +250,17 @@ int tu_replay_dir(const char *dir, int (*fn)(const uint8_t *, size_t)) {
   closedir(d);
   return n;
 }
+
+char *tu_base64(const uint8_t *p, size_t n) {
+  static const char *t = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  char *o = malloc(4 * ((n + 2) / 3) + 1), *q = o;
+  if (!o) return NULL;
+  for (size_t i = 0; i < n; i += 3) {
+    uint32_t v = (uint32_t)p[i] << 16 | (i + 1 < n ? (uint32_t)p[i + 1] << 8 : 0) | (i + 2 < n ? p[i + 2] : 0);
+    *q++ = t[v >> 18 & 63], *q++ = t[v >> 12 & 63];
+    *q++ = i + 1 < n ? t[v >> 6 & 63] : '=';
+    *q++ = i + 2 < n ? t[v & 63] : '=';
+  }
+  *q = 0;
+  return o;
+}

@@ -77,6 +77,9 @@ df_context *tu_context(df_backend backend, uint32_t flags);
  * triangle df_mesh; free with df_mesh_free. */
 df_mesh tu_tube(uint32_t rings, uint32_t segments);
 
+/* n bytes as base64 (malloc'ed, NUL-terminated), for glTF data URIs. */
+char *tu_base64(const uint8_t *p, size_t n);
+
 /* Every file of `dir` (dot files skipped) through fn, each under a 60 s
  * alarm that fails the process on a hang; how many, or -1 when the folder
  * does not exist. For replaying fuzzer seeds and found inputs. */

@@ -153,6 +153,10 @@ static df_status parse_line(parser *p, char *line) {
         else if (kind == 1) t[c] = (float)num[c];
         else if (kind == 2) t[c] = (float)(x[c] + num[c]);
         else t[c] = rot[4 * c] * x[0] + rot[4 * c + 1] * x[1] + rot[4 * c + 2] * x[2] + rot[4 * c + 3];
+        /* finite doubles can leave float's range (offset 0 0 1e67): found by fuzz_handles */
+        if (!isfinite(t[c]))
+          return df_fail(p->ctx, DF_ERR_NON_FINITE, "%s:%zu: %s: vertex %lu's target coordinate %d is not finite in float",
+                         p->path, p->line, word, v, c);
       }
       df_status st = add(p, (uint32_t)v, t);
       if (st) return st;

@@ -206,6 +206,8 @@ hf not-a-range "'4x' is not a vertex index or range A-B" 'fixed 4x 7\n'
 hf control-bytes "unknown directive 'sh\\\\x1b\\[2Jove'" 'sh\033[2Jove 7\n'
 hf move-many "move takes one vertex" 'move 0-4 1 2 3\n'
 hf move-nan "h-move-nan.txt:1: move needs 3 finite numbers after the vertices" 'move 3 nan 0 0\n'
+hf offset-past-float "h-offset-past-float.txt:1: offset: vertex 1's target coordinate 2 is not finite in float" 'offset 1 0 0 1e67\n'
+hf move-past-float "h-move-past-float.txt:1: move: vertex 3's target coordinate 0 is not finite in float" 'move 3 1e39 0 0\n'
 hf rotate-short "h-rotate-short.txt:1: rotate needs at least one vertex and 7 numbers" 'rotate 0-3 0 0 1\n'
 bad handles-missing 1 "cannot open" -- "$D" arap "$cyl" --handles "$t/nope.txt" --out "$t/out/x.obj"
 

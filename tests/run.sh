@@ -147,7 +147,13 @@ if command -v oclgrind > /dev/null 2>&1; then
   # pass, whose checker segfaults on the ARAP kernels as on DQS. The fused
   # rig kernel (test_rig, test_body, test_psd) likewise runs the full pass
   # only: the uninit checker dies silently on it.
-  for run in "test_skin:full" "test_cl:full" "test_validation:full" "test_sparse:full" "test_solve:full" \
+  # test_solve's test_host_threads (bit-identical answers for 1, 2 and 5
+  # host threads) runs everywhere but here: its kernels are the other
+  # tests', and under the simulator it cost 150 s (release) and about 300 s
+  # (ASan) of CI.
+  for run in "test_skin:full" "test_cl:full" "test_validation:full" "test_sparse:full" \
+    "test_solve:full:test_cg_*" "test_solve:full:test_jacobi" "test_solve:full:test_not_converged" \
+    "test_solve:full:test_warm_start_cache" "test_solve:full:test_solve_b4" "test_solve:full:test_amg" \
     "test_arap:full:test_kernels_*" "test_arap:full:test_rotation_vs_lapack" "test_arap:full:test_global_vs_lapack" \
     "test_rbf:full:test_kernel_vs_reference" "test_rbf:uninit:test_kernel_vs_reference" \
     "test_blendshape:full" \

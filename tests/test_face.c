@@ -157,6 +157,21 @@ static void test_fit_refusals(void **state) {
   lm[3] = 100000;
   assert_int_equal(df_face_fit(f, y, &o, beta, theta, NULL), DF_ERR_INVALID_ARGUMENT);
   lm[3] = 15;
+  /* a negative or non-finite identity bound, an unknown flag */
+  o.identity_bound = -1;
+  assert_int_equal(df_face_fit(f, y, &o, beta, theta, NULL), DF_ERR_INVALID_ARGUMENT);
+  assert_non_null(strstr(df_last_error(tu_cl_ctx), "identity_bound -1 must be finite and >= 0"));
+  o.identity_bound = NAN;
+  assert_int_equal(df_face_fit(f, y, &o, beta, theta, NULL), DF_ERR_INVALID_ARGUMENT);
+  o.identity_bound = 0, o.flags = 0x8;
+  assert_int_equal(df_face_fit(f, y, &o, beta, theta, NULL), DF_ERR_INVALID_ARGUMENT);
+  assert_non_null(strstr(df_last_error(tu_cl_ctx), "unknown flags 0x8"));
+  /* held identity: exactly 0 */
+  o.flags = DF_FACE_FIT_HOLD_IDENTITY;
+  for (int i = 0; i < 60; ++i) y[i] = 0.01f * (float)(i % 7);
+  assert_int_equal(df_face_fit(f, y, &o, beta, theta, NULL), DF_OK);
+  for (int i = 0; i < 4; ++i) assert_true(beta[i] == 0);
+  o.flags = 0;
   y[7] = NAN;
   assert_int_equal(df_face_fit(f, y, &o, beta, theta, NULL), DF_ERR_NON_FINITE);
   df_face_destroy(f);

@@ -3,6 +3,8 @@
  * around the tile, dimensions, outputs, poisoned outputs), bad input. */
 #include "test_util.h"
 
+#include "../host/ref/rbf.h"
+
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -29,15 +31,6 @@ static const kcase cases[] = {
     {DF_RBF_POLYHARMONIC, 3, 0, DF_RBF_TAIL_LINEAR, "r^3"},
     {DF_RBF_POLYHARMONIC_LOG, 2, 0, DF_RBF_TAIL_LINEAR, "thin plate"},
 };
-
-static double df_rbf_phi_of(const kcase *kc, double r) {
-  switch (kc->kernel) {
-    case DF_RBF_GAUSSIAN: return exp(-(kc->shape * r) * (kc->shape * r));
-    case DF_RBF_INVERSE_MULTIQUADRIC: return 1 / sqrt(1 + (kc->shape * r) * (kc->shape * r));
-    case DF_RBF_POLYHARMONIC: return pow(r, kc->power);
-    default: return r > 0 ? pow(r, kc->power) * log(r) : 0;
-  }
-}
 
 static df_rbf_desc desc_of(const kcase *c, uint32_t dim, uint32_t m, size_t k, const float *centers, const float *values) {
   df_rbf_desc d = {0};
@@ -152,7 +145,7 @@ static double rounding_bound(const kcase *kc, uint32_t dim, uint32_t m, size_t n
   for (size_t k = 0; k < nc; ++k) {
     double r2 = 0;
     for (uint32_t d = 0; d < dim; ++d) r2 += ((double)q[d] - c[k * dim + d]) * ((double)q[d] - c[k * dim + d]);
-    sum += fabs(w[k * m + o] * df_rbf_phi_of(kc, sqrt(r2)));
+    sum += fabs(w[k * m + o] * df_ref_rbf_phi((int)kc->kernel, (int)kc->power, kc->shape, sqrt(r2)));
     dist += fabs(w[k * m + o]) * r_dphi(kc, sqrt(r2));
   }
   return 0x1p-24 * ((double)(nc + 16) * (sum + tail) + 0.5 * (dim + 4) * dist);

@@ -29,8 +29,13 @@ LIBS := -lOpenMeshCore -ltinygltf -llapacke -llapack -lstdc++ -lOpenCL -lm -pthr
 # -Wmaybe-uninitialized inside std::vector, so that one warning is off there.
 CXXFLAGS_ALL := -std=c++17 -Wall -Wextra -Wno-maybe-uninitialized -fPIC $(OPT) $(CXXFLAGS)
 
-LIB_SRC := cl/dfcl.c host/context.c host/fileutil.c host/gltf.c host/gltf_prescan.c host/gltf_write.c host/gltf_frames.c host/anim.c host/skin.c host/mesh.c host/meshfile.c host/topology.c host/laplacian.c host/sparse.c host/procedural.c \
-           host/ref/xform.c host/ref/skin.c host/ref/sparse.c host/ref/arap.c host/arap.c host/handles.c host/editing.c host/lapedit.c host/interp.c host/tetmesh.c host/rbf.c host/ref/rbf.c host/blendshape.c host/pca.c host/rig.c host/body.c host/face.c host/psd.c host/mls.c host/amg.c host/parallel.c
+# The library's wings (docs/architecture.md): one folder per capability,
+# the reference at the bottom. host/support/ holds the test fixtures, in an
+# archive of their own that the CLI, the tests and the benchmarks link.
+WINGS := core mesh gltf skin solve edit example ref
+LIB_SRC := cl/dfcl.c $(foreach w,$(WINGS),$(sort $(wildcard host/$(w)/*.c)))
+SUPPORT_SRC := $(sort $(wildcard host/support/*.c))
+SUPPORT_OBJ := $(SUPPORT_SRC:%.c=$(BUILD)/obj/%.o)
 LIB_CXX := host/io/openmesh_io.cpp host/io/gltf_io.cpp
 KERNELS := $(sort $(wildcard kernels/*.clh)) $(sort $(wildcard kernels/*.cl))
 LIB_OBJ := $(LIB_SRC:%.c=$(BUILD)/obj/%.o) $(LIB_CXX:%.cpp=$(BUILD)/obj/%.o) $(BUILD)/obj/gen/kernels_embedded.o
@@ -43,11 +48,12 @@ PERFS := $(PERF_SRC:perf/%.c=$(BUILD)/perf/%)
 PEERS := $(if $(wildcard /usr/include/viennacl/compressed_matrix.hpp),$(BUILD)/perf/peer_viennacl)
 
 STATIC := $(BUILD)/libdeform.a
+SUPPORT := $(BUILD)/libdfsupport.a
 SHARED := $(BUILD)/libdeform.so.$(shell sed -n 's/^#define DF_VERSION_MAJOR //p' host/deform.h)
 DEFORM := $(BUILD)/deform
 
 .PHONY: all deps demo test test-run perf install clean fuzz
-all: $(STATIC) $(SHARED) $(DEFORM) $(TESTS) $(PERFS)
+all: $(STATIC) $(SUPPORT) $(SHARED) $(DEFORM) $(TESTS) $(PERFS)
 
 deps:
 	@sh .ci/deps
@@ -76,16 +82,20 @@ $(STATIC): $(LIB_OBJ)
 	@rm -f $@
 	ar rcs $@ $^
 
+$(SUPPORT): $(SUPPORT_OBJ)
+	@rm -f $@
+	ar rcs $@ $^
+
 $(SHARED): $(LIB_OBJ)
 	$(CC) -shared -Wl,-soname,$(notdir $@) $(LDFLAGS_ALL) -o $@ $^ $(LIBS)
 	ln -sf $(notdir $@) $(BUILD)/libdeform.so
 
-$(DEFORM): $(CLI_OBJ) $(STATIC)
-	$(CC) $(LDFLAGS_ALL) -o $@ $(CLI_OBJ) $(STATIC) $(LIBS)
+$(DEFORM): $(CLI_OBJ) $(SUPPORT) $(STATIC)
+	$(CC) $(LDFLAGS_ALL) -o $@ $(CLI_OBJ) $(SUPPORT) $(STATIC) $(LIBS)
 
-$(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(BUILD)/obj/tests/test_util.o $(STATIC)
+$(BUILD)/tests/%: $(BUILD)/obj/tests/%.o $(BUILD)/obj/tests/test_util.o $(SUPPORT) $(STATIC)
 	@mkdir -p $(@D)
-	$(CC) $(LDFLAGS_ALL) -o $@ $< $(BUILD)/obj/tests/test_util.o $(STATIC) -lcmocka $(LIBS)
+	$(CC) $(LDFLAGS_ALL) -o $@ $< $(BUILD)/obj/tests/test_util.o $(SUPPORT) $(STATIC) -lcmocka $(LIBS)
 
 # Benchmarks run where they are built: let the triad use the whole machine.
 $(BUILD)/obj/perf/%.o: CFLAGS_ALL += -O3 -march=native
@@ -101,9 +111,9 @@ $(BUILD)/obj/perf/bench_solve.o: CPPFLAGS += -DHAVE_CHOLMOD -I/usr/include/suite
 PEER_LIBS += -lcholmod
 endif
 
-$(BUILD)/perf/%: $(BUILD)/obj/perf/%.o $(BUILD)/obj/perf/common.o $(STATIC)
+$(BUILD)/perf/%: $(BUILD)/obj/perf/%.o $(BUILD)/obj/perf/common.o $(SUPPORT) $(STATIC)
 	@mkdir -p $(@D)
-	$(CC) $(LDFLAGS_ALL) -o $@ $< $(BUILD)/obj/perf/common.o $(STATIC) $(PEER_LIBS) $(LIBS) -lpthread
+	$(CC) $(LDFLAGS_ALL) -o $@ $< $(BUILD)/obj/perf/common.o $(SUPPORT) $(STATIC) $(PEER_LIBS) $(LIBS) -lpthread
 
 # ViennaCL's CG on a matrix file written by bench_solve (C++: the peer only
 # has a C++ API; nothing of libdeform is C++ outside host/io/).
@@ -146,7 +156,7 @@ perf:
 	  /usr/bin/python3 perf/plot.py out/perf/skin.csv out/perf/skin.png && echo "plot: out/perf/skin.png"; \
 	else echo "plot skipped: apt-get install python3-matplotlib"; fi
 
-install: $(STATIC) $(SHARED) $(DEFORM)
+install: $(STATIC) $(SUPPORT) $(SHARED) $(DEFORM)
 	install -d $(DESTDIR)$(PREFIX)/lib $(DESTDIR)$(PREFIX)/include $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(PREFIX)/lib/pkgconfig
 	install -m 644 $(STATIC) $(DESTDIR)$(PREFIX)/lib/
 	install -m 755 $(SHARED) $(DESTDIR)$(PREFIX)/lib/

@@ -390,3 +390,110 @@ cl_int dfcl_poison(dfcl_runtime *rt, cl_mem buf, size_t bytes) {
   const cl_float nan = NAN;
   return clEnqueueFillBuffer(dfcl_queue(rt), buf, &nan, sizeof nan, 0, bytes / 4 * 4, 0, NULL, NULL);
 }
+
+/* ---------------------------------------------------------------- kernels */
+
+cl_int dfcl_kernels(dfcl_runtime *rt, const char *const *source_names, unsigned source_count, const char *options,
+                    const char *const *names, unsigned count, cl_kernel *const *out, char *err, size_t err_size) {
+  for (unsigned i = 0; i < count; ++i) *out[i] = NULL;
+  cl_program prog;
+  cl_int rc = dfcl_program(rt, source_names, source_count, options, &prog, err, err_size);
+  for (unsigned i = 0; i < count && rc == CL_SUCCESS; ++i) {
+    *out[i] = clCreateKernel(prog, names[i], &rc);
+    if (rc != CL_SUCCESS) {
+      *out[i] = NULL;
+      set_err(err, err_size, "clCreateKernel '%s': %s", names[i], dfcl_error_string(rc));
+    }
+  }
+  if (rc != CL_SUCCESS)
+    for (unsigned i = 0; i < count; ++i) dfcl_kernel_release(out[i]);
+  return rc;
+}
+
+cl_int dfcl_kernel(dfcl_runtime *rt, const char *const *source_names, unsigned source_count, const char *options,
+                   const char *name, cl_kernel *out, char *err, size_t err_size) {
+  return dfcl_kernels(rt, source_names, source_count, options, &name, 1, &out, err, err_size);
+}
+
+void dfcl_kernel_release(cl_kernel *k) {
+  if (k && *k) clReleaseKernel(*k);
+  if (k) *k = NULL;
+}
+
+void dfcl_set_args(cl_kernel k, const dfcl_arg *args, unsigned count, cl_int *rc) {
+  for (unsigned i = 0; i < count && *rc == CL_SUCCESS; ++i) *rc = clSetKernelArg(k, i, args[i].size, args[i].value);
+}
+
+void dfcl_set_arg(cl_kernel k, unsigned index, dfcl_arg arg, cl_int *rc) {
+  if (*rc == CL_SUCCESS) *rc = clSetKernelArg(k, index, arg.size, arg.value);
+}
+
+void dfcl_launch(dfcl_runtime *rt, cl_kernel k, size_t global, size_t local, cl_event *ev, cl_int *rc) {
+  if (ev) *ev = NULL;
+  if (*rc != CL_SUCCESS || global == 0) return;
+  if (local) global = (global + local - 1) / local * local;
+  *rc = clEnqueueNDRangeKernel(rt->queue, k, 1, NULL, &global, local ? &local : NULL, 0, NULL, ev);
+}
+
+void dfcl_launch2(dfcl_runtime *rt, cl_kernel k, const size_t global[2], const size_t *local, cl_event *ev,
+                  cl_int *rc) {
+  if (ev) *ev = NULL;
+  if (*rc != CL_SUCCESS || global[0] == 0 || global[1] == 0) return;
+  *rc = clEnqueueNDRangeKernel(rt->queue, k, 2, NULL, global, local, 0, NULL, ev);
+}
+
+void dfcl_write(dfcl_runtime *rt, cl_mem buf, int blocking, size_t offset, size_t bytes, const void *src, cl_int *rc) {
+  if (*rc != CL_SUCCESS || bytes == 0) return;
+  *rc = clEnqueueWriteBuffer(rt->queue, buf, blocking ? CL_TRUE : CL_FALSE, offset, bytes, src, 0, NULL, NULL);
+}
+
+void dfcl_read(dfcl_runtime *rt, cl_mem buf, int blocking, size_t offset, size_t bytes, void *dst, cl_int *rc) {
+  if (*rc != CL_SUCCESS || bytes == 0) return;
+  *rc = clEnqueueReadBuffer(rt->queue, buf, blocking ? CL_TRUE : CL_FALSE, offset, bytes, dst, 0, NULL, NULL);
+}
+
+void dfcl_read_strided(dfcl_runtime *rt, cl_mem buf, size_t elem, size_t rows, void *dst, size_t stride, cl_int *rc) {
+  if (*rc != CL_SUCCESS || rows == 0) return;
+  if (stride == elem) {
+    *rc = clEnqueueReadBuffer(rt->queue, buf, CL_FALSE, 0, elem * rows, dst, 0, NULL, NULL);
+    return;
+  }
+  size_t origin[3] = {0, 0, 0}, region[3] = {elem, rows, 1};
+  *rc = clEnqueueReadBufferRect(rt->queue, buf, CL_FALSE, origin, origin, region, elem, 0, stride, 0, dst, 0, NULL,
+                                NULL);
+}
+
+void dfcl_copy(dfcl_runtime *rt, cl_mem src, cl_mem dst, size_t src_offset, size_t dst_offset, size_t bytes,
+               cl_int *rc) {
+  if (*rc != CL_SUCCESS || bytes == 0) return;
+  *rc = clEnqueueCopyBuffer(rt->queue, src, dst, src_offset, dst_offset, bytes, 0, NULL, NULL);
+}
+
+void dfcl_finish(dfcl_runtime *rt, cl_int *rc) {
+  cl_int f = clFinish(rt->queue);
+  if (*rc == CL_SUCCESS) *rc = f;
+}
+
+void dfcl_mem_release(cl_mem *m) {
+  if (m && *m) clReleaseMemObject(*m);
+  if (m) *m = NULL;
+}
+
+double dfcl_event_wait_ms(cl_event *ev) {
+  if (!ev || !*ev) return 0;
+  clWaitForEvents(1, ev);
+  double ms = dfcl_event_ms(*ev);
+  dfcl_event_release(ev);
+  return ms;
+}
+
+void dfcl_event_release(cl_event *e) {
+  if (e && *e) clReleaseEvent(*e);
+  if (e) *e = NULL;
+}
+
+cl_device_type dfcl_device_type(const dfcl_runtime *rt) {
+  cl_device_type type = CL_DEVICE_TYPE_CPU;
+  clGetDeviceInfo(rt->desc.device, CL_DEVICE_TYPE, sizeof type, &type, NULL);
+  return type;
+}

@@ -104,6 +104,80 @@ double dfcl_event_ms(cl_event ev);
  * does nothing. Returns the enqueue status. */
 cl_int dfcl_poison(dfcl_runtime *rt, cl_mem buf, size_t bytes);
 
+
+/* ---------------------------------------------------------------- kernels
+ * Routines outside cl/ never create programs or kernels, set arguments or
+ * enqueue by hand: they ask for a kernel by (sources, options, name), set
+ * its arguments from one table, and enqueue through the chained calls
+ * below. A chained call does nothing when *rc already holds an error, so
+ * a sequence is checked once, at its end. */
+
+/* A new kernel `name` of the program built from the named sources with
+ * `options` (through dfcl_program's cache). The caller owns it and frees
+ * it with dfcl_kernel_release; each owner has its own, since a kernel's
+ * arguments are state. Errors as dfcl_program's, or the clCreateKernel
+ * code with the kernel's name in `err`. */
+cl_int dfcl_kernel(dfcl_runtime *rt, const char *const *source_names, unsigned source_count, const char *options,
+                   const char *name, cl_kernel *out, char *err, size_t err_size);
+/* Several kernels of one program: out[i] = names[i], all or none. */
+cl_int dfcl_kernels(dfcl_runtime *rt, const char *const *source_names, unsigned source_count, const char *options,
+                    const char *const *names, unsigned count, cl_kernel *const *out, char *err, size_t err_size);
+/* Releases *k (NULL-safe) and sets it to NULL. */
+void dfcl_kernel_release(cl_kernel *k);
+
+/* One kernel argument: `size` bytes at `value` (value NULL: local memory). */
+typedef struct dfcl_arg {
+  size_t size;
+  const void *value;
+} dfcl_arg;
+#define DFCL_MEM(m) ((dfcl_arg){sizeof(cl_mem), &(m)})
+#define DFCL_UINT(v) ((dfcl_arg){sizeof(cl_uint), &(cl_uint){(cl_uint)(v)}})
+#define DFCL_INT(v) ((dfcl_arg){sizeof(cl_int), &(cl_int){(cl_int)(v)}})
+#define DFCL_FLOAT(v) ((dfcl_arg){sizeof(cl_float), &(cl_float){(cl_float)(v)}})
+#define DFCL_LOCAL(bytes) ((dfcl_arg){(bytes), NULL})
+#define DFCL_VALUE(x) ((dfcl_arg){sizeof(x), &(x)})
+
+/* Sets arguments 0 .. count-1 of k from `args` (chained). */
+void dfcl_set_args(cl_kernel k, const dfcl_arg *args, unsigned count, cl_int *rc);
+/* Sets argument `index` alone (chained): a kernel whose arguments change
+ * at different times (ARAP's handle set). */
+void dfcl_set_arg(cl_kernel k, unsigned index, dfcl_arg arg, cl_int *rc);
+/* dfcl_set_args from a list: DFCL_ARGS(k, &rc, DFCL_UINT(n), DFCL_MEM(buf)). */
+#define DFCL_ARGS(k, rc, ...)                                                                          \
+  dfcl_set_args((k), (const dfcl_arg[]){__VA_ARGS__},                                                  \
+                (unsigned)(sizeof((const dfcl_arg[]){__VA_ARGS__}) / sizeof(dfcl_arg)), (rc))
+
+/* Enqueues k over `global` work-items in one dimension, rounded up to a
+ * multiple of `local` (0: the runtime picks the work-group); global 0
+ * enqueues nothing. *ev (ev may be NULL) receives the event, to release
+ * with dfcl_event_release. Chained. */
+void dfcl_launch(dfcl_runtime *rt, cl_kernel k, size_t global, size_t local, cl_event *ev, cl_int *rc);
+/* The same in two dimensions (local NULL: the runtime picks). */
+void dfcl_launch2(dfcl_runtime *rt, cl_kernel k, const size_t global[2], const size_t *local, cl_event *ev, cl_int *rc);
+
+/* Buffer transfers on rt's queue (blocking or not), chained. */
+void dfcl_write(dfcl_runtime *rt, cl_mem buf, int blocking, size_t offset, size_t bytes, const void *src, cl_int *rc);
+void dfcl_read(dfcl_runtime *rt, cl_mem buf, int blocking, size_t offset, size_t bytes, void *dst, cl_int *rc);
+/* `rows` packed elements of `elem` bytes from buf into host rows `stride`
+ * bytes apart (non-blocking). */
+void dfcl_read_strided(dfcl_runtime *rt, cl_mem buf, size_t elem, size_t rows, void *dst, size_t stride, cl_int *rc);
+void dfcl_copy(dfcl_runtime *rt, cl_mem src, cl_mem dst, size_t src_offset, size_t dst_offset, size_t bytes,
+               cl_int *rc);
+/* Waits for the queue, whatever *rc holds (reads in flight land before a
+ * caller frees their memory); keeps the first error. */
+void dfcl_finish(dfcl_runtime *rt, cl_int *rc);
+
+/* Waits for *ev, releases it and returns its dfcl_event_ms (0 when *ev is
+ * NULL). */
+double dfcl_event_wait_ms(cl_event *ev);
+
+/* Release and clear (NULL-safe). */
+void dfcl_mem_release(cl_mem *m);
+void dfcl_event_release(cl_event *e);
+
+/* The device's type (CL_DEVICE_TYPE_CPU, _GPU, ...). */
+cl_device_type dfcl_device_type(const dfcl_runtime *rt);
+
 #ifdef __cplusplus
 }
 #endif

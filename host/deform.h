@@ -1261,56 +1261,6 @@ df_status df_face_synthetic(df_context *ctx, uint32_t resolution, uint32_t ident
                             df_morph_mesh *mesh);
 void df_face_synthetic_free(df_morph_mesh *mesh);
 
-/* -------------------------------------------------------- procedural rigs */
-
-/* A cylinder along +y with `rings` x `segments` vertices (rings >= 2,
- * segments >= 3), radius r, height h, skinned to a chain of `bones` bones
- * (1..8) that split the height evenly; each vertex has two influences with
- * weights blending linearly across each joint over +-blend*h/bones.
- * Arrays are malloc'ed; free with df_cylinder_free. Used by the demo, the
- * tests and the benchmarks. */
-typedef struct df_cylinder {
-  size_t vertex_count, triangle_count;
-  uint32_t bones;
-  float radius, height;
-  float *positions;   /* vertex_count x 3 */
-  float *normals;     /* vertex_count x 3 */
-  uint16_t *joints;   /* vertex_count x 2 */
-  float *weights;     /* vertex_count x 2 */
-  uint32_t *triangles; /* triangle_count x 3 */
-  float *bone_origins; /* bones x 3: where each bone starts (its joint), on the axis */
-} df_cylinder;
-
-df_status df_cylinder_create(uint32_t rings, uint32_t segments, float radius, float height, uint32_t bones,
-                             float blend, df_cylinder *out);
-void df_cylinder_free(df_cylinder *cyl);
-
-/* The cylinder as an animated, skinned, morphing glTF asset (node 0 draws
- * it, nodes 1..bones are the joint chain), written through tinygltf with
- * interleaved positions + normals (byteStride 24), UNSIGNED_BYTE joints,
- * a sparse morph target "bulge" (extras.targetNames) and one animation
- * "bend": LINEAR rotations about z, a STEP root translation, a LINEAR morph
- * weight, `keys` keys over `duration` seconds. The mesh node has a
- * translation of its own, which skinning must ignore. */
-typedef struct df_cylinder_gltf_options {
-  uint32_t keys;   /* >= 2 */
-  float duration;  /* seconds, > 0 */
-  float bend;      /* peak bend of bone 1 in radians (bone b bends bend / b) */
-  int morph;       /* add the bulge target */
-} df_cylinder_gltf_options;
-
-df_status df_cylinder_write_gltf(df_context *ctx, const df_cylinder *cyl, const df_cylinder_gltf_options *options,
-                                 const char *path);
-
-/* The generator's own pose at time t, computed from its key values (not
- * from the file): bones x 12 joint matrices (rest to world) and the bulge
- * weight (may be NULL). */
-df_status df_cylinder_gltf_pose(const df_cylinder *cyl, const df_cylinder_gltf_options *options, double t,
-                                float *joint_matrices, float *morph_weight);
-
-/* The bulge target's position deltas (vertex_count x 3). */
-void df_cylinder_bulge(const df_cylinder *cyl, float *deltas);
-
 /* 3x4 row-major rotation by `angle` radians about the axis through `origin`
  * with direction `axis` (normalised inside). */
 void df_affine_rotation(float out[12], const float axis[3], float angle, const float origin[3]);

@@ -11,7 +11,7 @@
  * (the weighted sum), i.e. 10 in 3D with one output; the tail is ignored. */
 #include "deform.h"
 #include "common.h"
-#include "internal.h"
+#include "core/internal.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -19,28 +19,25 @@
 #include <string.h>
 
 static double peak_gflops(df_context *ctx, const char *name, double flops_per_iter) {
-  cl_program prog;
   char err[4096];
   const char *names[] = {"rbf.cl"};
-  if (dfcl_program(ctx->cl, names, 1, "-cl-std=CL1.2", &prog, err, sizeof err) != CL_SUCCESS) return NAN;
-  cl_int rc = CL_SUCCESS;
-  cl_kernel k = clCreateKernel(prog, name, &rc);
+  dfcl_runtime *rt = ctx->cl;
+  cl_kernel k = NULL;
+  cl_int rc = dfcl_kernel(rt, names, 1, "-cl-std=CL1.2", name, &k, err, sizeof err);
+  if (rc != CL_SUCCESS) return NAN;
   size_t n = 1 << 16;
-  cl_mem out = dfcl_buffer(ctx->cl, CL_MEM_WRITE_ONLY, n * 4, NULL, &rc);
-  cl_uint it = 4096;
-  cl_float a = 0.999f;
-  clSetKernelArg(k, 0, sizeof it, &it), clSetKernelArg(k, 1, sizeof a, &a), clSetKernelArg(k, 2, sizeof out, &out);
-  cl_command_queue q = dfcl_queue(ctx->cl);
+  const cl_uint it = 4096;
+  cl_mem out = dfcl_buffer(rt, CL_MEM_WRITE_ONLY, n * 4, NULL, &rc);
+  DFCL_ARGS(k, &rc, DFCL_UINT(it), DFCL_FLOAT(0.999f), DFCL_MEM(out));
   double best = INFINITY;
-  for (int r = 0; r < 5; ++r) {
-    cl_event ev;
-    clEnqueueNDRangeKernel(q, k, 1, NULL, &n, NULL, 0, NULL, &ev);
-    clWaitForEvents(1, &ev);
-    best = fmin(best, dfcl_event_ms(ev));
-    clReleaseEvent(ev);
+  for (int r = 0; r < 5 && rc == CL_SUCCESS; ++r) {
+    cl_event ev = NULL;
+    dfcl_launch(rt, k, n, 0, &ev, &rc);
+    best = fmin(best, dfcl_event_wait_ms(&ev));
   }
-  clReleaseMemObject(out), clReleaseKernel(k);
-  return (double)n * it * flops_per_iter / (best * 1e-3) / 1e9;
+  dfcl_mem_release(&out);
+  dfcl_kernel_release(&k);
+  return rc == CL_SUCCESS ? (double)n * it * flops_per_iter / (best * 1e-3) / 1e9 : NAN;
 }
 
 int main(int argc, char **argv) {

@@ -21,10 +21,11 @@
  * Energy gaps: (E_k - E*) / E* with E* from a converged reference (double)
  * ARAP run, for meshes up to --gap-max vertices (default 150000). */
 #include "deform.h"
+#include "support/fixtures.h"
 #include "common.h"
-#include "internal.h"
-#include "editing.h"
-#include "sparse.h"
+#include "core/internal.h"
+#include "edit/editing.h"
+#include "solve/sparse.h"
 #include "ref/arap.h"
 
 #ifdef HAVE_CHOLMOD

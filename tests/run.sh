@@ -221,6 +221,11 @@ if [ "$tag" = release ]; then
   fi
 fi
 
+# The house's layering (tests/layering.sh): include arrows between the
+# wings, an OpenCL-free reference, no raw OpenCL outside cl/. Source-level:
+# once, with the release build.
+[ "$tag" = release ] && run_script layering tests/layering.sh
+
 # CLI tests, and the malformed-input corpus (every kind of file the command
 # reads, each refused with its own message, nothing written).
 run_script cli tests/cli.sh

@@ -4,10 +4,10 @@
  * never increases, rigid motions reproduced exactly, zero displacement is
  * the identity); stopping rules; bad input. */
 #include "test_util.h"
-#include "internal.h"
+#include "core/internal.h"
 #include "ref/arap.h"
 #include "ref/xform.h"
-#include "sparse.h"
+#include "solve/sparse.h"
 
 #include <lapacke.h>
 #include <math.h>
@@ -146,11 +146,11 @@ static void test_rotation_vs_lapack(void **state) {
   (void)state;
   const char *shapes[2] = {"lanes", "vertex"};
   for (int k = 0; k < 2; ++k) {
-    setenv("DF_ARAP_KERNEL", shapes[k], 1);
+    tu_cl_ctx_switch("DF_ARAP_KERNEL", shapes[k]);
     printf("%s: ", shapes[k]);
     rotation_vs_lapack();
   }
-  unsetenv("DF_ARAP_KERNEL");
+  tu_cl_ctx_switch("DF_ARAP_KERNEL", NULL);
 }
 
 /* ------------------------------------------- kernels vs the reference */
@@ -191,11 +191,11 @@ static void kernels_vs_reference(df_arap_energy energy) {
 }
 
 static void kernels_both_shapes(df_arap_energy energy) {
-  setenv("DF_ARAP_KERNEL", "lanes", 1);
+  tu_cl_ctx_switch("DF_ARAP_KERNEL", "lanes");
   kernels_vs_reference(energy);
-  setenv("DF_ARAP_KERNEL", "vertex", 1);
+  tu_cl_ctx_switch("DF_ARAP_KERNEL", "vertex");
   kernels_vs_reference(energy);
-  unsetenv("DF_ARAP_KERNEL");
+  tu_cl_ctx_switch("DF_ARAP_KERNEL", NULL);
 }
 
 static void test_kernels_spokes(void **state) {

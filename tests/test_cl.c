@@ -2,7 +2,7 @@
  * wrong kernel. */
 #include "test_util.h"
 
-#include "../cl/dfcl.h"
+#include "dfcl.h"
 
 #include <math.h>
 #include <stdio.h>

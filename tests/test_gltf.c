@@ -3,6 +3,7 @@
  * matrices, the posed-frame writer, bad files, and the shared sample
  * assets when ../shared/assets exists. */
 #include "test_util.h"
+#include "support/fixtures.h"
 
 #include <dirent.h>
 #include <math.h>

@@ -1,5 +1,6 @@
 /* In-memory mesh operations and topology (host/mesh.c, host/topology.c). */
 #include "test_util.h"
+#include "support/fixtures.h"
 
 #include <math.h>
 #include <stdio.h>

@@ -1,6 +1,6 @@
 /* Mesh files through OpenMesh: round trips, flags, and bad files. */
 #include "test_util.h"
-#include "output.h"
+#include "core/output.h"
 
 #include <dirent.h>
 #include <math.h>

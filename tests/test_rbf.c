@@ -3,7 +3,7 @@
  * around the tile, dimensions, outputs, poisoned outputs), bad input. */
 #include "test_util.h"
 
-#include "../host/ref/rbf.h"
+#include "ref/rbf.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -204,10 +204,10 @@ static void test_kernel_vs_reference(void **state) {
   (void)state;
   const char *variants[] = {"vec8", "tiled"};
   for (int v = 0; v < 2; ++v) {
-    setenv("DF_RBF_KERNEL", variants[v], 1);
+    tu_cl_ctx_switch("DF_RBF_KERNEL", variants[v]);
     kernel_vs_reference(variants[v]);
   }
-  unsetenv("DF_RBF_KERNEL");
+  tu_cl_ctx_switch("DF_RBF_KERNEL", NULL);
 }
 
 static void test_bad_input(void **state) {

@@ -59,10 +59,9 @@ static void test_fused_vs_reference_and_unfused(void **state) {
       fixture f = make(ns[a], Ks[c], J, T, normals);
       df_rig *rc, *rr;
       /* both kernel shapes, whatever the device (vertex blocks on CPUs, a
-         vertex per work-item elsewhere) */
-      setenv("DF_RIG_KERNEL", kv ? "vertex" : "block", 1);
+         vertex per work-item elsewhere): a context per shape */
+      if (a == 0 && c == 0) tu_cl_ctx_switch("DF_RIG_KERNEL", kv ? "vertex" : "block");
       assert_int_equal(df_rig_create(tu_cl_ctx, &f.desc, &rc), DF_OK);
-      unsetenv("DF_RIG_KERNEL");
       assert_int_equal(df_rig_create(tu_ref_ctx, &f.desc, &rr), DF_OK);
       float *w = rnd(B * T, -1, 1), *m = malloc(sizeof(float) * 12 * J * B);
       for (size_t b = 0; b < B; ++b) tu_random_pose(m + 12 * J * b, J, (int)(b % 2));
@@ -98,6 +97,7 @@ static void test_fused_vs_reference_and_unfused(void **state) {
       free(w), free(m), free(p1), free(p2), free(p3), free(n1), free(n2);
       drop(&f);
     }
+  tu_cl_ctx_switch("DF_RIG_KERNEL", NULL);
 }
 
 /* A body of a batch equals the same body run alone; all weights 0 and

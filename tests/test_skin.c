@@ -1,6 +1,7 @@
 /* Skinning: OpenCL kernels against the reference on random rigs, and the
  * methods' own properties on both backends. */
 #include "test_util.h"
+#include "support/fixtures.h"
 #include "ref/skin.h"
 
 #include <math.h>

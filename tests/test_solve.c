@@ -1,8 +1,9 @@
 /* Iterative solves (CG, Jacobi-PCG, Jacobi) on OpenCL and in the reference,
  * against a dense Cholesky solve. */
 #include "test_util.h"
+#include "support/fixtures.h"
 
-#include "../host/sparse.h"
+#include "solve/sparse.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -77,12 +78,24 @@ static const char *const shapes[2] = {"chunks", "groups"};
  * checker reports false positives in a solve whose buffers reuse a
  * released solver's memory (nothing when either solver runs alone, or
  * both stay alive). */
+/* A context per shape (contexts read DF_SPARSE_KERNEL once, at creation),
+ * made once for the whole group. */
+static df_context *shape_ctx[2];
+
 static void spmats_shaped(const df_csr *A, df_spmat *m[2]) {
   for (int shape = 0; shape < 2; ++shape) {
-    setenv("DF_SPARSE_KERNEL", shapes[shape], 1); /* read by df_spmat_create */
-    assert_int_equal(df_spmat_create(ctx, A, 0, &m[shape]), DF_OK);
+    if (!shape_ctx[shape]) {
+      setenv("DF_SPARSE_KERNEL", shapes[shape], 1);
+      shape_ctx[shape] = tu_context(DF_BACKEND_OPENCL, 0);
+      unsetenv("DF_SPARSE_KERNEL");
+    }
+    assert_int_equal(df_spmat_create(shape_ctx[shape], A, 0, &m[shape]), DF_OK);
   }
-  unsetenv("DF_SPARSE_KERNEL");
+}
+
+static int teardown(void **state) {
+  for (int shape = 0; shape < 2; ++shape) df_context_destroy(shape_ctx[shape]), shape_ctx[shape] = NULL;
+  return tu_teardown_cl(state);
 }
 
 static void spmats_destroy(df_spmat *m[2]) { df_spmat_destroy(m[0]), df_spmat_destroy(m[1]); }
@@ -109,7 +122,7 @@ static void test_cg_matches_direct(void **state) {
     df_solve_options o = {.method = ms[method], .tolerance = 1e-10, .max_iterations = 2000};
     memset(x, 0, sizeof(double) * 3 * n);
     df_solve_report rep;
-    assert_int_equal(df_ref_solve(NULL, &A, b, x, &o, &rep), DF_OK);
+    assert_int_equal(df_solve_reference(NULL, &A, b, x, &o, &rep), DF_OK);
     assert_true(rep.true_residual <= 1e-10);
     assert_true(rel_diff(x, xd, 3 * n) < 1e-8);
     o.tolerance = 1e-5;
@@ -135,7 +148,7 @@ static void test_cg_large(void **state) {
   double *b = random_rhs(n), *xr = calloc(3 * n, sizeof(double)), *x = calloc(3 * n, sizeof(double));
   df_solve_options o = {.method = DF_SOLVE_PCG_JACOBI, .tolerance = 1e-5, .max_iterations = 5000, .check_every = 5};
   df_solve_report rr, rd;
-  assert_int_equal(df_ref_solve(NULL, &A, b, xr, &o, &rr), DF_OK);
+  assert_int_equal(df_solve_reference(NULL, &A, b, xr, &o, &rr), DF_OK);
   df_spmat *kept[2];
   spmats_shaped(&A, kept);
   for (int shape = 0; shape < 2; ++shape) {
@@ -170,7 +183,7 @@ static void test_jacobi(void **state) {
   assert_int_equal(df_spmat_solve(m, &A, b, x, &o, &rep), DF_OK);
   assert_true(rel_diff(x, xd, 3 * n) < 1e-4);
   memset(x, 0, sizeof(double) * 3 * n);
-  assert_int_equal(df_ref_solve(NULL, &A, b, x, &o, &rep), DF_OK);
+  assert_int_equal(df_solve_reference(NULL, &A, b, x, &o, &rep), DF_OK);
   assert_true(rel_diff(x, xd, 3 * n) < 1e-4);
   df_spmat_destroy(m);
   free(b), free(x), free(xd);
@@ -194,7 +207,7 @@ static void test_not_converged(void **state) {
   assert_non_null(strstr(df_last_error(ctx), "after 3 iterations is above the tolerance"));
   for (size_t i = 0; i < 3 * n; ++i) assert_true(isfinite(x[i]));
   memset(x, 0, sizeof(double) * 3 * n);
-  assert_int_equal(df_ref_solve(NULL, &A, b, x, &o, &rep), DF_ERR_NOT_CONVERGED);
+  assert_int_equal(df_solve_reference(NULL, &A, b, x, &o, &rep), DF_ERR_NOT_CONVERGED);
   /* non-finite input, named: with x from the last solve (its A x reused)
      and with an x of its own */
   memset(x, 0, sizeof(double) * 3 * n);
@@ -226,7 +239,7 @@ static void test_cg_one_rhs(void **state) {
          *x = calloc(n, sizeof(double));
   df_solve_options o = {.method = DF_SOLVE_CG, .tolerance = 1e-6, .max_iterations = 5000, .check_every = 5};
   df_solve_report r3, r1;
-  assert_int_equal(df_ref_solve(NULL, &A, b3, x3, &o, &r3), DF_OK);
+  assert_int_equal(df_solve_reference(NULL, &A, b3, x3, &o, &r3), DF_OK);
   df_spmat *kept[2];
   spmats_shaped(&A, kept);
   for (int shape = 0; shape < 2; ++shape) {
@@ -274,7 +287,7 @@ static void test_cg_iterates(void **state) {
       df_solve_options o = {.method = ms[k], .tolerance = 1e-12, .max_iterations = 8, .check_every = 1};
       df_solve_report rep;
       memset(xr, 0, sizeof(double) * 3 * n), memset(x, 0, sizeof(double) * 3 * n);
-      assert_int_equal(df_ref_solve(NULL, &A, b, xr, &o, &rep), DF_ERR_NOT_CONVERGED);
+      assert_int_equal(df_solve_reference(NULL, &A, b, xr, &o, &rep), DF_ERR_NOT_CONVERGED);
       assert_int_equal(df_spmat_solve(m, &A, b, x, &o, &rep), DF_ERR_NOT_CONVERGED);
       assert_int_equal(rep.iterations, 8);
       double e = rel_diff(x, xr, 3 * n);
@@ -404,7 +417,7 @@ static void test_solve_b4(void **state) {
   df_solve_report rep;
   b4[4 * 3 + 1] = NAN;
   assert_int_equal(df_spmat_solve_b4(kept[1], &A, b4, y, &o, &rep), DF_ERR_NON_FINITE);
-  assert_non_null(strstr(df_last_error(ctx), "solve: b[3][1] is not finite"));
+  assert_non_null(strstr(df_last_error(shape_ctx[1]), "solve: b[3][1] is not finite"));
   spmats_destroy(kept);
   free(b4), free(b), free(x), free(y);
   df_csr_free(&A);
@@ -443,8 +456,8 @@ static void test_amg(void **state) {
   oj.method = DF_SOLVE_PCG_JACOBI;
   double *b = random_rhs(n), *xa = calloc(3 * n, sizeof(double)), *xj = calloc(3 * n, sizeof(double));
   df_solve_report ra, rj;
-  assert_int_equal(df_ref_solve(NULL, &A, b, xa, &oa, &ra), DF_OK);
-  assert_int_equal(df_ref_solve(NULL, &A, b, xj, &oj, &rj), DF_OK);
+  assert_int_equal(df_solve_reference(NULL, &A, b, xa, &oa, &ra), DF_OK);
+  assert_int_equal(df_solve_reference(NULL, &A, b, xj, &oj, &rj), DF_OK);
   assert_true(rel_diff(xa, xj, 3 * n) < 1e-4);
   if (!tu_small() && !(5 * ra.iterations <= rj.iterations))
     fail_msg("reference: AMG-PCG %d iterations against Jacobi-PCG %d", ra.iterations, rj.iterations);
@@ -487,5 +500,5 @@ int main(void) {
       cmocka_unit_test(test_jacobi),
       cmocka_unit_test(test_not_converged),
   };
-  return TU_RUN_GROUP("solve", tests, tu_setup_cl, tu_teardown_cl);
+  return TU_RUN_GROUP("solve", tests, tu_setup_cl, teardown);
 }

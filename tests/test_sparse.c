@@ -1,7 +1,8 @@
 /* Sparse products on OpenCL (kernels/sparse.cl) against the reference. */
 #include "test_util.h"
+#include "support/fixtures.h"
 
-#include "../host/sparse.h"
+#include "solve/sparse.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -77,11 +78,11 @@ static void compare(const df_csr *a) {
   for (size_t i = 0; i < a->cols; ++i) x1[i] = xf1[i] = x[3 * i];
   float *y = tu_poisoned(a->rows + 1);
   assert_int_equal(df_spmat_mul(m, DF_SPARSE_CSR, 1, xf1, y, NULL), DF_OK);
-  df_ref_csr_mul(a, 1, x1, yd);
+  df_ref_csr_mul(DF_REF_CSR(a), 1, x1, yd);
   abs_mul(a, 1, x1, ya);
   assert_true(rel_l2_d(y, yd, ya, a->rows) <= TOL);
   free(y);
-  df_ref_csr_mul(a, 3, xd, yd);
+  df_ref_csr_mul(DF_REF_CSR(a), 3, xd, yd);
   abs_mul(a, 3, xd, ya);
   for (int layout = 0; layout < 2; ++layout) {
     float *y3 = tu_poisoned(3 * a->rows + 1);

@@ -5,6 +5,7 @@
  * `make test` (build/tsan), where a data race fails it; here it checks the
  * results. */
 #include "test_util.h"
+#include "support/fixtures.h"
 
 #include <pthread.h>
 #include <stdio.h>

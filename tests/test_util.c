@@ -1,4 +1,5 @@
 #include "test_util.h"
+#include "support/fixtures.h"
 
 #include <dirent.h>
 #include <signal.h>
@@ -189,6 +190,14 @@ int tu_teardown_cl(void **state) {
   df_context_destroy(tu_cl_ctx);
   tu_cl_ctx = NULL;
   return 0;
+}
+
+void tu_cl_ctx_switch(const char *name, const char *value) {
+  if (value) setenv(name, value, 1);
+  else unsetenv(name);
+  df_context_destroy(tu_cl_ctx);
+  tu_cl_ctx = tu_context(DF_BACKEND_OPENCL, 0);
+  assert_non_null(tu_cl_ctx);
 }
 
 df_context *tu_ref_ctx;

@@ -64,6 +64,10 @@ double tu_rel_l2(const float *a, const float *b, size_t count);
 extern df_context *tu_cl_ctx;
 int tu_setup_cl(void **state);
 int tu_teardown_cl(void **state);
+/* Sets (value non-NULL) or clears the environment switch `name` and makes
+ * tu_cl_ctx anew, since a context reads its switches once, at creation.
+ * Objects of the old tu_cl_ctx must be gone. */
+void tu_cl_ctx_switch(const char *name, const char *value);
 /* ... and tu_ref_ctx, a reference-backend context, next to it. */
 extern df_context *tu_ref_ctx;
 int tu_setup_both(void **state);

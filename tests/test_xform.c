@@ -1,7 +1,7 @@
 /* Rigid-transform math of the reference path (host/ref/xform.c). */
 #include "test_util.h"
 
-#include "../host/ref/xform.h"
+#include "ref/xform.h"
 
 #include <math.h>
 #include <string.h>

@@ -28,7 +28,7 @@ int cli_parse_common(int argc, char **argv, int *i, cli_common *c);
  * failed (a killed run leaves nothing). Both print the reason (named by
  * cmd) and return NULL / -1 on failure. An output never committed is
  * dropped with df_output_abort. */
-#include "output.h"
+#include "core/output.h"
 FILE *cli_output_open(const char *cmd, const char *path, df_output *o);
 int cli_output_commit(const char *cmd, df_output *o);
 

@@ -2,6 +2,7 @@
  * over a short animation; skinned with LBS and DQS, each frame checked
  * against the reference; OBJ frames under --out; a short report. */
 #include "cli.h"
+#include "support/fixtures.h"
 
 #include <errno.h>
 #include <math.h>

@@ -1,5 +1,5 @@
 /* deform devices: list OpenCL platforms/devices and the default choice. */
-#include "../../cl/dfcl.h"
+#include "dfcl.h"
 #include "cli.h"
 
 #include <stdio.h>

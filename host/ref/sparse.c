@@ -1,13 +1,15 @@
 /* Reference sparse products and iterative solves in double, straight from
  * the textbook (Saad, "Iterative Methods for Sparse Linear Systems",
- * algorithms 6.18 (CG) and 9.1 (PCG)). Three right-hand sides, interleaved. */
-#include "../sparse.h"
+ * algorithms 6.18 (CG) and 9.1 (PCG)). Three right-hand sides, interleaved.
+ * The contracts are in sparse.h. */
+#include "sparse.h"
+#include "amg.h"
 
 #include <math.h>
 #include <stdlib.h>
 #include <string.h>
 
-void df_ref_csr_mul(const df_csr *a, int nrhs, const double *x, double *y) {
+void df_ref_csr_mul(const df_ref_csr *a, int nrhs, const double *x, double *y) {
   for (size_t r = 0; r < a->rows; ++r)
     for (int c = 0; c < nrhs; ++c) {
       double s = 0.0;
@@ -19,7 +21,7 @@ void df_ref_csr_mul(const df_csr *a, int nrhs, const double *x, double *y) {
 
 /* max over the three systems of |b - A x|_W / |b|_W (|b| = 0: absolute),
  * |v|_W^2 = sum_i w_i v_i^2 (w NULL: all 1). */
-double df_ref_relative_residual_w(const df_csr *a, const double *b, const double *x, const double *w) {
+double df_ref_relative_residual_w(const df_ref_csr *a, const double *b, const double *x, const double *w) {
   double *ax = malloc(sizeof(double) * 3 * (a->rows ? a->rows : 1));
   if (!ax) return INFINITY;
   df_ref_csr_mul(a, 3, x, ax);
@@ -38,7 +40,7 @@ double df_ref_relative_residual_w(const df_csr *a, const double *b, const double
   return worst;
 }
 
-double df_ref_relative_residual(const df_csr *a, const double *b, const double *x) {
+double df_ref_relative_residual(const df_ref_csr *a, const double *b, const double *x) {
   return df_ref_relative_residual_w(a, b, x, NULL);
 }
 
@@ -53,17 +55,55 @@ static double max_relative_norm(const double *r, const double bnorm[3], size_t n
   return rel;
 }
 
-static double diag_of(const df_csr *a, size_t r) {
+static double diag_of(const df_ref_csr *a, size_t r) {
   for (uint32_t k = a->row_offsets[r]; k < a->row_offsets[r + 1]; ++k)
     if (a->col_indices[k] == r) return a->values[k];
   return 0.0;
 }
 
-df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double *x, const df_solve_options *o,
-                       df_solve_report *rep) {
+void df_ref_csr_free(df_ref_csr *m) {
+  if (!m) return;
+  free(m->row_offsets);
+  free(m->col_indices);
+  free(m->values);
+  memset(m, 0, sizeof *m);
+}
+
+/* T = A^T by counting columns (rows of T ascending, so its columns come
+ * out ascending too). */
+int df_ref_csr_transpose(const df_ref_csr *A, df_ref_csr *T) {
+  const size_t nnz = A->row_offsets[A->rows];
+  T->rows = A->cols, T->cols = A->rows;
+  T->row_offsets = calloc(A->cols + 1, sizeof(uint32_t));
+  T->col_indices = malloc(sizeof(uint32_t) * (nnz ? nnz : 1));
+  T->values = malloc(sizeof(double) * (nnz ? nnz : 1));
+  if (!T->row_offsets || !T->col_indices || !T->values) {
+    df_ref_csr_free(T);
+    return -1;
+  }
+  for (size_t k = 0; k < nnz; ++k) T->row_offsets[A->col_indices[k] + 1]++;
+  for (size_t j = 0; j < A->cols; ++j) T->row_offsets[j + 1] += T->row_offsets[j];
+  uint32_t *next = malloc(sizeof(uint32_t) * (A->cols ? A->cols : 1));
+  if (!next) {
+    df_ref_csr_free(T);
+    return -1;
+  }
+  memcpy(next, T->row_offsets, sizeof(uint32_t) * A->cols);
+  for (size_t i = 0; i < A->rows; ++i)
+    for (uint32_t k = A->row_offsets[i]; k < A->row_offsets[i + 1]; ++k) {
+      uint32_t d = next[A->col_indices[k]]++;
+      T->col_indices[d] = (uint32_t)i, T->values[d] = A->values[k];
+    }
+  free(next);
+  return 0;
+}
+
+df_ref_code df_ref_solve(const df_ref_csr *a, const double *b, double *x, const df_solve_options *o,
+                         df_solve_report *rep, df_ref_where *where) {
   df_solve_options opt = o ? *o : (df_solve_options){0};
-  if (opt.max_iterations <= 0) opt.max_iterations = 1000;
-  if (!(opt.tolerance > 0)) opt.tolerance = 1e-5;
+  if (opt.max_iterations <= 0) opt.max_iterations = DF_SOLVE_DEFAULT_MAX_ITERATIONS;
+  if (!(opt.tolerance > 0)) opt.tolerance = DF_SOLVE_DEFAULT_TOLERANCE;
+  if (where) *where = (df_ref_where){-1, 0, 0, 0};
   df_solve_report report = {0};
   size_t n = a->rows, m = 3 * n;
   double *r = malloc(sizeof(double) * (m ? m : 1)), *z = malloc(sizeof(double) * (m ? m : 1));
@@ -71,7 +111,8 @@ df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double
   double *dinv = malloc(sizeof(double) * (n ? n : 1));
   if (!r || !z || !p || !q || !dinv) {
     free(r), free(z), free(p), free(q), free(dinv);
-    return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory for %zu rows", n);
+    if (where) where->count = n;
+    return DF_REF_OUT_OF_MEMORY;
   }
   for (size_t i = 0; i < n; ++i) {
     double d = diag_of(a, i);
@@ -108,7 +149,7 @@ df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double
     df_amg *mg = NULL;
     double *work = NULL;
     if (amg) {
-      df_status st = df_amg_build(ctx, a, &mg);
+      df_ref_code st = df_ref_amg_build(a, &mg, where);
       if (st) {
         free(r), free(z), free(p), free(q), free(dinv);
         return st;
@@ -116,7 +157,8 @@ df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double
       if (!(work = malloc(sizeof(double) * df_amg_work_size(mg)))) {
         df_amg_destroy(mg);
         free(r), free(z), free(p), free(q), free(dinv);
-        return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "solve: out of memory");
+        if (where) where->count = n;
+        return DF_REF_OUT_OF_MEMORY;
       }
     }
     /* z = M^-1 r for the three systems at once (the V-cycle takes all three) */
@@ -165,9 +207,5 @@ df_status df_ref_solve(df_context *ctx, const df_csr *a, const double *b, double
   report.converged = report.true_residual <= opt.tolerance;
   if (rep) *rep = report;
   free(r), free(z), free(p), free(q), free(dinv);
-  if (!report.converged)
-    return df_fail(ctx, DF_ERR_NOT_CONVERGED,
-                   "solve: relative residual %.3g after %d iterations is above the tolerance %.3g", report.true_residual,
-                   it, opt.tolerance);
-  return DF_OK;
+  return report.converged ? DF_REF_OK : DF_REF_NOT_CONVERGED;
 }

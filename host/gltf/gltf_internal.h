@@ -1,0 +1,111 @@
+/* The df_gltf instance (host/gltf.c), shared with the writer
+ * (host/gltf_write.c). Internal. */
+#ifndef LIBDEFORM_GLTF_INTERNAL_H
+#define LIBDEFORM_GLTF_INTERNAL_H
+
+#include "deform.h"
+#include "io/gltf_io.h"
+
+/* One decoded primitive (shared by every node drawing its mesh). */
+typedef struct gltf_prim {
+  size_t n, tri_count;
+  float *pos, *nrm, *tan;  /* n x 3, n x 3 or NULL, n x 4 or NULL */
+  uint32_t *tris;          /* tri_count x 3 */
+  uint32_t influences;     /* 4 per set; 0 when unskinned */
+  uint16_t *joints;        /* n x influences */
+  float *weights;          /* n x influences */
+  uint32_t targets;
+  float **dpos, **dnrm, **dtan; /* per target: n x 3 deltas or NULL */
+} gltf_prim;
+
+typedef struct gltf_draw {
+  uint32_t node, mesh, primitive;
+  int32_t skin;
+  gltf_prim *prim;
+  df_skin *skin_obj;        /* created on the first pose */
+  int skin_rest_morphed;    /* the skin's rest data is a morphed shape */
+  int posed;
+  float *mats;              /* joint_count x 12 */
+  float *morph_pos, *morph_nrm, *morph_tan;
+  float *out_pos, *out_nrm; /* world space */
+} gltf_draw;
+
+typedef struct gltf_node_state {
+  float t[3], r[4], s[3];
+  int use_matrix;
+  double matrix[12];        /* row-major 3x4 */
+  size_t weight_offset;     /* into df_gltf.weights */
+} gltf_node_state;
+
+typedef struct gltf_sampler {
+  float *times, *values;
+  size_t keys;
+  uint32_t comps;
+  int32_t path, interpolation;
+} gltf_sampler;
+
+typedef struct gltf_anim {
+  gltf_sampler *samplers; /* decoded when a channel uses them */
+  double start, end;
+} gltf_anim;
+
+/* df_gltf_read_options with the defaults filled in. */
+typedef struct df_gltf_limits {
+  uint32_t flags, max_json_depth;
+  uint64_t max_json_bytes, max_decoded_bytes;
+} df_gltf_limits;
+
+/* The GLB container and the JSON's size and nesting, checked before
+ * tinygltf parses (host/gltf_prescan.c). */
+df_status df_gltf_prescan(df_context *ctx, const void *data, size_t size, const df_gltf_limits *limits);
+
+struct df_gltf {
+  df_context *ctx;
+  df_gltf_limits limits;
+  uint64_t decoded_bytes;  /* decoded so far, against limits.max_decoded_bytes */
+  size_t backed_count;     /* the most elements any accessor's buffer data can back */
+  dfio_gltf doc;
+  int32_t scene;
+  int32_t *parent;       /* node_count */
+  uint32_t *order;       /* parents before children */
+  double *global;        /* node_count x 12 */
+  gltf_node_state *state;
+  float *weights;        /* morph weights of every node */
+  gltf_prim *prims;
+  size_t prim_count, *prim_offset; /* per mesh */
+  double **ibm;          /* per skin: joint_count x 12 */
+  gltf_anim *anims;
+  gltf_draw *draws;
+  size_t draw_count;
+  char **warnings;
+  size_t warning_count, warning_cap;
+};
+
+
+/* A glTF document under construction (host/gltf/gltf_builder.c): one
+ * binary buffer that bufferViews append to at 4-byte boundaries. Every
+ * call returns the new index (or pointer), or -1 / NULL with `oom` set;
+ * df_gltfb_write checks `oom` once, serialises through the tinygltf shim
+ * (.gltf or .glb by the extension) and frees the document. Zero-initialise
+ * with default_scene -1. */
+typedef struct df_gltfb {
+  dfio_gltf d;
+  uint8_t *bin;
+  size_t size, cap;
+  size_t view_cap, acc_cap, mesh_cap, node_cap;
+  int oom;
+} df_gltfb;
+int32_t df_gltfb_view(df_gltfb *b, const void *data, size_t bytes, size_t stride);
+int32_t df_gltfb_accessor(df_gltfb *b, int32_t view, size_t offset, int32_t ctype, int comps, int matrix,
+                          size_t count);
+/* count elements of comps floats (matrix: a mat4 accessor), with min/max when bounds is set. */
+int32_t df_gltfb_floats(df_gltfb *b, const float *v, size_t count, int comps, int matrix, int bounds);
+/* Triangle indices as UNSIGNED_SHORT when vertex_count allows, else UNSIGNED_INT. */
+int32_t df_gltfb_indices(df_gltfb *b, const uint32_t *idx, size_t count, size_t vertex_count);
+dfio_gltf_mesh *df_gltfb_mesh(df_gltfb *b);
+dfio_gltf_node *df_gltfb_node(df_gltfb *b, const char *name);
+char *df_gltfb_strdup(df_gltfb *b, const char *s);
+dfio_gltf_animation *df_gltfb_animation(df_gltfb *b, const char *name, size_t channels);
+df_status df_gltfb_write(df_context *ctx, df_gltfb *b, const char *path);
+
+#endif

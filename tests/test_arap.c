@@ -4,7 +4,7 @@
  * never increases, rigid motions reproduced exactly, zero displacement is
  * the identity); stopping rules; bad input. */
 #include "test_util.h"
-#include "core/internal.h"
+#include "edit/editing.h"
 #include "ref/arap.h"
 #include "ref/xform.h"
 #include "solve/sparse.h"

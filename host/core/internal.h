@@ -92,21 +92,7 @@ df_status df_read_file(df_context *ctx, const char *path, char **data, size_t *s
 
 #include "output.h"
 
-/* Test hooks of host/arap.c: the local step and right-hand side of the
- * context's backend for positions x (n x 3) -> R (n x 9), b (n x 3); the
- * tables both paths use; and the OpenCL closest-rotation kernel on count
- * row-major 3x3 matrices. */
-struct df_arap_data;
-df_status df_arap_kernel_steps(df_arap *a, const double *x, double *R, double *b);
-const struct df_arap_data *df_arap_tables(const df_arap *a, const uint8_t **fixed);
-df_status df_closest_rotations_cl(df_context *ctx, const float *S, float *R, size_t count);
 
-/* A skin's validated, normalised, packed influences (host/skin.c), for
- * modules that skin inside their own kernels (host/rig.c): the reference
- * view of the rest data, whether the CSR layout is used, and on OpenCL the
- * device buffers of the joints, weights and offsets (NULL otherwise). */
-struct df_ref_skin_data;
-void df_skin_packed(const df_skin *s, struct df_ref_skin_data *ref, int *csr, cl_mem dev[3]);
 
 /* Host work in parallel (host/parallel.c): fn(ctx, k) for every block k
  * below nblocks, the blocks shared in order among up to df_host_threads()

@@ -40,4 +40,13 @@ df_status df_csr_transpose(df_context *ctx, const df_csr *a, df_csr *out);
 /* out = a^T a (symmetric, ascending columns), by rows of a^T (Gustavson). */
 df_status df_csr_ata(df_context *ctx, const df_csr *a, df_csr *out);
 
+/* Test hooks of host/edit/arap.c: the local step and right-hand side of the
+ * context's backend for positions x (n x 3) -> R (n x 9), b (n x 3); the
+ * tables both paths use; and the OpenCL closest-rotation kernel on count
+ * row-major 3x3 matrices. */
+struct df_arap_data;
+df_status df_arap_kernel_steps(df_arap *a, const double *x, double *R, double *b);
+const struct df_arap_data *df_arap_tables(const df_arap *a, const uint8_t **fixed);
+df_status df_closest_rotations_cl(df_context *ctx, const float *S, float *R, size_t count);
+
 #endif

@@ -7,7 +7,7 @@
  * Kurihara & Miyata 2004): each vertex measures pose distance with its own
  * skinning weights on the driver joints, so it has its own K x K system;
  * solved and evaluated on the host, then skinned by df_skin. */
-#include "core/internal.h"
+#include "skin/skin_internal.h"
 #include "ref/rbf.h"
 #include "ref/skin.h"
 

@@ -43,7 +43,7 @@ int32_t df_gltfb_accessor(df_gltfb *b, int32_t view, size_t offset, int32_t ctyp
 /* A tightly packed float accessor with min / max. */
 int32_t df_gltfb_floats(df_gltfb *b, const float *v, size_t count, int comps, int matrix, int bounds) {
   int32_t view = df_gltfb_view(b, v, sizeof(float) * count * (size_t)comps, 0);
-  int32_t ai = df_gltfb_accessor(b, view, 0, 5126, comps, matrix, count);
+  int32_t ai = df_gltfb_accessor(b, view, 0, DFIO_GLTF_FLOAT, comps, matrix, count);
   if (ai < 0 || !bounds) return ai;
   dfio_gltf_accessor *a = &b->d.accessors[ai];
   a->has_bounds = 1;
@@ -65,9 +65,9 @@ int32_t df_gltfb_indices(df_gltfb *b, const uint32_t *idx, size_t count, size_t 
     for (size_t i = 0; i < count; ++i) s[i] = (uint16_t)idx[i];
     int32_t view = df_gltfb_view(b, s, sizeof(uint16_t) * count, 0);
     free(s);
-    return df_gltfb_accessor(b, view, 0, 5123, 1, 0, count);
+    return df_gltfb_accessor(b, view, 0, DFIO_GLTF_UNSIGNED_SHORT, 1, 0, count);
   }
-  return df_gltfb_accessor(b, df_gltfb_view(b, idx, sizeof(uint32_t) * count, 0), 0, 5125, 1, 0, count);
+  return df_gltfb_accessor(b, df_gltfb_view(b, idx, sizeof(uint32_t) * count, 0), 0, DFIO_GLTF_UNSIGNED_INT, 1, 0, count);
 }
 
 dfio_gltf_mesh *df_gltfb_mesh(df_gltfb *b) {
@@ -78,7 +78,7 @@ dfio_gltf_mesh *df_gltfb_mesh(df_gltfb *b) {
   m->primitive_count = 1;
   dfio_gltf_primitive *p = &m->primitives[0];
   p->position = p->normal = p->tangent = p->indices = p->material = -1;
-  p->mode = 4;
+  p->mode = DFIO_GLTF_TRIANGLES;
   return m;
 }
 

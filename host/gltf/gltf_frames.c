@@ -24,9 +24,6 @@
 #define GLB_VERSION 2u
 #define GLB_CHUNK_JSON 0x4E4F534Au
 #define GLB_CHUNK_BIN 0x004E4942u
-#define GL_UNSIGNED_SHORT 5123
-#define GL_UNSIGNED_INT 5125
-#define GL_FLOAT 5126
 #define COPY_CHUNK ((size_t)3 << 20) /* a multiple of 3: whole base64 groups */
 
 typedef struct frame_draw {
@@ -268,17 +265,17 @@ static void document(const df_gltf_writer *w, text *t, uint64_t anim_off) {
     pos_acc[2 * d] = acc;
     add(t, "%s{\"bufferView\":%zu,\"componentType\":%d,\"count\":%zu,\"type\":\"VEC3\",\"min\":[%.9g,%.9g,%.9g],"
            "\"max\":[%.9g,%.9g,%.9g]}",
-        acc++ ? "," : "", view++, GL_FLOAT, fd->n, fd->lo[0], fd->lo[1], fd->lo[2], fd->hi[0], fd->hi[1], fd->hi[2]);
+        acc++ ? "," : "", view++, DFIO_GLTF_FLOAT, fd->n, fd->lo[0], fd->lo[1], fd->lo[2], fd->hi[0], fd->hi[1], fd->hi[2]);
     pos_acc[2 * d + 1] = SIZE_MAX;
     if (fd->nrm_off != UINT64_MAX) {
       pos_acc[2 * d + 1] = acc++;
-      add(t, ",{\"bufferView\":%zu,\"componentType\":%d,\"count\":%zu,\"type\":\"VEC3\"}", view++, GL_FLOAT, fd->n);
+      add(t, ",{\"bufferView\":%zu,\"componentType\":%d,\"count\":%zu,\"type\":\"VEC3\"}", view++, DFIO_GLTF_FLOAT, fd->n);
     }
   }
   const size_t set_acc0 = acc;
   for (size_t s = 0; s < w->set_count; ++s, ++acc)
     add(t, "%s{\"bufferView\":%zu,\"componentType\":%d,\"count\":%zu,\"type\":\"SCALAR\"}", acc ? "," : "",
-        set_view0 + s, w->sets[s].u16 ? GL_UNSIGNED_SHORT : GL_UNSIGNED_INT, w->sets[s].count);
+        set_view0 + s, w->sets[s].u16 ? DFIO_GLTF_UNSIGNED_SHORT : DFIO_GLTF_UNSIGNED_INT, w->sets[s].count);
   /* Frame f's node has scale 1 from its time to the next frame's, 0 before
      and after (STEP): at most three keys, [0, t_f, t_f+1] from frame 0. */
   const size_t anim_acc0 = acc;
@@ -288,9 +285,9 @@ static void document(const df_gltf_writer *w, text *t, uint64_t anim_off) {
     double t2 = f + 1 < F ? w->times[f + 1] - w->times[0] : t1;
     add(t, ",{\"bufferView\":%zu,\"byteOffset\":%zu,\"componentType\":%d,\"count\":%zu,\"type\":\"SCALAR\","
            "\"min\":[%.9g],\"max\":[%.9g]}",
-        anim_view0, 48 * f, GL_FLOAT, keys, t0, (float)(keys == 3 ? t2 : t1));
+        anim_view0, 48 * f, DFIO_GLTF_FLOAT, keys, t0, (float)(keys == 3 ? t2 : t1));
     add(t, ",{\"bufferView\":%zu,\"byteOffset\":%zu,\"componentType\":%d,\"count\":%zu,\"type\":\"VEC3\"}", anim_view0,
-        48 * f + 12, GL_FLOAT, keys);
+        48 * f + 12, DFIO_GLTF_FLOAT, keys);
     acc += 2;
   }
   add(t, "],\"meshes\":[");

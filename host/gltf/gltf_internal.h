@@ -108,4 +108,36 @@ char *df_gltfb_strdup(df_gltfb *b, const char *s);
 dfio_gltf_animation *df_gltfb_animation(df_gltfb *b, const char *name, size_t channels);
 df_status df_gltfb_write(df_context *ctx, df_gltfb *b, const char *path);
 
+
+/* Shared by the loader's files (host/gltf/accessor.c, transform.c). */
+/* A warning on the asset (kept, and listed by df_gltf_warning). */
+void df_gltf_warn(df_gltf *g, const char *fmt, ...)
+#if defined(__GNUC__)
+    __attribute__((format(printf, 2, 3)))
+#endif
+    ;
+/* "FLOAT", "UNSIGNED_SHORT", ... for a component type code. */
+const char *df_gltf_component_name(int32_t type);
+/* 1 for UNSIGNED_BYTE, _SHORT and _INT. */
+int df_gltf_integer_type(int32_t type);
+/* Decodes accessor `ai` into count x comps doubles (normalised integers
+ * mapped to [0,1] / [-1,1], sparse substitutions applied). `want_comps`
+ * (0: any) and `want_matrix` check the type; float values must be finite. */
+df_status df_gltf_decode(df_gltf *g, int32_t ai, const char *who, int want_comps, int want_matrix, double **out,
+                         size_t *count);
+/* Float attribute of `comps` components with exactly `n` elements. */
+df_status df_gltf_decode_floats(df_gltf *g, int32_t ai, const char *who, int comps, size_t n, float **out);
+/* The doubles as a malloc'ed float array (NULL out of memory). */
+float *df_gltf_to_floats(const double *v, size_t n);
+/* Row-major 3x4 of a column-major 4x4 glTF matrix. */
+void df_gltf_from_column_major(const double cm[16], double m[12]);
+/* M = T R S, row-major 3x4, from t, unit-normalised r (x y z w), s. */
+void df_gltf_trs_matrix(const float t[3], const float q[4], const float s[3], double m[12]);
+/* c = a * b for 3x4 affine matrices (implicit last row 0 0 0 1). */
+void df_gltf_affine_mul(const double a[12], const double b[12], double c[12]);
+/* Node i's local matrix (its matrix, or its TRS). */
+void df_gltf_local_matrix(const df_gltf *g, uint32_t i, double m[12]);
+/* Globals of every node, parents before children (g->order). */
+void df_gltf_update_globals(df_gltf *g);
+
 #endif

@@ -28,6 +28,26 @@ typedef struct dfio_gltf_buffer {
   size_t byte_length; /* as declared in the JSON */
 } dfio_gltf_buffer;
 
+/* Accessor component types (the GL enums glTF uses) and primitive modes. */
+enum {
+  DFIO_GLTF_BYTE = 5120,
+  DFIO_GLTF_UNSIGNED_BYTE = 5121,
+  DFIO_GLTF_SHORT = 5122,
+  DFIO_GLTF_UNSIGNED_SHORT = 5123,
+  DFIO_GLTF_INT = 5124, /* not allowed in glTF 2.0 accessors */
+  DFIO_GLTF_UNSIGNED_INT = 5125,
+  DFIO_GLTF_FLOAT = 5126
+};
+enum {
+  DFIO_GLTF_POINTS = 0,
+  DFIO_GLTF_LINES,
+  DFIO_GLTF_LINE_LOOP,
+  DFIO_GLTF_LINE_STRIP,
+  DFIO_GLTF_TRIANGLES,
+  DFIO_GLTF_TRIANGLE_STRIP,
+  DFIO_GLTF_TRIANGLE_FAN
+};
+
 typedef struct dfio_gltf_view {
   int32_t buffer;
   size_t offset, length, stride; /* stride 0: tightly packed */
@@ -36,7 +56,7 @@ typedef struct dfio_gltf_view {
 typedef struct dfio_gltf_accessor {
   int32_t view;           /* -1: all zeros (sparse may override) */
   size_t offset;
-  int32_t component_type; /* 5120..5126 (GL enums) */
+  int32_t component_type; /* DFIO_GLTF_BYTE .. DFIO_GLTF_FLOAT */
   int32_t components;     /* 1 SCALAR, 2..4 VECn, 4 / 9 / 16 MATn; 0 unknown type */
   int is_matrix;
   int normalized;
@@ -55,7 +75,7 @@ typedef struct dfio_gltf_target {
 
 typedef struct dfio_gltf_primitive {
   int32_t position, normal, tangent, indices, material;
-  int32_t mode; /* 0..6, default 4 */
+  int32_t mode; /* DFIO_GLTF_POINTS .. _TRIANGLE_FAN, default _TRIANGLES */
   uint32_t set_count; /* JOINTS_n/WEIGHTS_n pairs, n = 0..set_count-1 */
   int32_t joints[DFIO_GLTF_MAX_SETS], weights[DFIO_GLTF_MAX_SETS];
   uint32_t extra_sets; /* sets beyond DFIO_GLTF_MAX_SETS (refused) */

@@ -3,7 +3,7 @@
  * stages (df_blendshapes, then df_skin) and the double-precision reference
  * check it. The influences are validated and packed by a df_skin the rig
  * owns, so the rules are exactly df_skin_create's. */
-#include "core/internal.h"
+#include "skin/skin_internal.h"
 #include "ref/morph.h"
 #include "ref/skin.h"
 

@@ -104,8 +104,8 @@ df_status df_cylinder_write_gltf(df_context *ctx, const df_cylinder *c, const df
     int32_t view = df_gltfb_view(&b, pn, sizeof(float) * 6 * n, 24);
     if (m) {
       dfio_gltf_primitive *p = &m->primitives[0];
-      p->position = df_gltfb_accessor(&b, view, 0, 5126, 3, 0, n);
-      p->normal = df_gltfb_accessor(&b, view, 12, 5126, 3, 0, n);
+      p->position = df_gltfb_accessor(&b, view, 0, DFIO_GLTF_FLOAT, 3, 0, n);
+      p->normal = df_gltfb_accessor(&b, view, 12, DFIO_GLTF_FLOAT, 3, 0, n);
       if (p->position >= 0) {
         dfio_gltf_accessor *a = &b.d.accessors[p->position];
         a->has_bounds = 1;
@@ -117,7 +117,7 @@ df_status df_cylinder_write_gltf(df_context *ctx, const df_cylinder *c, const df
       }
       p->indices = df_gltfb_indices(&b, c->triangles, 3 * c->triangle_count, n);
       p->set_count = 1;
-      p->joints[0] = df_gltfb_accessor(&b, df_gltfb_view(&b, joints, 4 * n, 0), 0, 5121, 4, 0, n);
+      p->joints[0] = df_gltfb_accessor(&b, df_gltfb_view(&b, joints, 4 * n, 0), 0, DFIO_GLTF_UNSIGNED_BYTE, 4, 0, n);
       p->weights[0] = df_gltfb_floats(&b, weights, n, 4, 0, 0);
       if (o->morph) {
         /* The bulge as a sparse accessor: only the vertices it moves. */
@@ -129,12 +129,12 @@ df_status df_cylinder_write_gltf(df_context *ctx, const df_cylinder *c, const df
         if (!p->targets || k == 0) b.oom = 1;
         else {
           p->target_count = 1;
-          int32_t ai = df_gltfb_accessor(&b, -1, 0, 5126, 3, 0, n);
+          int32_t ai = df_gltfb_accessor(&b, -1, 0, DFIO_GLTF_FLOAT, 3, 0, n);
           int32_t iv = df_gltfb_view(&b, sidx, sizeof(uint32_t) * k, 0), vv = df_gltfb_view(&b, sval, sizeof(float) * 3 * k, 0);
           p->targets[0] = (dfio_gltf_target){ai, -1, -1};
           if (ai >= 0) {
             dfio_gltf_accessor *a = &b.d.accessors[ai];
-            a->sparse = 1, a->sparse_count = k, a->sparse_index_view = iv, a->sparse_index_type = 5125;
+            a->sparse = 1, a->sparse_count = k, a->sparse_index_view = iv, a->sparse_index_type = DFIO_GLTF_UNSIGNED_INT;
             a->sparse_value_view = vv;
             a->has_bounds = 1;
             for (int q = 0; q < 3; ++q) a->min[q] = 0, a->max[q] = 0;

@@ -26,8 +26,8 @@
 extern "C" {
 #endif
 
-#define DF_VERSION_MAJOR 0
-#define DF_VERSION_MINOR 1
+#define DF_VERSION_MAJOR 1
+#define DF_VERSION_MINOR 0
 #define DF_VERSION_PATCH 0
 
 /* ------------------------------------------------------------------ status */
@@ -90,11 +90,14 @@ typedef struct df_context_options {
 df_status df_context_create(const df_context_options *options, df_context **out);
 void df_context_destroy(df_context *ctx);
 
-/* The backend actually in use (never AUTO), and the device's name
- * ("reference (CPU, double)" for the reference backend). */
-df_backend df_context_backend(const df_context *ctx);
+typedef struct df_context_info {
+  df_backend backend;      /* the backend in use, never AUTO */
+  const char *device_name; /* "platform / device", or "reference (CPU, double)"; valid while ctx is */
+  uint32_t flags;          /* the DF_CONTEXT_* in effect (CHECK is dropped on the reference backend) */
+} df_context_info;
+df_status df_context_get_info(const df_context *ctx, df_context_info *info);
+/* The device's name alone (a string getter: never NULL for a context). */
 const char *df_context_device_name(const df_context *ctx);
-int df_context_check_enabled(const df_context *ctx);
 
 /* ------------------------------------------------------------------- views */
 
@@ -440,20 +443,27 @@ typedef enum df_preconditioner {
  * never settle (a rigid motion on OpenCL ended NOT_CONVERGED), so it
  * counts as converged. */
 #define DF_ARAP_ENERGY_FLOOR_ULPS 1.0 /* one ulp of P per term: where the OpenCL energy settles */
+/* The defaults of df_arap_options' zero fields (the CLI's too). */
+#define DF_ARAP_DEFAULT_ENERGY_TOLERANCE 1e-4
+#define DF_ARAP_DEFAULT_MAX_ITERATIONS 100
+#define DF_ARAP_DEFAULT_CG_TOLERANCE 1e-6
+#define DF_ARAP_DEFAULT_CG_MAX_ITERATIONS 2000
+#define DF_ARAP_DEFAULT_CG_REDUCTION 0.3
 typedef struct df_arap_options {
   df_arap_energy energy;
   int iterations;           /* > 0: fixed count */
-  double energy_tolerance;  /* default 1e-4 */
-  int max_iterations;       /* default 100 */
+  double energy_tolerance;  /* default DF_ARAP_DEFAULT_ENERGY_TOLERANCE */
+  int max_iterations;       /* default DF_ARAP_DEFAULT_MAX_ITERATIONS */
   double cg_tolerance;      /* global step: done once |r| <= max(cg_tolerance |b|, cg_reduction |r0|)
-                               (r0: the warm start's residual); default 1e-6. The solve refines x in
-                               double, so this is not limited by float */
-  int cg_max_iterations;    /* per global step, default 2000; a step stopped by the cap is inexact
-                               (df_arap_report.inexact_steps), not an error */
+                               (r0: the warm start's residual); default DF_ARAP_DEFAULT_CG_TOLERANCE.
+                               The solve refines x in double, so this is not limited by float */
+  int cg_max_iterations;    /* per global step, default DF_ARAP_DEFAULT_CG_MAX_ITERATIONS; a step
+                               stopped by the cap is inexact (df_arap_report.inexact_steps), not an
+                               error */
   void (*progress)(void *user, int iteration, double energy); /* after each local step; may be NULL */
   void *user;
   df_preconditioner preconditioner; /* of the global step's CG; default multigrid */
-  double cg_reduction;      /* in [0, 1), default 0.3: each global step only needs to take the
+  double cg_reduction;      /* in [0, 1), default DF_ARAP_DEFAULT_CG_REDUCTION: each global step only needs to take the
                                residual down by this factor (an inexact step that still lowers the
                                energy); ARAP stalls where the warm start already meets
                                cg_tolerance |b| (docs/perf.md: at 1e-5 it stalled at a 5e-3 gap) */
@@ -488,8 +498,13 @@ typedef struct df_arap df_arap;
  * DF_ERR_NON_FINITE for NaN / Inf positions. Degenerate triangles get
  * clamped cotangents (counted in df_arap_info); non-manifold meshes work
  * (the weights are summed per edge); isolated vertices stay at rest. */
-df_status df_arap_create(df_context *ctx, const df_mesh *mesh, const uint32_t *handles, size_t handle_count,
-                         const df_arap_options *options, df_arap **out);
+typedef struct df_arap_desc {
+  const df_mesh *mesh;     /* triangles, finite positions; not kept */
+  const uint32_t *handles; /* handle_count vertex indices */
+  size_t handle_count;
+  df_arap_options options; /* zero: defaults */
+} df_arap_desc;
+df_status df_arap_create(df_context *ctx, const df_arap_desc *desc, df_arap **out);
 void df_arap_destroy(df_arap *arap);
 
 /* Replaces the handle set: re-extracts and uploads the reduced matrix, no
@@ -499,7 +514,7 @@ df_status df_arap_set_handles(df_arap *arap, const uint32_t *handles, size_t han
 /* Solves with the handles at `targets` (handle_count x 3, in the order of
  * the handle list), starting from the previous result (the rest shape at
  * first); writes vertex_count x 3 positions. */
-df_status df_arap_solve(df_arap *arap, const float *targets, float *positions, df_arap_report *report);
+df_status df_arap_run(df_arap *arap, const float *targets, float *positions, df_arap_report *report);
 
 /* The next solve starts from the rest shape again. */
 df_status df_arap_reset(df_arap *arap);
@@ -524,14 +539,17 @@ df_status df_arap_get_info(const df_arap *arap, df_arap_info *info);
  * w (x_j - c_j) with w = soft_weight). */
 typedef enum df_lapedit_mode { DF_LAPEDIT_NAIVE = 0, DF_LAPEDIT_ROTATION_INVARIANT } df_lapedit_mode;
 
+#define DF_LAPEDIT_DEFAULT_CG_TOLERANCE 1e-5
+#define DF_LAPEDIT_DEFAULT_CG_MAX_ITERATIONS 5000
 typedef struct df_lapedit_options {
   df_laplacian_kind laplacian; /* default UNIFORM, as in the paper */
   df_lapedit_mode mode;
   double soft_weight;          /* 0: hard handles. The weight's square adds to the condition number of
                                   the normal equations: in float (OpenCL) keep it moderate (measured on a
                                   tube: rotation-invariant mode fails near 30, naive holds at 100) */
-  double cg_tolerance;         /* relative residual of the normal equations, default 1e-5 */
-  int cg_max_iterations;       /* default 5000 */
+  double cg_tolerance;         /* relative residual of the normal equations, default
+                                  DF_LAPEDIT_DEFAULT_CG_TOLERANCE */
+  int cg_max_iterations;       /* default DF_LAPEDIT_DEFAULT_CG_MAX_ITERATIONS */
 } df_lapedit_options;
 
 typedef struct df_lapedit_report {
@@ -544,14 +562,19 @@ typedef struct df_lapedit_report {
 typedef struct df_lapedit df_lapedit;
 
 /* Same preconditions and handle errors as df_arap_create. */
-df_status df_lapedit_create(df_context *ctx, const df_mesh *mesh, const uint32_t *handles, size_t handle_count,
-                            const df_lapedit_options *options, df_lapedit **out);
+typedef struct df_lapedit_desc {
+  const df_mesh *mesh;
+  const uint32_t *handles;
+  size_t handle_count;
+  df_lapedit_options options; /* zero: defaults */
+} df_lapedit_desc;
+df_status df_lapedit_create(df_context *ctx, const df_lapedit_desc *desc, df_lapedit **out);
 void df_lapedit_destroy(df_lapedit *edit);
 df_status df_lapedit_set_handles(df_lapedit *edit, const uint32_t *handles, size_t handle_count);
 /* Solves for handle targets (handle_count x 3): vertex_count x 3 positions;
  * hard handles land exactly on their targets. Warm-starts from the last
  * result. */
-df_status df_lapedit_solve(df_lapedit *edit, const float *targets, float *positions, df_lapedit_report *report);
+df_status df_lapedit_run(df_lapedit *edit, const float *targets, float *positions, df_lapedit_report *report);
 df_status df_lapedit_reset(df_lapedit *edit);
 /* Replaces the target differential coordinates (NAIVE only; NULL restores
  * L p). */
@@ -563,17 +586,21 @@ df_status df_lapedit_set_deltas(df_lapedit *edit, const float *deltas);
  * target base's coordinates plus the details, delta* = L b' + (L s - L s^),
  * solved with every vertex softly anchored (weight anchor_weight) at
  * b' + (s - s^). source_base (may be NULL) receives s^. */
-typedef struct df_detail_options {
+#define DF_DETAIL_DEFAULT_SMOOTHING_STEPS 20
+#define DF_DETAIL_DEFAULT_SMOOTHING_LAMBDA 0.5
+#define DF_DETAIL_DEFAULT_ANCHOR_WEIGHT 0.1
+typedef struct df_detail_desc {
+  const df_mesh *mesh;         /* the source: its positions and triangles */
+  const float *target_base;    /* vertex_count x 3: the base b' to coat */
   df_laplacian_kind laplacian; /* of delta; default UNIFORM */
-  int smoothing_steps;         /* default 20 */
-  double smoothing_lambda;     /* (0, 1], default 0.5 */
-  double anchor_weight;        /* default 0.1 */
-  double cg_tolerance;
-  int cg_max_iterations;
-} df_detail_options;
+  int smoothing_steps;         /* default DF_DETAIL_DEFAULT_SMOOTHING_STEPS */
+  double smoothing_lambda;     /* (0, 1], default DF_DETAIL_DEFAULT_SMOOTHING_LAMBDA */
+  double anchor_weight;        /* default DF_DETAIL_DEFAULT_ANCHOR_WEIGHT */
+  double cg_tolerance;         /* default DF_LAPEDIT_DEFAULT_CG_TOLERANCE */
+  int cg_max_iterations;       /* default DF_LAPEDIT_DEFAULT_CG_MAX_ITERATIONS */
+} df_detail_desc;
 
-df_status df_detail_transfer(df_context *ctx, const df_mesh *mesh, const float *target_base,
-                             const df_detail_options *options, float *out, float *source_base);
+df_status df_detail_transfer(df_context *ctx, const df_detail_desc *desc, float *out, float *source_base);
 
 /* ------------------------------------------- ARAP shape interpolation */
 
@@ -602,9 +629,12 @@ df_status df_tetmesh_box(uint32_t nx, uint32_t ny, uint32_t nz, float size, df_t
  * between its positions. t = 0 and t = 1 give the inputs; t outside [0, 1]
  * extrapolates. The normal matrix is assembled once; each t is one
  * PCG solve (OpenCL or reference). */
+#define DF_INTERP_DEFAULT_CG_TOLERANCE 1e-5           /* OpenCL (float) */
+#define DF_INTERP_DEFAULT_CG_TOLERANCE_REFERENCE 1e-10 /* the reference backend (double) */
+#define DF_INTERP_DEFAULT_CG_MAX_ITERATIONS 5000
 typedef struct df_interp_options {
-  double cg_tolerance;   /* default 1e-5 (OpenCL) / 1e-10 (reference) */
-  int cg_max_iterations; /* default 5000 */
+  double cg_tolerance;   /* default DF_INTERP_DEFAULT_CG_TOLERANCE(_REFERENCE) */
+  int cg_max_iterations; /* default DF_INTERP_DEFAULT_CG_MAX_ITERATIONS */
 } df_interp_options;
 
 typedef struct df_interp_report {
@@ -615,16 +645,21 @@ typedef struct df_interp_report {
 
 typedef struct df_interp df_interp;
 
-/* Triangles in the z = 0 plane: `a` (its faces, triangles) and the target
- * positions b (a->vertex_count x 3, z = 0). Refused: off-plane vertices,
- * zero-area source triangles, vertices not connected to vertex 0. */
-df_status df_interp_create_2d(df_context *ctx, const df_mesh *a, const float *b, const df_interp_options *options,
-                              df_interp **out);
-/* Tetrahedra: `a` and target positions b (a->vertex_count x 3). */
-df_status df_interp_create_3d(df_context *ctx, const df_tetmesh *a, const float *b, const df_interp_options *options,
-                              df_interp **out);
+/* Exactly one of `triangles` and `tets` is the source pose a:
+ *  - triangles in the z = 0 plane (their faces, triangles); refused:
+ *    off-plane vertices, zero-area source triangles, vertices not
+ *    connected to vertex 0;
+ *  - tetrahedra.
+ * target: the pose b, a's vertex_count x 3 positions (z = 0 for triangles). */
+typedef struct df_interp_desc {
+  const df_mesh *triangles;
+  const df_tetmesh *tets;
+  const float *target;
+  df_interp_options options; /* zero: defaults */
+} df_interp_desc;
+df_status df_interp_create(df_context *ctx, const df_interp_desc *desc, df_interp **out);
 /* The pose at t: vertex_count x 3 positions. */
-df_status df_interp_eval(df_interp *interp, double t, float *positions, df_interp_report *report);
+df_status df_interp_run(df_interp *interp, double t, float *positions, df_interp_report *report);
 void df_interp_destroy(df_interp *interp);
 
 /* Handles for the editing solvers, read from a text file (docs/cli.md):
@@ -770,8 +805,11 @@ df_status df_body_write(const df_body *body, const char *path);
  * tree, a tube per bone (rings x segments vertices each; 16 x 16 gives
  * 7168 vertices), shape directions (stature, girth, smooth fields), 207
  * pose directions localised around their joints. Zero fields: defaults. */
+#define DF_BODY_SYNTHETIC_DEFAULT_RINGS 16
+#define DF_BODY_SYNTHETIC_DEFAULT_SEGMENTS 16
+#define DF_BODY_SYNTHETIC_DEFAULT_SHAPES 10
 typedef struct df_body_synthetic_options {
-  uint32_t rings, segments, shape_count; /* 16, 16, 10 */
+  uint32_t rings, segments, shape_count; /* DF_BODY_SYNTHETIC_DEFAULT_* */
   int no_pose_correctives;               /* pose directions all zero */
 } df_body_synthetic_options;
 df_status df_body_synthetic(df_context *ctx, const df_body_synthetic_options *options, df_body **out);
@@ -786,14 +824,14 @@ typedef struct df_body_params {
   df_skin_method method;        /* LBS: the fused batched kernel; DQS: blend, then DQS per body */
 } df_body_params;
 
-df_status df_body_eval(df_body *body, const df_body_params *params);
+df_status df_body_run(df_body *body, const df_body_params *params);
 
 typedef struct df_body_info {
   uint32_t vertex_count, joint_count, shape_count, pose_count, face_count, influences;
   const int32_t *parents;
   const float *template_positions;
   const uint32_t *faces;
-  double last_eval_ms, last_kernel_ms;
+  double last_run_ms, last_kernel_ms;
 } df_body_info;
 df_status df_body_get_info(const df_body *body, df_body_info *info);
 void df_body_destroy(df_body *body);
@@ -842,7 +880,7 @@ typedef struct df_rbf_info {
   double eval_condition; /* max over outputs of (sum_k |w_k| phi_max + |tail|) / max |f|: how much
                             cancellation the evaluation suffers; float (OpenCL) results carry errors
                             of about 1e-7 x this relative to max |f| */
-  double fit_ms, last_eval_ms, last_kernel_ms;
+  double fit_ms, last_run_ms, last_kernel_ms;
 } df_rbf_info;
 
 typedef struct df_rbf df_rbf;
@@ -856,7 +894,7 @@ df_status df_rbf_fit(df_context *ctx, const df_rbf_desc *desc, df_rbf **out);
 /* out (count x outputs) = s(queries) (count x dim). In check mode the
  * reference runs too (DF_ERR_CHECK_MISMATCH beyond 1e-4 of the largest
  * output). */
-df_status df_rbf_eval(df_rbf *rbf, const float *queries, size_t count, float *out);
+df_status df_rbf_run(df_rbf *rbf, const float *queries, size_t count, float *out);
 df_status df_rbf_get_info(const df_rbf *rbf, df_rbf_info *info);
 /* The fitted coefficients in double: weights (center_count x outputs, w_k
  * of center k and output o at k * outputs + o) and, unless NULL, the tail
@@ -940,15 +978,19 @@ typedef struct df_pca_info {
   const float *basis;       /* components x dim, orthonormal rows */
 } df_pca_info;
 
-/* examples: count x dim floats. */
-df_status df_pca_fit(df_context *ctx, const float *examples, size_t count, size_t dim, df_pca **out);
+typedef struct df_pca_desc {
+  const float *examples; /* count x dim floats */
+  size_t count;          /* >= 2 */
+  size_t dim;            /* >= 1 */
+} df_pca_desc;
+df_status df_pca_fit(df_context *ctx, const df_pca_desc *desc, df_pca **out);
 df_status df_pca_get_info(const df_pca *pca, df_pca_info *info);
-/* The fewest components whose variances add up to `fraction` (e.g. 0.95)
- * of the total. */
-size_t df_pca_components_for(const df_pca *pca, double fraction);
+/* *count = the fewest components whose variances add up to `fraction`
+ * (in [0, 1], e.g. 0.95) of the total (0 for a model without variance). */
+df_status df_pca_components_for(const df_pca *pca, double fraction, size_t *count);
 /* coefficients of x (dim) on the first k components / the shape from k coefficients */
 df_status df_pca_project(const df_pca *pca, const float *x, size_t k, float *coeffs);
-df_status df_pca_reconstruct(const df_pca *pca, const float *coeffs, size_t k, float *x);
+df_status df_pca_run(const df_pca *pca, const float *coeffs, size_t k, float *x);
 void df_pca_destroy(df_pca *pca);
 
 /* ------------------------------------------------------------------- glTF */
@@ -1100,6 +1142,9 @@ typedef struct df_morph_mesh {
   const float *weights;        /* default weights, target_count or NULL (0) */
 } df_morph_mesh;
 df_status df_morph_mesh_write_gltf(df_context *ctx, const char *path, const df_morph_mesh *mesh);
+/* Frees the arrays of a morph mesh the library made (df_face_synthetic's)
+ * and zeroes it; NULL-safe. */
+void df_morph_mesh_free(df_morph_mesh *mesh);
 
 typedef struct df_gltf_animation_info {
   const char *name;   /* "" when unnamed */
@@ -1183,8 +1228,10 @@ df_status df_anim_sample(df_interpolation interpolation, const float *times, siz
  * names, matched (case-insensitively) against ARKit's 52 blendshape names;
  * names that match none are kept, counted and reported. */
 #define DF_ARKIT_COUNT 52
-const char *df_arkit_name(uint32_t index);  /* "eyeBlinkLeft" .. "tongueOut"; NULL past 51 */
-int df_arkit_index(const char *name);       /* -1 when not an ARKit name */
+const char *df_arkit_name(uint32_t index); /* "eyeBlinkLeft" .. "tongueOut"; NULL past 51 */
+/* *index = the ARKit index of `name` (case-insensitive); DF_ERR_INVALID_ARGUMENT
+ * when it is not an ARKit name (*index then DF_ARKIT_COUNT). */
+df_status df_arkit_find(const char *name, uint32_t *index);
 
 typedef struct df_face_desc {
   size_t vertex_count;
@@ -1212,7 +1259,7 @@ df_status df_face_create(df_context *ctx, const df_face_desc *desc, df_face **ou
  * or "id:..." are identity channels, every other target an expression. */
 df_status df_face_from_gltf(df_context *ctx, const df_gltf *gltf, size_t draw, df_face **out);
 df_status df_face_get_info(const df_face *face, df_face_info *info);
-df_status df_face_eval(df_face *face, const float *identity, const float *expression, float *positions);
+df_status df_face_run(df_face *face, const float *identity, const float *expression, float *positions);
 void df_face_destroy(df_face *face);
 
 /* Fitting to tracked points Y (face tracking):
@@ -1229,6 +1276,8 @@ void df_face_destroy(df_face *face);
  * Fewer equations (3 x landmarks) than unknowns without regularization of
  * every channel, or a singular system: DF_ERR_INVALID_ARGUMENT. */
 #define DF_FACE_DEFAULT_IDENTITY_BOUND 3.0
+#define DF_FACE_FIT_DEFAULT_MAX_ITERATIONS 100
+#define DF_FACE_FIT_DEFAULT_TOLERANCE 1e-10
 #define DF_FACE_FIT_HOLD_IDENTITY 1u
 typedef struct df_face_fit_options {
   const uint32_t *landmarks;         /* vertex indices, distinct; NULL: every vertex */
@@ -1237,8 +1286,8 @@ typedef struct df_face_fit_options {
   double expression_regularization;  /* >= 0 */
   double identity_bound;             /* > 0; 0: DF_FACE_DEFAULT_IDENTITY_BOUND */
   uint32_t flags;                    /* DF_FACE_FIT_HOLD_IDENTITY: identity weights held at 0 (a bound of 0) */
-  uint32_t max_iterations;           /* 0: 100 */
-  double tolerance;                  /* projected gradient, relative; 0: 1e-10 */
+  uint32_t max_iterations;           /* 0: DF_FACE_FIT_DEFAULT_MAX_ITERATIONS */
+  double tolerance;                  /* projected gradient, relative; 0: DF_FACE_FIT_DEFAULT_TOLERANCE */
 } df_face_fit_options;
 
 typedef struct df_face_fit_report {
@@ -1256,14 +1305,18 @@ df_status df_face_fit(df_face *face, const float *target, const df_face_fit_opti
  * cap, identity_count smooth identity fields and the 52 ARKit expressions
  * as localised bumps. With `mesh` non-NULL, its arrays (names
  * "identity_00".., then the ARKit names) are handed over for writing with
- * df_morph_mesh_write_gltf; free them with df_face_synthetic_free. */
-df_status df_face_synthetic(df_context *ctx, uint32_t resolution, uint32_t identity_count, df_face **out,
+ * df_morph_mesh_write_gltf; free them with df_morph_mesh_free. */
+typedef struct df_face_synthetic_options {
+  uint32_t resolution;     /* grid side, 4..256 */
+  uint32_t identity_count; /* 0..64 */
+} df_face_synthetic_options;
+df_status df_face_synthetic(df_context *ctx, const df_face_synthetic_options *options, df_face **out,
                             df_morph_mesh *mesh);
-void df_face_synthetic_free(df_morph_mesh *mesh);
 
 /* 3x4 row-major rotation by `angle` radians about the axis through `origin`
- * with direction `axis` (normalised inside). */
-void df_affine_rotation(float out[12], const float axis[3], float angle, const float origin[3]);
+ * with direction `axis` (normalised inside). DF_ERR_INVALID_ARGUMENT for
+ * NULL arrays, a zero axis or non-finite input (out untouched). */
+df_status df_affine_rotation(float out[12], const float axis[3], float angle, const float origin[3]);
 
 #ifdef __cplusplus
 }

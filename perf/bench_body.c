@@ -1,7 +1,7 @@
 /* SMPL-style batch benchmark: bodies per second at batch sizes 1, 64 and
  * 1024 on the synthetic 24-joint body (7168 vertices, 10 shape and 207 pose
  * directions), random (beta, theta) per body, against the reference
- * (double, one thread). Wall time per df_body_eval (host preparation,
+ * (double, one thread). Wall time per df_body_run (host preparation,
  * transfers and read-back included) and the fused kernel's own time, median
  * of the repeats. Arithmetic per body: 2 x 3 x 217 flops of morph and
  * about 2 x 12 x 3 + 2 x 12 of skinning per vertex.
@@ -122,10 +122,10 @@ int main(int argc, char **argv) {
     df_body_params prm = {B, beta, pose, NULL, out, NULL, DF_SKIN_LBS};
     const int reps = B >= 1024 ? 5 : B >= 64 ? 9 : 31;
     double wall[31], kern[31];
-    df_body_eval(bc, &prm); /* warm-up (kernel build, buffers) */
+    df_body_run(bc, &prm); /* warm-up (kernel build, buffers) */
     for (int r = 0; r < reps; ++r) {
       double t0 = now_ms();
-      if (df_body_eval(bc, &prm)) {
+      if (df_body_run(bc, &prm)) {
         fprintf(stderr, "bench_body: %s\n", df_last_error(cl));
         return 1;
       }
@@ -137,7 +137,7 @@ int main(int argc, char **argv) {
     size_t RB = B < 16 ? B : 16; /* the reference on a slice of the batch */
     df_body_params rp = {RB, beta, pose, NULL, out, NULL, DF_SKIN_LBS};
     double t0 = now_ms();
-    df_body_eval(br, &rp);
+    df_body_run(br, &rp);
     double rps = RB / ((now_ms() - t0) / 1e3);
     double bps = B / (wms / 1e3), kbps = B / (kms / 1e3);
     printf("batch %5zu: %9.3f ms wall (%8.0f bodies/s), kernel %9.3f ms (%8.0f bodies/s, %.1f GFLOP/s; %.2fx one body's "

@@ -229,18 +229,18 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
   df_arap_options ao = {0};
   ao.iterations = 10;
   df_arap *a;
-  df_arap_create(cl, &m, h, hc, &ao, &a);
+  df_arap_create(cl, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = ao}, &a);
   df_arap_report ar;
-  df_arap_solve(a, t, out, &ar);
+  df_arap_run(a, t, out, &ar);
   r->local_ms = ar.local_ms / (ar.iterations + 1), r->global_ms = ar.global_ms / ar.iterations;
   df_arap_destroy(a);
   r->step_min_ms = r->step_median_ms = NAN;
   if (step_runs > 0) { /* single iterations, each continuing from the last */
     ao.iterations = 1;
     double *g = malloc(sizeof(double) * (size_t)step_runs);
-    df_arap_create(cl, &m, h, hc, &ao, &a);
-    for (int k = 0; k < 10; ++k) df_arap_solve(a, t, out, &ar); /* setup and warm-up */
-    for (int k = 0; k < step_runs; ++k) df_arap_solve(a, t, out, &ar), g[k] = ar.global_ms;
+    df_arap_create(cl, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = ao}, &a);
+    for (int k = 0; k < 10; ++k) df_arap_run(a, t, out, &ar); /* setup and warm-up */
+    for (int k = 0; k < step_runs; ++k) df_arap_run(a, t, out, &ar), g[k] = ar.global_ms;
     r->step_min_ms = g[0];
     for (int k = 1; k < step_runs; ++k) r->step_min_ms = fmin(r->step_min_ms, g[k]);
     r->step_median_ms = median(g, step_runs);
@@ -277,7 +277,7 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
     df_arap *ra;
     df_arap_options lo = {0};
     lo.iterations = 1;
-    df_arap_create(ref, &m, h, hc, &lo, &ra); /* for its tables */
+    df_arap_create(ref, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = lo}, &ra); /* for its tables */
     const uint8_t *fixed;
     const df_arap_data *d = df_arap_tables(ra, &fixed);
     double *xx = malloc(sizeof(double) * 3 * n), *R = malloc(sizeof(double) * 9 * n), *bb = malloc(sizeof(double) * 3 * n);
@@ -332,7 +332,7 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
       ro.cg_max_iterations = 20000;
       df_arap *rr;
       df_arap_report rrep;
-      if (!df_arap_create(ref, &m, h, hc, &ro, &rr) && !df_arap_solve(rr, t, out, &rrep)) estar = rrep.energy;
+      if (!df_arap_create(ref, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = ro}, &rr) && !df_arap_run(rr, t, out, &rrep)) estar = rrep.energy;
       df_arap_destroy(rr);
     }
 #endif
@@ -345,8 +345,8 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
       go.cg_max_iterations = cg_cap;
       go.cg_tolerance = cg_tol_opt, go.cg_reduction = cg_red_opt;
       go.progress = track_gap, go.user = &tr;
-      df_status st = df_arap_create(cl, &m, h, hc, &go, &a);
-      if (!st) st = df_arap_solve(a, t, out, &ar);
+      df_status st = df_arap_create(cl, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = go}, &a);
+      if (!st) st = df_arap_run(a, t, out, &ar);
       r->it_1e3 = tr.it_1e3, r->ms_1e3 = tr.ms_1e3, r->it_1e6 = tr.it_1e6, r->ms_1e6 = tr.ms_1e6;
       if (!st && ar.iterations > 0)
         r->global_mean_ms = ar.global_ms / ar.iterations, r->cg_per_step = (double)ar.cg_iterations / ar.iterations;

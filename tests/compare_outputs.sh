@@ -3,7 +3,12 @@
 # (default: the last commit before the wings of issue 11) in a worktree
 # under build/compare/, runs a fixed set of `deform` commands with it and
 # with build/release/deform, and compares every file they write and every
-# stdout that carries no timing, byte for byte.
+# stdout that carries no timing, byte for byte. Two expected differences
+# are allowed and nothing else: a glTF's asset.generator names the library
+# version (1.0.0 since the API change), so .gltf / .glb files are compared
+# with that one field blanked (JSON and binary chunks otherwise exact);
+# and --help text is generated from the option tables since then, so it
+# is not compared here (tests/cli.sh checks it).
 #   sh tests/compare_outputs.sh [REF]      (needs `make all`; git history)
 # Prints "N passed, N failed" and exits 1 on any difference.
 set -u
@@ -71,16 +76,31 @@ run() {
   printf "drivers bone1\nexample - bone1=0,0,0,1\nexample bulge bone1=0,0,0.5,0.8660254\n" > "$o/ex.txt"
   "$D" psd "$rig" --examples "$o/ex.txt" --joint bone1=0,0,0.5,0.8660254 --out "$o/psd1.obj" --weights-out "$o/psdw.txt" -q
   "$D" psd "$rig" --examples "$o/ex.txt" --anim bend --time 0.5 --per-vertex --out "$o/psd2.obj" -q
-  for c in demo devices info skin arap laplacian interpolate rbf morph psd face-fit smpl; do
-    "$D" $c --help > "$o/help-$c.stdout" 2>&1
-  done
 }
 
 (run "$OLD" "$root/old") 2> "$root/old.stderr"
 (run "$NEW" "$root/new") 2> "$root/new.stderr"
+# same_gltf A B: equal once asset.generator is blanked (exit 0)
+same_gltf() {
+  python3 - "$1" "$2" << 'PY'
+import json, struct, sys
+def norm(path):
+    b = open(path, 'rb').read()
+    if b[:4] == b'glTF':
+        n = struct.unpack_from('<I', b, 12)[0]
+        doc, rest = json.loads(b[20:20 + n]), b[20 + n:]
+    else:
+        doc, rest = json.loads(b), b''
+    doc.get('asset', {}).pop('generator', None)
+    return json.dumps(doc, sort_keys=True), rest.lstrip(b' ')
+sys.exit(0 if norm(sys.argv[1]) == norm(sys.argv[2]) else 1)
+PY
+}
 pass=0 fail=0
 for f in $(cd "$root/old" && find . -type f ! -name '*.log' | sort); do
   if cmp -s "$root/old/$f" "$root/new/$f"; then pass=$((pass + 1))
+  elif case "$f" in *.gltf|*.glb) same_gltf "$root/old/$f" "$root/new/$f" ;; *) false ;; esac; then
+    pass=$((pass + 1)); echo "same but the generator: $f"
   else fail=$((fail + 1)); echo "DIFFERS: $f"; fi
 done
 for f in $(cd "$root/new" && find . -type f ! -name '*.log' | sort); do

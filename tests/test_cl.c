@@ -61,7 +61,9 @@ static void test_context_device_errors(void **state) {
   assert_int_equal(df_context_create(NULL, NULL), DF_ERR_INVALID_ARGUMENT);
   o = (df_context_options){.backend = DF_BACKEND_REFERENCE};
   assert_int_equal(df_context_create(&o, &ctx), DF_OK);
-  assert_int_equal(df_context_backend(ctx), DF_BACKEND_REFERENCE);
+  df_context_info ci;
+  assert_int_equal(df_context_get_info(ctx, &ci), DF_OK);
+  assert_int_equal(ci.backend, DF_BACKEND_REFERENCE);
   df_context_destroy(ctx);
 }
 

@@ -16,11 +16,18 @@ static void test_arkit_names(void **state) {
   assert_string_equal(df_arkit_name(0), "eyeBlinkLeft");
   assert_string_equal(df_arkit_name(51), "tongueOut");
   assert_null(df_arkit_name(52));
-  assert_int_equal(df_arkit_index("JAWOPEN"), 17);
-  assert_int_equal(df_arkit_index("jawOpen"), 17);
-  assert_int_equal(df_arkit_index("jaw_open"), -1);
+  uint32_t ai;
+  assert_int_equal(df_arkit_find("JAWOPEN", &ai), DF_OK);
+  assert_int_equal(ai, 17);
+  assert_int_equal(df_arkit_find("jawOpen", &ai), DF_OK);
+  assert_int_equal(ai, 17);
+  assert_int_equal(df_arkit_find("jaw_open", &ai), DF_ERR_INVALID_ARGUMENT);
+  assert_int_equal(ai, DF_ARKIT_COUNT);
   /* all 52 distinct */
-  for (uint32_t i = 0; i < DF_ARKIT_COUNT; ++i) assert_int_equal(df_arkit_index(df_arkit_name(i)), (int)i);
+  for (uint32_t i = 0; i < DF_ARKIT_COUNT; ++i) {
+    assert_int_equal(df_arkit_find(df_arkit_name(i), &ai), DF_OK);
+    assert_int_equal(ai, i);
+  }
   const size_t n = 4;
   float base[12] = {0}, d[36] = {0};
   const char *names[3] = {"mouthSmileLeft", "myCustomShape", "MouthSmileLeft"};
@@ -47,7 +54,7 @@ static void test_gltf_round_trip(void **state) {
   (void)state;
   df_face *f, *g;
   df_morph_mesh mm;
-  assert_int_equal(df_face_synthetic(tu_ref_ctx, 12, 6, &f, &mm), DF_OK);
+  assert_int_equal(df_face_synthetic(tu_ref_ctx, &(df_face_synthetic_options){12, 6}, &f, &mm), DF_OK);
   char path[] = "/tmp/df_test_face_XXXXXX.glb";
   int fd = mkstemps(path, 4);
   assert_true(fd >= 0);
@@ -65,12 +72,12 @@ static void test_gltf_round_trip(void **state) {
   float beta[6] = {1, -0.5f, 0.3f, 0, 0, 2}, theta[DF_ARKIT_COUNT];
   for (uint32_t j = 0; j < DF_ARKIT_COUNT; ++j) theta[j] = (float)(j % 5) / 4;
   float *p = malloc(12 * a.vertex_count), *q = tu_poisoned(3 * a.vertex_count);
-  assert_int_equal(df_face_eval(f, beta, theta, p), DF_OK);
-  assert_int_equal(df_face_eval(g, beta, theta, q), DF_OK);
+  assert_int_equal(df_face_run(f, beta, theta, p), DF_OK);
+  assert_int_equal(df_face_run(g, beta, theta, q), DF_OK);
   for (size_t i = 0; i < 3 * a.vertex_count; ++i) assert_true(fabs(p[i] - q[i]) < 1e-6);
   free(p), free(q);
   df_face_destroy(f), df_face_destroy(g), df_gltf_destroy(gl);
-  df_face_synthetic_free(&mm);
+  df_morph_mesh_free(&mm);
   remove(path);
 }
 
@@ -94,13 +101,13 @@ static void test_fit_recovers_weights(void **state) {
   for (int c = 0; c < 2; ++c) {
     const uint32_t nb = 5;
     df_face *f;
-    assert_int_equal(df_face_synthetic(ctxs[c], 24, nb, &f, NULL), DF_OK);
+    assert_int_equal(df_face_synthetic(ctxs[c], &(df_face_synthetic_options){24, nb}, &f, NULL), DF_OK);
     df_face_info in;
     df_face_get_info(f, &in);
     const size_t n = in.vertex_count;
     truth t = random_truth(nb);
     float *y = malloc(12 * n), beta[8], theta[DF_ARKIT_COUNT];
-    assert_int_equal(df_face_eval(f, t.beta, t.theta, y), DF_OK);
+    assert_int_equal(df_face_run(f, t.beta, t.theta, y), DF_OK);
     /* every vertex */
     df_face_fit_report rep;
     assert_int_equal(df_face_fit(f, y, NULL, beta, theta, &rep), DF_OK);
@@ -138,7 +145,7 @@ static void test_fit_recovers_weights(void **state) {
 static void test_fit_refusals(void **state) {
   (void)state;
   df_face *f;
-  assert_int_equal(df_face_synthetic(tu_cl_ctx, 10, 4, &f, NULL), DF_OK);
+  assert_int_equal(df_face_synthetic(tu_cl_ctx, &(df_face_synthetic_options){10, 4}, &f, NULL), DF_OK);
   float y[60] = {0}, beta[4], theta[DF_ARKIT_COUNT];
   uint32_t lm[20];
   for (uint32_t l = 0; l < 20; ++l) lm[l] = 5 * l;

@@ -70,15 +70,15 @@ static void test_2d(void **state) {
     axis_rotation(z, 2 * M_PI / 3, R);
     apply(R, s, m.positions, b, n);
     df_interp *ip;
-    assert_int_equal(df_interp_create_2d(ctxs[k], &m, b, NULL, &ip), DF_OK);
+    assert_int_equal(df_interp_create(ctxs[k], &(df_interp_desc){.triangles = &m, .target = b}, &ip), DF_OK);
     df_interp_report rep;
-    assert_int_equal(df_interp_eval(ip, 0.0, x, &rep), DF_OK);
+    assert_int_equal(df_interp_run(ip, 0.0, x, &rep), DF_OK);
     assert_true(diff_centered(x, m.positions, n) < tol && fabs(x[0] - m.positions[0]) < tol);
-    assert_int_equal(df_interp_eval(ip, 1.0, x, &rep), DF_OK);
+    assert_int_equal(df_interp_run(ip, 1.0, x, &rep), DF_OK);
     assert_true(diff_centered(x, b, n) < tol);
     for (size_t i = 0; i < 3 * n; ++i) assert_true(fabs(x[i] - b[i]) < tol);
     /* halfway: rotated by 60 degrees (up to translation), not shrunk */
-    assert_int_equal(df_interp_eval(ip, 0.5, x, &rep), DF_OK);
+    assert_int_equal(df_interp_run(ip, 0.5, x, &rep), DF_OK);
     double Rh[9], zero[3] = {0, 0, 0};
     axis_rotation(z, M_PI / 3, Rh);
     apply(Rh, zero, m.positions, want, n);
@@ -95,10 +95,10 @@ static void test_2d(void **state) {
       float px = m.positions[3 * i], py = m.positions[3 * i + 1];
       b[3 * i] = px + 0.2f * py * py, b[3 * i + 1] = py * (1.0f + 0.05f * px), b[3 * i + 2] = 0;
     }
-    assert_int_equal(df_interp_create_2d(ctxs[k], &m, b, NULL, &ip), DF_OK);
-    assert_int_equal(df_interp_eval(ip, 1.0, x, &rep), DF_OK);
+    assert_int_equal(df_interp_create(ctxs[k], &(df_interp_desc){.triangles = &m, .target = b}, &ip), DF_OK);
+    assert_int_equal(df_interp_run(ip, 1.0, x, &rep), DF_OK);
     for (size_t i = 0; i < 3 * n; ++i) assert_true(fabs(x[i] - b[i]) < tol);
-    assert_int_equal(df_interp_eval(ip, 0.0, x, &rep), DF_OK);
+    assert_int_equal(df_interp_run(ip, 0.0, x, &rep), DF_OK);
     for (size_t i = 0; i < 3 * n; ++i) assert_true(fabs(x[i] - m.positions[i]) < tol);
     df_interp_destroy(ip);
   }
@@ -127,14 +127,14 @@ static void test_2d_mirror(void **state) {
         b[3 * i + 2] = 0;
       }
       df_interp *ip;
-      assert_int_equal(df_interp_create_2d(ctxs[k], &m, b, NULL, &ip), DF_OK);
+      assert_int_equal(df_interp_create(ctxs[k], &(df_interp_desc){.triangles = &m, .target = b}, &ip), DF_OK);
       df_interp_report rep;
-      assert_int_equal(df_interp_eval(ip, 1.0, x, &rep), DF_OK);
+      assert_int_equal(df_interp_run(ip, 1.0, x, &rep), DF_OK);
       double e = 0;
       for (size_t i = 0; i < 3 * n; ++i) e = tu_max(e, fabs(x[i] - b[i]));
       printf("%s mirror %d: t = 1 is the target to %.2e\n", k ? "opencl" : "reference", mirror, e);
       assert_true(e < tol);
-      assert_int_equal(df_interp_eval(ip, 0.0, x, &rep), DF_OK);
+      assert_int_equal(df_interp_run(ip, 0.0, x, &rep), DF_OK);
       for (size_t i = 0; i < 3 * n; ++i) assert_true(fabs(x[i] - m.positions[i]) < tol);
       df_interp_destroy(ip);
     }
@@ -165,11 +165,11 @@ static void test_3d(void **state) {
     axis_rotation(axis, 2.0, R); /* 115 degrees */
     apply(R, s, tm.positions, b, n);
     df_interp *ip;
-    assert_int_equal(df_interp_create_3d(ctxs[k], &tm, b, NULL, &ip), DF_OK);
+    assert_int_equal(df_interp_create(ctxs[k], &(df_interp_desc){.tets = &tm, .target = b}, &ip), DF_OK);
     df_interp_report rep;
-    assert_int_equal(df_interp_eval(ip, 1.0, x, &rep), DF_OK);
+    assert_int_equal(df_interp_run(ip, 1.0, x, &rep), DF_OK);
     for (size_t i = 0; i < 3 * n; ++i) assert_true(fabs(x[i] - b[i]) < tol);
-    assert_int_equal(df_interp_eval(ip, 0.5, x, &rep), DF_OK);
+    assert_int_equal(df_interp_run(ip, 0.5, x, &rep), DF_OK);
     double Rh[9], zero[3] = {0, 0, 0};
     axis_rotation(axis, 1.0, Rh);
     apply(Rh, zero, tm.positions, want, n);
@@ -187,13 +187,13 @@ static void test_3d(void **state) {
       double a = 1.2 * p[0], c = cos(a), sn = sin(a);
       b[3 * i] = p[0], b[3 * i + 1] = (float)(c * (p[1] - 0.5) - sn * (p[2] - 0.5)), b[3 * i + 2] = (float)(sn * (p[1] - 0.5) + c * (p[2] - 0.5));
     }
-    assert_int_equal(df_interp_create_3d(ctxs[k], &tm, b, NULL, &ip), DF_OK);
-    assert_int_equal(df_interp_eval(ip, 1.0, x, &rep), DF_OK);
+    assert_int_equal(df_interp_create(ctxs[k], &(df_interp_desc){.tets = &tm, .target = b}, &ip), DF_OK);
+    assert_int_equal(df_interp_run(ip, 1.0, x, &rep), DF_OK);
     for (size_t i = 0; i < 3 * n; ++i) assert_true(fabs(x[i] - b[i]) < tol);
-    assert_int_equal(df_interp_eval(ip, 0.0, x, &rep), DF_OK);
+    assert_int_equal(df_interp_run(ip, 0.0, x, &rep), DF_OK);
     for (size_t i = 0; i < 3 * n; ++i) assert_true(fabs(x[i] - tm.positions[i]) < tol);
     for (double t = 0.25; t < 1; t += 0.25) {
-      assert_int_equal(df_interp_eval(ip, t, x, &rep), DF_OK);
+      assert_int_equal(df_interp_run(ip, t, x, &rep), DF_OK);
       for (size_t q = 0; q < tm.tet_count; ++q) assert_true(tet_volume(x, tm.tets + 4 * q) > 0);
     }
     df_interp_destroy(ip);
@@ -243,27 +243,27 @@ static void test_bad_input(void **state) {
   memcpy(b, m.positions, 12 * n);
   df_interp *ip = NULL;
   b[5] = 0.5f; /* vertex 1 off the plane */
-  assert_int_equal(df_interp_create_2d(tu_ref_ctx, &m, b, NULL, &ip), DF_ERR_INVALID_ARGUMENT);
+  assert_int_equal(df_interp_create(tu_ref_ctx, &(df_interp_desc){.triangles = &m, .target = b}, &ip), DF_ERR_INVALID_ARGUMENT);
   assert_non_null(strstr(df_last_error(tu_ref_ctx), "vertex 1 is off the z = 0 plane"));
   b[5] = 0;
   b[0] = NAN;
-  assert_int_equal(df_interp_create_2d(tu_ref_ctx, &m, b, NULL, &ip), DF_ERR_NON_FINITE);
+  assert_int_equal(df_interp_create(tu_ref_ctx, &(df_interp_desc){.triangles = &m, .target = b}, &ip), DF_ERR_NON_FINITE);
   b[0] = 0;
   /* a zero-area source triangle */
   float keep[3];
   memcpy(keep, m.positions + 3 * 1, 12);
   m.positions[3 * 1] = 0.5f, m.positions[3 * 1 + 1] = 0.5f; /* vertex 1 onto the diagonal 0-4 of triangle (0, 1, 4) */
-  assert_int_equal(df_interp_create_2d(tu_ref_ctx, &m, b, NULL, &ip), DF_ERR_INVALID_ARGUMENT);
+  assert_int_equal(df_interp_create(tu_ref_ctx, &(df_interp_desc){.triangles = &m, .target = b}, &ip), DF_ERR_INVALID_ARGUMENT);
   assert_non_null(strstr(df_last_error(tu_ref_ctx), "is degenerate in the source (zero area)"));
   memcpy(m.positions + 3 * 1, keep, 12);
   /* a vertex in no triangle */
   m.face_count -= 2;
-  assert_int_equal(df_interp_create_2d(tu_ref_ctx, &m, b, NULL, &ip), DF_ERR_INVALID_ARGUMENT);
+  assert_int_equal(df_interp_create(tu_ref_ctx, &(df_interp_desc){.triangles = &m, .target = b}, &ip), DF_ERR_INVALID_ARGUMENT);
   assert_non_null(strstr(df_last_error(tu_ref_ctx), "is not connected to vertex 0"));
   m.face_count += 2;
-  assert_int_equal(df_interp_create_2d(tu_ref_ctx, &m, b, NULL, &ip), DF_OK);
+  assert_int_equal(df_interp_create(tu_ref_ctx, &(df_interp_desc){.triangles = &m, .target = b}, &ip), DF_OK);
   float *x = malloc(12 * n);
-  assert_int_equal(df_interp_eval(ip, NAN, x, NULL), DF_ERR_NON_FINITE);
+  assert_int_equal(df_interp_run(ip, NAN, x, NULL), DF_ERR_NON_FINITE);
   df_interp_destroy(ip);
   free(b), free(x);
   df_mesh_free(&m);

@@ -43,9 +43,9 @@ static void test_naive_vs_lapack(void **state) {
   df_lapedit_options o = {0};
   o.cg_tolerance = 1e-12;
   df_lapedit *e;
-  assert_int_equal(df_lapedit_create(tu_ref_ctx, &m, h, hc, &o, &e), DF_OK);
+  assert_int_equal(df_lapedit_create(tu_ref_ctx, &(df_lapedit_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o}, &e), DF_OK);
   df_lapedit_report rep;
-  assert_int_equal(df_lapedit_solve(e, t, out, &rep), DF_OK);
+  assert_int_equal(df_lapedit_run(e, t, out, &rep), DF_OK);
   df_lapedit_destroy(e);
   /* dense: A = L (uniform), columns split into free / fixed */
   df_csr L;
@@ -75,8 +75,8 @@ static void test_naive_vs_lapack(void **state) {
   assert_true(err < 1e-6);
   /* OpenCL: float CG on the normal equations */
   o.cg_tolerance = 1e-6;
-  assert_int_equal(df_lapedit_create(tu_cl_ctx, &m, h, hc, &o, &e), DF_OK);
-  assert_int_equal(df_lapedit_solve(e, t, out2, &rep), DF_OK);
+  assert_int_equal(df_lapedit_create(tu_cl_ctx, &(df_lapedit_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o}, &e), DF_OK);
+  assert_int_equal(df_lapedit_run(e, t, out2, &rep), DF_OK);
   df_lapedit_destroy(e);
   double err2 = 0;
   for (size_t i = 0; i < n; ++i)
@@ -91,8 +91,8 @@ static void test_naive_vs_lapack(void **state) {
   df_context *ctxs[2] = {tu_ref_ctx, tu_cl_ctx};
   for (int b = 0; b < 2; ++b) {
     df_lapedit_options d0 = {0};
-    assert_int_equal(df_lapedit_create(ctxs[b], &m, h, hc, &d0, &e), DF_OK);
-    assert_int_equal(df_lapedit_solve(e, t, out2, &rep), DF_OK);
+    assert_int_equal(df_lapedit_create(ctxs[b], &(df_lapedit_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = d0}, &e), DF_OK);
+    assert_int_equal(df_lapedit_run(e, t, out2, &rep), DF_OK);
     df_lapedit_destroy(e);
     double ed = 0;
     for (size_t i = 0; i < n; ++i)
@@ -130,9 +130,9 @@ static double rigid_error(df_context *ctx, df_lapedit_mode mode, double soft, do
   o.soft_weight = soft;
   o.cg_tolerance = ctx == tu_ref_ctx ? 1e-12 : 1e-7; /* OpenCL: float CG refined in double (host/sparse.c) */
   df_lapedit *e;
-  assert_int_equal(df_lapedit_create(ctx, &m, h, hc, &o, &e), DF_OK);
+  assert_int_equal(df_lapedit_create(ctx, &(df_lapedit_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o}, &e), DF_OK);
   df_lapedit_report rep;
-  df_status st = df_lapedit_solve(e, t, out, &rep);
+  df_status st = df_lapedit_run(e, t, out, &rep);
   if (st) fail_msg("%s", df_last_error(ctx));
   double err = max_diff(out, want, 3 * n) / 2.0;
   df_lapedit_destroy(e);
@@ -198,8 +198,8 @@ static void test_soft_handles(void **state) {
     o.soft_weight = w;
     o.cg_tolerance = 1e-12;
     df_lapedit *e;
-    assert_int_equal(df_lapedit_create(tu_ref_ctx, &m, h, hc, &o, &e), DF_OK);
-    assert_int_equal(df_lapedit_solve(e, t, out, NULL), DF_OK);
+    assert_int_equal(df_lapedit_create(tu_ref_ctx, &(df_lapedit_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o}, &e), DF_OK);
+    assert_int_equal(df_lapedit_run(e, t, out, NULL), DF_OK);
     double d = 0;
     for (size_t k = 0; k < hc; ++k)
       for (int c = 0; c < 3; ++c) d = tu_max(d, fabs(out[3 * (size_t)h[k] + (size_t)c] - t[3 * k + (size_t)c]));
@@ -225,20 +225,23 @@ static void test_detail_transfer(void **state) {
     p[0] += (float)(bump * cos(a)), p[2] += (float)(bump * sin(a));
   }
   float *base = malloc(12 * n), *out = malloc(12 * n), *moved = malloc(12 * n);
-  df_detail_options o = {0};
-  o.cg_tolerance = 1e-12;
-  df_status st = df_detail_transfer(tu_ref_ctx, &m, m.positions, &o, out, base); /* any base: get s^ */
+  df_detail_desc o = {.mesh = &m, .cg_tolerance = 1e-12};
+  o.target_base = m.positions; /* any base: get s^ */
+  df_status st = df_detail_transfer(tu_ref_ctx, &o, out, base);
   if (st) fail_msg("%s", df_last_error(tu_ref_ctx));
-  if ((st = df_detail_transfer(tu_ref_ctx, &m, base, &o, out, NULL))) fail_msg("%s", df_last_error(tu_ref_ctx));
+  o.target_base = base;
+  if ((st = df_detail_transfer(tu_ref_ctx, &o, out, NULL))) fail_msg("%s", df_last_error(tu_ref_ctx));
   double e0 = max_diff(out, m.positions, 3 * n);
   for (size_t i = 0; i < 3 * n; ++i) moved[i] = base[i] + (i % 3 == 1 ? 1.5f : 0.0f);
-  if ((st = df_detail_transfer(tu_ref_ctx, &m, moved, &o, out, NULL))) fail_msg("%s", df_last_error(tu_ref_ctx));
+  o.target_base = moved;
+  if ((st = df_detail_transfer(tu_ref_ctx, &o, out, NULL))) fail_msg("%s", df_last_error(tu_ref_ctx));
   double e1 = 0;
   for (size_t i = 0; i < 3 * n; ++i) e1 = tu_max(e1, fabs(out[i] - (m.positions[i] + (i % 3 == 1 ? 1.5 : 0.0))));
   /* and on OpenCL (float: the default 1e-5; 1e-6 is below the float floor
    * of this system's true residual, measured 1.5e-5 at best) */
   o.cg_tolerance = 0;
-  if ((st = df_detail_transfer(tu_cl_ctx, &m, base, &o, out, NULL))) fail_msg("%s", df_last_error(tu_cl_ctx));
+  o.target_base = base;
+  if ((st = df_detail_transfer(tu_cl_ctx, &o, out, NULL))) fail_msg("%s", df_last_error(tu_cl_ctx));
   double e2 = max_diff(out, m.positions, 3 * n);
   /* the bumps really are details: the base differs from the source */
   double detail = max_diff(base, m.positions, 3 * n);
@@ -256,24 +259,24 @@ static void test_bad_input(void **state) {
   uint32_t h[16];
   size_t hc = handles_of(6, 6, 0, h);
   df_lapedit *e = NULL;
-  assert_int_equal(df_lapedit_create(tu_ref_ctx, &m, h, 0, NULL, &e), DF_ERR_INVALID_ARGUMENT);
+  assert_int_equal(df_lapedit_create(tu_ref_ctx, &(df_lapedit_desc){.mesh = &m, .handles = h, .handle_count = 0}, &e), DF_ERR_INVALID_ARGUMENT);
   assert_non_null(strstr(df_last_error(tu_ref_ctx), "df_lapedit: no handles"));
   uint32_t bad = 99;
-  assert_int_equal(df_lapedit_create(tu_ref_ctx, &m, &bad, 1, NULL, &e), DF_ERR_INVALID_ARGUMENT);
+  assert_int_equal(df_lapedit_create(tu_ref_ctx, &(df_lapedit_desc){.mesh = &m, .handles = &bad, .handle_count = 1}, &e), DF_ERR_INVALID_ARGUMENT);
   df_lapedit_options o = {0};
   o.mode = DF_LAPEDIT_ROTATION_INVARIANT;
-  assert_int_equal(df_lapedit_create(tu_ref_ctx, &m, h, hc, &o, &e), DF_OK);
+  assert_int_equal(df_lapedit_create(tu_ref_ctx, &(df_lapedit_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o}, &e), DF_OK);
   float d[3] = {0};
   assert_int_equal(df_lapedit_set_deltas(e, d), DF_ERR_UNSUPPORTED);
   float *t = malloc(12 * hc), *out = malloc(12 * m.vertex_count);
   for (size_t k = 0; k < hc; ++k) memcpy(t + 3 * k, m.positions + 3 * (size_t)h[k], 12);
   t[2] = NAN;
-  assert_int_equal(df_lapedit_solve(e, t, out, NULL), DF_ERR_NON_FINITE);
+  assert_int_equal(df_lapedit_run(e, t, out, NULL), DF_ERR_NON_FINITE);
   df_lapedit_destroy(e);
   o.soft_weight = -1;
-  assert_int_equal(df_lapedit_create(tu_ref_ctx, &m, h, hc, &o, &e), DF_ERR_INVALID_ARGUMENT);
+  assert_int_equal(df_lapedit_create(tu_ref_ctx, &(df_lapedit_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o}, &e), DF_ERR_INVALID_ARGUMENT);
   m.positions[4] = INFINITY;
-  assert_int_equal(df_lapedit_create(tu_ref_ctx, &m, h, hc, NULL, &e), DF_ERR_NON_FINITE);
+  assert_int_equal(df_lapedit_create(tu_ref_ctx, &(df_lapedit_desc){.mesh = &m, .handles = h, .handle_count = hc}, &e), DF_ERR_NON_FINITE);
   free(t), free(out);
   df_mesh_free(&m);
 }

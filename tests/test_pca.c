@@ -33,7 +33,7 @@ static void test_reconstruct_and_variance(void **state) {
   const size_t n = 12, dim = 300;
   float *x = make_examples(n, dim);
   df_pca *p;
-  assert_int_equal(df_pca_fit(tu_ref_ctx, x, n, dim, &p), DF_OK);
+  assert_int_equal(df_pca_fit(tu_ref_ctx, &(df_pca_desc){x, n, dim}, &p), DF_OK);
   df_pca_info info;
   assert_int_equal(df_pca_get_info(p, &info), DF_OK);
   assert_int_equal(info.components, n - 1); /* noise makes every direction count */
@@ -42,7 +42,7 @@ static void test_reconstruct_and_variance(void **state) {
   double err = 0, scale = 0;
   for (size_t e = 0; e < n; ++e) {
     assert_int_equal(df_pca_project(p, x + e * dim, info.components, c), DF_OK);
-    assert_int_equal(df_pca_reconstruct(p, c, info.components, y), DF_OK);
+    assert_int_equal(df_pca_run(p, c, info.components, y), DF_OK);
     for (size_t j = 0; j < dim; ++j) err = fmax(err, fabs(y[j] - x[e * dim + j])), scale = fmax(scale, fabs(x[e * dim + j]));
   }
   printf("PCA: training shapes reconstructed with all %zu components to %.2e (of %.1f)\n", info.components, err, scale);
@@ -74,7 +74,10 @@ static void test_reconstruct_and_variance(void **state) {
   assert_true(vmax < 1e-6);
   assert_true(fabs(info.total_variance - total) < 1e-6 * total);
   /* explained-variance targets: 4 modes of ratios 1, .16, .026, .004 dominate */
-  size_t k95 = df_pca_components_for(p, 0.95), k100 = df_pca_components_for(p, 1.0);
+  size_t k95, k100, k0;
+  assert_int_equal(df_pca_components_for(p, 0.95, &k95), DF_OK);
+  assert_int_equal(df_pca_components_for(p, 1.0, &k100), DF_OK);
+  assert_int_equal(df_pca_components_for(p, 1.5, &k0), DF_ERR_INVALID_ARGUMENT);
   double acc = 0;
   for (size_t i = 0; i < k95; ++i) acc += info.variances[i];
   assert_true(acc >= 0.95 * info.total_variance);
@@ -90,23 +93,25 @@ static void test_bad_input(void **state) {
   (void)state;
   float x[6] = {1, 2, 3, 4, 5, 6};
   df_pca *p = NULL;
-  assert_int_equal(df_pca_fit(tu_ref_ctx, x, 1, 6, &p), DF_ERR_INVALID_ARGUMENT);
+  assert_int_equal(df_pca_fit(tu_ref_ctx, &(df_pca_desc){x, 1, 6}, &p), DF_ERR_INVALID_ARGUMENT);
   x[4] = NAN;
-  assert_int_equal(df_pca_fit(tu_ref_ctx, x, 2, 3, &p), DF_ERR_NON_FINITE);
+  assert_int_equal(df_pca_fit(tu_ref_ctx, &(df_pca_desc){x, 2, 3}, &p), DF_ERR_NON_FINITE);
   assert_non_null(strstr(df_last_error(tu_ref_ctx), "example 1 value 1"));
   x[4] = 5;
-  assert_int_equal(df_pca_fit(tu_ref_ctx, x, 2, 3, &p), DF_OK);
+  assert_int_equal(df_pca_fit(tu_ref_ctx, &(df_pca_desc){x, 2, 3}, &p), DF_OK);
   float c[2];
   assert_int_equal(df_pca_project(p, x, 2, c), DF_ERR_INVALID_ARGUMENT); /* 1 component exists */
   assert_int_equal(df_pca_project(p, x, 1, c), DF_OK);
   df_pca_destroy(p);
   /* identical examples: no variance, no components */
   float same[6] = {1, 2, 3, 1, 2, 3};
-  assert_int_equal(df_pca_fit(tu_ref_ctx, same, 2, 3, &p), DF_OK);
+  assert_int_equal(df_pca_fit(tu_ref_ctx, &(df_pca_desc){same, 2, 3}, &p), DF_OK);
   df_pca_info info;
   df_pca_get_info(p, &info);
   assert_int_equal(info.components, 0);
-  assert_int_equal(df_pca_components_for(p, 0.95), 0);
+  size_t k;
+  assert_int_equal(df_pca_components_for(p, 0.95, &k), DF_OK);
+  assert_int_equal(k, 0);
   df_pca_destroy(p);
 }
 

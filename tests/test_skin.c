@@ -398,7 +398,9 @@ static void test_dqs_antipodality(void **state) {
 static void test_check_mode_passes(void **state) {
   (void)state;
   df_context *ctx = tu_context(DF_BACKEND_OPENCL, DF_CONTEXT_CHECK);
-  assert_true(df_context_check_enabled(ctx));
+  df_context_info ci;
+  assert_int_equal(df_context_get_info(ctx, &ci), DF_OK);
+  assert_true(ci.flags & DF_CONTEXT_CHECK);
   tu_rig rig;
   tu_rig_random(&rig, 999, 4, 10);
   float mats[120];

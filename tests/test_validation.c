@@ -290,6 +290,27 @@ static void test_run_rules(void **state) {
   tu_rig_free(&f.rig);
 }
 
+/* df_affine_rotation: a quarter turn about z through (1, 0, 0) maps (2, 0, 0)
+ * to (1, 1, 0); a zero, non-finite or missing axis is refused, out untouched. */
+static void test_affine_rotation(void **state) {
+  (void)state;
+  const float z[3] = {0, 0, 2}, o[3] = {1, 0, 0}, zero[3] = {0, 0, 0}, nan3[3] = {NAN, 0, 1};
+  float m[12];
+  assert_int_equal(df_affine_rotation(m, z, (float)(M_PI / 2), o), DF_OK);
+  const float p[3] = {2, 0, 0};
+  for (int r = 0; r < 3; ++r) {
+    const double y = m[4 * r] * p[0] + m[4 * r + 1] * p[1] + m[4 * r + 2] * p[2] + m[4 * r + 3];
+    assert_true(fabs(y - (r == 0 ? 1.0 : r == 1 ? 1.0 : 0.0)) < 1e-6);
+  }
+  float keep[12];
+  memcpy(keep, m, sizeof m);
+  assert_int_equal(df_affine_rotation(m, zero, 1.0f, o), DF_ERR_INVALID_ARGUMENT);
+  assert_int_equal(df_affine_rotation(m, nan3, 1.0f, o), DF_ERR_INVALID_ARGUMENT);
+  assert_int_equal(df_affine_rotation(m, z, INFINITY, o), DF_ERR_INVALID_ARGUMENT);
+  assert_int_equal(df_affine_rotation(m, NULL, 1.0f, o), DF_ERR_INVALID_ARGUMENT);
+  assert_memory_equal(m, keep, sizeof m);
+}
+
 static void test_status_strings(void **state) {
   (void)state;
   for (int s = 0; s < DF_STATUS_COUNT_; ++s) assert_true(strncmp(df_status_string((df_status)s), "DF_", 3) == 0);
@@ -316,6 +337,7 @@ int main(void) {
       cmocka_unit_test(test_empty_job),
       cmocka_unit_test(test_run_rules),
       cmocka_unit_test(test_status_strings),
+      cmocka_unit_test(test_affine_rotation),
   };
   return TU_RUN_GROUP("validation", tests, setup, teardown);
 }

@@ -133,7 +133,9 @@ int cli_demo(int argc, char **argv) {
     goto done;
   }
   double max_err[2] = {0, 0}, radius_mean[2] = {0, 0}, radius_min[2] = {0, 0};
-  int check = df_context_check_enabled(ctx);
+  df_context_info cinfo;
+  df_context_get_info(ctx, &cinfo);
+  int check = (cinfo.flags & DF_CONTEXT_CHECK) != 0;
   const char *names[2] = {"lbs", "dqs"};
   float mats[24];
   for (int m = 0; m < 2; ++m) {

@@ -149,7 +149,7 @@ static df_status arap_solver(const edit_args *e, df_context *ctx, const df_mesh 
                              const void *opts, float *res, char *summary, size_t cap) {
   const df_arap_options *o = opts;
   df_arap *a;
-  df_status st = df_arap_create(ctx, m, h->vertices, h->count, o, &a);
+  df_status st = df_arap_create(ctx, &(df_arap_desc){.mesh = m, .handles = h->vertices, .handle_count = h->count, .options = *(o)}, &a);
   if (st) return st;
   df_arap_info info;
   df_arap_get_info(a, &info);
@@ -164,7 +164,7 @@ static df_status arap_solver(const edit_args *e, df_context *ctx, const df_mesh 
               info.clamped_cotangents, DF_COT_MAX, info.degenerate_triangles);
   }
   df_arap_report rep;
-  if (!(st = df_arap_solve(a, h->targets, res, &rep))) {
+  if (!(st = df_arap_run(a, h->targets, res, &rep))) {
     if (!e->common.quiet && rep.inexact_steps)
       fprintf(stderr, "deform arap: note: %d of %d global steps stopped at --cg-iters before --cg-tol\n",
               rep.inexact_steps, rep.iterations);
@@ -181,10 +181,10 @@ static df_status lapedit_solver(const edit_args *e, df_context *ctx, const df_me
   (void)e;
   const df_lapedit_options *o = opts;
   df_lapedit *le;
-  df_status st = df_lapedit_create(ctx, m, h->vertices, h->count, o, &le);
+  df_status st = df_lapedit_create(ctx, &(df_lapedit_desc){.mesh = m, .handles = h->vertices, .handle_count = h->count, .options = *(o)}, &le);
   if (st) return st;
   df_lapedit_report rep;
-  if (!(st = df_lapedit_solve(le, h->targets, res, &rep)))
+  if (!(st = df_lapedit_run(le, h->targets, res, &rep)))
     snprintf(summary, cap, "%s %s editing, %s handles; %zu unknowns, %d CG iterations (residual %.2g), %.1f ms",
              o->laplacian == DF_LAPLACIAN_COTAN ? "cotan" : "uniform",
              o->mode == DF_LAPEDIT_ROTATION_INVARIANT ? "rotation-invariant" : "naive",
@@ -388,7 +388,7 @@ int cli_interpolate(int argc, char **argv) {
       goto done;
     }
     n = ta.vertex_count;
-    if ((st = df_interp_create_3d(ctx, &ta, tb.positions, NULL, &ip))) goto fail;
+    if ((st = df_interp_create(ctx, &(df_interp_desc){.tets = &ta, .target = tb.positions}, &ip))) goto fail;
   } else {
     if ((st = df_mesh_read(ctx, pa, DF_MESH_TRIANGULATE, &ma, NULL)) || (st = df_mesh_read(ctx, pb, DF_MESH_TRIANGULATE, &mb, NULL)))
       goto fail;
@@ -400,7 +400,7 @@ int cli_interpolate(int argc, char **argv) {
       goto done;
     }
     n = ma.vertex_count;
-    if ((st = df_interp_create_2d(ctx, &ma, mb.positions, NULL, &ip))) goto fail;
+    if ((st = df_interp_create(ctx, &(df_interp_desc){.triangles = &ma, .target = mb.positions}, &ip))) goto fail;
   }
   x = malloc(sizeof(float) * 3 * (n ? n : 1));
   if (!x) {
@@ -408,7 +408,7 @@ int cli_interpolate(int argc, char **argv) {
     rc = 1;
     goto done;
   }
-  if ((st = df_interp_eval(ip, t, x, &rep))) goto fail;
+  if ((st = df_interp_run(ip, t, x, &rep))) goto fail;
   if (tets) {
     memcpy(ta.positions, x, sizeof(float) * 3 * n);
     st = df_tetmesh_write(ctx, out, &ta);

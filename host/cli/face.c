@@ -66,10 +66,10 @@ static int read_points(df_context *ctx, const char *path, size_t *count, float *
 static int write_synthetic(df_context *ctx, const char *path, long res, long ids) {
   df_face *f;
   df_morph_mesh mm;
-  df_status st = df_face_synthetic(ctx, (uint32_t)res, (uint32_t)ids, &f, &mm);
+  df_status st = df_face_synthetic(ctx, &(df_face_synthetic_options){(uint32_t)res, (uint32_t)ids}, &f, &mm);
   if (!st) {
     st = df_morph_mesh_write_gltf(ctx, path, &mm);
-    df_face_synthetic_free(&mm);
+    df_morph_mesh_free(&mm);
     df_face_destroy(f);
   }
   if (st) {
@@ -212,7 +212,7 @@ int cli_face_fit(int argc, char **argv) {
     uint32_t *offsets = malloc(sizeof(uint32_t) * (dr.triangle_count + 1));
     if (!offsets) goto done;
     for (size_t t = 0; t <= dr.triangle_count; ++t) offsets[t] = (uint32_t)(3 * t);
-    st = df_face_eval(face, beta, theta, fit);
+    st = df_face_run(face, beta, theta, fit);
     df_mesh m = {in.vertex_count, dr.triangle_count, fit, NULL, offsets, (uint32_t *)dr.triangles};
     if (!st) st = df_mesh_write(ctx, mesh_out, &m, 0);
     free(offsets);

@@ -117,7 +117,7 @@ int cli_rbf(int argc, char **argv) {
   if ((rc = cli_context("deform rbf", &common, &ctx))) goto done;
   rc = 1;
   df_status st = df_rbf_fit(ctx, &d, &rbf);
-  if (!st) st = df_rbf_eval(rbf, Q, nq, R);
+  if (!st) st = df_rbf_run(rbf, Q, nq, R);
   if (st) {
     fprintf(stderr, "deform rbf: %s: %s\n", df_status_string(st), df_last_error(ctx));
     rc = cli_exit_code(st);
@@ -133,7 +133,7 @@ int cli_rbf(int argc, char **argv) {
   df_rbf_get_info(rbf, &info);
   if (!common.quiet)
     printf("%zu centers in %ldD, %zu values each, %s; rcond %.2e, evaluation condition %.3g; %zu queries in %.2f ms; wrote %s\n",
-           np, dim, m, kernel, info.rcond, info.eval_condition, nq, info.last_eval_ms, out);
+           np, dim, m, kernel, info.rcond, info.eval_condition, nq, info.last_run_ms, out);
   rc = 0;
 done:
   df_rbf_destroy(rbf);

@@ -120,7 +120,7 @@ int cli_smpl(int argc, char **argv) {
     goto done;
   }
   df_body_params prm = {1, beta, theta, tr, pos, jts, dqs ? DF_SKIN_DQS : DF_SKIN_LBS};
-  if ((st = df_body_eval(body, &prm))) {
+  if ((st = df_body_run(body, &prm))) {
     fprintf(stderr, "deform smpl: %s: %s\n", df_status_string(st), df_last_error(ctx));
     rc = cli_exit_code(st);
     goto done;
@@ -146,7 +146,7 @@ int cli_smpl(int argc, char **argv) {
   if (!common.quiet) {
     df_body_get_info(body, &in);
     fprintf(stderr, "deform smpl: %u vertices, %u joints -> %s (evaluated in %.2f ms on %s)\n", in.vertex_count, J, out,
-            in.last_eval_ms, df_context_device_name(ctx));
+            in.last_run_ms, df_context_device_name(ctx));
   }
   rc = 0;
 done:

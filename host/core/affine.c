@@ -4,10 +4,14 @@
 
 #include <math.h>
 
-void df_affine_rotation(float out[12], const float axis[3], float angle, const float origin[3]) {
+df_status df_affine_rotation(float out[12], const float axis[3], float angle, const float origin[3]) {
+  if (!out || !axis || !origin) return DF_ERR_INVALID_ARGUMENT;
   double x = axis[0], y = axis[1], z = axis[2];
   double n = sqrt(x * x + y * y + z * z);
-  if (n > 0) x /= n, y /= n, z /= n;
+  if (!(n > 0) || !isfinite(n) || !isfinite(angle) || !isfinite(origin[0]) || !isfinite(origin[1]) ||
+      !isfinite(origin[2]))
+    return DF_ERR_INVALID_ARGUMENT;
+  x /= n, y /= n, z /= n;
   double c = cos(angle), s = sin(angle), k = 1.0 - c;
   double r[9] = {c + x * x * k,     x * y * k - z * s, x * z * k + y * s,
                  y * x * k + z * s, c + y * y * k,     y * z * k - x * s,
@@ -17,4 +21,5 @@ void df_affine_rotation(float out[12], const float axis[3], float angle, const f
     for (int j = 0; j < 3; ++j) out[4 * i + j] = (float)r[3 * i + j];
     out[4 * i + 3] = (float)(origin[i] - ro);
   }
+  return DF_OK;
 }

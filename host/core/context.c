@@ -154,9 +154,12 @@ void df_context_destroy(df_context *ctx) {
   free(ctx);
 }
 
-df_backend df_context_backend(const df_context *ctx) { return ctx->backend; }
+df_status df_context_get_info(const df_context *ctx, df_context_info *info) {
+  if (!ctx || !info) return DF_ERR_INVALID_ARGUMENT;
+  *info = (df_context_info){ctx->backend, ctx->device_name, ctx->flags};
+  return DF_OK;
+}
 const char *df_context_device_name(const df_context *ctx) { return ctx->device_name; }
-int df_context_check_enabled(const df_context *ctx) { return (ctx->flags & DF_CONTEXT_CHECK) != 0; }
 
 int df_use_cpu_kernel(df_context *ctx, df_shape_switch which, const char *other) {
   const char *force = ctx->shape[which];

@@ -56,6 +56,9 @@ df_status df_cl_fail_err(df_context *ctx, cl_int rc, const char *who, const char
 /* The size of the `err` buffer dfcl calls write into. */
 #define DF_CL_ERR_CAPACITY (DF_ERROR_CAPACITY - 64)
 
+/* Check mode: OpenCL runs are compared with the reference. */
+static inline int df_check_mode(const df_context *ctx) { return (ctx->flags & DF_CONTEXT_CHECK) != 0; }
+
 /* Checks a strided view for `count` elements of `elem` bytes:
  * stride 0 means `elem`; stride < elem -> DF_ERR_STRIDE_TOO_SMALL;
  * stride*(count-1)+elem overflowing -> DF_ERR_SIZE_OVERFLOW;

@@ -259,8 +259,16 @@ fail:
   return st;
 }
 
-df_status df_arap_create(df_context *ctx, const df_mesh *m, const uint32_t *handles, size_t count,
-                         const df_arap_options *options, df_arap **out) {
+static df_status create(df_context *ctx, const df_mesh *m, const uint32_t *handles, size_t count,
+                        const df_arap_options *options, df_arap **out);
+
+df_status df_arap_create(df_context *ctx, const df_arap_desc *desc, df_arap **out) {
+  if (!desc) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap_create: desc is NULL");
+  return create(ctx, desc->mesh, desc->handles, desc->handle_count, &desc->options, out);
+}
+
+static df_status create(df_context *ctx, const df_mesh *m, const uint32_t *handles, size_t count,
+                        const df_arap_options *options, df_arap **out) {
   if (!out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap_create: out is NULL");
   *out = NULL;
   if (!ctx) return df_fail(NULL, DF_ERR_INVALID_ARGUMENT, "df_arap_create: ctx is NULL");
@@ -272,15 +280,15 @@ df_status df_arap_create(df_context *ctx, const df_mesh *m, const uint32_t *hand
   if (opt.iterations < 0 || opt.max_iterations < 0 || opt.cg_max_iterations < 0 || !(opt.energy_tolerance >= 0) ||
       !(opt.cg_tolerance >= 0))
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap_create: negative or NaN option");
-  if (opt.energy_tolerance == 0) opt.energy_tolerance = 1e-4;
-  if (opt.max_iterations == 0) opt.max_iterations = 100;
-  if (opt.cg_tolerance == 0) opt.cg_tolerance = 1e-6;
+  if (opt.energy_tolerance == 0) opt.energy_tolerance = DF_ARAP_DEFAULT_ENERGY_TOLERANCE;
+  if (opt.max_iterations == 0) opt.max_iterations = DF_ARAP_DEFAULT_MAX_ITERATIONS;
+  if (opt.cg_tolerance == 0) opt.cg_tolerance = DF_ARAP_DEFAULT_CG_TOLERANCE;
   if (!(opt.cg_reduction >= 0) || opt.cg_reduction >= 1)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap_create: cg_reduction %g is not in [0, 1)", opt.cg_reduction);
-  if (opt.cg_reduction == 0) opt.cg_reduction = 0.3;
+  if (opt.cg_reduction == 0) opt.cg_reduction = DF_ARAP_DEFAULT_CG_REDUCTION;
   if ((unsigned)opt.preconditioner > DF_PRECONDITIONER_JACOBI)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap_create: unknown preconditioner %d", (int)opt.preconditioner);
-  if (opt.cg_max_iterations == 0) opt.cg_max_iterations = 2000;
+  if (opt.cg_max_iterations == 0) opt.cg_max_iterations = DF_ARAP_DEFAULT_CG_MAX_ITERATIONS;
   df_arap *a = calloc(1, sizeof *a);
   if (!a) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_arap_create: out of memory");
   a->ctx = ctx, a->opt = opt, a->n = m->vertex_count;
@@ -440,14 +448,14 @@ static df_status global_step(df_arap *a, double *ms, int *cg_iterations, int *in
   return DF_OK;
 }
 
-df_status df_arap_solve(df_arap *a, const float *targets, float *positions, df_arap_report *report) {
+df_status df_arap_run(df_arap *a, const float *targets, float *positions, df_arap_report *report) {
   if (!a) return DF_ERR_INVALID_ARGUMENT;
   df_context *ctx = a->ctx;
   if (!targets || !positions)
-    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap_solve: %s is NULL", targets ? "positions" : "targets");
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_arap_run: %s is NULL", targets ? "positions" : "targets");
   for (size_t k = 0; k < 3 * a->con.handle_count; ++k)
     if (!isfinite(targets[k]))
-      return df_fail(ctx, DF_ERR_NON_FINITE, "df_arap_solve: targets[handle %zu][%zu] is not finite", k / 3, k % 3);
+      return df_fail(ctx, DF_ERR_NON_FINITE, "df_arap_run: targets[handle %zu][%zu] is not finite", k / 3, k % 3);
   for (size_t k = 0; k < a->con.handle_count; ++k)
     for (int c = 0; c < 3; ++c) a->x[3 * (size_t)a->con.handles[k] + (size_t)c] = targets[3 * k + (size_t)c];
   const df_arap_options *o = &a->opt;
@@ -500,11 +508,11 @@ df_status df_arap_solve(df_arap *a, const float *targets, float *positions, df_a
   if (st) {
     char msg[DF_ERROR_CAPACITY];
     snprintf(msg, sizeof msg, "%s", df_last_error(ctx));
-    return df_fail(ctx, st, "df_arap_solve: global step of iteration %d: %s", it, msg);
+    return df_fail(ctx, st, "df_arap_run: global step of iteration %d: %s", it, msg);
   }
   if (!fixed_count && !rep.converged)
     return df_fail(ctx, DF_ERR_NOT_CONVERGED,
-                   "df_arap_solve: energy still changing by more than %g (relative) after %d iterations "
+                   "df_arap_run: energy still changing by more than %g (relative) after %d iterations "
                    "(positions hold the last iterate)",
                    o->energy_tolerance, cap);
   return DF_OK;

@@ -138,7 +138,8 @@ static df_status parse_line(parser *p, char *line) {
     float axis[3] = {(float)num[0], (float)num[1], (float)num[2]}, origin[3] = {(float)num[4], (float)num[5], (float)num[6]};
     if (axis[0] == 0 && axis[1] == 0 && axis[2] == 0)
       return df_fail(p->ctx, DF_ERR_IO, "%s:%zu: rotate: the axis is zero", p->path, p->line);
-    df_affine_rotation(rot, axis, (float)(num[3] * M_PI / 180.0), origin);
+    if (df_affine_rotation(rot, axis, (float)(num[3] * M_PI / 180.0), origin))
+      return df_fail(p->ctx, DF_ERR_IO, "%s:%zu: rotate: the axis, angle or origin is out of range", p->path, p->line);
   }
   for (int r = 0; r < nr; ++r) {
     if (ranges[r][1] < ranges[r][0] || ranges[r][1] >= p->mesh->vertex_count)

@@ -195,8 +195,10 @@ static df_status create(df_context *ctx, int dim, size_t n, const float *a, cons
   if (!ip) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_interp: out of memory");
   ip->ctx = ctx, ip->dim = dim, ip->k = k, ip->n = n, ip->ne = ne;
   ip->opt = options ? *options : (df_interp_options){0};
-  if (ip->opt.cg_tolerance <= 0) ip->opt.cg_tolerance = ctx->backend == DF_BACKEND_OPENCL ? 1e-5 : 1e-10;
-  if (ip->opt.cg_max_iterations <= 0) ip->opt.cg_max_iterations = 5000;
+  if (ip->opt.cg_tolerance <= 0)
+    ip->opt.cg_tolerance = ctx->backend == DF_BACKEND_OPENCL ? DF_INTERP_DEFAULT_CG_TOLERANCE
+                                                             : DF_INTERP_DEFAULT_CG_TOLERANCE_REFERENCE;
+  if (ip->opt.cg_max_iterations <= 0) ip->opt.cg_max_iterations = DF_INTERP_DEFAULT_CG_MAX_ITERATIONS;
   ip->pa = malloc(sizeof(double) * 3 * n);
   ip->pb = malloc(sizeof(double) * 3 * n);
   ip->elems = malloc(sizeof(uint32_t) * ne * (size_t)k);
@@ -215,31 +217,31 @@ fail:
   return st;
 }
 
-df_status df_interp_create_2d(df_context *ctx, const df_mesh *a, const float *b, const df_interp_options *options,
-                              df_interp **out) {
-  if (!out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_interp_create_2d: out is NULL");
+static df_status create_2d(df_context *ctx, const df_mesh *a, const float *b, const df_interp_options *options,
+                           df_interp **out) {
+  if (!out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_interp_create: out is NULL");
   *out = NULL;
-  if (!ctx || !b) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_interp_create_2d: NULL argument");
-  df_status st = df_check_mesh(ctx, "df_interp_create_2d", a, 1, 1);
+  if (!ctx || !b) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_interp_create: NULL argument");
+  df_status st = df_check_mesh(ctx, "df_interp_create", a, 1, 1);
   if (st) return st;
   double extent = 0;
   for (size_t i = 0; i < 3 * a->vertex_count; ++i) extent = fmax(extent, fabs(a->positions[i]));
   for (size_t i = 0; i < a->vertex_count; ++i)
     if (fabs(a->positions[3 * i + 2]) > 1e-6 * fmax(extent, 1e-30) || fabs(b[3 * i + 2]) > 1e-6 * fmax(extent, 1e-30))
       return df_fail(ctx, DF_ERR_INVALID_ARGUMENT,
-                     "df_interp_create_2d: vertex %zu is off the z = 0 plane (z = %g in the %s); triangle "
+                     "df_interp_create: vertex %zu is off the z = 0 plane (z = %g in the %s); triangle "
                      "interpolation is planar, use tetrahedra for 3D",
                      i, fabs(a->positions[3 * i + 2]) > 0 ? a->positions[3 * i + 2] : b[3 * i + 2],
                      fabs(a->positions[3 * i + 2]) > 1e-6 * fmax(extent, 1e-30) ? "source" : "target");
   return create(ctx, 2, a->vertex_count, a->positions, b, a->face_indices, a->face_count, options, out);
 }
 
-df_status df_interp_create_3d(df_context *ctx, const df_tetmesh *a, const float *b, const df_interp_options *options,
-                              df_interp **out) {
-  if (!out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_interp_create_3d: out is NULL");
+static df_status create_3d(df_context *ctx, const df_tetmesh *a, const float *b, const df_interp_options *options,
+                           df_interp **out) {
+  if (!out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_interp_create: out is NULL");
   *out = NULL;
   if (!ctx || !a || !b || !a->positions || !a->tets)
-    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_interp_create_3d: NULL argument");
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_interp_create: NULL argument");
   return create(ctx, 3, a->vertex_count, a->positions, b, a->tets, a->tet_count, options, out);
 }
 
@@ -275,9 +277,18 @@ static void target_map(const df_interp *ip, size_t e, double t, double *A) {
     }
 }
 
-df_status df_interp_eval(df_interp *ip, double t, float *positions, df_interp_report *report) {
-  if (!ip || !positions) return df_fail(ip ? ip->ctx : NULL, DF_ERR_INVALID_ARGUMENT, "df_interp_eval: NULL argument");
-  if (!isfinite(t)) return df_fail(ip->ctx, DF_ERR_NON_FINITE, "df_interp_eval: t is not finite");
+df_status df_interp_create(df_context *ctx, const df_interp_desc *desc, df_interp **out) {
+  if (out) *out = NULL;
+  if (!desc || !out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_interp_create: %s is NULL", desc ? "out" : "desc");
+  if (!desc->triangles == !desc->tets)
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_interp_create: give exactly one of desc.triangles and desc.tets");
+  return desc->triangles ? create_2d(ctx, desc->triangles, desc->target, &desc->options, out)
+                         : create_3d(ctx, desc->tets, desc->target, &desc->options, out);
+}
+
+df_status df_interp_run(df_interp *ip, double t, float *positions, df_interp_report *report) {
+  if (!ip || !positions) return df_fail(ip ? ip->ctx : NULL, DF_ERR_INVALID_ARGUMENT, "df_interp_run: NULL argument");
+  if (!isfinite(t)) return df_fail(ip->ctx, DF_ERR_NON_FINITE, "df_interp_run: t is not finite");
   double t0 = df_now_ms();
   const int dim = ip->dim, k = ip->k;
   const size_t n = ip->n;
@@ -325,7 +336,7 @@ df_status df_interp_eval(df_interp *ip, double t, float *positions, df_interp_re
   if (st) {
     char msg[DF_ERROR_CAPACITY];
     snprintf(msg, sizeof msg, "%s", df_last_error(ip->ctx));
-    return df_fail(ip->ctx, st, "df_interp_eval: %s", msg);
+    return df_fail(ip->ctx, st, "df_interp_run: %s", msg);
   }
   return DF_OK;
 }

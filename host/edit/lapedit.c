@@ -226,8 +226,16 @@ df_status df_lapedit_set_handles(df_lapedit *e, const uint32_t *handles, size_t 
   return DF_OK;
 }
 
-df_status df_lapedit_create(df_context *ctx, const df_mesh *m, const uint32_t *handles, size_t count,
-                            const df_lapedit_options *options, df_lapedit **out) {
+static df_status create(df_context *ctx, const df_mesh *m, const uint32_t *handles, size_t count,
+                        const df_lapedit_options *options, df_lapedit **out);
+
+df_status df_lapedit_create(df_context *ctx, const df_lapedit_desc *desc, df_lapedit **out) {
+  if (!desc) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_lapedit_create: desc is NULL");
+  return create(ctx, desc->mesh, desc->handles, desc->handle_count, &desc->options, out);
+}
+
+static df_status create(df_context *ctx, const df_mesh *m, const uint32_t *handles, size_t count,
+                        const df_lapedit_options *options, df_lapedit **out) {
   if (!out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_lapedit_create: out is NULL");
   *out = NULL;
   if (!ctx) return df_fail(NULL, DF_ERR_INVALID_ARGUMENT, "df_lapedit_create: ctx is NULL");
@@ -240,8 +248,8 @@ df_status df_lapedit_create(df_context *ctx, const df_mesh *m, const uint32_t *h
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_lapedit_create: options.laplacian: unknown value %d", (int)o.laplacian);
   if (!(o.soft_weight >= 0) || !isfinite(o.soft_weight) || !(o.cg_tolerance >= 0) || o.cg_max_iterations < 0)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_lapedit_create: negative or non-finite option");
-  if (o.cg_tolerance == 0) o.cg_tolerance = 1e-5;
-  if (o.cg_max_iterations == 0) o.cg_max_iterations = 5000;
+  if (o.cg_tolerance == 0) o.cg_tolerance = DF_LAPEDIT_DEFAULT_CG_TOLERANCE;
+  if (o.cg_max_iterations == 0) o.cg_max_iterations = DF_LAPEDIT_DEFAULT_CG_MAX_ITERATIONS;
   df_lapedit *e = calloc(1, sizeof *e);
   if (!e) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_lapedit_create: out of memory");
   e->ctx = ctx, e->opt = o, e->n = m->vertex_count;
@@ -356,14 +364,14 @@ static df_status build_rhs(df_lapedit *e, const float *targets) {
   return DF_OK;
 }
 
-df_status df_lapedit_solve(df_lapedit *e, const float *targets, float *positions, df_lapedit_report *report) {
+df_status df_lapedit_run(df_lapedit *e, const float *targets, float *positions, df_lapedit_report *report) {
   if (!e) return DF_ERR_INVALID_ARGUMENT;
   df_context *ctx = e->ctx;
   if (!targets || !positions)
-    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_lapedit_solve: %s is NULL", targets ? "positions" : "targets");
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_lapedit_run: %s is NULL", targets ? "positions" : "targets");
   for (size_t k = 0; k < 3 * e->con.handle_count; ++k)
     if (!isfinite(targets[k]))
-      return df_fail(ctx, DF_ERR_NON_FINITE, "df_lapedit_solve: targets[handle %zu][%zu] is not finite", k / 3, k % 3);
+      return df_fail(ctx, DF_ERR_NON_FINITE, "df_lapedit_run: targets[handle %zu][%zu] is not finite", k / 3, k % 3);
   double t0 = df_now_ms();
   df_status st = build_rhs(e, targets);
   if (st) return st;
@@ -390,7 +398,7 @@ df_status df_lapedit_solve(df_lapedit *e, const float *targets, float *positions
   if (st) {
     char msg[DF_ERROR_CAPACITY];
     snprintf(msg, sizeof msg, "%s", df_last_error(ctx));
-    return df_fail(ctx, st, "df_lapedit_solve: %s (positions hold the last iterate)", msg);
+    return df_fail(ctx, st, "df_lapedit_run: %s (positions hold the last iterate)", msg);
   }
   return DF_OK;
 }
@@ -403,18 +411,19 @@ df_status df_lapedit_reset(df_lapedit *e) {
 
 /* ------------------------------------------------------ detail transfer */
 
-df_status df_detail_transfer(df_context *ctx, const df_mesh *m, const float *target_base,
-                             const df_detail_options *options, float *out, float *source_base) {
+df_status df_detail_transfer(df_context *ctx, const df_detail_desc *options, float *out, float *source_base) {
+  const df_mesh *m = options ? options->mesh : NULL;
+  const float *target_base = options ? options->target_base : NULL;
   if (!ctx || !m || !target_base || !out)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_detail_transfer: NULL argument");
   df_status st = df_check_mesh(ctx, "df_detail_transfer", m, 1, 1);
   if (st) return st;
-  df_detail_options o = options ? *options : (df_detail_options){0};
+  df_detail_desc o = options ? *options : (df_detail_desc){0};
   if (o.smoothing_steps < 0 || !(o.smoothing_lambda >= 0) || o.smoothing_lambda > 1 || !(o.anchor_weight >= 0))
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_detail_transfer: bad option");
-  if (o.smoothing_steps == 0) o.smoothing_steps = 20;
-  if (o.smoothing_lambda == 0) o.smoothing_lambda = 0.5;
-  if (o.anchor_weight == 0) o.anchor_weight = 0.1;
+  if (o.smoothing_steps == 0) o.smoothing_steps = DF_DETAIL_DEFAULT_SMOOTHING_STEPS;
+  if (o.smoothing_lambda == 0) o.smoothing_lambda = DF_DETAIL_DEFAULT_SMOOTHING_LAMBDA;
+  if (o.anchor_weight == 0) o.anchor_weight = DF_DETAIL_DEFAULT_ANCHOR_WEIGHT;
   const size_t n = m->vertex_count;
   for (size_t i = 0; i < 3 * n; ++i)
     if (!isfinite(target_base[i]))
@@ -456,7 +465,7 @@ df_status df_detail_transfer(df_context *ctx, const df_mesh *m, const float *tar
   memcpy(tb, target_base, sizeof(float) * 3 * n);
   tm.positions = tb;
   tm.normals = NULL;
-  st = df_lapedit_create(ctx, &tm, all, n, &lo, &e);
+  st = df_lapedit_create(ctx, &(df_lapedit_desc){.mesh = &tm, .handles = all, .handle_count = n, .options = lo}, &e);
   free(tb);
   if (st) goto done;
   double *ls = malloc(sizeof(double) * 3 * (n ? n : 1)), *lsb = malloc(sizeof(double) * 3 * (n ? n : 1));
@@ -472,7 +481,7 @@ df_status df_detail_transfer(df_context *ctx, const df_mesh *m, const float *tar
     anchor[i] = (float)(target_base[i] + s[i] - sb[i]);
   }
   free(ls), free(lsb);
-  if (!(st = df_lapedit_set_deltas(e, delta))) st = df_lapedit_solve(e, anchor, out, NULL);
+  if (!(st = df_lapedit_set_deltas(e, delta))) st = df_lapedit_run(e, anchor, out, NULL);
 done:
   df_lapedit_destroy(e);
   df_csr_free(&U);

@@ -30,7 +30,7 @@ struct df_body {
   /* per-evaluation tables */
   float *w, *m;              /* bodies x (S + P), bodies x J x 12 */
   size_t cap;
-  double last_eval_ms;
+  double last_run_ms;
 };
 
 void df_body_destroy(df_body *b) {
@@ -127,7 +127,7 @@ df_status df_body_get_info(const df_body *b, df_body_info *info) {
   info->vertex_count = b->V, info->joint_count = b->J, info->shape_count = b->S, info->pose_count = b->P;
   info->face_count = b->F, info->influences = b->K;
   info->parents = b->parents, info->template_positions = b->templ, info->faces = b->faces;
-  info->last_eval_ms = b->last_eval_ms;
+  info->last_run_ms = b->last_run_ms;
   df_rig_info ri;
   df_rig_get_info(b->rig, &ri);
   info->last_kernel_ms = ri.last_kernel_ms;
@@ -195,39 +195,39 @@ static void prepare(df_body *b, const df_body_params *p, size_t i, float *w, flo
   }
 }
 
-df_status df_body_eval(df_body *b, const df_body_params *p) {
+df_status df_body_run(df_body *b, const df_body_params *p) {
   if (!b) return DF_ERR_INVALID_ARGUMENT;
   if (!p || !p->positions || p->count == 0)
-    return df_fail(b->ctx, DF_ERR_INVALID_ARGUMENT, "df_body_eval: params, positions or a count of 0");
+    return df_fail(b->ctx, DF_ERR_INVALID_ARGUMENT, "df_body_run: params, positions or a count of 0");
   if (p->method != DF_SKIN_LBS && p->method != DF_SKIN_DQS)
-    return df_fail(b->ctx, DF_ERR_INVALID_ARGUMENT, "df_body_eval: unknown skinning method %d", (int)p->method);
+    return df_fail(b->ctx, DF_ERR_INVALID_ARGUMENT, "df_body_run: unknown skinning method %d", (int)p->method);
   const size_t T = (size_t)b->S + b->P, J = b->J;
   for (size_t i = 0; i < p->count; ++i) {
     for (uint32_t s = 0; s < b->S && p->betas; ++s)
       if (!isfinite(p->betas[b->S * i + s]))
-        return df_fail(b->ctx, DF_ERR_NON_FINITE, "df_body_eval: body %zu beta %u is not finite", i, s);
+        return df_fail(b->ctx, DF_ERR_NON_FINITE, "df_body_run: body %zu beta %u is not finite", i, s);
     for (size_t k = 0; k < 3 * J && p->poses; ++k)
       if (!isfinite(p->poses[3 * J * i + k]))
-        return df_fail(b->ctx, DF_ERR_NON_FINITE, "df_body_eval: body %zu pose of joint %zu is not finite", i, k / 3);
+        return df_fail(b->ctx, DF_ERR_NON_FINITE, "df_body_run: body %zu pose of joint %zu is not finite", i, k / 3);
     for (int c = 0; c < 3 && p->translations; ++c)
       if (!isfinite(p->translations[3 * i + (size_t)c]))
-        return df_fail(b->ctx, DF_ERR_NON_FINITE, "df_body_eval: body %zu translation is not finite", i);
+        return df_fail(b->ctx, DF_ERR_NON_FINITE, "df_body_run: body %zu translation is not finite", i);
   }
   double t0 = df_now_ms();
   if (p->count > b->cap) {
     size_t wb, mb;
     if (!df_mul_ok(p->count, T ? T : 1, &wb) || !df_mul_ok(p->count, 12 * J, &mb))
-      return df_fail(b->ctx, DF_ERR_SIZE_OVERFLOW, "df_body_eval: %zu bodies overflow", p->count);
+      return df_fail(b->ctx, DF_ERR_SIZE_OVERFLOW, "df_body_run: %zu bodies overflow", p->count);
     float *w = realloc(b->w, sizeof(float) * wb), *m = w ? realloc(b->m, sizeof(float) * mb) : NULL;
     if (w) b->w = w;
     if (m) b->m = m;
-    if (!w || !m) return df_fail(b->ctx, DF_ERR_OUT_OF_MEMORY, "df_body_eval: out of memory for %zu bodies", p->count);
+    if (!w || !m) return df_fail(b->ctx, DF_ERR_OUT_OF_MEMORY, "df_body_run: out of memory for %zu bodies", p->count);
     b->cap = p->count;
   }
   for (size_t i = 0; i < p->count; ++i) prepare(b, p, i, b->w + T * i, b->m + 12 * J * i);
   df_rig_frames f = {p->count, b->w, b->m, p->positions, NULL};
   df_status st = p->method == DF_SKIN_LBS ? df_rig_run(b->rig, &f) : df_rig_run_unfused(b->rig, &f, DF_SKIN_DQS);
-  b->last_eval_ms = df_now_ms() - t0;
+  b->last_run_ms = df_now_ms() - t0;
   return st;
 }
 
@@ -368,8 +368,9 @@ static double hash01(uint32_t x) { /* deterministic pseudo-random in [0, 1) */
 df_status df_body_synthetic(df_context *ctx, const df_body_synthetic_options *o, df_body **out) {
   if (!out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_body_synthetic: out is NULL");
   *out = NULL;
-  uint32_t rings = o && o->rings ? o->rings : 16, segs = o && o->segments ? o->segments : 16;
-  uint32_t S = o && o->shape_count ? o->shape_count : 10;
+  uint32_t rings = o && o->rings ? o->rings : DF_BODY_SYNTHETIC_DEFAULT_RINGS;
+  uint32_t segs = o && o->segments ? o->segments : DF_BODY_SYNTHETIC_DEFAULT_SEGMENTS;
+  uint32_t S = o && o->shape_count ? o->shape_count : DF_BODY_SYNTHETIC_DEFAULT_SHAPES;
   if (rings < 2 || rings > 256 || segs < 3 || segs > 256 || S > 300)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_body_synthetic: rings %u (2..256), segments %u (3..256), shapes %u (<= 300)",
                    rings, segs, S);

@@ -28,11 +28,12 @@ static const char *const arkit[DF_ARKIT_COUNT] = {
 
 const char *df_arkit_name(uint32_t i) { return i < DF_ARKIT_COUNT ? arkit[i] : NULL; }
 
-int df_arkit_index(const char *name) {
-  if (!name) return -1;
-  for (int i = 0; i < DF_ARKIT_COUNT; ++i)
-    if (!strcasecmp(name, arkit[i])) return i;
-  return -1;
+df_status df_arkit_find(const char *name, uint32_t *index) {
+  if (!index) return DF_ERR_INVALID_ARGUMENT;
+  *index = DF_ARKIT_COUNT;
+  for (uint32_t i = 0; name && i < DF_ARKIT_COUNT; ++i)
+    if (!strcasecmp(name, arkit[i])) return *index = i, DF_OK;
+  return DF_ERR_INVALID_ARGUMENT;
 }
 
 struct df_face {
@@ -94,7 +95,8 @@ df_status df_face_create(df_context *ctx, const df_face_desc *d, df_face **out) 
       break;
     }
     strcpy(f->names[j], nm);
-    f->arkit_index[j] = df_arkit_index(nm);
+    uint32_t ai;
+    f->arkit_index[j] = df_arkit_find(nm, &ai) == DF_OK ? (int)ai : -1;
     if (f->arkit_index[j] < 0) {
       if (f->info.unknown_names == 0) f->info.first_unknown = j;
       f->info.unknown_names++;
@@ -163,12 +165,12 @@ df_status df_face_from_gltf(df_context *ctx, const df_gltf *g, size_t draw, df_f
   return st;
 }
 
-df_status df_face_eval(df_face *f, const float *identity, const float *expression, float *positions) {
+df_status df_face_run(df_face *f, const float *identity, const float *expression, float *positions) {
   if (!f) return DF_ERR_INVALID_ARGUMENT;
   if (!positions || (f->nb && !identity) || (f->ne && !expression))
-    return df_fail(f->ctx, DF_ERR_INVALID_ARGUMENT, "df_face_eval: NULL argument");
+    return df_fail(f->ctx, DF_ERR_INVALID_ARGUMENT, "df_face_run: NULL argument");
   float *w = malloc(sizeof(float) * (f->nb + (size_t)f->ne));
-  if (!w) return df_fail(f->ctx, DF_ERR_OUT_OF_MEMORY, "df_face_eval: out of memory");
+  if (!w) return df_fail(f->ctx, DF_ERR_OUT_OF_MEMORY, "df_face_run: out of memory");
   if (f->nb) memcpy(w, identity, sizeof(float) * f->nb);
   if (f->ne) memcpy(w + f->nb, expression, sizeof(float) * f->ne);
   df_status st = df_blendshapes_run(f->shapes, w, positions, NULL);
@@ -343,8 +345,8 @@ df_status df_face_fit(df_face *f, const float *target, const df_face_fit_options
     goto done;
   }
   int conv = 0;
-  int it = box_qp(H, g, lo, hi, x, m, o && o->max_iterations ? (int)o->max_iterations : 100,
-                  o && o->tolerance > 0 ? o->tolerance : 1e-10, &conv);
+  int it = box_qp(H, g, lo, hi, x, m, o && o->max_iterations ? (int)o->max_iterations : DF_FACE_FIT_DEFAULT_MAX_ITERATIONS,
+                  o && o->tolerance > 0 ? o->tolerance : DF_FACE_FIT_DEFAULT_TOLERANCE, &conv);
   if (it < 0) {
     st = df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_face_fit: out of memory");
     goto done;
@@ -352,7 +354,7 @@ df_status df_face_fit(df_face *f, const float *target, const df_face_fit_options
   for (size_t k = 0; k < f->nb; ++k) identity[k] = (float)x[k];
   for (size_t k = 0; k < f->ne; ++k) expression[k] = (float)x[f->nb + k];
   /* the residual of the fitted face, evaluated on the context's device */
-  if ((st = df_face_eval(f, identity, expression, fit))) goto done;
+  if ((st = df_face_run(f, identity, expression, fit))) goto done;
   double ss = 0;
   for (size_t l = 0; l < L; ++l)
     for (int c = 0; c < 3; ++c) {
@@ -381,10 +383,12 @@ static double hash01(uint32_t x) {
   return x / 4294967296.0;
 }
 
-df_status df_face_synthetic(df_context *ctx, uint32_t resolution, uint32_t identity_count, df_face **out,
+df_status df_face_synthetic(df_context *ctx, const df_face_synthetic_options *options, df_face **out,
                             df_morph_mesh *mesh) {
   if (!out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_face_synthetic: out is NULL");
   *out = NULL;
+  if (!options) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_face_synthetic: options is NULL");
+  const uint32_t resolution = options->resolution, identity_count = options->identity_count;
   if (resolution < 4 || resolution > 1024 || identity_count > 64)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_face_synthetic: resolution %u (4..1024), identity_count %u (<= 64)",
                    resolution, identity_count);
@@ -431,7 +435,7 @@ df_status df_face_synthetic(df_context *ctx, uint32_t resolution, uint32_t ident
   }
   df_face_desc desc = {n, base, B, d, E, d + 3 * n * B, arkit};
   df_status st = df_face_create(ctx, &desc, out);
-  if (!st && mesh) { /* hand the arrays to the caller for writing (df_face_synthetic_free) */
+  if (!st && mesh) { /* hand the arrays to the caller for writing (df_morph_mesh_free) */
     for (uint32_t t = 0; t < B + E; ++t) {
       char buf[32];
       snprintf(buf, sizeof buf, "identity_%02u", t);
@@ -446,7 +450,7 @@ df_status df_face_synthetic(df_context *ctx, uint32_t resolution, uint32_t ident
   return st;
 }
 
-void df_face_synthetic_free(df_morph_mesh *mesh) {
+void df_morph_mesh_free(df_morph_mesh *mesh) {
   if (!mesh) return;
   for (uint32_t t = 0; mesh->target_names && t < mesh->target_count; ++t) free((void *)mesh->target_names[t]);
   free((void *)mesh->target_names), free((void *)mesh->positions), free((void *)mesh->triangles), free((void *)mesh->targets);

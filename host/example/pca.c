@@ -27,9 +27,12 @@ void df_pca_destroy(df_pca *p) {
   free(p);
 }
 
-df_status df_pca_fit(df_context *ctx, const float *examples, size_t count, size_t dim, df_pca **out) {
+df_status df_pca_fit(df_context *ctx, const df_pca_desc *desc, df_pca **out) {
   if (!out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_pca_fit: out is NULL");
   *out = NULL;
+  if (!desc) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_pca_fit: desc is NULL");
+  const float *examples = desc->examples;
+  const size_t count = desc->count, dim = desc->dim;
   if (!examples || count < 2 || dim < 1)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_pca_fit: need at least 2 examples of dimension >= 1 (got %zu x %zu)",
                    count, dim);
@@ -112,14 +115,19 @@ df_status df_pca_get_info(const df_pca *p, df_pca_info *info) {
   return DF_OK;
 }
 
-size_t df_pca_components_for(const df_pca *p, double fraction) {
-  if (!p || p->k == 0 || !(p->total > 0)) return 0;
+df_status df_pca_components_for(const df_pca *p, double fraction, size_t *count) {
+  if (!p || !count) return DF_ERR_INVALID_ARGUMENT;
+  if (!(fraction >= 0 && fraction <= 1))
+    return df_fail(p->ctx, DF_ERR_INVALID_ARGUMENT, "df_pca_components_for: fraction %g is not in [0, 1]", fraction);
+  *count = 0;
+  if (p->k == 0 || !(p->total > 0)) return DF_OK;
   double acc = 0;
   for (size_t c = 0; c < p->k; ++c) {
     acc += p->var[c];
-    if (acc >= fraction * p->total * (1 - 1e-12)) return c + 1;
+    if (acc >= fraction * p->total * (1 - 1e-12)) return *count = c + 1, DF_OK;
   }
-  return p->k;
+  *count = p->k;
+  return DF_OK;
 }
 
 df_status df_pca_project(const df_pca *p, const float *x, size_t k, float *coeffs) {
@@ -133,9 +141,9 @@ df_status df_pca_project(const df_pca *p, const float *x, size_t k, float *coeff
   return DF_OK;
 }
 
-df_status df_pca_reconstruct(const df_pca *p, const float *coeffs, size_t k, float *x) {
+df_status df_pca_run(const df_pca *p, const float *coeffs, size_t k, float *x) {
   if (!p || !x || (!coeffs && k)) return DF_ERR_INVALID_ARGUMENT;
-  if (k > p->k) return df_fail(p->ctx, DF_ERR_INVALID_ARGUMENT, "df_pca_reconstruct: %zu components asked, %zu exist", k, p->k);
+  if (k > p->k) return df_fail(p->ctx, DF_ERR_INVALID_ARGUMENT, "df_pca_run: %zu components asked, %zu exist", k, p->k);
   for (size_t j = 0; j < p->d; ++j) {
     double s = p->mean[j];
     for (size_t c = 0; c < k; ++c) s += (double)coeffs[c] * p->comp[c * p->d + j];

@@ -234,7 +234,7 @@ df_status df_psd_run(df_psd *p, const float *driver_rotations, const float *join
   if (p->d.mode == DF_PSD_PER_SHAPE) {
     float q[3 * PSD_MAX_DRIVERS];
     for (size_t i = 0; i < 3 * D; ++i) q[i] = (float)f[i];
-    if ((st = df_rbf_eval(p->rbf, q, 1, p->w))) return st;
+    if ((st = df_rbf_run(p->rbf, q, 1, p->w))) return st;
     df_rig_frames fr = {1, p->w, joint_matrices, positions, normals};
     st = df_rig_run(p->rig, &fr);
     if (!st && weights) memcpy(weights, p->w, sizeof(float) * K);

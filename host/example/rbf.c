@@ -266,21 +266,21 @@ static void ref_eval(const df_rbf *r, const float *q, size_t n, float *out) {
                   r->d.center_count, r->centers, r->weights, r->tail, n, q, out);
 }
 
-df_status df_rbf_eval(df_rbf *r, const float *queries, size_t count, float *out) {
+df_status df_rbf_run(df_rbf *r, const float *queries, size_t count, float *out) {
   if (!r) return DF_ERR_INVALID_ARGUMENT;
   df_context *ctx = r->ctx;
   if ((!queries || !out) && count)
-    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_rbf_eval: %s is NULL", queries ? "out" : "queries");
-  if (count > UINT32_MAX) return df_fail(ctx, DF_ERR_SIZE_OVERFLOW, "df_rbf_eval: %zu queries (at most 2^32 - 1)", count);
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_rbf_run: %s is NULL", queries ? "out" : "queries");
+  if (count > UINT32_MAX) return df_fail(ctx, DF_ERR_SIZE_OVERFLOW, "df_rbf_run: %zu queries (at most 2^32 - 1)", count);
   const size_t dim = r->d.dim, m = r->d.outputs;
   for (size_t i = 0; i < count * dim; ++i)
     if (!isfinite(queries[i]))
-      return df_fail(ctx, DF_ERR_NON_FINITE, "df_rbf_eval: queries[%zu][%zu] is not finite", i / dim, i % dim);
+      return df_fail(ctx, DF_ERR_NON_FINITE, "df_rbf_run: queries[%zu][%zu] is not finite", i / dim, i % dim);
   double t0 = df_now_ms();
   if (count == 0) return DF_OK;
   if (ctx->backend != DF_BACKEND_OPENCL) {
     ref_eval(r, queries, count, out);
-    r->info.last_eval_ms = df_now_ms() - t0;
+    r->info.last_run_ms = df_now_ms() - t0;
     return DF_OK;
   }
   cl_int rc = CL_SUCCESS;
@@ -291,7 +291,7 @@ df_status df_rbf_eval(df_rbf *r, const float *queries, size_t count, float *out)
     r->c_out = dfcl_buffer(ctx->cl, CL_MEM_WRITE_ONLY, sizeof(float) * count * m, NULL, &rc);
     if (rc != CL_SUCCESS) {
       r->cap_q = 0;
-      return df_fail(ctx, DF_ERR_OPENCL, "df_rbf_eval: clCreateBuffer: %s", dfcl_error_string(rc));
+      return df_fail(ctx, DF_ERR_OPENCL, "df_rbf_run: clCreateBuffer: %s", dfcl_error_string(rc));
     }
     r->cap_q = count;
   }
@@ -307,11 +307,11 @@ df_status df_rbf_eval(df_rbf *r, const float *queries, size_t count, float *out)
   dfcl_read(rt, r->c_out, 1, 0, sizeof(float) * count * m, out, &rc);
   if (ev) r->info.last_kernel_ms = dfcl_event_ms(ev);
   dfcl_event_release(&ev);
-  if (rc != CL_SUCCESS) return df_cl_fail(ctx, rc, "df_rbf_eval", "the evaluation");
-  r->info.last_eval_ms = df_now_ms() - t0;
-  if (df_context_check_enabled(ctx)) { /* check mode: the reference on the same queries */
+  if (rc != CL_SUCCESS) return df_cl_fail(ctx, rc, "df_rbf_run", "the evaluation");
+  r->info.last_run_ms = df_now_ms() - t0;
+  if (df_check_mode(ctx)) { /* check mode: the reference on the same queries */
     float *ref = malloc(sizeof(float) * count * m);
-    if (!ref) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_rbf_eval: check mode: out of memory");
+    if (!ref) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_rbf_run: check mode: out of memory");
     ref_eval(r, queries, count, ref);
     double scale = 1e-30, worst = 0;
     size_t wi = 0;

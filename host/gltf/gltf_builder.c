@@ -124,7 +124,9 @@ df_status df_gltfb_write(df_context *ctx, df_gltfb *b, const char *path) {
   }
   b->d.buffers = calloc(1, sizeof *b->d.buffers);
   b->d.scenes = calloc(1, sizeof *b->d.scenes);
-  b->d.generator = df_gltfb_strdup(b, "libdeform " "0.1");
+  char generator[48];
+  snprintf(generator, sizeof generator, "libdeform %d.%d.%d", DF_VERSION_MAJOR, DF_VERSION_MINOR, DF_VERSION_PATCH);
+  b->d.generator = df_gltfb_strdup(b, generator);
   if (!b->d.buffers || !b->d.scenes || b->oom) {
     st = df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "%s: out of memory building the glTF document", path);
     goto done;

@@ -289,7 +289,7 @@ df_status df_blendshapes_run(df_blendshapes *b, const float *weights, float *pos
   if (b->ctx->backend == DF_BACKEND_OPENCL) st = cl_run(b, weights, positions, normals);
   else run_reference(b, weights, positions, normals);
   b->info.last_run_ms = df_now_ms() - t0;
-  if (st || b->ctx->backend != DF_BACKEND_OPENCL || !df_context_check_enabled(b->ctx)) return st;
+  if (st || b->ctx->backend != DF_BACKEND_OPENCL || !df_check_mode(b->ctx)) return st;
   /* check mode */
   float *rp = malloc(sizeof(float) * 3 * b->n), *rn = normals ? malloc(sizeof(float) * 3 * b->n) : NULL;
   if (!rp || (normals && !rn)) {

@@ -158,7 +158,7 @@ df_status df_mls_run(df_mls *m, const float *mats, float *positions) {
   if (rc == CL_SUCCESS && ev) m->last_kernel_ms = dfcl_event_ms(ev);
   dfcl_event_release(&ev);
   if (rc != CL_SUCCESS) return df_cl_fail(m->ctx, rc, "df_mls_run", "the multilinear kernel");
-  if (!df_context_check_enabled(m->ctx)) return DF_OK;
+  if (!df_check_mode(m->ctx)) return DF_OK;
   float *ref = malloc(sizeof(float) * 3 * m->n);
   if (!ref) return df_fail(m->ctx, DF_ERR_OUT_OF_MEMORY, "df_mls_run: check mode: out of memory");
   run_reference(m, mats, ref);

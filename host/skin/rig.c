@@ -347,7 +347,7 @@ df_status df_rig_run(df_rig *r, const df_rig_frames *f) {
     st = run_chunk(r, f, b0, f->count - b0 < per ? f->count - b0 : per, &kms);
   r->info.last_kernel_ms = kms;
   r->info.last_run_ms = df_now_ms() - t0;
-  if (st || !df_context_check_enabled(r->ctx)) return st;
+  if (st || !df_check_mode(r->ctx)) return st;
   float *rp = malloc(sizeof(float) * 6 * r->n);
   if (!rp) return df_fail(r->ctx, DF_ERR_OUT_OF_MEMORY, "df_rig_run: check mode: out of memory");
   for (size_t b = 0; b < f->count && !st; ++b) st = check_body(r, f, b, rp, f->normals ? rp + 3 * r->n : NULL);

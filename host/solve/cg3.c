@@ -55,7 +55,7 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
      float4 for the device, with |b| and |r0| (weighted for Jacobi-PCG), in
      one pass; A x kept from the last solve when x is its answer */
   int cached = m->have_last && (opt.x_from_last || !memcmp(m->last_x, x, sizeof(double) * 3 * n));
-  if (cached && opt.x_from_last && df_context_check_enabled(ctx) && memcmp(m->last_x, x, sizeof(double) * 3 * n))
+  if (cached && opt.x_from_last && df_check_mode(ctx) && memcmp(m->last_x, x, sizeof(double) * 3 * n))
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "solve: x_from_last is set but x is not the last solve's answer");
   m->have_last = 0; /* x changes from here */
   double bnorm[3], r0n[3];

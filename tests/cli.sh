@@ -346,5 +346,29 @@ expect bench-blend-smoke 0 "blendshapes 2000 vertices x 5 dense targets" -- "$BU
 expect bench-body-smoke 0 "batch +3:" -- "$BUILD/perf/bench_body" --batches 1,3 --rings 3
 expect bench-solve-bad-args 2 "usage: bench_solve" -- "$BUILD/perf/bench_solve" --bogus
 
+# --help is generated from each command's option table: every option it
+# lists is one the parser takes (none answers "unknown option"), and the
+# defaults it prints are the library's named constants (host/deform.h).
+help_takes_its_options() {
+  for c in demo devices info skin arap laplacian interpolate rbf morph psd face-fit smpl; do
+    for o in $("$D" $c --help | sed -n 's/^  \(--[a-z-]*\).*/\1/p'); do
+      [ "$o" = --help ] && continue
+      # a trailing unknown option makes every run stop at parsing
+      if "$D" $c $o x --zz-unknown 2>&1 | grep -q "unknown option '$o'"; then
+        echo "$c --help lists $o, which it refuses"; return 1
+      fi
+    done
+  done
+}
+check help-lists-taken-options -- help_takes_its_options
+lib_default() { sed -n "s/^#define $1 \([^ ]*\).*/\1/p" host/deform.h; }
+check help-arap-tol-default -- test -n "$(lib_default DF_ARAP_DEFAULT_ENERGY_TOLERANCE)" -a -n "$("$D" arap --help | grep -- "--tol E.*(default $(lib_default DF_ARAP_DEFAULT_ENERGY_TOLERANCE))")"
+check help-arap-cg-iters-default -- test -n "$("$D" arap --help | grep -A1 -- "--cg-iters N" | grep "(default $(lib_default DF_ARAP_DEFAULT_CG_MAX_ITERATIONS))")"
+check help-arap-reduction-default -- test -n "$("$D" arap --help | grep -- "--cg-reduction R.*(default $(lib_default DF_ARAP_DEFAULT_CG_REDUCTION))")"
+check help-laplacian-cg-default -- test -n "$("$D" laplacian --help | grep -- "--cg-tol E.*(default $(lib_default DF_LAPEDIT_DEFAULT_CG_TOLERANCE))")"
+check help-face-bound-default -- test -n "$("$D" face-fit --help | grep -A1 -- "--identity-bound B" | grep "(default $(lib_default DF_FACE_DEFAULT_IDENTITY_BOUND))")"
+expect option-needs-value 2 "--out needs a value" -- "$D" skin x.glb --out
+expect option-bad-int 2 "--frames '1': expected a whole number in 2..10000" -- "$D" demo --frames 1 --no-write
+
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

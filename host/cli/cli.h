@@ -1,8 +1,10 @@
-/* Shared by the `deform` subcommands. */
+/* Shared by the `deform` subcommands (helpers in cli/common.c, option
+ * parsing in cli/args.c, the command table in cli/main.c). */
 #ifndef DEFORM_CLI_H
 #define DEFORM_CLI_H
 
 #include "deform.h"
+#include "args.h"
 
 typedef struct cli_common {
   df_context_options options;
@@ -18,10 +20,9 @@ int cli_exit_code(df_status st);
  * DF_DEVICE or DF_LOCAL_SIZE, 3 when no device can be had). */
 int cli_context(const char *cmd, const cli_common *c, df_context **ctx);
 
-/* Consumes a common option at argv[*i] (--backend, --device, --check,
- * --quiet, --allow-outside-paths). Returns 1 when consumed, 0 when not a common option, -1 on a bad
- * value (message printed). */
-int cli_parse_common(int argc, char **argv, int *i, cli_common *c);
+/* --allow-outside-paths: every glTF the command reads from now on may
+ * name files outside its folder (cli_read_gltf). */
+void cli_allow_outside_paths(void);
 
 /* A text output (host/output.h): cli_output_open creates it unnamed next
  * to `path`; cli_output_commit puts it in place, or drops it when anything

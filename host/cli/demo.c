@@ -11,14 +11,6 @@
 #include <string.h>
 #include <sys/stat.h>
 
-static void demo_usage(FILE *f) {
-  fprintf(f, "usage: deform demo [--out DIR] [--frames N] [--no-write] [common options]\n"
-             "Skins a procedural two-bone cylinder (65 rings x 48 segments) that twists to 180\n"
-             "degrees while bending, with LBS and DQS, checking every frame against the reference\n"
-             "path. Writes DIR/demo_lbs_NNNN.obj and DIR/demo_dqs_NNNN.obj (default DIR: out).\n"
-             "Common options: --backend auto|opencl|reference, --device P:D|NAME, --quiet.\n");
-}
-
 static int cmp_double(const void *a, const void *b) {
   double x = *(const double *)a, y = *(const double *)b;
   return (x > y) - (x < y);
@@ -63,32 +55,40 @@ static void ring_radius(const float *p, const df_cylinder *c, uint32_t segments,
 int cli_demo(int argc, char **argv) {
   cli_common common = {0};
   const char *outdir = "out";
-  int frames = 24, write = 1;
-  for (int i = 1; i < argc; ++i) {
-    int r = cli_parse_common(argc, argv, &i, &common);
-    if (r < 0) return 2;
-    if (r > 0) continue;
-    if (strcmp(argv[i], "--help") == 0 || strcmp(argv[i], "-h") == 0) {
-      demo_usage(stdout);
-      return 0;
-    } else if (strcmp(argv[i], "--out") == 0 && i + 1 < argc) {
-      outdir = argv[++i];
-    } else if (strcmp(argv[i], "--frames") == 0 && i + 1 < argc) {
-      char *end;
-      long f = strtol(argv[++i], &end, 10);
-      if (*end || f < 2 || f > 10000) {
-        fprintf(stderr, "deform demo: --frames '%s': expected a whole number 2..10000\n", argv[i]);
-        return 2;
-      }
-      frames = (int)f;
-    } else if (strcmp(argv[i], "--no-write") == 0) {
-      write = 0;
-    } else {
-      fprintf(stderr, "deform demo: unknown option '%s'\n", argv[i]);
-      demo_usage(stderr);
-      return 2;
-    }
-  }
+  long frames_arg = 24;
+  int no_write = 0;
+  const cli_opt opts[] = {
+      {.name = "--out",
+       .arg = "DIR",
+       .kind = CLI_TEXT,
+       .target = &outdir,
+       .help = "where the OBJ frames go",
+       .def = "out"},
+      {.name = "--frames",
+       .arg = "N",
+       .kind = CLI_INT,
+       .target = &frames_arg,
+       .help = "frames over the animation",
+       .def = "24",
+       .lo = 2,
+       .hi = 10000},
+      {.name = "--no-write", .kind = CLI_FLAG, .target = &no_write, .help = "write nothing, report only"},
+      {0}};
+  const cli_spec spec = {"demo",
+                         "[options]",
+                         "Skins a procedural two-bone cylinder (65 rings x 48 segments) that twists to 180\n"
+                         "degrees while bending, with LBS and DQS, checking every frame against the reference\n"
+                         "path. Writes DIR/demo_lbs_NNNN.obj, DIR/demo_dqs_NNNN.obj and DIR/demo_rig.glb.\n",
+                         opts,
+                         CLI_COMMON_ALL,
+                         0,
+                         0,
+                         NULL,
+                         NULL,
+                         NULL};
+  int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr) return pr == CLI_HELP ? 0 : pr;
+  const int write = !no_write, frames = (int)frames_arg;
   /* The demo always compares against the reference. */
   common.options.flags |= DF_CONTEXT_CHECK;
   df_context *ctx = NULL;
@@ -171,8 +171,8 @@ int cli_demo(int argc, char **argv) {
     /* Median over frames after the first (which builds the kernel). */
     qsort(ms + m * frames + 1, (size_t)frames - 1, sizeof(double), cmp_double);
     double med = ms[m * frames + 1 + (frames - 1) / 2];
-    printf("  %s         %.3f ms/frame (median, transfers included); first frame %.1f ms", m == 0 ? "LBS" : "DQS",
-           med, ms[m * frames]);
+    printf("  %s         %.3f ms/frame (median, transfers included); first frame %.1f ms", m == 0 ? "LBS" : "DQS", med,
+           ms[m * frames]);
     if (check) printf("; max error vs reference %.2e", max_err[m]);
     printf("\n");
   }

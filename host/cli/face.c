@@ -8,38 +8,13 @@
 #include <string.h>
 #include <strings.h>
 
-static void face_usage(FILE *f) {
-  fprintf(f,
-          "usage: deform face-fit --rig RIG.glb [--draw N] --target Y [--landmarks FILE] [--identity-reg A]\n"
-          "                       [--expression-reg G] [--identity-bound B] --out WEIGHTS.txt [--mesh-out MESH]\n"
-          "       deform face-fit --write-synthetic RIG.glb [--resolution R] [--identities K]\n"
-          "Fits min |X(beta, theta) - Y|^2 + A|beta|^2 + G|theta|^2 with 0 <= theta <= 1, |beta| <= B.\n"
-          "  --rig          a glTF whose draw N (default 0) has morph targets: targets named identity*, id_*\n"
-          "                 or id:* are identity channels, the others expressions (ARKit names matched)\n"
-          "  --target Y     a mesh (OBJ/PLY/OFF/STL) in correspondence with the rig, or a text file of\n"
-          "                 'x y z' lines: one per vertex, or one per landmark with --landmarks\n"
-          "  --landmarks F  vertex indices, one per line ('#' comments): fit those points only\n"
-          "  --out FILE     'name weight' lines, identity first (written through a temporary file)\n"
-          "  --mesh-out M   the fitted face as a mesh\n"
-          "  --write-synthetic  write a synthetic rig (R x R grid, K identity fields, 52 ARKit expressions)\n");
-}
-
-static int parse_nonneg(const char *opt, const char *s, double *v) {
-  char *end;
-  *v = strtod(s, &end);
-  if (end == s || *end || !isfinite(*v) || *v < 0) {
-    fprintf(stderr, "deform face-fit: %s '%s': expected a finite number >= 0\n", opt, s);
-    return -1;
-  }
-  return 0;
-}
-
 /* Points from a mesh file or a text table of 3 columns. */
 /* The target's points; *is_mesh says whether they are a mesh's vertices
  * (always indexed by vertex) or a bare point file. */
 static int read_points(df_context *ctx, const char *path, size_t *count, float **out, int *is_mesh) {
   const char *dot = strrchr(path, '.');
-  *is_mesh = dot && (!strcasecmp(dot, ".obj") || !strcasecmp(dot, ".ply") || !strcasecmp(dot, ".off") || !strcasecmp(dot, ".stl"));
+  *is_mesh = dot && (!strcasecmp(dot, ".obj") || !strcasecmp(dot, ".ply") || !strcasecmp(dot, ".off") ||
+                     !strcasecmp(dot, ".stl"));
   if (*is_mesh) {
     df_mesh m;
     df_status st = df_mesh_read(ctx, path, 0, &m, NULL);
@@ -83,43 +58,107 @@ int cli_face_fit(int argc, char **argv) {
   cli_common common = {0};
   const char *rig = NULL, *target = NULL, *lmfile = NULL, *out = NULL, *mesh_out = NULL, *synth = NULL;
   long draw = 0, res = 48, ids = 10;
+  double bound = -1; /* unset */
   df_face_fit_options o = {0};
-  for (int i = 1; i < argc; ++i) {
-    int r = cli_parse_common(argc, argv, &i, &common);
-    if (r < 0) return 2;
-    if (r > 0) continue;
-    const char *a = argv[i];
-    int more = i + 1 < argc;
-    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-      face_usage(stdout);
-      return 0;
-    } else if (!strcmp(a, "--rig") && more) rig = argv[++i];
-    else if (!strcmp(a, "--target") && more) target = argv[++i];
-    else if (!strcmp(a, "--landmarks") && more) lmfile = argv[++i];
-    else if (!strcmp(a, "--out") && more) out = argv[++i];
-    else if (!strcmp(a, "--mesh-out") && more) mesh_out = argv[++i];
-    else if (!strcmp(a, "--write-synthetic") && more) synth = argv[++i];
-    else if (!strcmp(a, "--draw") && more) {
-      if (cli_parse_long("deform face-fit", a, argv[++i], 0, 1L << 30, &draw)) return 2;
-    } else if (!strcmp(a, "--resolution") && more) {
-      if (cli_parse_long("deform face-fit", a, argv[++i], 4, 1024, &res)) return 2;
-    } else if (!strcmp(a, "--identities") && more) {
-      if (cli_parse_long("deform face-fit", a, argv[++i], 0, 64, &ids)) return 2;
-    } else if (!strcmp(a, "--identity-reg") && more) {
-      if (parse_nonneg(a, argv[++i], &o.identity_regularization)) return 2;
-    } else if (!strcmp(a, "--expression-reg") && more) {
-      if (parse_nonneg(a, argv[++i], &o.expression_regularization)) return 2;
-    } else if (!strcmp(a, "--identity-bound") && more) {
-      if (parse_nonneg(a, argv[++i], &o.identity_bound)) return 2;
-      if (o.identity_bound == 0) o.flags |= DF_FACE_FIT_HOLD_IDENTITY; /* 0 in the struct means the default */
-    } else {
-      fprintf(stderr, "deform face-fit: unknown option or missing value '%s'\n", a);
-      face_usage(stderr);
-      return 2;
-    }
-  }
+  const cli_opt opts[] = {
+      {.name = "--rig",
+       .arg = "RIG.glb",
+       .kind = CLI_TEXT,
+       .target = &rig,
+       .help = "a glTF whose draw has morph targets: targets named identity*, id_* or\n"
+               "id:* are identity channels, the others expressions (ARKit names matched)"},
+      {.name = "--draw",
+       .arg = "N",
+       .kind = CLI_INT,
+       .target = &draw,
+       .help = "the rig's draw",
+       .def = "0",
+       .lo = 0,
+       .hi = 1L << 30},
+      {.name = "--target",
+       .arg = "Y",
+       .kind = CLI_TEXT,
+       .target = &target,
+       .help = "a mesh (OBJ/PLY/OFF/STL) in correspondence with the rig, or a text file of\n"
+               "'x y z' lines: one per vertex, or one per landmark with --landmarks"},
+      {.name = "--landmarks",
+       .arg = "FILE",
+       .kind = CLI_TEXT,
+       .target = &lmfile,
+       .help = "vertex indices, one per line ('#' comments): fit those points only",
+       .def = "every vertex"},
+      {.name = "--identity-reg",
+       .arg = "A",
+       .kind = CLI_REAL,
+       .target = &o.identity_regularization,
+       .help = "A of A|beta|^2",
+       .def = "0",
+       .lo = 0,
+       .hi = INFINITY},
+      {.name = "--expression-reg",
+       .arg = "G",
+       .kind = CLI_REAL,
+       .target = &o.expression_regularization,
+       .help = "G of G|theta|^2",
+       .def = "0",
+       .lo = 0,
+       .hi = INFINITY},
+      {.name = "--identity-bound",
+       .arg = "B",
+       .kind = CLI_REAL,
+       .target = &bound,
+       .help = "|beta_i| <= B; 0 holds the identity at 0",
+       .def = CLI_STR(DF_FACE_DEFAULT_IDENTITY_BOUND),
+       .lo = 0,
+       .hi = INFINITY},
+      {.name = "--out",
+       .arg = "FILE",
+       .kind = CLI_TEXT,
+       .target = &out,
+       .help = "'name weight' lines, identity first (written through a temporary file)"},
+      {.name = "--mesh-out", .arg = "MESH", .kind = CLI_TEXT, .target = &mesh_out, .help = "the fitted face as a mesh"},
+      {.name = "--write-synthetic",
+       .arg = "RIG.glb",
+       .kind = CLI_TEXT,
+       .target = &synth,
+       .help = "write a synthetic rig instead (R x R grid, K identity fields, 52 ARKit\nexpressions)"},
+      {.name = "--resolution",
+       .arg = "R",
+       .kind = CLI_INT,
+       .target = &res,
+       .help = "--write-synthetic's grid side",
+       .def = "48",
+       .lo = 4,
+       .hi = 1024},
+      {.name = "--identities",
+       .arg = "K",
+       .kind = CLI_INT,
+       .target = &ids,
+       .help = "--write-synthetic's identity fields",
+       .def = "10",
+       .lo = 0,
+       .hi = 64},
+      {0}};
+  const cli_spec spec = {
+      "face-fit",
+      "--rig RIG.glb --target Y --out WEIGHTS.txt [options]\n"
+      "       deform face-fit --write-synthetic RIG.glb [--resolution R] [--identities K]",
+      "Fits min |X(beta, theta) - Y|^2 + A|beta|^2 + G|theta|^2 with 0 <= theta <= 1, |beta| <= B.\n",
+      opts,
+      CLI_COMMON_ALL,
+      0,
+      0,
+      NULL,
+      NULL,
+      NULL};
+  int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr) return pr == CLI_HELP ? 0 : pr;
+  if (bound == 0)
+    o.flags |= DF_FACE_FIT_HOLD_IDENTITY; /* 0 in the struct means the default */
+  else if (bound > 0)
+    o.identity_bound = bound;
   if (!synth && (!rig || !target || !out)) {
-    face_usage(stderr);
+    cli_help(stderr, &spec);
     return 2;
   }
   df_context *ctx = NULL;
@@ -182,8 +221,8 @@ int cli_face_fit(int argc, char **argv) {
       goto done;
     }
   } else if (ny != in.vertex_count) {
-    fprintf(stderr, "deform face-fit: %s has %zu points, the rig %zu vertices (give --landmarks for a subset)\n", target,
-            ny, in.vertex_count);
+    fprintf(stderr, "deform face-fit: %s has %zu points, the rig %zu vertices (give --landmarks for a subset)\n",
+            target, ny, in.vertex_count);
     goto done;
   }
   beta = calloc(in.identity_count + 1, sizeof(float)), theta = calloc(in.expression_count + 1, sizeof(float));
@@ -201,8 +240,10 @@ int cli_face_fit(int argc, char **argv) {
           in.expression_count, rep.rms, o.landmarks ? o.landmark_count : in.vertex_count);
   for (uint32_t i = 0; i < in.identity_count; ++i) fprintf(f, "identity_%02u %.7g\n", i, beta[i]);
   for (uint32_t j = 0; j < in.expression_count; ++j) {
-    if (in.expression_names[j][0]) fprintf(f, "%s %.7g\n", in.expression_names[j], theta[j]);
-    else fprintf(f, "expression_%02u %.7g\n", j, theta[j]);
+    if (in.expression_names[j][0])
+      fprintf(f, "%s %.7g\n", in.expression_names[j], theta[j]);
+    else
+      fprintf(f, "expression_%02u %.7g\n", j, theta[j]);
   }
   if (cli_output_commit("deform face-fit", &tmp)) goto done;
   if (mesh_out) {
@@ -222,11 +263,13 @@ int cli_face_fit(int argc, char **argv) {
     }
   }
   if (!common.quiet) {
-    fprintf(stderr, "deform face-fit: %u identity + %u expression weights, rms %.3g at %zu points, %u iterations%s, %.1f ms\n",
+    fprintf(stderr,
+            "deform face-fit: %u identity + %u expression weights, rms %.3g at %zu points, %u iterations%s, %.1f ms\n",
             in.identity_count, in.expression_count, rep.rms, o.landmarks ? o.landmark_count : in.vertex_count,
             rep.iterations, rep.converged ? "" : " (not converged)", rep.ms);
     if (in.unknown_names)
-      fprintf(stderr, "deform face-fit: note: %u expression names are not ARKit names (first: '%s'); kept as they are\n",
+      fprintf(stderr,
+              "deform face-fit: note: %u expression names are not ARKit names (first: '%s'); kept as they are\n",
               in.unknown_names, in.expression_names[in.first_unknown]);
   }
   rc = 0;

@@ -5,44 +5,35 @@
 #include <string.h>
 #include <strings.h>
 
-static void info_usage(FILE *f) {
-  fprintf(f, "usage: deform info [--weld] MESH.{obj,off,ply,stl}\n"
-             "       deform info FILE.{gltf,glb}\n"
-             "Prints vertices, faces (triangles / polygons), whether normals are present, edges, and\n"
-             "a topology report: boundary edges, non-manifold edges and vertices, isolated vertices\n"
-             "and degenerate faces, each with its first index. --weld merges bit-identical\n"
-             "positions first (STL stores every triangle's corners separately).\n"
-             "For glTF: scene, nodes, each drawn mesh primitive (vertices, triangles, skin, joints,\n"
-             "influences per vertex, morph targets and their names), animations with their time\n"
-             "ranges, and the loader's warnings.\n");
-}
-
 int cli_info(int argc, char **argv) {
-  const char *path = NULL;
-  uint32_t flags = 0;
-  for (int i = 1; i < argc; ++i) {
-    if (!strcmp(argv[i], "--help") || !strcmp(argv[i], "-h")) {
-      info_usage(stdout);
-      return 0;
-    } else if (!strcmp(argv[i], "--allow-outside-paths")) {
-      cli_common ignored = {0};
-      cli_parse_common(argc, argv, &i, &ignored);
-    } else if (!strcmp(argv[i], "--weld")) {
-      flags |= DF_MESH_WELD;
-    } else if (argv[i][0] == '-') {
-      fprintf(stderr, "deform info: unknown option '%s'\n", argv[i]);
-      return 2;
-    } else if (!path) {
-      path = argv[i];
-    } else {
-      fprintf(stderr, "deform info: one file at a time ('%s' and '%s')\n", path, argv[i]);
-      return 2;
-    }
-  }
-  if (!path) {
-    info_usage(stderr);
-    return 2;
-  }
+  cli_common common = {0};
+  int weld = 0;
+  const char *args[1];
+  const cli_opt opts[] = {{.name = "--weld",
+                           .kind = CLI_FLAG,
+                           .target = &weld,
+                           .help = "merge bit-identical positions first (STL stores every\n"
+                                   "triangle's corners separately)"},
+                          {0}};
+  const cli_spec spec = {"info",
+                         "MESH.{obj,off,ply,stl} | FILE.{gltf,glb} [options]",
+                         "Prints vertices, faces (triangles / polygons), whether normals are present, edges, and\n"
+                         "a topology report: boundary edges, non-manifold edges and vertices, isolated vertices\n"
+                         "and degenerate faces, each with its first index.\n"
+                         "For glTF: scene, nodes, each drawn mesh primitive (vertices, triangles, skin, joints,\n"
+                         "influences per vertex, morph targets and their names), animations with their time\n"
+                         "ranges, and the loader's warnings.\n",
+                         opts,
+                         CLI_COMMON_GLTF,
+                         1,
+                         1,
+                         args,
+                         "file",
+                         NULL};
+  int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr) return pr == CLI_HELP ? 0 : pr;
+  const char *path = args[0];
+  const uint32_t flags = weld ? DF_MESH_WELD : 0;
   const char *dot = strrchr(path, '.');
   if (dot && (!strcasecmp(dot, ".gltf") || !strcasecmp(dot, ".glb"))) return cli_info_gltf(path);
   df_mesh m;

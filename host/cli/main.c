@@ -1,213 +1,56 @@
-/* The `deform` command. Exit status: 0 success, 1 bad input, 2 usage,
- * 3 device (OpenCL) failure. */
+/* The `deform` command: a table of commands, each in a file of its own
+ * under cli/, their options parsed by cli/args.c. Exit status: 0 success,
+ * 1 bad input, 2 usage, 3 device (OpenCL) failure (docs/cli.md). */
 #include "cli.h"
 
-#include <ctype.h>
-#include <errno.h>
-#include <math.h>
 #include <stdio.h>
-#include <stdlib.h>
 #include <string.h>
-#include <strings.h>
 
-int cli_exit_code(df_status st) {
-  switch (st) {
-    case DF_OK: return 0;
-    case DF_ERR_NO_DEVICE:
-    case DF_ERR_OPENCL:
-    case DF_ERR_KERNEL_BUILD:
-    case DF_ERR_CHECK_MISMATCH: return 3;
-    default: return 1;
-  }
-}
+typedef struct command {
+  const char *name;
+  const char *summary; /* a line or two for `deform --help` */
+  int (*run)(int argc, char **argv);
+} command;
 
-int cli_context(const char *cmd, const cli_common *c, df_context **ctx) {
-  df_status st = df_context_create(&c->options, ctx);
-  if (!st) return 0;
-  fprintf(stderr, "%s: %s: %s\n", cmd, df_status_string(st), df_last_error(NULL));
-  /* a bad DF_BACKEND / DF_DEVICE / DF_LOCAL_SIZE is a usage error, like a bad --backend */
-  return st == DF_ERR_INVALID_ARGUMENT ? 2 : cli_exit_code(st);
-}
-
-int cli_check_out(const char *cmd, const char *out, int gltf) {
-  if (!out) return 0;
-  size_t n = strlen(out);
-  const char *slash = strrchr(out, '/'), *dot = strrchr(out, '.');
-  const char *ext = dot && (!slash || dot > slash) ? dot + 1 : "";
-  static const char *const mesh[] = {"obj", "off", "ply", "stl"};
-  int ok = 0;
-  for (size_t k = 0; k < 4; ++k) ok |= !strcasecmp(ext, mesh[k]);
-  if (gltf) ok |= !strcasecmp(ext, "gltf") || !strcasecmp(ext, "glb");
-  if (n && out[n - 1] == '/') {
-    fprintf(stderr, "%s: --out '%s' is a folder; give the output a file name\n", cmd, out);
-    return 2;
-  }
-  if (!ok) {
-    fprintf(stderr, "%s: --out '%s': cannot write '.%s' (expected .obj, .off, .ply, .stl%s)\n", cmd, out, ext,
-            gltf ? ", .gltf or .glb" : "");
-    return 2;
-  }
-  return 0;
-}
-
-/* Set by --allow-outside-paths; every glTF the command reads uses it. */
-static uint32_t gltf_read_flags;
-
-df_status cli_read_gltf(df_context *ctx, const char *path, df_gltf **out) {
-  df_gltf_read_options o = {.flags = gltf_read_flags};
-  return df_gltf_read_with(ctx, path, &o, out);
-}
-
-int cli_parse_common(int argc, char **argv, int *i, cli_common *c) {
-  const char *a = argv[*i];
-  if (strcmp(a, "--allow-outside-paths") == 0) {
-    gltf_read_flags |= DF_GLTF_ALLOW_OUTSIDE_PATHS;
-    return 1;
-  }
-  if (strcmp(a, "--backend") == 0 && *i + 1 < argc) {
-    const char *b = argv[++*i];
-    if (strcmp(b, "auto") == 0) c->options.backend = DF_BACKEND_AUTO;
-    else if (strcmp(b, "opencl") == 0) c->options.backend = DF_BACKEND_OPENCL;
-    else if (strcmp(b, "reference") == 0) c->options.backend = DF_BACKEND_REFERENCE;
-    else {
-      fprintf(stderr, "deform: --backend '%s': expected auto, opencl or reference\n", b);
-      return -1;
-    }
-    return 1;
-  }
-  if (strcmp(a, "--device") == 0 && *i + 1 < argc) {
-    c->options.device = argv[++*i];
-    return 1;
-  }
-  if (strcmp(a, "--check") == 0) {
-    c->options.flags |= DF_CONTEXT_CHECK;
-    return 1;
-  }
-  if (strcmp(a, "--quiet") == 0 || strcmp(a, "-q") == 0) {
-    c->quiet = 1;
-    c->options.flags |= DF_CONTEXT_QUIET;
-    return 1;
-  }
-  return 0;
-}
-
-int cli_parse_long(const char *cmd, const char *opt, const char *text, long lo, long hi, long *out) {
-  char *end;
-  long v = strtol(text, &end, 10);
-  if (end == text || *end || v < lo || v > hi) {
-    fprintf(stderr, "%s: %s '%s': expected a whole number in %ld..%ld\n", cmd, opt, text, lo, hi);
-    return -1;
-  }
-  *out = v;
-  return 0;
-}
-
-int cli_parse_floats(const char *text, float *out, size_t max, size_t *count) {
-  size_t n = 0;
-  const char *s = text;
-  while (*s) {
-    char *end;
-    double x = strtod(s, &end);
-    if (end == s || !isfinite(x) || (*end && *end != ',') || n == max) return -1;
-    out[n++] = (float)x;
-    s = *end ? end + 1 : end;
-  }
-  *count = n;
-  return n ? 0 : -1;
-}
-
-/* Reads whitespace-separated numbers per line; every non-empty line must
- * have the same count. */
-int cli_read_table(const char *cmd, const char *path, size_t *rows, size_t *cols, float **out) {
-  FILE *f = fopen(path, "r");
-  if (!f) {
-    fprintf(stderr, "%s: %s: cannot open: %s\n", cmd, path, strerror(errno));
-    return -1;
-  }
-  size_t cap = 1024, n = 0, r = 0, c = 0, line = 0;
-  float *v = malloc(sizeof(float) * cap);
-  char buf[8192];
-  int rc = 0;
-  while (v && fgets(buf, sizeof buf, f)) {
-    ++line;
-    if (!strchr(buf, '\n') && !feof(f)) {
-      fprintf(stderr, "%s: %s:%zu: line longer than %zu characters\n", cmd, path, line, sizeof buf - 1);
-      rc = -1;
-      break;
-    }
-    char *h = strchr(buf, '#');
-    if (h) *h = '\0';
-    char *s = buf, *end;
-    size_t k = 0;
-    for (;;) {
-      while (isspace((unsigned char)*s)) ++s;
-      if (!*s) break;
-      double x = strtod(s, &end);
-      if (end == s || !isfinite(x) || (*end && !isspace((unsigned char)*end))) {
-        char shown[96];
-        size_t k2 = 0;
-        while (s[k2] && !isspace((unsigned char)s[k2]) && k2 < 20) ++k2;
-        fprintf(stderr, "%s: %s:%zu: '%s' is not a finite number\n", cmd, path, line, df_printable(s, k2, shown, sizeof shown));
-        rc = -1;
-        break;
-      }
-      if (n == cap) {
-        cap *= 2;
-        float *nv = realloc(v, sizeof(float) * cap);
-        if (!nv) {
-          rc = -1;
-          break;
-        }
-        v = nv;
-      }
-      v[n++] = (float)x, ++k, s = end;
-    }
-    if (rc) break;
-    if (k == 0) continue;
-    if (c == 0) c = k;
-    if (k != c) {
-      fprintf(stderr, "%s: %s:%zu: %zu numbers, earlier lines have %zu\n", cmd, path, line, k, c);
-      rc = -1;
-      break;
-    }
-    ++r;
-  }
-  fclose(f);
-  if (!v && !rc) fprintf(stderr, "%s: out of memory\n", cmd), rc = -1;
-  if (!rc && r == 0) fprintf(stderr, "%s: %s: no data lines\n", cmd, path), rc = -1;
-  if (rc) {
-    free(v);
-    return -1;
-  }
-  *rows = r, *cols = c, *out = v;
-  return 0;
-}
+static const command commands[] = {
+    {"demo",
+     "skin a procedural cylinder rig with LBS and DQS, check against the reference,\n"
+     "write OBJ frames and print a report",
+     cli_demo},
+    {"devices", "list OpenCL platforms and devices and say which one would be chosen", cli_devices},
+    {"info",
+     "what a mesh (OBJ, OFF, PLY, STL) or glTF file holds: topology report, or\n"
+     "meshes, skins, morph targets, animations and validation warnings",
+     cli_info},
+    {"skin", "pose a glTF asset (morph targets, LBS / DQS skinning) at a time or frames", cli_skin},
+    {"arap", "as-rigid-as-possible editing of a mesh by a handles file", cli_arap},
+    {"laplacian", "Laplacian surface editing (naive or rotation-invariant) by a handles file", cli_laplacian},
+    {"interpolate", "as-rigid-as-possible interpolation of two poses (2D triangles, 3D tets)", cli_interpolate},
+    {"rbf", "radial basis function interpolation: fit points, evaluate queries (text files)", cli_rbf},
+    {"morph", "apply blendshape weights (glTF morph targets or target meshes)", cli_morph},
+    {"psd", "pose-space deformation: correctives from morph targets, example poses from a file", cli_psd},
+    {"face-fit", "fit a facial rig's identity and expression weights to tracked points", cli_face_fit},
+    {"smpl", "pose an SMPL-style body model (.dfbody or the synthetic one) at a shape and pose", cli_smpl},
+};
 
 static void usage(FILE *f) {
+  fprintf(f, "usage: deform COMMAND [OPTIONS]\n\ncommands:\n");
+  for (size_t i = 0; i < sizeof commands / sizeof commands[0]; ++i) {
+    fprintf(f, "  %-11s  ", commands[i].name);
+    for (const char *p = commands[i].summary; *p; ++p) {
+      fputc(*p, f);
+      if (*p == '\n') fprintf(f, "  %-11s  ", "");
+    }
+    fputc('\n', f);
+  }
   fprintf(f,
-          "usage: deform COMMAND [OPTIONS]\n"
-          "\n"
-          "commands:\n"
-          "  demo      skin a procedural cylinder rig with LBS and DQS, check against the reference,\n"
-          "            write OBJ frames and print a report\n"
-          "  devices   list OpenCL platforms and devices and say which one would be chosen\n"
-          "  info      what a mesh (OBJ, OFF, PLY, STL) or glTF file holds: topology report, or\n"
-          "            meshes, skins, morph targets, animations and validation warnings\n"
-          "  skin      pose a glTF asset (morph targets, LBS / DQS skinning) at a time or frames\n"
-          "  arap      as-rigid-as-possible editing of a mesh by a handles file\n"
-          "  laplacian Laplacian surface editing (naive or rotation-invariant) by a handles file\n"
-          "  interpolate  as-rigid-as-possible interpolation of two poses (2D triangles, 3D tets)\n"
-          "  rbf       radial basis function interpolation: fit points, evaluate queries (text files)\n"
-          "  morph     apply blendshape weights (glTF morph targets or target meshes)\n"
-          "  psd       pose-space deformation: correctives from morph targets, example poses from a file\n"
-          "  face-fit  fit a facial rig's identity and expression weights to tracked points\n"
-          "  smpl      pose an SMPL-style body model (.dfbody or the synthetic one) at a shape and pose\n"
-          "  version   print the library version\n"
+          "  %-11s  print the library version\n"
           "\n"
           "common options: --backend auto|opencl|reference, --device P:D|NAME, --check, --quiet,\n"
           "                --allow-outside-paths (a glTF's external files may lie outside its folder)\n"
           "environment: DF_BACKEND, DF_DEVICE, DF_CHECK=1, DF_KERNEL_DIR\n"
-          "'deform COMMAND --help' describes one command.\n");
+          "'deform COMMAND --help' lists a command's options and their defaults.\n",
+          "version");
 }
 
 int main(int argc, char **argv) {
@@ -224,18 +67,8 @@ int main(int argc, char **argv) {
     printf("libdeform %d.%d.%d\n", DF_VERSION_MAJOR, DF_VERSION_MINOR, DF_VERSION_PATCH);
     return 0;
   }
-  if (strcmp(cmd, "demo") == 0) return cli_demo(argc - 1, argv + 1);
-  if (strcmp(cmd, "devices") == 0) return cli_devices(argc - 1, argv + 1);
-  if (strcmp(cmd, "info") == 0) return cli_info(argc - 1, argv + 1);
-  if (strcmp(cmd, "skin") == 0) return cli_skin(argc - 1, argv + 1);
-  if (strcmp(cmd, "arap") == 0) return cli_arap(argc - 1, argv + 1);
-  if (strcmp(cmd, "laplacian") == 0) return cli_laplacian(argc - 1, argv + 1);
-  if (strcmp(cmd, "interpolate") == 0) return cli_interpolate(argc - 1, argv + 1);
-  if (strcmp(cmd, "rbf") == 0) return cli_rbf(argc - 1, argv + 1);
-  if (strcmp(cmd, "smpl") == 0) return cli_smpl(argc - 1, argv + 1);
-  if (strcmp(cmd, "face-fit") == 0) return cli_face_fit(argc - 1, argv + 1);
-  if (strcmp(cmd, "morph") == 0) return cli_morph(argc - 1, argv + 1);
-  if (strcmp(cmd, "psd") == 0) return cli_psd(argc - 1, argv + 1);
+  for (size_t i = 0; i < sizeof commands / sizeof commands[0]; ++i)
+    if (strcmp(cmd, commands[i].name) == 0) return commands[i].run(argc - 1, argv + 1);
   fprintf(stderr, "deform: unknown command '%s'\n", cmd);
   usage(stderr);
   return 2;

@@ -10,20 +10,8 @@
 
 #define MAX_TARGETS 1024
 
-static void morph_usage(FILE *f) {
-  fprintf(f,
-          "usage: deform morph FILE.glb|.gltf [--draw N] [--set NAME|INDEX=W]... [--weights W0,W1,...] --out OUT\n"
-          "       deform morph BASE.obj --target MESH=W [--target MESH=W]... --out OUT\n"
-          "Applies blendshape weights: X = X0 + sum_i w_i D_i. Normals, when the base has them: a glTF's normal\n"
-          "deltas blended and renormalised; with mesh targets recomputed from the morphed faces.\n"
-          "  glTF: the draw's morph targets (sparse ones included); weights start from 0; --weights sets them\n"
-          "        in order, --set one by its extras.targetNames name or index\n"
-          "  meshes: each target mesh must have the base's vertex count; its deltas are MESH - BASE\n"
-          "  --out OUT  OBJ / PLY / OFF / STL, or .gltf / .glb (the morphed mesh, no targets)\n");
-}
-
-static int write_out(df_context *ctx, const char *out, size_t n, const float *pos, const float *nrm, const uint32_t *offsets,
-                     const uint32_t *idx, size_t faces, const uint32_t *tris) {
+static int write_out(df_context *ctx, const char *out, size_t n, const float *pos, const float *nrm,
+                     const uint32_t *offsets, const uint32_t *idx, size_t faces, const uint32_t *tris) {
   const char *dot = strrchr(out, '.');
   df_status st;
   if (dot && (!strcasecmp(dot, ".glb") || !strcasecmp(dot, ".gltf"))) {
@@ -46,34 +34,59 @@ static int write_out(df_context *ctx, const char *out, size_t n, const float *po
 
 int cli_morph(int argc, char **argv) {
   cli_common common = {0};
-  const char *in = NULL, *out = NULL, *wlist = NULL;
-  const char *sets[MAX_TARGETS], *tgts[MAX_TARGETS];
-  int nset = 0, ntgt = 0;
+  const char *out = NULL, *wlist = NULL, *args[1];
+  const char *set_items[MAX_TARGETS], *tgt_items[MAX_TARGETS];
+  cli_list set_list = {set_items, 0, MAX_TARGETS}, tgt_list = {tgt_items, 0, MAX_TARGETS};
   long draw = 0;
-  for (int i = 1; i < argc; ++i) {
-    int r = cli_parse_common(argc, argv, &i, &common);
-    if (r < 0) return 2;
-    if (r > 0) continue;
-    const char *a = argv[i];
-    int more = i + 1 < argc;
-    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-      morph_usage(stdout);
-      return 0;
-    } else if (!strcmp(a, "--out") && more) out = argv[++i];
-    else if (!strcmp(a, "--weights") && more) wlist = argv[++i];
-    else if (!strcmp(a, "--set") && more && nset < MAX_TARGETS) sets[nset++] = argv[++i];
-    else if (!strcmp(a, "--target") && more && ntgt < MAX_TARGETS) tgts[ntgt++] = argv[++i];
-    else if (!strcmp(a, "--draw") && more) {
-      if (cli_parse_long("deform morph", a, argv[++i], 0, 1L << 30, &draw)) return 2;
-    } else if (a[0] != '-' && !in) in = a;
-    else {
-      fprintf(stderr, "deform morph: unknown option or missing value '%s'\n", a);
-      morph_usage(stderr);
-      return 2;
-    }
-  }
+  const cli_opt opts[] = {
+      {.name = "--draw",
+       .arg = "N",
+       .kind = CLI_INT,
+       .target = &draw,
+       .help = "glTF: the draw whose morph targets apply",
+       .def = "0",
+       .lo = 0,
+       .hi = 1L << 30},
+      {.name = "--set",
+       .arg = "NAME|INDEX=W",
+       .kind = CLI_LIST,
+       .target = &set_list,
+       .help = "glTF: one target's weight, by its extras.targetNames name or index\n(repeatable; the others 0)"},
+      {.name = "--weights",
+       .arg = "W0,W1,...",
+       .kind = CLI_TEXT,
+       .target = &wlist,
+       .help = "glTF: the weights in target order"},
+      {.name = "--target",
+       .arg = "MESH=W",
+       .kind = CLI_LIST,
+       .target = &tgt_list,
+       .help = "a target mesh with the base's vertex count and its weight; its deltas\nare MESH - BASE (repeatable)"},
+      {.name = "--out",
+       .arg = "OUT",
+       .kind = CLI_TEXT,
+       .target = &out,
+       .help = "OBJ / PLY / OFF / STL, or .gltf / .glb (the morphed mesh, no targets)"},
+      {0}};
+  const cli_spec spec = {"morph",
+                         "FILE.{gltf,glb} | BASE.{obj,off,ply,stl} --out OUT [options]",
+                         "Applies blendshape weights: X = X0 + sum_i w_i D_i, from a glTF draw's morph targets\n"
+                         "(sparse ones included) or from target meshes. Normals, when the base has them: a glTF's\n"
+                         "normal deltas blended and renormalised; with mesh targets recomputed from the faces.\n",
+                         opts,
+                         CLI_COMMON_ALL,
+                         0,
+                         1,
+                         args,
+                         "file",
+                         NULL};
+  int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr) return pr == CLI_HELP ? 0 : pr;
+  const char *in = args[0];
+  const char **sets = set_items, **tgts = tgt_items;
+  const int nset = (int)set_list.count, ntgt = (int)tgt_list.count;
   if (!in || !out) {
-    morph_usage(stderr);
+    cli_help(stderr, &spec);
     return 2;
   }
   if (cli_check_out("deform morph", out, 0)) return 2;
@@ -113,8 +126,8 @@ int cli_morph(int argc, char **argv) {
     }
     n = dr.vertex_count, faces = dr.triangle_count, tris = dr.triangles, T = dr.morph_targets;
     if (T == 0 || T > MAX_TARGETS) {
-      fprintf(stderr, "deform morph: %s: draw %ld (mesh '%s') has %u morph targets (1..%d)\n", in, draw, dr.mesh_name, T,
-              MAX_TARGETS);
+      fprintf(stderr, "deform morph: %s: draw %ld (mesh '%s') has %u morph targets (1..%d)\n", in, draw, dr.mesh_name,
+              T, MAX_TARGETS);
       goto done;
     }
     for (uint32_t t = 0; t < T; ++t) {
@@ -189,7 +202,8 @@ int cli_morph(int argc, char **argv) {
         goto done;
       }
       if (tm.vertex_count != n) {
-        fprintf(stderr, "deform morph: %s has %zu vertices, the base %s has %zu; targets must correspond vertex by vertex\n",
+        fprintf(stderr,
+                "deform morph: %s has %zu vertices, the base %s has %zu; targets must correspond vertex by vertex\n",
                 path, tm.vertex_count, in, n);
         goto done;
       }
@@ -226,7 +240,8 @@ int cli_morph(int argc, char **argv) {
   } else {
     int all_tris = 1;
     for (size_t f = 0; f < faces; ++f) all_tris &= base.face_offsets[f + 1] - base.face_offsets[f] == 3;
-    rc = write_out(ctx, out, n, pos, nrm, base.face_offsets, base.face_indices, faces, all_tris ? base.face_indices : NULL);
+    rc = write_out(ctx, out, n, pos, nrm, base.face_offsets, base.face_indices, faces,
+                   all_tris ? base.face_indices : NULL);
   }
   if (!rc && !common.quiet) {
     uint32_t active = 0;

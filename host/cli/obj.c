@@ -42,8 +42,10 @@ int cli_write_obj(const char *path, const float *p, const float *n, size_t vc, c
     for (size_t v = 0; v < vc; ++v) fprintf(f, "vn %.9g %.9g %.9g\n", n[3 * v], n[3 * v + 1], n[3 * v + 2]);
   for (size_t t = 0; t < tc; ++t) {
     uint32_t a = tri[3 * t] + 1, b = tri[3 * t + 1] + 1, c = tri[3 * t + 2] + 1;
-    if (n) fprintf(f, "f %u//%u %u//%u %u//%u\n", a, a, b, b, c, c);
-    else fprintf(f, "f %u %u %u\n", a, b, c);
+    if (n)
+      fprintf(f, "f %u//%u %u//%u %u//%u\n", a, a, b, b, c, c);
+    else
+      fprintf(f, "f %u %u %u\n", a, b, c);
   }
   return cli_output_commit("deform", &tmp);
 }

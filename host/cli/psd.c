@@ -11,23 +11,6 @@
 #define MAX_DRIVERS 16
 #define MAX_EXAMPLES 32
 
-static void psd_usage(FILE *f) {
-  fprintf(f,
-          "usage: deform psd RIG.glb --examples FILE [--draw N] [--per-vertex] [--anim N|NAME --time T]\n"
-          "                  [--joint NODE=QX,QY,QZ,QW]... [--weights-out FILE] --out MESH\n"
-          "Pose-space deformation: x' = SKIN(x + sum_k w_k(theta) delta_k), the correctives delta_k being\n"
-          "morph targets of the draw and the example poses theta_k given in the examples file\n"
-          "(docs/cli.md):\n"
-          "    drivers NODE [NODE...]              the joints whose local rotations span pose space\n"
-          "    example TARGET NODE=QX,QY,QZ,QW...   TARGET: a morph target name or index, or - (none);\n"
-          "                                        drivers not named keep the identity\n"
-          "  --anim/--time   evaluate at an animation's pose (default: the file's rest pose)\n"
-          "  --joint         set a node's local rotation (quaternion x,y,z,w) after that\n"
-          "  --per-vertex    weighted per-vertex PSD instead of one weight per example\n"
-          "  --weights-out   the example weights (per-shape), one per line\n"
-          "  --out MESH      OBJ / PLY / OFF / STL, world space\n");
-}
-
 typedef struct examples {
   uint32_t D, K;
   uint32_t drivers[MAX_DRIVERS]; /* nodes */
@@ -87,7 +70,8 @@ static int read_examples(const char *path, df_gltf *gl, const df_gltf_draw *dr, 
         break;
       }
       const uint32_t k = ex->K++;
-      for (uint32_t i = 0; i < ex->D; ++i) ex->rot[k][i][0] = ex->rot[k][i][1] = ex->rot[k][i][2] = 0, ex->rot[k][i][3] = 1;
+      for (uint32_t i = 0; i < ex->D; ++i)
+        ex->rot[k][i][0] = ex->rot[k][i][1] = ex->rot[k][i][2] = 0, ex->rot[k][i][3] = 1;
       tok = strtok_r(NULL, " \t\r\n", &save);
       if (!tok) {
         fprintf(stderr, "deform psd: %s:%zu: 'example' needs a target\n", path, line);
@@ -138,44 +122,70 @@ static int read_examples(const char *path, df_gltf *gl, const df_gltf_draw *dr, 
 
 int cli_psd(int argc, char **argv) {
   cli_common common = {0};
-  const char *in = NULL, *exfile = NULL, *out = NULL, *anim = NULL, *wout = NULL;
-  const char *joints[64];
-  int nj = 0, per_vertex = 0;
+  const char *exfile = NULL, *out = NULL, *anim = NULL, *wout = NULL, *args[1];
+  const char *joint_items[64];
+  cli_list joint_list = {joint_items, 0, 64};
+  int per_vertex = 0;
   long draw = 0;
   double time = 0;
-  for (int i = 1; i < argc; ++i) {
-    int r = cli_parse_common(argc, argv, &i, &common);
-    if (r < 0) return 2;
-    if (r > 0) continue;
-    const char *a = argv[i];
-    int more = i + 1 < argc;
-    char *end;
-    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-      psd_usage(stdout);
-      return 0;
-    } else if (!strcmp(a, "--examples") && more) exfile = argv[++i];
-    else if (!strcmp(a, "--out") && more) out = argv[++i];
-    else if (!strcmp(a, "--anim") && more) anim = argv[++i];
-    else if (!strcmp(a, "--weights-out") && more) wout = argv[++i];
-    else if (!strcmp(a, "--per-vertex")) per_vertex = 1;
-    else if (!strcmp(a, "--joint") && more && nj < 64) joints[nj++] = argv[++i];
-    else if (!strcmp(a, "--time") && more) {
-      time = strtod(argv[++i], &end);
-      if (*end || end == argv[i] || !isfinite(time)) {
-        fprintf(stderr, "deform psd: --time '%s': expected seconds\n", argv[i]);
-        return 2;
-      }
-    } else if (!strcmp(a, "--draw") && more) {
-      if (cli_parse_long("deform psd", a, argv[++i], 0, 1L << 30, &draw)) return 2;
-    } else if (a[0] != '-' && !in) in = a;
-    else {
-      fprintf(stderr, "deform psd: unknown option or missing value '%s'\n", a);
-      psd_usage(stderr);
-      return 2;
-    }
-  }
+  const cli_opt opts[] = {
+      {.name = "--examples",
+       .arg = "FILE",
+       .kind = CLI_TEXT,
+       .target = &exfile,
+       .help = "the drivers and example poses (below, docs/cli.md)"},
+      {.name = "--draw",
+       .arg = "N",
+       .kind = CLI_INT,
+       .target = &draw,
+       .help = "the skinned draw",
+       .def = "0",
+       .lo = 0,
+       .hi = 1L << 30},
+      {.name = "--per-vertex",
+       .kind = CLI_FLAG,
+       .target = &per_vertex,
+       .help = "weighted per-vertex PSD instead of one weight per example"},
+      {.name = "--anim",
+       .arg = "N|NAME",
+       .kind = CLI_TEXT,
+       .target = &anim,
+       .help = "evaluate at an animation's pose",
+       .def = "the file's rest pose"},
+      {.name = "--time", .arg = "T", .kind = CLI_REAL, .target = &time, .help = "seconds into --anim", .def = "0"},
+      {.name = "--joint",
+       .arg = "NODE=QX,QY,QZ,QW",
+       .kind = CLI_LIST,
+       .target = &joint_list,
+       .help = "set a node's local rotation after that (repeatable)"},
+      {.name = "--weights-out",
+       .arg = "FILE",
+       .kind = CLI_TEXT,
+       .target = &wout,
+       .help = "the example weights (per-shape), one per line"},
+      {.name = "--out", .arg = "MESH", .kind = CLI_TEXT, .target = &out, .help = "OBJ / PLY / OFF / STL, world space"},
+      {0}};
+  const cli_spec spec = {"psd",
+                         "RIG.{gltf,glb} --examples FILE --out MESH [options]",
+                         "Pose-space deformation: x' = SKIN(x + sum_k w_k(theta) delta_k), the correctives delta_k\n"
+                         "being morph targets of the draw and the example poses theta_k given in the examples file.\n",
+                         opts,
+                         CLI_COMMON_ALL,
+                         0,
+                         1,
+                         args,
+                         "file",
+                         "Examples file:\n"
+                         "    drivers NODE [NODE...]               the joints whose local rotations span pose space\n"
+                         "    example TARGET NODE=QX,QY,QZ,QW...   TARGET: a morph target name or index, or - (none);\n"
+                         "                                         drivers not named keep the identity\n"};
+  int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr) return pr == CLI_HELP ? 0 : pr;
+  const char *in = args[0];
+  const char **joints = joint_items;
+  const int nj = (int)joint_list.count;
   if (!in || !exfile || !out) {
-    psd_usage(stderr);
+    cli_help(stderr, &spec);
     return 2;
   }
   if (cli_check_out("deform psd", out, 0)) return 2;
@@ -261,7 +271,8 @@ int cli_psd(int argc, char **argv) {
     memcpy(name, joints[i], (size_t)(eq - joints[i]));
     name[eq - joints[i]] = '\0';
     if (df_gltf_find_node(gl, name, &node) || parse_quat(eq + 1, q)) {
-      fprintf(stderr, "deform psd: --joint '%s': %s\n", joints[i], df_last_error(ctx)[0] ? df_last_error(ctx) : "expected a non-zero quaternion");
+      fprintf(stderr, "deform psd: --joint '%s': %s\n", joints[i],
+              df_last_error(ctx)[0] ? df_last_error(ctx) : "expected a non-zero quaternion");
       rc = 2;
       goto done;
     }
@@ -296,7 +307,8 @@ int cli_psd(int argc, char **argv) {
     goto done;
   }
   if (!common.quiet) {
-    fprintf(stderr, "deform psd: %u examples over %u drivers (%s) -> %s;", ex.K, ex.D, per_vertex ? "per vertex" : "per shape", out);
+    fprintf(stderr, "deform psd: %u examples over %u drivers (%s) -> %s;", ex.K, ex.D,
+            per_vertex ? "per vertex" : "per shape", out);
     if (!per_vertex)
       for (uint32_t k = 0; k < ex.K; ++k) fprintf(stderr, " %.3g", w[k]);
     fprintf(stderr, "\n");

@@ -7,88 +7,95 @@
 #include <stdlib.h>
 #include <string.h>
 
-static void rbf_usage(FILE *f) {
-  fprintf(f,
-          "usage: deform rbf --points FILE --dim D --queries FILE --out FILE\n"
-          "                  [--kernel gaussian|imq|r|r3|thin-plate] [--shape E] [--tail none|constant|linear]\n"
-          "                  [--smoothing L] [common options]\n"
-          "Fits s(x) = sum_k w_k phi(|x - c_k|) + p(x) through the points and evaluates it at the queries.\n"
-          "  --points FILE   one point per line: D coordinates, then its values (the same count on every line)\n"
-          "  --queries FILE  one query per line: D coordinates\n"
-          "  --out FILE      one line per query with its values (written through a temporary file)\n"
-          "  --kernel        gaussian exp(-(e r)^2) (default), imq 1/sqrt(1+(e r)^2), r, r3 (r^3),\n"
-          "                  thin-plate (r^2 log r)\n"
-          "  --shape E       e for gaussian / imq (default 1)\n"
-          "  --tail          polynomial tail; default: the least the kernel needs (none, constant for r,\n"
-          "                  linear for r3 and thin-plate)\n"
-          "  --smoothing L   least-squares fit with L added to the diagonal (default 0: interpolation)\n"
-          "'#' starts a comment in the input files.\n");
-}
+static const char *const kernel_names[] = {"gaussian", "imq", "r", "r3", "thin-plate", NULL};
+static const char *const tail_names[] = {"none", "constant", "linear", NULL};
+static const int tail_values[] = {DF_RBF_TAIL_NONE, DF_RBF_TAIL_CONSTANT, DF_RBF_TAIL_LINEAR};
 
 int cli_rbf(int argc, char **argv) {
   cli_common common = {0};
-  const char *pts = NULL, *qs = NULL, *out = NULL, *kernel = "gaussian", *tail = NULL;
+  const char *pts = NULL, *qs = NULL, *out = NULL;
   double shape = 1, smoothing = 0;
   long dim = 0;
-  for (int i = 1; i < argc; ++i) {
-    int r = cli_parse_common(argc, argv, &i, &common);
-    if (r < 0) return 2;
-    if (r > 0) continue;
-    const char *a = argv[i];
-    int more = i + 1 < argc;
-    char *end;
-    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-      rbf_usage(stdout);
-      return 0;
-    } else if (!strcmp(a, "--points") && more) pts = argv[++i];
-    else if (!strcmp(a, "--queries") && more) qs = argv[++i];
-    else if (!strcmp(a, "--out") && more) out = argv[++i];
-    else if (!strcmp(a, "--kernel") && more) kernel = argv[++i];
-    else if (!strcmp(a, "--tail") && more) tail = argv[++i];
-    else if (!strcmp(a, "--dim") && more) {
-      dim = strtol(argv[++i], &end, 10);
-      if (*end || dim < 1 || dim > 16) {
-        fprintf(stderr, "deform rbf: --dim '%s': expected 1..16\n", argv[i]);
-        return 2;
-      }
-    } else if ((!strcmp(a, "--shape") || !strcmp(a, "--smoothing")) && more) {
-      double v = strtod(argv[++i], &end);
-      if (*end || end == argv[i] || !isfinite(v) || v < 0) {
-        fprintf(stderr, "deform rbf: %s '%s': expected a non-negative number\n", a, argv[i]);
-        return 2;
-      }
-      if (a[2] == 's' && a[3] == 'h') shape = v;
-      else smoothing = v;
-    } else {
-      fprintf(stderr, "deform rbf: unknown option or missing value '%s'\n", a);
-      rbf_usage(stderr);
-      return 2;
-    }
-  }
+  int kernel = 0, tail = -1;
+  const cli_opt opts[] = {{.name = "--points",
+                           .arg = "FILE",
+                           .kind = CLI_TEXT,
+                           .target = &pts,
+                           .help = "one point per line: D coordinates, then its values (the same count on every line)"},
+                          {.name = "--dim",
+                           .arg = "D",
+                           .kind = CLI_INT,
+                           .target = &dim,
+                           .help = "coordinates per point",
+                           .lo = 1,
+                           .hi = 16},
+                          {.name = "--queries",
+                           .arg = "FILE",
+                           .kind = CLI_TEXT,
+                           .target = &qs,
+                           .help = "one query per line: D coordinates"},
+                          {.name = "--out",
+                           .arg = "FILE",
+                           .kind = CLI_TEXT,
+                           .target = &out,
+                           .help = "one line per query with its values (written through a temporary file)"},
+                          {.name = "--kernel",
+                           .kind = CLI_CHOICE,
+                           .target = &kernel,
+                           .help = "exp(-(e r)^2), 1/sqrt(1+(e r)^2), r, r^3 or r^2 log r",
+                           .def = "gaussian",
+                           .choices = kernel_names},
+                          {.name = "--shape",
+                           .arg = "E",
+                           .kind = CLI_REAL,
+                           .target = &shape,
+                           .help = "e of gaussian and imq",
+                           .def = "1",
+                           .lo = 0,
+                           .hi = INFINITY},
+                          {.name = "--tail",
+                           .kind = CLI_CHOICE,
+                           .target = &tail,
+                           .help = "the polynomial tail",
+                           .def = "the least the kernel needs: none, constant for r,\nlinear for r3 and thin-plate",
+                           .choices = tail_names,
+                           .values = tail_values},
+                          {.name = "--smoothing",
+                           .arg = "L",
+                           .kind = CLI_REAL,
+                           .target = &smoothing,
+                           .help = "least-squares fit with L added to the diagonal",
+                           .def = "0: interpolation",
+                           .lo = 0,
+                           .hi = INFINITY},
+                          {0}};
+  const cli_spec spec = {"rbf",
+                         "--points FILE --dim D --queries FILE --out FILE [options]",
+                         "Fits s(x) = sum_k w_k phi(|x - c_k|) + p(x) through the points and evaluates it at the\n"
+                         "queries. '#' starts a comment in the input files.\n",
+                         opts,
+                         CLI_COMMON_ALL,
+                         0,
+                         0,
+                         NULL,
+                         NULL,
+                         NULL};
+  int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr) return pr == CLI_HELP ? 0 : pr;
   if (!pts || !qs || !out || !dim) {
-    rbf_usage(stderr);
+    cli_help(stderr, &spec);
     return 2;
   }
   df_rbf_desc d = {0};
   d.dim = (uint32_t)dim, d.shape = shape, d.smoothing = smoothing;
-  if (!strcmp(kernel, "gaussian")) d.kernel = DF_RBF_GAUSSIAN, d.tail = DF_RBF_TAIL_NONE;
-  else if (!strcmp(kernel, "imq")) d.kernel = DF_RBF_INVERSE_MULTIQUADRIC, d.tail = DF_RBF_TAIL_NONE;
-  else if (!strcmp(kernel, "r")) d.kernel = DF_RBF_POLYHARMONIC, d.power = 1, d.tail = DF_RBF_TAIL_CONSTANT;
-  else if (!strcmp(kernel, "r3")) d.kernel = DF_RBF_POLYHARMONIC, d.power = 3, d.tail = DF_RBF_TAIL_LINEAR;
-  else if (!strcmp(kernel, "thin-plate")) d.kernel = DF_RBF_POLYHARMONIC_LOG, d.power = 2, d.tail = DF_RBF_TAIL_LINEAR;
-  else {
-    fprintf(stderr, "deform rbf: --kernel '%s': expected gaussian, imq, r, r3 or thin-plate\n", kernel);
-    return 2;
+  switch (kernel) { /* the kernel, and the least tail it needs */
+    case 0: d.kernel = DF_RBF_GAUSSIAN, d.tail = DF_RBF_TAIL_NONE; break;
+    case 1: d.kernel = DF_RBF_INVERSE_MULTIQUADRIC, d.tail = DF_RBF_TAIL_NONE; break;
+    case 2: d.kernel = DF_RBF_POLYHARMONIC, d.power = 1, d.tail = DF_RBF_TAIL_CONSTANT; break;
+    case 3: d.kernel = DF_RBF_POLYHARMONIC, d.power = 3, d.tail = DF_RBF_TAIL_LINEAR; break;
+    default: d.kernel = DF_RBF_POLYHARMONIC_LOG, d.power = 2, d.tail = DF_RBF_TAIL_LINEAR; break;
   }
-  if (tail) {
-    if (!strcmp(tail, "none")) d.tail = DF_RBF_TAIL_NONE;
-    else if (!strcmp(tail, "constant")) d.tail = DF_RBF_TAIL_CONSTANT;
-    else if (!strcmp(tail, "linear")) d.tail = DF_RBF_TAIL_LINEAR;
-    else {
-      fprintf(stderr, "deform rbf: --tail '%s': expected none, constant or linear\n", tail);
-      return 2;
-    }
-  }
+  if (tail >= 0) d.tail = (df_rbf_tail)tail;
   size_t np, pc, nq, qc;
   float *P = NULL, *Q = NULL, *V = NULL, *C = NULL, *R = NULL;
   df_context *ctx = NULL;
@@ -132,8 +139,10 @@ int cli_rbf(int argc, char **argv) {
   df_rbf_info info;
   df_rbf_get_info(rbf, &info);
   if (!common.quiet)
-    printf("%zu centers in %ldD, %zu values each, %s; rcond %.2e, evaluation condition %.3g; %zu queries in %.2f ms; wrote %s\n",
-           np, dim, m, kernel, info.rcond, info.eval_condition, nq, info.last_run_ms, out);
+    printf(
+        "%zu centers in %ldD, %zu values each, %s; rcond %.2e, evaluation condition %.3g; %zu queries in %.2f ms; "
+        "wrote %s\n",
+        np, dim, m, kernel_names[kernel], info.rcond, info.eval_condition, nq, info.last_run_ms, out);
   rc = 0;
 done:
   df_rbf_destroy(rbf);

@@ -10,31 +10,16 @@
 #include <time.h>
 #include <unistd.h>
 
-static void skin_usage(FILE *f) {
-  fprintf(f,
-          "usage: deform skin FILE.{gltf,glb} [--method lbs|dqs] [--anim N|NAME]\n"
-          "                   [--time T | --frames A:B [--fps F]] [--out PATH] [common options]\n"
-          "Poses every mesh of the file's scene in world space: morph targets, then skinning\n"
-          "(linear blend by default, or dual quaternion), at time T seconds of the animation\n"
-          "(default: the first animation at its start; the rest pose when the file has none).\n"
-          "  --anim N|NAME   animation by index or name\n"
-          "  --time T        one pose at T seconds (clamped to the animation's keys)\n"
-          "  --frames A:B    frames A..B (inclusive) at --fps F (default 30): frame k is at k/F s\n"
-          "  --out PATH      .obj/.ply/.off/.stl or .gltf/.glb; a %%04d in PATH writes one file per\n"
-          "                  frame; several frames into one .gltf/.glb play back as an animation\n"
-          "                  (materials, textures and UVs are not written)\n"
-          "Without --out nothing is written; a summary is printed either way.\n"
-          "common options: --backend auto|opencl|reference, --device P:D|NAME, --check, --quiet\n");
-}
-
 static int has_pattern(const char *p) { return strstr(p, "%04d") != NULL; }
 
 /* PATH with its first %04d replaced by the frame number (nothing else in
  * PATH is a format: it is copied as it is). */
 static void expand_pattern(const char *p, long frame, char *buf, size_t cap) {
   const char *at = strstr(p, "%04d");
-  if (!at) snprintf(buf, cap, "%s", p);
-  else snprintf(buf, cap, "%.*s%04ld%s", (int)(at - p), p, frame, at + 4);
+  if (!at)
+    snprintf(buf, cap, "%s", p);
+  else
+    snprintf(buf, cap, "%.*s%04ld%s", (int)(at - p), p, frame, at + 4);
 }
 
 static double now_ms(void) {
@@ -52,8 +37,8 @@ static int gltf_ext(const char *p) {
 static void progress(int on, int done, int total) {
   if (!on) return;
   int width = 40, fill = total ? width * done / total : width;
-  fprintf(stderr, "\r  [%.*s%*s] %d/%d frames", fill, "########################################", width - fill, "", done,
-          total);
+  fprintf(stderr, "\r  [%.*s%*s] %d/%d frames", fill, "########################################", width - fill, "",
+          done, total);
   if (done == total) fputc('\n', stderr);
   fflush(stderr);
 }
@@ -72,67 +57,73 @@ static int fail(const char *what, df_status st, df_context *ctx) {
   return cli_exit_code(st);
 }
 
+static const char *const method_names[] = {"lbs", "dqs", NULL};
+static const int method_values[] = {DF_SKIN_LBS, DF_SKIN_DQS};
+
 int cli_skin(int argc, char **argv) {
   cli_common common = {0};
-  const char *path = NULL, *out = NULL, *anim_key = NULL;
-  df_skin_method method = DF_SKIN_LBS;
+  const char *out = NULL, *anim_key = NULL, *frames_text = NULL, *args[1];
+  int method_arg = DF_SKIN_LBS;
   double time = NAN, fps = 30;
   long fa = 0, fb = 0;
-  int have_frames = 0;
-  for (int i = 1; i < argc; ++i) {
-    int r = cli_parse_common(argc, argv, &i, &common);
-    if (r < 0) return 2;
-    if (r > 0) continue;
-    const char *a = argv[i];
-    int more = i + 1 < argc;
-    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-      skin_usage(stdout);
-      return 0;
-    } else if (!strcmp(a, "--method") && more) {
-      const char *m = argv[++i];
-      if (!strcmp(m, "lbs")) method = DF_SKIN_LBS;
-      else if (!strcmp(m, "dqs")) method = DF_SKIN_DQS;
-      else {
-        fprintf(stderr, "deform skin: --method '%s': expected lbs or dqs\n", m);
-        return 2;
-      }
-    } else if (!strcmp(a, "--anim") && more) {
-      anim_key = argv[++i];
-    } else if (!strcmp(a, "--time") && more) {
-      char *end;
-      time = strtod(argv[++i], &end);
-      if (end == argv[i] || *end || !isfinite(time)) {
-        fprintf(stderr, "deform skin: --time '%s': expected seconds\n", argv[i]);
-        return 2;
-      }
-    } else if (!strcmp(a, "--frames") && more) {
-      if (parse_frames(argv[++i], &fa, &fb)) {
-        fprintf(stderr, "deform skin: --frames '%s': expected A:B with 0 <= A <= B (at most 100000 frames)\n", argv[i]);
-        return 2;
-      }
-      have_frames = 1;
-    } else if (!strcmp(a, "--fps") && more) {
-      char *end;
-      fps = strtod(argv[++i], &end);
-      if (end == argv[i] || *end || !(fps > 0) || !isfinite(fps)) {
-        fprintf(stderr, "deform skin: --fps '%s': expected a positive number\n", argv[i]);
-        return 2;
-      }
-    } else if (!strcmp(a, "--out") && more) {
-      out = argv[++i];
-    } else if (a[0] == '-') {
-      fprintf(stderr, "deform skin: unknown option or missing value '%s'\n", a);
-      skin_usage(stderr);
-      return 2;
-    } else if (!path) {
-      path = a;
-    } else {
-      fprintf(stderr, "deform skin: one file at a time ('%s' and '%s')\n", path, a);
-      return 2;
-    }
-  }
-  if (!path) {
-    skin_usage(stderr);
+  const cli_opt opts[] = {{.name = "--method",
+                           .kind = CLI_CHOICE,
+                           .target = &method_arg,
+                           .help = "linear blend or dual quaternion skinning",
+                           .def = "lbs",
+                           .choices = method_names,
+                           .values = method_values},
+                          {.name = "--anim",
+                           .arg = "N|NAME",
+                           .kind = CLI_TEXT,
+                           .target = &anim_key,
+                           .help = "animation by index or name",
+                           .def = "the first"},
+                          {.name = "--time",
+                           .arg = "T",
+                           .kind = CLI_REAL,
+                           .target = &time,
+                           .help = "one pose at T seconds (clamped to the animation's keys)",
+                           .def = "its start"},
+                          {.name = "--frames",
+                           .arg = "A:B",
+                           .kind = CLI_TEXT,
+                           .target = &frames_text,
+                           .help = "frames A..B (inclusive) at --fps: frame k is at k/F s"},
+                          {.name = "--fps",
+                           .arg = "F",
+                           .kind = CLI_POSITIVE,
+                           .target = &fps,
+                           .help = "frames per second of --frames",
+                           .def = "30"},
+                          {.name = "--out",
+                           .arg = "PATH",
+                           .kind = CLI_TEXT,
+                           .target = &out,
+                           .help = ".obj/.ply/.off/.stl or .gltf/.glb; a %04d in PATH writes one file per\n"
+                                   "frame; several frames into one .gltf/.glb play back as an animation\n"
+                                   "(materials, textures and UVs are not written)",
+                           .def = "nothing written"},
+                          {0}};
+  const cli_spec spec = {"skin",
+                         "FILE.{gltf,glb} [options]",
+                         "Poses every mesh of the file's scene in world space: morph targets, then skinning,\n"
+                         "at a time of an animation (the rest pose when the file has none). A summary is\n"
+                         "printed either way.\n",
+                         opts,
+                         CLI_COMMON_ALL,
+                         1,
+                         1,
+                         args,
+                         "file",
+                         NULL};
+  int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr) return pr == CLI_HELP ? 0 : pr;
+  const char *path = args[0];
+  const df_skin_method method = (df_skin_method)method_arg;
+  const int have_frames = frames_text != NULL;
+  if (have_frames && parse_frames(frames_text, &fa, &fb)) {
+    fprintf(stderr, "deform skin: --frames '%s': expected A:B with 0 <= A <= B (at most 100000 frames)\n", frames_text);
     return 2;
   }
   if (have_frames && !isnan(time)) {
@@ -159,7 +150,8 @@ int cli_skin(int argc, char **argv) {
   df_gltf_info info;
   df_gltf_get_info(g, &info);
   if (!common.quiet)
-    for (size_t k = 0; k < info.warning_count; ++k) fprintf(stderr, "deform skin: warning: %s\n", df_gltf_warning(g, k));
+    for (size_t k = 0; k < info.warning_count; ++k)
+      fprintf(stderr, "deform skin: warning: %s\n", df_gltf_warning(g, k));
   if (info.draw_count == 0) {
     fprintf(stderr, "deform skin: %s: the scene draws no mesh; nothing to pose\n", path);
     rc = 1;
@@ -185,8 +177,10 @@ int cli_skin(int argc, char **argv) {
   for (int f = 0; f < frames; ++f) {
     double t = have_frames ? (double)(fa + f) / fps : isnan(time) ? ai.start : time;
     double t0 = now_ms();
-    if (have_anim) st = df_gltf_animate(g, anim, t);
-    else st = df_gltf_reset_pose(g);
+    if (have_anim)
+      st = df_gltf_animate(g, anim, t);
+    else
+      st = df_gltf_reset_pose(g);
     if (!st) st = df_gltf_pose(g, method);
     total_ms += now_ms() - t0;
     if (st) {
@@ -238,19 +232,24 @@ int cli_skin(int argc, char **argv) {
   if (!common.quiet) {
     printf("%s\n", path);
     printf("  device      %s\n", df_context_device_name(ctx));
-    printf("  draws       %zu (%zu vertices, %zu triangles)\n", info.draw_count, info.vertex_count, info.triangle_count);
+    printf("  draws       %zu (%zu vertices, %zu triangles)\n", info.draw_count, info.vertex_count,
+           info.triangle_count);
     printf("  method      %s\n", method == DF_SKIN_LBS ? "LBS" : "DQS");
     if (have_anim)
       printf("  animation   %u '%s' (%.3f .. %.3f s)\n", anim, ai.name, ai.start, ai.end);
     else
       printf("  animation   none (rest pose)\n");
-    if (have_frames) printf("  frames      %ld..%ld at %g fps\n", fa, fb, fps);
-    else printf("  time        %.4g s\n", isnan(time) ? ai.start : time);
+    if (have_frames)
+      printf("  frames      %ld..%ld at %g fps\n", fa, fb, fps);
+    else
+      printf("  time        %.4g s\n", isnan(time) ? ai.start : time);
     printf("  pose        %.3f ms/frame (mean, morph + skin + transfers)\n", total_ms / frames);
     printf("  bounds      [%.4g %.4g %.4g] .. [%.4g %.4g %.4g] (last frame)\n", lo[0], lo[1], lo[2], hi[0], hi[1],
            hi[2]);
-    if (out) printf("  wrote       %s%s\n", out, w ? " (one file, frames as an animation)" : "");
-    else printf("  (no --out: nothing written)\n");
+    if (out)
+      printf("  wrote       %s%s\n", out, w ? " (one file, frames as an animation)" : "");
+    else
+      printf("  (no --out: nothing written)\n");
   }
 done:
   df_gltf_writer_destroy(w);

@@ -7,58 +7,82 @@
 #include <stdlib.h>
 #include <string.h>
 
-static void smpl_usage(FILE *f) {
-  fprintf(f,
-          "usage: deform smpl (--model M.dfbody | --synthetic) [--betas B0,B1,..] [--pose X0,Y0,Z0,...]\n"
-          "                   [--joint J=X,Y,Z]... [--trans X,Y,Z] [--dqs] [--joints-out FILE] --out MESH\n"
-          "       deform smpl --synthetic --write-model M.dfbody\n"
-          "Poses a body model: shape coefficients beta, then per-joint axis-angle rotations (radians,\n"
-          "relative to the parent joint; joint 0 is the root), then a global translation.\n"
-          "  --model M        a .dfbody file (format: docs/cli.md)\n"
-          "  --synthetic      the built-in 24-joint synthetic body (SMPL's structure, 7168 vertices)\n"
-          "  --betas LIST     up to shape_count numbers (the rest 0)\n"
-          "  --pose LIST      3 x joint_count numbers (all joints)\n"
-          "  --joint J=X,Y,Z  one joint's axis-angle (repeatable, applied after --pose)\n"
-          "  --dqs            dual quaternion skinning instead of LBS\n"
-          "  --out MESH       OBJ / PLY / OFF / STL (written through a temporary file)\n"
-          "  --joints-out F   the posed joint positions, one 'x y z' line per joint\n"
-          "  --write-model M  write the model to a .dfbody file\n");
-}
-
 int cli_smpl(int argc, char **argv) {
   cli_common common = {0};
   const char *model = NULL, *out = NULL, *betas = NULL, *pose = NULL, *trans = NULL, *write_model = NULL,
              *joints_out = NULL;
-  const char *joint_args[256];
-  int njoint = 0, synthetic = 0, dqs = 0;
-  for (int i = 1; i < argc; ++i) {
-    int r = cli_parse_common(argc, argv, &i, &common);
-    if (r < 0) return 2;
-    if (r > 0) continue;
-    const char *a = argv[i];
-    int more = i + 1 < argc;
-    if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
-      smpl_usage(stdout);
-      return 0;
-    } else if (!strcmp(a, "--model") && more) model = argv[++i];
-    else if (!strcmp(a, "--synthetic")) synthetic = 1;
-    else if (!strcmp(a, "--betas") && more) betas = argv[++i];
-    else if (!strcmp(a, "--pose") && more) pose = argv[++i];
-    else if (!strcmp(a, "--joint") && more && njoint < 256) joint_args[njoint++] = argv[++i];
-    else if (!strcmp(a, "--trans") && more) trans = argv[++i];
-    else if (!strcmp(a, "--dqs")) dqs = 1;
-    else if (!strcmp(a, "--out") && more) out = argv[++i];
-    else if (!strcmp(a, "--joints-out") && more) joints_out = argv[++i];
-    else if (!strcmp(a, "--write-model") && more) write_model = argv[++i];
-    else {
-      fprintf(stderr, "deform smpl: unknown option or missing value '%s'\n", a);
-      smpl_usage(stderr);
-      return 2;
-    }
-  }
+  const char *joint_items[256];
+  cli_list joint_list = {joint_items, 0, 256};
+  int synthetic = 0, dqs = 0;
+  const cli_opt opts[] = {
+      {.name = "--model",
+       .arg = "M",
+       .kind = CLI_TEXT,
+       .target = &model,
+       .help = "a .dfbody file (format: docs/cli.md)"},
+      {.name = "--synthetic",
+       .kind = CLI_FLAG,
+       .target = &synthetic,
+       .help = "the built-in 24-joint synthetic body (SMPL's structure, 7168 vertices)"},
+      {.name = "--betas",
+       .arg = "LIST",
+       .kind = CLI_TEXT,
+       .target = &betas,
+       .help = "up to shape_count comma-separated numbers",
+       .def = "all 0"},
+      {.name = "--pose",
+       .arg = "LIST",
+       .kind = CLI_TEXT,
+       .target = &pose,
+       .help = "3 x joint_count numbers: every joint's axis-angle",
+       .def = "the rest pose"},
+      {.name = "--joint",
+       .arg = "J=X,Y,Z",
+       .kind = CLI_LIST,
+       .target = &joint_list,
+       .help = "one joint's axis-angle (repeatable, applied after --pose)"},
+      {.name = "--trans",
+       .arg = "X,Y,Z",
+       .kind = CLI_TEXT,
+       .target = &trans,
+       .help = "a global translation",
+       .def = "0,0,0"},
+      {.name = "--dqs", .kind = CLI_FLAG, .target = &dqs, .help = "dual quaternion skinning instead of LBS"},
+      {.name = "--out",
+       .arg = "MESH",
+       .kind = CLI_TEXT,
+       .target = &out,
+       .help = "OBJ / PLY / OFF / STL (written through a temporary file)"},
+      {.name = "--joints-out",
+       .arg = "FILE",
+       .kind = CLI_TEXT,
+       .target = &joints_out,
+       .help = "the posed joint positions, one 'x y z' line per joint"},
+      {.name = "--write-model",
+       .arg = "M",
+       .kind = CLI_TEXT,
+       .target = &write_model,
+       .help = "write the model to a .dfbody file"},
+      {0}};
+  const cli_spec spec = {"smpl",
+                         "(--model M.dfbody | --synthetic) --out MESH [options]\n"
+                         "       deform smpl --synthetic --write-model M.dfbody",
+                         "Poses a body model: shape coefficients beta, then per-joint axis-angle rotations (radians,\n"
+                         "relative to the parent joint; joint 0 is the root), then a global translation.\n",
+                         opts,
+                         CLI_COMMON_ALL,
+                         0,
+                         0,
+                         NULL,
+                         NULL,
+                         NULL};
+  int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr) return pr == CLI_HELP ? 0 : pr;
+  const char **joint_args = joint_items;
+  const int njoint = (int)joint_list.count;
   if (!!model + synthetic != 1 || (!out && !write_model)) {
     fprintf(stderr, "deform smpl: give one of --model and --synthetic, and --out or --write-model\n");
-    smpl_usage(stderr);
+    cli_help(stderr, &spec);
     return 2;
   }
   if (cli_check_out("deform smpl", out, 0)) return 2;

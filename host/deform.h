@@ -116,6 +116,12 @@ typedef struct df_view_mut {
   size_t stride;
 } df_view_mut;
 
+/* Packed views of `count` elements of *ptr's type (e.g. 3 n floats):
+ * DF_VIEW(positions, 3 * n). An optional attribute is absent when the
+ * view's data is NULL, whatever its size. */
+#define DF_VIEW(ptr, count) ((df_view){(ptr), (size_t)(count) * sizeof *(ptr), 0})
+#define DF_VIEW_MUT(ptr, count) ((df_view_mut){(ptr), (size_t)(count) * sizeof *(ptr), 0})
+
 /* --------------------------------------------------------------- skinning */
 
 typedef enum df_skin_method {
@@ -165,7 +171,7 @@ typedef struct df_skin_output {
   df_view_mut tangents;
 } df_skin_output;
 
-/* Skins one frame. `joint_matrices` holds joint_count 3x4 row-major affine
+/* Skins one frame. in->joint_matrices holds joint_count 3x4 row-major affine
  * transforms (joint_count*12 floats), each mapping rest space to posed
  * space. Normals go through the blended matrix's inverse transpose (LBS) or
  * the blended rotation (DQS) and are renormalised; a degenerate blended
@@ -180,7 +186,10 @@ typedef struct df_skin_output {
  * LBS normals of vertices whose blended 3x3 is numerically singular
  * (|det A| < 1e-5 |A|_F^3) are not compared: float cannot resolve the sign
  * of det A there, and with it which way the normal points. */
-df_status df_skin_run(df_skin *skin, const float *joint_matrices, const df_skin_output *out);
+typedef struct df_skin_input {
+  df_view joint_matrices; /* joint_count x 12 floats */
+} df_skin_input;
+df_status df_skin_run(df_skin *skin, const df_skin_input *in, const df_skin_output *out);
 
 /* Changes the method for later runs (no re-upload). */
 df_status df_skin_set_method(df_skin *skin, df_skin_method method);
@@ -242,9 +251,14 @@ typedef struct df_mls_desc {
 typedef struct df_mls df_mls;
 
 df_status df_mls_create(df_context *ctx, const df_mls_desc *desc, df_mls **out);
-/* mats: joint_count 3x4 row-major; positions: vertex_count x 3. Check mode
- * compares with the reference (1e-4 relative). */
-df_status df_mls_run(df_mls *mls, const float *mats, float *positions);
+typedef struct df_mls_input {
+  df_view joint_matrices; /* joint_count x 12 floats, 3x4 row-major */
+} df_mls_input;
+typedef struct df_mls_output {
+  df_view_mut positions;  /* vertex_count x 3 floats */
+} df_mls_output;
+/* Check mode compares with the reference (1e-4 relative). */
+df_status df_mls_run(df_mls *mls, const df_mls_input *in, const df_mls_output *out);
 void df_mls_destroy(df_mls *mls);
 
 /* The parameters that reproduce LBS with these (normalised) weights. */
@@ -511,10 +525,16 @@ void df_arap_destroy(df_arap *arap);
  * weights are recomputed. The warm start is kept. */
 df_status df_arap_set_handles(df_arap *arap, const uint32_t *handles, size_t handle_count);
 
-/* Solves with the handles at `targets` (handle_count x 3, in the order of
- * the handle list), starting from the previous result (the rest shape at
- * first); writes vertex_count x 3 positions. */
-df_status df_arap_run(df_arap *arap, const float *targets, float *positions, df_arap_report *report);
+typedef struct df_arap_input {
+  df_view targets;         /* handle_count x 3 floats, in the order of the handle list */
+} df_arap_input;
+typedef struct df_arap_output {
+  df_view_mut positions;   /* vertex_count x 3 floats */
+  df_arap_report *report;  /* may be NULL */
+} df_arap_output;
+/* Solves with the handles at their targets, starting from the previous
+ * result (the rest shape at first). */
+df_status df_arap_run(df_arap *arap, const df_arap_input *in, const df_arap_output *out);
 
 /* The next solve starts from the rest shape again. */
 df_status df_arap_reset(df_arap *arap);
@@ -571,10 +591,16 @@ typedef struct df_lapedit_desc {
 df_status df_lapedit_create(df_context *ctx, const df_lapedit_desc *desc, df_lapedit **out);
 void df_lapedit_destroy(df_lapedit *edit);
 df_status df_lapedit_set_handles(df_lapedit *edit, const uint32_t *handles, size_t handle_count);
-/* Solves for handle targets (handle_count x 3): vertex_count x 3 positions;
- * hard handles land exactly on their targets. Warm-starts from the last
- * result. */
-df_status df_lapedit_run(df_lapedit *edit, const float *targets, float *positions, df_lapedit_report *report);
+typedef struct df_lapedit_input {
+  df_view targets;           /* handle_count x 3 floats */
+} df_lapedit_input;
+typedef struct df_lapedit_output {
+  df_view_mut positions;     /* vertex_count x 3 floats */
+  df_lapedit_report *report; /* may be NULL */
+} df_lapedit_output;
+/* Solves for the handle targets; hard handles land exactly on them.
+ * Warm-starts from the last result. */
+df_status df_lapedit_run(df_lapedit *edit, const df_lapedit_input *in, const df_lapedit_output *out);
 df_status df_lapedit_reset(df_lapedit *edit);
 /* Replaces the target differential coordinates (NAIVE only; NULL restores
  * L p). */
@@ -658,8 +684,15 @@ typedef struct df_interp_desc {
   df_interp_options options; /* zero: defaults */
 } df_interp_desc;
 df_status df_interp_create(df_context *ctx, const df_interp_desc *desc, df_interp **out);
-/* The pose at t: vertex_count x 3 positions. */
-df_status df_interp_run(df_interp *interp, double t, float *positions, df_interp_report *report);
+typedef struct df_interp_input {
+  double t;                 /* 0: the source pose, 1: the target */
+} df_interp_input;
+typedef struct df_interp_output {
+  df_view_mut positions;    /* vertex_count x 3 floats */
+  df_interp_report *report; /* may be NULL */
+} df_interp_output;
+/* The pose at t. */
+df_status df_interp_run(df_interp *interp, const df_interp_input *in, const df_interp_output *out);
 void df_interp_destroy(df_interp *interp);
 
 /* Handles for the editing solvers, read from a text file (docs/cli.md):
@@ -712,9 +745,15 @@ typedef struct df_blendshapes df_blendshapes;
 /* Copies, checks (finite values, sparse indices in range and not
  * repeated, normal deltas only with base normals) and uploads. */
 df_status df_blendshapes_create(df_context *ctx, const df_blendshapes_desc *desc, df_blendshapes **out);
-/* weights: target_count; positions: vertex_count x 3; normals NULL or
- * vertex_count x 3. Check mode compares with the reference. */
-df_status df_blendshapes_run(df_blendshapes *shapes, const float *weights, float *positions, float *normals);
+typedef struct df_blendshapes_input {
+  df_view weights;       /* target_count floats */
+} df_blendshapes_input;
+typedef struct df_blendshapes_output {
+  df_view_mut positions; /* vertex_count x 3 floats */
+  df_view_mut normals;   /* vertex_count x 3 floats, or data NULL (none) */
+} df_blendshapes_output;
+/* Check mode compares with the reference. */
+df_status df_blendshapes_run(df_blendshapes *shapes, const df_blendshapes_input *in, const df_blendshapes_output *out);
 df_status df_blendshapes_get_info(const df_blendshapes *shapes, df_blendshapes_info *info);
 void df_blendshapes_destroy(df_blendshapes *shapes);
 
@@ -891,10 +930,16 @@ typedef struct df_rbf df_rbf;
  * precision (rcond <= 1e-15); DF_ERR_UNSUPPORTED for kernels needing a
  * quadratic tail or more than 8192 centers; DF_ERR_NON_FINITE. */
 df_status df_rbf_fit(df_context *ctx, const df_rbf_desc *desc, df_rbf **out);
-/* out (count x outputs) = s(queries) (count x dim). In check mode the
- * reference runs too (DF_ERR_CHECK_MISMATCH beyond 1e-4 of the largest
- * output). */
-df_status df_rbf_run(df_rbf *rbf, const float *queries, size_t count, float *out);
+typedef struct df_rbf_input {
+  size_t count;       /* queries */
+  df_view queries;    /* count x dim floats */
+} df_rbf_input;
+typedef struct df_rbf_output {
+  df_view_mut values; /* count x outputs floats: s(queries) */
+} df_rbf_output;
+/* In check mode the reference runs too (DF_ERR_CHECK_MISMATCH beyond 1e-4
+ * of the largest output). */
+df_status df_rbf_run(df_rbf *rbf, const df_rbf_input *in, const df_rbf_output *out);
 df_status df_rbf_get_info(const df_rbf *rbf, df_rbf_info *info);
 /* The fitted coefficients in double: weights (center_count x outputs, w_k
  * of center k and output o at k * outputs + o) and, unless NULL, the tail
@@ -952,11 +997,16 @@ typedef struct df_psd df_psd;
 /* Coinciding example poses: DF_ERR_INVALID_ARGUMENT (per-shape, from the
  * RBF fit, naming them). */
 df_status df_psd_create(df_context *ctx, const df_psd_desc *desc, df_psd **out);
-/* driver_rotations: driver_count local quaternions; joint_matrices: the
- * skinning matrices (joint_count x 12); normals only per-shape (NULL for
- * none); weights (NULL or example_count): the per-shape example weights. */
-df_status df_psd_run(df_psd *psd, const float *driver_rotations, const float *joint_matrices, float *positions,
-                     float *normals, float *weights);
+typedef struct df_psd_input {
+  df_view driver_rotations; /* driver_count local quaternions (x, y, z, w), 4 floats each */
+  df_view joint_matrices;   /* the skinning matrices, joint_count x 12 floats */
+} df_psd_input;
+typedef struct df_psd_output {
+  df_view_mut positions;    /* vertex_count x 3 floats */
+  df_view_mut normals;      /* per-shape only: vertex_count x 3 floats, or data NULL */
+  df_view_mut weights;      /* per-shape: example_count floats, or data NULL */
+} df_psd_output;
+df_status df_psd_run(df_psd *psd, const df_psd_input *in, const df_psd_output *out);
 df_status df_psd_get_info(const df_psd *psd, df_psd_info *info);
 void df_psd_destroy(df_psd *psd);
 
@@ -988,9 +1038,18 @@ df_status df_pca_get_info(const df_pca *pca, df_pca_info *info);
 /* *count = the fewest components whose variances add up to `fraction`
  * (in [0, 1], e.g. 0.95) of the total (0 for a model without variance). */
 df_status df_pca_components_for(const df_pca *pca, double fraction, size_t *count);
-/* coefficients of x (dim) on the first k components / the shape from k coefficients */
-df_status df_pca_project(const df_pca *pca, const float *x, size_t k, float *coeffs);
-df_status df_pca_run(const df_pca *pca, const float *coeffs, size_t k, float *x);
+/* The shape from coefficients on the first `count` components (the
+ * per-frame evaluation), and its inverse, one shape's coefficients. */
+typedef struct df_pca_input {
+  size_t count;          /* components used, <= the model's */
+  df_view coefficients;  /* count floats */
+} df_pca_input;
+typedef struct df_pca_output {
+  df_view_mut shape;     /* dim floats */
+} df_pca_output;
+df_status df_pca_run(const df_pca *pca, const df_pca_input *in, const df_pca_output *out);
+/* out->coefficients (count floats) of the shape (dim floats). */
+df_status df_pca_project(const df_pca *pca, const df_view *shape, size_t count, const df_view_mut *coefficients);
 void df_pca_destroy(df_pca *pca);
 
 /* ------------------------------------------------------------------- glTF */
@@ -1259,7 +1318,14 @@ df_status df_face_create(df_context *ctx, const df_face_desc *desc, df_face **ou
  * or "id:..." are identity channels, every other target an expression. */
 df_status df_face_from_gltf(df_context *ctx, const df_gltf *gltf, size_t draw, df_face **out);
 df_status df_face_get_info(const df_face *face, df_face_info *info);
-df_status df_face_run(df_face *face, const float *identity, const float *expression, float *positions);
+typedef struct df_face_input {
+  df_view identity;      /* identity_count floats (data NULL: all 0) */
+  df_view expression;    /* expression_count floats (data NULL: all 0) */
+} df_face_input;
+typedef struct df_face_output {
+  df_view_mut positions; /* vertex_count x 3 floats */
+} df_face_output;
+df_status df_face_run(df_face *face, const df_face_input *in, const df_face_output *out);
 void df_face_destroy(df_face *face);
 
 /* Fitting to tracked points Y (face tracking):

@@ -49,14 +49,14 @@ static int fused_vs_unfused(df_context *cl, size_t n) {
   df_rig_frames fr = {1, w, mats, out, NULL};
   df_skin_output so = {{out, 12 * n, 0}, {NULL, 0, 0}, {NULL, 0, 0}};
   double fk[15], bk[15], sk[15];
-  df_rig_run(rig, &fr), df_blendshapes_run(bs, w, out, NULL), df_skin_run(skin, mats, &so); /* warm-up */
+  df_rig_run(rig, &fr), df_blendshapes_run(bs, &(df_blendshapes_input){DF_VIEW(w, T)}, &(df_blendshapes_output){DF_VIEW_MUT(out, 3 * n), {0}}), df_skin_run(skin, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &so); /* warm-up */
   for (int r = 0; r < 15; ++r) {
     df_rig_info ri;
     df_blendshapes_info bi;
     df_skin_info si;
     df_rig_run(rig, &fr), df_rig_get_info(rig, &ri), fk[r] = ri.last_kernel_ms;
-    df_blendshapes_run(bs, w, out, NULL), df_blendshapes_get_info(bs, &bi), bk[r] = bi.last_kernel_ms;
-    df_skin_run(skin, mats, &so), df_skin_get_info(skin, &si), sk[r] = si.last_kernel_ms;
+    df_blendshapes_run(bs, &(df_blendshapes_input){DF_VIEW(w, T)}, &(df_blendshapes_output){DF_VIEW_MUT(out, 3 * n), {0}}), df_blendshapes_get_info(bs, &bi), bk[r] = bi.last_kernel_ms;
+    df_skin_run(skin, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &so), df_skin_get_info(skin, &si), sk[r] = si.last_kernel_ms;
   }
   double f_ms = median(fk, 15), b_ms = median(bk, 15), s_ms = median(sk, 15), triad = triad_gbps(2, (size_t)1 << 24);
   printf("triad %.1f GB/s (2 threads)\n", triad);

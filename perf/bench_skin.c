@@ -100,7 +100,7 @@ static int bench_one(df_context *ctx, const rig *r, df_skin_method m, int reps, 
   int rc = 0;
   for (int i = 0; i < warmup + reps; ++i) {
     double t0 = now_ms();
-    if ((st = df_skin_run(s, r->mats, &o))) {
+    if ((st = df_skin_run(s, &(df_skin_input){DF_VIEW(r->mats, 12 * (size_t)r->joints)}, &o))) {
       fprintf(stderr, "bench_skin: run: %s: %s\n", df_status_string(st), df_last_error(ctx));
       rc = -1;
       break;

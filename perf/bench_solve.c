@@ -231,7 +231,7 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
   df_arap *a;
   df_arap_create(cl, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = ao}, &a);
   df_arap_report ar;
-  df_arap_run(a, t, out, &ar);
+  df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &ar});
   r->local_ms = ar.local_ms / (ar.iterations + 1), r->global_ms = ar.global_ms / ar.iterations;
   df_arap_destroy(a);
   r->step_min_ms = r->step_median_ms = NAN;
@@ -239,8 +239,8 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
     ao.iterations = 1;
     double *g = malloc(sizeof(double) * (size_t)step_runs);
     df_arap_create(cl, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = ao}, &a);
-    for (int k = 0; k < 10; ++k) df_arap_run(a, t, out, &ar); /* setup and warm-up */
-    for (int k = 0; k < step_runs; ++k) df_arap_run(a, t, out, &ar), g[k] = ar.global_ms;
+    for (int k = 0; k < 10; ++k) df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &ar}); /* setup and warm-up */
+    for (int k = 0; k < step_runs; ++k) df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &ar}), g[k] = ar.global_ms;
     r->step_min_ms = g[0];
     for (int k = 1; k < step_runs; ++k) r->step_min_ms = fmin(r->step_min_ms, g[k]);
     r->step_median_ms = median(g, step_runs);
@@ -332,7 +332,7 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
       ro.cg_max_iterations = 20000;
       df_arap *rr;
       df_arap_report rrep;
-      if (!df_arap_create(ref, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = ro}, &rr) && !df_arap_run(rr, t, out, &rrep)) estar = rrep.energy;
+      if (!df_arap_create(ref, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = ro}, &rr) && !df_arap_run(rr, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &rrep})) estar = rrep.energy;
       df_arap_destroy(rr);
     }
 #endif
@@ -346,7 +346,7 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
       go.cg_tolerance = cg_tol_opt, go.cg_reduction = cg_red_opt;
       go.progress = track_gap, go.user = &tr;
       df_status st = df_arap_create(cl, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = go}, &a);
-      if (!st) st = df_arap_run(a, t, out, &ar);
+      if (!st) st = df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &ar});
       r->it_1e3 = tr.it_1e3, r->ms_1e3 = tr.ms_1e3, r->it_1e6 = tr.it_1e6, r->ms_1e6 = tr.ms_1e6;
       if (!st && ar.iterations > 0)
         r->global_mean_ms = ar.global_ms / ar.iterations, r->cg_per_step = (double)ar.cg_iterations / ar.iterations;

@@ -227,7 +227,7 @@ static void test_global_vs_lapack(void **state) {
   for (size_t k = 0; k < hc; ++k)
     for (int c = 0; c < 3; ++c) t[3 * k + (size_t)c] = m.positions[3 * (size_t)h[k] + (size_t)c] + (c == 0 && m.positions[3 * (size_t)h[k] + 1] > 1 ? 0.4f : 0.0f);
   df_arap_report rep;
-  assert_int_equal(df_arap_run(a, t, out, &rep), DF_OK);
+  assert_int_equal(df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &rep}), DF_OK);
   assert_int_equal(rep.iterations, 1);
   /* The same global step densely: R from the rest shape with the handles
    * moved, b from R, L_ff from the cotan Laplacian, LAPACK dposv. */
@@ -262,7 +262,7 @@ static void test_global_vs_lapack(void **state) {
   o.cg_tolerance = 1e-6;
   assert_int_equal(df_arap_create(tu_cl_ctx, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o}, &acl), DF_OK);
   float *out2 = malloc(sizeof(float) * 3 * n);
-  assert_int_equal(df_arap_run(acl, t, out2, &rep), DF_OK);
+  assert_int_equal(df_arap_run(acl, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out2, 3 * m.vertex_count), &rep}), DF_OK);
   double err2 = 0;
   for (size_t i = 0; i < n; ++i)
     if (idx[i] != SIZE_MAX)
@@ -304,7 +304,7 @@ static void energy_decreases(df_context *ctx, df_arap_energy energy) {
   float *t = malloc(sizeof(float) * 3 * hc), *out = malloc(sizeof(float) * 3 * m.vertex_count);
   bend_targets(&m, h, hc, 1.2f, t);
   df_arap_report rep;
-  df_status st = df_arap_run(a, t, out, &rep);
+  df_status st = df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &rep});
   if (st) fail_msg("%s", df_last_error(ctx));
   assert_int_equal(rep.iterations, 30);
   /* Float rounding in the OpenCL path: allow a relative rise of 1e-5 of
@@ -355,7 +355,7 @@ static void test_host_threads(void **state) {
       assert_int_equal(df_arap_create(ctxs[b], &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o}, &a), DF_OK);
       out[k] = malloc(sizeof(float) * 3 * m.vertex_count);
       df_host_threads_set(counts[k]);
-      assert_int_equal(df_arap_run(a, t, out[k], &rep[k]), DF_OK);
+      assert_int_equal(df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out[k], 3 * m.vertex_count), &rep[k]}), DF_OK);
       df_host_threads_set(0);
       if (!k) memcpy(e0, rep[0].energies, sizeof(double) * (size_t)(rep[0].iterations + 1));
       else {
@@ -401,7 +401,7 @@ static void rigid_motion(df_context *ctx, df_arap_energy energy, int defaults, d
   df_arap_report rep;
   /* the energy reaches its rounding floor (DF_ARAP_ENERGY_FLOOR_ULPS), where
      the relative-change rule alone never settled on OpenCL */
-  if (df_arap_run(a, t, out, &rep)) fail_msg("%s: %s", ctx == tu_ref_ctx ? "reference" : "opencl", df_last_error(ctx));
+  if (df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &rep})) fail_msg("%s: %s", ctx == tu_ref_ctx ? "reference" : "opencl", df_last_error(ctx));
   double err = 0, lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
   for (size_t i = 0; i < m.vertex_count; ++i) {
     const float *p = m.positions + 3 * i;
@@ -454,7 +454,7 @@ static void test_zero_displacement(void **state) {
     float *t = malloc(sizeof(float) * 3 * hc), *out = malloc(sizeof(float) * 3 * m.vertex_count);
     for (size_t k = 0; k < hc; ++k) memcpy(t + 3 * k, m.positions + 3 * (size_t)h[k], 12);
     df_arap_report rep;
-    assert_int_equal(df_arap_run(a, t, out, &rep), DF_OK);
+    assert_int_equal(df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &rep}), DF_OK);
     double err = 0;
     for (size_t i = 0; i < 3 * m.vertex_count; ++i) err = tu_max(err, fabs(out[i] - m.positions[i]));
     assert_true(err < (b == 0 ? 1e-9 : 1e-5));
@@ -478,21 +478,21 @@ static void test_stopping_rules(void **state) {
   df_arap *a;
   assert_int_equal(df_arap_create(tu_ref_ctx, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o}, &a), DF_OK);
   df_arap_report rep;
-  assert_int_equal(df_arap_run(a, t, out, &rep), DF_OK);
+  assert_int_equal(df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &rep}), DF_OK);
   assert_true(rep.converged);
   int k = rep.iterations;
   assert_true(k >= 1 && k < 100);
   assert_true(fabs(rep.energies[k] - rep.energies[k - 1]) <= 1e-3 * fabs(rep.energies[k - 1]));
   if (k >= 2) assert_true(fabs(rep.energies[k - 1] - rep.energies[k - 2]) > 1e-3 * fabs(rep.energies[k - 2]));
   /* a second solve warm-starts at the result: it stops at once */
-  assert_int_equal(df_arap_run(a, t, out, &rep), DF_OK);
+  assert_int_equal(df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &rep}), DF_OK);
   assert_true(rep.iterations <= 2);
   /* too few iterations for a tight tolerance */
   df_arap_destroy(a);
   o.energy_tolerance = 1e-12;
   o.max_iterations = 3;
   assert_int_equal(df_arap_create(tu_ref_ctx, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o}, &a), DF_OK);
-  assert_int_equal(df_arap_run(a, t, out, &rep), DF_ERR_NOT_CONVERGED);
+  assert_int_equal(df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &rep}), DF_ERR_NOT_CONVERGED);
   assert_non_null(strstr(df_last_error(tu_ref_ctx), "after 3 iterations"));
   for (size_t i = 0; i < 3 * m.vertex_count; ++i) assert_true(isfinite(out[i]));
   /* global steps whose CG cannot converge in its cap: inexact steps,
@@ -504,7 +504,7 @@ static void test_stopping_rules(void **state) {
   o.cg_tolerance = 1e-9;
   o.cg_reduction = 1e-9; /* neither rule reachable in 2 iterations */
   assert_int_equal(df_arap_create(tu_cl_ctx, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o}, &a), DF_OK);
-  assert_int_equal(df_arap_run(a, t, out, &rep), DF_OK);
+  assert_int_equal(df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &rep}), DF_OK);
   assert_int_equal(rep.inexact_steps, 8);
   assert_true(rep.cg_iterations <= 8 * (2 + 1));
   for (int q = 1; q <= rep.iterations; ++q) assert_true(rep.energies[q] <= rep.energies[q - 1] * (1 + 1e-5));
@@ -522,7 +522,7 @@ static void test_stopping_rules(void **state) {
   assert_int_equal(info.handles, 12);
   assert_int_equal(info.free_vertices, m.vertex_count - 12);
   for (size_t k2 = 0; k2 < 12; ++k2) memcpy(t + 3 * k2, m.positions + 3 * (size_t)bottom[k2], 12);
-  assert_int_equal(df_arap_run(a, t, out, &rep), DF_OK);
+  assert_int_equal(df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &rep}), DF_OK);
   for (size_t i = 0; i < 3 * m.vertex_count; ++i) assert_float_equal(out[i], m.positions[i], 1e-4);
   df_arap_destroy(a);
   free(t), free(out);
@@ -559,7 +559,7 @@ static void test_bad_input(void **state) {
   float *t = malloc(sizeof(float) * 3 * hc), *out = malloc(sizeof(float) * 3 * m.vertex_count);
   for (size_t k = 0; k < hc; ++k) memcpy(t + 3 * k, m.positions + 3 * (size_t)h[k], 12);
   t[4] = INFINITY;
-  assert_int_equal(df_arap_run(a, t, out, NULL), DF_ERR_NON_FINITE);
+  assert_int_equal(df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), NULL}), DF_ERR_NON_FINITE);
   df_arap_destroy(a);
   df_mesh_free(&m);
 
@@ -617,7 +617,7 @@ static void test_defective_mesh(void **state) {
     float *t = malloc(sizeof(float) * 3 * hc), *out = malloc(sizeof(float) * 3 * m.vertex_count);
     bend_targets(&m, h, hc, 0.5f, t);
     df_arap_report rep;
-    assert_int_equal(df_arap_run(a, t, out, &rep), DF_OK);
+    assert_int_equal(df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &rep}), DF_OK);
     for (size_t i = 0; i < 3 * m.vertex_count; ++i) assert_true(isfinite(out[i]));
     for (int c = 0; c < 3; ++c) assert_float_equal(out[3 * (n0 + 1) + (size_t)c], 9.0f, 0);
     df_arap_destroy(a);

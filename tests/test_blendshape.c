@@ -87,8 +87,8 @@ static void test_kernel_vs_reference(void **state) {
       for (uint32_t t = 0; t < s.T; t += 4) w[t] = 0; /* some targets off */
       float *p1 = tu_poisoned(3 * s.n), *p2 = tu_poisoned(3 * s.n), *n1 = normals ? tu_poisoned(3 * s.n) : NULL,
             *n2 = normals ? tu_poisoned(3 * s.n) : NULL;
-      assert_int_equal(df_blendshapes_run(bc, w, p1, n1), DF_OK);
-      assert_int_equal(df_blendshapes_run(br, w, p2, n2), DF_OK);
+      assert_int_equal(df_blendshapes_run(bc, &(df_blendshapes_input){DF_VIEW(w, s.T)}, &(df_blendshapes_output){DF_VIEW_MUT(p1, 3 * s.n), DF_VIEW_MUT(n1, 3 * s.n)}), DF_OK);
+      assert_int_equal(df_blendshapes_run(br, &(df_blendshapes_input){DF_VIEW(w, s.T)}, &(df_blendshapes_output){DF_VIEW_MUT(p2, 3 * s.n), DF_VIEW_MUT(n2, 3 * s.n)}), DF_OK);
       double ep = tu_rel_l2(p1, p2, 3 * s.n), en = normals ? tu_rel_l2(n1, n2, 3 * s.n) : 0;
       if (!(ep < 1e-6) || !(en < 1e-6)) fail_msg("n=%zu T=%u normals=%d: positions %.3g normals %.3g", s.n, s.T, normals, ep, en);
       if (normals)
@@ -114,13 +114,13 @@ static void test_exact_cases(void **state) {
     df_blendshapes *bs;
     assert_int_equal(df_blendshapes_create(ctxs[b], &d, &bs), DF_OK);
     float w[5] = {0}, *p = malloc(12 * s.n);
-    assert_int_equal(df_blendshapes_run(bs, w, p, NULL), DF_OK);
+    assert_int_equal(df_blendshapes_run(bs, &(df_blendshapes_input){DF_VIEW(w, sizeof w / sizeof *w)}, &(df_blendshapes_output){DF_VIEW_MUT(p, 3 * s.n), {0}}), DF_OK);
     assert_memory_equal(p, s.base_p, 12 * s.n); /* all weights 0: the base, bit for bit */
     w[1] = 1; /* one dense target at weight 1 */
-    assert_int_equal(df_blendshapes_run(bs, w, p, NULL), DF_OK);
+    assert_int_equal(df_blendshapes_run(bs, &(df_blendshapes_input){DF_VIEW(w, sizeof w / sizeof *w)}, &(df_blendshapes_output){DF_VIEW_MUT(p, 3 * s.n), {0}}), DF_OK);
     for (size_t i = 0; i < 3 * s.n; ++i) assert_true(p[i] == s.base_p[i] + s.dp[1][i]);
     w[1] = 0, w[2] = 1; /* one sparse target: only its vertices move */
-    assert_int_equal(df_blendshapes_run(bs, w, p, NULL), DF_OK);
+    assert_int_equal(df_blendshapes_run(bs, &(df_blendshapes_input){DF_VIEW(w, sizeof w / sizeof *w)}, &(df_blendshapes_output){DF_VIEW_MUT(p, 3 * s.n), {0}}), DF_OK);
     size_t k = 0;
     for (size_t v = 0; v < s.n; ++v) {
       int in = k < s.count[2] && s.idx[2][k] == v;
@@ -157,7 +157,7 @@ static void test_bad_input(void **state) {
   d.base_normals = s.base_n;
   assert_int_equal(df_blendshapes_create(tu_cl_ctx, &d, &bs), DF_OK);
   float w[3] = {0, NAN, 0}, *p = malloc(12 * s.n);
-  assert_int_equal(df_blendshapes_run(bs, w, p, NULL), DF_ERR_NON_FINITE);
+  assert_int_equal(df_blendshapes_run(bs, &(df_blendshapes_input){DF_VIEW(w, sizeof w / sizeof *w)}, &(df_blendshapes_output){DF_VIEW_MUT(p, 3 * s.n), {0}}), DF_ERR_NON_FINITE);
   df_blendshapes_destroy(bs);
   free(p);
   free_set(&s);

@@ -175,7 +175,7 @@ static void test_check_mode_catches_wrong_kernel(void **state) {
   assert_int_equal(df_skin_create(ctx, &d, &s), DF_OK);
   float *out = tu_poisoned(3 * 64);
   df_skin_output o = {{out, 64 * 12, 0}, {0}, {0}};
-  assert_int_equal(df_skin_run(s, mats, &o), DF_ERR_CHECK_MISMATCH);
+  assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &o), DF_ERR_CHECK_MISMATCH);
   assert_non_null(strstr(df_last_error(ctx), "vertex 5 "));
   df_skin_info info;
   df_skin_get_info(s, &info);
@@ -184,7 +184,7 @@ static void test_check_mode_catches_wrong_kernel(void **state) {
   /* DQS from the same (untouched) directory passes. */
   if (!tu_no_dqs()) {
     assert_int_equal(df_skin_set_method(s, DF_SKIN_DQS), DF_OK);
-    assert_int_equal(df_skin_run(s, mats, &o), DF_OK);
+    assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &o), DF_OK);
   }
   df_skin_destroy(s);
   free(out);
@@ -200,7 +200,7 @@ static void test_check_mode_catches_wrong_kernel(void **state) {
   assert_int_equal(df_skin_create(ctx, &d, &s), DF_OK);
   out = tu_poisoned(3 * 8);
   o.positions = (df_view_mut){out, 8 * 12, 0};
-  assert_int_equal(df_skin_run(s, mats, &o), DF_ERR_KERNEL_BUILD);
+  assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &o), DF_ERR_KERNEL_BUILD);
   assert_non_null(strstr(df_last_error(ctx), "-DINFLUENCES=2"));
   df_skin_destroy(s);
   free(out);

@@ -72,8 +72,8 @@ static void test_gltf_round_trip(void **state) {
   float beta[6] = {1, -0.5f, 0.3f, 0, 0, 2}, theta[DF_ARKIT_COUNT];
   for (uint32_t j = 0; j < DF_ARKIT_COUNT; ++j) theta[j] = (float)(j % 5) / 4;
   float *p = malloc(12 * a.vertex_count), *q = tu_poisoned(3 * a.vertex_count);
-  assert_int_equal(df_face_run(f, beta, theta, p), DF_OK);
-  assert_int_equal(df_face_run(g, beta, theta, q), DF_OK);
+  assert_int_equal(df_face_run(f, &(df_face_input){DF_VIEW(beta, sizeof beta / sizeof *beta), DF_VIEW(theta, sizeof theta / sizeof *theta)}, &(df_face_output){DF_VIEW_MUT(p, 3 * a.vertex_count)}), DF_OK);
+  assert_int_equal(df_face_run(g, &(df_face_input){DF_VIEW(beta, sizeof beta / sizeof *beta), DF_VIEW(theta, sizeof theta / sizeof *theta)}, &(df_face_output){DF_VIEW_MUT(q, 3 * a.vertex_count)}), DF_OK);
   for (size_t i = 0; i < 3 * a.vertex_count; ++i) assert_true(fabs(p[i] - q[i]) < 1e-6);
   free(p), free(q);
   df_face_destroy(f), df_face_destroy(g), df_gltf_destroy(gl);
@@ -107,7 +107,7 @@ static void test_fit_recovers_weights(void **state) {
     const size_t n = in.vertex_count;
     truth t = random_truth(nb);
     float *y = malloc(12 * n), beta[8], theta[DF_ARKIT_COUNT];
-    assert_int_equal(df_face_run(f, t.beta, t.theta, y), DF_OK);
+    assert_int_equal(df_face_run(f, &(df_face_input){DF_VIEW(t.beta, nb), DF_VIEW(t.theta, DF_ARKIT_COUNT)}, &(df_face_output){DF_VIEW_MUT(y, 3 * n)}), DF_OK);
     /* every vertex */
     df_face_fit_report rep;
     assert_int_equal(df_face_fit(f, y, NULL, beta, theta, &rep), DF_OK);

@@ -167,7 +167,7 @@ static void direct_pose(const df_cylinder *c, double t, float *out_pos, float *o
   df_skin *s;
   assert_int_equal(df_skin_create(ref_ctx, &d, &s), DF_OK);
   df_skin_output o = {{out_pos, 12 * c->vertex_count, 0}, {out_nrm, 12 * c->vertex_count, 0}, {0}};
-  assert_int_equal(df_skin_run(s, mats, &o), DF_OK);
+  assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &o), DF_OK);
   df_skin_destroy(s);
   free(rest);
   free(bulge);

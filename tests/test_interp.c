@@ -72,13 +72,13 @@ static void test_2d(void **state) {
     df_interp *ip;
     assert_int_equal(df_interp_create(ctxs[k], &(df_interp_desc){.triangles = &m, .target = b}, &ip), DF_OK);
     df_interp_report rep;
-    assert_int_equal(df_interp_run(ip, 0.0, x, &rep), DF_OK);
+    assert_int_equal(df_interp_run(ip, &(df_interp_input){0.0}, &(df_interp_output){DF_VIEW_MUT(x, 3 * n), &rep}), DF_OK);
     assert_true(diff_centered(x, m.positions, n) < tol && fabs(x[0] - m.positions[0]) < tol);
-    assert_int_equal(df_interp_run(ip, 1.0, x, &rep), DF_OK);
+    assert_int_equal(df_interp_run(ip, &(df_interp_input){1.0}, &(df_interp_output){DF_VIEW_MUT(x, 3 * n), &rep}), DF_OK);
     assert_true(diff_centered(x, b, n) < tol);
     for (size_t i = 0; i < 3 * n; ++i) assert_true(fabs(x[i] - b[i]) < tol);
     /* halfway: rotated by 60 degrees (up to translation), not shrunk */
-    assert_int_equal(df_interp_run(ip, 0.5, x, &rep), DF_OK);
+    assert_int_equal(df_interp_run(ip, &(df_interp_input){0.5}, &(df_interp_output){DF_VIEW_MUT(x, 3 * n), &rep}), DF_OK);
     double Rh[9], zero[3] = {0, 0, 0};
     axis_rotation(z, M_PI / 3, Rh);
     apply(Rh, zero, m.positions, want, n);
@@ -96,9 +96,9 @@ static void test_2d(void **state) {
       b[3 * i] = px + 0.2f * py * py, b[3 * i + 1] = py * (1.0f + 0.05f * px), b[3 * i + 2] = 0;
     }
     assert_int_equal(df_interp_create(ctxs[k], &(df_interp_desc){.triangles = &m, .target = b}, &ip), DF_OK);
-    assert_int_equal(df_interp_run(ip, 1.0, x, &rep), DF_OK);
+    assert_int_equal(df_interp_run(ip, &(df_interp_input){1.0}, &(df_interp_output){DF_VIEW_MUT(x, 3 * n), &rep}), DF_OK);
     for (size_t i = 0; i < 3 * n; ++i) assert_true(fabs(x[i] - b[i]) < tol);
-    assert_int_equal(df_interp_run(ip, 0.0, x, &rep), DF_OK);
+    assert_int_equal(df_interp_run(ip, &(df_interp_input){0.0}, &(df_interp_output){DF_VIEW_MUT(x, 3 * n), &rep}), DF_OK);
     for (size_t i = 0; i < 3 * n; ++i) assert_true(fabs(x[i] - m.positions[i]) < tol);
     df_interp_destroy(ip);
   }
@@ -129,12 +129,12 @@ static void test_2d_mirror(void **state) {
       df_interp *ip;
       assert_int_equal(df_interp_create(ctxs[k], &(df_interp_desc){.triangles = &m, .target = b}, &ip), DF_OK);
       df_interp_report rep;
-      assert_int_equal(df_interp_run(ip, 1.0, x, &rep), DF_OK);
+      assert_int_equal(df_interp_run(ip, &(df_interp_input){1.0}, &(df_interp_output){DF_VIEW_MUT(x, 3 * n), &rep}), DF_OK);
       double e = 0;
       for (size_t i = 0; i < 3 * n; ++i) e = tu_max(e, fabs(x[i] - b[i]));
       printf("%s mirror %d: t = 1 is the target to %.2e\n", k ? "opencl" : "reference", mirror, e);
       assert_true(e < tol);
-      assert_int_equal(df_interp_run(ip, 0.0, x, &rep), DF_OK);
+      assert_int_equal(df_interp_run(ip, &(df_interp_input){0.0}, &(df_interp_output){DF_VIEW_MUT(x, 3 * n), &rep}), DF_OK);
       for (size_t i = 0; i < 3 * n; ++i) assert_true(fabs(x[i] - m.positions[i]) < tol);
       df_interp_destroy(ip);
     }
@@ -167,9 +167,9 @@ static void test_3d(void **state) {
     df_interp *ip;
     assert_int_equal(df_interp_create(ctxs[k], &(df_interp_desc){.tets = &tm, .target = b}, &ip), DF_OK);
     df_interp_report rep;
-    assert_int_equal(df_interp_run(ip, 1.0, x, &rep), DF_OK);
+    assert_int_equal(df_interp_run(ip, &(df_interp_input){1.0}, &(df_interp_output){DF_VIEW_MUT(x, 3 * n), &rep}), DF_OK);
     for (size_t i = 0; i < 3 * n; ++i) assert_true(fabs(x[i] - b[i]) < tol);
-    assert_int_equal(df_interp_run(ip, 0.5, x, &rep), DF_OK);
+    assert_int_equal(df_interp_run(ip, &(df_interp_input){0.5}, &(df_interp_output){DF_VIEW_MUT(x, 3 * n), &rep}), DF_OK);
     double Rh[9], zero[3] = {0, 0, 0};
     axis_rotation(axis, 1.0, Rh);
     apply(Rh, zero, tm.positions, want, n);
@@ -188,12 +188,12 @@ static void test_3d(void **state) {
       b[3 * i] = p[0], b[3 * i + 1] = (float)(c * (p[1] - 0.5) - sn * (p[2] - 0.5)), b[3 * i + 2] = (float)(sn * (p[1] - 0.5) + c * (p[2] - 0.5));
     }
     assert_int_equal(df_interp_create(ctxs[k], &(df_interp_desc){.tets = &tm, .target = b}, &ip), DF_OK);
-    assert_int_equal(df_interp_run(ip, 1.0, x, &rep), DF_OK);
+    assert_int_equal(df_interp_run(ip, &(df_interp_input){1.0}, &(df_interp_output){DF_VIEW_MUT(x, 3 * n), &rep}), DF_OK);
     for (size_t i = 0; i < 3 * n; ++i) assert_true(fabs(x[i] - b[i]) < tol);
-    assert_int_equal(df_interp_run(ip, 0.0, x, &rep), DF_OK);
+    assert_int_equal(df_interp_run(ip, &(df_interp_input){0.0}, &(df_interp_output){DF_VIEW_MUT(x, 3 * n), &rep}), DF_OK);
     for (size_t i = 0; i < 3 * n; ++i) assert_true(fabs(x[i] - tm.positions[i]) < tol);
     for (double t = 0.25; t < 1; t += 0.25) {
-      assert_int_equal(df_interp_run(ip, t, x, &rep), DF_OK);
+      assert_int_equal(df_interp_run(ip, &(df_interp_input){t}, &(df_interp_output){DF_VIEW_MUT(x, 3 * n), &rep}), DF_OK);
       for (size_t q = 0; q < tm.tet_count; ++q) assert_true(tet_volume(x, tm.tets + 4 * q) > 0);
     }
     df_interp_destroy(ip);
@@ -263,7 +263,7 @@ static void test_bad_input(void **state) {
   m.face_count += 2;
   assert_int_equal(df_interp_create(tu_ref_ctx, &(df_interp_desc){.triangles = &m, .target = b}, &ip), DF_OK);
   float *x = malloc(12 * n);
-  assert_int_equal(df_interp_run(ip, NAN, x, NULL), DF_ERR_NON_FINITE);
+  assert_int_equal(df_interp_run(ip, &(df_interp_input){NAN}, &(df_interp_output){DF_VIEW_MUT(x, 3 * n), NULL}), DF_ERR_NON_FINITE);
   df_interp_destroy(ip);
   free(b), free(x);
   df_mesh_free(&m);

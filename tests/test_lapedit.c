@@ -45,7 +45,7 @@ static void test_naive_vs_lapack(void **state) {
   df_lapedit *e;
   assert_int_equal(df_lapedit_create(tu_ref_ctx, &(df_lapedit_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o}, &e), DF_OK);
   df_lapedit_report rep;
-  assert_int_equal(df_lapedit_run(e, t, out, &rep), DF_OK);
+  assert_int_equal(df_lapedit_run(e, &(df_lapedit_input){DF_VIEW(t, 3 * hc)}, &(df_lapedit_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &rep}), DF_OK);
   df_lapedit_destroy(e);
   /* dense: A = L (uniform), columns split into free / fixed */
   df_csr L;
@@ -76,7 +76,7 @@ static void test_naive_vs_lapack(void **state) {
   /* OpenCL: float CG on the normal equations */
   o.cg_tolerance = 1e-6;
   assert_int_equal(df_lapedit_create(tu_cl_ctx, &(df_lapedit_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o}, &e), DF_OK);
-  assert_int_equal(df_lapedit_run(e, t, out2, &rep), DF_OK);
+  assert_int_equal(df_lapedit_run(e, &(df_lapedit_input){DF_VIEW(t, 3 * hc)}, &(df_lapedit_output){DF_VIEW_MUT(out2, 3 * m.vertex_count), &rep}), DF_OK);
   df_lapedit_destroy(e);
   double err2 = 0;
   for (size_t i = 0; i < n; ++i)
@@ -92,7 +92,7 @@ static void test_naive_vs_lapack(void **state) {
   for (int b = 0; b < 2; ++b) {
     df_lapedit_options d0 = {0};
     assert_int_equal(df_lapedit_create(ctxs[b], &(df_lapedit_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = d0}, &e), DF_OK);
-    assert_int_equal(df_lapedit_run(e, t, out2, &rep), DF_OK);
+    assert_int_equal(df_lapedit_run(e, &(df_lapedit_input){DF_VIEW(t, 3 * hc)}, &(df_lapedit_output){DF_VIEW_MUT(out2, 3 * m.vertex_count), &rep}), DF_OK);
     df_lapedit_destroy(e);
     double ed = 0;
     for (size_t i = 0; i < n; ++i)
@@ -132,7 +132,7 @@ static double rigid_error(df_context *ctx, df_lapedit_mode mode, double soft, do
   df_lapedit *e;
   assert_int_equal(df_lapedit_create(ctx, &(df_lapedit_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o}, &e), DF_OK);
   df_lapedit_report rep;
-  df_status st = df_lapedit_run(e, t, out, &rep);
+  df_status st = df_lapedit_run(e, &(df_lapedit_input){DF_VIEW(t, 3 * hc)}, &(df_lapedit_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &rep});
   if (st) fail_msg("%s", df_last_error(ctx));
   double err = max_diff(out, want, 3 * n) / 2.0;
   df_lapedit_destroy(e);
@@ -199,7 +199,7 @@ static void test_soft_handles(void **state) {
     o.cg_tolerance = 1e-12;
     df_lapedit *e;
     assert_int_equal(df_lapedit_create(tu_ref_ctx, &(df_lapedit_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o}, &e), DF_OK);
-    assert_int_equal(df_lapedit_run(e, t, out, NULL), DF_OK);
+    assert_int_equal(df_lapedit_run(e, &(df_lapedit_input){DF_VIEW(t, 3 * hc)}, &(df_lapedit_output){DF_VIEW_MUT(out, 3 * m.vertex_count), NULL}), DF_OK);
     double d = 0;
     for (size_t k = 0; k < hc; ++k)
       for (int c = 0; c < 3; ++c) d = tu_max(d, fabs(out[3 * (size_t)h[k] + (size_t)c] - t[3 * k + (size_t)c]));
@@ -271,7 +271,7 @@ static void test_bad_input(void **state) {
   float *t = malloc(12 * hc), *out = malloc(12 * m.vertex_count);
   for (size_t k = 0; k < hc; ++k) memcpy(t + 3 * k, m.positions + 3 * (size_t)h[k], 12);
   t[2] = NAN;
-  assert_int_equal(df_lapedit_run(e, t, out, NULL), DF_ERR_NON_FINITE);
+  assert_int_equal(df_lapedit_run(e, &(df_lapedit_input){DF_VIEW(t, 3 * hc)}, &(df_lapedit_output){DF_VIEW_MUT(out, 3 * m.vertex_count), NULL}), DF_ERR_NON_FINITE);
   df_lapedit_destroy(e);
   o.soft_weight = -1;
   assert_int_equal(df_lapedit_create(tu_ref_ctx, &(df_lapedit_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o}, &e), DF_ERR_INVALID_ARGUMENT);

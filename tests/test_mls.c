@@ -39,8 +39,8 @@ static void test_kernel_vs_reference(void **state) {
       assert_int_equal(df_mls_create(tu_ref_ctx, &d, &mr), DF_OK);
       float mats[12 * 12], *o1 = tu_poisoned(3 * rig.n), *o2 = tu_poisoned(3 * rig.n);
       tu_random_pose(mats, J, 1);
-      assert_int_equal(df_mls_run(mc, mats, o1), DF_OK);
-      assert_int_equal(df_mls_run(mr, mats, o2), DF_OK);
+      assert_int_equal(df_mls_run(mc, &(df_mls_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &(df_mls_output){DF_VIEW_MUT(o1, 3 * rig.n)}), DF_OK);
+      assert_int_equal(df_mls_run(mr, &(df_mls_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &(df_mls_output){DF_VIEW_MUT(o2, 3 * rig.n)}), DF_OK);
       double e = 0, scale = 1;
       for (size_t i = 0; i < 3 * rig.n; ++i) e = tu_max(e, fabs((double)o1[i] - o2[i])), scale = fmax(scale, fabs(o2[i]));
       if (!(e < 1e-5 * scale)) fail_msg("model %d n=%zu K=%u: %.3g", model, rig.n, Ks[a], e);
@@ -61,7 +61,7 @@ static void test_lbs_special_case(void **state) {
   float mats[120], *want = malloc(12 * rig.n), *got = tu_poisoned(3 * rig.n);
   tu_random_pose(mats, J, 1);
   df_skin_output so = {{want, 12 * rig.n, 0}, {NULL, 0, 0}, {NULL, 0, 0}};
-  assert_int_equal(df_skin_run(skin, mats, &so), DF_OK);
+  assert_int_equal(df_skin_run(skin, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &so), DF_OK);
   for (int model = 0; model < 2; ++model) {
     float *p = malloc(sizeof(float) * rig.n * K * per((df_mls_model)model));
     assert_int_equal(df_mls_from_lbs((df_mls_model)model, rig.n, K, rig.positions, rig.weights, p), DF_OK);
@@ -70,7 +70,7 @@ static void test_lbs_special_case(void **state) {
     for (int c = 0; c < 2; ++c) {
       df_mls *m;
       assert_int_equal(df_mls_create(ctxs[c], &d, &m), DF_OK);
-      assert_int_equal(df_mls_run(m, mats, got), DF_OK);
+      assert_int_equal(df_mls_run(m, &(df_mls_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &(df_mls_output){DF_VIEW_MUT(got, 3 * rig.n)}), DF_OK);
       double e = 0;
       for (size_t i = 0; i < 3 * rig.n; ++i) e = tu_max(e, fabs((double)got[i] - want[i]));
       if (!(e < (c ? 2e-5 : 1e-6))) fail_msg("model %d backend %d: %.3g from LBS", model, c, e);
@@ -98,7 +98,7 @@ static void test_fit_recovers(void **state) {
     float *mats = malloc(sizeof(float) * 12 * J * E), *ex = malloc(12 * rig.n * E);
     for (size_t e = 0; e < E; ++e) {
       tu_random_pose(mats + 12 * J * e, J, 1);
-      assert_int_equal(df_mls_run(m, mats + 12 * J * e, ex + 3 * rig.n * e), DF_OK);
+      assert_int_equal(df_mls_run(m, &(df_mls_input){DF_VIEW(mats + 12 * J * e, 12 * J)}, &(df_mls_output){DF_VIEW_MUT(ex + 3 * rig.n * e, 3 * rig.n)}), DF_OK);
     }
     df_mls_fit_desc fd = {(df_mls_model)model, rig.n, K, J, rig.joints, rig.positions, rig.weights, E, mats, ex, 0};
     float *fit = malloc(sizeof(float) * rig.n * K * per((df_mls_model)model));
@@ -125,8 +125,8 @@ static void test_fit_recovers(void **state) {
       double worst = 0;
       for (int trial = 0; trial < 4; ++trial) {
         tu_random_pose(pose, J, 1);
-        assert_int_equal(df_mls_run(m, pose, a), DF_OK);
-        assert_int_equal(df_mls_run(mf, pose, b), DF_OK);
+        assert_int_equal(df_mls_run(m, &(df_mls_input){DF_VIEW(pose, 12 * J)}, &(df_mls_output){DF_VIEW_MUT(a, 3 * rig.n)}), DF_OK);
+        assert_int_equal(df_mls_run(mf, &(df_mls_input){DF_VIEW(pose, 12 * J)}, &(df_mls_output){DF_VIEW_MUT(b, 3 * rig.n)}), DF_OK);
         for (size_t i = 0; i < 3 * rig.n; ++i) worst = tu_max(worst, fabs((double)a[i] - b[i]));
       }
       if (!(worst < 1e-3)) fail_msg("model %d: a new pose is %.3g from the true model's", model, worst);
@@ -139,7 +139,7 @@ static void test_fit_recovers(void **state) {
     assert_int_equal(df_skin_create(tu_ref_ctx, &sd, &skin), DF_OK);
     for (size_t k = 0; k < E; ++k) {
       df_skin_output so = {{ex + 3 * rig.n * k, 12 * rig.n, 0}, {NULL, 0, 0}, {NULL, 0, 0}};
-      assert_int_equal(df_skin_run(skin, mats + 12 * J * k, &so), DF_OK);
+      assert_int_equal(df_skin_run(skin, &(df_skin_input){DF_VIEW(mats + 12 * J * k, 12 * J)}, &so), DF_OK);
     }
     float *lbs = malloc(sizeof(float) * rig.n * K * per((df_mls_model)model));
     df_mls_from_lbs((df_mls_model)model, rig.n, K, rig.positions, rig.weights, lbs);

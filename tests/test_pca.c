@@ -41,8 +41,8 @@ static void test_reconstruct_and_variance(void **state) {
   float *c = malloc(sizeof(float) * info.components), *y = malloc(sizeof(float) * dim);
   double err = 0, scale = 0;
   for (size_t e = 0; e < n; ++e) {
-    assert_int_equal(df_pca_project(p, x + e * dim, info.components, c), DF_OK);
-    assert_int_equal(df_pca_run(p, c, info.components, y), DF_OK);
+    assert_int_equal(df_pca_project(p, &DF_VIEW(x + e * dim, dim), info.components, &DF_VIEW_MUT(c, info.components)), DF_OK);
+    assert_int_equal(df_pca_run(p, &(df_pca_input){info.components, DF_VIEW(c, info.components)}, &(df_pca_output){DF_VIEW_MUT(y, dim)}), DF_OK);
     for (size_t j = 0; j < dim; ++j) err = fmax(err, fabs(y[j] - x[e * dim + j])), scale = fmax(scale, fabs(x[e * dim + j]));
   }
   printf("PCA: training shapes reconstructed with all %zu components to %.2e (of %.1f)\n", info.components, err, scale);
@@ -100,8 +100,8 @@ static void test_bad_input(void **state) {
   x[4] = 5;
   assert_int_equal(df_pca_fit(tu_ref_ctx, &(df_pca_desc){x, 2, 3}, &p), DF_OK);
   float c[2];
-  assert_int_equal(df_pca_project(p, x, 2, c), DF_ERR_INVALID_ARGUMENT); /* 1 component exists */
-  assert_int_equal(df_pca_project(p, x, 1, c), DF_OK);
+  assert_int_equal(df_pca_project(p, &DF_VIEW(x, sizeof x / sizeof *x), 2, &DF_VIEW_MUT(c, sizeof c / sizeof *c)), DF_ERR_INVALID_ARGUMENT); /* 1 component exists */
+  assert_int_equal(df_pca_project(p, &DF_VIEW(x, sizeof x / sizeof *x), 1, &DF_VIEW_MUT(c, sizeof c / sizeof *c)), DF_OK);
   df_pca_destroy(p);
   /* identical examples: no variance, no components */
   float same[6] = {1, 2, 3, 1, 2, 3};

@@ -58,7 +58,7 @@ static void expected(fix *f, const float *corr_k, const float *mats, float *out)
   df_skin *s;
   assert_int_equal(df_skin_create(tu_ref_ctx, &d, &s), DF_OK);
   df_skin_output o = {{out, 12 * n, 0}, {NULL, 0, 0}, {NULL, 0, 0}};
-  assert_int_equal(df_skin_run(s, mats, &o), DF_OK);
+  assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, 12 * J)}, &o), DF_OK);
   df_skin_destroy(s);
   free(rest);
 }
@@ -90,7 +90,7 @@ static void test_examples_exact(void **state) {
       float mats[12 * J], *got = tu_poisoned(3 * n), *want = malloc(12 * n), w[4];
       for (uint32_t k = 0; k < K; ++k) {
         tu_random_pose(mats, J, 0);
-        assert_int_equal(df_psd_run(p, rots + 8 * k, mats, got, NULL, w), DF_OK);
+        assert_int_equal(df_psd_run(p, &(df_psd_input){DF_VIEW(rots + 8 * k, 4 * D), DF_VIEW(mats, sizeof mats / sizeof *mats)}, &(df_psd_output){DF_VIEW_MUT(got, 3 * n), {0}, DF_VIEW_MUT(w, sizeof w / sizeof *w)}), DF_OK);
         expected(&f, f.corr + 3 * n * k, mats, want);
         double e = max_diff(got, want, 3 * n, NULL);
         if (!(e < 2e-5)) fail_msg("mode %d backend %d example %u: %.3g from SKIN(rest + corrective)", mode, c, k, e);
@@ -130,7 +130,7 @@ static void test_per_vertex_locality(void **state) {
   tu_random_pose(mats, J, 0);
   memcpy(q, rots + 8, 16);                  /* joint 1 at example 1 */
   axis_quat(0, 1, 0, 1.3, q + 4);           /* joint 2 nowhere near an example */
-  assert_int_equal(df_psd_run(p, q, mats, got, NULL, NULL), DF_OK);
+  assert_int_equal(df_psd_run(p, &(df_psd_input){DF_VIEW(q, sizeof q / sizeof *q), DF_VIEW(mats, sizeof mats / sizeof *mats)}, &(df_psd_output){DF_VIEW_MUT(got, 3 * n), {0}, {0}}), DF_OK);
   expected(&f, f.corr + 3 * n * 1, mats, want);
   double e = max_diff(got, want, 3 * n, mask);
   if (!(e < 2e-5)) fail_msg("per-vertex: joint-1 vertices %.3g from example 1's corrective", e);
@@ -138,7 +138,7 @@ static void test_per_vertex_locality(void **state) {
   d.mode = DF_PSD_PER_SHAPE;
   df_psd *ps;
   assert_int_equal(df_psd_create(tu_cl_ctx, &d, &ps), DF_OK);
-  assert_int_equal(df_psd_run(ps, q, mats, got, NULL, NULL), DF_OK);
+  assert_int_equal(df_psd_run(ps, &(df_psd_input){DF_VIEW(q, sizeof q / sizeof *q), DF_VIEW(mats, sizeof mats / sizeof *mats)}, &(df_psd_output){DF_VIEW_MUT(got, 3 * n), {0}, {0}}), DF_OK);
   assert_true(max_diff(got, want, 3 * n, mask) > 1e-3);
   df_psd_destroy(p), df_psd_destroy(ps);
   /* two examples that differ only in joint 1 are one point for the
@@ -190,7 +190,7 @@ static void test_bad_input(void **state) {
   d.mode = DF_PSD_PER_SHAPE, d.kernel = DF_RBF_GAUSSIAN;
   assert_int_equal(df_psd_create(tu_cl_ctx, &d, &p), DF_OK);
   float q[8] = {0, 0, 0, 0, 0, 0, 0, 1}, mats[36] = {0}, *out = tu_poisoned(3 * f.tube.vertex_count);
-  assert_int_equal(df_psd_run(p, q, mats, out, NULL, NULL), DF_ERR_INVALID_ARGUMENT); /* zero quaternion */
+  assert_int_equal(df_psd_run(p, &(df_psd_input){DF_VIEW(q, sizeof q / sizeof *q), DF_VIEW(mats, sizeof mats / sizeof *mats)}, &(df_psd_output){DF_VIEW_MUT(out, 3 * f.tube.vertex_count), {0}, {0}}), DF_ERR_INVALID_ARGUMENT); /* zero quaternion */
   assert_true(isnan(out[0]));
   df_psd_destroy(p);
   free(out);

@@ -57,7 +57,7 @@ static void test_interpolates_centers(void **state) {
       df_rbf *r;
       df_status st = df_rbf_fit(ctxs[b], &d, &r);
       if (st) fail_msg("%s: %s", cases[k].name, df_last_error(ctxs[b]));
-      assert_int_equal(df_rbf_run(r, c, K, out), DF_OK);
+      assert_int_equal(df_rbf_run(r, &(df_rbf_input){K, DF_VIEW(c, K * dim)}, &(df_rbf_output){DF_VIEW_MUT(out, K * m)}), DF_OK);
       df_rbf_info info;
       df_rbf_get_info(r, &info);
       double e = rel_err(out, v, K * m);
@@ -100,7 +100,7 @@ static void test_reproduces_polynomials(void **state) {
       df_rbf_desc d = desc_of(&cases[k], dim, m, K, c, v);
       df_rbf *r;
       assert_int_equal(df_rbf_fit(ctxs[b], &d, &r), DF_OK);
-      assert_int_equal(df_rbf_run(r, q, Q, out), DF_OK);
+      assert_int_equal(df_rbf_run(r, &(df_rbf_input){Q, DF_VIEW(q, Q * dim)}, &(df_rbf_output){DF_VIEW_MUT(out, Q * m)}), DF_OK);
       double e = rel_err(out, want, Q * m);
       df_rbf_info info;
       df_rbf_get_info(r, &info);
@@ -175,8 +175,8 @@ static void kernel_vs_reference(const char *variant) {
         assert_int_equal(df_rbf_fit(tu_cl_ctx, &d, &rc), DF_OK);
         assert_int_equal(df_rbf_fit(tu_ref_ctx, &d, &rr), DF_OK);
         float *o1 = tu_poisoned(qs[a] * m), *o2 = tu_poisoned(qs[a] * m);
-        assert_int_equal(df_rbf_run(rc, q, qs[a], o1), DF_OK);
-        assert_int_equal(df_rbf_run(rr, q, qs[a], o2), DF_OK);
+        assert_int_equal(df_rbf_run(rc, &(df_rbf_input){qs[a], DF_VIEW(q, qs[a] * dim)}, &(df_rbf_output){DF_VIEW_MUT(o1, (qs[a]) * m)}), DF_OK);
+        assert_int_equal(df_rbf_run(rr, &(df_rbf_input){qs[a], DF_VIEW(q, qs[a] * dim)}, &(df_rbf_output){DF_VIEW_MUT(o2, (qs[a]) * m)}), DF_OK);
         double *w = malloc(sizeof(double) * nc * m), *t = malloc(sizeof(double) * (1 + dim) * m);
         assert_int_equal(df_rbf_get_weights(rc, w, t), DF_OK);
         for (size_t i = 0; i < qs[a]; ++i)
@@ -249,7 +249,7 @@ static void test_bad_input(void **state) {
   d.dim = 3;
   assert_int_equal(df_rbf_fit(tu_cl_ctx, &d, &r), DF_OK);
   float q[3] = {0, INFINITY, 0}, o;
-  assert_int_equal(df_rbf_run(r, q, 1, &o), DF_ERR_NON_FINITE);
+  assert_int_equal(df_rbf_run(r, &(df_rbf_input){1, DF_VIEW(q, sizeof q / sizeof *q)}, &(df_rbf_output){DF_VIEW_MUT(&o, 1)}), DF_ERR_NON_FINITE);
   df_rbf_destroy(r);
 }
 

@@ -56,7 +56,7 @@ static void run_one(df_context *ctx, const df_skin_desc *d, const float *mats, c
   if (st) print_error("create: %s\n", df_last_error(ctx));
   assert_int_equal(st, DF_OK);
   df_skin_output out = as_output(o, d->vertex_count, normals, tangents);
-  st = df_skin_run(s, mats, &out);
+  st = df_skin_run(s, &(df_skin_input){DF_VIEW(mats, 12 * (size_t)d->joint_count)}, &out);
   if (st) print_error("run: %s\n", df_last_error(ctx));
   assert_int_equal(st, DF_OK);
   df_skin_destroy(s);
@@ -150,7 +150,7 @@ static void test_dqs_unpaired_kernel_vs_reference(void **state) {
     df_skin *s;
     assert_int_equal(df_skin_create(cl_ctx, &d, &s), DF_OK);
     df_skin_output out = as_output(&a, n, 1, 1);
-    assert_int_equal(df_skin_run(s, mats, &out), DF_OK);
+    assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, 12 * J)}, &out), DF_OK);
     df_skin_info info;
     df_skin_get_info(s, &info);
     assert_int_equal(info.dqs_pairs, 0); /* over 65536 pairs: unpaired kernel */
@@ -174,7 +174,7 @@ static void test_dqs_unpaired_kernel_vs_reference(void **state) {
   assert_int_equal(df_skin_create(cl_ctx, &d, &s), DF_OK);
   float *p = tu_poisoned(300);
   df_skin_output out = {{p, 1200, 0}, {0}, {0}};
-  assert_int_equal(df_skin_run(s, mats, &out), DF_OK);
+  assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &out), DF_OK);
   df_skin_info info;
   df_skin_get_info(s, &info);
   assert_true(info.dqs_pairs > 0 && info.dqs_pairs <= 7 * 7);
@@ -202,7 +202,7 @@ static void test_strided_output(void **state) {
     df_skin *s;
     assert_int_equal(df_skin_create(ctxs[c], &d, &s), DF_OK);
     df_skin_output out = {{buf, 32 * n, 32}, {buf + 4, 32 * n - 16, 32}, {NULL, 0, 0}};
-    assert_int_equal(df_skin_run(s, mats, &out), DF_OK);
+    assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &out), DF_OK);
     for (size_t v = 0; v < n; ++v) {
       for (int i = 0; i < 3; ++i) {
         assert_true(fabsf(buf[8 * v + i] - ref.p[3 * v + i]) <= 1e-5f);
@@ -328,7 +328,7 @@ static void single_scaled_bone(df_context *ctx, df_skin_method m) {
   assert_int_equal(df_skin_create(ctx, &d, &s), DF_OK);
   outputs o = outputs_poisoned(n);
   df_skin_output out = as_output(&o, n, 1, 0);
-  assert_int_equal(df_skin_run(s, mat, &out), DF_OK);
+  assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mat, sizeof mat / sizeof *mat)}, &out), DF_OK);
   df_skin_info info;
   df_skin_get_info(s, &info);
   if (m == DF_SKIN_DQS) assert_int_equal(info.last_run_two_phase, 1);
@@ -383,7 +383,7 @@ static void antipodal(df_context *ctx, df_skin_method m) {
   assert_int_equal(df_skin_create(ctx, &d, &s), DF_OK);
   float out[3] = {NAN, NAN, NAN};
   df_skin_output o = {{out, 12, 0}, {0}, {0}};
-  assert_int_equal(df_skin_run(s, mats, &o), DF_OK);
+  assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &o), DF_OK);
   assert_true(fabsf(out[0] + 1.0f) < 1e-5f); /* rotated by 180: (-1, 0, 0) */
   assert_true(fabsf(out[2]) < 1e-5f);
   df_skin_destroy(s);

@@ -52,7 +52,7 @@ static void *work(void *arg) {
       break;
     }
     df_skin_output out = {.positions = {j->skinned, sizeof j->skinned, 0}};
-    if (df_skin_run(s, mats, &out)) fail_job(j, "skin run", ctx);
+    if (df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &out)) fail_job(j, "skin run", ctx);
     df_skin_destroy(s);
     df_gltf *g;
     if (df_gltf_read(ctx, gltf, &g)) {

@@ -150,7 +150,7 @@ static void test_weights_not_summing_to_one(void **state) {
     df_skin *s;
     df_skin_output o = {{want, 120, 0}, {0}, {0}};
     assert_int_equal(df_skin_create(ctxs[c], &f.desc, &s), DF_OK);
-    assert_int_equal(df_skin_run(s, mats, &o), DF_OK);
+    assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &o), DF_OK);
     df_skin_destroy(s);
     float saved[6];
     memcpy(saved, f.rig.weights + 3 * 4, sizeof saved);
@@ -162,7 +162,7 @@ static void test_weights_not_summing_to_one(void **state) {
     assert_int_equal(info.renormalized_vertices, 2);
     assert_int_equal(info.first_renormalized_vertex, 4);
     o.positions.data = got;
-    assert_int_equal(df_skin_run(s, mats, &o), DF_OK);
+    assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &o), DF_OK);
     for (int i = 0; i < 30; ++i) assert_true(fabsf(got[i] - want[i]) <= 1e-5f);
     df_skin_destroy(s);
     memcpy(f.rig.weights + 3 * 4, saved, sizeof saved);
@@ -245,7 +245,7 @@ static void test_empty_job(void **state) {
     df_skin *s;
     assert_int_equal(df_skin_create(ctxs[c], &d, &s), DF_OK);
     df_skin_output o = {{NULL, 0, 0}, {0}, {0}};
-    assert_int_equal(df_skin_run(s, m, &o), DF_OK);
+    assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(m, sizeof m / sizeof *m)}, &o), DF_OK);
     df_skin_destroy(s);
   }
 }
@@ -265,23 +265,23 @@ static void test_run_rules(void **state) {
     df_skin_output o = {{out, 120, 0}, {0}, {0}};
     float saved = mats[12 * 3 + 7];
     mats[12 * 3 + 7] = INFINITY;
-    assert_int_equal(df_skin_run(s, mats, &o), DF_ERR_NON_FINITE);
+    assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &o), DF_ERR_NON_FINITE);
     assert_non_null(strstr(df_last_error(ctxs[c]), "joint_matrices[joint 3][7] is Inf"));
     for (int i = 0; i < 30; ++i) assert_true(isnan(out[i])); /* nothing written */
     mats[12 * 3 + 7] = saved;
     o.positions.size = 119;
-    assert_int_equal(df_skin_run(s, mats, &o), DF_ERR_BUFFER_TOO_SMALL);
+    assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &o), DF_ERR_BUFFER_TOO_SMALL);
     assert_non_null(strstr(df_last_error(ctxs[c]), "out.positions"));
     o.positions.size = 120;
     o.normals = (df_view_mut){nrm, 120, 4};
-    assert_int_equal(df_skin_run(s, mats, &o), DF_ERR_STRIDE_TOO_SMALL);
+    assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &o), DF_ERR_STRIDE_TOO_SMALL);
     assert_non_null(strstr(df_last_error(ctxs[c]), "out.normals"));
     o.normals = (df_view_mut){0};
     o.tangents = (df_view_mut){tan, sizeof tan, 0};
-    assert_int_equal(df_skin_run(s, mats, &o), DF_ERR_INVALID_ARGUMENT);
+    assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &o), DF_ERR_INVALID_ARGUMENT);
     assert_non_null(strstr(df_last_error(ctxs[c]), "without tangents"));
     for (int i = 0; i < 30; ++i) assert_true(isnan(out[i]));
-    assert_int_equal(df_skin_run(s, NULL, &o), DF_ERR_INVALID_ARGUMENT);
+    assert_int_equal(df_skin_run(s, &(df_skin_input){{0}}, &o), DF_ERR_INVALID_ARGUMENT);
     assert_int_equal(df_skin_set_method(s, (df_skin_method)9), DF_ERR_INVALID_ARGUMENT);
     df_skin_destroy(s);
     free(out);
@@ -311,6 +311,44 @@ static void test_affine_rotation(void **state) {
   assert_memory_equal(m, keep, sizeof m);
 }
 
+/* A run's views may be strided (an engine's interleaved vertex buffer):
+ * the same numbers land in the strided output as in a packed one, from a
+ * strided input, on both backends; a view too small or with a stride
+ * below its element is refused and writes nothing. */
+static void test_strided_run_views(void **state) {
+  (void)state;
+  enum { N = 5, T = 2 };
+  float base[3 * N], d0[3 * N], d1[3 * N];
+  for (int i = 0; i < 3 * N; ++i) base[i] = (float)i, d0[i] = 0.5f * (float)(i % 3), d1[i] = -0.25f * (float)(i % 5);
+  const df_blendshape_target tg[T] = {{.positions = d0}, {.positions = d1}};
+  const df_blendshapes_desc desc = {N, T, base, NULL, tg};
+  for (int c = 0; c < 2; ++c) {
+    df_blendshapes *b;
+    assert_int_equal(df_blendshapes_create(ctxs[c], &desc, &b), DF_OK);
+    const float w[T] = {0.75f, -1.5f};
+    float packed[3 * N];
+    assert_int_equal(df_blendshapes_run(b, &(df_blendshapes_input){DF_VIEW(w, T)},
+                                        &(df_blendshapes_output){DF_VIEW_MUT(packed, 3 * N), {0}}),
+                     DF_OK);
+    /* weights every other float; positions in an interleaved buffer of 5 floats per vertex */
+    const float ws[2 * T] = {0.75f, 99, -1.5f, 99};
+    float inter[5 * N];
+    for (int i = 0; i < 5 * N; ++i) inter[i] = 7;
+    const df_blendshapes_input in = {{ws, sizeof ws, 8}};
+    const df_blendshapes_output out = {{inter, sizeof inter, 20}, {0}};
+    assert_int_equal(df_blendshapes_run(b, &in, &out), DF_OK);
+    for (int v = 0; v < N; ++v) {
+      assert_memory_equal(inter + 5 * v, packed + 3 * v, 12);
+      assert_true(inter[5 * v + 3] == 7 && inter[5 * v + 4] == 7); /* the rest of each record untouched */
+    }
+    const df_blendshapes_output small = {{inter, 20 * (N - 1) + 11, 20}, {0}};
+    assert_int_equal(df_blendshapes_run(b, &in, &small), DF_ERR_BUFFER_TOO_SMALL);
+    const df_blendshapes_output narrow = {{inter, sizeof inter, 8}, {0}};
+    assert_int_equal(df_blendshapes_run(b, &in, &narrow), DF_ERR_STRIDE_TOO_SMALL);
+    df_blendshapes_destroy(b);
+  }
+}
+
 static void test_status_strings(void **state) {
   (void)state;
   for (int s = 0; s < DF_STATUS_COUNT_; ++s) assert_true(strncmp(df_status_string((df_status)s), "DF_", 3) == 0);
@@ -338,6 +376,7 @@ int main(void) {
       cmocka_unit_test(test_run_rules),
       cmocka_unit_test(test_status_strings),
       cmocka_unit_test(test_affine_rotation),
+      cmocka_unit_test(test_strided_run_views),
   };
   return TU_RUN_GROUP("validation", tests, setup, teardown);
 }

@@ -30,7 +30,7 @@ static df_status arap_solver(const edit_args *e, df_context *ctx, const df_mesh 
               info.clamped_cotangents, DF_COT_MAX, info.degenerate_triangles);
   }
   df_arap_report rep;
-  if (!(st = df_arap_run(a, h->targets, res, &rep))) {
+  if (!(st = df_arap_run(a, &(df_arap_input){DF_VIEW(h->targets, 3 * h->count)}, &(df_arap_output){DF_VIEW_MUT(res, 3 * m->vertex_count), &rep}))) {
     if (!e->common.quiet && rep.inexact_steps)
       fprintf(stderr, "deform arap: note: %d of %d global steps stopped at --cg-iters before --cg-tol\n",
               rep.inexact_steps, rep.iterations);

@@ -143,7 +143,7 @@ int cli_demo(int argc, char **argv) {
     for (int f = 0; f < frames; ++f) {
       pose(&cyl, (double)f / (frames - 1), mats);
       df_skin_output out = {{pos, n * 12, 0}, {nrm, n * 12, 0}, {NULL, 0, 0}};
-      if ((st = df_skin_run(skin, mats, &out))) {
+      if ((st = df_skin_run(skin, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &out))) {
         fprintf(stderr, "deform demo: %s frame %d: %s: %s\n", names[m], f, df_status_string(st), df_last_error(ctx));
         rc = cli_exit_code(st);
         goto done;

@@ -253,7 +253,7 @@ int cli_face_fit(int argc, char **argv) {
     uint32_t *offsets = malloc(sizeof(uint32_t) * (dr.triangle_count + 1));
     if (!offsets) goto done;
     for (size_t t = 0; t <= dr.triangle_count; ++t) offsets[t] = (uint32_t)(3 * t);
-    st = df_face_run(face, beta, theta, fit);
+    st = df_face_run(face, &(df_face_input){DF_VIEW(beta, in.identity_count), DF_VIEW(theta, in.expression_count)}, &(df_face_output){DF_VIEW_MUT(fit, 3 * in.vertex_count)});
     df_mesh m = {in.vertex_count, dr.triangle_count, fit, NULL, offsets, (uint32_t *)dr.triangles};
     if (!st) st = df_mesh_write(ctx, mesh_out, &m, 0);
     free(offsets);

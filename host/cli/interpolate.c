@@ -97,7 +97,7 @@ int cli_interpolate(int argc, char **argv) {
     rc = 1;
     goto done;
   }
-  if ((st = df_interp_run(ip, t, x, &rep))) goto fail;
+  if ((st = df_interp_run(ip, &(df_interp_input){t}, &(df_interp_output){DF_VIEW_MUT(x, 3 * n), &rep}))) goto fail;
   if (tets) {
     memcpy(ta.positions, x, sizeof(float) * 3 * n);
     st = df_tetmesh_write(ctx, out, &ta);

@@ -14,7 +14,7 @@ static df_status lapedit_solver(const edit_args *e, df_context *ctx, const df_me
       ctx, &(df_lapedit_desc){.mesh = m, .handles = h->vertices, .handle_count = h->count, .options = *(o)}, &le);
   if (st) return st;
   df_lapedit_report rep;
-  if (!(st = df_lapedit_run(le, h->targets, res, &rep)))
+  if (!(st = df_lapedit_run(le, &(df_lapedit_input){DF_VIEW(h->targets, 3 * h->count)}, &(df_lapedit_output){DF_VIEW_MUT(res, 3 * m->vertex_count), &rep})))
     snprintf(summary, cap, "%s %s editing, %s handles; %zu unknowns, %d CG iterations (residual %.2g), %.1f ms",
              o->laplacian == DF_LAPLACIAN_COTAN ? "cotan" : "uniform",
              o->mode == DF_LAPEDIT_ROTATION_INVARIANT ? "rotation-invariant" : "naive",

@@ -217,7 +217,7 @@ int cli_morph(int argc, char **argv) {
   nrm = bn ? malloc(sizeof(float) * 3 * n) : NULL;
   if (!pos || (bn && !nrm)) goto done;
   df_blendshapes_desc d = {n, T, bp, bn, tg};
-  if ((st = df_blendshapes_create(ctx, &d, &bs)) || (st = df_blendshapes_run(bs, w, pos, nrm))) {
+  if ((st = df_blendshapes_create(ctx, &d, &bs)) || (st = df_blendshapes_run(bs, &(df_blendshapes_input){DF_VIEW(w, T)}, &(df_blendshapes_output){DF_VIEW_MUT(pos, 3 * n), DF_VIEW_MUT(nrm, 3 * n)}))) {
     fprintf(stderr, "deform morph: %s: %s\n", df_status_string(st), df_last_error(ctx));
     rc = cli_exit_code(st);
     goto done;

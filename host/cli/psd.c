@@ -286,7 +286,7 @@ int cli_psd(int argc, char **argv) {
   float drot[MAX_DRIVERS * 4];
   for (uint32_t i = 0; i < ex.D; ++i) df_gltf_node_rotation(gl, ex.drivers[i], drot + 4 * i);
   df_gltf_draw_skin(gl, (size_t)draw, &sk, mats);
-  if ((st = df_psd_run(psd, drot, mats, pos, NULL, w))) {
+  if ((st = df_psd_run(psd, &(df_psd_input){DF_VIEW(drot, sizeof drot / sizeof *drot), DF_VIEW(mats, 12 * (size_t)sk.joint_count)}, &(df_psd_output){DF_VIEW_MUT(pos, 3 * n), {0}, DF_VIEW_MUT(w, sizeof w / sizeof *w)}))) {
     fprintf(stderr, "deform psd: %s: %s\n", df_status_string(st), df_last_error(ctx));
     rc = cli_exit_code(st);
     goto done;

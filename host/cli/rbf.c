@@ -124,7 +124,7 @@ int cli_rbf(int argc, char **argv) {
   if ((rc = cli_context("deform rbf", &common, &ctx))) goto done;
   rc = 1;
   df_status st = df_rbf_fit(ctx, &d, &rbf);
-  if (!st) st = df_rbf_run(rbf, Q, nq, R);
+  if (!st) st = df_rbf_run(rbf, &(df_rbf_input){nq, DF_VIEW(Q, nq * dim)}, &(df_rbf_output){DF_VIEW_MUT(R, nq * m)});
   if (st) {
     fprintf(stderr, "deform rbf: %s: %s\n", df_status_string(st), df_last_error(ctx));
     rc = cli_exit_code(st);

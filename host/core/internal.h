@@ -67,6 +67,19 @@ static inline int df_check_mode(const df_context *ctx) { return (ctx->flags & DF
 df_status df_check_view(df_context *ctx, const char *name, const void *data, size_t size, size_t stride,
                         size_t count, size_t elem, size_t *stride_out);
 
+/* A run's input view of `count` elements of `elem` bytes as a packed
+ * array (host/core/views.c): *data is the view's own memory when packed,
+ * else a packed copy, also in *copy for the caller to free. Checked by
+ * df_check_view first (its errors, naming `name`). */
+df_status df_view_in(df_context *ctx, const char *name, const df_view *v, size_t count, size_t elem,
+                     const void **data, void **copy);
+/* Where a run writes `count` packed elements for output view v: its own
+ * memory when packed, else *scratch; df_view_out_done then (when ok)
+ * copies the scratch into the strided view, and frees it. */
+df_status df_view_out(df_context *ctx, const char *name, const df_view_mut *v, size_t count, size_t elem, void **data,
+                      void **scratch);
+void df_view_out_done(const df_view_mut *v, size_t count, size_t elem, void *scratch, int ok);
+
 /* Checks a df_mesh before an operation reads it: arrays present, offsets
  * from 0 and non-decreasing, indices below vertex_count; with `triangles`
  * every face has 3 corners, with `finite` every position is finite. */

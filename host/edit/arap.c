@@ -448,7 +448,7 @@ static df_status global_step(df_arap *a, double *ms, int *cg_iterations, int *in
   return DF_OK;
 }
 
-df_status df_arap_run(df_arap *a, const float *targets, float *positions, df_arap_report *report) {
+static df_status run_packed(df_arap *a, const float *targets, float *positions, df_arap_report *report) {
   if (!a) return DF_ERR_INVALID_ARGUMENT;
   df_context *ctx = a->ctx;
   if (!targets || !positions)
@@ -516,6 +516,19 @@ df_status df_arap_run(df_arap *a, const float *targets, float *positions, df_ara
                    "(positions hold the last iterate)",
                    o->energy_tolerance, cap);
   return DF_OK;
+}
+
+df_status df_arap_run(df_arap *a, const df_arap_input *in, const df_arap_output *out) {
+  if (!a) return DF_ERR_INVALID_ARGUMENT;
+  if (!in || !out) return df_fail(a->ctx, DF_ERR_INVALID_ARGUMENT, "df_arap_run: %s is NULL", in ? "out" : "in");
+  const void *t;
+  void *tc, *p, *ps = NULL;
+  df_status st = df_view_in(a->ctx, "in.targets", &in->targets, a->con.handle_count, 12, &t, &tc);
+  if (!st) st = df_view_out(a->ctx, "out.positions", &out->positions, a->n, 12, &p, &ps);
+  if (!st) st = run_packed(a, t, p, out->report);
+  df_view_out_done(&out->positions, a->n, 12, ps, !st || st == DF_ERR_NOT_CONVERGED);
+  free(tc);
+  return st;
 }
 
 /* ---------------------------------------------------- test hooks */

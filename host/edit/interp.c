@@ -286,7 +286,7 @@ df_status df_interp_create(df_context *ctx, const df_interp_desc *desc, df_inter
                          : create_3d(ctx, desc->tets, desc->target, &desc->options, out);
 }
 
-df_status df_interp_run(df_interp *ip, double t, float *positions, df_interp_report *report) {
+static df_status run_packed(df_interp *ip, double t, float *positions, df_interp_report *report) {
   if (!ip || !positions) return df_fail(ip ? ip->ctx : NULL, DF_ERR_INVALID_ARGUMENT, "df_interp_run: NULL argument");
   if (!isfinite(t)) return df_fail(ip->ctx, DF_ERR_NON_FINITE, "df_interp_run: t is not finite");
   double t0 = df_now_ms();
@@ -339,4 +339,14 @@ df_status df_interp_run(df_interp *ip, double t, float *positions, df_interp_rep
     return df_fail(ip->ctx, st, "df_interp_run: %s", msg);
   }
   return DF_OK;
+}
+
+df_status df_interp_run(df_interp *ip, const df_interp_input *in, const df_interp_output *out) {
+  if (!ip) return DF_ERR_INVALID_ARGUMENT;
+  if (!in || !out) return df_fail(ip->ctx, DF_ERR_INVALID_ARGUMENT, "df_interp_run: %s is NULL", in ? "out" : "in");
+  void *p, *ps = NULL;
+  df_status st = df_view_out(ip->ctx, "out.positions", &out->positions, ip->n, 12, &p, &ps);
+  if (!st) st = run_packed(ip, in->t, p, out->report);
+  df_view_out_done(&out->positions, ip->n, 12, ps, !st || st == DF_ERR_NOT_CONVERGED);
+  return st;
 }

@@ -364,7 +364,7 @@ static df_status build_rhs(df_lapedit *e, const float *targets) {
   return DF_OK;
 }
 
-df_status df_lapedit_run(df_lapedit *e, const float *targets, float *positions, df_lapedit_report *report) {
+static df_status run_packed(df_lapedit *e, const float *targets, float *positions, df_lapedit_report *report) {
   if (!e) return DF_ERR_INVALID_ARGUMENT;
   df_context *ctx = e->ctx;
   if (!targets || !positions)
@@ -401,6 +401,19 @@ df_status df_lapedit_run(df_lapedit *e, const float *targets, float *positions, 
     return df_fail(ctx, st, "df_lapedit_run: %s (positions hold the last iterate)", msg);
   }
   return DF_OK;
+}
+
+df_status df_lapedit_run(df_lapedit *e, const df_lapedit_input *in, const df_lapedit_output *out) {
+  if (!e) return DF_ERR_INVALID_ARGUMENT;
+  if (!in || !out) return df_fail(e->ctx, DF_ERR_INVALID_ARGUMENT, "df_lapedit_run: %s is NULL", in ? "out" : "in");
+  const void *t;
+  void *tc, *p, *ps = NULL;
+  df_status st = df_view_in(e->ctx, "in.targets", &in->targets, e->con.handle_count, 12, &t, &tc);
+  if (!st) st = df_view_out(e->ctx, "out.positions", &out->positions, e->n, 12, &p, &ps);
+  if (!st) st = run_packed(e, t, p, out->report);
+  df_view_out_done(&out->positions, e->n, 12, ps, !st || st == DF_ERR_NOT_CONVERGED);
+  free(tc);
+  return st;
 }
 
 df_status df_lapedit_reset(df_lapedit *e) {
@@ -481,7 +494,7 @@ df_status df_detail_transfer(df_context *ctx, const df_detail_desc *options, flo
     anchor[i] = (float)(target_base[i] + s[i] - sb[i]);
   }
   free(ls), free(lsb);
-  if (!(st = df_lapedit_set_deltas(e, delta))) st = df_lapedit_run(e, anchor, out, NULL);
+  if (!(st = df_lapedit_set_deltas(e, delta))) st = run_packed(e, anchor, out, NULL);
 done:
   df_lapedit_destroy(e);
   df_csr_free(&U);

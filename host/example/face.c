@@ -165,7 +165,7 @@ df_status df_face_from_gltf(df_context *ctx, const df_gltf *g, size_t draw, df_f
   return st;
 }
 
-df_status df_face_run(df_face *f, const float *identity, const float *expression, float *positions) {
+static df_status run_packed(df_face *f, const float *identity, const float *expression, float *positions) {
   if (!f) return DF_ERR_INVALID_ARGUMENT;
   if (!positions || (f->nb && !identity) || (f->ne && !expression))
     return df_fail(f->ctx, DF_ERR_INVALID_ARGUMENT, "df_face_run: NULL argument");
@@ -173,8 +173,31 @@ df_status df_face_run(df_face *f, const float *identity, const float *expression
   if (!w) return df_fail(f->ctx, DF_ERR_OUT_OF_MEMORY, "df_face_run: out of memory");
   if (f->nb) memcpy(w, identity, sizeof(float) * f->nb);
   if (f->ne) memcpy(w + f->nb, expression, sizeof(float) * f->ne);
-  df_status st = df_blendshapes_run(f->shapes, w, positions, NULL);
+  const df_blendshapes_input in = {DF_VIEW(w, f->nb + (size_t)f->ne)};
+  const df_blendshapes_output out = {DF_VIEW_MUT(positions, 3 * f->n), {0}};
+  df_status st = df_blendshapes_run(f->shapes, &in, &out);
   free(w);
+  return st;
+}
+
+df_status df_face_run(df_face *f, const df_face_input *in, const df_face_output *out) {
+  if (!f) return DF_ERR_INVALID_ARGUMENT;
+  if (!in || !out) return df_fail(f->ctx, DF_ERR_INVALID_ARGUMENT, "df_face_run: %s is NULL", in ? "out" : "in");
+  const void *id = NULL, *ex = NULL;
+  void *ic = NULL, *ec = NULL, *p, *ps = NULL, *zeros = NULL;
+  df_status st = DF_OK;
+  if (in->identity.data) st = df_view_in(f->ctx, "in.identity", &in->identity, f->nb, 4, &id, &ic);
+  if (!st && in->expression.data) st = df_view_in(f->ctx, "in.expression", &in->expression, f->ne, 4, &ex, &ec);
+  if (!st && ((!id && f->nb) || (!ex && f->ne))) { /* an absent set of channels is all 0 */
+    if (!(zeros = calloc((size_t)f->nb + f->ne + 1, sizeof(float))))
+      st = df_fail(f->ctx, DF_ERR_OUT_OF_MEMORY, "df_face_run: out of memory");
+    if (!id) id = zeros;
+    if (!ex) ex = zeros;
+  }
+  if (!st) st = df_view_out(f->ctx, "out.positions", &out->positions, f->n, 12, &p, &ps);
+  if (!st) st = run_packed(f, id, ex, p);
+  df_view_out_done(&out->positions, f->n, 12, ps, !st);
+  free(ic), free(ec), free(zeros);
   return st;
 }
 
@@ -354,7 +377,7 @@ df_status df_face_fit(df_face *f, const float *target, const df_face_fit_options
   for (size_t k = 0; k < f->nb; ++k) identity[k] = (float)x[k];
   for (size_t k = 0; k < f->ne; ++k) expression[k] = (float)x[f->nb + k];
   /* the residual of the fitted face, evaluated on the context's device */
-  if ((st = df_face_run(f, identity, expression, fit))) goto done;
+  if ((st = run_packed(f, identity, expression, fit))) goto done;
   double ss = 0;
   for (size_t l = 0; l < L; ++l)
     for (int c = 0; c < 3; ++c) {

@@ -130,7 +130,7 @@ df_status df_pca_components_for(const df_pca *p, double fraction, size_t *count)
   return DF_OK;
 }
 
-df_status df_pca_project(const df_pca *p, const float *x, size_t k, float *coeffs) {
+static df_status project_packed(const df_pca *p, const float *x, size_t k, float *coeffs) {
   if (!p || !x || (!coeffs && k)) return DF_ERR_INVALID_ARGUMENT;
   if (k > p->k) return df_fail(p->ctx, DF_ERR_INVALID_ARGUMENT, "df_pca_project: %zu components asked, %zu exist", k, p->k);
   for (size_t c = 0; c < k; ++c) {
@@ -141,7 +141,21 @@ df_status df_pca_project(const df_pca *p, const float *x, size_t k, float *coeff
   return DF_OK;
 }
 
-df_status df_pca_run(const df_pca *p, const float *coeffs, size_t k, float *x) {
+df_status df_pca_project(const df_pca *p, const df_view *shape, size_t count, const df_view_mut *coefficients) {
+  if (!p || !shape || !coefficients) return DF_ERR_INVALID_ARGUMENT;
+  if (count > p->k)
+    return df_fail(p->ctx, DF_ERR_INVALID_ARGUMENT, "df_pca_project: %zu components asked, %zu exist", count, p->k);
+  const void *x;
+  void *xc, *c, *cs = NULL;
+  df_status st = df_view_in(p->ctx, "shape", shape, p->d, 4, &x, &xc);
+  if (!st) st = df_view_out(p->ctx, "coefficients", coefficients, count, 4, &c, &cs);
+  if (!st) st = project_packed(p, x, count, c);
+  df_view_out_done(coefficients, count, 4, cs, !st);
+  free(xc);
+  return st;
+}
+
+static df_status run_packed(const df_pca *p, const float *coeffs, size_t k, float *x) {
   if (!p || !x || (!coeffs && k)) return DF_ERR_INVALID_ARGUMENT;
   if (k > p->k) return df_fail(p->ctx, DF_ERR_INVALID_ARGUMENT, "df_pca_run: %zu components asked, %zu exist", k, p->k);
   for (size_t j = 0; j < p->d; ++j) {
@@ -150,4 +164,18 @@ df_status df_pca_run(const df_pca *p, const float *coeffs, size_t k, float *x) {
     x[j] = (float)s;
   }
   return DF_OK;
+}
+
+df_status df_pca_run(const df_pca *p, const df_pca_input *in, const df_pca_output *out) {
+  if (!p || !in || !out) return DF_ERR_INVALID_ARGUMENT;
+  if (in->count > p->k)
+    return df_fail(p->ctx, DF_ERR_INVALID_ARGUMENT, "df_pca_run: %zu components asked, %zu exist", in->count, p->k);
+  const void *c;
+  void *cc, *x, *xs = NULL;
+  df_status st = df_view_in(p->ctx, "in.coefficients", &in->coefficients, in->count, 4, &c, &cc);
+  if (!st) st = df_view_out(p->ctx, "out.shape", &out->shape, p->d, 4, &x, &xs);
+  if (!st) st = run_packed(p, c, in->count, x);
+  df_view_out_done(&out->shape, p->d, 4, xs, !st);
+  free(cc);
+  return st;
 }

@@ -23,7 +23,7 @@ struct df_psd {
   df_context *ctx;
   df_psd_desc d;            /* pointers not kept */
   size_t n;
-  uint32_t K, D;            /* examples, drivers */
+  uint32_t K, D, J;         /* examples, drivers, joints */
   uint32_t drivers[PSD_MAX_DRIVERS];
   double *feat;             /* K x 3D example features */
   double shape;
@@ -126,6 +126,7 @@ df_status df_psd_create(df_context *ctx, const df_psd_desc *d, df_psd **out) {
   df_psd *p = calloc(1, sizeof *p);
   if (!p) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_psd_create: out of memory");
   p->ctx = ctx, p->d = *d, p->n = d->skin.vertex_count, p->K = d->example_count, p->D = d->driver_count;
+  p->J = d->skin.joint_count;
   memcpy(p->drivers, d->drivers, sizeof(uint32_t) * p->D);
   const size_t n = p->n, K = p->K, D = p->D;
   df_status st = DF_OK;
@@ -219,7 +220,7 @@ fail:
   return st;
 }
 
-df_status df_psd_run(df_psd *p, const float *driver_rotations, const float *joint_matrices, float *positions,
+static df_status run_packed(df_psd *p, const float *driver_rotations, const float *joint_matrices, float *positions,
                      float *normals, float *weights) {
   if (!p) return DF_ERR_INVALID_ARGUMENT;
   if (!driver_rotations || !joint_matrices || !positions)
@@ -234,7 +235,9 @@ df_status df_psd_run(df_psd *p, const float *driver_rotations, const float *join
   if (p->d.mode == DF_PSD_PER_SHAPE) {
     float q[3 * PSD_MAX_DRIVERS];
     for (size_t i = 0; i < 3 * D; ++i) q[i] = (float)f[i];
-    if ((st = df_rbf_run(p->rbf, q, 1, p->w))) return st;
+    const df_rbf_input rin = {1, DF_VIEW(q, 3 * D)};
+    const df_rbf_output rout = {DF_VIEW_MUT(p->w, K)};
+    if ((st = df_rbf_run(p->rbf, &rin, &rout))) return st;
     df_rig_frames fr = {1, p->w, joint_matrices, positions, normals};
     st = df_rig_run(p->rig, &fr);
     if (!st && weights) memcpy(weights, p->w, sizeof(float) * K);
@@ -266,10 +269,29 @@ df_status df_psd_run(df_psd *p, const float *driver_rotations, const float *join
     df_skin_rest rest = {{p->morphed, 12 * n, 12}, {NULL, 0, 0}, {NULL, 0, 0}};
     df_skin_output o = {{positions, 12 * n, 12}, {NULL, 0, 0}, {NULL, 0, 0}};
     st = df_skin_set_rest(p->skin, &rest);
-    if (!st) st = df_skin_run(p->skin, joint_matrices, &o);
+    const df_skin_input in = {DF_VIEW(joint_matrices, 12 * (size_t)p->J)};
+    if (!st) st = df_skin_run(p->skin, &in, &o);
     if (!st && weights) memset(weights, 0, sizeof(float) * K); /* no shared weights in this mode */
   }
   p->info.last_run_ms = df_now_ms() - t0;
+  return st;
+}
+
+df_status df_psd_run(df_psd *p, const df_psd_input *in, const df_psd_output *out) {
+  if (!p) return DF_ERR_INVALID_ARGUMENT;
+  if (!in || !out) return df_fail(p->ctx, DF_ERR_INVALID_ARGUMENT, "df_psd_run: %s is NULL", in ? "out" : "in");
+  const void *q, *m;
+  void *qc = NULL, *mc = NULL, *pos, *ps = NULL, *nrm = NULL, *ns = NULL, *w = NULL, *ws = NULL;
+  df_status st = df_view_in(p->ctx, "in.driver_rotations", &in->driver_rotations, p->D, 16, &q, &qc);
+  if (!st) st = df_view_in(p->ctx, "in.joint_matrices", &in->joint_matrices, p->J, 48, &m, &mc);
+  if (!st) st = df_view_out(p->ctx, "out.positions", &out->positions, p->n, 12, &pos, &ps);
+  if (!st && out->normals.data) st = df_view_out(p->ctx, "out.normals", &out->normals, p->n, 12, &nrm, &ns);
+  if (!st && out->weights.data) st = df_view_out(p->ctx, "out.weights", &out->weights, p->K, 4, &w, &ws);
+  if (!st) st = run_packed(p, q, m, pos, nrm, w);
+  df_view_out_done(&out->positions, p->n, 12, ps, !st);
+  df_view_out_done(&out->normals, p->n, 12, ns, !st);
+  df_view_out_done(&out->weights, p->K, 4, ws, !st);
+  free(qc), free(mc);
   return st;
 }
 

@@ -266,7 +266,7 @@ static void ref_eval(const df_rbf *r, const float *q, size_t n, float *out) {
                   r->d.center_count, r->centers, r->weights, r->tail, n, q, out);
 }
 
-df_status df_rbf_run(df_rbf *r, const float *queries, size_t count, float *out) {
+static df_status run_packed(df_rbf *r, const float *queries, size_t count, float *out) {
   if (!r) return DF_ERR_INVALID_ARGUMENT;
   df_context *ctx = r->ctx;
   if ((!queries || !out) && count)
@@ -324,4 +324,18 @@ df_status df_rbf_run(df_rbf *r, const float *queries, size_t count, float *out) 
                      wi / m, wi % m, worst, 1e-4 * scale);
   }
   return DF_OK;
+}
+
+df_status df_rbf_run(df_rbf *r, const df_rbf_input *in, const df_rbf_output *out) {
+  if (!r) return DF_ERR_INVALID_ARGUMENT;
+  if (!in || !out) return df_fail(r->ctx, DF_ERR_INVALID_ARGUMENT, "df_rbf_run: %s is NULL", in ? "out" : "in");
+  const void *q;
+  void *qc, *v, *vs = NULL;
+  const size_t qe = sizeof(float) * r->d.dim, ve = sizeof(float) * r->d.outputs;
+  df_status st = df_view_in(r->ctx, "in.queries", &in->queries, in->count, qe, &q, &qc);
+  if (!st) st = df_view_out(r->ctx, "out.values", &out->values, in->count, ve, &v, &vs);
+  if (!st) st = run_packed(r, q, in->count, v);
+  df_view_out_done(&out->values, in->count, ve, vs, !st);
+  free(qc);
+  return st;
 }

@@ -228,7 +228,8 @@ static df_status pose_draw(df_gltf *g, gltf_draw *dr, df_skin_method method) {
   }
   if ((st = df_skin_set_method(dr->skin_obj, method))) return st;
   df_skin_output o = {{dr->out_pos, p->n * 12, 0}, {dr->out_nrm, dr->out_nrm ? p->n * 12 : 0, 0}, {NULL, 0, 0}};
-  return df_skin_run(dr->skin_obj, dr->mats, &o);
+  const df_skin_input in = {DF_VIEW(dr->mats, 12 * (size_t)g->doc.skins[dr->skin].joint_count)};
+  return df_skin_run(dr->skin_obj, &in, &o);
 }
 
 df_status df_gltf_pose(df_gltf *g, df_skin_method method) {

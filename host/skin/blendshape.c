@@ -276,7 +276,7 @@ static df_status cl_run(df_blendshapes *b, const float *w, float *pos, float *nr
   return rc == CL_SUCCESS ? DF_OK : df_cl_fail(b->ctx, rc, "df_blendshapes_run", "the blend");
 }
 
-df_status df_blendshapes_run(df_blendshapes *b, const float *weights, float *positions, float *normals) {
+static df_status run_packed(df_blendshapes *b, const float *weights, float *positions, float *normals) {
   if (!b) return DF_ERR_INVALID_ARGUMENT;
   if ((!weights && b->targets) || !positions)
     return df_fail(b->ctx, DF_ERR_INVALID_ARGUMENT, "df_blendshapes_run: %s is NULL", positions ? "weights" : "positions");
@@ -309,6 +309,21 @@ df_status df_blendshapes_run(df_blendshapes *b, const float *weights, float *pos
     return df_fail(b->ctx, DF_ERR_CHECK_MISMATCH, "check: blendshape vertex %zu differs from the reference by %g (normals %g)",
                    wi / 3, worst, wn);
   return DF_OK;
+}
+
+df_status df_blendshapes_run(df_blendshapes *b, const df_blendshapes_input *in, const df_blendshapes_output *out) {
+  if (!b) return DF_ERR_INVALID_ARGUMENT;
+  if (!in || !out) return df_fail(b->ctx, DF_ERR_INVALID_ARGUMENT, "df_blendshapes_run: %s is NULL", in ? "out" : "in");
+  const void *w;
+  void *wc, *p, *ps = NULL, *nrm = NULL, *ns = NULL;
+  df_status st = df_view_in(b->ctx, "in.weights", &in->weights, b->targets, 4, &w, &wc);
+  if (!st) st = df_view_out(b->ctx, "out.positions", &out->positions, b->n, 12, &p, &ps);
+  if (!st && out->normals.data) st = df_view_out(b->ctx, "out.normals", &out->normals, b->n, 12, &nrm, &ns);
+  if (!st) st = run_packed(b, w, p, nrm);
+  df_view_out_done(&out->positions, b->n, 12, ps, !st);
+  df_view_out_done(&out->normals, b->n, 12, ns, !st);
+  free(wc);
+  return st;
 }
 
 df_status df_blendshapes_get_info(const df_blendshapes *b, df_blendshapes_info *info) {

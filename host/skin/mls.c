@@ -131,7 +131,7 @@ static void run_reference(const df_mls *m, const float *mats, float *out) {
   df_ref_multilinear(m->model == DF_MLS_ANIMATION_SPACE, m->n, m->K, m->joints, m->t, m->rest, mats, out);
 }
 
-df_status df_mls_run(df_mls *m, const float *mats, float *positions) {
+static df_status run_packed(df_mls *m, const float *mats, float *positions) {
   if (!m) return DF_ERR_INVALID_ARGUMENT;
   if (!mats || !positions) return df_fail(m->ctx, DF_ERR_INVALID_ARGUMENT, "df_mls_run: NULL argument");
   for (size_t i = 0; i < 12 * (size_t)m->J; ++i)
@@ -172,6 +172,19 @@ df_status df_mls_run(df_mls *m, const float *mats, float *positions) {
   if (!(worst <= 1e-4 * scale))
     return df_fail(m->ctx, DF_ERR_CHECK_MISMATCH, "check: multilinear vertex %zu differs from the reference by %g", wi, worst);
   return DF_OK;
+}
+
+df_status df_mls_run(df_mls *m, const df_mls_input *in, const df_mls_output *out) {
+  if (!m) return DF_ERR_INVALID_ARGUMENT;
+  if (!in || !out) return df_fail(m->ctx, DF_ERR_INVALID_ARGUMENT, "df_mls_run: %s is NULL", in ? "out" : "in");
+  const void *mats;
+  void *mc, *p, *ps = NULL;
+  df_status st = df_view_in(m->ctx, "in.joint_matrices", &in->joint_matrices, m->J, 48, &mats, &mc);
+  if (!st) st = df_view_out(m->ctx, "out.positions", &out->positions, m->n, 12, &p, &ps);
+  if (!st) st = run_packed(m, mats, p);
+  df_view_out_done(&out->positions, m->n, 12, ps, !st);
+  free(mc);
+  return st;
 }
 
 df_status df_mls_from_lbs(df_mls_model model, size_t vertex_count, uint32_t influences, const float *rest_positions,

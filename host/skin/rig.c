@@ -377,13 +377,16 @@ df_status df_rig_run_unfused(df_rig *r, const df_rig_frames *f, df_skin_method m
   float *mp = r->scratch, *mn = r->scratch + 3 * n;
   const int want_n = f->normals != NULL;
   for (size_t b = 0; b < f->count && !st; ++b) {
-    if ((st = df_blendshapes_run(r->unfused, f->target_weights + b * r->T, mp, r->normals ? mn : NULL))) break;
+    const df_blendshapes_input bin = {DF_VIEW(f->target_weights + b * r->T, r->T)};
+    const df_blendshapes_output bout = {DF_VIEW_MUT(mp, 3 * n), DF_VIEW_MUT(r->normals ? mn : NULL, 3 * n)};
+    if ((st = df_blendshapes_run(r->unfused, &bin, &bout))) break;
     df_skin_rest rest = {{mp, 12 * n, 12}, {r->normals ? mn : NULL, r->normals ? 12 * n : 0, 12}, {NULL, 0, 0}};
     if ((st = df_skin_set_rest(r->skin, &rest))) break;
     df_skin_output o = {{f->positions + 3 * n * b, 12 * n, 12},
                         {want_n ? f->normals + 3 * n * b : NULL, want_n ? 12 * n : 0, 12},
                         {NULL, 0, 0}};
-    st = df_skin_run(r->skin, f->joint_matrices + b * 12 * r->J, &o);
+    const df_skin_input sin = {DF_VIEW(f->joint_matrices + b * 12 * r->J, 12 * (size_t)r->J)};
+    st = df_skin_run(r->skin, &sin, &o);
   }
   r->info.last_run_ms = df_now_ms() - t0;
   return st;

@@ -309,7 +309,7 @@ void df_skin_packed(const df_skin *s, df_ref_skin_data *ref, int *csr, cl_mem de
   dev[0] = s->b_joints, dev[1] = s->b_weights, dev[2] = s->b_offsets;
 }
 
-df_status df_skin_run(df_skin *s, const float *mats, const df_skin_output *o) {
+static df_status run_frame(df_skin *s, const float *mats, const df_skin_output *o) {
   if (!s) return DF_ERR_INVALID_ARGUMENT;
   df_context *ctx = s->ctx;
   if (!mats || !o)
@@ -354,4 +354,15 @@ df_status df_skin_run(df_skin *s, const float *mats, const df_skin_output *o) {
   if (ctx->backend == DF_BACKEND_OPENCL && (ctx->flags & DF_CONTEXT_CHECK))
     return df_skin_check_against_reference(s, variant, mats, normals, tangents, o, ps, nst, tst);
   return DF_OK;
+}
+
+df_status df_skin_run(df_skin *s, const df_skin_input *in, const df_skin_output *o) {
+  if (!s) return DF_ERR_INVALID_ARGUMENT;
+  if (!in) return df_fail(s->ctx, DF_ERR_INVALID_ARGUMENT, "df_skin_run: in is NULL");
+  const void *mats;
+  void *mc;
+  df_status st = df_view_in(s->ctx, "in.joint_matrices", &in->joint_matrices, s->joint_count, 48, &mats, &mc);
+  if (!st) st = run_frame(s, mats, o);
+  free(mc);
+  return st;
 }

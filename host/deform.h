@@ -13,8 +13,23 @@
  *    library can check `size >= stride*(count-1) + element_size`;
  *  - the caller owns its buffers; create copies what it keeps.
  *
- * Every function returns a df_status. When it is not DF_OK, df_last_error()
- * says which check failed and names the field and index.
+ * One grammar for every object (docs/api.md):
+ *  - df_X_create(ctx, &desc, &obj) validates the df_X_desc, precomputes and
+ *    (on OpenCL) uploads; zero fields of a descriptor's options mean the
+ *    library's defaults, named DF_X_DEFAULT_* below;
+ *  - df_X_run(obj, &in, &out) is the per-frame verb: a df_X_input and a
+ *    df_X_output of views (size and stride checked; strided views work);
+ *  - df_X_get_info(obj, &info) reports sizes and the last run's timings;
+ *  - df_X_destroy(obj) frees it and is NULL-safe;
+ *  - fits and one-shot computations keep a verb that says so
+ *    (df_rbf_fit, df_pca_fit, df_face_fit, df_mls_fit, df_pca_project,
+ *    df_detail_transfer), with the same descriptor style.
+ * Every function returns a df_status; when it is not DF_OK, df_last_error()
+ * says which check failed and names the field and index. The exceptions:
+ * the destroy and free functions (void, NULL-safe) and the string getters
+ * df_status_string, df_last_error, df_context_device_name,
+ * df_gltf_warning, df_gltf_target_name and df_arkit_name (tests/layering.sh
+ * holds this list).
  */
 #ifndef LIBDEFORM_DEFORM_H
 #define LIBDEFORM_DEFORM_H
@@ -259,6 +274,13 @@ typedef struct df_mls_output {
 } df_mls_output;
 /* Check mode compares with the reference (1e-4 relative). */
 df_status df_mls_run(df_mls *mls, const df_mls_input *in, const df_mls_output *out);
+typedef struct df_mls_info {
+  df_mls_model model;
+  size_t vertex_count;
+  uint32_t influences, joint_count;
+  double last_kernel_ms; /* OpenCL: the last run's kernel time */
+} df_mls_info;
+df_status df_mls_get_info(const df_mls *mls, df_mls_info *info);
 void df_mls_destroy(df_mls *mls);
 
 /* The parameters that reproduce LBS with these (normalised) weights. */
@@ -591,6 +613,11 @@ typedef struct df_lapedit_desc {
 df_status df_lapedit_create(df_context *ctx, const df_lapedit_desc *desc, df_lapedit **out);
 void df_lapedit_destroy(df_lapedit *edit);
 df_status df_lapedit_set_handles(df_lapedit *edit, const uint32_t *handles, size_t handle_count);
+typedef struct df_lapedit_info {
+  size_t vertex_count, handles;
+  size_t unknowns;          /* rows of the normal matrix */
+} df_lapedit_info;
+df_status df_lapedit_get_info(const df_lapedit *edit, df_lapedit_info *info);
 typedef struct df_lapedit_input {
   df_view targets;           /* handle_count x 3 floats */
 } df_lapedit_input;
@@ -693,6 +720,11 @@ typedef struct df_interp_output {
 } df_interp_output;
 /* The pose at t. */
 df_status df_interp_run(df_interp *interp, const df_interp_input *in, const df_interp_output *out);
+typedef struct df_interp_info {
+  size_t vertex_count, elements; /* triangles or tetrahedra */
+  int dimension;                 /* 2 or 3 */
+} df_interp_info;
+df_status df_interp_get_info(const df_interp *interp, df_interp_info *info);
 void df_interp_destroy(df_interp *interp);
 
 /* Handles for the editing solvers, read from a text file (docs/cli.md):
@@ -778,13 +810,15 @@ typedef struct df_rig_desc {
 } df_rig_desc;
 
 /* A batch of `count` bodies. */
-typedef struct df_rig_frames {
+typedef struct df_rig_input {
   size_t count;
-  const float *target_weights;    /* count x target_count */
-  const float *joint_matrices;    /* count x joint_count 3x4 row-major */
-  float *positions;               /* out: count x vertex_count x 3 */
-  float *normals;                 /* out: NULL or count x vertex_count x 3 */
-} df_rig_frames;
+  df_view target_weights;         /* count x target_count floats (data may be NULL without targets) */
+  df_view joint_matrices;         /* count x joint_count x 12 floats, 3x4 row-major */
+} df_rig_input;
+typedef struct df_rig_output {
+  df_view_mut positions;          /* count x vertex_count x 3 floats */
+  df_view_mut normals;            /* the same, or data NULL (none) */
+} df_rig_output;
 
 typedef struct df_rig_info {
   size_t vertex_count;
@@ -801,8 +835,8 @@ df_status df_rig_create(df_context *ctx, const df_rig_desc *desc, df_rig **out);
 /* Check mode compares every body with the reference (df_skin_run's
  * tolerances). Non-finite weights or matrices: DF_ERR_NON_FINITE, nothing
  * written. */
-df_status df_rig_run(df_rig *rig, const df_rig_frames *frames);
-df_status df_rig_run_unfused(df_rig *rig, const df_rig_frames *frames, df_skin_method method);
+df_status df_rig_run(df_rig *rig, const df_rig_input *in, const df_rig_output *out);
+df_status df_rig_run_unfused(df_rig *rig, const df_rig_input *in, const df_rig_output *out, df_skin_method method);
 df_status df_rig_get_info(const df_rig *rig, df_rig_info *info);
 void df_rig_destroy(df_rig *rig);
 
@@ -853,17 +887,19 @@ typedef struct df_body_synthetic_options {
 } df_body_synthetic_options;
 df_status df_body_synthetic(df_context *ctx, const df_body_synthetic_options *options, df_body **out);
 
-typedef struct df_body_params {
+typedef struct df_body_input {
   size_t count;                 /* bodies */
-  const float *betas;           /* count x shape_count, or NULL (all 0) */
-  const float *poses;           /* count x joint_count x 3 axis-angle (radians), or NULL */
-  const float *translations;    /* count x 3, or NULL */
-  float *positions;             /* out: count x vertex_count x 3 */
-  float *joints;                /* out: NULL or count x joint_count x 3 posed joint positions */
+  df_view betas;                /* count x shape_count floats, or data NULL (all 0) */
+  df_view poses;                /* count x joint_count x 3 axis-angle (radians), or data NULL */
+  df_view translations;         /* count x 3 floats, or data NULL */
   df_skin_method method;        /* LBS: the fused batched kernel; DQS: blend, then DQS per body */
-} df_body_params;
+} df_body_input;
+typedef struct df_body_output {
+  df_view_mut positions;        /* count x vertex_count x 3 floats */
+  df_view_mut joints;           /* count x joint_count x 3 posed joint positions, or data NULL */
+} df_body_output;
 
-df_status df_body_run(df_body *body, const df_body_params *params);
+df_status df_body_run(df_body *body, const df_body_input *in, const df_body_output *out);
 
 typedef struct df_body_info {
   uint32_t vertex_count, joint_count, shape_count, pose_count, face_count, influences;

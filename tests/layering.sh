@@ -73,5 +73,26 @@ hits=$(grep -rnE "$raw" host perf --include='*.c' --include='*.h' --include='*.c
 if [ -n "$hits" ]; then bad "raw OpenCL calls outside cl/:"; echo "$hits" | head -20
 else pass=$((pass + 1)); fi
 
+# 4. the API grammar's return rule (host/deform.h's opening comment): every
+#    function returns df_status but the destroy / free functions and the
+#    listed string getters.
+getters=" df_status_string df_last_error df_context_device_name df_gltf_warning df_gltf_target_name df_arkit_name "
+header=${API_HEADER:-host/deform.h}
+decls=$(grep -v '^[[:space:]]*#' "$header" | tr '\n' ' ' | sed 's|/\*[^*]*\*\+\([^/*][^*]*\*\+\)*/||g' | tr ';' '\n' |
+        sed -n 's/^[[:space:]]*\(\(const \)\?[a-z_]\+[[:space:]*]*\)\(df_[a-z0-9_]*\)[[:space:]]*(.*/\1|\3/p')
+echo "$decls" | while IFS='|' read -r ret name; do
+  ret=$(echo "$ret" | tr -s ' ' | sed 's/ *$//')
+  case "$ret" in
+    df_status) ;;
+    void) case "$name" in *_destroy|*_free) ;; *) echo "FAIL: $name returns void (not a destroy/free)";; esac ;;
+    "const char *"|"const char*") case "$getters" in *" $name "*) ;; *) echo "FAIL: $name returns a string but is not a listed getter";; esac ;;
+    *) echo "FAIL: $name returns '$ret'" ;;
+  esac
+done > build/api-returns.txt 2>&1 || true
+n_decl=$(echo "$decls" | grep -c '|')
+if [ "$n_decl" -lt 100 ]; then bad "only $n_decl declarations found in host/deform.h: the scan is broken"
+elif [ -s build/api-returns.txt ]; then fail=$((fail + 1)); cat build/api-returns.txt
+else pass=$((pass + 1)); fi
+
 echo "layering: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

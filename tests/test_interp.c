@@ -72,6 +72,11 @@ static void test_2d(void **state) {
     df_interp *ip;
     assert_int_equal(df_interp_create(ctxs[k], &(df_interp_desc){.triangles = &m, .target = b}, &ip), DF_OK);
     df_interp_report rep;
+    df_interp_info ii;
+    assert_int_equal(df_interp_get_info(ip, &ii), DF_OK);
+    assert_int_equal(ii.vertex_count, n);
+    assert_int_equal(ii.elements, m.face_count);
+    assert_int_equal(ii.dimension, 2);
     assert_int_equal(df_interp_run(ip, &(df_interp_input){0.0}, &(df_interp_output){DF_VIEW_MUT(x, 3 * n), &rep}), DF_OK);
     assert_true(diff_centered(x, m.positions, n) < tol && fabs(x[0] - m.positions[0]) < tol);
     assert_int_equal(df_interp_run(ip, &(df_interp_input){1.0}, &(df_interp_output){DF_VIEW_MUT(x, 3 * n), &rep}), DF_OK);

@@ -46,6 +46,12 @@ static void test_naive_vs_lapack(void **state) {
   assert_int_equal(df_lapedit_create(tu_ref_ctx, &(df_lapedit_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o}, &e), DF_OK);
   df_lapedit_report rep;
   assert_int_equal(df_lapedit_run(e, &(df_lapedit_input){DF_VIEW(t, 3 * hc)}, &(df_lapedit_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &rep}), DF_OK);
+  df_lapedit_info li;
+  assert_int_equal(df_lapedit_get_info(e, &li), DF_OK);
+  assert_int_equal(li.vertex_count, n);
+  assert_int_equal(li.handles, hc);
+  assert_int_equal(li.unknowns, rep.unknowns);
+  assert_int_equal(li.unknowns, n - hc); /* naive, hard handles: the free vertices */
   df_lapedit_destroy(e);
   /* dense: A = L (uniform), columns split into free / fixed */
   df_csr L;

@@ -41,6 +41,10 @@ static void test_kernel_vs_reference(void **state) {
       tu_random_pose(mats, J, 1);
       assert_int_equal(df_mls_run(mc, &(df_mls_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &(df_mls_output){DF_VIEW_MUT(o1, 3 * rig.n)}), DF_OK);
       assert_int_equal(df_mls_run(mr, &(df_mls_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &(df_mls_output){DF_VIEW_MUT(o2, 3 * rig.n)}), DF_OK);
+      df_mls_info mi;
+      assert_int_equal(df_mls_get_info(mc, &mi), DF_OK);
+      assert_true(mi.model == (df_mls_model)model && mi.vertex_count == rig.n && mi.influences == Ks[a] &&
+                  mi.joint_count == J);
       double e = 0, scale = 1;
       for (size_t i = 0; i < 3 * rig.n; ++i) e = tu_max(e, fabs((double)o1[i] - o2[i])), scale = fmax(scale, fabs(o2[i]));
       if (!(e < 1e-5 * scale)) fail_msg("model %d n=%zu K=%u: %.3g", model, rig.n, Ks[a], e);

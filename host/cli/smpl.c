@@ -143,8 +143,11 @@ int cli_smpl(int argc, char **argv) {
     rc = 2;
     goto done;
   }
-  df_body_params prm = {1, beta, theta, tr, pos, jts, dqs ? DF_SKIN_DQS : DF_SKIN_LBS};
-  if ((st = df_body_run(body, &prm))) {
+  const df_body_input bin = {1, DF_VIEW(beta, in.shape_count), DF_VIEW(theta, 3 * (size_t)in.joint_count),
+                             DF_VIEW(tr, 3), dqs ? DF_SKIN_DQS : DF_SKIN_LBS};
+  const df_body_output bout = {DF_VIEW_MUT(pos, 3 * (size_t)in.vertex_count),
+                               DF_VIEW_MUT(jts, 3 * (size_t)in.joint_count)};
+  if ((st = df_body_run(body, &bin, &bout))) {
     fprintf(stderr, "deform smpl: %s: %s\n", df_status_string(st), df_last_error(ctx));
     rc = cli_exit_code(st);
     goto done;

@@ -350,3 +350,9 @@ df_status df_interp_run(df_interp *ip, const df_interp_input *in, const df_inter
   df_view_out_done(&out->positions, ip->n, 12, ps, !st || st == DF_ERR_NOT_CONVERGED);
   return st;
 }
+
+df_status df_interp_get_info(const df_interp *ip, df_interp_info *info) {
+  if (!ip || !info) return DF_ERR_INVALID_ARGUMENT;
+  *info = (df_interp_info){ip->n, ip->ne, ip->dim};
+  return DF_OK;
+}

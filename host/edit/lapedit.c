@@ -501,3 +501,9 @@ done:
   free(s), free(sb), free(t), free(delta), free(anchor), free(all);
   return st;
 }
+
+df_status df_lapedit_get_info(const df_lapedit *e, df_lapedit_info *info) {
+  if (!e || !info) return DF_ERR_INVALID_ARGUMENT;
+  *info = (df_lapedit_info){e->n, e->con.handle_count, e->unknowns};
+  return DF_OK;
+}

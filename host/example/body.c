@@ -149,7 +149,15 @@ static void rodrigues(const float w[3], double r[9]) {
 
 /* Body i's target weights (beta, then the pose features vec(R_j - I),
  * j >= 1), skinning matrices and posed joints. */
-static void prepare(df_body *b, const df_body_params *p, size_t i, float *w, float *m) {
+/* A batch as packed arrays (df_body_run's views, packed). */
+typedef struct body_batch {
+  size_t count;
+  const float *betas, *poses, *translations; /* NULL: zeros */
+  float *positions, *joints;                 /* joints may be NULL */
+  df_skin_method method;
+} body_batch;
+
+static void prepare(df_body *b, const body_batch *p, size_t i, float *w, float *m) {
   const uint32_t J = b->J, S = b->S;
   const float *beta = p->betas ? p->betas + (size_t)S * i : NULL;
   const float *theta = p->poses ? p->poses + (size_t)3 * J * i : NULL;
@@ -195,7 +203,7 @@ static void prepare(df_body *b, const df_body_params *p, size_t i, float *w, flo
   }
 }
 
-df_status df_body_run(df_body *b, const df_body_params *p) {
+static df_status run_packed(df_body *b, const body_batch *p) {
   if (!b) return DF_ERR_INVALID_ARGUMENT;
   if (!p || !p->positions || p->count == 0)
     return df_fail(b->ctx, DF_ERR_INVALID_ARGUMENT, "df_body_run: params, positions or a count of 0");
@@ -225,9 +233,35 @@ df_status df_body_run(df_body *b, const df_body_params *p) {
     b->cap = p->count;
   }
   for (size_t i = 0; i < p->count; ++i) prepare(b, p, i, b->w + T * i, b->m + 12 * J * i);
-  df_rig_frames f = {p->count, b->w, b->m, p->positions, NULL};
-  df_status st = p->method == DF_SKIN_LBS ? df_rig_run(b->rig, &f) : df_rig_run_unfused(b->rig, &f, DF_SKIN_DQS);
+  const df_rig_input in = {p->count, DF_VIEW(b->w, T * p->count), DF_VIEW(b->m, 12 * J * p->count)};
+  const df_rig_output out = {DF_VIEW_MUT(p->positions, 3 * (size_t)b->V * p->count), {0}};
+  df_status st = p->method == DF_SKIN_LBS ? df_rig_run(b->rig, &in, &out) : df_rig_run_unfused(b->rig, &in, &out, DF_SKIN_DQS);
   b->last_run_ms = df_now_ms() - t0;
+  return st;
+}
+
+df_status df_body_run(df_body *b, const df_body_input *in, const df_body_output *out) {
+  if (!b) return DF_ERR_INVALID_ARGUMENT;
+  if (!in || !out) return df_fail(b->ctx, DF_ERR_INVALID_ARGUMENT, "df_body_run: %s is NULL", in ? "out" : "in");
+  const size_t B = in->count;
+  size_t nb, nv, nj;
+  if (!df_mul_ok(B, b->S, &nb) || !df_mul_ok(B, b->V, &nv) || !df_mul_ok(B, b->J, &nj))
+    return df_fail(b->ctx, DF_ERR_SIZE_OVERFLOW, "df_body_run: %zu bodies overflow", B);
+  const void *be = NULL, *po = NULL, *tr = NULL;
+  void *bc = NULL, *pc = NULL, *tc = NULL, *p = NULL, *ps = NULL, *jt = NULL, *js = NULL;
+  df_status st = DF_OK;
+  if (in->betas.data) st = df_view_in(b->ctx, "in.betas", &in->betas, nb, 4, &be, &bc);
+  if (!st && in->poses.data) st = df_view_in(b->ctx, "in.poses", &in->poses, nj, 12, &po, &pc);
+  if (!st && in->translations.data) st = df_view_in(b->ctx, "in.translations", &in->translations, B, 12, &tr, &tc);
+  if (!st) st = df_view_out(b->ctx, "out.positions", &out->positions, nv, 12, &p, &ps);
+  if (!st && out->joints.data) st = df_view_out(b->ctx, "out.joints", &out->joints, nj, 12, &jt, &js);
+  if (!st) {
+    const body_batch pb = {B, be, po, tr, p, jt, in->method};
+    st = run_packed(b, &pb);
+  }
+  df_view_out_done(&out->positions, nv, 12, ps, !st);
+  df_view_out_done(&out->joints, nj, 12, js, !st);
+  free(bc), free(pc), free(tc);
   return st;
 }
 

@@ -238,8 +238,9 @@ static df_status run_packed(df_psd *p, const float *driver_rotations, const floa
     const df_rbf_input rin = {1, DF_VIEW(q, 3 * D)};
     const df_rbf_output rout = {DF_VIEW_MUT(p->w, K)};
     if ((st = df_rbf_run(p->rbf, &rin, &rout))) return st;
-    df_rig_frames fr = {1, p->w, joint_matrices, positions, normals};
-    st = df_rig_run(p->rig, &fr);
+    const df_rig_input rgin = {1, DF_VIEW(p->w, K), DF_VIEW(joint_matrices, 12 * (size_t)p->J)};
+    const df_rig_output rgout = {DF_VIEW_MUT(positions, 3 * n), DF_VIEW_MUT(normals, 3 * n)};
+    st = df_rig_run(p->rig, &rgin, &rgout);
     if (!st && weights) memcpy(weights, p->w, sizeof(float) * K);
   } else {
     double phi[32], wv[32];

@@ -316,3 +316,9 @@ done:
   free(A), free(N), free(b), free(p0), free(ipiv);
   return st;
 }
+
+df_status df_mls_get_info(const df_mls *m, df_mls_info *info) {
+  if (!m || !info) return DF_ERR_INVALID_ARGUMENT;
+  *info = (df_mls_info){m->model, m->n, m->K, m->J, m->last_kernel_ms};
+  return DF_OK;
+}

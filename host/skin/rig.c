@@ -146,7 +146,16 @@ fail:
 
 /* ------------------------------------------------------------------ run */
 
-static df_status check_frames(df_rig *r, const df_rig_frames *f, const char *fn) {
+/* A batch as packed arrays (df_rig_run's views, packed). */
+typedef struct rig_batch {
+  size_t count;
+  const float *target_weights; /* count x T */
+  const float *joint_matrices; /* count x J x 12 */
+  float *positions;            /* count x n x 3 */
+  float *normals;              /* NULL or count x n x 3 */
+} rig_batch;
+
+static df_status check_frames(df_rig *r, const rig_batch *f, const char *fn) {
   if (!f || !f->positions || !f->joint_matrices || (r->T && !f->target_weights))
     return df_fail(r->ctx, DF_ERR_INVALID_ARGUMENT, "%s: frames, positions, joint_matrices or target_weights is NULL", fn);
   if (f->count == 0) return df_fail(r->ctx, DF_ERR_INVALID_ARGUMENT, "%s: a batch of 0 bodies", fn);
@@ -170,7 +179,7 @@ static df_status check_frames(df_rig *r, const df_rig_frames *f, const char *fn)
 
 /* The reference: the morph in double (rounded to float once, as a mesh),
  * then df_ref_skin_lbs. */
-static void run_reference(df_rig *r, const df_rig_frames *f, size_t b, float *pos, float *nrm) {
+static void run_reference(df_rig *r, const rig_batch *f, size_t b, float *pos, float *nrm) {
   const size_t n = r->n;
   float *mp = r->scratch, *mn = r->scratch + 3 * n;
   const float *w = f->target_weights + b * r->T;
@@ -227,7 +236,7 @@ static df_status get_kernel(df_rig *r, int normals, int variant, cl_kernel *out)
 }
 
 /* One launch for bodies [b0, b0 + nb). */
-static df_status run_chunk(df_rig *r, const df_rig_frames *f, size_t b0, size_t nb, double *kms) {
+static df_status run_chunk(df_rig *r, const rig_batch *f, size_t b0, size_t nb, double *kms) {
   const size_t n = r->n;
   const int normals = f->normals != NULL;
   /* a batch below RIG_BODIES runs one body per work-item: the wide
@@ -302,7 +311,7 @@ static df_status run_chunk(df_rig *r, const df_rig_frames *f, size_t b0, size_t 
 }
 
 /* Compares body b of the OpenCL result with the reference. */
-static df_status check_body(df_rig *r, const df_rig_frames *f, size_t b, float *rp, float *rn) {
+static df_status check_body(df_rig *r, const rig_batch *f, size_t b, float *rp, float *rn) {
   const size_t n = r->n;
   run_reference(r, f, b, rp, rn);
   const float *p = f->positions + 3 * n * b, *q = rn ? f->normals + 3 * n * b : NULL;
@@ -329,7 +338,7 @@ static df_status check_body(df_rig *r, const df_rig_frames *f, size_t b, float *
   return DF_OK;
 }
 
-df_status df_rig_run(df_rig *r, const df_rig_frames *f) {
+static df_status run_fused(df_rig *r, const rig_batch *f) {
   if (!r) return DF_ERR_INVALID_ARGUMENT;
   df_status st = check_frames(r, f, "df_rig_run");
   if (st) return st;
@@ -355,7 +364,7 @@ df_status df_rig_run(df_rig *r, const df_rig_frames *f) {
   return st;
 }
 
-df_status df_rig_run_unfused(df_rig *r, const df_rig_frames *f, df_skin_method method) {
+static df_status run_unfused(df_rig *r, const rig_batch *f, df_skin_method method) {
   if (!r) return DF_ERR_INVALID_ARGUMENT;
   df_status st = check_frames(r, f, "df_rig_run_unfused");
   if (st) return st;
@@ -390,6 +399,39 @@ df_status df_rig_run_unfused(df_rig *r, const df_rig_frames *f, df_skin_method m
   }
   r->info.last_run_ms = df_now_ms() - t0;
   return st;
+}
+
+/* The batch's views as packed arrays, the run, the strided outputs. */
+static df_status run_views(df_rig *r, const df_rig_input *in, const df_rig_output *out, int fused,
+                           df_skin_method method, const char *fn) {
+  if (!r) return DF_ERR_INVALID_ARGUMENT;
+  if (!in || !out) return df_fail(r->ctx, DF_ERR_INVALID_ARGUMENT, "%s: %s is NULL", fn, in ? "out" : "in");
+  const size_t B = in->count;
+  size_t tw, vt, mt;
+  if (!df_mul_ok(B, r->T, &tw) || !df_mul_ok(B, r->n, &vt) || !df_mul_ok(B, 12 * (size_t)r->J, &mt))
+    return df_fail(r->ctx, DF_ERR_SIZE_OVERFLOW, "%s: a batch of %zu bodies overflows", fn, B);
+  const void *w, *m;
+  void *wc = NULL, *mc = NULL, *p = NULL, *ps = NULL, *nrm = NULL, *ns = NULL;
+  df_status st = df_view_in(r->ctx, "in.target_weights", &in->target_weights, tw, 4, &w, &wc);
+  if (!st) st = df_view_in(r->ctx, "in.joint_matrices", &in->joint_matrices, B * r->J, 48, &m, &mc);
+  if (!st) st = df_view_out(r->ctx, "out.positions", &out->positions, vt, 12, &p, &ps);
+  if (!st && out->normals.data) st = df_view_out(r->ctx, "out.normals", &out->normals, vt, 12, &nrm, &ns);
+  if (!st) {
+    const rig_batch f = {B, w, m, p, nrm};
+    st = fused ? run_fused(r, &f) : run_unfused(r, &f, method);
+  }
+  df_view_out_done(&out->positions, vt, 12, ps, !st);
+  df_view_out_done(&out->normals, vt, 12, ns, !st);
+  free(wc), free(mc);
+  return st;
+}
+
+df_status df_rig_run(df_rig *r, const df_rig_input *in, const df_rig_output *out) {
+  return run_views(r, in, out, 1, DF_SKIN_LBS, "df_rig_run");
+}
+
+df_status df_rig_run_unfused(df_rig *r, const df_rig_input *in, const df_rig_output *out, df_skin_method method) {
+  return run_views(r, in, out, 0, method, "df_rig_run_unfused");
 }
 
 df_status df_rig_get_info(const df_rig *r, df_rig_info *info) {

@@ -424,12 +424,9 @@ static df_status global_step(df_arap *a, double *ms, int *cg_iterations, int *in
   const df_solve_method method = a->opt.preconditioner == DF_PRECONDITIONER_NONE     ? DF_SOLVE_CG
                                  : a->opt.preconditioner == DF_PRECONDITIONER_JACOBI ? DF_SOLVE_PCG_JACOBI
                                                                                      : DF_SOLVE_PCG_AMG;
-  /* residual checks after every iteration: with strength-of-connection
-     aggregation a multigrid step meets the reduction rule in 1-2
-     iterations, and a check (a blocking read) costs little next to a
-     V-cycle; checks every 3 made every step run 3 and, oddly, the outer
-     iteration slower (100k tube, time to a 1e-3 gap: 25 s checking every
-     iteration, 32 s every 2, 47 s every 3; docs/perf.md) */
+  /* the residual is checked after every iteration: a multigrid step meets
+     the reduction rule in 1-2 iterations, so sparser checks only add
+     iterations (measured in docs/perf.md, "Residual checks") */
   df_solve_options so = {method, a->opt.cg_max_iterations, a->opt.cg_tolerance, 1, a->opt.cg_reduction, x_from_last};
   df_solve_report rep;
   df_status st = ocl ? df_spmat_solve_b4(a->sp, &a->Lff, a->staging, a->xf, &so, &rep)

@@ -147,8 +147,6 @@ static void rodrigues(const float w[3], double r[9]) {
   r[6] = k * x * z - s * y, r[7] = k * y * z + s * x, r[8] = c + k * z * z;
 }
 
-/* Body i's target weights (beta, then the pose features vec(R_j - I),
- * j >= 1), skinning matrices and posed joints. */
 /* A batch as packed arrays (df_body_run's views, packed). */
 typedef struct body_batch {
   size_t count;
@@ -156,6 +154,9 @@ typedef struct body_batch {
   float *positions, *joints;                 /* joints may be NULL */
   df_skin_method method;
 } body_batch;
+
+/* Body i's target weights (beta, then the pose features vec(R_j - I),
+ * j >= 1), skinning matrices and posed joints. */
 
 static void prepare(df_body *b, const body_batch *p, size_t i, float *w, float *m) {
   const uint32_t J = b->J, S = b->S;

@@ -165,10 +165,8 @@ static size_t aggregate(const df_ref_csr *a, double theta, uint32_t *agg) {
  * is A with its weak entries (as in aggregate) dropped and added to the
  * diagonal, so rows keep their sums (the constant stays in the smoothed
  * range), D_F its diagonal, omega_F = (4/3) / rho(D_F^-1 A_F). Smoothing
- * with A itself spread the prolongator over the weak directions too: on
- * the 100k tube P had 430k entries and the first coarse matrix 627k;
- * filtered, 165k and 297k, for 16 CG iterations to 1e-6 instead of 15 and
- * a 30% faster solve. */
+ * with A itself spreads the prolongator over the weak directions too, and
+ * the coarse matrices grow (docs/perf.md, "Multigrid": the measurements). */
 static int smoothing_operator(const df_ref_csr *a, double theta, df_ref_csr *S) {
   const size_t n = a->rows;
   csr_zero(S);

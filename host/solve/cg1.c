@@ -109,7 +109,7 @@ df_status df_spmat_solve1(df_spmat *m, const df_csr *a, const double *b, double 
       break;
     }
     if (restart > 0) ++report.restarts;
-    if (restart > 4 || it >= opt.max_iterations) {
+    if (restart > DF_CG_MAX_RESTARTS || it >= opt.max_iterations) {
       known = sqrt(rn) / bn;
       break;
     }

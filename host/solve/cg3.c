@@ -122,7 +122,7 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
     /* CG with residual replacement: float's recurrence residual drifts from
      * the true one, so when the recurrence says "converged" the true
      * residual is computed in double; above the tolerance, CG restarts from
-     * the current x with r = b - A x from double (at most 4 restarts). */
+     * the current x with r = b - A x from double (at most DF_CG_MAX_RESTARTS). */
     for (int restart = 0;; ++restart) {
       /* the residual from the recurrence's r . z: |r|^2 for CG, |r|^2 in
          the D^-1 norm for Jacobi PCG; with multigrid r . z is the M^-1
@@ -191,7 +191,7 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
       dfcl_read(q, m->b_x, 1, 0, 16 * n, buf, &rc);
       if (rc != CL_SUCCESS) break;
       df_sp_add_correction(n, x, m->last_x, buf); /* x += d in double; last_x follows x */
-      if (it >= opt.max_iterations || restart == 4) break;
+      if (it >= opt.max_iterations || restart == DF_CG_MAX_RESTARTS) break;
       /* the true residual in double, and r0 for a restart as float4 */
       double rn[3];
       df_sp_residual3(a, b, b4, x, w, 1, 1, ax, rn, buf, NULL, m->h_sums);

@@ -52,6 +52,10 @@ struct df_spmat {
   double *h_sums; /* residual3's per-block sums */
 };
 
+/* Residual replacement: the most restarts of a float CG from the true
+ * residual computed in double (sparse.h, df_spmat_solve). */
+#define DF_CG_MAX_RESTARTS 4
+
 /* The reductions' work-group size and the chunked shape's rows per
  * work-item (kernels/sparse.cl's DOT_WG and CHUNK). */
 #define DOT_WG 64

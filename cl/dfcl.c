@@ -2,6 +2,8 @@
 #include "dfcl.h"
 
 #include <ctype.h>
+#include <stdatomic.h>
+#include <threads.h>
 #include <stdarg.h>
 #include <stdio.h>
 #include <math.h>
@@ -44,6 +46,50 @@ const char *dfcl_error_string(cl_int code) {
     case -1001: return "CL_PLATFORM_NOT_FOUND_KHR (no OpenCL platform / ICD installed)";
     default: return "unknown OpenCL error";
   }
+}
+
+/* --------------------------------------------------------- fault injection */
+
+/* Per kind: the call that fails (0: none) and the calls seen since the
+ * last dfcl_fault_set; atomics, since contexts may live in several threads. */
+static atomic_long fault_at[DFCL_FAULT_KINDS], fault_seen[DFCL_FAULT_KINDS];
+static atomic_int fault_fired;
+static once_flag fault_once = ONCE_FLAG_INIT;
+static const char *const fault_names[DFCL_FAULT_KINDS] = {"build", "alloc", "enqueue", "read"};
+
+static void fault_from_env(void) {
+  const char *e = getenv("DF_FAULT");
+  if (!e || !*e) return;
+  for (int k = 0; k < DFCL_FAULT_KINDS; ++k) {
+    size_t n = strlen(fault_names[k]);
+    char *end;
+    if (!strncmp(e, fault_names[k], n) && e[n] == ':') {
+      long at = strtol(e + n + 1, &end, 10);
+      if (*end == '\0' && at > 0) atomic_store(&fault_at[k], at);
+    }
+  }
+}
+
+void dfcl_fault_set(dfcl_fault kind, long n) {
+  call_once(&fault_once, fault_from_env);
+  for (int k = 0; k < DFCL_FAULT_KINDS; ++k) atomic_store(&fault_seen[k], 0);
+  atomic_store(&fault_fired, 0);
+  if ((int)kind >= 0 && kind < DFCL_FAULT_KINDS) {
+    for (int k = 0; k < DFCL_FAULT_KINDS; ++k) atomic_store(&fault_at[k], 0);
+    atomic_store(&fault_at[kind], n > 0 ? n : 0);
+  }
+}
+
+long dfcl_fault_seen(dfcl_fault kind) { return (int)kind >= 0 && kind < DFCL_FAULT_KINDS ? atomic_load(&fault_seen[kind]) : 0; }
+int dfcl_fault_fired(void) { return atomic_load(&fault_fired); }
+
+/* Counts one call of `kind`; 1 when it is the one to fail. */
+static int fault(dfcl_fault kind) {
+  call_once(&fault_once, fault_from_env);
+  long seen = atomic_fetch_add(&fault_seen[kind], 1) + 1, at = atomic_load(&fault_at[kind]);
+  if (at == 0 || seen != at) return 0;
+  atomic_store(&fault_fired, 1);
+  return 1;
 }
 
 /* ---------------------------------------------------------------- devices */
@@ -313,6 +359,13 @@ cl_int dfcl_program(dfcl_runtime *rt, const char *const *source_names, unsigned 
       goto done;
     }
   }
+  if (fault(DFCL_FAULT_BUILD)) {
+    set_err(err, err_size, "building %s: CL_BUILD_PROGRAM_FAILURE injected by DF_FAULT (build %ld)", source_names[0],
+            dfcl_fault_seen(DFCL_FAULT_BUILD));
+    free(key);
+    rc = CL_BUILD_PROGRAM_FAILURE;
+    goto done;
+  }
   cl_program prog = clCreateProgramWithSource(rt->context, source_count, (const char **)texts, NULL, &rc);
   if (rc != CL_SUCCESS) {
     set_err(err, err_size, "clCreateProgramWithSource: %s", dfcl_error_string(rc));
@@ -369,6 +422,7 @@ cl_mem dfcl_buffer(dfcl_runtime *rt, cl_mem_flags flags, size_t bytes, const voi
     host = NULL;
   }
   if (host) flags |= CL_MEM_COPY_HOST_PTR;
+  if (fault(DFCL_FAULT_ALLOC)) return *rc = CL_MEM_OBJECT_ALLOCATION_FAILURE, NULL;
   return clCreateBuffer(rt->context, flags, bytes, (void *)host, rc);
 }
 
@@ -387,6 +441,7 @@ cl_int dfcl_poison(dfcl_runtime *rt, cl_mem buf, size_t bytes) {
     enabled = e && *e && strcmp(e, "0") != 0;
   }
   if (!enabled || !buf || bytes < 4) return CL_SUCCESS;
+  if (fault(DFCL_FAULT_ENQUEUE)) return CL_OUT_OF_RESOURCES;
   const cl_float nan = NAN;
   return clEnqueueFillBuffer(dfcl_queue(rt), buf, &nan, sizeof nan, 0, bytes / 4 * 4, 0, NULL, NULL);
 }
@@ -432,6 +487,10 @@ void dfcl_launch(dfcl_runtime *rt, cl_kernel k, size_t global, size_t local, cl_
   if (ev) *ev = NULL;
   if (*rc != CL_SUCCESS || global == 0) return;
   if (local) global = (global + local - 1) / local * local;
+  if (fault(DFCL_FAULT_ENQUEUE)) {
+    *rc = CL_OUT_OF_RESOURCES;
+    return;
+  }
   *rc = clEnqueueNDRangeKernel(rt->queue, k, 1, NULL, &global, local ? &local : NULL, 0, NULL, ev);
 }
 
@@ -439,21 +498,37 @@ void dfcl_launch2(dfcl_runtime *rt, cl_kernel k, const size_t global[2], const s
                   cl_int *rc) {
   if (ev) *ev = NULL;
   if (*rc != CL_SUCCESS || global[0] == 0 || global[1] == 0) return;
+  if (fault(DFCL_FAULT_ENQUEUE)) {
+    *rc = CL_OUT_OF_RESOURCES;
+    return;
+  }
   *rc = clEnqueueNDRangeKernel(rt->queue, k, 2, NULL, global, local, 0, NULL, ev);
 }
 
 void dfcl_write(dfcl_runtime *rt, cl_mem buf, int blocking, size_t offset, size_t bytes, const void *src, cl_int *rc) {
   if (*rc != CL_SUCCESS || bytes == 0) return;
+  if (fault(DFCL_FAULT_ENQUEUE)) {
+    *rc = CL_OUT_OF_RESOURCES;
+    return;
+  }
   *rc = clEnqueueWriteBuffer(rt->queue, buf, blocking ? CL_TRUE : CL_FALSE, offset, bytes, src, 0, NULL, NULL);
 }
 
 void dfcl_read(dfcl_runtime *rt, cl_mem buf, int blocking, size_t offset, size_t bytes, void *dst, cl_int *rc) {
   if (*rc != CL_SUCCESS || bytes == 0) return;
+  if (fault(DFCL_FAULT_READ)) {
+    *rc = CL_OUT_OF_RESOURCES;
+    return;
+  }
   *rc = clEnqueueReadBuffer(rt->queue, buf, blocking ? CL_TRUE : CL_FALSE, offset, bytes, dst, 0, NULL, NULL);
 }
 
 void dfcl_read_strided(dfcl_runtime *rt, cl_mem buf, size_t elem, size_t rows, void *dst, size_t stride, cl_int *rc) {
   if (*rc != CL_SUCCESS || rows == 0) return;
+  if (fault(DFCL_FAULT_READ)) {
+    *rc = CL_OUT_OF_RESOURCES;
+    return;
+  }
   if (stride == elem) {
     *rc = clEnqueueReadBuffer(rt->queue, buf, CL_FALSE, 0, elem * rows, dst, 0, NULL, NULL);
     return;
@@ -466,6 +541,10 @@ void dfcl_read_strided(dfcl_runtime *rt, cl_mem buf, size_t elem, size_t rows, v
 void dfcl_copy(dfcl_runtime *rt, cl_mem src, cl_mem dst, size_t src_offset, size_t dst_offset, size_t bytes,
                cl_int *rc) {
   if (*rc != CL_SUCCESS || bytes == 0) return;
+  if (fault(DFCL_FAULT_ENQUEUE)) {
+    *rc = CL_OUT_OF_RESOURCES;
+    return;
+  }
   *rc = clEnqueueCopyBuffer(rt->queue, src, dst, src_offset, dst_offset, bytes, 0, NULL, NULL);
 }
 

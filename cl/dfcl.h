@@ -171,6 +171,25 @@ void dfcl_finish(dfcl_runtime *rt, cl_int *rc);
  * NULL). */
 double dfcl_event_wait_ms(cl_event *ev);
 
+/* Fault injection, for tests (docs/reliability.md, "Device faults"):
+ * DF_FAULT=build:N, alloc:N, enqueue:N or read:N makes the N-th program
+ * build (a cache miss), buffer creation, enqueue (launch, write, copy,
+ * fill) or read of the process fail with CL_BUILD_PROGRAM_FAILURE,
+ * CL_MEM_OBJECT_ALLOCATION_FAILURE or CL_OUT_OF_RESOURCES. dfcl_fault_set
+ * arms kind at its n-th call from now (0: off) and restarts every count;
+ * dfcl_fault_seen says how many calls of a kind came since, and
+ * dfcl_fault_fired whether the armed one failed. */
+typedef enum dfcl_fault {
+  DFCL_FAULT_BUILD = 0,
+  DFCL_FAULT_ALLOC,
+  DFCL_FAULT_ENQUEUE,
+  DFCL_FAULT_READ,
+  DFCL_FAULT_KINDS
+} dfcl_fault;
+void dfcl_fault_set(dfcl_fault kind, long n);
+long dfcl_fault_seen(dfcl_fault kind);
+int dfcl_fault_fired(void);
+
 /* Release and clear (NULL-safe). */
 void dfcl_mem_release(cl_mem *m);
 void dfcl_event_release(cl_event *e);

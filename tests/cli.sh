@@ -346,6 +346,14 @@ expect bench-blend-smoke 0 "blendshapes 2000 vertices x 5 dense targets" -- "$BU
 expect bench-body-smoke 0 "batch +3:" -- "$BUILD/perf/bench_body" --batches 1,3 --rings 3
 expect bench-solve-bad-args 2 "usage: bench_solve" -- "$BUILD/perf/bench_solve" --bogus
 
+# Device faults (cl/'s DF_FAULT switch): exit 3 with the OpenCL error
+# named, and no output file
+expect fault-build 3 "DF_ERR_KERNEL_BUILD: .*injected by DF_FAULT" -- env DF_FAULT=build:1 "$D" demo --no-write --frames 2 --backend opencl
+expect fault-read 3 "DF_ERR_OPENCL: .*CL_OUT_OF_RESOURCES" -- env DF_FAULT=read:1 "$D" skin "$rig" --time 0.5 --backend opencl --out "$tmp/fault1.obj"
+expect fault-alloc 3 "DF_ERR_OPENCL: .*CL_MEM_OBJECT_ALLOCATION_FAILURE" -- env DF_FAULT=alloc:3 "$D" arap "$cyl" --handles "$tmp/h.txt" --iters 2 --backend opencl --out "$tmp/fault2.obj"
+expect fault-enqueue 3 "DF_ERR_OPENCL: .*CL_OUT_OF_RESOURCES" -- env DF_FAULT=enqueue:5 "$D" laplacian "$cyl" --handles "$tmp/h.txt" --backend opencl --out "$tmp/fault3.obj"
+check fault-no-output -- test ! -e "$tmp/fault1.obj" -a ! -e "$tmp/fault2.obj" -a ! -e "$tmp/fault3.obj"
+
 # --help is generated from each command's option table: every option it
 # lists is one the parser takes (none answers "unknown option"), and the
 # defaults it prints are the library's named constants (host/deform.h).

@@ -171,10 +171,23 @@ static df_status cl_status(cl_int rc) {
   return rc == CL_BUILD_PROGRAM_FAILURE || rc == DFCL_SOURCE_NOT_FOUND ? DF_ERR_KERNEL_BUILD : DF_ERR_OPENCL;
 }
 
+/* After a failure nothing the caller owns may still be in flight: a
+ * non-blocking write from a host table or a read into an output would
+ * otherwise land after the caller freed it (found by DF_FAULT under ASan:
+ * a skin destroyed after a failed launch, its joint table still being
+ * copied by PoCL). */
+static void drain(df_context *ctx) {
+  if (!ctx || !ctx->cl) return;
+  cl_int ignored = CL_SUCCESS;
+  dfcl_finish(ctx->cl, &ignored);
+}
+
 df_status df_cl_fail(df_context *ctx, cl_int rc, const char *who, const char *what) {
+  drain(ctx);
   return df_fail(ctx, cl_status(rc), "%s: %s failed: %s (%d)", who, what, dfcl_error_string(rc), (int)rc);
 }
 
 df_status df_cl_fail_err(df_context *ctx, cl_int rc, const char *who, const char *err) {
+  drain(ctx);
   return df_fail(ctx, cl_status(rc), "%s: %s", who, err);
 }

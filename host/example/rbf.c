@@ -142,7 +142,7 @@ static df_status upload(df_rbf *r) {
   r->c_tail = dfcl_buffer(rt, CL_MEM_READ_ONLY, sizeof(float) * (1 + dim) * m, t, &rc);
   free(c), free(w), free(t);
   if (rc != CL_SUCCESS)
-    return df_fail(r->ctx, DF_ERR_OPENCL, "df_rbf_fit: clCreateBuffer: %s", dfcl_error_string(rc));
+    return df_cl_fail(r->ctx, rc, "df_rbf_fit", "clCreateBuffer");
   char opts[256], err[DF_CL_ERR_CAPACITY];
   snprintf(opts, sizeof opts, "-cl-std=CL1.2 -DDIM=%u -DM=%u -DTILE=%d -DKERNEL=%d -DPOWER=%u -DTAIL=%d", r->d.dim,
            r->d.outputs, RBF_TILE, (int)r->d.kernel, r->d.power, (int)r->d.tail - 1);
@@ -291,7 +291,7 @@ static df_status run_packed(df_rbf *r, const float *queries, size_t count, float
     r->c_out = dfcl_buffer(ctx->cl, CL_MEM_WRITE_ONLY, sizeof(float) * count * m, NULL, &rc);
     if (rc != CL_SUCCESS) {
       r->cap_q = 0;
-      return df_fail(ctx, DF_ERR_OPENCL, "df_rbf_run: clCreateBuffer: %s", dfcl_error_string(rc));
+      return df_cl_fail(ctx, rc, "df_rbf_run", "clCreateBuffer");
     }
     r->cap_q = count;
   }

@@ -96,7 +96,7 @@ static df_status upload(df_blendshapes *b) {
     if (b->normals && b->sp_n[t]) b->c_sp_n[t] = dfcl_buffer(rt, CL_MEM_READ_ONLY, sizeof(float) * 3 * b->sp_count[t], b->sp_n[t], &rc);
   }
   if (rc != CL_SUCCESS)
-    return df_fail(b->ctx, DF_ERR_OPENCL, "df_blendshapes_create: clCreateBuffer: %s", dfcl_error_string(rc));
+    return df_cl_fail(b->ctx, rc, "df_blendshapes_create", "clCreateBuffer");
   const char *names[] = {"blendshape.cl"};
   const char *kernels[] = {"blend_dense", "blend_sparse", "normalize3"};
   cl_kernel *slots[] = {&b->k_dense, &b->k_sparse, &b->k_norm};

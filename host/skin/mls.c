@@ -107,7 +107,7 @@ df_status df_mls_create(df_context *ctx, const df_mls_desc *d, df_mls **out) {
     m->c_mats = dfcl_buffer(ctx->cl, CL_MEM_READ_ONLY, sizeof(float) * 16 * m->J, NULL, &rc);
     m->c_out = dfcl_buffer(ctx->cl, CL_MEM_WRITE_ONLY, sizeof(float) * 3 * n, NULL, &rc);
     if (rc != CL_SUCCESS) {
-      st = df_fail(ctx, DF_ERR_OPENCL, "df_mls_create: clCreateBuffer: %s", dfcl_error_string(rc));
+      st = df_cl_fail(ctx, rc, "df_mls_create", "clCreateBuffer");
       goto fail;
     }
     char opts[96], err[DF_CL_ERR_CAPACITY];

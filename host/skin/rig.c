@@ -133,7 +133,7 @@ df_status df_rig_create(df_context *ctx, const df_rig_desc *d, df_rig **out) {
        overrides (the tests run both). */
     r->block = df_use_cpu_kernel(ctx, DF_SHAPE_RIG, "vertex");
     if (rc != CL_SUCCESS) {
-      st = df_fail(ctx, DF_ERR_OPENCL, "df_rig_create: clCreateBuffer: %s", dfcl_error_string(rc));
+      st = df_cl_fail(ctx, rc, "df_rig_create", "clCreateBuffer");
       goto fail;
     }
   }
@@ -208,7 +208,7 @@ static df_status grow_dev(df_rig *r, cl_mem *buf, size_t *cap, size_t bytes, cl_
   if (second && rc == CL_SUCCESS) *second = dfcl_buffer(r->ctx->cl, flags, bytes, NULL, &rc);
   if (rc != CL_SUCCESS) {
     *cap = 0;
-    return df_fail(r->ctx, DF_ERR_OPENCL, "df_rig_run: clCreateBuffer (%zu bytes): %s", bytes, dfcl_error_string(rc));
+    return df_cl_fail(r->ctx, rc, "df_rig_run", "clCreateBuffer (per-batch tables)");
   }
   *cap = bytes;
   return DF_OK;

@@ -44,7 +44,7 @@ df_status df_sp_amg_setup(df_spmat *m, const df_csr *a) {
     d->t = df_sp_upload(m, bytes, NULL, &rc), d->r = df_sp_upload(m, bytes, NULL, &rc);
   }
   if (rc == CL_SUCCESS) rc = upload_csr(m, &m->amg->coarse_inverse, m->c_inv);
-  if (rc != CL_SUCCESS) return df_fail(m->ctx, DF_ERR_OPENCL, "solve: multigrid upload: %s", dfcl_error_string(rc));
+  if (rc != CL_SUCCESS) return df_cl_fail(m->ctx, rc, "solve", "the multigrid upload");
   return DF_OK;
 }
 
@@ -108,7 +108,7 @@ df_status df_spmat_amg_apply(df_spmat *m, const df_csr *a, const double *r, doub
   for (size_t i = 0; i < n && rc == CL_SUCCESS; ++i)
     for (int c = 0; c < 3; ++c) z[3 * i + c] = buf[4 * i + c];
   free(buf);
-  return rc == CL_SUCCESS ? DF_OK : df_fail(m->ctx, DF_ERR_OPENCL, "amg: %s", dfcl_error_string(rc));
+  return rc == CL_SUCCESS ? DF_OK : df_cl_fail(m->ctx, rc, "amg", "the V-cycle");
 }
 
 int df_spmat_amg_levels(const df_spmat *m, size_t *sizes) {

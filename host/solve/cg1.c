@@ -46,7 +46,7 @@ static df_status sell_setup(df_spmat *m, const df_csr *a) {
   m->sell_vals = df_sp_upload(m, sizeof(float) * h * (total ? total : 1), vals, &rc);
   m->slices = S;
   free(off), free(wd), free(cols), free(vals);
-  return rc == CL_SUCCESS ? DF_OK : df_fail(m->ctx, DF_ERR_OPENCL, "solve1: %s", dfcl_error_string(rc));
+  return rc == CL_SUCCESS ? DF_OK : df_cl_fail(m->ctx, rc, "solve1", "the sliced-ELL upload");
 }
 
 /* dot of the n/4-float4 vectors a and b into `reduce` (cg1_*). */
@@ -154,7 +154,7 @@ df_status df_spmat_solve1(df_spmat *m, const df_csr *a, const double *b, double 
     for (size_t i = 0; i < n && rc == CL_SUCCESS; ++i) x[i] += buf[i]; /* the correction, in double */
   }
   free(r0), free(ax), free(buf);
-  if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_OPENCL, "solve1: %s", dfcl_error_string(rc));
+  if (rc != CL_SUCCESS) return df_cl_fail(ctx, rc, "solve1", "an iteration");
   report.iterations = it, report.recurrence_residual = rel, report.true_residual = known;
   report.converged = known <= opt.tolerance;
   if (rep) *rep = report;

@@ -209,7 +209,7 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
   }
   if (rc != CL_SUCCESS) {
     free(w);
-    return df_fail(ctx, DF_ERR_OPENCL, "solve: %s", dfcl_error_string(rc));
+    return df_cl_fail(ctx, rc, "solve", "an iteration");
   }
   report.iterations = it;
   report.recurrence_residual = rel;

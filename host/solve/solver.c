@@ -44,7 +44,7 @@ df_status df_sp_solver_setup(df_spmat *m, const df_csr *a) {
   m->s_scal = df_sp_upload(m, 16 * 3, NULL, &rc);
   m->s_scal2 = df_sp_upload(m, 16 * 3, NULL, &rc);
   free(dinv);
-  if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_OPENCL, "solve: clCreateBuffer: %s", dfcl_error_string(rc));
+  if (rc != CL_SUCCESS) return df_cl_fail(ctx, rc, "solve", "clCreateBuffer");
   const char *names[1] = {"sparse.cl"};
   char err[DF_CL_ERR_CAPACITY];
   struct {

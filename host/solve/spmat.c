@@ -97,7 +97,7 @@ df_status df_spmat_create(df_context *ctx, const df_csr *a, int ell, df_spmat **
       free(ev);
     }
   }
-  if (rc != CL_SUCCESS && !st) st = df_fail(ctx, DF_ERR_OPENCL, "df_spmat_create: clCreateBuffer: %s", dfcl_error_string(rc));
+  if (rc != CL_SUCCESS && !st) st = df_cl_fail(ctx, rc, "df_spmat_create", "clCreateBuffer");
   if (!st) {
     const char *names[1] = {"sparse.cl"};
     const char *kernels[] = {"csr_spmv1", "csr_spmv3", "ell_spmv3"};
@@ -153,6 +153,6 @@ df_status df_spmat_mul(df_spmat *m, df_sparse_layout layout, int nrhs, const flo
     for (size_t i = 0; i < m->rows; ++i) memcpy(y + 3 * i, pad + 4 * i, 12);
   if (rc == CL_SUCCESS && kernel_ms) *kernel_ms = dfcl_event_ms(ev);
   dfcl_event_release(&ev);
-  if (rc != CL_SUCCESS) return df_fail(ctx, DF_ERR_OPENCL, "df_spmat_mul: %s", dfcl_error_string(rc));
+  if (rc != CL_SUCCESS) return df_cl_fail(ctx, rc, "df_spmat_mul", "the product");
   return DF_OK;
 }

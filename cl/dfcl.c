@@ -41,7 +41,7 @@ const char *dfcl_error_string(cl_int code) {
     E(CL_INVALID_MIP_LEVEL) E(CL_INVALID_GLOBAL_WORK_SIZE) E(CL_INVALID_PROPERTY)
     E(CL_INVALID_IMAGE_DESCRIPTOR) E(CL_INVALID_COMPILER_OPTIONS) E(CL_INVALID_LINKER_OPTIONS)
     E(CL_INVALID_DEVICE_PARTITION_COUNT)
-    E(DFCL_NO_DEVICE) E(DFCL_BAD_DEVICE_SPEC) E(DFCL_SOURCE_NOT_FOUND)
+    E(DFCL_NO_DEVICE) E(DFCL_BAD_DEVICE_SPEC) E(DFCL_SOURCE_NOT_FOUND) E(DFCL_TOO_LARGE)
 #undef E
     case -1001: return "CL_PLATFORM_NOT_FOUND_KHR (no OpenCL platform / ICD installed)";
     default: return "unknown OpenCL error";
@@ -128,6 +128,9 @@ unsigned dfcl_list_devices(dfcl_device_desc *out, unsigned max) {
           cl_device_fp_config fp = 0;
           clGetDeviceInfo(devs[d], CL_DEVICE_DOUBLE_FP_CONFIG, sizeof fp, &fp, NULL);
           o->has_fp64 = fp != 0;
+          cl_ulong ma = 0;
+          clGetDeviceInfo(devs[d], CL_DEVICE_MAX_MEM_ALLOC_SIZE, sizeof ma, &ma, NULL);
+          o->max_alloc_bytes = ma;
         }
       }
       free(devs);
@@ -226,6 +229,7 @@ struct dfcl_runtime {
   cl_command_queue queue;
   program_entry *programs;
   unsigned builds, hits;
+  uint64_t max_alloc, too_large; /* the cap on one buffer; the last request above it */
 };
 
 cl_int dfcl_runtime_create(const dfcl_device_desc *device, dfcl_runtime **out, char *err, size_t err_size) {
@@ -233,6 +237,7 @@ cl_int dfcl_runtime_create(const dfcl_device_desc *device, dfcl_runtime **out, c
   dfcl_runtime *rt = calloc(1, sizeof *rt);
   if (!rt) return CL_OUT_OF_HOST_MEMORY;
   rt->desc = *device;
+  rt->max_alloc = device->max_alloc_bytes ? device->max_alloc_bytes : UINT64_MAX;
   cl_int rc = CL_SUCCESS;
   cl_context_properties props[] = {CL_CONTEXT_PLATFORM, (cl_context_properties)device->platform, 0};
   rt->context = clCreateContext(props, 1, &device->device, NULL, NULL, &rc);
@@ -422,9 +427,14 @@ cl_mem dfcl_buffer(dfcl_runtime *rt, cl_mem_flags flags, size_t bytes, const voi
     host = NULL;
   }
   if (host) flags |= CL_MEM_COPY_HOST_PTR;
+  if ((uint64_t)bytes > rt->max_alloc) return rt->too_large = bytes, *rc = DFCL_TOO_LARGE, NULL;
   if (fault(DFCL_FAULT_ALLOC)) return *rc = CL_MEM_OBJECT_ALLOCATION_FAILURE, NULL;
   return clCreateBuffer(rt->context, flags, bytes, (void *)host, rc);
 }
+
+uint64_t dfcl_max_alloc(const dfcl_runtime *rt) { return rt->max_alloc; }
+void dfcl_set_max_alloc(dfcl_runtime *rt, uint64_t bytes) { rt->max_alloc = bytes; }
+uint64_t dfcl_last_too_large(const dfcl_runtime *rt) { return rt->too_large; }
 
 double dfcl_event_ms(cl_event ev) {
   cl_ulong t0 = 0, t1 = 0;

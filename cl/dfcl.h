@@ -28,6 +28,7 @@ extern "C" {
 #define DFCL_NO_DEVICE        (-9001) /* no platform/device, or DF_DEVICE matched none */
 #define DFCL_BAD_DEVICE_SPEC  (-9002) /* DF_DEVICE text is malformed */
 #define DFCL_SOURCE_NOT_FOUND (-9003) /* kernel source name unknown / file unreadable */
+#define DFCL_TOO_LARGE        (-9004) /* a buffer beyond the device's CL_DEVICE_MAX_MEM_ALLOC_SIZE */
 
 /* Text for an OpenCL or DFCL error code ("CL_OUT_OF_RESOURCES", ...). Never NULL. */
 const char *dfcl_error_string(cl_int code);
@@ -44,6 +45,7 @@ typedef struct dfcl_device_desc {
   unsigned compute_units;
   uint64_t global_mem_bytes;
   int has_fp64;
+  uint64_t max_alloc_bytes; /* CL_DEVICE_MAX_MEM_ALLOC_SIZE */
 } dfcl_device_desc;
 
 /* Enumerates every device of every platform, in platform then device order.
@@ -93,6 +95,14 @@ void dfcl_program_cache_stats(const dfcl_runtime *rt, unsigned *builds, unsigned
  * array) gets a 16-byte buffer with nothing copied, since OpenCL refuses
  * size 0. */
 cl_mem dfcl_buffer(dfcl_runtime *rt, cl_mem_flags flags, size_t bytes, const void *host, cl_int *rc);
+
+/* The largest buffer dfcl_buffer creates: the device's
+ * CL_DEVICE_MAX_MEM_ALLOC_SIZE (lowered by tests with
+ * dfcl_set_max_alloc); a larger request fails with DFCL_TOO_LARGE, and
+ * dfcl_last_too_large says what was asked. */
+uint64_t dfcl_max_alloc(const dfcl_runtime *rt);
+void dfcl_set_max_alloc(dfcl_runtime *rt, uint64_t bytes);
+uint64_t dfcl_last_too_large(const dfcl_runtime *rt);
 
 /* Milliseconds between an event's CL_PROFILING_COMMAND_START and _END, or a
  * negative number when profiling information is unavailable. */

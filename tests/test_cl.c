@@ -3,6 +3,7 @@
 #include "test_util.h"
 
 #include "dfcl.h"
+#include "core/internal.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -210,6 +211,31 @@ static void test_check_mode_catches_wrong_kernel(void **state) {
   remove_dir(dir);
 }
 
+/* A buffer above the device's CL_DEVICE_MAX_MEM_ALLOC_SIZE is refused
+ * with DF_ERR_LIMIT naming both sizes (the cap lowered here to 64 KiB, so
+ * a 10 000-vertex skin's 120 kB positions are too large), and a job that
+ * fits runs. */
+static void test_max_alloc(void **state) {
+  (void)state;
+  df_context *ctx = tu_context(DF_BACKEND_OPENCL, DF_CONTEXT_QUIET);
+  assert_true(dfcl_max_alloc(ctx->cl) > 0);
+  dfcl_set_max_alloc(ctx->cl, 65536);
+  tu_rig big, small;
+  tu_rig_random(&big, 10000, 2, 3);
+  tu_rig_random(&small, 1000, 2, 3);
+  df_skin_desc d = tu_rig_desc(&big, DF_SKIN_LBS, 0, 0);
+  df_skin *s = NULL;
+  assert_int_equal(df_skin_create(ctx, &d, &s), DF_ERR_LIMIT);
+  assert_null(s);
+  const char *msg = df_last_error(ctx);
+  assert_non_null(strstr(msg, "a buffer of 120000 bytes is above the device's CL_DEVICE_MAX_MEM_ALLOC_SIZE (65536)"));
+  d = tu_rig_desc(&small, DF_SKIN_LBS, 0, 0);
+  assert_int_equal(df_skin_create(ctx, &d, &s), DF_OK);
+  df_skin_destroy(s);
+  tu_rig_free(&big), tu_rig_free(&small);
+  df_context_destroy(ctx);
+}
+
 int main(void) {
   tu_seed_init();
   const struct CMUnitTest tests[] = {
@@ -219,6 +245,7 @@ int main(void) {
       cmocka_unit_test(test_program_cache_and_build_log),
       cmocka_unit_test(test_event_timing),
       cmocka_unit_test(test_check_mode_catches_wrong_kernel),
+      cmocka_unit_test(test_max_alloc),
   };
   return TU_RUN_GROUP("cl", tests, NULL, NULL);
 }

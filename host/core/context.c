@@ -184,6 +184,10 @@ static void drain(df_context *ctx) {
 
 df_status df_cl_fail(df_context *ctx, cl_int rc, const char *who, const char *what) {
   drain(ctx);
+  if (rc == DFCL_TOO_LARGE && ctx && ctx->cl)
+    return df_fail(ctx, DF_ERR_LIMIT, "%s: %s: a buffer of %llu bytes is above the device's CL_DEVICE_MAX_MEM_ALLOC_SIZE (%llu)",
+                   who, what, (unsigned long long)dfcl_last_too_large(ctx->cl),
+                   (unsigned long long)dfcl_max_alloc(ctx->cl));
   return df_fail(ctx, cl_status(rc), "%s: %s failed: %s (%d)", who, what, dfcl_error_string(rc), (int)rc);
 }
 

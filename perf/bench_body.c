@@ -14,48 +14,12 @@
  *   bench_body [--batches 1,64,1024] [--rings R] [--rig-vertices N] [--csv FILE] */
 #include "deform.h"
 #include "common.h"
+#include "support/fixtures.h"
 
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-/* A batch as packed arrays, run through the view API with the sizes the
- * rig's info gives (test_validation checks the views themselves). */
-typedef struct batch {
-  size_t count;
-  const float *target_weights, *joint_matrices;
-  float *positions, *normals;
-} batch;
-
-static df_status rig_run(df_rig *r, const batch *b, int fused, df_skin_method method) {
-  df_rig_info i;
-  df_rig_get_info(r, &i);
-  const df_rig_input in = {b->count, DF_VIEW(b->target_weights, b->count * i.targets),
-                           DF_VIEW(b->joint_matrices, b->count * 12 * i.joint_count)};
-  const df_rig_output out = {DF_VIEW_MUT(b->positions, b->count * 3 * i.vertex_count),
-                             DF_VIEW_MUT(b->normals, b->count * 3 * i.vertex_count)};
-  return fused ? df_rig_run(r, &in, &out) : df_rig_run_unfused(r, &in, &out, method);
-}
-
-/* A batch as packed arrays, run through the view API with the sizes the
- * body's info gives (test_validation checks the views themselves). */
-typedef struct params {
-  size_t count;
-  const float *betas, *poses, *translations;
-  float *positions, *joints;
-  df_skin_method method;
-} params;
-
-static df_status body_run(df_body *b, const params *p) {
-  df_body_info i;
-  df_body_get_info(b, &i);
-  const df_body_input in = {p->count, DF_VIEW(p->betas, p->count * i.shape_count),
-                            DF_VIEW(p->poses, p->count * 3 * i.joint_count), DF_VIEW(p->translations, p->count * 3),
-                            p->method};
-  const df_body_output out = {DF_VIEW_MUT(p->positions, p->count * 3 * i.vertex_count),
-                              DF_VIEW_MUT(p->joints, p->count * 3 * i.joint_count)};
-  return df_body_run(b, &in, &out);
-}
 
 static int fused_vs_unfused(df_context *cl, size_t n) {
   const uint32_t T = 52, K = 4, J = 32;
@@ -84,15 +48,15 @@ static int fused_vs_unfused(df_context *cl, size_t n) {
     fprintf(stderr, "bench_body: %s\n", df_last_error(cl));
     return 1;
   }
-  batch fr = {1, w, mats, out, NULL};
+  df_fixture_rig_batch fr = {1, w, mats, out, NULL};
   df_skin_output so = {{out, 12 * n, 0}, {NULL, 0, 0}, {NULL, 0, 0}};
   double fk[15], bk[15], sk[15];
-  rig_run(rig, &fr, 1, DF_SKIN_LBS), df_blendshapes_run(bs, &(df_blendshapes_input){DF_VIEW(w, T)}, &(df_blendshapes_output){DF_VIEW_MUT(out, 3 * n), {0}}), df_skin_run(skin, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &so); /* warm-up */
+  df_fixture_rig_run(rig, &fr, 1, DF_SKIN_LBS), df_blendshapes_run(bs, &(df_blendshapes_input){DF_VIEW(w, T)}, &(df_blendshapes_output){DF_VIEW_MUT(out, 3 * n), {0}}), df_skin_run(skin, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &so); /* warm-up */
   for (int r = 0; r < 15; ++r) {
     df_rig_info ri;
     df_blendshapes_info bi;
     df_skin_info si;
-    rig_run(rig, &fr, 1, DF_SKIN_LBS), df_rig_get_info(rig, &ri), fk[r] = ri.last_kernel_ms;
+    df_fixture_rig_run(rig, &fr, 1, DF_SKIN_LBS), df_rig_get_info(rig, &ri), fk[r] = ri.last_kernel_ms;
     df_blendshapes_run(bs, &(df_blendshapes_input){DF_VIEW(w, T)}, &(df_blendshapes_output){DF_VIEW_MUT(out, 3 * n), {0}}), df_blendshapes_get_info(bs, &bi), bk[r] = bi.last_kernel_ms;
     df_skin_run(skin, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &so), df_skin_get_info(skin, &si), sk[r] = si.last_kernel_ms;
   }
@@ -157,13 +121,13 @@ int main(int argc, char **argv) {
     srand(7);
     for (size_t i = 0; i < 10 * B; ++i) beta[i] = (float)rand() / RAND_MAX * 4 - 2;
     for (size_t i = 0; i < 72 * B; ++i) pose[i] = (float)rand() / RAND_MAX * 1.2f - 0.6f;
-    params prm = {B, beta, pose, NULL, out, NULL, DF_SKIN_LBS};
+    df_fixture_body_batch prm = {B, beta, pose, NULL, out, NULL, DF_SKIN_LBS};
     const int reps = B >= 1024 ? 5 : B >= 64 ? 9 : 31;
     double wall[31], kern[31];
-    body_run(bc, &prm); /* warm-up (kernel build, buffers) */
+    df_fixture_body_run(bc, &prm); /* warm-up (kernel build, buffers) */
     for (int r = 0; r < reps; ++r) {
       double t0 = now_ms();
-      if (body_run(bc, &prm)) {
+      if (df_fixture_body_run(bc, &prm)) {
         fprintf(stderr, "bench_body: %s\n", df_last_error(cl));
         return 1;
       }
@@ -173,9 +137,9 @@ int main(int argc, char **argv) {
     }
     double wms = median(wall, reps), kms = median(kern, reps);
     size_t RB = B < 16 ? B : 16; /* the reference on a slice of the batch */
-    params rp = {RB, beta, pose, NULL, out, NULL, DF_SKIN_LBS};
+    df_fixture_body_batch rp = {RB, beta, pose, NULL, out, NULL, DF_SKIN_LBS};
     double t0 = now_ms();
-    body_run(br, &rp);
+    df_fixture_body_run(br, &rp);
     double rps = RB / ((now_ms() - t0) / 1e3);
     double bps = B / (wms / 1e3), kbps = B / (kms / 1e3);
     printf("batch %5zu: %9.3f ms wall (%8.0f bodies/s), kernel %9.3f ms (%8.0f bodies/s, %.1f GFLOP/s; %.2fx one body's "

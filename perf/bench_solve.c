@@ -25,7 +25,7 @@
 #include "common.h"
 #include "core/internal.h"
 #include "edit/editing.h"
-#include "solve/sparse.h"
+#include "solve/spmat.h"
 #include "ref/arap.h"
 
 #ifdef HAVE_CHOLMOD

@@ -376,6 +376,9 @@ check help-arap-reduction-default -- test -n "$("$D" arap --help | grep -- "--cg
 check help-laplacian-cg-default -- test -n "$("$D" laplacian --help | grep -- "--cg-tol E.*(default $(lib_default DF_LAPEDIT_DEFAULT_CG_TOLERANCE))")"
 check help-face-bound-default -- test -n "$("$D" face-fit --help | grep -A1 -- "--identity-bound B" | grep "(default $(lib_default DF_FACE_DEFAULT_IDENTITY_BOUND))")"
 expect option-needs-value 2 "--out needs a value" -- "$D" skin x.glb --out
+expect option-no-arguments 2 "deform demo: takes no arguments besides options \('extra'\)" -- "$D" demo extra
+expect option-too-many 2 "deform interpolate: at most 2 shapes \('c.obj' is one too many\)" -- "$D" interpolate a.obj b.obj c.obj --t 0.5 --out x.obj
+expect option-one-file 2 "deform info: one file at a time \('a.obj' and 'b.obj'\)" -- "$D" info a.obj b.obj
 expect option-bad-int 2 "--frames '1': expected a whole number in 2..10000" -- "$D" demo --frames 1 --no-write
 
 echo "cli: $pass passed, $fail failed"

@@ -7,7 +7,7 @@
 #include "edit/editing.h"
 #include "ref/arap.h"
 #include "ref/xform.h"
-#include "solve/sparse.h"
+#include "solve/spmat.h"
 
 #include <lapacke.h>
 #include <math.h>

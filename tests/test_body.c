@@ -5,6 +5,7 @@
  * the batched kernel equals the reference and single evaluations; the file
  * format round-trips and rejects wrong versions, truncation and garbage. */
 #include "test_util.h"
+#include "support/fixtures.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -12,25 +13,6 @@
 #include <string.h>
 #include <unistd.h>
 
-/* A batch as packed arrays, run through the view API with the sizes the
- * body's info gives (test_validation checks the views themselves). */
-typedef struct params {
-  size_t count;
-  const float *betas, *poses, *translations;
-  float *positions, *joints;
-  df_skin_method method;
-} params;
-
-static df_status body_run(df_body *b, const params *p) {
-  df_body_info i;
-  df_body_get_info(b, &i);
-  const df_body_input in = {p->count, DF_VIEW(p->betas, p->count * i.shape_count),
-                            DF_VIEW(p->poses, p->count * 3 * i.joint_count), DF_VIEW(p->translations, p->count * 3),
-                            p->method};
-  const df_body_output out = {DF_VIEW_MUT(p->positions, p->count * 3 * i.vertex_count),
-                              DF_VIEW_MUT(p->joints, p->count * 3 * i.joint_count)};
-  return df_body_run(b, &in, &out);
-}
 
 static df_body *synthetic(df_context *ctx, uint32_t rings, uint32_t segs, int no_pose) {
   df_body_synthetic_options o = {rings, segs, 10, no_pose};
@@ -56,8 +38,8 @@ static void test_structure_and_rest(void **state) {
     assert_int_equal(in.pose_count, 207);
     assert_int_equal(in.vertex_count, 28 * 16 * 16);
     float *p = tu_poisoned(3 * in.vertex_count), *jt = tu_poisoned(72);
-    params prm = {1, NULL, NULL, NULL, p, jt, DF_SKIN_LBS};
-    assert_int_equal(body_run(b, &prm), DF_OK);
+    df_fixture_body_batch prm = {1, NULL, NULL, NULL, p, jt, DF_SKIN_LBS};
+    assert_int_equal(df_fixture_body_run(b, &prm), DF_OK);
     double e = max_diff(p, in.template_positions, 3 * in.vertex_count);
     if (!(e < 1e-6)) fail_msg("backend %d: beta = theta = 0 is %.3g from the template", c, e);
     /* the regressed rest joints are SMPL-like: the pelvis at 0.95 m, the head above the neck */
@@ -91,8 +73,8 @@ static void test_shape_only_and_rigid_root(void **state) {
     df_body *b;
     assert_int_equal(df_body_create(ctxs[c], &d, &b), DF_OK);
     float beta[2] = {0.8f, -1.3f}, p[180], jt[9];
-    params prm = {1, beta, NULL, NULL, p, jt, DF_SKIN_LBS};
-    assert_int_equal(body_run(b, &prm), DF_OK);
+    df_fixture_body_batch prm = {1, beta, NULL, NULL, p, jt, DF_SKIN_LBS};
+    assert_int_equal(df_fixture_body_run(b, &prm), DF_OK);
     double e = 0, ej = 0;
     double want_j[9] = {0};
     for (uint32_t v = 0; v < V; ++v)
@@ -105,8 +87,8 @@ static void test_shape_only_and_rigid_root(void **state) {
     if (!(e < 1e-5) || !(ej < 1e-5)) fail_msg("backend %d: shape-only vertices off by %.3g, joints by %.3g", c, e, ej);
     /* root rotation + translation: the shaped body moved rigidly about joint 0 */
     float pose[9] = {0.3f, -0.5f, 0.9f, 0, 0, 0, 0, 0, 0}, tr[3] = {1, 2, -3}, q[180];
-    params rot = {1, beta, pose, tr, q, NULL, DF_SKIN_LBS};
-    assert_int_equal(body_run(b, &rot), DF_OK);
+    df_fixture_body_batch rot = {1, beta, pose, tr, q, NULL, DF_SKIN_LBS};
+    assert_int_equal(df_fixture_body_run(b, &rot), DF_OK);
     double th = sqrt(0.09 + 0.25 + 0.81), ax[3] = {0.3 / th, -0.5 / th, 0.9 / th}, cs = cos(th), sn = sin(th);
     e = 0;
     for (uint32_t v = 0; v < V; ++v) {
@@ -132,11 +114,11 @@ static void test_joint_bend(void **state) {
   df_body_get_info(b, &in);
   const size_t V = in.vertex_count;
   float pose[72] = {0}, *p = malloc(12 * V), jt[72], rest_j[72];
-  params rest = {1, NULL, NULL, NULL, p, rest_j, DF_SKIN_LBS};
-  assert_int_equal(body_run(b, &rest), DF_OK);
+  df_fixture_body_batch rest = {1, NULL, NULL, NULL, p, rest_j, DF_SKIN_LBS};
+  assert_int_equal(df_fixture_body_run(b, &rest), DF_OK);
   pose[3 * 18 + 2] = (float)(M_PI / 2);
-  params prm = {1, NULL, pose, NULL, p, jt, DF_SKIN_LBS};
-  assert_int_equal(body_run(b, &prm), DF_OK);
+  df_fixture_body_batch prm = {1, NULL, pose, NULL, p, jt, DF_SKIN_LBS};
+  assert_int_equal(df_fixture_body_run(b, &prm), DF_OK);
   /* the forearm tube is bone 18 -> 20, the tube after bones 1..17: tube index 19 */
   const size_t per = 16 * 12, t = 19;
   const float *x0 = in.template_positions;
@@ -167,23 +149,23 @@ static void test_batch_vs_reference(void **state) {
   for (size_t i = 0; i < 72 * B; ++i) pose[i] = (float)tu_uniform(-0.8, 0.8);
   for (size_t i = 0; i < 3 * B; ++i) tr[i] = (float)tu_uniform(-1, 1);
   float *p1 = tu_poisoned(3 * V * B), *p2 = tu_poisoned(3 * V * B), *one = tu_poisoned(3 * V);
-  params a = {B, beta, pose, tr, p1, NULL, DF_SKIN_LBS}, r = {B, beta, pose, tr, p2, NULL, DF_SKIN_LBS};
-  assert_int_equal(body_run(bc, &a), DF_OK);
-  assert_int_equal(body_run(br, &r), DF_OK);
+  df_fixture_body_batch a = {B, beta, pose, tr, p1, NULL, DF_SKIN_LBS}, r = {B, beta, pose, tr, p2, NULL, DF_SKIN_LBS};
+  assert_int_equal(df_fixture_body_run(bc, &a), DF_OK);
+  assert_int_equal(df_fixture_body_run(br, &r), DF_OK);
   double e = max_diff(p1, p2, 3 * V * B);
   if (!(e < 2e-5)) fail_msg("batched kernel vs reference: %.3g", e);
   for (size_t i = 0; i < B; i += 4) {
-    params s = {1, beta + 10 * i, pose + 72 * i, tr + 3 * i, one, NULL, DF_SKIN_LBS};
-    assert_int_equal(body_run(bc, &s), DF_OK);
+    df_fixture_body_batch s = {1, beta + 10 * i, pose + 72 * i, tr + 3 * i, one, NULL, DF_SKIN_LBS};
+    assert_int_equal(df_fixture_body_run(bc, &s), DF_OK);
     assert_memory_equal(one, p1 + 3 * V * i, 12 * V);
   }
   /* DQS path (blend, then DQS): finite, and equal to LBS for a rest pose */
-  params dq = {B, beta, pose, tr, p2, NULL, DF_SKIN_DQS};
-  assert_int_equal(body_run(bc, &dq), DF_OK);
+  df_fixture_body_batch dq = {B, beta, pose, tr, p2, NULL, DF_SKIN_DQS};
+  assert_int_equal(df_fixture_body_run(bc, &dq), DF_OK);
   for (size_t i = 0; i < 3 * V * B; ++i) assert_true(isfinite(p2[i]));
-  params dq0 = {1, beta, NULL, NULL, one, NULL, DF_SKIN_DQS}, lb0 = {1, beta, NULL, NULL, p1, NULL, DF_SKIN_LBS};
-  assert_int_equal(body_run(bc, &dq0), DF_OK);
-  assert_int_equal(body_run(bc, &lb0), DF_OK);
+  df_fixture_body_batch dq0 = {1, beta, NULL, NULL, one, NULL, DF_SKIN_DQS}, lb0 = {1, beta, NULL, NULL, p1, NULL, DF_SKIN_LBS};
+  assert_int_equal(df_fixture_body_run(bc, &dq0), DF_OK);
+  assert_int_equal(df_fixture_body_run(bc, &lb0), DF_OK);
   assert_true(max_diff(one, p1, 3 * V) < 1e-5);
   df_body_destroy(bc), df_body_destroy(br);
   free(beta), free(pose), free(tr), free(p1), free(p2), free(one);
@@ -204,9 +186,9 @@ static void test_file_format(void **state) {
   float beta[10] = {1, -1, 0.5f}, pose[72] = {0.1f, 0.2f, 0.3f, 0.4f}, *p = malloc(12 * ib.vertex_count),
         *q = malloc(12 * ib.vertex_count);
   pose[40] = 0.7f;
-  params pb = {1, beta, pose, NULL, p, NULL, DF_SKIN_LBS}, pc = {1, beta, pose, NULL, q, NULL, DF_SKIN_LBS};
-  assert_int_equal(body_run(b, &pb), DF_OK);
-  assert_int_equal(body_run(c, &pc), DF_OK);
+  df_fixture_body_batch pb = {1, beta, pose, NULL, p, NULL, DF_SKIN_LBS}, pc = {1, beta, pose, NULL, q, NULL, DF_SKIN_LBS};
+  assert_int_equal(df_fixture_body_run(b, &pb), DF_OK);
+  assert_int_equal(df_fixture_body_run(c, &pc), DF_OK);
   assert_true(max_diff(p, q, 3 * ib.vertex_count) < 1e-5);
   df_body_destroy(c);
   /* damaged copies */
@@ -271,12 +253,12 @@ static void test_bad_params(void **state) {
   df_body_get_info(b, &in);
   float pose[72] = {0}, *p = tu_poisoned(3 * in.vertex_count);
   pose[50] = NAN;
-  params prm = {1, NULL, pose, NULL, p, NULL, DF_SKIN_LBS};
-  assert_int_equal(body_run(b, &prm), DF_ERR_NON_FINITE);
+  df_fixture_body_batch prm = {1, NULL, pose, NULL, p, NULL, DF_SKIN_LBS};
+  assert_int_equal(df_fixture_body_run(b, &prm), DF_ERR_NON_FINITE);
   assert_non_null(strstr(df_last_error(tu_cl_ctx), "pose of joint 16"));
   assert_true(isnan(p[0]));
   prm.count = 0;
-  assert_int_equal(body_run(b, &prm), DF_ERR_INVALID_ARGUMENT);
+  assert_int_equal(df_fixture_body_run(b, &prm), DF_ERR_INVALID_ARGUMENT);
   int32_t parents[2] = {-1, 1};
   float t0[3] = {0}, reg[2] = {1, 1}, w[1] = {1};
   uint16_t j[1] = {0};

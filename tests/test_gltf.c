@@ -148,6 +148,16 @@ static void test_sample_cubicspline(void **state) {
 
 static const df_cylinder_gltf_options rig_opts = {9, 2.0f, 0.8f, 1};
 
+/* A rings x rings cylinder rig written to `name` in the test folder and
+ * read back on the reference context. */
+static df_gltf *written_rig(uint32_t rings, const char *name, df_cylinder *c) {
+  assert_int_equal(df_cylinder_create(rings, rings, 0.5f, 4.0f, 4, 0.25f, c), DF_OK);
+  assert_int_equal(df_cylinder_write_gltf(ref_ctx, c, &rig_opts, path_of(name)), DF_OK);
+  df_gltf *g;
+  assert_int_equal(df_gltf_read(ref_ctx, path_of(name), &g), DF_OK);
+  return g;
+}
+
 /* Poses the cylinder directly from the generator's matrices and morph
  * weight (LBS on the reference backend). */
 static void direct_pose(const df_cylinder *c, double t, float *out_pos, float *out_nrm) {
@@ -236,10 +246,7 @@ static void test_rig_roundtrip_gltf(void **state) {
 static void test_rig_structure(void **state) {
   (void)state;
   df_cylinder c;
-  assert_int_equal(df_cylinder_create(8, 8, 0.5f, 4.0f, 4, 0.25f, &c), DF_OK);
-  assert_int_equal(df_cylinder_write_gltf(ref_ctx, &c, &rig_opts, path_of("s.glb")), DF_OK);
-  df_gltf *g;
-  assert_int_equal(df_gltf_read(ref_ctx, path_of("s.glb"), &g), DF_OK);
+  df_gltf *g = written_rig(8, "s.glb", &c);
   assert_int_equal(df_gltf_pose(g, DF_SKIN_LBS), DF_OK); /* rest pose: the bind pose */
   df_gltf_draw dr;
   assert_int_equal(df_gltf_get_draw(g, 0, &dr), DF_OK);
@@ -274,10 +281,7 @@ static void test_rig_structure(void **state) {
 static void test_writer_frames(void **state) {
   (void)state;
   df_cylinder c;
-  assert_int_equal(df_cylinder_create(8, 8, 0.5f, 4.0f, 4, 0.25f, &c), DF_OK);
-  assert_int_equal(df_cylinder_write_gltf(ref_ctx, &c, &rig_opts, path_of("w.gltf")), DF_OK);
-  df_gltf *g;
-  assert_int_equal(df_gltf_read(ref_ctx, path_of("w.gltf"), &g), DF_OK);
+  df_gltf *g = written_rig(8, "w.gltf", &c);
   df_gltf_writer *w;
   assert_int_equal(df_gltf_writer_create(ref_ctx, &w), DF_OK);
   assert_int_equal(df_gltf_writer_add_frame(w, g, 0.0), DF_ERR_INVALID_ARGUMENT); /* not posed yet */
@@ -324,10 +328,7 @@ static void test_writer_frames(void **state) {
 static void test_writer_streams(void **state) {
   (void)state;
   df_cylinder c;
-  assert_int_equal(df_cylinder_create(40, 40, 0.5f, 4.0f, 4, 0.25f, &c), DF_OK);
-  assert_int_equal(df_cylinder_write_gltf(ref_ctx, &c, &rig_opts, path_of("s2.glb")), DF_OK);
-  df_gltf *g;
-  assert_int_equal(df_gltf_read(ref_ctx, path_of("s2.glb"), &g), DF_OK);
+  df_gltf *g = written_rig(40, "s2.glb", &c);
   df_gltf_writer *w;
   assert_int_equal(df_gltf_writer_create(ref_ctx, &w), DF_OK);
   const size_t frames = 200;

@@ -4,29 +4,13 @@
  * bodies, normals, the CSR influence layout, poisoned outputs), exact
  * special cases, bad input. */
 #include "test_util.h"
+#include "support/fixtures.h"
 
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
 
-/* A batch as packed arrays, run through the view API with the sizes the
- * rig's info gives (test_validation checks the views themselves). */
-typedef struct batch {
-  size_t count;
-  const float *target_weights, *joint_matrices;
-  float *positions, *normals;
-} batch;
-
-static df_status rig_run(df_rig *r, const batch *b, int fused, df_skin_method method) {
-  df_rig_info i;
-  df_rig_get_info(r, &i);
-  const df_rig_input in = {b->count, DF_VIEW(b->target_weights, b->count * i.targets),
-                           DF_VIEW(b->joint_matrices, b->count * 12 * i.joint_count)};
-  const df_rig_output out = {DF_VIEW_MUT(b->positions, b->count * 3 * i.vertex_count),
-                             DF_VIEW_MUT(b->normals, b->count * 3 * i.vertex_count)};
-  return fused ? df_rig_run(r, &in, &out) : df_rig_run_unfused(r, &in, &out, method);
-}
 
 static float *rnd(size_t n, double lo, double hi) {
   float *p = malloc(sizeof(float) * (n ? n : 1));
@@ -88,10 +72,10 @@ static void test_fused_vs_reference_and_unfused(void **state) {
       const size_t out = 3 * f.rig.n * B;
       float *p1 = tu_poisoned(out), *p2 = tu_poisoned(out), *p3 = tu_poisoned(out);
       float *n1 = normals ? tu_poisoned(out) : NULL, *n2 = normals ? tu_poisoned(out) : NULL;
-      batch fr1 = {B, w, m, p1, n1}, fr2 = {B, w, m, p2, n2}, fr3 = {B, w, m, p3, NULL};
-      assert_int_equal(rig_run(rc, &fr1, 1, DF_SKIN_LBS), DF_OK);
-      assert_int_equal(rig_run(rr, &fr2, 1, DF_SKIN_LBS), DF_OK);
-      assert_int_equal(rig_run(rc, &fr3, 0, DF_SKIN_LBS), DF_OK);
+      df_fixture_rig_batch fr1 = {B, w, m, p1, n1}, fr2 = {B, w, m, p2, n2}, fr3 = {B, w, m, p3, NULL};
+      assert_int_equal(df_fixture_rig_run(rc, &fr1, 1, DF_SKIN_LBS), DF_OK);
+      assert_int_equal(df_fixture_rig_run(rr, &fr2, 1, DF_SKIN_LBS), DF_OK);
+      assert_int_equal(df_fixture_rig_run(rc, &fr3, 0, DF_SKIN_LBS), DF_OK);
       double scale = 1;
       for (size_t i = 0; i < out; ++i) scale = fmax(scale, fabs(p2[i]));
       double e_ref = max_abs_diff(p1, p2, out), e_unf = max_abs_diff(p1, p3, out);
@@ -131,17 +115,17 @@ static void test_exact_cases(void **state) {
   for (int c = 0; c < 3; ++c) {
     df_rig *r;
     assert_int_equal(df_rig_create(ctxs[c], &f.desc, &r), DF_OK);
-    batch fr = {B, w, m, p, NULL};
-    assert_int_equal(rig_run(r, &fr, 1, DF_SKIN_LBS), DF_OK);
+    df_fixture_rig_batch fr = {B, w, m, p, NULL};
+    assert_int_equal(df_fixture_rig_run(r, &fr, 1, DF_SKIN_LBS), DF_OK);
     for (size_t b = 0; b < B; b += 5) {
-      batch single = {1, w + f.T * b, m + 12 * J * b, one, NULL};
-      assert_int_equal(rig_run(r, &single, 1, DF_SKIN_LBS), DF_OK);
+      df_fixture_rig_batch single = {1, w + f.T * b, m + 12 * J * b, one, NULL};
+      assert_int_equal(df_fixture_rig_run(r, &single, 1, DF_SKIN_LBS), DF_OK);
       assert_memory_equal(one, p + 3 * n * b, 12 * n);
     }
     float zero[5] = {0}, id[72] = {0};
     for (size_t j = 0; j < J; ++j) id[12 * j] = id[12 * j + 5] = id[12 * j + 10] = 1;
-    batch rest = {1, zero, id, one, NULL};
-    assert_int_equal(rig_run(r, &rest, 1, DF_SKIN_LBS), DF_OK);
+    df_fixture_rig_batch rest = {1, zero, id, one, NULL};
+    assert_int_equal(df_fixture_rig_run(r, &rest, 1, DF_SKIN_LBS), DF_OK);
     for (size_t i = 0; i < 3 * n; ++i) assert_true(fabs(one[i] - f.rig.positions[i]) <= 1e-6 * (1 + fabs(f.rig.positions[i])));
     df_rig_destroy(r);
   }
@@ -170,14 +154,14 @@ static void test_bad_input(void **state) {
   assert_int_equal(df_rig_create(tu_cl_ctx, &f.desc, &r), DF_OK);
   float w[2] = {0.5f, INFINITY}, m[36] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0, 1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
   float *p = tu_poisoned(120);
-  batch fr = {1, w, m, p, NULL};
-  assert_int_equal(rig_run(r, &fr, 1, DF_SKIN_LBS), DF_ERR_NON_FINITE);
+  df_fixture_rig_batch fr = {1, w, m, p, NULL};
+  assert_int_equal(df_fixture_rig_run(r, &fr, 1, DF_SKIN_LBS), DF_ERR_NON_FINITE);
   assert_true(isnan(p[0])); /* nothing written */
   w[1] = 0, m[13] = NAN;
-  assert_int_equal(rig_run(r, &fr, 1, DF_SKIN_LBS), DF_ERR_NON_FINITE);
+  assert_int_equal(df_fixture_rig_run(r, &fr, 1, DF_SKIN_LBS), DF_ERR_NON_FINITE);
   assert_non_null(strstr(df_last_error(tu_cl_ctx), "joint 1 matrix entry 1"));
   fr.count = 0;
-  assert_int_equal(rig_run(r, &fr, 1, DF_SKIN_LBS), DF_ERR_INVALID_ARGUMENT);
+  assert_int_equal(df_fixture_rig_run(r, &fr, 1, DF_SKIN_LBS), DF_ERR_INVALID_ARGUMENT);
   df_rig_destroy(r);
   free(p);
   drop(&f);

@@ -2,7 +2,7 @@
 #include "test_util.h"
 #include "support/fixtures.h"
 
-#include "solve/sparse.h"
+#include "solve/spmat.h"
 
 #include <math.h>
 #include <stdlib.h>

@@ -30,7 +30,8 @@ static df_status arap_solver(const edit_args *e, df_context *ctx, const df_mesh 
               info.clamped_cotangents, DF_COT_MAX, info.degenerate_triangles);
   }
   df_arap_report rep;
-  if (!(st = df_arap_run(a, &(df_arap_input){DF_VIEW(h->targets, 3 * h->count)}, &(df_arap_output){DF_VIEW_MUT(res, 3 * m->vertex_count), &rep}))) {
+  if (!(st = df_arap_run(a, &(df_arap_input){DF_VIEW(h->targets, 3 * h->count)},
+                         &(df_arap_output){DF_VIEW_MUT(res, 3 * m->vertex_count), &rep}))) {
     if (!e->common.quiet && rep.inexact_steps)
       fprintf(stderr, "deform arap: note: %d of %d global steps stopped at --cg-iters before --cg-tol\n",
               rep.inexact_steps, rep.iterations);
@@ -103,21 +104,22 @@ int cli_arap(int argc, char **argv) {
                            .hi = 1e9},
                           {0}};
   const char *args[1];
-  const cli_spec spec = {"arap",
-                         "MESH --handles FILE --out OUT [options]",
-                         "As-rigid-as-possible modelling (Sorkine & Alexa 2007): the handles of FILE move,\n"
-                         "every one-ring stays as rigid as possible (cotan weights, local SVD + global CG).\n"
-                         "Progress (iteration and energy) goes to stderr unless --quiet.\n",
-                         opts,
-                         CLI_COMMON_ALL,
-                         0,
-                         1,
-                         args,
-                         "mesh",
-                         "Handles file: lines 'fixed V...', 'move V x y z', 'offset V... dx dy dz',\n"
-                         "'rotate V... ax ay az degrees ox oy oz'; V an index or a range A-B; '#' comments.\n"};
-  int pr = cli_parse(&spec, argc, argv, &e.common);
-  if (pr) return pr == CLI_HELP ? 0 : pr;
+  const cli_spec spec = {.name = "arap",
+                         .synopsis = "MESH --handles FILE --out OUT [options]",
+                         .about =
+                             "As-rigid-as-possible modelling (Sorkine & Alexa 2007): the handles of FILE move,\n"
+                             "every one-ring stays as rigid as possible (cotan weights, local SVD + global CG).\n"
+                             "Progress (iteration and energy) goes to stderr unless --quiet.\n",
+                         .opts = opts,
+                         .common = CLI_COMMON_ALL,
+                         .max_args = 1,
+                         .args = args,
+                         .arg_what = "mesh",
+                         .footer =
+                             "Handles file: lines 'fixed V...', 'move V x y z', 'offset V... dx dy dz',\n"
+                             "'rotate V... ax ay az degrees ox oy oz'; V an index or a range A-B; '#' comments.\n"};
+  const int pr = cli_parse(&spec, argc, argv, &e.common);
+  if (pr != CLI_GO) return pr;
   e.mesh = args[0];
   o.iterations = (int)iters, o.max_iterations = (int)max_iters, o.cg_max_iterations = (int)cg_iters;
   o.energy = (df_arap_energy)energy;

@@ -168,7 +168,7 @@ int cli_parse(const cli_spec *spec, int argc, char **argv, cli_common *common) {
     const char *a = argv[i];
     if (!strcmp(a, "--help") || !strcmp(a, "-h")) {
       cli_help(stdout, spec);
-      return CLI_HELP;
+      return 0;
     }
     const cli_opt *o = find(spec->opts, a);
     if (!o) o = find(ct, a);
@@ -212,7 +212,7 @@ int cli_parse(const cli_spec *spec, int argc, char **argv, cli_common *common) {
   if (cv.check) common->options.flags |= DF_CONTEXT_CHECK;
   if (cv.quiet) common->quiet = 1, common->options.flags |= DF_CONTEXT_QUIET;
   if (cv.outside) cli_allow_outside_paths();
-  return 0;
+  return CLI_GO;
 }
 
 /* One option's lines: name, argument and help, the default at the end. */

@@ -64,12 +64,12 @@ typedef struct cli_spec {
 struct cli_common;
 
 /* Parses argv[1..argc) by the spec: options into their targets, common
- * options into *common, positional arguments into spec->args. Returns 0
- * to go on, CLI_HELP when --help was printed to stdout (exit 0), or 2
- * (usage) with the message on stderr: an unknown option, a missing or
- * malformed value (naming the option and the value), too few or too many
- * arguments (the usage follows). */
-#define CLI_HELP (-1)
+ * options into *common, positional arguments into spec->args. Returns
+ * CLI_GO to go on, or the exit status to return at once: 0 when --help
+ * was printed to stdout, 2 (usage) with the message on stderr for an
+ * unknown option, a missing or malformed value (naming the option and the
+ * value), too few or too many arguments (the usage follows). */
+#define CLI_GO (-1)
 int cli_parse(const cli_spec *spec, int argc, char **argv, struct cli_common *common);
 
 /* The --help text of a command. */

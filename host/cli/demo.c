@@ -74,20 +74,16 @@ int cli_demo(int argc, char **argv) {
        .hi = 10000},
       {.name = "--no-write", .kind = CLI_FLAG, .target = &no_write, .help = "write nothing, report only"},
       {0}};
-  const cli_spec spec = {"demo",
-                         "[options]",
-                         "Skins a procedural two-bone cylinder (65 rings x 48 segments) that twists to 180\n"
-                         "degrees while bending, with LBS and DQS, checking every frame against the reference\n"
-                         "path. Writes DIR/demo_lbs_NNNN.obj, DIR/demo_dqs_NNNN.obj and DIR/demo_rig.glb.\n",
-                         opts,
-                         CLI_COMMON_ALL,
-                         0,
-                         0,
-                         NULL,
-                         NULL,
-                         NULL};
-  int pr = cli_parse(&spec, argc, argv, &common);
-  if (pr) return pr == CLI_HELP ? 0 : pr;
+  const cli_spec spec = {.name = "demo",
+                         .synopsis = "[options]",
+                         .about =
+                             "Skins a procedural two-bone cylinder (65 rings x 48 segments) that twists to 180\n"
+                             "degrees while bending, with LBS and DQS, checking every frame against the reference\n"
+                             "path. Writes DIR/demo_lbs_NNNN.obj, DIR/demo_dqs_NNNN.obj and DIR/demo_rig.glb.\n",
+                         .opts = opts,
+                         .common = CLI_COMMON_ALL};
+  const int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr != CLI_GO) return pr;
   const int write = !no_write, frames = (int)frames_arg;
   /* The demo always compares against the reference. */
   common.options.flags |= DF_CONTEXT_CHECK;

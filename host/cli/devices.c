@@ -8,20 +8,15 @@
 
 int cli_devices(int argc, char **argv) {
   cli_common common = {0};
-  const cli_spec spec = {"devices",
-                         "[options]",
-                         "Lists every OpenCL platform and device with its index P:D, and marks with '*'\n"
-                         "the one libdeform would use (DF_DEVICE or --device, else the first GPU, else\n"
-                         "the first CPU).\n",
-                         NULL,
-                         CLI_COMMON_DEVICE,
-                         0,
-                         0,
-                         NULL,
-                         NULL,
-                         NULL};
-  int pr = cli_parse(&spec, argc, argv, &common);
-  if (pr) return pr == CLI_HELP ? 0 : pr;
+  const cli_spec spec = {.name = "devices",
+                         .synopsis = "[options]",
+                         .about =
+                             "Lists every OpenCL platform and device with its index P:D, and marks with '*'\n"
+                             "the one libdeform would use (DF_DEVICE or --device, else the first GPU, else\n"
+                             "the first CPU).\n",
+                         .common = CLI_COMMON_DEVICE};
+  const int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr != CLI_GO) return pr;
   const char *spec_text = common.options.device ? common.options.device : getenv("DF_DEVICE");
   unsigned n = dfcl_list_devices(NULL, 0);
   if (n == 0) {

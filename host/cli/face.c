@@ -140,19 +140,15 @@ int cli_face_fit(int argc, char **argv) {
        .hi = 64},
       {0}};
   const cli_spec spec = {
-      "face-fit",
-      "--rig RIG.glb --target Y --out WEIGHTS.txt [options]\n"
-      "       deform face-fit --write-synthetic RIG.glb [--resolution R] [--identities K]",
-      "Fits min |X(beta, theta) - Y|^2 + A|beta|^2 + G|theta|^2 with 0 <= theta <= 1, |beta| <= B.\n",
-      opts,
-      CLI_COMMON_ALL,
-      0,
-      0,
-      NULL,
-      NULL,
-      NULL};
-  int pr = cli_parse(&spec, argc, argv, &common);
-  if (pr) return pr == CLI_HELP ? 0 : pr;
+      .name = "face-fit",
+      .synopsis =
+          "--rig RIG.glb --target Y --out WEIGHTS.txt [options]\n"
+          "       deform face-fit --write-synthetic RIG.glb [--resolution R] [--identities K]",
+      .about = "Fits min |X(beta, theta) - Y|^2 + A|beta|^2 + G|theta|^2 with 0 <= theta <= 1, |beta| <= B.\n",
+      .opts = opts,
+      .common = CLI_COMMON_ALL};
+  const int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr != CLI_GO) return pr;
   if (bound == 0)
     o.flags |= DF_FACE_FIT_HOLD_IDENTITY; /* 0 in the struct means the default */
   else if (bound > 0)
@@ -253,7 +249,8 @@ int cli_face_fit(int argc, char **argv) {
     uint32_t *offsets = malloc(sizeof(uint32_t) * (dr.triangle_count + 1));
     if (!offsets) goto done;
     for (size_t t = 0; t <= dr.triangle_count; ++t) offsets[t] = (uint32_t)(3 * t);
-    st = df_face_run(face, &(df_face_input){DF_VIEW(beta, in.identity_count), DF_VIEW(theta, in.expression_count)}, &(df_face_output){DF_VIEW_MUT(fit, 3 * in.vertex_count)});
+    st = df_face_run(face, &(df_face_input){DF_VIEW(beta, in.identity_count), DF_VIEW(theta, in.expression_count)},
+                     &(df_face_output){DF_VIEW_MUT(fit, 3 * in.vertex_count)});
     df_mesh m = {in.vertex_count, dr.triangle_count, fit, NULL, offsets, (uint32_t *)dr.triangles};
     if (!st) st = df_mesh_write(ctx, mesh_out, &m, 0);
     free(offsets);

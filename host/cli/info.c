@@ -15,23 +15,23 @@ int cli_info(int argc, char **argv) {
                            .help = "merge bit-identical positions first (STL stores every\n"
                                    "triangle's corners separately)"},
                           {0}};
-  const cli_spec spec = {"info",
-                         "MESH.{obj,off,ply,stl} | FILE.{gltf,glb} [options]",
-                         "Prints vertices, faces (triangles / polygons), whether normals are present, edges, and\n"
-                         "a topology report: boundary edges, non-manifold edges and vertices, isolated vertices\n"
-                         "and degenerate faces, each with its first index.\n"
-                         "For glTF: scene, nodes, each drawn mesh primitive (vertices, triangles, skin, joints,\n"
-                         "influences per vertex, morph targets and their names), animations with their time\n"
-                         "ranges, and the loader's warnings.\n",
-                         opts,
-                         CLI_COMMON_GLTF,
-                         1,
-                         1,
-                         args,
-                         "file",
-                         NULL};
-  int pr = cli_parse(&spec, argc, argv, &common);
-  if (pr) return pr == CLI_HELP ? 0 : pr;
+  const cli_spec spec = {.name = "info",
+                         .synopsis = "MESH.{obj,off,ply,stl} | FILE.{gltf,glb} [options]",
+                         .about =
+                             "Prints vertices, faces (triangles / polygons), whether normals are present, edges, and\n"
+                             "a topology report: boundary edges, non-manifold edges and vertices, isolated vertices\n"
+                             "and degenerate faces, each with its first index.\n"
+                             "For glTF: scene, nodes, each drawn mesh primitive (vertices, triangles, skin, joints,\n"
+                             "influences per vertex, morph targets and their names), animations with their time\n"
+                             "ranges, and the loader's warnings.\n",
+                         .opts = opts,
+                         .common = CLI_COMMON_GLTF,
+                         .min_args = 1,
+                         .max_args = 1,
+                         .args = args,
+                         .arg_what = "file"};
+  const int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr != CLI_GO) return pr;
   const char *path = args[0];
   const uint32_t flags = weld ? DF_MESH_WELD : 0;
   const char *dot = strrchr(path, '.');

@@ -28,20 +28,19 @@ int cli_interpolate(int argc, char **argv) {
                            .help = "the pose at T, in A's format (a mesh file for triangles, .tet for\n"
                                    "tetrahedra)"},
                           {0}};
-  const cli_spec spec = {"interpolate",
-                         "A B --t T --out OUT [options]",
-                         "As-rigid-as-possible shape interpolation (Alexa et al. 2000) between two poses with the\n"
-                         "same elements: triangle meshes in the z = 0 plane (.obj .off .ply .stl) or tetrahedral\n"
-                         "meshes (.tet, docs/cli.md).\n",
-                         opts,
-                         CLI_COMMON_ALL,
-                         0,
-                         2,
-                         args,
-                         "shape",
-                         NULL};
-  int pr = cli_parse(&spec, argc, argv, &common);
-  if (pr) return pr == CLI_HELP ? 0 : pr;
+  const cli_spec spec = {.name = "interpolate",
+                         .synopsis = "A B --t T --out OUT [options]",
+                         .about =
+                             "As-rigid-as-possible shape interpolation (Alexa et al. 2000) between two poses with the\n"
+                             "same elements: triangle meshes in the z = 0 plane (.obj .off .ply .stl) or tetrahedral\n"
+                             "meshes (.tet, docs/cli.md).\n",
+                         .opts = opts,
+                         .common = CLI_COMMON_ALL,
+                         .max_args = 2,
+                         .args = args,
+                         .arg_what = "shape"};
+  const int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr != CLI_GO) return pr;
   const char *pa = args[0], *pb = args[1];
   if (!pa || !pb || !out || isnan(t)) {
     if (pb) fprintf(stderr, "deform interpolate: %s is required\n", isnan(t) ? "--t T" : "--out OUT");

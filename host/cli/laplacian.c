@@ -14,7 +14,8 @@ static df_status lapedit_solver(const edit_args *e, df_context *ctx, const df_me
       ctx, &(df_lapedit_desc){.mesh = m, .handles = h->vertices, .handle_count = h->count, .options = *(o)}, &le);
   if (st) return st;
   df_lapedit_report rep;
-  if (!(st = df_lapedit_run(le, &(df_lapedit_input){DF_VIEW(h->targets, 3 * h->count)}, &(df_lapedit_output){DF_VIEW_MUT(res, 3 * m->vertex_count), &rep})))
+  if (!(st = df_lapedit_run(le, &(df_lapedit_input){DF_VIEW(h->targets, 3 * h->count)},
+                            &(df_lapedit_output){DF_VIEW_MUT(res, 3 * m->vertex_count), &rep})))
     snprintf(summary, cap, "%s %s editing, %s handles; %zu unknowns, %d CG iterations (residual %.2g), %.1f ms",
              o->laplacian == DF_LAPLACIAN_COTAN ? "cotan" : "uniform",
              o->mode == DF_LAPEDIT_ROTATION_INVARIANT ? "rotation-invariant" : "naive",
@@ -58,19 +59,20 @@ int cli_laplacian(int argc, char **argv) {
        .hi = 1e9},
       {0}};
   const char *args[1];
-  const cli_spec spec = {"laplacian",
-                         "MESH --handles FILE --out OUT [options]",
-                         "Laplacian surface editing (Sorkine et al. 2004): the handles of FILE move and the surface\n"
-                         "keeps its differential coordinates in the least-squares sense.\n",
-                         opts,
-                         CLI_COMMON_ALL,
-                         0,
-                         1,
-                         args,
-                         "mesh",
-                         "The handles file is the one of 'deform arap' (docs/cli.md).\n"};
-  int pr = cli_parse(&spec, argc, argv, &e.common);
-  if (pr) return pr == CLI_HELP ? 0 : pr;
+  const cli_spec spec = {
+      .name = "laplacian",
+      .synopsis = "MESH --handles FILE --out OUT [options]",
+      .about =
+          "Laplacian surface editing (Sorkine et al. 2004): the handles of FILE move and the surface\n"
+          "keeps its differential coordinates in the least-squares sense.\n",
+      .opts = opts,
+      .common = CLI_COMMON_ALL,
+      .max_args = 1,
+      .args = args,
+      .arg_what = "mesh",
+      .footer = "The handles file is the one of 'deform arap' (docs/cli.md).\n"};
+  const int pr = cli_parse(&spec, argc, argv, &e.common);
+  if (pr != CLI_GO) return pr;
   e.mesh = args[0];
   if (rotation_invariant) o.mode = DF_LAPEDIT_ROTATION_INVARIANT;
   if (cotan) o.laplacian = DF_LAPLACIAN_COTAN;

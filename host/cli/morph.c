@@ -68,20 +68,19 @@ int cli_morph(int argc, char **argv) {
        .target = &out,
        .help = "OBJ / PLY / OFF / STL, or .gltf / .glb (the morphed mesh, no targets)"},
       {0}};
-  const cli_spec spec = {"morph",
-                         "FILE.{gltf,glb} | BASE.{obj,off,ply,stl} --out OUT [options]",
-                         "Applies blendshape weights: X = X0 + sum_i w_i D_i, from a glTF draw's morph targets\n"
-                         "(sparse ones included) or from target meshes. Normals, when the base has them: a glTF's\n"
-                         "normal deltas blended and renormalised; with mesh targets recomputed from the faces.\n",
-                         opts,
-                         CLI_COMMON_ALL,
-                         0,
-                         1,
-                         args,
-                         "file",
-                         NULL};
-  int pr = cli_parse(&spec, argc, argv, &common);
-  if (pr) return pr == CLI_HELP ? 0 : pr;
+  const cli_spec spec = {.name = "morph",
+                         .synopsis = "FILE.{gltf,glb} | BASE.{obj,off,ply,stl} --out OUT [options]",
+                         .about =
+                             "Applies blendshape weights: X = X0 + sum_i w_i D_i, from a glTF draw's morph targets\n"
+                             "(sparse ones included) or from target meshes. Normals, when the base has them: a glTF's\n"
+                             "normal deltas blended and renormalised; with mesh targets recomputed from the faces.\n",
+                         .opts = opts,
+                         .common = CLI_COMMON_ALL,
+                         .max_args = 1,
+                         .args = args,
+                         .arg_what = "file"};
+  const int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr != CLI_GO) return pr;
   const char *in = args[0];
   const char **sets = set_items, **tgts = tgt_items;
   const int nset = (int)set_list.count, ntgt = (int)tgt_list.count;
@@ -217,7 +216,9 @@ int cli_morph(int argc, char **argv) {
   nrm = bn ? malloc(sizeof(float) * 3 * n) : NULL;
   if (!pos || (bn && !nrm)) goto done;
   df_blendshapes_desc d = {n, T, bp, bn, tg};
-  if ((st = df_blendshapes_create(ctx, &d, &bs)) || (st = df_blendshapes_run(bs, &(df_blendshapes_input){DF_VIEW(w, T)}, &(df_blendshapes_output){DF_VIEW_MUT(pos, 3 * n), DF_VIEW_MUT(nrm, 3 * n)}))) {
+  if ((st = df_blendshapes_create(ctx, &d, &bs)) ||
+      (st = df_blendshapes_run(bs, &(df_blendshapes_input){DF_VIEW(w, T)},
+                               &(df_blendshapes_output){DF_VIEW_MUT(pos, 3 * n), DF_VIEW_MUT(nrm, 3 * n)}))) {
     fprintf(stderr, "deform morph: %s: %s\n", df_status_string(st), df_last_error(ctx));
     rc = cli_exit_code(st);
     goto done;

@@ -165,22 +165,24 @@ int cli_psd(int argc, char **argv) {
        .help = "the example weights (per-shape), one per line"},
       {.name = "--out", .arg = "MESH", .kind = CLI_TEXT, .target = &out, .help = "OBJ / PLY / OFF / STL, world space"},
       {0}};
-  const cli_spec spec = {"psd",
-                         "RIG.{gltf,glb} --examples FILE --out MESH [options]",
-                         "Pose-space deformation: x' = SKIN(x + sum_k w_k(theta) delta_k), the correctives delta_k\n"
-                         "being morph targets of the draw and the example poses theta_k given in the examples file.\n",
-                         opts,
-                         CLI_COMMON_ALL,
-                         0,
-                         1,
-                         args,
-                         "file",
-                         "Examples file:\n"
-                         "    drivers NODE [NODE...]               the joints whose local rotations span pose space\n"
-                         "    example TARGET NODE=QX,QY,QZ,QW...   TARGET: a morph target name or index, or - (none);\n"
-                         "                                         drivers not named keep the identity\n"};
-  int pr = cli_parse(&spec, argc, argv, &common);
-  if (pr) return pr == CLI_HELP ? 0 : pr;
+  const cli_spec spec = {
+      .name = "psd",
+      .synopsis = "RIG.{gltf,glb} --examples FILE --out MESH [options]",
+      .about =
+          "Pose-space deformation: x' = SKIN(x + sum_k w_k(theta) delta_k), the correctives delta_k\n"
+          "being morph targets of the draw and the example poses theta_k given in the examples file.\n",
+      .opts = opts,
+      .common = CLI_COMMON_ALL,
+      .max_args = 1,
+      .args = args,
+      .arg_what = "file",
+      .footer =
+          "Examples file:\n"
+          "    drivers NODE [NODE...]               the joints whose local rotations span pose space\n"
+          "    example TARGET NODE=QX,QY,QZ,QW...   TARGET: a morph target name or index, or - (none);\n"
+          "                                         drivers not named keep the identity\n"};
+  const int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr != CLI_GO) return pr;
   const char *in = args[0];
   const char **joints = joint_items;
   const int nj = (int)joint_list.count;
@@ -286,7 +288,9 @@ int cli_psd(int argc, char **argv) {
   float drot[MAX_DRIVERS * 4];
   for (uint32_t i = 0; i < ex.D; ++i) df_gltf_node_rotation(gl, ex.drivers[i], drot + 4 * i);
   df_gltf_draw_skin(gl, (size_t)draw, &sk, mats);
-  if ((st = df_psd_run(psd, &(df_psd_input){DF_VIEW(drot, sizeof drot / sizeof *drot), DF_VIEW(mats, 12 * (size_t)sk.joint_count)}, &(df_psd_output){DF_VIEW_MUT(pos, 3 * n), {0}, DF_VIEW_MUT(w, sizeof w / sizeof *w)}))) {
+  if ((st = df_psd_run(
+           psd, &(df_psd_input){DF_VIEW(drot, sizeof drot / sizeof *drot), DF_VIEW(mats, 12 * (size_t)sk.joint_count)},
+           &(df_psd_output){DF_VIEW_MUT(pos, 3 * n), {0}, DF_VIEW_MUT(w, sizeof w / sizeof *w)}))) {
     fprintf(stderr, "deform psd: %s: %s\n", df_status_string(st), df_last_error(ctx));
     rc = cli_exit_code(st);
     goto done;

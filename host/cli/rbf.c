@@ -69,19 +69,15 @@ int cli_rbf(int argc, char **argv) {
                            .lo = 0,
                            .hi = INFINITY},
                           {0}};
-  const cli_spec spec = {"rbf",
-                         "--points FILE --dim D --queries FILE --out FILE [options]",
-                         "Fits s(x) = sum_k w_k phi(|x - c_k|) + p(x) through the points and evaluates it at the\n"
-                         "queries. '#' starts a comment in the input files.\n",
-                         opts,
-                         CLI_COMMON_ALL,
-                         0,
-                         0,
-                         NULL,
-                         NULL,
-                         NULL};
-  int pr = cli_parse(&spec, argc, argv, &common);
-  if (pr) return pr == CLI_HELP ? 0 : pr;
+  const cli_spec spec = {.name = "rbf",
+                         .synopsis = "--points FILE --dim D --queries FILE --out FILE [options]",
+                         .about =
+                             "Fits s(x) = sum_k w_k phi(|x - c_k|) + p(x) through the points and evaluates it at the\n"
+                             "queries. '#' starts a comment in the input files.\n",
+                         .opts = opts,
+                         .common = CLI_COMMON_ALL};
+  const int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr != CLI_GO) return pr;
   if (!pts || !qs || !out || !dim) {
     cli_help(stderr, &spec);
     return 2;

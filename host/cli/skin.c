@@ -105,20 +105,20 @@ int cli_skin(int argc, char **argv) {
                                    "(materials, textures and UVs are not written)",
                            .def = "nothing written"},
                           {0}};
-  const cli_spec spec = {"skin",
-                         "FILE.{gltf,glb} [options]",
-                         "Poses every mesh of the file's scene in world space: morph targets, then skinning,\n"
-                         "at a time of an animation (the rest pose when the file has none). A summary is\n"
-                         "printed either way.\n",
-                         opts,
-                         CLI_COMMON_ALL,
-                         1,
-                         1,
-                         args,
-                         "file",
-                         NULL};
-  int pr = cli_parse(&spec, argc, argv, &common);
-  if (pr) return pr == CLI_HELP ? 0 : pr;
+  const cli_spec spec = {.name = "skin",
+                         .synopsis = "FILE.{gltf,glb} [options]",
+                         .about =
+                             "Poses every mesh of the file's scene in world space: morph targets, then skinning,\n"
+                             "at a time of an animation (the rest pose when the file has none). A summary is\n"
+                             "printed either way.\n",
+                         .opts = opts,
+                         .common = CLI_COMMON_ALL,
+                         .min_args = 1,
+                         .max_args = 1,
+                         .args = args,
+                         .arg_what = "file"};
+  const int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr != CLI_GO) return pr;
   const char *path = args[0];
   const df_skin_method method = (df_skin_method)method_arg;
   const int have_frames = frames_text != NULL;

@@ -64,20 +64,18 @@ int cli_smpl(int argc, char **argv) {
        .target = &write_model,
        .help = "write the model to a .dfbody file"},
       {0}};
-  const cli_spec spec = {"smpl",
-                         "(--model M.dfbody | --synthetic) --out MESH [options]\n"
-                         "       deform smpl --synthetic --write-model M.dfbody",
-                         "Poses a body model: shape coefficients beta, then per-joint axis-angle rotations (radians,\n"
-                         "relative to the parent joint; joint 0 is the root), then a global translation.\n",
-                         opts,
-                         CLI_COMMON_ALL,
-                         0,
-                         0,
-                         NULL,
-                         NULL,
-                         NULL};
-  int pr = cli_parse(&spec, argc, argv, &common);
-  if (pr) return pr == CLI_HELP ? 0 : pr;
+  const cli_spec spec = {
+      .name = "smpl",
+      .synopsis =
+          "(--model M.dfbody | --synthetic) --out MESH [options]\n"
+          "       deform smpl --synthetic --write-model M.dfbody",
+      .about =
+          "Poses a body model: shape coefficients beta, then per-joint axis-angle rotations (radians,\n"
+          "relative to the parent joint; joint 0 is the root), then a global translation.\n",
+      .opts = opts,
+      .common = CLI_COMMON_ALL};
+  const int pr = cli_parse(&spec, argc, argv, &common);
+  if (pr != CLI_GO) return pr;
   const char **joint_args = joint_items;
   const int njoint = (int)joint_list.count;
   if (!!model + synthetic != 1 || (!out && !write_model)) {

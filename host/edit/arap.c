@@ -7,7 +7,7 @@
 #include "core/internal.h"
 #include "ref/arap.h"
 #include "edit/editing.h"
-#include "solve/sparse.h"
+#include "solve/spmat.h"
 
 #include <math.h>
 #include <stdio.h>

@@ -1,6 +1,6 @@
 /* Handle sets and host CSR algebra for the editing solvers (editing.h). */
 #include "edit/editing.h"
-#include "solve/sparse.h"
+#include "solve/spmat.h"
 
 #include <stdlib.h>
 #include <string.h>

@@ -9,7 +9,7 @@
  * is one right-hand side and a CG solve. docs/algorithms.md. */
 #include "edit/editing.h"
 #include "ref/xform.h"
-#include "solve/sparse.h"
+#include "solve/spmat.h"
 
 #include <math.h>
 #include <stdio.h>

@@ -7,7 +7,7 @@
  * hard (eliminated) or soft (weighted penalty rows). Also detail (coating)
  * transfer. docs/algorithms.md has the equations. */
 #include "edit/editing.h"
-#include "solve/sparse.h"
+#include "solve/spmat.h"
 
 #include <math.h>
 #include <stdio.h>

@@ -60,29 +60,29 @@ cl_int df_sp_amg_cycle(df_spmat *m, dfcl_runtime *q, cl_mem *r0, cl_mem *z0, cl_
     struct amg_dev *d = &m->dl[l], *c = &m->dl[l + 1];
     cl_mem *b = l ? &d->b : r0, *x = l ? &d->x : z0;
     cl_uint n = (cl_uint)d->n, nc = (cl_uint)c->n;
-    ARGS(m->k_j0r, &n, &d->A[0], &d->A[1], &d->A[2], &d->wdinv, b, x, &d->r);
+    DFCL_ARGS(m->k_j0r, &rc, DFCL_UINT(n), DFCL_MEM(d->A[0]), DFCL_MEM(d->A[1]), DFCL_MEM(d->A[2]), DFCL_MEM(d->wdinv), DFCL_MEM(*b), DFCL_MEM(*x), DFCL_MEM(d->r));
     if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_j0r, d->n, 0);
-    ARGS(m->k_csr3, &nc, &d->R[0], &d->R[1], &d->R[2], &d->r, &c->b);
+    DFCL_ARGS(m->k_csr3, &rc, DFCL_UINT(nc), DFCL_MEM(d->R[0]), DFCL_MEM(d->R[1]), DFCL_MEM(d->R[2]), DFCL_MEM(d->r), DFCL_MEM(c->b));
     if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_csr3, c->n, 0);
   }
   { /* the coarsest level, directly */
     struct amg_dev *d = &m->dl[L - 1];
     cl_uint n = (cl_uint)d->n;
-    ARGS(m->k_csr3, &n, &m->c_inv[0], &m->c_inv[1], &m->c_inv[2], L > 1 ? &d->b : r0, L > 1 ? &d->x : z0);
+    DFCL_ARGS(m->k_csr3, &rc, DFCL_UINT(n), DFCL_MEM(m->c_inv[0]), DFCL_MEM(m->c_inv[1]), DFCL_MEM(m->c_inv[2]), DFCL_MEM(*(L > 1 ? &d->b : r0)), DFCL_MEM(*(L > 1 ? &d->x : z0)));
     if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_csr3, d->n, 0);
   }
   for (int l = L - 2; l >= 0; --l) { /* up: prolong and add, smooth */
     struct amg_dev *d = &m->dl[l], *c = &m->dl[l + 1];
     cl_mem *b = l ? &d->b : r0, *x = l ? &d->x : z0;
     cl_uint n = (cl_uint)d->n;
-    ARGS(m->k_padd, &n, &d->P[0], &d->P[1], &d->P[2], &c->x, x, &d->t);
+    DFCL_ARGS(m->k_padd, &rc, DFCL_UINT(n), DFCL_MEM(d->P[0]), DFCL_MEM(d->P[1]), DFCL_MEM(d->P[2]), DFCL_MEM(c->x), DFCL_MEM(*x), DFCL_MEM(d->t));
     if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_padd, d->n, 0);
     if (l == 0 && dot && m->chunked) {
-      ARGS(m->k_jacdot, &n, &d->A[0], &d->A[1], &d->A[2], &d->wdinv, b, &d->t, x, &m->s_partial);
+      DFCL_ARGS(m->k_jacdot, &rc, DFCL_UINT(n), DFCL_MEM(d->A[0]), DFCL_MEM(d->A[1]), DFCL_MEM(d->A[2]), DFCL_MEM(d->wdinv), DFCL_MEM(*b), DFCL_MEM(d->t), DFCL_MEM(*x), DFCL_MEM(m->s_partial));
       if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_jacdot, df_sp_chunks_of(m), 0);
       *dot = df_sp_chunks_of(m);
     } else {
-      ARGS(m->k_jacobi, &n, &d->A[0], &d->A[1], &d->A[2], &d->wdinv, b, &d->t, x);
+      DFCL_ARGS(m->k_jacobi, &rc, DFCL_UINT(n), DFCL_MEM(d->A[0]), DFCL_MEM(d->A[1]), DFCL_MEM(d->A[2]), DFCL_MEM(d->wdinv), DFCL_MEM(*b), DFCL_MEM(d->t), DFCL_MEM(*x));
       if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_jacobi, d->n, 0);
     }
   }

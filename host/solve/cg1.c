@@ -53,7 +53,7 @@ static df_status sell_setup(df_spmat *m, const df_csr *a) {
 static cl_int dot1_then(df_spmat *m, dfcl_runtime *q, size_t n4, cl_mem *a, cl_mem *b, cl_kernel reduce) {
   cl_uint groups;
   cl_int rc = df_sp_dot_partials(m, q, n4, a, b, &groups);
-  ARGS(reduce, &groups, &m->s_partial, &m->s_scal);
+  DFCL_ARGS(reduce, &rc, DFCL_UINT(groups), DFCL_MEM(m->s_partial), DFCL_MEM(m->s_scal));
   if (rc == CL_SUCCESS) rc = df_sp_launch(q, reduce, 1, 0);
   return rc;
 }
@@ -131,23 +131,23 @@ df_status df_spmat_solve1(df_spmat *m, const df_csr *a, const double *b, double 
       cl_uint slices = (cl_uint)m->slices;
       if (m->chunked) { /* q = A p with p . q, then x, r with r . r: two passes, each with its dot */
         cl_uint chunks = (cl_uint)((n4 + DOT_CHUNK - 1) / DOT_CHUNK);
-        ARGS(m->k_sell, &slices, &m->sell_off, &m->sell_w, &m->sell_cols, &m->sell_vals, &m->s_p, &m->s_q, &m->s_partial);
+        DFCL_ARGS(m->k_sell, &rc, DFCL_UINT(slices), DFCL_MEM(m->sell_off), DFCL_MEM(m->sell_w), DFCL_MEM(m->sell_cols), DFCL_MEM(m->sell_vals), DFCL_MEM(m->s_p), DFCL_MEM(m->s_q), DFCL_MEM(m->s_partial));
         if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_sell, m->slices, 0);
-        ARGS(m->k_alpha1, &slices, &m->s_partial, &m->s_scal);
+        DFCL_ARGS(m->k_alpha1, &rc, DFCL_UINT(slices), DFCL_MEM(m->s_partial), DFCL_MEM(m->s_scal));
         if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_alpha1, 1, 0);
-        ARGS(m->k_xrdot, &rows4, &m->s_scal, &m->s_p, &m->s_q, &m->b_x, &m->s_r, &m->s_partial);
+        DFCL_ARGS(m->k_xrdot, &rc, DFCL_UINT(rows4), DFCL_MEM(m->s_scal), DFCL_MEM(m->s_p), DFCL_MEM(m->s_q), DFCL_MEM(m->b_x), DFCL_MEM(m->s_r), DFCL_MEM(m->s_partial));
         if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_xrdot, chunks, 0);
-        ARGS(m->k_beta1, &chunks, &m->s_partial, &m->s_scal);
+        DFCL_ARGS(m->k_beta1, &rc, DFCL_UINT(chunks), DFCL_MEM(m->s_partial), DFCL_MEM(m->s_scal));
         if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_beta1, 1, 0);
       } else {
-        ARGS(m->k_sell, &slices, &m->sell_off, &m->sell_w, &m->sell_cols, &m->sell_vals, &m->s_p, &m->s_q);
+        DFCL_ARGS(m->k_sell, &rc, DFCL_UINT(slices), DFCL_MEM(m->sell_off), DFCL_MEM(m->sell_w), DFCL_MEM(m->sell_cols), DFCL_MEM(m->sell_vals), DFCL_MEM(m->s_p), DFCL_MEM(m->s_q));
         if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_sell, m->slices, 0);
         if (rc == CL_SUCCESS) rc = dot1_then(m, q, n4, &m->s_p, &m->s_q, m->k_alpha1);
-        ARGS(m->k_xr, &rows4, &m->s_scal, &m->s_p, &m->s_q, &m->b_x, &m->s_r);
+        DFCL_ARGS(m->k_xr, &rc, DFCL_UINT(rows4), DFCL_MEM(m->s_scal), DFCL_MEM(m->s_p), DFCL_MEM(m->s_q), DFCL_MEM(m->b_x), DFCL_MEM(m->s_r));
         if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_xr, n4, 0);
         if (rc == CL_SUCCESS) rc = dot1_then(m, q, n4, &m->s_r, &m->s_r, m->k_beta1);
       }
-      ARGS(m->k_p, &rows4, &m->s_scal, &m->s_r, &m->s_p);
+      DFCL_ARGS(m->k_p, &rc, DFCL_UINT(rows4), DFCL_MEM(m->s_scal), DFCL_MEM(m->s_r), DFCL_MEM(m->s_p));
       if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_p, n4, 0);
     }
     dfcl_read(q, m->b_x, 1, 0, sizeof(float) * n, buf, &rc);

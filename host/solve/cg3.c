@@ -112,7 +112,7 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
         rel = df_ref_relative_residual(DF_REF_CSR(a), b, x);
         if (rel <= opt.tolerance || it == opt.max_iterations) break;
       }
-      ARGS(m->k_jacobi, &rows, &m->b_offsets, &m->b_cols, &m->b_vals, &m->s_dinv, &m->s_b, cur, nxt);
+      DFCL_ARGS(m->k_jacobi, &rc, DFCL_UINT(rows), DFCL_MEM(m->b_offsets), DFCL_MEM(m->b_cols), DFCL_MEM(m->b_vals), DFCL_MEM(m->s_dinv), DFCL_MEM(m->s_b), DFCL_MEM(*cur), DFCL_MEM(*nxt));
       if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_jacobi, n, 0);
       cl_mem *t = cur;
       cur = nxt;
@@ -136,7 +136,7 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
         done = rel <= opt.tolerance;
       }
       if (!done && pre) {
-        ARGS(m->k_pre, &rows, &m->s_dinv, &m->s_r, &m->s_z);
+        DFCL_ARGS(m->k_pre, &rc, DFCL_UINT(rows), DFCL_MEM(m->s_dinv), DFCL_MEM(m->s_r), DFCL_MEM(m->s_z));
         if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_pre, n, 0);
       } else if (!done && amg && rc == CL_SUCCESS)
         rc = df_sp_amg_cycle(m, q, &m->s_r, &m->s_z, &fused);
@@ -152,22 +152,22 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
            The chunked shape fuses each dot into the pass before it (p . q into
            the SpMV, r . r into the update, r . z into the V-cycle's last sweep) */
         if (m->chunked) {
-          ARGS(m->k_spmvdot, &rows, &m->b_offsets, &m->b_cols, &m->b_vals, &m->s_p, &m->s_q, &m->s_partial);
+          DFCL_ARGS(m->k_spmvdot, &rc, DFCL_UINT(rows), DFCL_MEM(m->b_offsets), DFCL_MEM(m->b_cols), DFCL_MEM(m->b_vals), DFCL_MEM(m->s_p), DFCL_MEM(m->s_q), DFCL_MEM(m->s_partial));
           if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_spmvdot, df_sp_chunks_of(m), 0);
           if (rc == CL_SUCCESS) rc = df_sp_reduce_into(m, q, df_sp_chunks_of(m), m->k_alpha, &m->s_scal);
         } else {
-          ARGS(m->k_csr3, &rows, &m->b_offsets, &m->b_cols, &m->b_vals, &m->s_p, &m->s_q);
+          DFCL_ARGS(m->k_csr3, &rc, DFCL_UINT(rows), DFCL_MEM(m->b_offsets), DFCL_MEM(m->b_cols), DFCL_MEM(m->b_vals), DFCL_MEM(m->s_p), DFCL_MEM(m->s_q));
           if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_csr3, n, 0);
           if (rc == CL_SUCCESS) rc = df_sp_dot_then(m, q, &m->s_p, &m->s_q, m->k_alpha);
         }
         const int check = amg && ((it + 1) % opt.check_every == 0 || it + 1 == opt.max_iterations);
         fused = 0;
         if (m->chunked && (check || !(pre || amg))) { /* r . r: the residual check's, or plain CG's r . z */
-          ARGS(m->k_xrdot, &rows, &m->s_scal, &m->s_p, &m->s_q, &m->b_x, &m->s_r, &m->s_partial);
+          DFCL_ARGS(m->k_xrdot, &rc, DFCL_UINT(rows), DFCL_MEM(m->s_scal), DFCL_MEM(m->s_p), DFCL_MEM(m->s_q), DFCL_MEM(m->b_x), DFCL_MEM(m->s_r), DFCL_MEM(m->s_partial));
           if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_xrdot, df_sp_chunks_of(m), 0);
           fused = df_sp_chunks_of(m);
         } else {
-          ARGS(m->k_xr, &rows, &m->s_scal, &m->s_p, &m->s_q, &m->b_x, &m->s_r);
+          DFCL_ARGS(m->k_xr, &rc, DFCL_UINT(rows), DFCL_MEM(m->s_scal), DFCL_MEM(m->s_p), DFCL_MEM(m->s_q), DFCL_MEM(m->b_x), DFCL_MEM(m->s_r));
           if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_xr, n, 0);
         }
         if (check && rc == CL_SUCCESS) {
@@ -180,12 +180,12 @@ static df_status solve3(df_spmat *m, const df_csr *a, const double *b, const flo
           fused = 0;
         }
         if (pre) {
-          ARGS(m->k_pre, &rows, &m->s_dinv, &m->s_r, &m->s_z);
+          DFCL_ARGS(m->k_pre, &rc, DFCL_UINT(rows), DFCL_MEM(m->s_dinv), DFCL_MEM(m->s_r), DFCL_MEM(m->s_z));
           if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_pre, n, 0);
         } else if (amg && rc == CL_SUCCESS)
           rc = df_sp_amg_cycle(m, q, &m->s_r, &m->s_z, &fused);
         if (rc == CL_SUCCESS) rc = fused ? df_sp_reduce_into(m, q, fused, m->k_beta, &m->s_scal) : df_sp_dot_then(m, q, &m->s_r, z, m->k_beta);
-        ARGS(m->k_p, &rows, &m->s_scal, z, &m->s_p);
+        DFCL_ARGS(m->k_p, &rc, DFCL_UINT(rows), DFCL_MEM(m->s_scal), DFCL_MEM(*z), DFCL_MEM(m->s_p));
         if (rc == CL_SUCCESS) rc = df_sp_launch(q, m->k_p, n, 0);
       }
       dfcl_read(q, m->b_x, 1, 0, 16 * n, buf, &rc);

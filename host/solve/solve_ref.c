@@ -1,7 +1,7 @@
 /* The reference backend's sparse solves and multigrid builds: ref/ computes
  * and returns a code, this file words the message (ref/ knows nothing of
  * contexts or statuses). */
-#include "solve/sparse.h"
+#include "solve/spmat.h"
 
 df_status df_ref_code_status(df_context *ctx, df_ref_code code, const df_ref_where *w, const df_solve_options *o,
                              const df_solve_report *rep) {

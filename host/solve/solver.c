@@ -83,7 +83,7 @@ cl_int df_sp_dot_partials(df_spmat *m, dfcl_runtime *q, size_t rows, cl_mem *a, 
   cl_uint n = (cl_uint)rows;
   cl_kernel k = m->chunked ? m->k_dotc : m->k_dot;
   *count = (cl_uint)(m->chunked ? (rows + DOT_CHUNK - 1) / DOT_CHUNK : (rows + DOT_WG - 1) / DOT_WG);
-  ARGS(k, &n, a, b, &m->s_partial);
+  DFCL_ARGS(k, &rc, DFCL_UINT(n), DFCL_MEM(*a), DFCL_MEM(*b), DFCL_MEM(m->s_partial));
   if (rc == CL_SUCCESS) rc = m->chunked ? df_sp_launch(q, k, *count, 0) : df_sp_launch(q, k, rows, DOT_WG);
   return rc;
 }
@@ -92,7 +92,7 @@ cl_int df_sp_dot_partials(df_spmat *m, dfcl_runtime *q, size_t rows, cl_mem *a, 
  * into `target` (the CG scalars, or s_scal2 for a residual norm). */
 cl_int df_sp_reduce_into(df_spmat *m, dfcl_runtime *q, cl_uint count, cl_kernel reduce, cl_mem *target) {
   cl_int rc = CL_SUCCESS;
-  ARGS(reduce, &count, &m->s_partial, target);
+  DFCL_ARGS(reduce, &rc, DFCL_UINT(count), DFCL_MEM(m->s_partial), DFCL_MEM(*target));
   if (rc == CL_SUCCESS) rc = df_sp_launch(q, reduce, 1, 0);
   return rc;
 }

@@ -5,7 +5,7 @@
 #ifndef LIBDEFORM_SOLVE_SPMAT_INTERNAL_H
 #define LIBDEFORM_SOLVE_SPMAT_INTERNAL_H
 
-#include "solve/sparse.h"
+#include "solve/spmat.h"
 
 struct df_spmat {
   df_context *ctx;
@@ -53,7 +53,7 @@ struct df_spmat {
 };
 
 /* Residual replacement: the most restarts of a float CG from the true
- * residual computed in double (sparse.h, df_spmat_solve). */
+ * residual computed in double (spmat.h, df_spmat_solve). */
 #define DF_CG_MAX_RESTARTS 4
 
 /* The reductions' work-group size and the chunked shape's rows per
@@ -61,16 +61,6 @@ struct df_spmat {
 #define DOT_WG 64
 #define DOT_CHUNK 8
 
-/* The solver kernels' arguments: a cl_uint count, then buffers, all given
- * by address; set through cl/ on the enclosing `rc`. */
-#define ARGS(k, ...)                                                                                     \
-  do {                                                                                                   \
-    const void *v_[] = {__VA_ARGS__};                                                                    \
-    dfcl_arg a_[sizeof v_ / sizeof v_[0]];                                                               \
-    for (size_t i_ = 0; i_ < sizeof v_ / sizeof v_[0]; ++i_)                                             \
-      a_[i_] = (dfcl_arg){i_ == 0 ? sizeof(cl_uint) : sizeof(cl_mem), v_[i_]};                           \
-    dfcl_set_args((k), a_, (unsigned)(sizeof v_ / sizeof v_[0]), &rc);                                   \
-  } while (0)
 
 /* Read-only copies of host data; read-write device scratch otherwise. */
 cl_mem df_sp_upload(df_spmat *m, size_t bytes, const void *host, cl_int *rc);

@@ -61,6 +61,25 @@ df_status df_cylinder_gltf_pose(const df_cylinder *cyl, const df_cylinder_gltf_o
 /* The bulge target's position deltas (vertex_count x 3). */
 void df_cylinder_bulge(const df_cylinder *cyl, float *deltas);
 
+/* A batch of rig frames or body parameters as packed arrays (NULL: an
+ * absent optional input or output), run through df_rig_run /
+ * df_rig_run_unfused (fused = 0) or df_body_run with view sizes taken
+ * from the object's info (host/support/batches.c). */
+typedef struct df_fixture_rig_batch {
+  size_t count;
+  const float *target_weights, *joint_matrices;
+  float *positions, *normals;
+} df_fixture_rig_batch;
+df_status df_fixture_rig_run(df_rig *r, const df_fixture_rig_batch *b, int fused, df_skin_method method);
+
+typedef struct df_fixture_body_batch {
+  size_t count;
+  const float *betas, *poses, *translations;
+  float *positions, *joints;
+  df_skin_method method;
+} df_fixture_body_batch;
+df_status df_fixture_body_run(df_body *b, const df_fixture_body_batch *p);
+
 #ifdef __cplusplus
 }
 #endif

@@ -1,8 +1,8 @@
 /* Device-resident sparse matrices, their products and iterative solves
  * (kernels/sparse.cl), checked against ref/sparse.h and ref/amg.h. Internal:
  * the Laplacian, ARAP and interpolation solvers build on it. */
-#ifndef LIBDEFORM_SPARSE_H
-#define LIBDEFORM_SPARSE_H
+#ifndef LIBDEFORM_SOLVE_SPMAT_H
+#define LIBDEFORM_SOLVE_SPMAT_H
 
 #include "core/internal.h"
 #include "ref/amg.h"

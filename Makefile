@@ -175,7 +175,9 @@ install: $(STATIC) $(SUPPORT) $(SHARED) $(DEFORM)
 # build/fuzz/NAME.stats.
 FUZZ_SECONDS ?= 60
 FUZZ_RUNS ?=
-FUZZERS := $(patsubst tests/fuzz/%.c,build/fuzz/%,$(wildcard tests/fuzz/fuzz_*.c))
+# FUZZ_TARGETS="tet body" runs only those (default: every tests/fuzz/fuzz_*.c).
+FUZZ_TARGETS ?= $(patsubst tests/fuzz/fuzz_%.c,%,$(wildcard tests/fuzz/fuzz_*.c))
+FUZZERS := $(patsubst %,build/fuzz/fuzz_%,$(FUZZ_TARGETS))
 fuzz:
 	@sh .ci/deps fuzz
 	@$(MAKE) --no-print-directory config=fuzz build/fuzz/libdeform.a

@@ -319,7 +319,9 @@ df_status df_mls_fit(df_context *ctx, const df_mls_fit_desc *desc, float *params
 /* A polygon mesh. Face f has the vertices
  * face_indices[face_offsets[f] .. face_offsets[f+1]). The arrays are
  * malloc'ed; df_mesh_free frees them. `ctx` may be NULL in every mesh
- * function; messages then go to df_last_error(NULL). */
+ * function; messages then go to df_last_error(NULL). Every function taking
+ * a mesh refuses more than 2^30 - 1 vertices (DF_ERR_SIZE_OVERFLOW: the
+ * kernels index with 32 bits). */
 typedef struct df_mesh {
   size_t vertex_count;
   size_t face_count;

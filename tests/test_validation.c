@@ -211,6 +211,50 @@ static void test_size_overflow(void **state) {
   tu_rig_free(&f.rig);
 }
 
+/* Every entry point whose kernels index vertices refuses a count whose
+ * largest 32-bit device index would wrap, before it reads the arrays (the
+ * arrays here hold one vertex: a missing check reads far past them, which
+ * ASan reports, or allocates gigabytes). */
+static void test_index32_limits(void **state) {
+  (void)state;
+  static float one[12];
+  static uint32_t tri[3] = {0, 1, 2}, offsets[2] = {0, 3}, handle[1] = {0};
+  const size_t big = ((size_t)UINT32_MAX / 4) + 1; /* 2^30 */
+  df_mesh m = {big, 1, one, NULL, offsets, tri};
+  df_tetmesh t = {big, 1, one, tri};
+  for (int c = 0; c < 2; ++c) {
+    df_context *ctx = ctxs[c];
+    df_arap *a = NULL;
+    df_lapedit *e = NULL;
+    df_interp *ip = NULL;
+    df_blendshapes *b = NULL;
+    df_face *f = NULL;
+    const df_arap_desc ad = {.mesh = &m, .handles = handle, .handle_count = 1};
+    const df_lapedit_desc ld = {.mesh = &m, .handles = handle, .handle_count = 1};
+    const df_interp_desc id2 = {.triangles = &m, .target = one}, id3 = {.tets = &t, .target = one};
+    const df_blendshapes_desc bd = {big, 0, one, NULL, NULL};
+    const df_face_desc fd = {big, one, 1, one, 0, NULL, NULL};
+    assert_int_equal(df_arap_create(ctx, &ad, &a), DF_ERR_SIZE_OVERFLOW);
+    assert_non_null(strstr(df_last_error(ctx), "df_arap_create: 1073741824 vertices (at most 1073741823"));
+    assert_int_equal(df_lapedit_create(ctx, &ld, &e), DF_ERR_SIZE_OVERFLOW);
+    assert_non_null(strstr(df_last_error(ctx), "32-bit device indices"));
+    assert_int_equal(df_interp_create(ctx, &id2, &ip), DF_ERR_SIZE_OVERFLOW);
+    assert_int_equal(df_interp_create(ctx, &id3, &ip), DF_ERR_SIZE_OVERFLOW);
+    assert_non_null(strstr(df_last_error(ctx), "df_interp_create: 1073741824 vertices"));
+    assert_int_equal(df_blendshapes_create(ctx, &bd, &b), DF_ERR_SIZE_OVERFLOW);
+    assert_int_equal(df_face_create(ctx, &fd, &f), DF_ERR_SIZE_OVERFLOW);
+    assert_non_null(strstr(df_last_error(ctx), "df_face_create: 1073741824 vertices"));
+    assert_null(a), assert_null(e), assert_null(ip), assert_null(b), assert_null(f);
+    /* one below the bound passes the index rule (and fails later, on what
+     * the one-vertex arrays cannot hold: here the face's missing vertices) */
+    m.vertex_count = 3, m.face_count = 1;
+    tri[2] = 5;
+    assert_int_equal(df_arap_create(ctx, &ad, &a), DF_ERR_INVALID_ARGUMENT);
+    assert_non_null(strstr(df_last_error(ctx), "vertex index 5 is not below vertex_count 3"));
+    tri[2] = 2, m.vertex_count = big;
+  }
+}
+
 static void test_bad_arguments(void **state) {
   (void)state;
   fixture f;
@@ -371,6 +415,7 @@ int main(void) {
       cmocka_unit_test(test_stride_too_small),
       cmocka_unit_test(test_buffer_too_small),
       cmocka_unit_test(test_size_overflow),
+      cmocka_unit_test(test_index32_limits),
       cmocka_unit_test(test_bad_arguments),
       cmocka_unit_test(test_empty_job),
       cmocka_unit_test(test_run_rules),

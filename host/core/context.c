@@ -39,6 +39,12 @@ int df_mul_ok(size_t a, size_t b, size_t *out) {
   return 1;
 }
 
+df_status df_check_index32(df_context *ctx, const char *who, const char *what, size_t count, size_t per) {
+  const size_t max = UINT32_MAX / (per ? per : 1);
+  if (count <= max) return DF_OK;
+  return df_fail(ctx, DF_ERR_SIZE_OVERFLOW, "%s: %zu %s (at most %zu: 32-bit device indices)", who, count, what, max);
+}
+
 df_status df_check_view(df_context *ctx, const char *name, const void *data, size_t size, size_t stride,
                         size_t count, size_t elem, size_t *stride_out) {
   if (stride == 0) stride = elem;

@@ -84,6 +84,10 @@ void df_view_out_done(const df_view_mut *v, size_t count, size_t elem, void *scr
  * from 0 and non-decreasing, indices below vertex_count; with `triangles`
  * every face has 3 corners, with `finite` every position is finite. */
 df_status df_check_mesh(df_context *ctx, const char *what, const df_mesh *m, int triangles, int finite);
+/* Indices per vertex the widest mesh kernel forms (ARAP: 3 float4 rows of
+ * R, 4 floats of a packed position): df_check_mesh refuses more than
+ * UINT32_MAX / 4 vertices. */
+#define DF_MESH_INDEX_STRIDE 4
 
 /* Grows *arr (elements of elem bytes, capacity *cap) to hold need, doubling
  * from 8; new elements are zeroed. 0, or -1 (unchanged) out of memory. */
@@ -100,6 +104,12 @@ static inline int df_grow(void **arr, size_t need, size_t *cap, size_t elem) {
 
 /* a*b into *out; 0 when it overflows. */
 int df_mul_ok(size_t a, size_t b, size_t *out);
+
+/* Kernels index with 32-bit unsigned ints (OpenCL C 1.2 on every vendor):
+ * an entry point whose kernels form indices up to count * per - 1 refuses
+ * a count above UINT32_MAX / per with DF_ERR_SIZE_OVERFLOW, "WHO: COUNT
+ * WHAT (at most MAX: 32-bit device indices)", before it reads the data. */
+df_status df_check_index32(df_context *ctx, const char *who, const char *what, size_t count, size_t per);
 
 double df_now_ms(void);
 

@@ -182,6 +182,9 @@ static df_status create(df_context *ctx, int dim, size_t n, const float *a, cons
                         size_t ne, const df_interp_options *options, df_interp **out) {
   *out = NULL;
   if (n < 2 || ne == 0) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_interp: need at least 2 vertices and 1 element");
+  df_status st0 = df_check_index32(ctx, "df_interp_create", "vertices", n, DF_MESH_INDEX_STRIDE);
+  if (!st0) st0 = df_check_index32(ctx, "df_interp_create", "elements", ne, 4);
+  if (st0) return st0;
   for (size_t i = 0; i < 3 * n; ++i)
     if (!isfinite(a[i]) || !isfinite(b[i]))
       return df_fail(ctx, DF_ERR_NON_FINITE, "df_interp: %s vertex %zu is not finite", isfinite(a[i]) ? "target" : "source",

@@ -69,6 +69,8 @@ df_status df_face_create(df_context *ctx, const df_face_desc *d, df_face **out) 
       d->identity_count + (size_t)d->expression_count > 4096)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_face_create: %zu vertices, %u + %u channels (1..4096 channels)",
                    d->vertex_count, d->identity_count, d->expression_count);
+  df_status st0 = df_check_index32(ctx, "df_face_create", "vertices", d->vertex_count, DF_MESH_INDEX_STRIDE);
+  if (st0) return st0;
   df_face *f = calloc(1, sizeof *f);
   if (!f) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_face_create: out of memory");
   f->ctx = ctx, f->n = d->vertex_count, f->nb = d->identity_count, f->ne = d->expression_count;

@@ -48,6 +48,9 @@ df_status df_mesh_compute_normals(df_context *ctx, df_mesh *m) {
 
 df_status df_check_mesh(df_context *ctx, const char *what, const df_mesh *m, int triangles, int finite) {
   if (!m) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: mesh is NULL", what);
+  /* vertex tables go to the device as float4 rows and 3x3 blocks */
+  df_status st = df_check_index32(ctx, what, "vertices", m->vertex_count, DF_MESH_INDEX_STRIDE);
+  if (st) return st;
   if (m->vertex_count && !m->positions) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: positions is NULL", what);
   if (m->face_count && (!m->face_offsets || !m->face_indices))
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: face arrays are NULL", what);

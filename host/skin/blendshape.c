@@ -114,8 +114,10 @@ df_status df_blendshapes_create(df_context *ctx, const df_blendshapes_desc *d, d
   if (!ctx || !d || !d->base_positions || (d->target_count && !d->targets))
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_blendshapes_create: NULL argument");
   const size_t n = d->vertex_count;
-  if (n == 0 || n > (SIZE_MAX / 96) || 3 * n > UINT32_MAX)
-    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_blendshapes_create: vertex_count = %zu", n);
+  if (n == 0) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_blendshapes_create: vertex_count is 0");
+  /* 3n floats padded to whole float8 blocks stay below 2^32 */
+  df_status st0 = df_check_index32(ctx, "df_blendshapes_create", "vertices", n, DF_MESH_INDEX_STRIDE);
+  if (st0) return st0;
   df_blendshapes *b = calloc(1, sizeof *b);
   if (!b) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_blendshapes_create: out of memory");
   b->ctx = ctx, b->n = n, b->targets = d->target_count, b->normals = d->base_normals != NULL;

@@ -1090,6 +1090,102 @@ df_status df_pca_run(const df_pca *pca, const df_pca_input *in, const df_pca_out
 df_status df_pca_project(const df_pca *pca, const df_view *shape, size_t count, const df_view_mut *coefficients);
 void df_pca_destroy(df_pca *pca);
 
+/* ------------------------------------------------ free-form deformation */
+
+/* Sederberg & Parry 1986: a lattice of (L+1)(M+1)(N+1) control points
+ * P_ijk over the parallelepiped X0 + s S + t T + u U, (s, t, u) in [0, 1]^3.
+ * A point X has the local coordinates (s, t, u) = [S T U]^-1 (X - X0) and
+ * moves to
+ *   Bernstein: X' = sum_ijk B_i^L(s) B_j^M(t) B_k^N(u) P_ijk, degrees L, M, N;
+ *   B-spline:  the uniform cubic B-spline of L, M, N segments (L+1 control
+ *              points along S), with phantom end points P_-1 = 2 P_0 - P_1
+ *              and P_L+1 = 2 P_L - P_L-1 so the boundary points are
+ *              interpolated and the rest lattice is the identity.
+ * The rest lattice (P_ijk = X0 + i/L S + j/M T + k/N U) maps every point to
+ * itself; an affine map of the control points maps the points by the same
+ * affine map. Normals follow the Jacobian J = dX'/dX: n' = normalize(cof(J)
+ * n), cof(J) = det(J) J^-T, which keeps them consistent with the faces'
+ * winding even where the map folds; tangents t' = normalize(J t), their w
+ * kept. docs/algorithms.md has the equations. */
+typedef enum df_ffd_basis { DF_FFD_BERNSTEIN = 0, DF_FFD_BSPLINE } df_ffd_basis;
+
+/* Points outside [0, 1]^3 (a 1e-9 tolerance in (s, t, u), decided once in
+ * double at create): left in place (DF_FFD_OUTSIDE_KEEP, Sederberg and
+ * Parry's choice; their normals unchanged) or moved by the polynomials
+ * extended past the lattice (DF_FFD_OUTSIDE_EXTEND; for B-splines the end
+ * segments' polynomials). df_ffd_info counts them. */
+typedef enum df_ffd_outside { DF_FFD_OUTSIDE_KEEP = 0, DF_FFD_OUTSIDE_EXTEND } df_ffd_outside;
+
+#define DF_FFD_MAX_DEGREE 16         /* Bernstein: L, M, N in 1..16 */
+#define DF_FFD_MAX_SEGMENTS 1024     /* B-spline: L, M, N in 1..1024 */
+#define DF_FFD_MAX_POINTS (1u << 22) /* (L+1)(M+1)(N+1) */
+
+typedef struct df_lattice {
+  uint32_t dims[3];    /* L, M, N */
+  df_ffd_basis basis;
+  double origin[3];    /* X0 */
+  double frame[3][3];  /* S, T, U (edge vectors, not coplanar) */
+  float *points;       /* (L+1)(M+1)(N+1) x 3: point (i, j, k) at ((i (M+1) + j)(N+1) + k) x 3; malloc'ed */
+} df_lattice;
+
+/* The rest lattice around points (count x 3): their bounding box grown by
+ * margin x its largest extent on every side (a flat box gets that extent
+ * too), axis-aligned. Free with df_lattice_free. */
+df_status df_lattice_make(df_context *ctx, const float *positions, size_t count, const uint32_t dims[3],
+                          df_ffd_basis basis, double margin, df_lattice *out);
+/* The lattice file (docs/cli.md, "Lattice files"): text, '#' comments;
+ * `ffd L M N [bernstein|bspline]`, `origin x y z`, `s x y z`, `t x y z`,
+ * `u x y z`, then the control points, one `x y z` per line, i slowest and
+ * k fastest. Errors name the file and line: DF_ERR_IO for syntax and
+ * counts, DF_ERR_NON_FINITE, DF_ERR_LIMIT past the bounds above,
+ * DF_ERR_INVALID_ARGUMENT for a degenerate frame. Writing goes through a
+ * temporary file and keeps every float exactly (%.9g). */
+df_status df_lattice_read(df_context *ctx, const char *path, df_lattice *out);
+df_status df_lattice_read_memory(df_context *ctx, const char *text, size_t size, const char *name, df_lattice *out);
+df_status df_lattice_write(df_context *ctx, const char *path, const df_lattice *lattice);
+/* Checks dims, basis, frame and finite points as the reader does. */
+df_status df_lattice_check(df_context *ctx, const df_lattice *lattice);
+void df_lattice_free(df_lattice *lattice);
+
+typedef struct df_ffd_desc {
+  const df_lattice *lattice; /* the rest lattice: dims, basis and frame (its points are not used); not kept */
+  size_t point_count;
+  df_view positions;         /* point_count x 3 floats */
+  df_view normals;           /* point_count x 3 floats, optional */
+  df_view tangents;          /* point_count x 4 floats (xyz, w sign), optional */
+  df_ffd_outside outside;
+} df_ffd_desc;
+
+typedef struct df_ffd df_ffd;
+
+/* Computes every point's local coordinates in double, once; on OpenCL
+ * uploads them with the rest data. */
+df_status df_ffd_create(df_context *ctx, const df_ffd_desc *desc, df_ffd **out);
+typedef struct df_ffd_input {
+  df_view control_points;    /* (L+1)(M+1)(N+1) x 3 floats, the deformed lattice */
+} df_ffd_input;
+typedef struct df_ffd_output {
+  df_view_mut positions;     /* point_count x 3 floats */
+  df_view_mut normals;       /* written when data is non-NULL (the desc must have had normals) */
+  df_view_mut tangents;      /* likewise, 4 floats */
+} df_ffd_output;
+/* Per frame only the control points go to the device. Check mode
+ * compares with the reference (1e-5 of the control points' extent). */
+df_status df_ffd_run(df_ffd *ffd, const df_ffd_input *in, const df_ffd_output *out);
+typedef struct df_ffd_info {
+  size_t point_count;
+  size_t outside_count;      /* points outside the lattice (kept or extended) */
+  size_t control_points;
+  uint32_t dims[3];
+  df_ffd_basis basis;
+  df_ffd_outside outside;
+  double last_kernel_ms;     /* OpenCL: the last run's kernel time */
+  double last_run_ms;
+  double last_check_error;   /* check mode: the last run's largest position error */
+} df_ffd_info;
+df_status df_ffd_get_info(const df_ffd *ffd, df_ffd_info *info);
+void df_ffd_destroy(df_ffd *ffd);
+
 /* ------------------------------------------------------------------- glTF */
 
 /* A glTF 2.0 asset loaded for posing (docs/gltf.md has the conventions).

@@ -47,16 +47,19 @@ int main(int argc, char **argv) {
     return 1;
   }
   double triad = triad_gbps(threads, (size_t)1 << 24), k[15], wall[15];
-  df_blendshapes_run(bc, &(df_blendshapes_input){DF_VIEW(w, T)}, &(df_blendshapes_output){DF_VIEW_MUT(out, 3 * n), {0}}); /* warm-up */
+  bench_check(df_blendshapes_run(bc, &(df_blendshapes_input){DF_VIEW(w, T)}, &(df_blendshapes_output){DF_VIEW_MUT(out, 3 * n), {0}}),
+              "warm-up"); /* kernel build */
   for (int r = 0; r < 15; ++r) {
-    df_blendshapes_run(bc, &(df_blendshapes_input){DF_VIEW(w, T)}, &(df_blendshapes_output){DF_VIEW_MUT(out, 3 * n), {0}});
+    bench_check(df_blendshapes_run(bc, &(df_blendshapes_input){DF_VIEW(w, T)}, &(df_blendshapes_output){DF_VIEW_MUT(out, 3 * n), {0}}),
+                "blendshapes (OpenCL)");
     df_blendshapes_info info;
     df_blendshapes_get_info(bc, &info);
     k[r] = info.last_kernel_ms, wall[r] = info.last_run_ms;
   }
   double kms = median(k, 15), wms = median(wall, 15);
   double t0 = now_ms();
-  df_blendshapes_run(br, &(df_blendshapes_input){DF_VIEW(w, T)}, &(df_blendshapes_output){DF_VIEW_MUT(out, 3 * n), {0}});
+  bench_check(df_blendshapes_run(br, &(df_blendshapes_input){DF_VIEW(w, T)}, &(df_blendshapes_output){DF_VIEW_MUT(out, 3 * n), {0}}),
+              "blendshapes (reference)");
   double rms = now_ms() - t0;
   double bytes = 12.0 * (double)n * (T + 2), floor_ms = bytes / (triad * 1e9) * 1e3;
   printf("device: %s\n", df_context_device_name(cl));

@@ -51,14 +51,19 @@ static int fused_vs_unfused(df_context *cl, size_t n) {
   df_fixture_rig_batch fr = {1, w, mats, out, NULL};
   df_skin_output so = {{out, 12 * n, 0}, {NULL, 0, 0}, {NULL, 0, 0}};
   double fk[15], bk[15], sk[15];
-  df_fixture_rig_run(rig, &fr, 1, DF_SKIN_LBS), df_blendshapes_run(bs, &(df_blendshapes_input){DF_VIEW(w, T)}, &(df_blendshapes_output){DF_VIEW_MUT(out, 3 * n), {0}}), df_skin_run(skin, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &so); /* warm-up */
-  for (int r = 0; r < 15; ++r) {
+  /* warm-up (kernel builds), then every timed run checked */
+  for (int r = -1; r < 15; ++r) {
     df_rig_info ri;
     df_blendshapes_info bi;
     df_skin_info si;
-    df_fixture_rig_run(rig, &fr, 1, DF_SKIN_LBS), df_rig_get_info(rig, &ri), fk[r] = ri.last_kernel_ms;
-    df_blendshapes_run(bs, &(df_blendshapes_input){DF_VIEW(w, T)}, &(df_blendshapes_output){DF_VIEW_MUT(out, 3 * n), {0}}), df_blendshapes_get_info(bs, &bi), bk[r] = bi.last_kernel_ms;
-    df_skin_run(skin, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &so), df_skin_get_info(skin, &si), sk[r] = si.last_kernel_ms;
+    bench_check(df_fixture_rig_run(rig, &fr, 1, DF_SKIN_LBS), "fused rig");
+    bench_check(df_blendshapes_run(bs, &(df_blendshapes_input){DF_VIEW(w, T)}, &(df_blendshapes_output){DF_VIEW_MUT(out, 3 * n), {0}}),
+                "blendshapes");
+    bench_check(df_skin_run(skin, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &so), "skin");
+    if (r < 0) continue;
+    df_rig_get_info(rig, &ri), fk[r] = ri.last_kernel_ms;
+    df_blendshapes_get_info(bs, &bi), bk[r] = bi.last_kernel_ms;
+    df_skin_get_info(skin, &si), sk[r] = si.last_kernel_ms;
   }
   double f_ms = median(fk, 15), b_ms = median(bk, 15), s_ms = median(sk, 15), triad = triad_gbps(2, (size_t)1 << 24);
   printf("triad %.1f GB/s (2 threads)\n", triad);
@@ -124,7 +129,7 @@ int main(int argc, char **argv) {
     df_fixture_body_batch prm = {B, beta, pose, NULL, out, NULL, DF_SKIN_LBS};
     const int reps = B >= 1024 ? 5 : B >= 64 ? 9 : 31;
     double wall[31], kern[31];
-    df_fixture_body_run(bc, &prm); /* warm-up (kernel build, buffers) */
+    bench_check(df_fixture_body_run(bc, &prm), "body batch (warm-up)"); /* kernel build, buffers */
     for (int r = 0; r < reps; ++r) {
       double t0 = now_ms();
       if (df_fixture_body_run(bc, &prm)) {
@@ -139,7 +144,7 @@ int main(int argc, char **argv) {
     size_t RB = B < 16 ? B : 16; /* the reference on a slice of the batch */
     df_fixture_body_batch rp = {RB, beta, pose, NULL, out, NULL, DF_SKIN_LBS};
     double t0 = now_ms();
-    df_fixture_body_run(br, &rp);
+    bench_check(df_fixture_body_run(br, &rp), "body batch (reference)");
     double rps = RB / ((now_ms() - t0) / 1e3);
     double bps = B / (wms / 1e3), kbps = B / (kms / 1e3);
     printf("batch %5zu: %9.3f ms wall (%8.0f bodies/s), kernel %9.3f ms (%8.0f bodies/s, %.1f GFLOP/s; %.2fx one body's "

@@ -91,7 +91,8 @@ int main(int argc, char **argv) {
     }
     double kt[5];
     for (int r = 0; r < 5; ++r) {
-      df_rbf_run(rc, &(df_rbf_input){Q, DF_VIEW(q, Q * 3)}, &(df_rbf_output){DF_VIEW_MUT(out, Q * 1)});
+      bench_check(df_rbf_run(rc, &(df_rbf_input){Q, DF_VIEW(q, Q * 3)}, &(df_rbf_output){DF_VIEW_MUT(out, Q * 1)}),
+                  "rbf (OpenCL)");
       df_rbf_info info;
       df_rbf_get_info(rc, &info);
       kt[r] = info.last_kernel_ms;
@@ -99,7 +100,8 @@ int main(int argc, char **argv) {
     double kms = median(kt, 5);
     size_t slice = Q < 20000 ? Q : 20000;
     double t0 = now_ms();
-    df_rbf_run(rr, &(df_rbf_input){slice, DF_VIEW(q, slice * 3)}, &(df_rbf_output){DF_VIEW_MUT(out_ref, slice * 1)});
+    bench_check(df_rbf_run(rr, &(df_rbf_input){slice, DF_VIEW(q, slice * 3)}, &(df_rbf_output){DF_VIEW_MUT(out_ref, slice * 1)}),
+                "rbf (reference)");
     double rms = (now_ms() - t0) * (double)Q / (double)slice;
     double diff = 0, scale = 1e-30;
     for (size_t i = 0; i < slice; ++i) diff = fmax(diff, fabs((double)out[i] - out_ref[i])), scale = fmax(scale, fabs(out_ref[i]));

@@ -229,18 +229,24 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
   df_arap_options ao = {0};
   ao.iterations = 10;
   df_arap *a;
-  df_arap_create(cl, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = ao}, &a);
+  bench_check(df_arap_create(cl, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = ao}, &a),
+              "arap create");
   df_arap_report ar;
-  df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &ar});
+  bench_check(df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &ar}),
+              "arap (10 iterations)");
   r->local_ms = ar.local_ms / (ar.iterations + 1), r->global_ms = ar.global_ms / ar.iterations;
   df_arap_destroy(a);
   r->step_min_ms = r->step_median_ms = NAN;
   if (step_runs > 0) { /* single iterations, each continuing from the last */
     ao.iterations = 1;
     double *g = malloc(sizeof(double) * (size_t)step_runs);
-    df_arap_create(cl, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = ao}, &a);
-    for (int k = 0; k < 10; ++k) df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &ar}); /* setup and warm-up */
-    for (int k = 0; k < step_runs; ++k) df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &ar}), g[k] = ar.global_ms;
+    bench_check(df_arap_create(cl, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = ao}, &a),
+                "arap create");
+    for (int k = -10; k < step_runs; ++k) { /* 10 for setup and warm-up */
+      bench_check(df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &ar}),
+                  "arap (one iteration)");
+      if (k >= 0) g[k] = ar.global_ms;
+    }
     r->step_min_ms = g[0];
     for (int k = 1; k < step_runs; ++k) r->step_min_ms = fmin(r->step_min_ms, g[k]);
     r->step_median_ms = median(g, step_runs);

@@ -1,9 +1,11 @@
 /* Shared by the benchmarks: clock, median, and the STREAM-style triad that
  * gives the bandwidth floor. */
 #include "common.h"
+#include "deform.h"
 
 #include <math.h>
 #include <pthread.h>
+#include <stdio.h>
 #include <stdlib.h>
 #include <time.h>
 
@@ -73,3 +75,8 @@ double triad_gbps(int threads, size_t n) {
   return 24.0 * (double)n / (best * 1e-3) / 1e9;
 }
 
+void bench_check(int status, const char *what) {
+  if (status == 0) return;
+  fprintf(stderr, "bench: %s: %s: %s\n", what, df_status_string((df_status)status), df_last_error(NULL));
+  exit(1);
+}

@@ -381,5 +381,23 @@ expect option-too-many 2 "deform interpolate: at most 2 shapes \('c.obj' is one 
 expect option-one-file 2 "deform info: one file at a time \('a.obj' and 'b.obj'\)" -- "$D" info a.obj b.obj
 expect option-bad-int 2 "--frames '1': expected a whole number in 2..10000" -- "$D" demo --frames 1 --no-write
 
+# deform ffd: a rest lattice reproduces the mesh, a moved corner moves it, glTF in and out
+tube="$tmp/demo/demo_lbs_0000.obj"
+# largest |difference| of the 'v' lines of two OBJ files with the same vertices
+obj_diff() { awk '$1 == "v" { n++; if (FNR == NR) { x[n] = $2; y[n] = $3; z[n] = $4 } else { m++; d = $2 - x[m]; if (d < 0) d = -d; if (d > w) w = d; d = $3 - y[m]; if (d < 0) d = -d; if (d > w) w = d; d = $4 - z[m]; if (d < 0) d = -d; if (d > w) w = d } } END { printf "%.3g\n", w }' "$1" "$2"; }
+expect ffd-help 0 "usage: deform ffd" -- "$D" ffd --help
+expect ffd-make 0 "the rest bernstein lattice 3 x 2 x 3 \(48 control points\) around 3120 vertices" -- "$D" ffd "$tube" --make-lattice 3,2,3 --out "$tmp/rest.lat"
+check ffd-lattice-file -- test "$(head -n 2 "$tmp/rest.lat" | tail -n 1)" = "ffd 3 2 3 bernstein" -a "$(grep -c '^[-0-9]' "$tmp/rest.lat")" -eq 48
+expect ffd-identity 0 "3120 vertices by a 3 x 2 x 3 bernstein lattice, 0 outside \(keep\)" -- "$D" ffd "$tube" --lattice "$tmp/rest.lat" --out "$tmp/same.obj" --check
+check ffd-identity-exact -- awk -v d="$(obj_diff "$tube" "$tmp/same.obj")" 'BEGIN { exit !(d < 2e-6) }'
+# the last control point (corner i = L, j = M, k = N) moved by +1 in x
+awk 'BEGIN { last = 0 } /^[-0-9]/ { last = NR } { line[NR] = $0 } END { for (i = 1; i <= NR; ++i) { if (i == last) { split(line[i], p, " "); printf "%.9g %s %s\n", p[1] + 1, p[2], p[3] } else print line[i] } }' "$tmp/rest.lat" > "$tmp/moved.lat"
+expect ffd-moved 0 "3120 vertices" -- "$D" ffd "$tube" --lattice "$tmp/moved.lat" --out "$tmp/moved.obj"
+check ffd-moved-moves -- awk -v d="$(obj_diff "$tube" "$tmp/moved.obj")" 'BEGIN { exit !(d > 0.01 && d < 1) }'
+expect ffd-gltf 0 "ffd.glb: 3120 vertices" -- "$D" ffd "$rig" --lattice "$tmp/moved.lat" --out "$tmp/ffd.glb" --backend reference
+expect ffd-gltf-info 0 "draws        1 \(3120 vertices, 6144 triangles\)" -- "$D" info "$tmp/ffd.glb"
+expect ffd-bspline-make 0 "the rest bspline lattice 4 x 4 x 4" -- "$D" ffd "$tube" --make-lattice 4,4,4 --basis bspline --margin 0 --out "$tmp/bs.lat"
+expect ffd-bspline 0 "0 outside \(extend\)" -- "$D" ffd "$tube" --lattice "$tmp/bs.lat" --outside extend --out "$tmp/bs.ply" --check
+
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

@@ -1,7 +1,7 @@
 #!/bin/sh
 # The malformed-input corpus (docs/reliability.md): generates bad files of
 # every kind the command reads (glTF / GLB, OBJ / PLY / OFF / STL, handles,
-# point tables, .tet, .dfbody), runs the command that reads each, and
+# point tables, lattices, .tet, .dfbody), runs the command that reads each, and
 # checks the documented exit status, the specific message, and that no
 # output file (and no temporary) was left. Needs BUILD. Closing line:
 # "corpus: N passed, N failed". run.sh runs it on every build (ASan/UBSan
@@ -238,6 +238,39 @@ tf nan "nan.tet:4: vertex 1 is not finite" 'tet 1\nvertices 4\n0 0 0\nnan 0 0\n0
 tf short "short.tet:4: vertex 2: expected three numbers" 'tet 1\nvertices 4\n0 0 0\n1 0 0\n'
 tf huge-count "huge-count.tet:2: expected .vertices N. with N >= 1" 'tet 1\nvertices 99999999999\n'
 tf words "words.tet:4: vertex 1: expected three numbers" 'tet 1\nvertices 4\n0 0 0\n1 zero 0\n0 1 0\n0 0 1\ntets 1\n0 1 2 3\n'
+
+# ------------------------------------------------------------- lattices
+printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 3 4\n' > "$t/m.obj"
+lh='ffd 1 1 1\norigin 0 0 0\ns 1 0 0\nt 0 1 0\nu 0 0 1\n'
+l8='0 0 0\n0 0 1\n0 1 0\n0 1 1\n1 0 0\n1 0 1\n1 1 0\n1 1 1\n'
+lf() { # lf NAME PATTERN CONTENT
+  printf "$3" > "$t/$1.lat"
+  bad "lattice-$1" 1 "$2" -- "$D" ffd "$t/m.obj" --lattice "$t/$1.lat" --out "$t/out/x.obj"
+}
+lf empty "empty.lat:0: expected the header .ffd L M N" ''
+lf header "header.lat:1: expected the header .ffd L M N \[bernstein\|bspline\]." 'lattice 1 1 1\n'
+lf basis "basis.lat:1: unknown basis .nurbs." 'ffd 1 1 1 nurbs\n'
+lf control-basis 'control-basis.lat:1: unknown basis .\\x1b\[31m.' 'ffd 1 1 1 \033[31m\n'
+lf negative "negative.lat:1: L, M, N are counts; got -2 1 1" 'ffd -2 1 1\n'
+lf zero-degree "zero-degree.lat:1: 0 x 1 x 1 degrees: each of L, M, N in 1..16" 'ffd 0 1 1\norigin 0 0 0\ns 1 0 0\nt 0 1 0\nu 0 0 1\n'
+lf degree-17 "degree-17.lat:1: 17 x 1 x 1 degrees" 'ffd 17 1 1\norigin 0 0 0\ns 1 0 0\nt 0 1 0\nu 0 0 1\n'
+lf segments "segments.lat:1: 2000 x 1 x 1 segments: each of L, M, N in 1..1024" 'ffd 2000 1 1 bspline\norigin 0 0 0\ns 1 0 0\nt 0 1 0\nu 0 0 1\n'
+lf too-many "too-many.lat:1: 1024 x 1024 x 1024 segments: each of L, M, N in 1..1024 and at most 4194304 control points" 'ffd 1024 1024 1024 bspline\norigin 0 0 0\ns 1 0 0\nt 0 1 0\nu 0 0 1\n'
+lf no-origin "no-origin.lat:2: expected .origin x y z." 'ffd 1 1 1\ns 1 0 0\n'
+lf short-edge "short-edge.lat:4: expected .t x y z." 'ffd 1 1 1\norigin 0 0 0\ns 1 0 0\nt 0 1\n'
+lf coplanar "coplanar.lat:1: the edge vectors S, T, U are coplanar" 'ffd 1 1 1\norigin 0 0 0\ns 1 0 0\nt 0 1 0\nu 1 1 0\n'
+lf zero-edge "zero-edge.lat:1: the edge vectors S, T, U are coplanar" 'ffd 1 1 1\norigin 0 0 0\ns 0 0 0\nt 0 1 0\nu 0 0 1\n'
+lf nan-frame "nan-frame.lat:1: the origin or an edge vector is not finite" 'ffd 1 1 1\norigin 0 0 0\ns 1 0 0\nt 0 inf 0\nu 0 0 1\n'
+lf few "few.lat:6: 1 control points, expected \(L\+1\)\(M\+1\)\(N\+1\) = 8" "$lh"'0 0 0\n'
+lf cannot-fit "cannot-fit.lat:1: 4913 control points cannot fit in a" 'ffd 16 16 16\norigin 0 0 0\ns 1 0 0\nt 0 1 0\nu 0 0 1\n'
+lf nan-point "nan-point.lat:8: control point 2 is not a finite float" "$lh"'0 0 0\n0 0 1\nnan 1 0\n0 1 1\n1 0 0\n1 0 1\n1 1 0\n1 1 1\n'
+lf huge-point "huge-point.lat:6: control point 0 is not a finite float" "$lh"'1e39 0 0\n0 0 1\n0 1 0\n0 1 1\n1 0 0\n1 0 1\n1 1 0\n1 1 1\n'
+lf words "words.lat:7: control point 1: expected .x y z." "$lh"'0 0 0\n0 zero 1\n'
+lf extra "extra.lat:14: text after the last of 8 control points" "$lh$l8"'9 9 9\n'
+bad lattice-missing 1 "nope.lat: cannot open" -- "$D" ffd "$t/m.obj" --lattice "$t/nope.lat" --out "$t/out/x.obj"
+bad lattice-usage 2 "exactly one of --lattice and --make-lattice" -- "$D" ffd "$t/m.obj" --out "$t/out/x.obj"
+bad lattice-make-dims 2 "--make-lattice '2,x': expected three whole numbers" -- "$D" ffd "$t/m.obj" --make-lattice 2,x --out "$t/out/l.lat"
+bad lattice-make-zero 1 "df_lattice_make: 0 x 2 x 2 degrees" -- "$D" ffd "$t/m.obj" --make-lattice 0,2,2 --out "$t/out/l.lat"
 
 # -------------------------------------------------------------- .dfbody
 "$D" smpl --synthetic --write-model "$t/body.dfbody" -q > /dev/null 2>&1

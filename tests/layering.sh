@@ -24,6 +24,7 @@ allowed() {
     gltf)    echo "api core io ref skin" ;;
     edit)    echo "api core cl ref mesh solve" ;;
     example) echo "api core cl ref skin solve gltf" ;;
+    space)   echo "api core cl ref mesh solve" ;;
     support) echo "api core gltf" ;;
     cli)     echo "api support core cl" ;;
     *)       echo "?" ;;

@@ -1,4 +1,4 @@
-/* The handles, .tet and .dfbody fuzzers' harnesses, compiled into the
+/* The handles, .tet, .dfbody and lattice fuzzers' harnesses, compiled into the
  * normal build so they cannot rot: each replays its seeds and every input
  * it once crashed or hung on (tests/fuzz/regressions/NAME/, when present),
  * and the seeds must parse (the harness is not vacuous). The .tet and
@@ -20,6 +20,9 @@
 #undef LLVMFuzzerTestOneInput
 #define LLVMFuzzerTestOneInput fuzz_body_one
 #include "fuzz/fuzz_body.c"
+#undef LLVMFuzzerTestOneInput
+#define LLVMFuzzerTestOneInput fuzz_lattice_one
+#include "fuzz/fuzz_lattice.c"
 #undef LLVMFuzzerTestOneInput
 #define main make_seeds_main
 #include "fuzz/make_seeds.c"
@@ -68,6 +71,21 @@ static void test_tet_and_body(void **state) {
   tu_replay_dir("tests/fuzz/regressions/body", fuzz_body_one);
 }
 
+static void test_lattice(void **state) {
+  (void)state;
+  assert_int_equal(tu_replay_dir("tests/fuzz/corpus_lattice", fuzz_lattice_one), 2);
+  tu_replay_dir("tests/fuzz/regressions/lattice", fuzz_lattice_one);
+  const char *names[] = {"bernstein.lat", "bspline.lat"};
+  for (int k = 0; k < 2; ++k) {
+    char p[300];
+    snprintf(p, sizeof p, "tests/fuzz/corpus_lattice/%s", names[k]);
+    df_lattice l;
+    if (df_lattice_read(NULL, p, &l)) fail_msg("%s: %s", p, df_last_error(NULL));
+    assert_int_equal(l.basis, k ? DF_FFD_BSPLINE : DF_FFD_BERNSTEIN);
+    df_lattice_free(&l);
+  }
+}
+
 static int setup(void **state) {
   (void)state;
   tu_seed_init();
@@ -93,6 +111,7 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_handles),
       cmocka_unit_test(test_tet_and_body),
+      cmocka_unit_test(test_lattice),
   };
   return TU_RUN_GROUP("fuzz_files", tests, setup, teardown);
 }

@@ -28,6 +28,7 @@ static const command commands[] = {
     {"interpolate", "as-rigid-as-possible interpolation of two poses (2D triangles, 3D tets)", cli_interpolate},
     {"rbf", "radial basis function interpolation: fit points, evaluate queries (text files)", cli_rbf},
     {"morph", "apply blendshape weights (glTF morph targets or target meshes)", cli_morph},
+    {"ffd", "free-form deformation by a lattice (Bernstein or B-spline); make a rest lattice", cli_ffd},
     {"psd", "pose-space deformation: correctives from morph targets, example poses from a file", cli_psd},
     {"face-fit", "fit a facial rig's identity and expression weights to tracked points", cli_face_fit},
     {"smpl", "pose an SMPL-style body model (.dfbody or the synthetic one) at a shape and pose", cli_smpl},

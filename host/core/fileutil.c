@@ -4,6 +4,7 @@
 #define _GNU_SOURCE
 #include "core/internal.h"
 
+#include <ctype.h>
 #include <errno.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -156,4 +157,20 @@ df_status df_output_write_all(df_context *ctx, const char *path, const void *dat
     return df_fail(ctx, DF_ERR_IO, "%s: writing failed: %s; nothing written", path, strerror(e));
   }
   return df_output_commit(ctx, &o);
+}
+
+/* Lines of a text format (core/internal.h). */
+char *df_next_line(char **p, char *end, size_t *line) {
+  while (*p < end) {
+    char *s = *p, *e = memchr(s, '\n', (size_t)(end - s));
+    if (!e) e = end;
+    *e = '\0';
+    *p = e + 1;
+    ++*line;
+    char *h = strchr(s, '#');
+    if (h) *h = '\0';
+    while (isspace((unsigned char)*s)) ++s;
+    if (*s) return s;
+  }
+  return NULL;
 }

@@ -18,6 +18,7 @@ typedef enum df_shape_switch {
   DF_SHAPE_RBF,      /* DF_RBF_KERNEL: vec8 | tiled */
   DF_SHAPE_RIG,      /* DF_RIG_KERNEL: block | vertex */
   DF_SHAPE_SPARSE,   /* DF_SPARSE_KERNEL: chunks | groups */
+  DF_SHAPE_FFD,      /* DF_FFD_KERNEL: lanes | point */
   DF_SHAPE_COUNT_
 } df_shape_switch;
 #define DF_SWITCH_CAPACITY 32
@@ -115,6 +116,12 @@ double df_now_ms(void);
 
 /* The whole file, malloc'ed and NUL-terminated (host/fileutil.c). */
 df_status df_read_file(df_context *ctx, const char *path, char **data, size_t *size);
+
+/* The next non-empty line of a text format between *p and end, with '#'
+ * comments and leading blanks cut, NUL-terminated in place (end[0] must
+ * be writable); *line counts the lines passed (1-based numbers for
+ * messages). NULL at the end. */
+char *df_next_line(char **p, char *end, size_t *line);
 
 #include "output.h"
 

@@ -16,22 +16,6 @@ void df_tetmesh_free(df_tetmesh *t) {
   memset(t, 0, sizeof *t);
 }
 
-/* Next non-empty, non-comment line; its number in *line. */
-static char *next_line(char **p, char *end, size_t *line) {
-  while (*p < end) {
-    char *s = *p, *e = memchr(s, '\n', (size_t)(end - s));
-    if (!e) e = end;
-    *e = '\0';
-    *p = e + 1;
-    ++*line;
-    char *h = strchr(s, '#');
-    if (h) *h = '\0';
-    while (isspace((unsigned char)*s)) ++s;
-    if (*s) return s;
-  }
-  return NULL;
-}
-
 df_status df_tetmesh_read(df_context *ctx, const char *path, df_tetmesh *out) {
   if (!path || !out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_tetmesh_read: NULL argument");
   memset(out, 0, sizeof *out);
@@ -42,11 +26,11 @@ df_status df_tetmesh_read(df_context *ctx, const char *path, df_tetmesh *out) {
   char *p = data, *end = data + size, *s;
   unsigned long nv = 0, nt = 0;
   int version = 0;
-  if (!(s = next_line(&p, end, &line)) || sscanf(s, "tet %d", &version) != 1 || version != 1) {
+  if (!(s = df_next_line(&p, end, &line)) || sscanf(s, "tet %d", &version) != 1 || version != 1) {
     st = df_fail(ctx, DF_ERR_IO, "%s:%zu: expected the header 'tet 1'", path, line);
     goto done;
   }
-  if (!(s = next_line(&p, end, &line)) || sscanf(s, "vertices %lu", &nv) != 1 || nv == 0 || nv > UINT32_MAX / 4) {
+  if (!(s = df_next_line(&p, end, &line)) || sscanf(s, "vertices %lu", &nv) != 1 || nv == 0 || nv > UINT32_MAX / 4) {
     st = df_fail(ctx, DF_ERR_IO, "%s:%zu: expected 'vertices N' with N >= 1", path, line);
     goto done;
   }
@@ -63,7 +47,7 @@ df_status df_tetmesh_read(df_context *ctx, const char *path, df_tetmesh *out) {
   for (unsigned long v = 0; v < nv; ++v) {
     double x[3];
     char tail;
-    if (!(s = next_line(&p, end, &line)) || sscanf(s, "%lf %lf %lf %c", &x[0], &x[1], &x[2], &tail) != 3) {
+    if (!(s = df_next_line(&p, end, &line)) || sscanf(s, "%lf %lf %lf %c", &x[0], &x[1], &x[2], &tail) != 3) {
       st = df_fail(ctx, DF_ERR_IO, "%s:%zu: vertex %lu: expected three numbers", path, line, v);
       goto done;
     }
@@ -75,7 +59,7 @@ df_status df_tetmesh_read(df_context *ctx, const char *path, df_tetmesh *out) {
       out->positions[3 * v + (unsigned long)c] = (float)x[c];
     }
   }
-  if (!(s = next_line(&p, end, &line)) || sscanf(s, "tets %lu", &nt) != 1 || nt == 0 || nt > size / 8) {
+  if (!(s = df_next_line(&p, end, &line)) || sscanf(s, "tets %lu", &nt) != 1 || nt == 0 || nt > size / 8) {
     st = df_fail(ctx, DF_ERR_IO, "%s:%zu: expected 'tets M' with 1 <= M and M lines to follow", path, line);
     goto done;
   }
@@ -88,7 +72,7 @@ df_status df_tetmesh_read(df_context *ctx, const char *path, df_tetmesh *out) {
   for (unsigned long t = 0; t < nt; ++t) {
     long a[4];
     char tail;
-    if (!(s = next_line(&p, end, &line)) || sscanf(s, "%ld %ld %ld %ld %c", &a[0], &a[1], &a[2], &a[3], &tail) != 4) {
+    if (!(s = df_next_line(&p, end, &line)) || sscanf(s, "%ld %ld %ld %ld %c", &a[0], &a[1], &a[2], &a[3], &tail) != 4) {
       st = df_fail(ctx, DF_ERR_IO, "%s:%zu: tet %lu: expected four vertex indices", path, line, t);
       goto done;
     }
@@ -101,7 +85,7 @@ df_status df_tetmesh_read(df_context *ctx, const char *path, df_tetmesh *out) {
       out->tets[4 * t + (unsigned long)c] = (uint32_t)a[c];
     }
   }
-  if ((s = next_line(&p, end, &line))) st = df_fail(ctx, DF_ERR_IO, "%s:%zu: unexpected text after the last tet", path, line);
+  if ((s = df_next_line(&p, end, &line))) st = df_fail(ctx, DF_ERR_IO, "%s:%zu: unexpected text after the last tet", path, line);
 done:
   free(data);
   if (st) df_tetmesh_free(out);

@@ -111,6 +111,10 @@ $(BUILD)/obj/perf/bench_solve.o: CPPFLAGS += -DHAVE_CHOLMOD -I/usr/include/suite
 PEER_LIBS += -lcholmod
 endif
 
+# bench_cage's peer is an OpenMP SIMD loop of the same formula (gcc's libgomp).
+$(BUILD)/obj/perf/bench_cage.o: CFLAGS_ALL += -fopenmp
+$(BUILD)/perf/bench_cage: LDFLAGS_ALL += -fopenmp
+
 $(BUILD)/perf/%: $(BUILD)/obj/perf/%.o $(BUILD)/obj/perf/common.o $(SUPPORT) $(STATIC)
 	@mkdir -p $(@D)
 	$(CC) $(LDFLAGS_ALL) -o $@ $< $(BUILD)/obj/perf/common.o $(SUPPORT) $(STATIC) $(PEER_LIBS) $(LIBS) -lpthread

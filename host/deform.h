@@ -1186,6 +1186,65 @@ typedef struct df_ffd_info {
 df_status df_ffd_get_info(const df_ffd *ffd, df_ffd_info *info);
 void df_ffd_destroy(df_ffd *ffd);
 
+/* ------------------------------------------------------ cage coordinates */
+
+/* Cage-based deformation: each point is a fixed combination of the cage's
+ * vertices, x = sum_j w_j(x0) c_j, with the weights computed once from the
+ * rest cage and the rest point; per frame only the deformed cage moves
+ * (docs/algorithms.md has the equations and robustness rules).
+ *  - 2D (dim 2): the cage is one polygon face of a mesh in the plane z = 0
+ *    (its vertices in the face's order, each once); points keep their z.
+ *    DF_CAGE_BARYCENTRIC needs a triangle; WACHSPRESS and
+ *    DISCRETE_HARMONIC a convex polygon and points inside it or on it;
+ *    MEAN_VALUE any simple polygon, points anywhere (Hormann & Floater).
+ *  - 3D (dim 3): a closed, manifold, consistently oriented triangle cage.
+ *    DF_CAGE_MEAN_VALUE (Ju, Schaefer & Warren 2005) anywhere, exact at
+ *    cage vertices and on faces; DF_CAGE_BARYCENTRIC needs a tetrahedron
+ *    (4 vertices, 4 faces). On OpenCL the 3D mean value weights are a
+ *    kernel (points x cage faces), the rest on the host in double; the
+ *    per-frame product is a kernel with the weights kept on the device. */
+typedef enum df_cage_coords {
+  DF_CAGE_MEAN_VALUE = 0,
+  DF_CAGE_BARYCENTRIC,
+  DF_CAGE_WACHSPRESS,
+  DF_CAGE_DISCRETE_HARMONIC
+} df_cage_coords;
+
+#define DF_CAGE_MAX_VERTICES 4096
+
+typedef struct df_cage_desc {
+  const df_mesh *cage;      /* the rest cage (3..4096 vertices); not kept */
+  int dim;                  /* 2 or 3 */
+  df_cage_coords coords;
+  size_t point_count;
+  df_view positions;        /* point_count x 3 floats */
+} df_cage_desc;
+
+typedef struct df_cage df_cage;
+
+df_status df_cage_create(df_context *ctx, const df_cage_desc *desc, df_cage **out);
+typedef struct df_cage_input {
+  df_view cage_positions;   /* the deformed cage: its vertex count x 3 floats */
+} df_cage_input;
+typedef struct df_cage_output {
+  df_view_mut positions;    /* point_count x 3 floats */
+} df_cage_output;
+/* Check mode compares the product with the reference (1e-5 of the extent). */
+df_status df_cage_run(df_cage *cage, const df_cage_input *in, const df_cage_output *out);
+typedef struct df_cage_info {
+  size_t point_count, cage_vertices;
+  int dim;
+  df_cage_coords coords;
+  double min_weight, max_weight; /* over all points: < 0 where the coordinates are not positive */
+  double weights_ms;             /* create: computing the weights */
+  double last_kernel_ms, last_run_ms;
+} df_cage_info;
+df_status df_cage_get_info(const df_cage *cage, df_cage_info *info);
+/* The weights, point_count x cage vertices floats, row-major (count: the
+ * capacity of out in floats). */
+df_status df_cage_weights(const df_cage *cage, float *out, size_t count);
+void df_cage_destroy(df_cage *cage);
+
 /* ------------------------------------------------------------------- glTF */
 
 /* A glTF 2.0 asset loaded for posing (docs/gltf.md has the conventions).

@@ -399,5 +399,23 @@ expect ffd-gltf-info 0 "draws        1 \(3120 vertices, 6144 triangles\)" -- "$D
 expect ffd-bspline-make 0 "the rest bspline lattice 4 x 4 x 4" -- "$D" ffd "$tube" --make-lattice 4,4,4 --basis bspline --margin 0 --out "$tmp/bs.lat"
 expect ffd-bspline 0 "0 outside \(extend\)" -- "$D" ffd "$tube" --lattice "$tmp/bs.lat" --outside extend --out "$tmp/bs.ply" --check
 
+# deform cage: a 3D box cage around the tube, moved; a 2D square; mismatched and bad cages
+printf 'v -0.4 -0.1 -0.4\nv 0.4 -0.1 -0.4\nv 0.4 2.1 -0.4\nv -0.4 2.1 -0.4\nv -0.4 -0.1 0.4\nv 0.4 -0.1 0.4\nv 0.4 2.1 0.4\nv -0.4 2.1 0.4\nf 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 3 4 8 7\nf 2 3 7 6\nf 4 1 5 8\n' > "$tmp/box.obj"
+sed 's/^v -0.4 2.1 -0.4/v -0.1 2.4 -0.4/; s/^v -0.4 2.1 0.4/v -0.1 2.4 0.4/' "$tmp/box.obj" > "$tmp/box2.obj"
+expect cage-help 0 "usage: deform cage" -- "$D" cage --help
+expect cage-identity 0 "3120 vertices by a 3D cage of 8 vertices \(mvc\), weights in \[0" -- "$D" cage "$tube" --cage "$tmp/box.obj" --deformed "$tmp/box.obj" --out "$tmp/cage_same.obj" --check
+check cage-identity-exact -- awk -v d="$(obj_diff "$tube" "$tmp/cage_same.obj")" 'BEGIN { exit !(d < 1e-5) }'
+expect cage-moved 0 "3120 vertices" -- "$D" cage "$tube" --cage "$tmp/box.obj" --deformed "$tmp/box2.obj" --out "$tmp/cage_moved.obj" --weights-out "$tmp/cage_w.txt"
+check cage-moved-moves -- awk -v d="$(obj_diff "$tube" "$tmp/cage_moved.obj")" 'BEGIN { exit !(d > 0.05 && d < 0.5) }'
+check cage-weights-file -- test "$(grep -vc '^#' "$tmp/cage_w.txt")" -eq 3120 -a "$(sed -n 2p "$tmp/cage_w.txt" | wc -w)" -eq 8
+check cage-weights-sum -- awk '!/^#/ { s = 0; for (i = 1; i <= NF; ++i) s += $i; if (s < 0.99999 || s > 1.00001) bad = 1 } END { exit bad }' "$tmp/cage_w.txt"
+printf 'v -1 -1 0\nv 1 -1 0\nv 1 1 0\nv -1 1 0\nf 1 2 3 4\n' > "$tmp/sq.obj"
+printf 'v -1 -1 0\nv 1 -1 0\nv 1.5 1.5 0\nv -1 1 0\nf 1 2 3 4\n' > "$tmp/sq2.obj"
+printf 'v 0 0 0.5\nv 0.5 0 -0.5\nv 0 0.5 0\nf 1 2 3\n' > "$tmp/flat.obj"
+expect cage-2d 0 "3 vertices by a 2D cage of 4 vertices \(wachspress\)" -- "$D" cage "$tmp/flat.obj" --cage "$tmp/sq.obj" --deformed "$tmp/sq2.obj" --coords wachspress --out "$tmp/flat2.obj"
+check cage-2d-keeps-z -- test "$(awk '$1 == "v" { print $2, $4 }' "$tmp/flat2.obj" | tr '\n' ' ')" = "0.125 0.5 0.6875 -0.5 0.1875 0 "
+expect cage-mismatch 1 "must have the same vertices and faces" -- "$D" cage "$tube" --cage "$tmp/box.obj" --deformed "$tmp/sq.obj" --out "$tmp/no.obj"
+check cage-mismatch-no-output -- test ! -e "$tmp/no.obj"
+
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

@@ -1,7 +1,7 @@
 #!/bin/sh
 # The malformed-input corpus (docs/reliability.md): generates bad files of
 # every kind the command reads (glTF / GLB, OBJ / PLY / OFF / STL, handles,
-# point tables, lattices, .tet, .dfbody), runs the command that reads each, and
+# point tables, lattices, cages, .tet, .dfbody), runs the command that reads each, and
 # checks the documented exit status, the specific message, and that no
 # output file (and no temporary) was left. Needs BUILD. Closing line:
 # "corpus: N passed, N failed". run.sh runs it on every build (ASan/UBSan
@@ -271,6 +271,22 @@ bad lattice-missing 1 "nope.lat: cannot open" -- "$D" ffd "$t/m.obj" --lattice "
 bad lattice-usage 2 "exactly one of --lattice and --make-lattice" -- "$D" ffd "$t/m.obj" --out "$t/out/x.obj"
 bad lattice-make-dims 2 "--make-lattice '2,x': expected three whole numbers" -- "$D" ffd "$t/m.obj" --make-lattice 2,x --out "$t/out/l.lat"
 bad lattice-make-zero 1 "df_lattice_make: 0 x 2 x 2 degrees" -- "$D" ffd "$t/m.obj" --make-lattice 0,2,2 --out "$t/out/l.lat"
+
+# ---------------------------------------------------------------- cages
+printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n' > "$t/tet.obj"
+cf() { # cf NAME PATTERN CONTENT: a bad rest cage (also the deformed one)
+  printf "$3" > "$t/$1.obj"
+  bad "cage-$1" 1 "$2" -- "$D" cage "$t/m.obj" --cage "$t/$1.obj" --deformed "$t/$1.obj" --out "$t/out/x.obj"
+}
+cf open "cage edge \([0-9]+, [0-9]+\) of face [0-9]+ has no other face: the cage is not closed" 'v -1 -1 -1\nv 1 -1 -1\nv 1 1 -1\nv -1 1 -1\nv -1 -1 1\nv 1 -1 1\nv 1 1 1\nv -1 1 1\nf 1 4 3 2\nf 5 6 7 8\nf 1 2 6 5\nf 3 4 8 7\nf 2 3 7 6\n'
+cf flipped "runs the same way in faces .*inconsistently oriented" 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 2 3\nf 1 2 4\nf 1 4 3\nf 2 3 4\n'
+cf few-faces "a 3D cage needs at least 4 faces \(has 2\)" 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\n'
+cf bowtie "cage edges 0 and 2 cross: not a simple polygon" 'v 0 0 0\nv 1 1 0\nv 1 0 0\nv 0 1 0\nf 1 2 3 4\n'
+cf two-polygons "two-polygons.obj is flat \(z = 0\) with 2 faces: a 2D cage is one polygon face" 'v 0 0 0\nv 1 0 0\nv 0 1 0\nv 1 1 0\nf 1 2 3\nf 2 4 3\n'
+cf nan "nan.obj:2: vertex 1 coordinate 0 is not finite" 'v 0 0 0\nv nan 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n'
+bad cage-wachspress-3d 1 "in 3D, mean value or \(tetrahedron\) barycentric coordinates" -- "$D" cage "$t/m.obj" --cage "$t/tet.obj" --deformed "$t/tet.obj" --coords wachspress --out "$t/out/x.obj"
+bad cage-usage 2 "give --cage, --deformed and --out" -- "$D" cage "$t/m.obj" --cage "$t/tet.obj" --out "$t/out/x.obj"
+bad cage-coords 2 "--coords" -- "$D" cage "$t/m.obj" --cage "$t/tet.obj" --deformed "$t/tet.obj" --coords green --out "$t/out/x.obj"
 
 # -------------------------------------------------------------- .dfbody
 "$D" smpl --synthetic --write-model "$t/body.dfbody" -q > /dev/null 2>&1

@@ -1,4 +1,4 @@
-/* The handles, .tet, .dfbody and lattice fuzzers' harnesses, compiled into the
+/* The handles, .tet, .dfbody, lattice and cage fuzzers' harnesses, compiled into the
  * normal build so they cannot rot: each replays its seeds and every input
  * it once crashed or hung on (tests/fuzz/regressions/NAME/, when present),
  * and the seeds must parse (the harness is not vacuous). The .tet and
@@ -23,6 +23,9 @@
 #undef LLVMFuzzerTestOneInput
 #define LLVMFuzzerTestOneInput fuzz_lattice_one
 #include "fuzz/fuzz_lattice.c"
+#undef LLVMFuzzerTestOneInput
+#define LLVMFuzzerTestOneInput fuzz_cage_one
+#include "fuzz/fuzz_cage.c"
 #undef LLVMFuzzerTestOneInput
 #define main make_seeds_main
 #include "fuzz/make_seeds.c"
@@ -86,6 +89,20 @@ static void test_lattice(void **state) {
   }
 }
 
+/* the cage seeds are accepted as cages (the harness is not vacuous) */
+static void test_cage(void **state) {
+  (void)state;
+  assert_int_equal(tu_replay_dir("tests/fuzz/corpus_cage", fuzz_cage_one), 3);
+  tu_replay_dir("tests/fuzz/regressions/cage", fuzz_cage_one);
+  df_mesh m;
+  if (df_mesh_read(NULL, "tests/fuzz/corpus_cage/cube.obj", DF_MESH_TRIANGULATE, &m, NULL)) fail_msg("%s", df_last_error(NULL));
+  const float p[3] = {0.1f, 0.2f, 0.3f};
+  df_cage *cg;
+  df_context *ctx = tu_context(DF_BACKEND_REFERENCE, DF_CONTEXT_QUIET);
+  assert_int_equal(df_cage_create(ctx, &(df_cage_desc){&m, 3, DF_CAGE_MEAN_VALUE, 1, DF_VIEW(p, 3)}, &cg), DF_OK);
+  df_cage_destroy(cg), df_mesh_free(&m), df_context_destroy(ctx);
+}
+
 static int setup(void **state) {
   (void)state;
   tu_seed_init();
@@ -112,6 +129,7 @@ int main(void) {
       cmocka_unit_test(test_handles),
       cmocka_unit_test(test_tet_and_body),
       cmocka_unit_test(test_lattice),
+      cmocka_unit_test(test_cage),
   };
   return TU_RUN_GROUP("fuzz_files", tests, setup, teardown);
 }

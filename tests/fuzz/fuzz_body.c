@@ -1,7 +1,7 @@
 /* libFuzzer target for .dfbody files (df_body_read, the binary body model);
  * what loads is posed once at the rest shape. Build and run with
  * `make fuzz`. */
-#include "deform.h"
+#include "fuzz_common.h"
 
 #include <stdint.h>
 #include <stdio.h>
@@ -9,17 +9,9 @@
 #include <unistd.h>
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
-  static df_context *ctx;
-  if (!ctx) {
-    df_context_options o = {DF_BACKEND_REFERENCE, NULL, DF_CONTEXT_QUIET};
-    if (df_context_create(&o, &ctx)) abort();
-  }
+  df_context *ctx = fuzz_context();
   char path[128];
-  snprintf(path, sizeof path, "/tmp/libdeform-fuzz-body-%d.dfbody", (int)getpid());
-  FILE *f = fopen(path, "wb");
-  if (!f) return 0;
-  fwrite(data, 1, size, f);
-  fclose(f);
+  if (fuzz_input_file("body", "dfbody", data, size, path, sizeof path)) return 0;
   df_body *b;
   if (df_body_read(ctx, path, &b) == DF_OK) df_body_destroy(b);
   remove(path);

@@ -1,7 +1,7 @@
 /* libFuzzer target for handles files (df_handles_read, the editing verbs'
  * input) against a 100-vertex mesh; what parses has every vertex in range
  * and finite targets. Build and run with `make fuzz`. */
-#include "deform.h"
+#include "fuzz_common.h"
 
 #include <math.h>
 #include <stdint.h>
@@ -11,18 +11,10 @@
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   static float pos[300];
-  static df_context *ctx;
-  if (!ctx) {
-    df_context_options o = {DF_BACKEND_REFERENCE, NULL, DF_CONTEXT_QUIET};
-    if (df_context_create(&o, &ctx)) abort();
-    for (int i = 0; i < 300; ++i) pos[i] = (float)(i % 7) - 3.0f;
-  }
+  df_context *ctx = fuzz_context();
+  for (int i = 0; i < 300; ++i) pos[i] = (float)(i % 7) - 3.0f;
   char path[128];
-  snprintf(path, sizeof path, "/tmp/libdeform-fuzz-handles-%d.txt", (int)getpid());
-  FILE *f = fopen(path, "wb");
-  if (!f) return 0;
-  fwrite(data, 1, size, f);
-  fclose(f);
+  if (fuzz_input_file("handles", "txt", data, size, path, sizeof path)) return 0;
   df_mesh m = {100, 0, pos, NULL, NULL, NULL};
   df_handles h;
   if (df_handles_read(ctx, path, &m, &h) == DF_OK) {

@@ -2,7 +2,7 @@
  * parses is finite, deforms a few points on the reference backend, and
  * survives a write and read back bit for bit. Build and run with
  * `make fuzz`. */
-#include "deform.h"
+#include "fuzz_common.h"
 
 #include <math.h>
 #include <stdint.h>
@@ -12,11 +12,7 @@
 #include <unistd.h>
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
-  static df_context *ctx;
-  if (!ctx) {
-    df_context_options o = {DF_BACKEND_REFERENCE, NULL, DF_CONTEXT_QUIET};
-    if (df_context_create(&o, &ctx)) abort();
-  }
+  df_context *ctx = fuzz_context();
   df_lattice l;
   if (df_lattice_read_memory(ctx, (const char *)data, size, "fuzz", &l) != DF_OK) {
     if (l.points) abort(); /* a refused file leaves nothing */

@@ -1,7 +1,7 @@
 /* libFuzzer target for the .tet text format (df_tetmesh_read); what parses
  * has its indices in range and is written back. Build and run with
  * `make fuzz`. */
-#include "deform.h"
+#include "fuzz_common.h"
 
 #include <math.h>
 #include <stdint.h>
@@ -10,18 +10,10 @@
 #include <unistd.h>
 
 int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
-  static df_context *ctx;
-  if (!ctx) {
-    df_context_options o = {DF_BACKEND_REFERENCE, NULL, DF_CONTEXT_QUIET};
-    if (df_context_create(&o, &ctx)) abort();
-  }
+  df_context *ctx = fuzz_context();
   char path[128], out[128];
-  snprintf(path, sizeof path, "/tmp/libdeform-fuzz-tet-%d.tet", (int)getpid());
   snprintf(out, sizeof out, "/tmp/libdeform-fuzz-tet-%d-out.tet", (int)getpid());
-  FILE *f = fopen(path, "wb");
-  if (!f) return 0;
-  fwrite(data, 1, size, f);
-  fclose(f);
+  if (fuzz_input_file("tet", "tet", data, size, path, sizeof path)) return 0;
   df_tetmesh t;
   if (df_tetmesh_read(ctx, path, &t) == DF_OK) {
     for (size_t k = 0; k < 4 * t.tet_count; ++k)

@@ -1,0 +1,127 @@
+/* Cage coordinates. mvc3_weights: 3D mean value coordinates (Ju, Schaefer
+ * & Warren 2005, their robust evaluation, as host/ref/cage.c) of one point
+ * per work-item over every cage face, written as a row of nc weights.
+ * cage_apply: x = sum_j w_j c_j, one point per work-item, the deformed cage
+ * as float4 (the same for every work-item: cached). */
+
+#pragma OPENCL EXTENSION cl_khr_fp64 : enable
+
+/* Lanes of the face loop: FL faces at a time in double8 (PoCL does not
+ * vectorise across work-items, and the per-point scatter into the weights
+ * row would stop it anyway; the face loop is uniform across points). */
+#define FL 8
+
+/* In double (the host computes the weights itself on devices without
+ * doubles: in float this formula lost half the digits, 1e-3 of the cage's
+ * size on PoCL). The same formula as the paper and host/ref/cage.c,
+ * rewritten for the device: the angles by atan2 (asin(l / 2) loses digits
+ * near pi), sines and cosines from the same cross and dot products, s_i
+ * from det[u1 u2 u3] instead of sqrt(1 - c_i^2): 3 atan2 and 1 sincos per
+ * face where the paper's form takes 3 asin and 15 sines (docs/perf.md). */
+__kernel void mvc3_weights(uint n, uint nc, uint nf, double eps, __global const float4 *restrict pts,
+                           __global const float4 *restrict cage, __global const uint4 *restrict tris,
+                           __global float *restrict w) {
+  const uint p = get_global_id(0);
+  if (p >= n) return;
+  const double3 x = convert_double3(pts[p].xyz);
+  __global float *row = w + (size_t)p * nc;
+  double scale = 0;
+  for (uint j = 0; j < nc; ++j) {
+    row[j] = 0.0f;
+    const double3 s = fabs(convert_double3(cage[j].xyz) - x);
+    scale = fmax(scale, fmax(s.x, fmax(s.y, s.z)));
+  }
+  for (uint j = 0; j < nc; ++j)
+    if (length(convert_double3(cage[j].xyz) - x) <= eps * scale) { /* at a cage vertex: Lagrange */
+      row[j] = 1.0f;
+      return;
+    }
+  double sum = 0;
+  for (uint f0 = 0; f0 < nf; f0 += FL) {
+    uint id[3][FL];
+    double t[3][3][FL]; /* corner, coordinate, lane */
+    for (uint l = 0; l < FL; ++l) {
+      const uint4 tr = tris[min(f0 + l, nf - 1u)];
+      id[0][l] = tr.x, id[1][l] = tr.y, id[2][l] = tr.z;
+      for (int i = 0; i < 3; ++i) {
+        const double3 e = convert_double3(cage[id[i][l]].xyz) - x;
+        t[i][0][l] = e.x, t[i][1][l] = e.y, t[i][2][l] = e.z;
+      }
+    }
+    double8 ux[3], uy[3], uz[3], d[3];
+    for (int i = 0; i < 3; ++i) {
+      const double8 ex = vload8(0, t[i][0]), ey = vload8(0, t[i][1]), ez = vload8(0, t[i][2]);
+      d[i] = sqrt(ex * ex + ey * ey + ez * ez);
+      ux[i] = ex / d[i], uy[i] = ey / d[i], uz[i] = ez / d[i];
+    }
+    double8 th[3], sn[3], cs[3], h = 0;
+    for (int i = 0; i < 3; ++i) {
+      const int a = (i + 1) % 3, b = (i + 2) % 3;
+      const double8 cx = uy[a] * uz[b] - uz[a] * uy[b], cy = uz[a] * ux[b] - ux[a] * uz[b], cz = ux[a] * uy[b] - uy[a] * ux[b];
+      sn[i] = sqrt(cx * cx + cy * cy + cz * cz), cs[i] = ux[a] * ux[b] + uy[a] * uy[b] + uz[a] * uz[b];
+      th[i] = atan2(sn[i], cs[i]);
+      h += th[i] * 0.5;
+    }
+    const double8 deficit = M_PI - h;
+    double dv[FL];
+    vstore8(deficit, 0, dv);
+    for (uint l = 0; l < FL && f0 + l < nf; ++l)
+      if (dv[l] < eps) { /* on this face: its barycentric coordinates (the scalar path) */
+        for (uint j = 0; j < nc; ++j) row[j] = 0.0f;
+        double b[3], bs = 0;
+        for (int i = 0; i < 3; ++i) {
+          const double3 e0 = (double3)(t[(i + 1) % 3][0][l], t[(i + 1) % 3][1][l], t[(i + 1) % 3][2][l]),
+                        e1 = (double3)(t[(i + 2) % 3][0][l], t[(i + 2) % 3][1][l], t[(i + 2) % 3][2][l]);
+          b[i] = length(cross(e0, e1)) / (length(e0) * length(e1)) * length(e0) * length(e1), bs += b[i];
+        }
+        for (int i = 0; i < 3; ++i) row[id[i][l]] = (float)(b[i] / bs);
+        return;
+      }
+    double8 ch;
+    const double8 sh = sincos(h, &ch);
+    const double8 det = ux[0] * (uy[1] * uz[2] - uz[1] * uy[2]) - uy[0] * (ux[1] * uz[2] - uz[1] * ux[2]) +
+                        uz[0] * (ux[1] * uy[2] - uy[1] * ux[2]);
+    double8 c[3], s[3];
+    long8 skip = (long8)(0);
+    for (int i = 0; i < 3; ++i) {
+      const double8 sab = sn[(i + 1) % 3] * sn[(i + 2) % 3];
+      c[i] = 2 * sh * (sh * cs[i] - ch * sn[i]) / sab - 1; /* sin(h - theta_i) expanded */
+      s[i] = det / sab;                                     /* sign(det) sqrt(1 - c_i^2), without the cancellation */
+      skip |= fabs(s[i]) <= eps;                            /* in the face's plane, outside it */
+    }
+    double wv[3][FL];
+    for (int i = 0; i < 3; ++i) {
+      const int a = (i + 1) % 3, b = (i + 2) % 3;
+      const double8 wi = (th[i] - c[a] * th[b] - c[b] * th[a]) / (d[i] * sn[a] * s[b]);
+      vstore8(select(wi, (double8)(0), skip), 0, wv[i]);
+    }
+    for (uint l = 0; l < FL && f0 + l < nf; ++l)
+      for (int i = 0; i < 3; ++i) row[id[i][l]] += (float)wv[i][l], sum += wv[i][l];
+  }
+  const double inv = 1 / sum;
+  for (uint j = 0; j < nc; ++j) row[j] = (float)(row[j] * inv);
+}
+
+/* x = sum_j w_j c_j for one point per work-item, eight weights at a time:
+ * the row is read as float8 (contiguous) against the deformed cage in
+ * structure-of-arrays form (cxyz: the nc x's, then the y's, then the
+ * z's), three float8 FMAs per eight weights, then one horizontal sum. PoCL does not vectorise across work-items; this is its SIMD. */
+__kernel void cage_apply(uint n, uint nc, __global const float *restrict w, __global const float *restrict cxyz,
+                         __global const float *restrict rest, uint keep_z, __global float *restrict out) {
+  const uint p = get_global_id(0);
+  if (p >= n) return;
+  __global const float *cx = cxyz, *cy = cxyz + nc, *cz = cxyz + 2 * nc;
+  __global const float *row = w + (size_t)p * nc;
+  float8 ax = 0.0f, ay = 0.0f, az = 0.0f;
+  uint j = 0;
+  for (; j + 8 <= nc; j += 8) {
+    const float8 wj = vload8(0, row + j);
+    ax = fma(wj, vload8(0, cx + j), ax), ay = fma(wj, vload8(0, cy + j), ay), az = fma(wj, vload8(0, cz + j), az);
+  }
+  float x = 0.0f, y = 0.0f, z = 0.0f;
+  for (; j < nc; ++j) x = fma(row[j], cx[j], x), y = fma(row[j], cy[j], y), z = fma(row[j], cz[j], z);
+  const float4 hx = ax.lo + ax.hi, hy = ay.lo + ay.hi, hz = az.lo + az.hi;
+  x += (hx.x + hx.y) + (hx.z + hx.w), y += (hy.x + hy.y) + (hy.z + hy.w), z += (hz.x + hz.y) + (hz.z + hz.w);
+  if (keep_z) z = rest[3 * (size_t)p + 2];
+  vstore3((float3)(x, y, z), p, out);
+}

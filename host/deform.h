@@ -1200,14 +1200,21 @@ void df_ffd_destroy(df_ffd *ffd);
  *  - 3D (dim 3): a closed, manifold, consistently oriented triangle cage.
  *    DF_CAGE_MEAN_VALUE (Ju, Schaefer & Warren 2005) anywhere, exact at
  *    cage vertices and on faces; DF_CAGE_BARYCENTRIC needs a tetrahedron
- *    (4 vertices, 4 faces). On OpenCL the 3D mean value weights are a
+ *    (4 vertices, 4 faces); DF_CAGE_GREEN (Lipman, Levin & Cohen-Or 2008)
+ *    for points inside an outward cage (the exterior extension is not
+ *    built: a point outside is refused), x = sum_i phi_i v_i + sum_t psi_t
+ *    s_t n_t with the deformed faces' unit normals n_t and stretch s_t,
+ *    which preserves shape rather than reproduce affine maps: rotations,
+ *    uniform scales and translations are exact. Green weights are
+ *    computed on the host (double). On OpenCL the 3D mean value weights are a
  *    kernel (points x cage faces), the rest on the host in double; the
  *    per-frame product is a kernel with the weights kept on the device. */
 typedef enum df_cage_coords {
   DF_CAGE_MEAN_VALUE = 0,
   DF_CAGE_BARYCENTRIC,
   DF_CAGE_WACHSPRESS,
-  DF_CAGE_DISCRETE_HARMONIC
+  DF_CAGE_DISCRETE_HARMONIC,
+  DF_CAGE_GREEN
 } df_cage_coords;
 
 #define DF_CAGE_MAX_VERTICES 4096
@@ -1240,8 +1247,9 @@ typedef struct df_cage_info {
   double last_kernel_ms, last_run_ms;
 } df_cage_info;
 df_status df_cage_get_info(const df_cage *cage, df_cage_info *info);
-/* The weights, point_count x cage vertices floats, row-major (count: the
- * capacity of out in floats). */
+/* The weights, point_count rows of cage vertices floats (Green: cage
+ * vertices + cage faces: phi, then psi), row-major (count: the capacity of
+ * out in floats). */
 df_status df_cage_weights(const df_cage *cage, float *out, size_t count);
 void df_cage_destroy(df_cage *cage);
 

@@ -304,7 +304,7 @@ static void test_bad_cages(void **state) {
   uint32_t t = flip.face_indices[4];
   flip.face_indices[4] = flip.face_indices[5], flip.face_indices[5] = t;
   expect_bad(&flip, 3, DF_CAGE_MEAN_VALUE, in3, 1, DF_ERR_INVALID_ARGUMENT, "inconsistently oriented");
-  expect_bad(&flip, 3, DF_CAGE_WACHSPRESS, in3, 1, DF_ERR_UNSUPPORTED, "in 3D, mean value or");
+  expect_bad(&flip, 3, DF_CAGE_WACHSPRESS, in3, 1, DF_ERR_UNSUPPORTED, "in 3D, mean value, Green or");
   df_mesh cube = mesh_of(cube_p, 8, cube_f, 36, 3);
   expect_bad(&cube, 3, DF_CAGE_BARYCENTRIC, in3, 1, DF_ERR_INVALID_ARGUMENT, "need a tetrahedron cage");
   float nan3[3] = {0, NAN, 0};
@@ -339,6 +339,69 @@ static void test_bad_cages(void **state) {
   df_cage_destroy(cg), df_mesh_free(&tri);
 }
 
+/* Green coordinates: sum phi = 1, the rest cage reproduces interior points,
+ * a rotation + uniform scale + translation of the cage moves them by the
+ * same similarity (Lipman et al.'s shape preservation), a stretch does not
+ * (it is not affine-invariant: checked to differ); outside points and 2D
+ * cages are refused. Both backends (the product on the device). */
+static void test_green(void **state) {
+  (void)state;
+  for (int c = 0; c < 2; ++c)
+    for (int k = 5; k < FIXTURES; k += 2) {
+      fx f = fixture(k);
+      f.coords = DF_CAGE_GREEN;
+      const size_t n = 200, nc = f.cage.vertex_count, ncol = nc + f.cage.face_count;
+      float *p = points_for(&f, n, 0), *w = malloc(sizeof(float) * n * ncol), *moved = malloc(12 * nc);
+      float *res = tu_poisoned(3 * n);
+      df_cage *cg;
+      if (make(ctx_of(c), &f, p, n, &cg)) fail_msg("backend %d cage %d: %s", c, k, df_last_error(ctx_of(c)));
+      assert_int_equal(df_cage_weights(cg, w, n * ncol), DF_OK);
+      double e_sum = 0;
+      for (size_t i = 0; i < n; ++i) {
+        double s = 0;
+        for (size_t j = 0; j < nc; ++j) s += w[i * ncol + j];
+        e_sum = tu_max(e_sum, fabs(s - 1));
+      }
+      if (!(e_sum <= 1e-5)) fail_msg("backend %d cage %d: sum phi off by %.3g", c, k, e_sum);
+      for (int map = 0; map < 3; ++map) {
+        double A[9], b[3] = {0.4, -0.2, 0.7}, scale = map == 0 ? 1 : 1.7;
+        tu_random_rotation(A);
+        if (map == 0) memset(A, 0, sizeof A), A[0] = A[4] = A[8] = 1, b[0] = b[1] = b[2] = 0;
+        for (int r = 0; r < 9; ++r) A[r] *= scale;
+        if (map == 2) A[0] *= 1.5, A[1] *= 1.5, A[2] *= 1.5; /* a stretch along x after the rotation */
+        for (size_t j = 0; j < nc; ++j)
+          for (int r = 0; r < 3; ++r) {
+            const float *x = f.cage.positions + 3 * j;
+            moved[3 * j + r] = (float)(A[3 * r] * x[0] + A[3 * r + 1] * x[1] + A[3 * r + 2] * x[2] + b[r]);
+          }
+        assert_int_equal(
+            df_cage_run(cg, &(df_cage_input){DF_VIEW(moved, 3 * nc)}, &(df_cage_output){DF_VIEW_MUT(res, 3 * n)}),
+            DF_OK);
+        double e = 0;
+        for (size_t i = 0; i < n; ++i)
+          for (int r = 0; r < 3; ++r) {
+            const float *q = p + 3 * i;
+            e = tu_max(e, fabs(res[3 * i + r] - (A[3 * r] * q[0] + A[3 * r + 1] * q[1] + A[3 * r + 2] * q[2] + b[r])));
+          }
+        if (map < 2 && !(e <= 5e-5 * scale))
+          fail_msg("backend %d cage %d map %d: %.3g off the similarity", c, k, map, e);
+        if (map == 2 && !(e > 1e-2))
+          fail_msg("backend %d cage %d: a stretch reproduced (%.3g): not Green coordinates", c, k, e);
+      }
+      df_cage_destroy(cg);
+      const float out[3] = {2.5f, 0, 0};
+      df_cage *bad = NULL;
+      assert_int_equal(make(ctx_of(c), &f, out, 1, &bad), DF_ERR_INVALID_ARGUMENT);
+      assert_non_null(
+          strstr(df_last_error(ctx_of(c)), "point 0 (2.5, 0, 0) is not inside the cage: Green coordinates"));
+      free(p), free(w), free(moved), free(res), df_mesh_free(&f.cage);
+    }
+  df_mesh hex = mesh_of(hex_p, 6, hex_f, 6, 6);
+  const float in2[3] = {0.1f, 0.2f, 0};
+  expect_bad(&hex, 2, DF_CAGE_GREEN, in2, 1, DF_ERR_UNSUPPORTED, "Green coordinates are built for 3D cages");
+  df_mesh_free(&hex);
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_properties),
@@ -346,6 +409,7 @@ int main(void) {
       cmocka_unit_test(test_on_and_near_the_cage),
       cmocka_unit_test(test_kernels_vs_reference),
       cmocka_unit_test(test_bad_cages),
+      cmocka_unit_test(test_green),
   };
   return TU_RUN_GROUP("cage", tests, tu_setup_both, tu_teardown_both);
 }

@@ -15,14 +15,16 @@ static int planar(const df_mesh *m) {
   return 1;
 }
 
-static int write_weights(const char *path, const df_cage *cg, size_t n, size_t nc) {
+/* nc columns: the cage vertices, then for Green coordinates its faces. */
+static int write_weights(df_context *ctx, const char *path, const df_cage *cg, size_t n, size_t nc, int green) {
   float *w = malloc(sizeof(float) * (n ? n : 1) * nc);
   if (!w) return fprintf(stderr, "deform cage: out of memory for the weights\n"), -1;
-  df_cage_weights(cg, w, n * nc);
+  if (df_cage_weights(cg, w, n * nc)) return fprintf(stderr, "deform cage: %s\n", df_last_error(ctx)), free(w), -1;
   df_output o;
   FILE *f = cli_output_open("deform cage", path, &o);
   if (!f) return free(w), -1;
-  fprintf(f, "# cage coordinates: %zu points x %zu cage vertices\n", n, nc);
+  fprintf(f, "# cage coordinates: %zu points x %zu columns (%s)\n", n, nc,
+          green ? "the cage vertices' phi, then the cage faces' psi" : "one per cage vertex");
   for (size_t i = 0; i < n; ++i)
     for (size_t j = 0; j < nc; ++j) fprintf(f, "%.9g%c", w[i * nc + j], j + 1 < nc ? ' ' : '\n');
   free(w);
@@ -33,7 +35,7 @@ int cli_cage(int argc, char **argv) {
   cli_common common = {0};
   const char *out = NULL, *cage_path = NULL, *deformed_path = NULL, *weights_out = NULL, *args[1];
   int coords = DF_CAGE_MEAN_VALUE;
-  static const char *const names[] = {"mvc", "barycentric", "wachspress", "dh", NULL};
+  static const char *const names[] = {"mvc", "barycentric", "wachspress", "dh", "green", NULL};
   const cli_opt opts[] = {
       {.name = "--cage",
        .arg = "CAGE",
@@ -46,7 +48,7 @@ int cli_cage(int argc, char **argv) {
        .target = &deformed_path,
        .help = "the deformed cage: the same vertices (count and order) and faces"},
       {.name = "--coords",
-       .arg = "mvc|barycentric|wachspress|dh",
+       .arg = "mvc|barycentric|wachspress|dh|green",
        .kind = CLI_CHOICE,
        .target = &coords,
        .choices = names,
@@ -137,7 +139,10 @@ int cli_cage(int argc, char **argv) {
     }
     st = df_mesh_compute_normals(ctx, &res);
   }
-  if (!st && weights_out && write_weights(weights_out, cg, m.vertex_count, rest.vertex_count)) goto done;
+  if (!st && weights_out &&
+      write_weights(ctx, weights_out, cg, m.vertex_count,
+                    rest.vertex_count + (coords == DF_CAGE_GREEN ? rest.face_count : 0), coords == DF_CAGE_GREEN))
+    goto done;
   if (!st) st = df_mesh_write(ctx, out, &res, 0);
   if (!st) {
     df_cage_info info;

@@ -148,3 +148,78 @@ int df_ref_cage3_mvc(const double *v, size_t nv, const uint32_t *tris, size_t nt
   normalize_weights(w, nv);
   return 0;
 }
+
+static void sub3(const double *a, const double *b, double *o) {
+  o[0] = a[0] - b[0], o[1] = a[1] - b[1], o[2] = a[2] - b[2];
+}
+static double dot3(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+static void cross3(const double *a, const double *b, double *o) {
+  o[0] = a[1] * b[2] - a[2] * b[1], o[1] = a[2] * b[0] - a[0] * b[2], o[2] = a[0] * b[1] - a[1] * b[0];
+}
+static double norm3(const double *a) { return sqrt(dot3(a, a)); }
+
+/* The signed solid angle of the triangle (a, b, c) seen from the origin
+ * (Van Oosterom & Strackee 1983). */
+static double solid_angle(const double *a, const double *b, const double *c) {
+  double bc[3];
+  cross3(b, c, bc);
+  const double la = norm3(a), lb = norm3(b), lc = norm3(c);
+  return 2 * atan2(dot3(a, bc), la * lb * lc + dot3(a, b) * lc + dot3(a, c) * lb + dot3(b, c) * la);
+}
+
+/* Green coordinates are the boundary integrals of Green's third identity
+ * with piecewise linear x on the cage: for face t (outward unit normal n,
+ * q_l = v_l - x, h = q_0 . n, r = |xi - x|)
+ *   psi_t = int_t 1 / (4 pi r),   phi_i += int_t Gamma_i h / (4 pi r^3),
+ * Gamma_i the face's hat functions. Lipman et al. evaluate them with
+ * their GCTriInt; here they are in closed form (as boundary element codes
+ * do): int_t h / r^3 = Omega (the solid angle), and with the edges' outward
+ * in-plane unit normals m_e and l_e = log((r_a + r_b + L) / (r_a + r_b - L))
+ * (the integral of 1 / r along edge e),
+ *   int_t 1 / r = sum_e (m_e . q_a) l_e - h Omega,
+ *   int_t (xi - x) h / r^3 = h (Omega n - sum_e m_e l_e);
+ * phi_i is that vector's coordinate along q_i in the basis (q_0, q_1, q_2).
+ * A transcription of the paper's per-face algorithm gave sum phi = -2 on
+ * a cube; these give 1 and reproduce x exactly (tests/test_cage.c). */
+void df_ref_cage3_green(const double *v, size_t nv, const uint32_t *tris, size_t nt, const double x[3], double *phi,
+                        double *psi) {
+  memset(phi, 0, sizeof(double) * nv);
+  for (size_t j = 0; j < nt; ++j) {
+    double q[3][3], n[3], e1[3], e2[3], r[3];
+    for (int l = 0; l < 3; ++l) sub3(v + 3 * (size_t)tris[3 * j + l], x, q[l]), r[l] = norm3(q[l]);
+    sub3(q[1], q[0], e1), sub3(q[2], q[0], e2), cross3(e1, e2, n);
+    const double nn = norm3(n);
+    for (int k = 0; k < 3; ++k) n[k] /= nn;
+    const double h = dot3(q[0], n), omega = solid_angle(q[0], q[1], q[2]);
+    double edge_sum[3] = {0, 0, 0}, scalar = 0;
+    for (int l = 0; l < 3; ++l) {
+      const int k = (l + 1) % 3;
+      double e[3], m[3];
+      sub3(q[k], q[l], e), cross3(e, n, m);
+      const double L = norm3(e), ml = norm3(m);
+      const double le = log((r[l] + r[k] + L) / (r[l] + r[k] - L));
+      for (int c = 0; c < 3; ++c) edge_sum[c] += m[c] / ml * le;
+      scalar += dot3(m, q[l]) / ml * le;
+    }
+    psi[j] = (scalar - h * omega) / (4 * M_PI);
+    double hw[3];
+    for (int c = 0; c < 3; ++c) hw[c] = h / (4 * M_PI) * (omega * n[c] - edge_sum[c]);
+    if (h == 0) continue; /* x in the face's plane: no double-layer part */
+    for (int l = 0; l < 3; ++l) {
+      double N[3];
+      cross3(q[(l + 1) % 3], q[(l + 2) % 3], N);
+      phi[tris[3 * j + l]] += dot3(N, hw) / dot3(N, q[l]);
+    }
+  }
+}
+
+double df_ref_cage3_winding(const double *v, const uint32_t *tris, size_t nt, const double x[3]) {
+  double total = 0;
+  for (size_t j = 0; j < nt; ++j) {
+    double a[3], b[3], c[3];
+    sub3(v + 3 * (size_t)tris[3 * j], x, a), sub3(v + 3 * (size_t)tris[3 * j + 1], x, b),
+        sub3(v + 3 * (size_t)tris[3 * j + 2], x, c);
+    total += solid_angle(a, b, c);
+  }
+  return total / (4 * M_PI);
+}

@@ -35,4 +35,16 @@ void df_ref_cage3_barycentric(const double *v, const double x[3], double w[4]);
 int df_ref_cage3_mvc(const double *v, size_t nv, const uint32_t *tris, size_t nt, const double x[3], double eps,
                      double *w);
 
+/* Green coordinates (Lipman, Levin & Cohen-Or 2008): phi (nv, per vertex)
+ * and psi (nt, per face normal) of a point inside a closed,
+ * outward-oriented triangle cage, so that x = sum phi_i v_i + sum psi_j
+ * n_j for the rest cage; the integrals in closed form (ref/cage.c). */
+void df_ref_cage3_green(const double *v, size_t nv, const uint32_t *tris, size_t nt, const double x[3], double *phi,
+                        double *psi);
+
+/* The generalised winding number of x for the triangle cage: the sum of
+ * the faces' signed solid angles over 4 pi (Van Oosterom & Strackee): 1
+ * inside an outward cage, 0 outside. */
+double df_ref_cage3_winding(const double *v, const uint32_t *tris, size_t nt, const double x[3]);
+
 #endif

@@ -22,9 +22,13 @@ struct df_cage {
   int dim;
   df_cage_coords coords;
   size_t n, nc, nf;
-  float *rest;    /* n x 3 */
-  float *weights; /* n x nc */
-  float *stage;   /* 3 x nc: the deformed cage's x, y, z rows */
+  size_t ncol;      /* weights per point: nc, or nc + nf for Green coordinates (vertices, then face normals) */
+  float *rest;      /* n x 3 */
+  float *weights;   /* n x ncol */
+  float *aug;       /* ncol x 3: the deformed cage, then (Green) each face's stretch s_t times its unit normal */
+  float *stage;     /* 3 x ncol: aug as x, y, z rows for the device */
+  float *rest_cage; /* Green: nc x 3, the rest cage (the stretch factors) */
+  uint32_t *tris;   /* Green: nf x 3 */
   cl_mem c_w, c_cage, c_rest, c_out;
   cl_kernel k_apply;
   df_cage_info info;
@@ -35,7 +39,7 @@ void df_cage_destroy(df_cage *c) {
   cl_mem *b[] = {&c->c_w, &c->c_cage, &c->c_rest, &c->c_out};
   for (int i = 0; i < 4; ++i) dfcl_mem_release(b[i]);
   dfcl_kernel_release(&c->k_apply);
-  free(c->rest), free(c->weights), free(c->stage);
+  free(c->rest), free(c->weights), free(c->aug), free(c->stage), free(c->rest_cage), free(c->tris);
   free(c);
 }
 
@@ -144,7 +148,7 @@ static int inside_convex(const double *poly, size_t nc, double area, const doubl
 /* The weights on the host, in double. */
 static df_status weights_host(df_cage *c, const df_mesh *m, const double *poly, double area) {
   const size_t nc = c->nc;
-  double *w = malloc(sizeof(double) * nc), *cv = malloc(sizeof(double) * 3 * nc);
+  double *w = malloc(sizeof(double) * c->ncol), *cv = malloc(sizeof(double) * 3 * nc);
   if (!w || !cv) {
     free(w), free(cv);
     return df_fail(c->ctx, DF_ERR_OUT_OF_MEMORY, "df_cage_create: out of memory");
@@ -169,15 +173,23 @@ static df_status weights_host(df_cage *c, const df_mesh *m, const double *poly, 
         bad = df_ref_cage2_family(poly, nc, x, c->coords == DF_CAGE_WACHSPRESS ? 0 : 2, w);
     } else if (c->coords == DF_CAGE_BARYCENTRIC) {
       df_ref_cage3_barycentric(cv, x, w);
+    } else if (c->coords == DF_CAGE_GREEN) {
+      if (!(df_ref_cage3_winding(cv, m->face_indices, m->face_count, x) > 0.5))
+        st = df_fail(c->ctx, DF_ERR_INVALID_ARGUMENT,
+                     "df_cage_create: point %zu (%g, %g, %g) is not inside the cage: Green coordinates are built for "
+                     "interior points (the exterior extension is not)",
+                     p, x[0], x[1], x[2]);
+      else
+        df_ref_cage3_green(cv, nc, m->face_indices, m->face_count, x, w, w + nc);
     } else {
       bad = df_ref_cage3_mvc(cv, nc, m->face_indices, m->face_count, x, CAGE_EPS, w);
     }
     if (!st && bad) st = df_fail(c->ctx, DF_ERR_INVALID_ARGUMENT, "df_cage_create: point %zu: the weights sum to 0", p);
     if (st) break;
     /* the polygon's order back to the mesh's vertex numbers */
-    for (size_t k = 0; k < nc; ++k) {
+    for (size_t k = 0; k < c->ncol; ++k) {
       const size_t j = c->dim == 2 ? m->face_indices[k] : k;
-      c->weights[p * nc + j] = (float)w[k];
+      c->weights[p * c->ncol + j] = (float)w[k];
     }
   }
   free(w), free(cv);
@@ -242,18 +254,20 @@ df_status df_cage_create(df_context *ctx, const df_cage_desc *d, df_cage **out) 
   if (!ctx || !d || !d->cage) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_cage_create: NULL argument");
   if (d->dim != 2 && d->dim != 3)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_cage_create: dim %d (2 or 3)", d->dim);
-  if ((unsigned)d->coords > DF_CAGE_DISCRETE_HARMONIC)
+  if ((unsigned)d->coords > DF_CAGE_GREEN)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_cage_create: desc.coords: unknown value %d", (int)d->coords);
-  if (d->dim == 3 && d->coords != DF_CAGE_MEAN_VALUE && d->coords != DF_CAGE_BARYCENTRIC)
+  if (d->dim == 3 && (d->coords == DF_CAGE_WACHSPRESS || d->coords == DF_CAGE_DISCRETE_HARMONIC))
     return df_fail(ctx, DF_ERR_UNSUPPORTED,
-                   "df_cage_create: in 3D, mean value or (tetrahedron) barycentric coordinates");
+                   "df_cage_create: in 3D, mean value, Green or (tetrahedron) barycentric coordinates");
+  if (d->dim == 2 && d->coords == DF_CAGE_GREEN)
+    return df_fail(ctx, DF_ERR_UNSUPPORTED, "df_cage_create: Green coordinates are built for 3D cages");
   const df_mesh *m = d->cage;
   df_status st = df_check_mesh(ctx, "df_cage_create: desc.cage", m, d->dim == 3, 1);
   if (st) return st;
   const size_t nc = m->vertex_count, n = d->point_count;
   if (nc < 3 || nc > DF_CAGE_MAX_VERTICES)
     return df_fail(ctx, DF_ERR_LIMIT, "df_cage_create: a cage of %zu vertices (3..%d)", nc, DF_CAGE_MAX_VERTICES);
-  if ((st = df_check_index32(ctx, "df_cage_create", "points x cage vertices", n, nc))) return st;
+  if ((st = df_check_index32(ctx, "df_cage_create", "points x weights", n, nc + m->face_count))) return st;
   double *poly = NULL, area = 0;
   int convex = 0;
   if (d->dim == 2) {
@@ -288,8 +302,15 @@ df_status df_cage_create(df_context *ctx, const df_cage_desc *d, df_cage **out) 
     goto views;
   }
   c->ctx = ctx, c->dim = d->dim, c->coords = d->coords, c->n = n, c->nc = nc, c->nf = m->face_count;
-  c->rest = malloc(12 * (n ? n : 1)), c->weights = malloc(sizeof(float) * (n ? n : 1) * nc), c->stage = malloc(12 * nc);
-  if (!c->rest || !c->weights || !c->stage) {
+  c->ncol = nc + (d->coords == DF_CAGE_GREEN ? m->face_count : 0);
+  c->rest = malloc(12 * (n ? n : 1)), c->weights = malloc(sizeof(float) * (n ? n : 1) * c->ncol);
+  c->aug = malloc(12 * c->ncol), c->stage = malloc(12 * c->ncol);
+  if (d->coords == DF_CAGE_GREEN) {
+    c->rest_cage = malloc(12 * nc), c->tris = malloc(12 * m->face_count);
+    if (c->rest_cage) memcpy(c->rest_cage, m->positions, 12 * nc);
+    if (c->tris) memcpy(c->tris, m->face_indices, 12 * m->face_count);
+  }
+  if (!c->rest || !c->weights || !c->aug || !c->stage || (d->coords == DF_CAGE_GREEN && (!c->rest_cage || !c->tris))) {
     st = df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_cage_create: out of memory for %zu x %zu weights", n, nc);
     goto fail;
   }
@@ -302,8 +323,8 @@ df_status df_cage_create(df_context *ctx, const df_cage_desc *d, df_cage **out) 
   const double t0 = df_now_ms();
   if (ctx->backend == DF_BACKEND_OPENCL && n) {
     cl_int rc = CL_SUCCESS;
-    c->c_w = dfcl_buffer(ctx->cl, CL_MEM_READ_WRITE, sizeof(float) * n * nc, NULL, &rc);
-    c->c_cage = dfcl_buffer(ctx->cl, CL_MEM_READ_ONLY, 12 * nc, NULL, &rc);
+    c->c_w = dfcl_buffer(ctx->cl, CL_MEM_READ_WRITE, sizeof(float) * n * c->ncol, NULL, &rc);
+    c->c_cage = dfcl_buffer(ctx->cl, CL_MEM_READ_ONLY, 12 * c->ncol, NULL, &rc);
     c->c_rest = dfcl_buffer(ctx->cl, CL_MEM_READ_ONLY, 12 * n, c->rest, &rc);
     c->c_out = dfcl_buffer(ctx->cl, CL_MEM_WRITE_ONLY, 12 * n, NULL, &rc);
     char err[DF_CL_ERR_CAPACITY];
@@ -328,7 +349,7 @@ df_status df_cage_create(df_context *ctx, const df_cage_desc *d, df_cage **out) 
     st = weights_host(c, m, poly, area);
     if (!st && ctx->backend == DF_BACKEND_OPENCL && n) {
       cl_int rc = CL_SUCCESS;
-      dfcl_write(ctx->cl, c->c_w, 1, 0, sizeof(float) * n * nc, c->weights, &rc);
+      dfcl_write(ctx->cl, c->c_w, 1, 0, sizeof(float) * n * c->ncol, c->weights, &rc);
       if (rc != CL_SUCCESS) st = df_cl_fail(ctx, rc, "df_cage_create", "uploading the weights");
     }
   }
@@ -336,7 +357,7 @@ df_status df_cage_create(df_context *ctx, const df_cage_desc *d, df_cage **out) 
   c->info.weights_ms = df_now_ms() - t0;
   c->info.point_count = n, c->info.cage_vertices = nc, c->info.dim = c->dim, c->info.coords = c->coords;
   c->info.min_weight = n ? INFINITY : 0, c->info.max_weight = n ? -INFINITY : 0;
-  for (size_t i = 0; i < n * nc; ++i)
+  for (size_t i = 0; i < n * c->ncol; ++i)
     c->info.min_weight = fmin(c->info.min_weight, c->weights[i]),
     c->info.max_weight = fmax(c->info.max_weight, c->weights[i]);
   *out = c;
@@ -356,19 +377,46 @@ df_status df_cage_get_info(const df_cage *c, df_cage_info *info) {
 
 df_status df_cage_weights(const df_cage *c, float *out, size_t count) {
   if (!c || !out) return df_fail(c ? c->ctx : NULL, DF_ERR_INVALID_ARGUMENT, "df_cage_weights: NULL argument");
-  if (count < c->n * c->nc)
+  if (count < c->n * c->ncol)
     return df_fail(c->ctx, DF_ERR_BUFFER_TOO_SMALL, "df_cage_weights: room for %zu floats, %zu needed", count,
-                   c->n * c->nc);
-  memcpy(out, c->weights, sizeof(float) * c->n * c->nc);
+                   c->n * c->ncol);
+  memcpy(out, c->weights, sizeof(float) * c->n * c->ncol);
   return DF_OK;
 }
 
-/* x = sum_j w_j c_j in double (2D: z kept). */
-static void run_reference(const df_cage *c, const float *cg, float *p) {
+/* The rows the weights multiply: the deformed cage, then for Green
+ * coordinates each face's stretch s_t (Lipman et al.: sqrt(|u'|^2 |v|^2 -
+ * 2 (u'.v')(u.v) + |v'|^2 |u|^2) / (sqrt(8) area_t), u, v two edges of the
+ * rest face, u', v' of the deformed one) times its deformed unit normal. */
+static double dot3d(const double *a, const double *b) { return a[0] * b[0] + a[1] * b[1] + a[2] * b[2]; }
+static void augment(df_cage *c, const float *cg) {
+  memcpy(c->aug, cg, 12 * c->nc);
+  if (c->coords != DF_CAGE_GREEN) return;
+  for (size_t t = 0; t < c->nf; ++t) {
+    const uint32_t *f = c->tris + 3 * t;
+    double u[3], v[3], u2[3], v2[3];
+    for (int k = 0; k < 3; ++k) {
+      u[k] = (double)c->rest_cage[3 * f[1] + (size_t)k] - c->rest_cage[3 * f[0] + (size_t)k];
+      v[k] = (double)c->rest_cage[3 * f[2] + (size_t)k] - c->rest_cage[3 * f[0] + (size_t)k];
+      u2[k] = (double)cg[3 * f[1] + (size_t)k] - cg[3 * f[0] + (size_t)k];
+      v2[k] = (double)cg[3 * f[2] + (size_t)k] - cg[3 * f[0] + (size_t)k];
+    }
+    const double n2[3] = {u2[1] * v2[2] - u2[2] * v2[1], u2[2] * v2[0] - u2[0] * v2[2], u2[0] * v2[1] - u2[1] * v2[0]};
+    const double n0[3] = {u[1] * v[2] - u[2] * v[1], u[2] * v[0] - u[0] * v[2], u[0] * v[1] - u[1] * v[0]};
+    const double area = 0.5 * sqrt(dot3d(n0, n0)), len2 = sqrt(dot3d(n2, n2));
+    const double st =
+        sqrt(fmax(0, dot3d(u2, u2) * dot3d(v, v) - 2 * dot3d(u2, v2) * dot3d(u, v) + dot3d(v2, v2) * dot3d(u, u))) /
+        (sqrt(8.0) * area);
+    for (int k = 0; k < 3; ++k) c->aug[3 * (c->nc + t) + (size_t)k] = (float)(len2 > 0 ? st * n2[k] / len2 : 0);
+  }
+}
+
+/* x = sum_j w_j aug_j in double (2D: z kept). */
+static void run_reference(const df_cage *c, float *p) {
   for (size_t i = 0; i < c->n; ++i) {
     double x[3] = {0, 0, 0};
-    for (size_t j = 0; j < c->nc; ++j)
-      for (int k = 0; k < 3; ++k) x[k] += (double)c->weights[i * c->nc + j] * cg[3 * j + (size_t)k];
+    for (size_t j = 0; j < c->ncol; ++j)
+      for (int k = 0; k < 3; ++k) x[k] += (double)c->weights[i * c->ncol + j] * c->aug[3 * j + (size_t)k];
     for (int k = 0; k < 3; ++k) p[3 * i + (size_t)k] = (float)x[k];
     if (c->dim == 2) p[3 * i + 2] = c->rest[3 * i + 2];
   }
@@ -379,17 +427,18 @@ static df_status run_packed(df_cage *c, const float *cg, float *p) {
     if (!isfinite(cg[i]))
       return df_fail(c->ctx, DF_ERR_NON_FINITE, "df_cage_run: cage vertex %zu is not finite", i / 3);
   if (c->n == 0) return DF_OK;
+  augment(c, cg);
   if (c->ctx->backend != DF_BACKEND_OPENCL) {
-    run_reference(c, cg, p);
+    run_reference(c, p);
     return DF_OK;
   }
-  for (size_t j = 0; j < c->nc; ++j)
-    for (size_t k = 0; k < 3; ++k) c->stage[k * c->nc + j] = cg[3 * j + k];
+  for (size_t j = 0; j < c->ncol; ++j)
+    for (size_t k = 0; k < 3; ++k) c->stage[k * c->ncol + j] = c->aug[3 * j + k];
   dfcl_runtime *rt = c->ctx->cl;
   cl_int rc = CL_SUCCESS;
-  dfcl_write(rt, c->c_cage, 0, 0, 12 * c->nc, c->stage, &rc);
+  dfcl_write(rt, c->c_cage, 0, 0, 12 * c->ncol, c->stage, &rc);
   if (rc == CL_SUCCESS) rc = dfcl_poison(rt, c->c_out, 12 * c->n);
-  DFCL_ARGS(c->k_apply, &rc, DFCL_UINT(c->n), DFCL_UINT(c->nc), DFCL_MEM(c->c_w), DFCL_MEM(c->c_cage),
+  DFCL_ARGS(c->k_apply, &rc, DFCL_UINT(c->n), DFCL_UINT(c->ncol), DFCL_MEM(c->c_w), DFCL_MEM(c->c_cage),
             DFCL_MEM(c->c_rest), DFCL_UINT(c->dim == 2), DFCL_MEM(c->c_out));
   cl_event ev = NULL;
   dfcl_launch(rt, c->k_apply, c->n, 0, &ev, &rc);
@@ -400,7 +449,7 @@ static df_status run_packed(df_cage *c, const float *cg, float *p) {
   if (!df_check_mode(c->ctx)) return DF_OK;
   float *ref = malloc(12 * c->n);
   if (!ref) return df_fail(c->ctx, DF_ERR_OUT_OF_MEMORY, "df_cage_run: check mode: out of memory");
-  run_reference(c, cg, ref);
+  run_reference(c, ref);
   double ext = 1e-30, worst = 0;
   size_t wi = 0;
   for (size_t i = 0; i < 3 * c->nc; ++i) ext = fmax(ext, fabs(cg[i]));

@@ -62,6 +62,25 @@ static void run_one(df_context *ctx, const df_skin_desc *d, const float *mats, c
   df_skin_destroy(s);
 }
 
+/* DQS: a vertex whose hemisphere choice is within float rounding (ref/skin.h,
+ * DF_REF_DQS_SIGN_UNDEFINED) may rightly differ between the kernel and the
+ * reference; it is zeroed in both outputs and counted. */
+static void skip_dqs_ambiguous(const tu_rig *rig, uint32_t K, const float *mats, uint32_t J, outputs *a, outputs *b) {
+  const df_ref_skin_data rd = {rig->n, K, NULL, rig->joints, rig->weights, rig->positions, NULL, NULL};
+  double *q = malloc(sizeof(double) * 4 * J);
+  assert_non_null(q);
+  df_ref_dqs_rotations(mats, J, q);
+  size_t skipped = 0;
+  for (size_t v = 0; v < rig->n; ++v)
+    if (df_ref_dqs_margin(&rd, q, v) < DF_REF_DQS_SIGN_UNDEFINED) {
+      memset(a->p + 3 * v, 0, 12), memset(b->p + 3 * v, 0, 12), memset(a->n + 3 * v, 0, 12), memset(b->n + 3 * v, 0, 12);
+      memset(a->t + 4 * v, 0, 16), memset(b->t + 4 * v, 0, 16);
+      ++skipped;
+    }
+  if (skipped) printf("n=%zu K=%u: %zu vertex(es) with an ambiguous DQS hemisphere not compared\n", rig->n, K, skipped);
+  free(q);
+}
+
 /* One kernel-vs-reference comparison; returns nothing, asserts. */
 static void compare(size_t n, uint32_t K, df_skin_method method, int scale) {
   uint32_t J = K + 3 + tu_below(20);
@@ -86,6 +105,8 @@ static void compare(size_t n, uint32_t K, df_skin_method method, int scale) {
         ++skipped;
       }
     if (skipped) printf("n=%zu K=%u: %zu vertex normal(s) with a singular blend not compared\n", n, K, skipped);
+  } else {
+    skip_dqs_ambiguous(&rig, K, mats, J, &a, &b);
   }
   double ep = tu_rel_l2(a.p, b.p, 3 * n), en = tu_rel_l2(a.n, b.n, 3 * n), et = tu_rel_l2(a.t, b.t, 4 * n);
   if (!(ep <= TOL_POSITIONS) || !(en <= TOL_UNIT) || !(et <= TOL_UNIT))
@@ -156,6 +177,7 @@ static void test_dqs_unpaired_kernel_vs_reference(void **state) {
     assert_int_equal(info.dqs_pairs, 0); /* over 65536 pairs: unpaired kernel */
     df_skin_destroy(s);
     run_one(ref_ctx, &d, mats, &b, 1, 1);
+    skip_dqs_ambiguous(&rig, 4, mats, J, &a, &b);
     assert_true(tu_rel_l2(a.p, b.p, 3 * n) <= TOL_POSITIONS);
     assert_true(tu_rel_l2(a.n, b.n, 3 * n) <= TOL_UNIT);
     assert_true(tu_rel_l2(a.t, b.t, 4 * n) <= TOL_UNIT);

@@ -192,3 +192,30 @@ int df_ref_skin_dqs(const df_ref_skin_data *d, const float *mats, uint32_t joint
   free(sc);
   return 0;
 }
+
+void df_ref_dqs_rotations(const float *mats, uint32_t joint_count, double *q) {
+  const int two_phase = df_ref_needs_two_phase(mats, joint_count);
+  for (uint32_t j = 0; j < joint_count; ++j) {
+    double a[9], t[3], r[9], s[9];
+    df_affine_split(mats + 12 * (size_t)j, a, t);
+    if (two_phase) df_polar3(a, r, s);
+    else memcpy(r, a, sizeof r);
+    df_quat_from_mat3(r, q + 4 * (size_t)j);
+  }
+}
+
+double df_ref_dqs_margin(const df_ref_skin_data *d, const double *q, size_t v) {
+  size_t b, e;
+  slots(d, v, &b, &e);
+  size_t dom = b;
+  for (size_t k = b; k < e; ++k)
+    if (d->weights[k] > d->weights[dom]) dom = k;
+  const double *q0 = q + 4 * (size_t)d->joints[dom];
+  double margin = INFINITY;
+  for (size_t k = b; k < e; ++k) {
+    if (d->weights[k] == 0) continue;
+    const double *qj = q + 4 * (size_t)d->joints[k];
+    margin = fmin(margin, fabs(q0[0] * qj[0] + q0[1] * qj[1] + q0[2] * qj[2] + q0[3] * qj[3]));
+  }
+  return margin;
+}

@@ -45,6 +45,20 @@ double df_ref_lbs_det_ratio(const df_ref_skin_data *d, const float *mats, size_t
  * (|A^T A - I| > 1e-5) the two-phase method is used: M_j = [R_j|t_j] S_j by
  * polar decomposition, x_s = (sum w_j S_j) x, then DQS of the [R_j|t_j].
  * Returns 0, or -1 when out of memory; *two_phase says which path ran. */
+/* DQS blends each influence's quaternion in the hemisphere of the
+ * vertex's dominant one: the sign of dot(q_dominant, q_j) decides, and the
+ * blend jumps where that dot crosses 0. Within float rounding of 0 a kernel
+ * and the reference may decide differently, both rightly, so check mode and
+ * the tests do not compare vertices whose smallest |dot| is below
+ * DF_REF_DQS_SIGN_UNDEFINED (a random 1000-joint pose had one among 60 000:
+ * dot -2.2e-8, positions 0.45 apart). df_ref_dqs_rotations writes the
+ * joints' unit rotation quaternions as DQS uses them (J x 4, into q),
+ * df_ref_dqs_margin the smallest |dot| over vertex v's influences with
+ * non-zero weight. */
+#define DF_REF_DQS_SIGN_UNDEFINED 1e-6
+void df_ref_dqs_rotations(const float *mats, uint32_t joint_count, double *q);
+double df_ref_dqs_margin(const df_ref_skin_data *d, const double *q, size_t v);
+
 int df_ref_skin_dqs(const df_ref_skin_data *d, const float *mats, uint32_t joint_count, const df_ref_skin_out *out,
                     int *two_phase);
 

@@ -30,10 +30,17 @@ df_status df_skin_check_against_reference(df_skin *s, int variant, const float *
     return df_fail(s->ctx, DF_ERR_OUT_OF_MEMORY, "check mode: out of memory");
   double scale = 1.0;
   for (size_t i = 0; i < 3 * s->n; ++i) scale = fmax(scale, fabs(rp[i]));
+  /* DQS: vertices whose hemisphere choice is within float rounding are not
+   * compared (ref/skin.h, DF_REF_DQS_SIGN_UNDEFINED) */
+  double *q = NULL;
+  if (variant != VARIANT_LBS && !(q = malloc(sizeof(double) * 4 * s->joint_count)))
+    return df_fail(s->ctx, DF_ERR_OUT_OF_MEMORY, "check mode: out of memory");
+  if (q) df_ref_dqs_rotations(mats, s->joint_count, q);
   double worst = 0, worst_unit = 0;
   size_t wv = 0, wu = 0;
   const char *wattr = "normal";
   for (size_t v = 0; v < s->n; ++v) {
+    if (q && df_ref_dqs_margin(&d, q, v) < DF_REF_DQS_SIGN_UNDEFINED) continue;
     double e = dist((const float *)((const char *)o->positions.data + ps * v), rp + 3 * v, 3);
     if (!(e <= worst)) worst = e, wv = v; /* NaN counts as worst */
     if (normals && !(variant == VARIANT_LBS && df_ref_lbs_det_ratio(&d, mats, v) < DF_REF_NORMAL_UNDEFINED)) {
@@ -45,6 +52,7 @@ df_status df_skin_check_against_reference(df_skin *s, int variant, const float *
       if (!(et <= worst_unit)) worst_unit = et, wu = v, wattr = "tangent";
     }
   }
+  free(q);
   s->info.last_check_error = worst;
   s->info.last_check_worst_vertex = wv;
   if (!(worst <= CHECK_POSITION_TOL * scale))

@@ -1225,6 +1225,8 @@ typedef struct df_cage_desc {
   df_cage_coords coords;
   size_t point_count;
   df_view positions;        /* point_count x 3 floats */
+  uint32_t max_influences;  /* 0: every weight; k: only each point's k largest |w|, renormalised to sum 1
+                               (the per-frame product then reads k per point; not for Green) */
 } df_cage_desc;
 
 typedef struct df_cage df_cage;
@@ -1244,6 +1246,9 @@ typedef struct df_cage_info {
   df_cage_coords coords;
   double min_weight, max_weight; /* over all points: < 0 where the coordinates are not positive */
   double weights_ms;             /* create: computing the weights */
+  uint32_t max_influences;       /* as asked (0: all) */
+  double truncation_error;       /* max_influences: the largest distance of a rest point from its reproduction
+                                    by the kept weights and the rest cage (0 without truncation) */
   double last_kernel_ms, last_run_ms;
 } df_cage_info;
 df_status df_cage_get_info(const df_cage *cage, df_cage_info *info);

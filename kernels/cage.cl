@@ -125,3 +125,20 @@ __kernel void cage_apply(uint n, uint nc, __global const float *restrict w, __gl
   if (keep_z) z = rest[3 * (size_t)p + 2];
   vstore3((float3)(x, y, z), p, out);
 }
+
+/* The same product over each point's K kept weights (max_influences):
+ * idx / val are n x K, padded with weight 0. */
+__kernel void cage_apply_sparse(uint n, uint K, uint nc, __global const uint *restrict idx,
+                                __global const float *restrict val, __global const float *restrict cxyz,
+                                __global const float *restrict rest, uint keep_z, __global float *restrict out) {
+  const uint p = get_global_id(0);
+  if (p >= n) return;
+  float x = 0.0f, y = 0.0f, z = 0.0f;
+  for (uint k = 0; k < K; ++k) {
+    const uint j = idx[(size_t)p * K + k];
+    const float w = val[(size_t)p * K + k];
+    x = fma(w, cxyz[j], x), y = fma(w, cxyz[nc + j], y), z = fma(w, cxyz[2 * nc + j], z);
+  }
+  if (keep_z) z = rest[3 * (size_t)p + 2];
+  vstore3((float3)(x, y, z), p, out);
+}

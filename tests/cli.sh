@@ -414,6 +414,9 @@ printf 'v -1 -1 0\nv 1 -1 0\nv 1.5 1.5 0\nv -1 1 0\nf 1 2 3 4\n' > "$tmp/sq2.obj
 printf 'v 0 0 0.5\nv 0.5 0 -0.5\nv 0 0.5 0\nf 1 2 3\n' > "$tmp/flat.obj"
 expect cage-2d 0 "3 vertices by a 2D cage of 4 vertices \(wachspress\)" -- "$D" cage "$tmp/flat.obj" --cage "$tmp/sq.obj" --deformed "$tmp/sq2.obj" --coords wachspress --out "$tmp/flat2.obj"
 check cage-2d-keeps-z -- test "$(awk '$1 == "v" { print $2, $4 }' "$tmp/flat2.obj" | tr '\n' ' ')" = "0.125 0.5 0.6875 -0.5 0.1875 0 "
+expect cage-truncated 0 "the 4 largest kept, rest points reproduced to [0-9.e-]+" -- "$D" cage "$tube" --cage "$tmp/box.obj" --deformed "$tmp/box2.obj" --max-influences 4 --out "$tmp/cage4.obj"
+expect cage-green 0 "3120 vertices by a 3D cage of 8 vertices \(green\)" -- "$D" cage "$tube" --cage "$tmp/box.obj" --deformed "$tmp/box2.obj" --coords green --out "$tmp/cage_green.obj" --weights-out "$tmp/cage_gw.txt"
+check cage-green-columns -- test "$(sed -n 2p "$tmp/cage_gw.txt" | wc -w)" -eq 20
 expect cage-mismatch 1 "must have the same vertices and faces" -- "$D" cage "$tube" --cage "$tmp/box.obj" --deformed "$tmp/sq.obj" --out "$tmp/no.obj"
 check cage-mismatch-no-output -- test ! -e "$tmp/no.obj"
 

@@ -105,7 +105,7 @@ static float *points_for(const fx *f, size_t n, int allow_outside) {
 }
 
 static df_status make(df_context *ctx, const fx *f, const float *p, size_t n, df_cage **c) {
-  const df_cage_desc d = {&f->cage, f->dim, f->coords, n, DF_VIEW(p, 3 * n)};
+  const df_cage_desc d = {&f->cage, f->dim, f->coords, n, DF_VIEW(p, 3 * n), 0};
   return df_cage_create(ctx, &d, c);
 }
 
@@ -285,7 +285,7 @@ static void expect_bad(const df_mesh *cage, int dim, df_cage_coords coords, cons
                        const char *needle) {
   for (int c = 0; c < 2; ++c) {
     df_cage *cg = NULL;
-    const df_cage_desc d = {cage, dim, coords, n, DF_VIEW(p, 3 * n)};
+    const df_cage_desc d = {cage, dim, coords, n, DF_VIEW(p, 3 * n), 0};
     const df_status st = df_cage_create(ctx_of(c), &d, &cg);
     if (st != want || !strstr(df_last_error(ctx_of(c)), needle))
       fail_msg("backend %d: %s: %s (want %s: %s)", c, df_status_string(st), df_last_error(ctx_of(c)),
@@ -329,8 +329,8 @@ static void test_bad_cages(void **state) {
   /* a NaN deformed cage at run: refused, output untouched */
   df_mesh tri = mesh_of(tri_p, 3, tri_f, 3, 3);
   df_cage *cg;
-  assert_int_equal(df_cage_create(tu_ref_ctx, &(df_cage_desc){&tri, 2, DF_CAGE_BARYCENTRIC, 1, DF_VIEW(in2, 3)}, &cg),
-                   DF_OK);
+  assert_int_equal(
+      df_cage_create(tu_ref_ctx, &(df_cage_desc){&tri, 2, DF_CAGE_BARYCENTRIC, 1, DF_VIEW(in2, 3), 0}, &cg), DF_OK);
   float moved[9] = {0, 0, 0, 1, 0, 0, 0, INFINITY, 0}, o[3] = {7, 7, 7};
   assert_int_equal(df_cage_run(cg, &(df_cage_input){DF_VIEW(moved, 9)}, &(df_cage_output){DF_VIEW_MUT(o, 3)}),
                    DF_ERR_NON_FINITE);
@@ -402,6 +402,69 @@ static void test_green(void **state) {
   df_mesh_free(&hex);
 }
 
+/* max_influences: at most K non-zero weights per point, the K largest by
+ * magnitude, summing to 1; the reported truncation error is the largest
+ * rest-point reproduction error measured here; the sparse product kernel
+ * matches the reference. */
+static void test_truncation(void **state) {
+  (void)state;
+  for (int c = 0; c < 2; ++c)
+    for (int k = 5; k < FIXTURES; k += 2) {
+      fx f = fixture(k);
+      const size_t n = 150, nc = f.cage.vertex_count;
+      const uint32_t K = 4;
+      float *p = points_for(&f, n, 1), *full = malloc(sizeof(float) * n * nc), *w = malloc(sizeof(float) * n * nc);
+      df_cage *dense, *cg;
+      assert_int_equal(make(ctx_of(c), &f, p, n, &dense), DF_OK);
+      df_cage_weights(dense, full, n * nc);
+      const df_cage_desc d = {&f.cage, f.dim, f.coords, n, DF_VIEW(p, 3 * n), K};
+      assert_int_equal(df_cage_create(ctx_of(c), &d, &cg), DF_OK);
+      df_cage_weights(cg, w, n * nc);
+      double worst = 0;
+      for (size_t i = 0; i < n; ++i) {
+        size_t nz = 0;
+        double s = 0, x[3] = {0, 0, 0}, smallest_kept = INFINITY, largest_dropped = 0;
+        for (size_t j = 0; j < nc; ++j) {
+          const float v = w[i * nc + j];
+          if (v != 0)
+            ++nz, smallest_kept = fmin(smallest_kept, fabs(full[i * nc + j]));
+          else
+            largest_dropped = fmax(largest_dropped, fabs(full[i * nc + j]));
+          s += v;
+          for (int r = 0; r < 3; ++r) x[r] += v * f.cage.positions[3 * j + r];
+        }
+        assert_true(nz <= K);
+        if (!(fabs(s - 1) <= 1e-5)) fail_msg("backend %d cage %d point %zu: kept weights sum to %.8g", c, k, i, s);
+        if (nz == K && !(smallest_kept >= largest_dropped))
+          fail_msg("point %zu: kept %g, dropped %g", i, smallest_kept, largest_dropped);
+        worst = fmax(worst, sqrt((x[0] - p[3 * i]) * (x[0] - p[3 * i]) + (x[1] - p[3 * i + 1]) * (x[1] - p[3 * i + 1]) +
+                                 (x[2] - p[3 * i + 2]) * (x[2] - p[3 * i + 2])));
+      }
+      df_cage_info info;
+      df_cage_get_info(cg, &info);
+      assert_int_equal(info.max_influences, K);
+      if (!(fabs(info.truncation_error - worst) <= 1e-5 + 1e-4 * worst))
+        fail_msg("backend %d cage %d: reported %.6g, measured %.6g", c, k, info.truncation_error, worst);
+      assert_true(worst > 1e-3); /* 4 of 8 or 10 weights do not reproduce every point */
+      /* the sparse product against the dense reference of the same weights */
+      float *moved = malloc(12 * nc), *ra = tu_poisoned(3 * n), *rb = malloc(12 * n);
+      for (size_t j = 0; j < 3 * nc; ++j) moved[j] = f.cage.positions[j] * 1.2f + 0.1f;
+      assert_int_equal(
+          df_cage_run(cg, &(df_cage_input){DF_VIEW(moved, 3 * nc)}, &(df_cage_output){DF_VIEW_MUT(ra, 3 * n)}), DF_OK);
+      for (size_t i = 0; i < n; ++i)
+        for (int r = 0; r < 3; ++r) {
+          double x = 0;
+          for (size_t j = 0; j < nc; ++j) x += (double)w[i * nc + j] * moved[3 * j + r];
+          rb[3 * i + r] = (float)x;
+        }
+      double e = 0;
+      for (size_t i = 0; i < 3 * n; ++i) e = tu_max(e, fabs((double)ra[i] - rb[i]));
+      if (!(e <= 1e-5)) fail_msg("backend %d cage %d: the truncated product is %.3g off", c, k, e);
+      df_cage_destroy(dense), df_cage_destroy(cg);
+      free(p), free(full), free(w), free(moved), free(ra), free(rb), df_mesh_free(&f.cage);
+    }
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_properties),
@@ -410,6 +473,7 @@ int main(void) {
       cmocka_unit_test(test_kernels_vs_reference),
       cmocka_unit_test(test_bad_cages),
       cmocka_unit_test(test_green),
+      cmocka_unit_test(test_truncation),
   };
   return TU_RUN_GROUP("cage", tests, tu_setup_both, tu_teardown_both);
 }

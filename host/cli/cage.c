@@ -35,6 +35,7 @@ int cli_cage(int argc, char **argv) {
   cli_common common = {0};
   const char *out = NULL, *cage_path = NULL, *deformed_path = NULL, *weights_out = NULL, *args[1];
   int coords = DF_CAGE_MEAN_VALUE;
+  long max_inf = 0;
   static const char *const names[] = {"mvc", "barycentric", "wachspress", "dh", "green", NULL};
   const cli_opt opts[] = {
       {.name = "--cage",
@@ -55,6 +56,14 @@ int cli_cage(int argc, char **argv) {
        .help = "mean value (any cage), barycentric (a triangle or tetrahedron), Wachspress or\ndiscrete harmonic (2D, "
                "convex)",
        .def = "mvc"},
+      {.name = "--max-influences",
+       .arg = "K",
+       .kind = CLI_INT,
+       .target = &max_inf,
+       .help = "keep each vertex's K largest weights, renormalised (0: all; not for green)",
+       .def = "0",
+       .lo = 0,
+       .hi = DF_CAGE_MAX_VERTICES},
       {.name = "--weights-out",
        .arg = "FILE",
        .kind = CLI_TEXT,
@@ -116,8 +125,12 @@ int cli_cage(int argc, char **argv) {
     goto done;
   }
   if (!st) {
-    const df_cage_desc d = {&rest, dim, (df_cage_coords)coords, m.vertex_count,
-                            DF_VIEW(m.positions, 3 * m.vertex_count)};
+    const df_cage_desc d = {&rest,
+                            dim,
+                            (df_cage_coords)coords,
+                            m.vertex_count,
+                            DF_VIEW(m.positions, 3 * m.vertex_count),
+                            (uint32_t)max_inf};
     st = df_cage_create(ctx, &d, &cg);
   }
   if (!st) {
@@ -148,9 +161,11 @@ int cli_cage(int argc, char **argv) {
     df_cage_info info;
     df_cage_get_info(cg, &info);
     if (!common.quiet)
-      printf("deform cage: %s: %zu vertices by a %dD cage of %zu vertices (%s), weights in [%.3g, %.3g], %.1f ms\n",
+      printf("deform cage: %s: %zu vertices by a %dD cage of %zu vertices (%s), weights in [%.3g, %.3g], %.1f ms%s",
              out, m.vertex_count, dim, rest.vertex_count, names[coords], info.min_weight, info.max_weight,
-             info.weights_ms);
+             info.weights_ms, max_inf ? "" : "\n");
+    if (!common.quiet && max_inf)
+      printf("; the %ld largest kept, rest points reproduced to %.3g\n", max_inf, info.truncation_error);
     rc = 0;
   }
 done:

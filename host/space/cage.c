@@ -28,16 +28,17 @@ struct df_cage {
   float *aug;       /* ncol x 3: the deformed cage, then (Green) each face's stretch s_t times its unit normal */
   float *stage;     /* 3 x ncol: aug as x, y, z rows for the device */
   float *rest_cage; /* Green: nc x 3, the rest cage (the stretch factors) */
+  uint32_t K;       /* max_influences (0: dense) */
   uint32_t *tris;   /* Green: nf x 3 */
-  cl_mem c_w, c_cage, c_rest, c_out;
+  cl_mem c_w, c_cage, c_rest, c_out, c_idx, c_val; /* c_idx, c_val: n x K when truncated */
   cl_kernel k_apply;
   df_cage_info info;
 };
 
 void df_cage_destroy(df_cage *c) {
   if (!c) return;
-  cl_mem *b[] = {&c->c_w, &c->c_cage, &c->c_rest, &c->c_out};
-  for (int i = 0; i < 4; ++i) dfcl_mem_release(b[i]);
+  cl_mem *b[] = {&c->c_w, &c->c_cage, &c->c_rest, &c->c_out, &c->c_idx, &c->c_val};
+  for (int i = 0; i < 6; ++i) dfcl_mem_release(b[i]);
   dfcl_kernel_release(&c->k_apply);
   free(c->rest), free(c->weights), free(c->aug), free(c->stage), free(c->rest_cage), free(c->tris);
   free(c);
@@ -248,6 +249,42 @@ done:
   return st;
 }
 
+/* Keeps each point's K largest |w| (ties: the lower column), renormalised
+ * to sum 1; the dropped ones become 0 in the dense rows. The indices and
+ * values in idx / val (n x K, padded with index 0 and weight 0). Returns
+ * the largest distance of a rest point from its reproduction by the kept
+ * weights and the rest cage. */
+static double truncate_weights(df_cage *c, const float *cage_pos, uint32_t *idx, float *val) {
+  const size_t K = c->K, nc = c->ncol;
+  double worst = 0;
+  for (size_t p = 0; p < c->n; ++p) {
+    float *row = c->weights + p * nc;
+    uint32_t *ri = idx + p * K;
+    float *rv = val + p * K;
+    size_t kept = 0;
+    for (size_t k = 0; k < K; ++k) ri[k] = 0, rv[k] = 0;
+    for (size_t j = 0; j < nc; ++j) { /* insertion into the K largest |w| */
+      const float a = fabsf(row[j]);
+      if (a == 0 || (kept == K && !(a > fabsf(rv[K - 1])))) continue;
+      size_t at = kept < K ? kept++ : K - 1;
+      while (at > 0 && a > fabsf(rv[at - 1])) ri[at] = ri[at - 1], rv[at] = rv[at - 1], --at;
+      ri[at] = (uint32_t)j, rv[at] = row[j];
+    }
+    double sum = 0;
+    for (size_t k = 0; k < kept; ++k) sum += rv[k];
+    memset(row, 0, sizeof(float) * nc);
+    double x[3] = {0, 0, 0};
+    for (size_t k = 0; k < kept; ++k) {
+      rv[k] = (float)(rv[k] / sum), row[ri[k]] = rv[k];
+      for (int a = 0; a < 3; ++a) x[a] += (double)rv[k] * cage_pos[3 * (size_t)ri[k] + (size_t)a];
+    }
+    double e = 0;
+    for (int a = 0; a < c->dim; ++a) e += (x[a] - c->rest[3 * p + (size_t)a]) * (x[a] - c->rest[3 * p + (size_t)a]);
+    worst = fmax(worst, sqrt(e));
+  }
+  return worst;
+}
+
 df_status df_cage_create(df_context *ctx, const df_cage_desc *d, df_cage **out) {
   if (!out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_cage_create: out is NULL");
   *out = NULL;
@@ -259,6 +296,8 @@ df_status df_cage_create(df_context *ctx, const df_cage_desc *d, df_cage **out) 
   if (d->dim == 3 && (d->coords == DF_CAGE_WACHSPRESS || d->coords == DF_CAGE_DISCRETE_HARMONIC))
     return df_fail(ctx, DF_ERR_UNSUPPORTED,
                    "df_cage_create: in 3D, mean value, Green or (tetrahedron) barycentric coordinates");
+  if (d->max_influences && d->coords == DF_CAGE_GREEN)
+    return df_fail(ctx, DF_ERR_UNSUPPORTED, "df_cage_create: max_influences: Green coordinates are not truncated");
   if (d->dim == 2 && d->coords == DF_CAGE_GREEN)
     return df_fail(ctx, DF_ERR_UNSUPPORTED, "df_cage_create: Green coordinates are built for 3D cages");
   const df_mesh *m = d->cage;
@@ -303,6 +342,7 @@ df_status df_cage_create(df_context *ctx, const df_cage_desc *d, df_cage **out) 
   }
   c->ctx = ctx, c->dim = d->dim, c->coords = d->coords, c->n = n, c->nc = nc, c->nf = m->face_count;
   c->ncol = nc + (d->coords == DF_CAGE_GREEN ? m->face_count : 0);
+  c->K = d->max_influences < c->ncol ? d->max_influences : 0; /* k >= the cage: nothing to drop */
   c->rest = malloc(12 * (n ? n : 1)), c->weights = malloc(sizeof(float) * (n ? n : 1) * c->ncol);
   c->aug = malloc(12 * c->ncol), c->stage = malloc(12 * c->ncol);
   if (d->coords == DF_CAGE_GREEN) {
@@ -354,6 +394,32 @@ df_status df_cage_create(df_context *ctx, const df_cage_desc *d, df_cage **out) 
     }
   }
   if (st) goto fail;
+  if (c->K) {
+    uint32_t *idx = malloc(sizeof(uint32_t) * (n ? n : 1) * c->K);
+    float *val = malloc(sizeof(float) * (n ? n : 1) * c->K);
+    if (!idx || !val) {
+      free(idx), free(val);
+      st = df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_cage_create: out of memory for the truncated weights");
+      goto fail;
+    }
+    c->info.truncation_error = truncate_weights(c, m->positions, idx, val);
+    if (ctx->backend == DF_BACKEND_OPENCL && n) {
+      cl_int rc = CL_SUCCESS;
+      c->c_idx = dfcl_buffer(ctx->cl, CL_MEM_READ_ONLY, sizeof(uint32_t) * n * c->K, idx, &rc);
+      c->c_val = dfcl_buffer(ctx->cl, CL_MEM_READ_ONLY, sizeof(float) * n * c->K, val, &rc);
+      dfcl_kernel_release(&c->k_apply);
+      char err[DF_CL_ERR_CAPACITY];
+      const char *names[1] = {"cage.cl"};
+      if (rc != CL_SUCCESS)
+        st = df_cl_fail(ctx, rc, "df_cage_create", "clCreateBuffer (truncated weights)");
+      else if ((rc =
+                    dfcl_kernel(ctx->cl, names, 1, "-cl-std=CL1.2", "cage_apply_sparse", &c->k_apply, err, sizeof err)))
+        st = df_cl_fail_err(ctx, rc, "cage", err);
+    }
+    free(idx), free(val);
+    if (st) goto fail;
+  }
+  c->info.max_influences = d->max_influences;
   c->info.weights_ms = df_now_ms() - t0;
   c->info.point_count = n, c->info.cage_vertices = nc, c->info.dim = c->dim, c->info.coords = c->coords;
   c->info.min_weight = n ? INFINITY : 0, c->info.max_weight = n ? -INFINITY : 0;
@@ -438,8 +504,12 @@ static df_status run_packed(df_cage *c, const float *cg, float *p) {
   cl_int rc = CL_SUCCESS;
   dfcl_write(rt, c->c_cage, 0, 0, 12 * c->ncol, c->stage, &rc);
   if (rc == CL_SUCCESS) rc = dfcl_poison(rt, c->c_out, 12 * c->n);
-  DFCL_ARGS(c->k_apply, &rc, DFCL_UINT(c->n), DFCL_UINT(c->ncol), DFCL_MEM(c->c_w), DFCL_MEM(c->c_cage),
-            DFCL_MEM(c->c_rest), DFCL_UINT(c->dim == 2), DFCL_MEM(c->c_out));
+  if (c->K)
+    DFCL_ARGS(c->k_apply, &rc, DFCL_UINT(c->n), DFCL_UINT(c->K), DFCL_UINT(c->ncol), DFCL_MEM(c->c_idx),
+              DFCL_MEM(c->c_val), DFCL_MEM(c->c_cage), DFCL_MEM(c->c_rest), DFCL_UINT(c->dim == 2), DFCL_MEM(c->c_out));
+  else
+    DFCL_ARGS(c->k_apply, &rc, DFCL_UINT(c->n), DFCL_UINT(c->ncol), DFCL_MEM(c->c_w), DFCL_MEM(c->c_cage),
+              DFCL_MEM(c->c_rest), DFCL_UINT(c->dim == 2), DFCL_MEM(c->c_out));
   cl_event ev = NULL;
   dfcl_launch(rt, c->k_apply, c->n, 0, &ev, &rc);
   dfcl_read(rt, c->c_out, 1, 0, 12 * c->n, p, &rc);

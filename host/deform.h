@@ -1206,7 +1206,12 @@ void df_ffd_destroy(df_ffd *ffd);
  *    s_t n_t with the deformed faces' unit normals n_t and stretch s_t,
  *    which preserves shape rather than reproduce affine maps: rotations,
  *    uniform scales and translations are exact. Green weights are
- *    computed on the host (double). On OpenCL the 3D mean value weights are a
+ *    computed on the host (double). DF_CAGE_HARMONIC (Joshi et al. 2007)
+ *    for points inside: the Laplace equation on a grid of desc.grid cells
+ *    along the cage's longest side, one right-hand side per cage vertex,
+ *    solved by multigrid-preconditioned CG (on the device on OpenCL), then
+ *    trilinear lookup; weights in [0, 1], partition of unity to the solver
+ *    tolerance, linear precision to about the grid spacing. On OpenCL the 3D mean value weights are a
  *    kernel (points x cage faces), the rest on the host in double; the
  *    per-frame product is a kernel with the weights kept on the device. */
 typedef enum df_cage_coords {
@@ -1214,8 +1219,12 @@ typedef enum df_cage_coords {
   DF_CAGE_BARYCENTRIC,
   DF_CAGE_WACHSPRESS,
   DF_CAGE_DISCRETE_HARMONIC,
-  DF_CAGE_GREEN
+  DF_CAGE_GREEN,
+  DF_CAGE_HARMONIC
 } df_cage_coords;
+
+#define DF_CAGE_DEFAULT_GRID 64 /* harmonic coordinates: cells along the cage's longest side */
+#define DF_CAGE_MAX_GRID 256
 
 #define DF_CAGE_MAX_VERTICES 4096
 
@@ -1227,6 +1236,8 @@ typedef struct df_cage_desc {
   df_view positions;        /* point_count x 3 floats */
   uint32_t max_influences;  /* 0: every weight; k: only each point's k largest |w|, renormalised to sum 1
                                (the per-frame product then reads k per point; not for Green) */
+  uint32_t grid;            /* harmonic: cells along the cage's longest side, 0: DF_CAGE_DEFAULT_GRID, at most
+                               DF_CAGE_MAX_GRID */
 } df_cage_desc;
 
 typedef struct df_cage df_cage;
@@ -1249,6 +1260,10 @@ typedef struct df_cage_info {
   uint32_t max_influences;       /* as asked (0: all) */
   double truncation_error;       /* max_influences: the largest distance of a rest point from its reproduction
                                     by the kept weights and the rest cage (0 without truncation) */
+  uint32_t grid_dims[3];         /* harmonic: the grid's cells per axis (0 otherwise) */
+  size_t grid_unknowns;          /* harmonic: interior nodes */
+  int solver_iterations;         /* harmonic: the most CG iterations of a solve */
+  double solver_residual;        /* harmonic: the largest true relative residual */
   double last_kernel_ms, last_run_ms;
 } df_cage_info;
 df_status df_cage_get_info(const df_cage *cage, df_cage_info *info);

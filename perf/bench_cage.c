@@ -129,7 +129,7 @@ int main(int argc, char **argv) {
   const double triad = triad_gbps(threads, (size_t)1 << 24);
   printf("device: %s\ntriad %.1f GB/s (%d threads); cage %zu vertices, %zu triangles; %zu points\n",
          df_context_device_name(cl), triad, threads, nc, cage.face_count, n);
-  const df_cage_desc d = {&cage, 3, DF_CAGE_MEAN_VALUE, n, DF_VIEW(p, 3 * n), 0};
+  const df_cage_desc d = {&cage, 3, DF_CAGE_MEAN_VALUE, n, DF_VIEW(p, 3 * n), 0, 0};
   df_cage *cg;
   bench_check(df_cage_create(cl, &d, &cg), "cage create (warm-up: kernel builds)");
   df_cage_destroy(cg);

@@ -417,6 +417,8 @@ check cage-2d-keeps-z -- test "$(awk '$1 == "v" { print $2, $4 }' "$tmp/flat2.ob
 expect cage-truncated 0 "the 4 largest kept, rest points reproduced to [0-9.e-]+" -- "$D" cage "$tube" --cage "$tmp/box.obj" --deformed "$tmp/box2.obj" --max-influences 4 --out "$tmp/cage4.obj"
 expect cage-green 0 "3120 vertices by a 3D cage of 8 vertices \(green\)" -- "$D" cage "$tube" --cage "$tmp/box.obj" --deformed "$tmp/box2.obj" --coords green --out "$tmp/cage_green.obj" --weights-out "$tmp/cage_gw.txt"
 check cage-green-columns -- test "$(sed -n 2p "$tmp/cage_gw.txt" | wc -w)" -eq 20
+expect cage-harmonic 0 "3120 vertices by a 3D cage of 8 vertices \(harmonic\), weights in \[0" -- "$D" cage "$tube" --cage "$tmp/box.obj" --deformed "$tmp/box.obj" --coords harmonic --grid 16 --out "$tmp/cage_h.obj"
+check cage-harmonic-identity -- awk -v d="$(obj_diff "$tube" "$tmp/cage_h.obj")" 'BEGIN { exit !(d < 0.15) }'
 expect cage-mismatch 1 "must have the same vertices and faces" -- "$D" cage "$tube" --cage "$tmp/box.obj" --deformed "$tmp/sq.obj" --out "$tmp/no.obj"
 check cage-mismatch-no-output -- test ! -e "$tmp/no.obj"
 

@@ -105,7 +105,7 @@ static float *points_for(const fx *f, size_t n, int allow_outside) {
 }
 
 static df_status make(df_context *ctx, const fx *f, const float *p, size_t n, df_cage **c) {
-  const df_cage_desc d = {&f->cage, f->dim, f->coords, n, DF_VIEW(p, 3 * n), 0};
+  const df_cage_desc d = {&f->cage, f->dim, f->coords, n, DF_VIEW(p, 3 * n), 0, 0};
   return df_cage_create(ctx, &d, c);
 }
 
@@ -285,7 +285,7 @@ static void expect_bad(const df_mesh *cage, int dim, df_cage_coords coords, cons
                        const char *needle) {
   for (int c = 0; c < 2; ++c) {
     df_cage *cg = NULL;
-    const df_cage_desc d = {cage, dim, coords, n, DF_VIEW(p, 3 * n), 0};
+    const df_cage_desc d = {cage, dim, coords, n, DF_VIEW(p, 3 * n), 0, 0};
     const df_status st = df_cage_create(ctx_of(c), &d, &cg);
     if (st != want || !strstr(df_last_error(ctx_of(c)), needle))
       fail_msg("backend %d: %s: %s (want %s: %s)", c, df_status_string(st), df_last_error(ctx_of(c)),
@@ -330,7 +330,7 @@ static void test_bad_cages(void **state) {
   df_mesh tri = mesh_of(tri_p, 3, tri_f, 3, 3);
   df_cage *cg;
   assert_int_equal(
-      df_cage_create(tu_ref_ctx, &(df_cage_desc){&tri, 2, DF_CAGE_BARYCENTRIC, 1, DF_VIEW(in2, 3), 0}, &cg), DF_OK);
+      df_cage_create(tu_ref_ctx, &(df_cage_desc){&tri, 2, DF_CAGE_BARYCENTRIC, 1, DF_VIEW(in2, 3), 0, 0}, &cg), DF_OK);
   float moved[9] = {0, 0, 0, 1, 0, 0, 0, INFINITY, 0}, o[3] = {7, 7, 7};
   assert_int_equal(df_cage_run(cg, &(df_cage_input){DF_VIEW(moved, 9)}, &(df_cage_output){DF_VIEW_MUT(o, 3)}),
                    DF_ERR_NON_FINITE);
@@ -417,7 +417,7 @@ static void test_truncation(void **state) {
       df_cage *dense, *cg;
       assert_int_equal(make(ctx_of(c), &f, p, n, &dense), DF_OK);
       df_cage_weights(dense, full, n * nc);
-      const df_cage_desc d = {&f.cage, f.dim, f.coords, n, DF_VIEW(p, 3 * n), K};
+      const df_cage_desc d = {&f.cage, f.dim, f.coords, n, DF_VIEW(p, 3 * n), K, 0};
       assert_int_equal(df_cage_create(ctx_of(c), &d, &cg), DF_OK);
       df_cage_weights(cg, w, n * nc);
       double worst = 0;
@@ -465,6 +465,60 @@ static void test_truncation(void **state) {
     }
 }
 
+/* Harmonic coordinates on a 24-cell grid: partition of unity, weights in
+ * [0, 1] (the discrete maximum principle), the rest points reproduced to
+ * within the grid spacing (the boundary nodes sit up to one spacing off the
+ * cage), the device solve against the reference's, outside refused. */
+static void test_harmonic(void **state) {
+  (void)state;
+  float *wr[2] = {NULL, NULL};
+  for (int k = 5; k < FIXTURES; k += 2) {
+    fx f0 = fixture(k);
+    float *p = points_for(&f0, 200, 0); /* the same points on both backends */
+    df_mesh_free(&f0.cage);
+    for (int c = 0; c < 2; ++c) {
+      fx f = fixture(k);
+      const size_t n = 200, nc = f.cage.vertex_count;
+      wr[c] = malloc(sizeof(float) * n * nc);
+      const df_cage_desc d = {&f.cage, 3, DF_CAGE_HARMONIC, n, DF_VIEW(p, 3 * n), 0, 24};
+      df_cage *cg;
+      if (df_cage_create(ctx_of(c), &d, &cg)) fail_msg("backend %d cage %d: %s", c, k, df_last_error(ctx_of(c)));
+      df_cage_weights(cg, wr[c], n * nc);
+      df_cage_info info;
+      df_cage_get_info(cg, &info);
+      const double h = 2.0 / 24; /* both cages span 2 along their longest side */
+      assert_true(info.grid_unknowns > 1000 && info.grid_dims[0] >= 24 && info.solver_residual <= 1e-6);
+      double e_sum = 0, e_rep = 0, wmin = 1, wmax = 0;
+      for (size_t i = 0; i < n; ++i) {
+        double s = 0, x[3] = {0, 0, 0};
+        for (size_t j = 0; j < nc; ++j) {
+          const float v = wr[c][i * nc + j];
+          s += v, wmin = fmin(wmin, v), wmax = fmax(wmax, v);
+          for (int r = 0; r < 3; ++r) x[r] += v * f.cage.positions[3 * j + r];
+        }
+        e_sum = tu_max(e_sum, fabs(s - 1));
+        for (int r = 0; r < 3; ++r) e_rep = tu_max(e_rep, fabs(x[r] - p[3 * i + r]));
+      }
+      if (!(e_sum <= 1e-5 && wmin >= -1e-6 && wmax <= 1 + 1e-6 && e_rep <= h))
+        fail_msg("backend %d cage %d: sum %.3g, weights in [%.3g, %.3g], reproduction %.3g (h %.3g)", c, k, e_sum, wmin,
+                 wmax, e_rep, h);
+      const float out[3] = {0, 0, 2.5f};
+      df_cage *bad = NULL;
+      const df_cage_desc db = {&f.cage, 3, DF_CAGE_HARMONIC, 1, DF_VIEW(out, 3), 0, 24};
+      assert_int_equal(df_cage_create(ctx_of(c), &db, &bad), DF_ERR_INVALID_ARGUMENT);
+      assert_non_null(strstr(df_last_error(ctx_of(c)), "is not inside the cage: harmonic coordinates"));
+      df_cage_destroy(cg), df_mesh_free(&f.cage);
+    }
+    free(p);
+    /* the device's float multigrid CG against the reference's double one */
+    const size_t nc = k == 5 ? 8 : 10;
+    double e = 0;
+    for (size_t i = 0; i < 200 * nc; ++i) e = tu_max(e, fabs((double)wr[0][i] - wr[1][i]));
+    if (!(e <= 1e-4)) fail_msg("cage %d: device and reference harmonic weights differ by %.3g", k, e);
+    free(wr[0]), free(wr[1]);
+  }
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_properties),
@@ -474,6 +528,7 @@ int main(void) {
       cmocka_unit_test(test_bad_cages),
       cmocka_unit_test(test_green),
       cmocka_unit_test(test_truncation),
+      cmocka_unit_test(test_harmonic),
   };
   return TU_RUN_GROUP("cage", tests, tu_setup_both, tu_teardown_both);
 }

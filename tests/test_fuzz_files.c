@@ -99,7 +99,7 @@ static void test_cage(void **state) {
   const float p[3] = {0.1f, 0.2f, 0.3f};
   df_cage *cg;
   df_context *ctx = tu_context(DF_BACKEND_REFERENCE, DF_CONTEXT_QUIET);
-  assert_int_equal(df_cage_create(ctx, &(df_cage_desc){&m, 3, DF_CAGE_MEAN_VALUE, 1, DF_VIEW(p, 3), 0}, &cg), DF_OK);
+  assert_int_equal(df_cage_create(ctx, &(df_cage_desc){&m, 3, DF_CAGE_MEAN_VALUE, 1, DF_VIEW(p, 3), 0, 0}, &cg), DF_OK);
   df_cage_destroy(cg), df_mesh_free(&m), df_context_destroy(ctx);
 }
 

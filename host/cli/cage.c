@@ -35,8 +35,8 @@ int cli_cage(int argc, char **argv) {
   cli_common common = {0};
   const char *out = NULL, *cage_path = NULL, *deformed_path = NULL, *weights_out = NULL, *args[1];
   int coords = DF_CAGE_MEAN_VALUE;
-  long max_inf = 0;
-  static const char *const names[] = {"mvc", "barycentric", "wachspress", "dh", "green", NULL};
+  long max_inf = 0, grid = 0;
+  static const char *const names[] = {"mvc", "barycentric", "wachspress", "dh", "green", "harmonic", NULL};
   const cli_opt opts[] = {
       {.name = "--cage",
        .arg = "CAGE",
@@ -49,7 +49,7 @@ int cli_cage(int argc, char **argv) {
        .target = &deformed_path,
        .help = "the deformed cage: the same vertices (count and order) and faces"},
       {.name = "--coords",
-       .arg = "mvc|barycentric|wachspress|dh|green",
+       .arg = "mvc|barycentric|wachspress|dh|green|harmonic",
        .kind = CLI_CHOICE,
        .target = &coords,
        .choices = names,
@@ -64,6 +64,14 @@ int cli_cage(int argc, char **argv) {
        .def = "0",
        .lo = 0,
        .hi = DF_CAGE_MAX_VERTICES},
+      {.name = "--grid",
+       .arg = "N",
+       .kind = CLI_INT,
+       .target = &grid,
+       .help = "harmonic: grid cells along the cage's longest side (0: " CLI_STR(DF_CAGE_DEFAULT_GRID) ")",
+       .def = "0",
+       .lo = 0,
+       .hi = DF_CAGE_MAX_GRID},
       {.name = "--weights-out",
        .arg = "FILE",
        .kind = CLI_TEXT,
@@ -130,7 +138,8 @@ int cli_cage(int argc, char **argv) {
                             (df_cage_coords)coords,
                             m.vertex_count,
                             DF_VIEW(m.positions, 3 * m.vertex_count),
-                            (uint32_t)max_inf};
+                            (uint32_t)max_inf,
+                            (uint32_t)grid};
     st = df_cage_create(ctx, &d, &cg);
   }
   if (!st) {

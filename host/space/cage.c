@@ -291,15 +291,18 @@ df_status df_cage_create(df_context *ctx, const df_cage_desc *d, df_cage **out) 
   if (!ctx || !d || !d->cage) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_cage_create: NULL argument");
   if (d->dim != 2 && d->dim != 3)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_cage_create: dim %d (2 or 3)", d->dim);
-  if ((unsigned)d->coords > DF_CAGE_GREEN)
+  if ((unsigned)d->coords > DF_CAGE_HARMONIC)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_cage_create: desc.coords: unknown value %d", (int)d->coords);
   if (d->dim == 3 && (d->coords == DF_CAGE_WACHSPRESS || d->coords == DF_CAGE_DISCRETE_HARMONIC))
     return df_fail(ctx, DF_ERR_UNSUPPORTED,
                    "df_cage_create: in 3D, mean value, Green or (tetrahedron) barycentric coordinates");
   if (d->max_influences && d->coords == DF_CAGE_GREEN)
     return df_fail(ctx, DF_ERR_UNSUPPORTED, "df_cage_create: max_influences: Green coordinates are not truncated");
-  if (d->dim == 2 && d->coords == DF_CAGE_GREEN)
-    return df_fail(ctx, DF_ERR_UNSUPPORTED, "df_cage_create: Green coordinates are built for 3D cages");
+  if (d->dim == 2 && (d->coords == DF_CAGE_GREEN || d->coords == DF_CAGE_HARMONIC))
+    return df_fail(ctx, DF_ERR_UNSUPPORTED, "df_cage_create: %s coordinates are built for 3D cages",
+                   d->coords == DF_CAGE_GREEN ? "Green" : "harmonic");
+  if (d->grid > DF_CAGE_MAX_GRID)
+    return df_fail(ctx, DF_ERR_LIMIT, "df_cage_create: grid %u (at most %d)", d->grid, DF_CAGE_MAX_GRID);
   const df_mesh *m = d->cage;
   df_status st = df_check_mesh(ctx, "df_cage_create: desc.cage", m, d->dim == 3, 1);
   if (st) return st;
@@ -381,9 +384,34 @@ df_status df_cage_create(df_context *ctx, const df_cage_desc *d, df_cage **out) 
       goto fail;
     }
   }
-  /* the kernel is double: a device without doubles gets the host's weights */
-  if (ctx->backend == DF_BACKEND_OPENCL && n && d->dim == 3 && d->coords == DF_CAGE_MEAN_VALUE &&
-      dfcl_device_info(ctx->cl)->has_fp64) {
+  if (!st && d->coords == DF_CAGE_HARMONIC) {
+    /* points inside, then the grid solve */
+    double *cv = malloc(sizeof(double) * 3 * nc);
+    if (!cv) st = df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_cage_create: out of memory");
+    for (size_t i = 0; cv && i < 3 * nc; ++i) cv[i] = m->positions[i];
+    for (size_t p = 0; !st && p < n; ++p) {
+      const double x[3] = {c->rest[3 * p], c->rest[3 * p + 1], c->rest[3 * p + 2]};
+      if (!(df_ref_cage3_winding(cv, m->face_indices, m->face_count, x) > 0.5))
+        st = df_fail(ctx, DF_ERR_INVALID_ARGUMENT,
+                     "df_cage_create: point %zu (%g, %g, %g) is not inside the cage: harmonic coordinates are built "
+                     "for interior points",
+                     p, x[0], x[1], x[2]);
+    }
+    free(cv);
+    df_harmonic_report hr;
+    if (!st) st = df_harmonic_coords(ctx, m, d->grid ? d->grid : DF_CAGE_DEFAULT_GRID, c->rest, n, c->weights, &hr);
+    if (!st) {
+      memcpy(c->info.grid_dims, hr.dims, sizeof hr.dims);
+      c->info.grid_unknowns = hr.unknowns, c->info.solver_iterations = hr.max_iterations,
+      c->info.solver_residual = hr.max_residual;
+    }
+    if (!st && ctx->backend == DF_BACKEND_OPENCL && n) {
+      cl_int rc = CL_SUCCESS;
+      dfcl_write(ctx->cl, c->c_w, 1, 0, sizeof(float) * n * c->ncol, c->weights, &rc);
+      if (rc != CL_SUCCESS) st = df_cl_fail(ctx, rc, "df_cage_create", "uploading the weights");
+    }
+  } else if (ctx->backend == DF_BACKEND_OPENCL && n && d->dim == 3 && d->coords == DF_CAGE_MEAN_VALUE &&
+             dfcl_device_info(ctx->cl)->has_fp64) { /* the kernel is double: without doubles, the host's weights */
     st = weights_device(c, m);
   } else {
     st = weights_host(c, m, poly, area);

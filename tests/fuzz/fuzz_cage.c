@@ -34,7 +34,7 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
         for (size_t i = 0; i < n; ++i) p[3 * i + 2] = 0;
       for (int coords = 0; coords < 4; ++coords) {
         df_cage *cg = NULL;
-        const df_cage_desc d = {&m, flat ? 2 : 3, (df_cage_coords)coords, n, DF_VIEW(p, 3 * n), (uint32_t)(size % 5)};
+        const df_cage_desc d = {&m, flat ? 2 : 3, (df_cage_coords)coords, n, DF_VIEW(p, 3 * n), (uint32_t)(size % 5), 8};
         if (df_cage_create(ctx, &d, &cg) != DF_OK) continue;
         float out[3 * 6];
         if (df_cage_run(cg, &(df_cage_input){DF_VIEW(m.positions, 3 * m.vertex_count)},

@@ -286,7 +286,7 @@ cf two-polygons "two-polygons.obj is flat \(z = 0\) with 2 faces: a 2D cage is o
 cf nan "nan.obj:2: vertex 1 coordinate 0 is not finite" 'v 0 0 0\nv nan 0 0\nv 0 1 0\nv 0 0 1\nf 1 3 2\nf 1 2 4\nf 1 4 3\nf 2 3 4\n'
 bad cage-wachspress-3d 1 "in 3D, mean value, Green or \(tetrahedron\) barycentric coordinates" -- "$D" cage "$t/m.obj" --cage "$t/tet.obj" --deformed "$t/tet.obj" --coords wachspress --out "$t/out/x.obj"
 bad cage-usage 2 "give --cage, --deformed and --out" -- "$D" cage "$t/m.obj" --cage "$t/tet.obj" --out "$t/out/x.obj"
-bad cage-coords 2 "--coords" -- "$D" cage "$t/m.obj" --cage "$t/tet.obj" --deformed "$t/tet.obj" --coords harmonic --out "$t/out/x.obj"
+bad cage-coords 2 "--coords" -- "$D" cage "$t/m.obj" --cage "$t/tet.obj" --deformed "$t/tet.obj" --coords biharmonic --out "$t/out/x.obj"
 bad cage-green-outside 1 "point [0-9]+ .* is not inside the cage: Green coordinates are built for interior points" -- "$D" cage "$t/m.obj" --cage "$t/tet.obj" --deformed "$t/tet.obj" --coords green --out "$t/out/x.obj"
 
 # -------------------------------------------------------------- .dfbody

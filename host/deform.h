@@ -1170,7 +1170,10 @@ typedef struct df_ffd_output {
   df_view_mut tangents;      /* likewise, 4 floats */
 } df_ffd_output;
 /* Per frame only the control points go to the device. Check mode
- * compares with the reference (1e-5 of the control points' extent). */
+ * compares with the reference (1e-5 of the control points' extent). A
+ * position that overflows float (huge control points, or EXTEND far past
+ * the lattice) is DF_ERR_NON_FINITE naming the point; the outputs are then
+ * unspecified. */
 df_status df_ffd_run(df_ffd *ffd, const df_ffd_input *in, const df_ffd_output *out);
 typedef struct df_ffd_info {
   size_t point_count;

@@ -59,8 +59,9 @@ inline void bernstein(int deg, float x, float *b, float *db) {
  * of the first tap. */
 inline void bspline(uint segs, float x, float *b, float *db, int *first) {
   const float p = x * (float)segs;
-  int j = (int)floor(p);
-  j = clamp(j, 0, (int)segs - 1);
+  /* clamped as a float first: converting a float past int's range is
+   * undefined (host/ref/ffd.c, found by fuzz_lattice) */
+  const int j = (int)clamp(floor(p), 0.0f, (float)segs - 1.0f);
   const float r = p - (float)j, q = 1.0f - r, fs = (float)segs;
   b[0] = q * q * q / 6.0f;
   b[1] = (3.0f * r * r * r - 6.0f * r * r + 4.0f) / 6.0f;

@@ -330,8 +330,8 @@ static void test_kernel_vs_reference(void **state) {
           }
           for (size_t i = 0; dirs && i < 4 * cl.n; ++i) ed = tu_max(ed, fabs((double)a.t[i] - b.t[i]));
           /* EXTEND moves points past the lattice, where the cubic extension's
-         * Jacobian grows and its cofactors cancel: 1e-4 inside, 2e-3 there */
-        if (!(e <= 1e-5 * ext && ed <= (s % 2 ? 2e-3 : 1e-4)))
+           * Jacobian grows and its cofactors cancel: 1e-4 inside, 2e-3 there */
+          if (!(e <= 1e-5 * ext && ed <= (s % 2 ? 2e-3 : 1e-4)))
             fail_msg("%s: shape %zu n=%zu dirs %d: positions %.3g (extent %.3g), directions %.3g",
                      shape ? "point" : "lanes", s, cl.n, dirs, e, ext, ed);
           free(cp), run_free(&a), run_free(&b), cloud_free(&cl), df_lattice_free(&l);
@@ -470,6 +470,46 @@ static void test_lattice_file(void **state) {
   df_lattice_free(&l);
 }
 
+/* Far outside with EXTEND: a B-spline point 1e10 lattice widths away (its
+ * segment index once overflowed int: fuzz_lattice) runs, finite, the same
+ * on both backends; a degree-16 extension that overflows float is refused,
+ * naming the point. */
+static void test_far_outside(void **state) {
+  (void)state;
+  float got[2][3];
+  for (int c = 0; c < 2; ++c) {
+    df_lattice l = lattice_rest(DF_FFD_BSPLINE, 2, 1, 1, unit_o, unit_f);
+    const size_t ncp = lattice_count(&l);
+    for (size_t i = 0; i < 3 * ncp; ++i) l.points[i] += 0.01f * (float)(i % 5);
+    cloud cl = cloud_random(1, 0, 0);
+    cl.p[0] = -2e10f, cl.p[1] = 0.25f, cl.p[2] = -0.5f;
+    run_out o;
+    assert_int_equal(ffd_run(ctx_of(c), &l, DF_FFD_OUTSIDE_EXTEND, &cl, l.points, 0, &o), DF_OK);
+    assert_int_equal(o.info.outside_count, 1);
+    memcpy(got[c], o.p, sizeof got[c]);
+    run_free(&o), cloud_free(&cl), df_lattice_free(&l);
+    df_lattice b = lattice_rest(DF_FFD_BERNSTEIN, 16, 1, 1, unit_o, unit_f);
+    const size_t nb = lattice_count(&b);
+    for (size_t i = 0; i < 3 * nb; i += 7) b.points[i] += 1e3f; /* a non-linear lattice: the degree-16 terms live */
+    cloud far = cloud_random(2, 0, 0);
+    far.p[3] = 1e4f; /* point 1: s = 5000 */
+    df_ffd_desc d = {&b, 2, DF_VIEW(far.p, 6), {0}, {0}, DF_FFD_OUTSIDE_EXTEND};
+    df_ffd *f;
+    assert_int_equal(df_ffd_create(ctx_of(c), &d, &f), DF_OK);
+    float out[6];
+    assert_int_equal(
+        df_ffd_run(f, &(df_ffd_input){DF_VIEW(b.points, 3 * nb)}, &(df_ffd_output){DF_VIEW_MUT(out, 6), {0}, {0}}),
+        DF_ERR_NON_FINITE);
+    assert_non_null(strstr(df_last_error(ctx_of(c)), "point 1 deformed to a non-finite position"));
+    df_ffd_destroy(f), cloud_free(&far), df_lattice_free(&b);
+  }
+  for (int a = 0; a < 3; ++a) {
+    assert_true(isfinite(got[0][a]) && isfinite(got[1][a]));
+    if (!(fabs(got[0][a] - got[1][a]) <= 1e-3 * fmax(1, fabs(got[1][a]))))
+      fail_msg("coordinate %d: %g (OpenCL) vs %g (reference)", a, got[0][a], got[1][a]);
+  }
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_rest_lattice_is_identity),
@@ -481,6 +521,7 @@ int main(void) {
       cmocka_unit_test(test_check_mode),
       cmocka_unit_test(test_bad_input),
       cmocka_unit_test(test_lattice_file),
+      cmocka_unit_test(test_far_outside),
   };
   return TU_RUN_GROUP("ffd", tests, tu_setup_both, tu_teardown_both);
 }

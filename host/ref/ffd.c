@@ -38,9 +38,9 @@ static double bernstein_d(uint32_t n, int i, double x) {
  * phantom). Past either end the end segment's polynomial is extended. */
 static int bspline(uint32_t segs, double x, double w[4], double dw[4]) {
   const double p = x * segs;
-  int j = (int)floor(p);
-  if (j < 0) j = 0;
-  if (j > (int)segs - 1) j = (int)segs - 1;
+  /* clamped before the conversion: a point far outside (EXTEND) has a p
+   * past int's range (fuzz_lattice found -2e10) */
+  const int j = (int)fmin(fmax(floor(p), 0), (double)segs - 1);
   const double r = p - j, q = 1 - r;
   w[0] = q * q * q / 6, w[1] = (3 * r * r * r - 6 * r * r + 4) / 6, w[2] = (-3 * r * r * r + 3 * r * r + 3 * r + 1) / 6,
   w[3] = r * r * r / 6;

@@ -312,6 +312,18 @@ static df_status run_packed(df_ffd *f, const float *cp, float *p, float *n, floa
   return st;
 }
 
+/* Huge control points, or points extended far past the lattice, can
+ * overflow float: named, never returned as a success. */
+static df_status check_finite(df_ffd *f, const float *p) {
+  for (size_t i = 0; i < 3 * f->n; ++i)
+    if (!isfinite(p[i]))
+      return df_fail(f->ctx, DF_ERR_NON_FINITE,
+                     "df_ffd_run: point %zu deformed to a non-finite position (the control points, or the polynomials "
+                     "extended that far past the lattice, overflow float)",
+                     i / 3);
+  return DF_OK;
+}
+
 df_status df_ffd_run(df_ffd *f, const df_ffd_input *in, const df_ffd_output *out) {
   if (!f) return DF_ERR_INVALID_ARGUMENT;
   if (!in || !out) return df_fail(f->ctx, DF_ERR_INVALID_ARGUMENT, "df_ffd_run: %s is NULL", in ? "out" : "in");
@@ -326,6 +338,7 @@ df_status df_ffd_run(df_ffd *f, const df_ffd_input *in, const df_ffd_output *out
   if (!st && out->normals.data) st = df_view_out(f->ctx, "out.normals", &out->normals, f->n, 12, &n, &ns);
   if (!st && out->tangents.data) st = df_view_out(f->ctx, "out.tangents", &out->tangents, f->n, 16, &t, &ts);
   if (!st) st = run_packed(f, cp, p, n, t);
+  if (!st) st = check_finite(f, p);
   df_view_out_done(&out->positions, f->n, 12, ps, !st);
   if (out->normals.data) df_view_out_done(&out->normals, f->n, 12, ns, !st);
   if (out->tangents.data) df_view_out_done(&out->tangents, f->n, 16, ts, !st);

@@ -1,5 +1,6 @@
 /* libFuzzer target for the lattice file (df_lattice_read_memory): what
- * parses is finite, deforms a few points on the reference backend, and
+ * parses is finite, deforms a few points on the reference backend (finite,
+ * or refused as an overflow), and
  * survives a write and read back bit for bit. Build and run with
  * `make fuzz`. */
 #include "fuzz_common.h"
@@ -33,8 +34,11 @@ int LLVMFuzzerTestOneInput(const uint8_t *data, size_t size) {
   df_ffd *f = NULL;
   if (df_ffd_create(ctx, &d, &f) == DF_OK) {
     float y[27];
-    if (df_ffd_run(f, &(df_ffd_input){DF_VIEW(l.points, 3 * n)}, &(df_ffd_output){DF_VIEW_MUT(y, 27), {0}, {0}}))
-      abort(); /* a lattice the reader accepts always runs */
+    const df_status st =
+        df_ffd_run(f, &(df_ffd_input){DF_VIEW(l.points, 3 * n)}, &(df_ffd_output){DF_VIEW_MUT(y, 27), {0}, {0}});
+    if (st != DF_OK && st != DF_ERR_NON_FINITE) abort(); /* runs, or names a float overflow */
+    for (int i = 0; st == DF_OK && i < 27; ++i)
+      if (!isfinite(y[i])) abort(); /* a success is finite */
     df_ffd_destroy(f);
   }
   char path[128];

@@ -108,6 +108,7 @@ HAVE_VIENNACL := $(wildcard /usr/include/viennacl/compressed_matrix.hpp)
 PEER_LIBS :=
 ifneq ($(HAVE_CHOLMOD),)
 $(BUILD)/obj/perf/bench_solve.o: CPPFLAGS += -DHAVE_CHOLMOD -I/usr/include/suitesparse
+$(BUILD)/obj/perf/bench_cage.o: CPPFLAGS += -DHAVE_CHOLMOD -I/usr/include/suitesparse
 PEER_LIBS += -lcholmod
 endif
 

@@ -3,11 +3,17 @@
  * straightforward OpenMP SIMD C loop of the same formula (the peer a user
  * would write; gcc -O3 -march=native -fopenmp, double like the kernel on
  * PoCL), and the per-frame product x = W c against its floor (the weights
- * read once, positions out).
+ * read once, positions out); then harmonic coordinates on a 64-cell grid
+ * for a ~200-vertex cage against CHOLMOD (when built with it) factoring
+ * the same grid Laplacian and solving all right-hand sides.
  *
  *   bench_cage [--points N] [--rings R] [--csv FILE] [--threads T] */
 #include "deform.h"
 #include "common.h"
+#include "space/space.h"
+#ifdef HAVE_CHOLMOD
+#include <cholmod.h>
+#endif
 
 #include <math.h>
 #include <omp.h>
@@ -182,6 +188,63 @@ int main(int argc, char **argv) {
   df_cage_destroy(cg);
   free(p), free(wd), free(wp), free(out), free(moved);
   df_mesh_free(&cage);
+  /* harmonic coordinates: ours in full (grid, boundary, solves, lookup) */
+  df_mesh hc = sphere(11);
+  const size_t hn = 20000;
+  float *hp = malloc(12 * hn);
+  for (size_t i = 0; i < hn; ++i)
+    for (int c = 0; c < 3; ++c) hp[3 * i + c] = (float)(0.5 * sin(1.3 * (double)i + 2.1 * c) * cos(0.7 * (double)i));
+  const df_cage_desc hd = {&hc, 3, DF_CAGE_HARMONIC, hn, DF_VIEW(hp, 3 * hn), 0, 64};
+  double t0 = now_ms();
+  bench_check(df_cage_create(cl, &hd, &cg), "harmonic coordinates");
+  const double hms = now_ms() - t0;
+  df_cage_info hi;
+  df_cage_get_info(cg, &hi);
+  df_cage_destroy(cg);
+  printf("harmonic coordinates, %zu cage vertices, %u x %u x %u cells (%zu unknowns), %zu points: %.0f ms in all "
+         "(%d CG iterations at most, residual %.1e)\n",
+         hc.vertex_count, hi.grid_dims[0], hi.grid_dims[1], hi.grid_dims[2], hi.grid_unknowns, hn, hms,
+         hi.solver_iterations, hi.solver_residual);
+#ifdef HAVE_CHOLMOD
+  {
+    df_csr L;
+    df_harmonic_report hr;
+    bench_check(df_harmonic_laplacian(cl, &hc, 64, &L, &hr), "the grid Laplacian");
+    cholmod_common cc;
+    cholmod_start(&cc);
+    const size_t un = L.rows;
+    size_t lower = 0;
+    for (size_t i = 0; i < un; ++i)
+      for (uint32_t e = L.row_offsets[i]; e < L.row_offsets[i + 1]; ++e) lower += L.col_indices[e] >= i;
+    cholmod_sparse *A = cholmod_allocate_sparse(un, un, lower, 1, 1, -1, CHOLMOD_REAL, &cc);
+    int *cp = A->p, *ri = A->i;
+    double *ax = A->x;
+    size_t q = 0;
+    for (size_t i = 0; i < un; ++i) { /* column i of the lower triangle: row i's entries with col >= i */
+      cp[i] = (int)q;
+      for (uint32_t e = L.row_offsets[i]; e < L.row_offsets[i + 1]; ++e)
+        if (L.col_indices[e] >= i) ri[q] = (int)L.col_indices[e], ax[q] = L.values[e], ++q;
+    }
+    cp[un] = (int)q;
+    t0 = now_ms();
+    cholmod_factor *F = cholmod_analyze(A, &cc);
+    cholmod_factorize(A, F, &cc);
+    const double fms = now_ms() - t0;
+    cholmod_dense *B = cholmod_ones(un, hc.vertex_count, CHOLMOD_REAL, &cc);
+    t0 = now_ms();
+    cholmod_dense *X = cholmod_solve(CHOLMOD_A, F, B, &cc);
+    const double sms = now_ms() - t0;
+    printf("CHOLMOD on the same Laplacian: factor %.0f ms, %zu right-hand sides %.0f ms, %.0f ms in all: ours is %.2fx "
+           "its time (the grid and lookup included in ours only)\n",
+           fms, hc.vertex_count, sms, fms + sms, hms / (fms + sms));
+    cholmod_free_dense(&X, &cc), cholmod_free_dense(&B, &cc), cholmod_free_factor(&F, &cc), cholmod_free_sparse(&A, &cc);
+    cholmod_finish(&cc);
+    df_csr_free(&L);
+  }
+#else
+  printf("CHOLMOD peer: not built (make perf installs libsuitesparse-dev)\n");
+#endif
+  free(hp), df_mesh_free(&hc);
   df_context_destroy(cl);
   return 0;
 }

@@ -89,8 +89,10 @@ static double closest_on_triangle(const double *p, const double *a, const double
 #undef DOT
 }
 
-df_status df_harmonic_coords(df_context *ctx, const df_mesh *m, uint32_t cells, const float *pts, size_t n, float *w,
-                             df_harmonic_report *rep) {
+/* The grid, the Laplacian and the solves; with L_out set, stops after the
+ * Laplacian and hands it over (the benchmark's peer factors it). */
+static df_status harmonic(df_context *ctx, const df_mesh *m, uint32_t cells, const float *pts, size_t n, float *w,
+                          df_harmonic_report *rep, df_csr *L_out) {
   const size_t nc = m->vertex_count, nf = m->face_count;
   grid_t g;
   double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
@@ -181,6 +183,10 @@ df_status df_harmonic_coords(df_context *ctx, const df_mesh *m, uint32_t cells, 
         }
       }
   L.row_offsets[nu] = (uint32_t)nnz;
+  if (L_out) {
+    *L_out = L, L = (df_csr){0};
+    goto done;
+  }
   if (ctx->backend == DF_BACKEND_OPENCL && (st = df_spmat_create(ctx, &L, 0, &sp))) goto done;
   const df_solve_options so = {DF_SOLVE_PCG_AMG, 2000, 1e-7, 0, 0, 0};
   for (size_t i0 = 0; i0 < nc && !st; i0 += 3) {
@@ -243,4 +249,13 @@ done:
   df_csr_free(&L);
   free(inside), free(bnd), free(unk), free(bidx), free(bw), free(xs), free(b), free(x);
   return st;
+}
+
+df_status df_harmonic_coords(df_context *ctx, const df_mesh *cage, uint32_t grid, const float *pts, size_t n, float *w,
+                             df_harmonic_report *report) {
+  return harmonic(ctx, cage, grid, pts, n, w, report, NULL);
+}
+
+df_status df_harmonic_laplacian(df_context *ctx, const df_mesh *cage, uint32_t grid, df_csr *L, df_harmonic_report *report) {
+  return harmonic(ctx, cage, grid, NULL, 0, NULL, report, L);
 }

@@ -26,5 +26,8 @@ typedef struct df_harmonic_report {
 } df_harmonic_report;
 df_status df_harmonic_coords(df_context *ctx, const df_mesh *cage, uint32_t grid, const float *pts, size_t n, float *w,
                              df_harmonic_report *report);
+/* Only the grid Laplacian those solves use (for perf/bench_cage's CHOLMOD
+ * peer); free with df_csr_free. */
+df_status df_harmonic_laplacian(df_context *ctx, const df_mesh *cage, uint32_t grid, df_csr *L, df_harmonic_report *report);
 
 #endif

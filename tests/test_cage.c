@@ -109,6 +109,20 @@ static df_status make(df_context *ctx, const fx *f, const float *p, size_t n, df
   return df_cage_create(ctx, &d, c);
 }
 
+/* Runs cg on its cage mapped by x -> A x + b (moved: the cage's vertex
+ * count x 3 floats of scratch) into res (n points). */
+static void run_mapped(df_cage *cg, const df_mesh *cage, const double A[9], const double b[3], float *moved, float *res,
+                       size_t n) {
+  const size_t nc = cage->vertex_count;
+  for (size_t j = 0; j < nc; ++j)
+    for (int r = 0; r < 3; ++r) {
+      const float *x = cage->positions + 3 * j;
+      moved[3 * j + r] = (float)(A[3 * r] * x[0] + A[3 * r + 1] * x[1] + A[3 * r + 2] * x[2] + b[r]);
+    }
+  assert_int_equal(df_cage_run(cg, &(df_cage_input){DF_VIEW(moved, 3 * nc)}, &(df_cage_output){DF_VIEW_MUT(res, 3 * n)}),
+                   DF_OK);
+}
+
 /* Partition of unity, reproduction of the points, an affine map reproduced,
  * and the sign rules, for every fixture on both backends. */
 static void test_properties(void **state) {
@@ -132,14 +146,7 @@ static void test_properties(void **state) {
         tu_random_rotation(A);
         if (f.dim == 2) A[2] = A[5] = A[6] = A[7] = 0, A[8] = 1, b[2] = 0; /* maps of the plane */
         for (int r = 0; r < 9; ++r) A[r] *= r % 4 ? 1 : 1.3;               /* and a stretch */
-        for (size_t j = 0; j < nc; ++j)
-          for (int r = 0; r < 3; ++r) {
-            const float *x = f.cage.positions + 3 * j;
-            moved[3 * j + r] = (float)(A[3 * r] * x[0] + A[3 * r + 1] * x[1] + A[3 * r + 2] * x[2] + b[r]);
-          }
-        assert_int_equal(
-            df_cage_run(cg, &(df_cage_input){DF_VIEW(moved, 3 * nc)}, &(df_cage_output){DF_VIEW_MUT(res, 3 * n)}),
-            DF_OK);
+        run_mapped(cg, &f.cage, A, b, moved, res, n);
         double e_sum = 0, e_rep = 0, e_aff = 0, wmin = 1;
         for (size_t i = 0; i < n; ++i) {
           double s = 0, x[3] = {0, 0, 0};
@@ -369,14 +376,7 @@ static void test_green(void **state) {
         if (map == 0) memset(A, 0, sizeof A), A[0] = A[4] = A[8] = 1, b[0] = b[1] = b[2] = 0;
         for (int r = 0; r < 9; ++r) A[r] *= scale;
         if (map == 2) A[0] *= 1.5, A[1] *= 1.5, A[2] *= 1.5; /* a stretch along x after the rotation */
-        for (size_t j = 0; j < nc; ++j)
-          for (int r = 0; r < 3; ++r) {
-            const float *x = f.cage.positions + 3 * j;
-            moved[3 * j + r] = (float)(A[3 * r] * x[0] + A[3 * r + 1] * x[1] + A[3 * r + 2] * x[2] + b[r]);
-          }
-        assert_int_equal(
-            df_cage_run(cg, &(df_cage_input){DF_VIEW(moved, 3 * nc)}, &(df_cage_output){DF_VIEW_MUT(res, 3 * n)}),
-            DF_OK);
+        run_mapped(cg, &f.cage, A, b, moved, res, n);
         double e = 0;
         for (size_t i = 0; i < n; ++i)
           for (int r = 0; r < 3; ++r) {

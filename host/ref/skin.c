@@ -114,6 +114,14 @@ static void quat_rotate(const double q[4], const double x[3], double o[3]) {
   o[0] = r[0], o[1] = r[1], o[2] = r[2];
 }
 
+/* The slot of the largest weight among [b, e) (the first of equals). */
+static size_t dominant_slot(const df_ref_skin_data *d, size_t b, size_t e) {
+  size_t dom = b;
+  for (size_t k = b; k < e; ++k)
+    if (d->weights[k] > d->weights[dom]) dom = k;
+  return dom;
+}
+
 int df_ref_skin_dqs(const df_ref_skin_data *d, const float *mats, uint32_t joint_count, const df_ref_skin_out *out,
                     int *two_phase_out) {
   int two_phase = df_ref_needs_two_phase(mats, joint_count);
@@ -140,10 +148,7 @@ int df_ref_skin_dqs(const df_ref_skin_data *d, const float *mats, uint32_t joint
     slots(d, v, &b, &e);
     /* Antipodality: flip each dual quaternion into the hemisphere of the
      * vertex's dominant (largest-weight) influence. */
-    size_t dom = b;
-    for (size_t k = b; k < e; ++k)
-      if (d->weights[k] > d->weights[dom]) dom = k;
-    const double *q0 = dq + 8 * (size_t)d->joints[dom];
+    const double *q0 = dq + 8 * (size_t)d->joints[dominant_slot(d, b, e)];
     double bq[8] = {0}, s[9] = {0};
     for (size_t k = b; k < e; ++k) {
       double w = d->weights[k];
@@ -207,10 +212,7 @@ void df_ref_dqs_rotations(const float *mats, uint32_t joint_count, double *q) {
 double df_ref_dqs_margin(const df_ref_skin_data *d, const double *q, size_t v) {
   size_t b, e;
   slots(d, v, &b, &e);
-  size_t dom = b;
-  for (size_t k = b; k < e; ++k)
-    if (d->weights[k] > d->weights[dom]) dom = k;
-  const double *q0 = q + 4 * (size_t)d->joints[dom];
+  const double *q0 = q + 4 * (size_t)d->joints[dominant_slot(d, b, e)];
   double margin = INFINITY;
   for (size_t k = b; k < e; ++k) {
     if (d->weights[k] == 0) continue;

@@ -1208,8 +1208,8 @@ void df_ffd_destroy(df_ffd *ffd);
  *    built: a point outside is refused), x = sum_i phi_i v_i + sum_t psi_t
  *    s_t n_t with the deformed faces' unit normals n_t and stretch s_t,
  *    which preserves shape rather than reproduce affine maps: rotations,
- *    uniform scales and translations are exact. Green weights are
- *    computed on the host (double). DF_CAGE_HARMONIC (Joshi et al. 2007)
+ *    uniform scales and translations are exact (on OpenCL the Green
+ *    weights are a kernel too, in double). DF_CAGE_HARMONIC (Joshi et al. 2007)
  *    for points inside: the Laplace equation on a grid of desc.grid cells
  *    along the cage's longest side, one right-hand side per cage vertex,
  *    solved by multigrid-preconditioned CG (on the device on OpenCL), then

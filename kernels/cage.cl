@@ -142,3 +142,46 @@ __kernel void cage_apply_sparse(uint n, uint K, uint nc, __global const uint *re
   if (keep_z) z = rest[3 * (size_t)p + 2];
   vstore3((float3)(x, y, z), p, out);
 }
+
+/* Green coordinates (host/ref/cage.c has the derivation): per face t with
+ * outward unit normal n, q_l = v_l - x, h = q_0 . n, the solid angle
+ * Omega and the edge integrals l_e, psi_t = (sum_e (m_e . q_a) l_e -
+ * h Omega) / 4 pi and phi_i += the coordinates of h (Omega n - sum_e m_e
+ * l_e) / 4 pi in the basis (q_0, q_1, q_2). Rows of nc + nf: phi, then
+ * psi. In double, one point per work-item. */
+__kernel void green3_weights(uint n, uint nc, uint nf, double eps, __global const float4 *restrict pts,
+                             __global const float4 *restrict cage, __global const uint4 *restrict tris,
+                             __global float *restrict w) {
+  const uint p = get_global_id(0);
+  if (p >= n) return;
+  (void)eps;
+  const double3 x = convert_double3(pts[p].xyz);
+  __global float *row = w + (size_t)p * (nc + nf);
+  for (uint j = 0; j < nc; ++j) row[j] = 0.0f;
+  for (uint f = 0; f < nf; ++f) {
+    const uint4 t = tris[f];
+    const uint idx[3] = {t.x, t.y, t.z};
+    double3 q[3];
+    double r[3];
+    for (int l = 0; l < 3; ++l) q[l] = convert_double3(cage[idx[l]].xyz) - x, r[l] = length(q[l]);
+    const double3 nrm = normalize(cross(q[1] - q[0], q[2] - q[0]));
+    const double h = dot(q[0], nrm);
+    const double omega = 2 * atan2(dot(q[0], cross(q[1], q[2])),
+                                   r[0] * r[1] * r[2] + dot(q[0], q[1]) * r[2] + dot(q[0], q[2]) * r[1] + dot(q[1], q[2]) * r[0]);
+    double3 edge_sum = (double3)(0);
+    double scalar = 0;
+    for (int l = 0; l < 3; ++l) {
+      const int k = (l + 1) % 3;
+      const double3 e = q[k] - q[l], m = normalize(cross(e, nrm));
+      const double L = length(e), le = log((r[l] + r[k] + L) / (r[l] + r[k] - L));
+      edge_sum += m * le, scalar += dot(m, q[l]) * le;
+    }
+    row[nc + f] = (float)((scalar - h * omega) / (4 * M_PI));
+    if (h == 0) continue; /* x in the face's plane: no double-layer part */
+    const double3 hw = h / (4 * M_PI) * (omega * nrm - edge_sum);
+    for (int l = 0; l < 3; ++l) {
+      const double3 N = cross(q[(l + 1) % 3], q[(l + 2) % 3]);
+      row[idx[l]] += (float)(dot(N, hw) / dot(N, q[l]));
+    }
+  }
+}

@@ -119,8 +119,8 @@ static void run_mapped(df_cage *cg, const df_mesh *cage, const double A[9], cons
       const float *x = cage->positions + 3 * j;
       moved[3 * j + r] = (float)(A[3 * r] * x[0] + A[3 * r + 1] * x[1] + A[3 * r + 2] * x[2] + b[r]);
     }
-  assert_int_equal(df_cage_run(cg, &(df_cage_input){DF_VIEW(moved, 3 * nc)}, &(df_cage_output){DF_VIEW_MUT(res, 3 * n)}),
-                   DF_OK);
+  assert_int_equal(
+      df_cage_run(cg, &(df_cage_input){DF_VIEW(moved, 3 * nc)}, &(df_cage_output){DF_VIEW_MUT(res, 3 * n)}), DF_OK);
 }
 
 /* Partition of unity, reproduction of the points, an affine map reproduced,
@@ -353,12 +353,19 @@ static void test_bad_cages(void **state) {
  * cages are refused. Both backends (the product on the device). */
 static void test_green(void **state) {
   (void)state;
+  float *gw[2][2] = {{NULL, NULL}, {NULL, NULL}}, *gp[2] = {NULL, NULL};
+  for (int k = 5; k < FIXTURES; k += 2) {
+    fx f0 = fixture(k);
+    gp[k == 7] = points_for(&f0, 200, 0); /* the same points on both backends */
+    df_mesh_free(&f0.cage);
+  }
   for (int c = 0; c < 2; ++c)
     for (int k = 5; k < FIXTURES; k += 2) {
       fx f = fixture(k);
       f.coords = DF_CAGE_GREEN;
       const size_t n = 200, nc = f.cage.vertex_count, ncol = nc + f.cage.face_count;
-      float *p = points_for(&f, n, 0), *w = malloc(sizeof(float) * n * ncol), *moved = malloc(12 * nc);
+      float *p = gp[k == 7], *w = malloc(sizeof(float) * n * ncol), *moved = malloc(12 * nc);
+      gw[k == 7][c] = w;
       float *res = tu_poisoned(3 * n);
       df_cage *cg;
       if (make(ctx_of(c), &f, p, n, &cg)) fail_msg("backend %d cage %d: %s", c, k, df_last_error(ctx_of(c)));
@@ -394,8 +401,16 @@ static void test_green(void **state) {
       assert_int_equal(make(ctx_of(c), &f, out, 1, &bad), DF_ERR_INVALID_ARGUMENT);
       assert_non_null(
           strstr(df_last_error(ctx_of(c)), "point 0 (2.5, 0, 0) is not inside the cage: Green coordinates"));
-      free(p), free(w), free(moved), free(res), df_mesh_free(&f.cage);
+      free(moved), free(res), df_mesh_free(&f.cage);
     }
+  /* the device's green3_weights against the reference's */
+  for (int q = 0; q < 2; ++q) {
+    const size_t ncol = q ? 10 + 16 : 8 + 12;
+    double e = 0;
+    for (size_t i = 0; i < 200 * ncol; ++i) e = tu_max(e, fabs((double)gw[q][0][i] - gw[q][1][i]));
+    if (!(e <= 1e-5)) fail_msg("cage %d: device and reference Green weights differ by %.3g", q ? 7 : 5, e);
+    free(gw[q][0]), free(gw[q][1]), free(gp[q]);
+  }
   df_mesh hex = mesh_of(hex_p, 6, hex_f, 6, 6);
   const float in2[3] = {0.1f, 0.2f, 0};
   expect_bad(&hex, 2, DF_CAGE_GREEN, in2, 1, DF_ERR_UNSUPPORTED, "Green coordinates are built for 3D cages");

@@ -146,6 +146,25 @@ static int inside_convex(const double *poly, size_t nc, double area, const doubl
   return 1;
 }
 
+/* Green coordinates are built for interior points: each point's winding
+ * number must pass 1/2. */
+static df_status green_inside(df_cage *c, const df_mesh *m) {
+  double *cv = malloc(sizeof(double) * 3 * c->nc);
+  if (!cv) return df_fail(c->ctx, DF_ERR_OUT_OF_MEMORY, "df_cage_create: out of memory");
+  for (size_t i = 0; i < 3 * c->nc; ++i) cv[i] = m->positions[i];
+  df_status st = DF_OK;
+  for (size_t p = 0; p < c->n && !st; ++p) {
+    const double x[3] = {c->rest[3 * p], c->rest[3 * p + 1], c->rest[3 * p + 2]};
+    if (!(df_ref_cage3_winding(cv, m->face_indices, m->face_count, x) > 0.5))
+      st = df_fail(c->ctx, DF_ERR_INVALID_ARGUMENT,
+                   "df_cage_create: point %zu (%g, %g, %g) is not inside the cage: Green coordinates are built for "
+                   "interior points (the exterior extension is not)",
+                   p, x[0], x[1], x[2]);
+  }
+  free(cv);
+  return st;
+}
+
 /* The weights on the host, in double. */
 static df_status weights_host(df_cage *c, const df_mesh *m, const double *poly, double area) {
   const size_t nc = c->nc;
@@ -155,7 +174,7 @@ static df_status weights_host(df_cage *c, const df_mesh *m, const double *poly, 
     return df_fail(c->ctx, DF_ERR_OUT_OF_MEMORY, "df_cage_create: out of memory");
   }
   for (size_t i = 0; i < 3 * nc; ++i) cv[i] = m->positions[i];
-  df_status st = DF_OK;
+  df_status st = c->coords == DF_CAGE_GREEN ? green_inside(c, m) : DF_OK;
   for (size_t p = 0; p < c->n && !st; ++p) {
     const double x[3] = {c->rest[3 * p], c->rest[3 * p + 1], c->rest[3 * p + 2]};
     int bad = 0;
@@ -175,13 +194,7 @@ static df_status weights_host(df_cage *c, const df_mesh *m, const double *poly, 
     } else if (c->coords == DF_CAGE_BARYCENTRIC) {
       df_ref_cage3_barycentric(cv, x, w);
     } else if (c->coords == DF_CAGE_GREEN) {
-      if (!(df_ref_cage3_winding(cv, m->face_indices, m->face_count, x) > 0.5))
-        st = df_fail(c->ctx, DF_ERR_INVALID_ARGUMENT,
-                     "df_cage_create: point %zu (%g, %g, %g) is not inside the cage: Green coordinates are built for "
-                     "interior points (the exterior extension is not)",
-                     p, x[0], x[1], x[2]);
-      else
-        df_ref_cage3_green(cv, nc, m->face_indices, m->face_count, x, w, w + nc);
+      df_ref_cage3_green(cv, nc, m->face_indices, m->face_count, x, w, w + nc);
     } else {
       bad = df_ref_cage3_mvc(cv, nc, m->face_indices, m->face_count, x, CAGE_EPS, w);
     }
@@ -197,7 +210,9 @@ static df_status weights_host(df_cage *c, const df_mesh *m, const double *poly, 
   return st;
 }
 
-static df_status weights_device(df_cage *c, const df_mesh *m) {
+/* The weights by `kernel` (mvc3_weights or green3_weights): rows of
+ * c->ncol floats. */
+static df_status weights_device(df_cage *c, const df_mesh *m, const char *kernel) {
   dfcl_runtime *rt = c->ctx->cl;
   const size_t n = c->n, nc = c->nc, nf = m->face_count;
   float *pts = malloc(16 * n), *cg = malloc(16 * nc);
@@ -222,7 +237,7 @@ static df_status weights_device(df_cage *c, const df_mesh *m) {
   const char *names[1] = {"cage.cl"};
   if (rc != CL_SUCCESS) {
     st = df_cl_fail(c->ctx, rc, "df_cage_create", "clCreateBuffer");
-  } else if ((rc = dfcl_kernel(rt, names, 1, "-cl-std=CL1.2", "mvc3_weights", &k, err, sizeof err)) != CL_SUCCESS) {
+  } else if ((rc = dfcl_kernel(rt, names, 1, "-cl-std=CL1.2", kernel, &k, err, sizeof err)) != CL_SUCCESS) {
     st = df_cl_fail_err(c->ctx, rc, "cage", err);
   } else {
     const cl_double eps = CAGE_EPS;
@@ -232,16 +247,16 @@ static df_status weights_device(df_cage *c, const df_mesh *m) {
      * work-item stack on this kernel's private arrays at 20 000 points (a
      * segfault; docs/perf.md) */
     dfcl_launch(rt, k, n, 64, NULL, &rc);
-    dfcl_read(rt, c->c_w, 1, 0, sizeof(float) * n * nc, c->weights, &rc);
-    if (rc != CL_SUCCESS) st = df_cl_fail(c->ctx, rc, "df_cage_create", "the mvc3_weights kernel");
+    dfcl_read(rt, c->c_w, 1, 0, sizeof(float) * n * c->ncol, c->weights, &rc);
+    if (rc != CL_SUCCESS) st = df_cl_fail(c->ctx, rc, "df_cage_create", kernel);
   }
   dfcl_kernel_release(&k);
   dfcl_mem_release(&b_pts), dfcl_mem_release(&b_cage), dfcl_mem_release(&b_tris);
   for (size_t p = 0; p < n && !st; ++p)
-    for (size_t j = 0; j < nc; ++j)
-      if (!isfinite(c->weights[p * nc + j])) {
-        st = df_fail(c->ctx, DF_ERR_INVALID_ARGUMENT,
-                     "df_cage_create: point %zu: its mean value weights are not finite", p);
+    for (size_t j = 0; j < c->ncol; ++j)
+      if (!isfinite(c->weights[p * c->ncol + j])) {
+        st = df_fail(c->ctx, DF_ERR_INVALID_ARGUMENT, "df_cage_create: point %zu: its %s weights are not finite", p,
+                     c->coords == DF_CAGE_GREEN ? "Green" : "mean value");
         break;
       }
 done:
@@ -412,7 +427,11 @@ df_status df_cage_create(df_context *ctx, const df_cage_desc *d, df_cage **out) 
     }
   } else if (ctx->backend == DF_BACKEND_OPENCL && n && d->dim == 3 && d->coords == DF_CAGE_MEAN_VALUE &&
              dfcl_device_info(ctx->cl)->has_fp64) { /* the kernel is double: without doubles, the host's weights */
-    st = weights_device(c, m);
+    st = weights_device(c, m, "mvc3_weights");
+  } else if (ctx->backend == DF_BACKEND_OPENCL && n && d->coords == DF_CAGE_GREEN &&
+             dfcl_device_info(ctx->cl)->has_fp64) {
+    st = green_inside(c, m); /* the host's winding numbers, then the kernel */
+    if (!st) st = weights_device(c, m, "green3_weights");
   } else {
     st = weights_host(c, m, poly, area);
     if (!st && ctx->backend == DF_BACKEND_OPENCL && n) {

@@ -1208,15 +1208,17 @@ void df_ffd_destroy(df_ffd *ffd);
  *    built: a point outside is refused), x = sum_i phi_i v_i + sum_t psi_t
  *    s_t n_t with the deformed faces' unit normals n_t and stretch s_t,
  *    which preserves shape rather than reproduce affine maps: rotations,
- *    uniform scales and translations are exact (on OpenCL the Green
- *    weights are a kernel too, in double). DF_CAGE_HARMONIC (Joshi et al. 2007)
- *    for points inside: the Laplace equation on a grid of desc.grid cells
- *    along the cage's longest side, one right-hand side per cage vertex,
- *    solved by multigrid-preconditioned CG (on the device on OpenCL), then
+ *    uniform scales and translations are exact. DF_CAGE_HARMONIC (Joshi
+ *    et al. 2007) for points inside: the Laplace equation on a grid of
+ *    desc.grid cells along the cage's longest side, one right-hand side
+ *    per cage vertex, solved by multigrid-preconditioned CG, then
  *    trilinear lookup; weights in [0, 1], partition of unity to the solver
- *    tolerance, linear precision to about the grid spacing. On OpenCL the 3D mean value weights are a
- *    kernel (points x cage faces), the rest on the host in double; the
- *    per-frame product is a kernel with the weights kept on the device. */
+ *    tolerance, linear precision to about the grid spacing.
+ * On OpenCL the weights are kernels in double (points x cage faces or
+ * edges; harmonic: the device's CG) where the device has doubles, else
+ * the host's; barycentric coordinates and the inside checks are the
+ * host's. The per-frame product is a kernel with the weights kept on the
+ * device. */
 typedef enum df_cage_coords {
   DF_CAGE_MEAN_VALUE = 0,
   DF_CAGE_BARYCENTRIC,

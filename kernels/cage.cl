@@ -185,3 +185,57 @@ __kernel void green3_weights(uint n, uint nc, uint nf, double eps, __global cons
     }
   }
 }
+
+/* Vertex i's unnormalised 2D weight at x: mean value (P < 0: Hormann &
+ * Floater's signed tan(a/2) = det / (r r' + dot)) or the Floater-Hormann-Kos
+ * family (P = 0 Wachspress, P = 2 discrete harmonic). */
+inline double weight2(int P, __global const double2 *poly, uint nc, uint i, double2 x) {
+  const uint h = (i + nc - 1) % nc, j = (i + 1) % nc;
+  const double2 sh = poly[h] - x, si = poly[i] - x, sj = poly[j] - x;
+  const double rh = length(sh), ri = length(si), rj = length(sj);
+  const double Ah = 0.5 * (sh.x * si.y - sh.y * si.x), Ai = 0.5 * (si.x * sj.y - si.y * sj.x);
+  if (P < 0) return (2 * Ah / (rh * ri + dot(sh, si)) + 2 * Ai / (ri * rj + dot(si, sj))) / ri;
+  const double B = 0.5 * (sh.x * sj.y - sh.y * sj.x);
+  return (pown(rj, P) * Ah - pown(ri, P) * B + pown(rh, P) * Ai) / (Ah * Ai);
+}
+
+/* 2D coordinates of a polygon (poly: nc x 2 in the polygon's order, as
+ * host/ref/cage.c): at a vertex the Lagrange weights, on an edge its linear
+ * interpolation (tolerance 1e-12 of the extent), else weight2 normalised.
+ * Writes the row in polygon order (the host maps it to the mesh's vertex
+ * numbers) and the weights' sum in sum[p] (0 or non-finite: a pole,
+ * refused by the host). */
+__kernel void cage2_weights(uint n, uint nc, int P, __global const float4 *restrict pts,
+                            __global const double2 *restrict poly, __global float *restrict w,
+                            __global double *restrict sum) {
+  const uint p = get_global_id(0);
+  if (p >= n) return;
+  const double2 x = convert_double2(pts[p].xy);
+  __global float *row = w + (size_t)p * nc;
+  double scale = 0;
+  for (uint i = 0; i < nc; ++i) {
+    row[i] = 0.0f;
+    const double2 d = fabs(poly[i] - x);
+    scale = fmax(scale, fmax(d.x, d.y));
+  }
+  for (uint i = 0; i < nc; ++i)
+    if (length(poly[i] - x) <= 1e-12 * scale) {
+      row[i] = 1.0f, sum[p] = 1;
+      return;
+    }
+  for (uint i = 0; i < nc; ++i) {
+    const uint j = (i + 1) % nc;
+    const double2 a = poly[i] - x, b = poly[j] - x;
+    const double ra = length(a), rb = length(b), det = a.x * b.y - a.y * b.x;
+    if (fabs(det) <= 1e-12 * ra * rb && dot(a, b) < 0) {
+      row[i] = (float)(rb / (ra + rb)), row[j] = (float)(ra / (ra + rb)), sum[p] = 1;
+      return;
+    }
+  }
+  double s = 0;
+  for (uint i = 0; i < nc; ++i) s += weight2(P, poly, nc, i, x);
+  sum[p] = s;
+  /* evaluated again rather than stored: a float row divided afterwards
+   * would round before the normalisation */
+  for (uint i = 0; i < nc; ++i) row[i] = (float)(weight2(P, poly, nc, i, x) / s);
+}

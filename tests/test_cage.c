@@ -258,16 +258,18 @@ static void test_on_and_near_the_cage(void **state) {
   }
 }
 
-/* The 3D mean value weights kernel and the product kernel against the
- * reference, outputs poisoned. */
+/* The weights kernels (2D, 3D mean value) and the product kernel against
+ * the reference, outputs poisoned. */
 static void test_kernels_vs_reference(void **state) {
   (void)state;
   const size_t full[] = {1, 33, 3000}, small[] = {1, 33, 200}, *sizes = tu_small() ? small : full;
-  for (int k = 5; k < FIXTURES; k += 2)
+  static const int which[] = {0, 2, 4, 5, 7}; /* 2D mean value, discrete harmonic, concave; 3D cube, prism */
+  for (size_t q = 0; q < sizeof which / sizeof which[0]; ++q)
     for (int z = 0; z < 3; ++z) {
+      const int k = which[q];
       fx f = fixture(k);
       const size_t n = sizes[z], nc = f.cage.vertex_count;
-      float *p = points_for(&f, n, 1), *wa = malloc(sizeof(float) * n * nc), *wb = malloc(sizeof(float) * n * nc);
+      float *p = points_for(&f, n, f.outside_ok), *wa = malloc(sizeof(float) * n * nc), *wb = malloc(sizeof(float) * n * nc);
       float *moved = malloc(12 * nc), *ra = tu_poisoned(3 * n), *rb = tu_poisoned(3 * n);
       for (size_t i = 0; i < 3 * nc; ++i) moved[i] = f.cage.positions[i] + (float)tu_uniform(-0.3, 0.3);
       df_cage *ca, *cb;

@@ -146,6 +146,69 @@ static int inside_convex(const double *poly, size_t nc, double area, const doubl
   return 1;
 }
 
+/* 2D mean value, Wachspress and discrete harmonic weights by
+ * kernels/cage.cl's cage2_weights (double), after the host's check that
+ * every point is inside a convex cage where the method needs it; the rows
+ * come back in the polygon's order and are put in the mesh's. */
+static df_status weights_device2(df_cage *c, const df_mesh *m, const double *poly, double area) {
+  dfcl_runtime *rt = c->ctx->cl;
+  const size_t n = c->n, nc = c->nc;
+  const int P = c->coords == DF_CAGE_MEAN_VALUE ? -1 : c->coords == DF_CAGE_WACHSPRESS ? 0 : 2;
+  for (size_t p = 0; P >= 0 && p < n; ++p) {
+    const double x[2] = {c->rest[3 * p], c->rest[3 * p + 1]};
+    if (!inside_convex(poly, nc, area, x))
+      return df_fail(c->ctx, DF_ERR_INVALID_ARGUMENT,
+                     "df_cage_create: point %zu (%g, %g) is outside the cage: %s coordinates are defined inside a "
+                     "convex cage",
+                     p, x[0], x[1], P == 0 ? "Wachspress" : "discrete harmonic");
+  }
+  float *pts = malloc(16 * n), *tmp = malloc(sizeof(float) * n * nc);
+  double *sums = malloc(sizeof(double) * n);
+  df_status st = DF_OK;
+  if (!pts || !tmp || !sums) {
+    st = df_fail(c->ctx, DF_ERR_OUT_OF_MEMORY, "df_cage_create: out of memory");
+    goto done;
+  }
+  for (size_t p = 0; p < n; ++p)
+    for (int k = 0; k < 4; ++k) pts[4 * p + k] = k < 3 ? c->rest[3 * p + k] : 0;
+  cl_int rc = CL_SUCCESS;
+  cl_mem b_pts = dfcl_buffer(rt, CL_MEM_READ_ONLY, 16 * n, pts, &rc),
+         b_poly = dfcl_buffer(rt, CL_MEM_READ_ONLY, 16 * nc, (void *)poly, &rc),
+         b_sum = dfcl_buffer(rt, CL_MEM_WRITE_ONLY, sizeof(double) * n, NULL, &rc);
+  cl_kernel k = NULL;
+  char err[DF_CL_ERR_CAPACITY];
+  const char *names[1] = {"cage.cl"};
+  if (rc != CL_SUCCESS) {
+    st = df_cl_fail(c->ctx, rc, "df_cage_create", "clCreateBuffer");
+  } else if ((rc = dfcl_kernel(rt, names, 1, "-cl-std=CL1.2", "cage2_weights", &k, err, sizeof err)) != CL_SUCCESS) {
+    st = df_cl_fail_err(c->ctx, rc, "cage", err);
+  } else {
+    DFCL_ARGS(k, &rc, DFCL_UINT(n), DFCL_UINT(nc), DFCL_INT(P), DFCL_MEM(b_pts), DFCL_MEM(b_poly), DFCL_MEM(c->c_w),
+              DFCL_MEM(b_sum));
+    dfcl_launch(rt, k, n, 64, NULL, &rc);
+    dfcl_read(rt, c->c_w, 1, 0, sizeof(float) * n * nc, tmp, &rc);
+    dfcl_read(rt, b_sum, 1, 0, sizeof(double) * n, sums, &rc);
+    if (rc != CL_SUCCESS) st = df_cl_fail(c->ctx, rc, "df_cage_create", "cage2_weights");
+  }
+  dfcl_kernel_release(&k);
+  dfcl_mem_release(&b_pts), dfcl_mem_release(&b_poly), dfcl_mem_release(&b_sum);
+  for (size_t p = 0; p < n && !st; ++p)
+    if (!(fabs(sums[p]) > 0) || !isfinite(sums[p]))
+      st = df_fail(c->ctx, DF_ERR_INVALID_ARGUMENT, "df_cage_create: point %zu: the weights sum to 0", p);
+  if (st) goto done;
+  int identity = 1;
+  for (size_t k2 = 0; k2 < nc; ++k2) identity &= m->face_indices[k2] == k2;
+  for (size_t p = 0; p < n; ++p)
+    for (size_t k2 = 0; k2 < nc; ++k2) c->weights[p * nc + m->face_indices[k2]] = tmp[p * nc + k2];
+  if (!identity) { /* the device's rows in the mesh's order too */
+    dfcl_write(rt, c->c_w, 1, 0, sizeof(float) * n * nc, c->weights, &rc);
+    if (rc != CL_SUCCESS) st = df_cl_fail(c->ctx, rc, "df_cage_create", "uploading the weights");
+  }
+done:
+  free(pts), free(tmp), free(sums);
+  return st;
+}
+
 /* Green coordinates are built for interior points: each point's winding
  * number must pass 1/2. */
 static df_status green_inside(df_cage *c, const df_mesh *m) {
@@ -428,6 +491,9 @@ df_status df_cage_create(df_context *ctx, const df_cage_desc *d, df_cage **out) 
   } else if (ctx->backend == DF_BACKEND_OPENCL && n && d->dim == 3 && d->coords == DF_CAGE_MEAN_VALUE &&
              dfcl_device_info(ctx->cl)->has_fp64) { /* the kernel is double: without doubles, the host's weights */
     st = weights_device(c, m, "mvc3_weights");
+  } else if (ctx->backend == DF_BACKEND_OPENCL && n && d->dim == 2 && d->coords != DF_CAGE_BARYCENTRIC &&
+             dfcl_device_info(ctx->cl)->has_fp64) {
+    st = weights_device2(c, m, poly, area);
   } else if (ctx->backend == DF_BACKEND_OPENCL && n && d->coords == DF_CAGE_GREEN &&
              dfcl_device_info(ctx->cl)->has_fp64) {
     st = green_inside(c, m); /* the host's winding numbers, then the kernel */

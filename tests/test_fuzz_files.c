@@ -1,4 +1,4 @@
-/* The handles, .tet, .dfbody, lattice and cage fuzzers' harnesses, compiled into the
+/* The handles, .tet, .dfbody, lattice, cage and point-table fuzzers' harnesses, compiled into the
  * normal build so they cannot rot: each replays its seeds and every input
  * it once crashed or hung on (tests/fuzz/regressions/NAME/, when present),
  * and the seeds must parse (the harness is not vacuous). The .tet and
@@ -26,6 +26,9 @@
 #undef LLVMFuzzerTestOneInput
 #define LLVMFuzzerTestOneInput fuzz_cage_one
 #include "fuzz/fuzz_cage.c"
+#undef LLVMFuzzerTestOneInput
+#define LLVMFuzzerTestOneInput fuzz_points_one
+#include "fuzz/fuzz_points.c"
 #undef LLVMFuzzerTestOneInput
 #define main make_seeds_main
 #include "fuzz/make_seeds.c"
@@ -95,12 +98,28 @@ static void test_cage(void **state) {
   assert_int_equal(tu_replay_dir("tests/fuzz/corpus_cage", fuzz_cage_one), 3);
   tu_replay_dir("tests/fuzz/regressions/cage", fuzz_cage_one);
   df_mesh m;
-  if (df_mesh_read(NULL, "tests/fuzz/corpus_cage/cube.obj", DF_MESH_TRIANGULATE, &m, NULL)) fail_msg("%s", df_last_error(NULL));
+  if (df_mesh_read(NULL, "tests/fuzz/corpus_cage/cube.obj", DF_MESH_TRIANGULATE, &m, NULL))
+    fail_msg("%s", df_last_error(NULL));
   const float p[3] = {0.1f, 0.2f, 0.3f};
   df_cage *cg;
   df_context *ctx = tu_context(DF_BACKEND_REFERENCE, DF_CONTEXT_QUIET);
   assert_int_equal(df_cage_create(ctx, &(df_cage_desc){&m, 3, DF_CAGE_MEAN_VALUE, 1, DF_VIEW(p, 3), 0, 0}, &cg), DF_OK);
   df_cage_destroy(cg), df_mesh_free(&m), df_context_destroy(ctx);
+}
+
+/* the point-table seeds parse as tables of 3 and 1 columns */
+static void test_points(void **state) {
+  (void)state;
+  assert_int_equal(tu_replay_dir("tests/fuzz/corpus_points", fuzz_points_one), 2);
+  tu_replay_dir("tests/fuzz/regressions/points", fuzz_points_one);
+  size_t rows, cols;
+  float *t;
+  assert_int_equal(cli_read_table("test", "tests/fuzz/corpus_points/points.txt", &rows, &cols, &t), 0);
+  assert_true(rows == 3 && cols == 3 && t[5] == -2.0f);
+  free(t);
+  assert_int_equal(cli_read_table("test", "tests/fuzz/corpus_points/values.txt", &rows, &cols, &t), 0);
+  assert_true(rows == 3 && cols == 1);
+  free(t);
 }
 
 static int setup(void **state) {
@@ -126,10 +145,8 @@ static int teardown(void **state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(test_handles),
-      cmocka_unit_test(test_tet_and_body),
-      cmocka_unit_test(test_lattice),
-      cmocka_unit_test(test_cage),
+      cmocka_unit_test(test_handles), cmocka_unit_test(test_tet_and_body), cmocka_unit_test(test_lattice),
+      cmocka_unit_test(test_cage),    cmocka_unit_test(test_points),
   };
   return TU_RUN_GROUP("fuzz_files", tests, setup, teardown);
 }

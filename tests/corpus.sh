@@ -218,10 +218,11 @@ pf() { # pf NAME PATTERN CONTENT
 }
 printf '0.5 0.5\n' > "$t/q.txt"
 pf ragged "p-ragged.txt:2: 2 numbers, earlier lines have 3" '0 0 1\n1 0\n'
-pf nan "'nan' is not a finite number" '0 0 1\nnan 0 2\n'
-pf word "'abc' is not a finite number" '0 0 1\nabc 1 2\n'
+pf nan "'nan' is not a finite float" '0 0 1\nnan 0 2\n'
+pf word "'abc' is not a finite float" '0 0 1\nabc 1 2\n'
+pf past-float "p-past-float.txt:2: '1e39' is not a finite float" '0 0 1\n1e39 1 2\n'
 pf empty "no data lines" '# nothing\n'
-pf control "'\\\\x1b\\[2J' is not a finite number" '0 0 1\n\033[2J 1 2\n'
+pf control "'\\\\x1b\\[2J' is not a finite float" '0 0 1\n\033[2J 1 2\n'
 pf coincide "centers 0 and 1 coincide" '0 0 1\n0 0 2\n1 1 3\n'
 awk 'BEGIN { printf "1"; for (i = 0; i < 9000; ++i) printf " 1"; print "" }' > "$t/p-long.txt"
 bad points-long-line 1 "line longer than" -- "$D" rbf --points "$t/p-long.txt" --dim 2 --queries "$t/q.txt" --out "$t/out/r.txt"

@@ -4,6 +4,7 @@
 
 #include <ctype.h>
 #include <errno.h>
+#include <float.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
@@ -112,11 +113,13 @@ int cli_read_table(const char *cmd, const char *path, size_t *rows, size_t *cols
       while (isspace((unsigned char)*s)) ++s;
       if (!*s) break;
       double x = strtod(s, &end);
-      if (end == s || !isfinite(x) || (*end && !isspace((unsigned char)*end))) {
+      /* finite as a double is not enough: the table is float (fuzz_points
+       * found 1e39 stored as Inf) */
+      if (end == s || !isfinite(x) || fabs(x) > FLT_MAX || (*end && !isspace((unsigned char)*end))) {
         char shown[96];
         size_t k2 = 0;
         while (s[k2] && !isspace((unsigned char)s[k2]) && k2 < 20) ++k2;
-        fprintf(stderr, "%s: %s:%zu: '%s' is not a finite number\n", cmd, path, line,
+        fprintf(stderr, "%s: %s:%zu: '%s' is not a finite float\n", cmd, path, line,
                 df_printable(s, k2, shown, sizeof shown));
         rc = -1;
         break;

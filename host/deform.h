@@ -1278,6 +1278,140 @@ df_status df_cage_get_info(const df_cage *cage, df_cage_info *info);
 df_status df_cage_weights(const df_cage *cage, float *out, size_t count);
 void df_cage_destroy(df_cage *cage);
 
+/* ------------------------------------------------------ skinning weights */
+
+/* A skeleton for rigging a bare mesh: joints with names, parents and rest
+ * head positions (world space). */
+typedef struct df_skeleton {
+  uint32_t joint_count;
+  char **names;     /* joint_count names, each malloc'ed */
+  int32_t *parents; /* joint_count: the parent's index (always a lower index), -1 for a root */
+  float *heads;     /* joint_count x 3: the joint's rest position */
+} df_skeleton;
+#define DF_SKELETON_MAX_JOINTS 1024u
+#define DF_SKELETON_MAX_NAME 63u
+
+/* Reads a skeleton text file (docs/cli.md): `#` starts a comment; each
+ * other line is `joint NAME PARENT X Y Z`, PARENT the name of an earlier
+ * joint or `-` for a root. Names are 1..DF_SKELETON_MAX_NAME bytes of
+ * [A-Za-z0-9_.:-], unique. Errors name the line: DF_ERR_IO (unreadable,
+ * malformed, unknown parent, duplicate name), DF_ERR_NON_FINITE,
+ * DF_ERR_LIMIT (more than DF_SKELETON_MAX_JOINTS joints). */
+df_status df_skeleton_read(df_context *ctx, const char *path, df_skeleton *out);
+/* Writes that format (names must follow its rule). */
+df_status df_skeleton_write(df_context *ctx, const char *path, const df_skeleton *skeleton);
+void df_skeleton_free(df_skeleton *skeleton);
+
+/* What weights attach to: handle h is the union of its segments (a
+ * segment with equal ends is a point). Segments are sorted by handle. */
+typedef struct df_weight_handles {
+  uint32_t handle_count;
+  size_t segment_count;
+  float *segments;           /* segment_count x 6: the two ends */
+  uint32_t *segment_handles; /* segment_count, ascending, every handle at least once */
+} df_weight_handles;
+#define DF_WEIGHTS_MAX_HANDLES 1024u
+
+/* One handle per joint, in the skeleton's order: the bone segments from
+ * the joint's head to each child's head (a joint moves what lies along
+ * them). A leaf joint has no child to aim at: its segment continues its
+ * parent's bone past its head by that bone's length (Blender's importers
+ * give leaf bones such a tail; as a bare point, a leaf at the end of its
+ * parent's bone would own nothing, everything beyond it being as near to
+ * the parent). A joint without parent or children is a point. */
+df_status df_weight_handles_from_skeleton(df_context *ctx, const df_skeleton *skeleton, df_weight_handles *out);
+/* One point handle per point (count x 3 floats). */
+df_status df_weight_handles_from_points(df_context *ctx, const float *points, uint32_t count, df_weight_handles *out);
+void df_weight_handles_free(df_weight_handles *handles);
+
+typedef enum df_weights_method {
+  DF_WEIGHTS_NEAREST = 0,   /* 1 for the nearest handle (ties: the lower index), 0 elsewhere */
+  DF_WEIGHTS_IDW,           /* Shepard: w_h = 1 / ((d_h / D)^p + eps), normalised; D the mesh's box diagonal */
+  DF_WEIGHTS_HARMONIC,      /* L w = 0: cotan Laplacian */
+  DF_WEIGHTS_BIHARMONIC,    /* L M^-1 L w = 0: M the lumped (Voronoi mixed) mass matrix */
+  DF_WEIGHTS_TRIHARMONIC    /* L M^-1 L M^-1 L w = 0 */
+} df_weights_method;
+
+/* Weights for every vertex of `mesh` and every handle, row-major
+ * (vertex_count x handle_count floats). d_h is the distance from the
+ * vertex to handle h's nearest segment.
+ *
+ * NEAREST and IDW are one device kernel over vertices x segments (any
+ * vertex set: faces are not read). They are rigid-motion and scale
+ * invariant, sum to 1 and are positive (IDW).
+ *
+ * The k-harmonic methods need a triangle mesh whose every edge has at most
+ * two faces and every vertex a face. They fix w = 1 on each handle's
+ * vertices and 0 there for the other handles, and minimise the k-th
+ * order energy elsewhere: one solve of Q_ff W_f = -Q_fc W_c per handle on
+ * the context's backend (the device's multigrid-preconditioned CG, three
+ * right-hand sides at a time). A point handle fixes its nearest vertex; a
+ * handle with segments fixes the vertices nearer to it than to any other
+ * handle whose closest point on its nearest segment is not within
+ * joint_margin x the segment's length of an end that another handle's
+ * segment shares (a joint: the weights blend there), and, when that claims
+ * none, the free vertex nearest to it. Two point handles nearest to one
+ * vertex, or a connected component without a fixed vertex, are
+ * DF_ERR_INVALID_ARGUMENT naming them. Such weights sum to 1 up to the solver's tolerance (the
+ * report has the largest deviation); bi- and triharmonic ones may be
+ * negative and exceed 1 (they are not clamped: df_weights_prune does that
+ * for skinning). */
+typedef struct df_weights_desc {
+  const df_mesh *mesh;
+  const df_weight_handles *handles;
+  df_weights_method method;
+  double power;         /* IDW: p > 0; 0 means 2 */
+  double epsilon;       /* IDW: > 0; 0 means 1e-6 */
+  double joint_margin;  /* k-harmonic segment handles, in [0, 0.5); 0 means 0.25 */
+  double tolerance;     /* k-harmonic: relative residual of each solve; 0 means 1e-7 */
+} df_weights_desc;
+
+typedef struct df_weights_report {
+  size_t fixed_vertices;     /* k-harmonic: vertices with fixed weights */
+  uint32_t fewest_fixed;     /* k-harmonic: the fewest vertices one handle fixes */
+  int solver_iterations;     /* k-harmonic: the most CG iterations of a solve */
+  double solver_residual;    /* k-harmonic: the largest true relative residual */
+  double min_weight, max_weight;
+  double partition_error;    /* max over vertices of |sum_h w - 1| */
+  double ms;                 /* wall time */
+} df_weights_report;
+
+df_status df_weights(df_context *ctx, const df_weights_desc *desc, float *weights, df_weights_report *report);
+
+/* The vertex nearest to each handle (handle_count entries; ties: the lower
+ * vertex) and its distance (may be NULL): where a k-harmonic point handle
+ * is fixed. */
+df_status df_weight_handles_snap(df_context *ctx, const df_mesh *mesh, const df_weight_handles *handles,
+                                 uint32_t *vertices, float *distances);
+
+/* Weights for real-time skinning: each vertex keeps its `influences`
+ * largest weights (negative ones clamped to 0 first; ties: the lower
+ * handle), renormalised to sum 1, then optionally quantised as glTF's
+ * normalised unsigned bytes / shorts with the integers summing exactly to
+ * 255 / 65535 (largest remainders round up). joints / weights receive
+ * vertex_count x influences entries (weights dequantised: what a viewer
+ * reads); slots past the handle count get joint 0, weight 0. A vertex
+ * whose weights are all <= 0 gets weight 1 on its largest one. With
+ * rest_positions and pose (handle_count 3x4 row-major matrices) set, the
+ * report has the max and RMS distance between LBS with the dense weights
+ * and with the kept ones in that pose. */
+typedef enum df_weights_quantise { DF_QUANTISE_NONE = 0, DF_QUANTISE_UNORM8, DF_QUANTISE_UNORM16 } df_weights_quantise;
+typedef struct df_weights_prune_desc {
+  size_t vertex_count;
+  uint32_t handle_count;
+  const float *weights;          /* vertex_count x handle_count */
+  uint32_t influences;           /* 1..8 */
+  df_weights_quantise quantise;
+  const float *rest_positions;   /* vertex_count x 3, or NULL */
+  const float *pose;             /* handle_count x 12, or NULL */
+} df_weights_prune_desc;
+typedef struct df_weights_prune_report {
+  double max_dropped;            /* the largest weight mass dropped at a vertex (before renormalising) */
+  double max_error, rms_error;   /* the pose's position error (0 without a pose) */
+} df_weights_prune_report;
+df_status df_weights_prune(df_context *ctx, const df_weights_prune_desc *desc, uint16_t *joints, float *weights,
+                           df_weights_prune_report *report);
+
 /* ------------------------------------------------------------------- glTF */
 
 /* A glTF 2.0 asset loaded for posing (docs/gltf.md has the conventions).
@@ -1430,6 +1564,38 @@ df_status df_morph_mesh_write_gltf(df_context *ctx, const char *path, const df_m
 /* Frees the arrays of a morph mesh the library made (df_face_synthetic's)
  * and zeroes it; NULL-safe. */
 void df_morph_mesh_free(df_morph_mesh *mesh);
+
+/* The skeleton of skin `skin` for rigging (df_weights): its joints in the
+ * skin's order, named by their nodes ("joint_N" when unnamed), each
+ * parented to its nearest ancestor node that is a joint of the same skin
+ * (-1 when none). Heads: by default each joint's world position in the
+ * current pose (the file's rest pose right after loading), the space of
+ * df_gltf_posed_mesh; with DF_SKELETON_BIND_SPACE the translation of the
+ * inverse of its inverse bind matrix, the space of the mesh's own
+ * positions (df_gltf_draw_rest; the origin for every joint of a skin
+ * without inverse bind matrices). */
+#define DF_SKELETON_BIND_SPACE 1u
+df_status df_gltf_skeleton(const df_gltf *gltf, uint32_t skin, uint32_t flags, df_skeleton *out);
+
+/* A triangle mesh bound to a skeleton, written as .gltf / .glb through a
+ * temporary file: one mesh node with the skin, the joints as nodes (each
+ * translated from its parent's head to its own, no rotation: the rest
+ * pose is the identity pose), inverse bind matrices translate(-head),
+ * JOINTS_0 / WEIGHTS_0 (and _1 past 4 influences; unused slots joint 0,
+ * weight 0). */
+typedef struct df_skinned_mesh {
+  const char *name;              /* NULL: "mesh" */
+  size_t vertex_count, triangle_count;
+  const float *positions;        /* vertex_count x 3, the rest pose */
+  const float *normals;          /* vertex_count x 3, or NULL */
+  const uint32_t *triangles;     /* triangle_count x 3 */
+  uint32_t influences;           /* 1..8 */
+  const uint16_t *joints;        /* vertex_count x influences, below the joint count */
+  const float *weights;          /* vertex_count x influences, >= 0, each vertex summing to 1 (1e-3) */
+  df_weights_quantise quantise;  /* WEIGHTS_n as floats, or normalised bytes / shorts (rounded) */
+  const df_skeleton *skeleton;
+} df_skinned_mesh;
+df_status df_skinned_mesh_write_gltf(df_context *ctx, const char *path, const df_skinned_mesh *mesh);
 
 typedef struct df_gltf_animation_info {
   const char *name;   /* "" when unnamed */

@@ -422,5 +422,33 @@ check cage-harmonic-identity -- awk -v d="$(obj_diff "$tube" "$tmp/cage_h.obj")"
 expect cage-mismatch 1 "must have the same vertices and faces" -- "$D" cage "$tube" --cage "$tmp/box.obj" --deformed "$tmp/sq.obj" --out "$tmp/no.obj"
 check cage-mismatch-no-output -- test ! -e "$tmp/no.obj"
 
+# deform weights: a skeleton from the rig's skin or a text file, point handles, quantised output, bad input
+expect weights-help 0 "usage: deform weights" -- "$D" weights --help
+expect weights-gltf-skeleton 0 "3120 vertices, 2 handles, biharmonic: weights in \[" -- "$D" weights "$tube" --skeleton "$rig" --out "$tmp/w.glb" --weights-out "$tmp/w.txt"
+expect weights-gltf-info 0 "skin 0 \(2 joints, 4 influences per vertex\)" -- "$D" info "$tmp/w.glb"
+expect weights-rest-pose 0 "" -- "$D" skin "$tmp/w.glb" --out "$tmp/w_rest.obj"
+check weights-rest-pose-exact -- awk -v d="$(obj_diff "$tube" "$tmp/w_rest.obj")" 'BEGIN { exit !(d < 1e-5) }'
+check weights-table -- test "$(grep -vc '^#' "$tmp/w.txt")" -eq 3120 -a "$(sed -n 3p "$tmp/w.txt" | wc -w)" -eq 2
+check weights-table-sum -- awk '!/^#/ { s = 0; for (i = 1; i <= NF; ++i) s += $i; if (s < 0.9999 || s > 1.0001) bad = 1 } END { exit bad }' "$tmp/w.txt"
+printf '# two bones up the tube\njoint root - 0 0 0\njoint mid root 0 1 0\njoint tip mid 0 1.6 0\n' > "$tmp/skel.txt"
+expect weights-text-skeleton 0 "3 joints, 8 per vertex \(unorm8\)" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --method harmonic --max-influences 8 --quantise unorm8 --out "$tmp/w8.gltf"
+expect weights-unorm8-loads 0 "skin 0 \(3 joints, 8 influences per vertex\)" -- "$D" info "$tmp/w8.gltf"
+expect weights-unorm8-poses 0 "the rest pose skins and morphs cleanly" -- "$D" info "$tmp/w8.gltf"
+for m in nearest idw triharmonic; do
+  expect weights-$m 0 "3 handles, $m: weights in" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --method $m --weights-out "$tmp/w_$m.txt"
+done
+printf '0 0 0.5\n0 2 0.5\n' > "$tmp/pts.txt"
+expect weights-handles 0 "handle 1 \(0 2 0.5\) is nearest to vertex" -- "$D" weights "$tube" --handles "$tmp/pts.txt" --method idw --weights-out "$tmp/wp.txt"
+check weights-handles-columns -- test "$(sed -n 3p "$tmp/wp.txt" | wc -w)" -eq 2
+expect weights-usage 2 "give exactly one of --skeleton and --handles" -- "$D" weights "$tube" --out "$tmp/no.glb"
+expect weights-not-gltf 2 "the skinned mesh is a .gltf or .glb" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --out "$tmp/no.obj"
+printf 'joint root - 0 0 0\njoint mid rot 0 1 0\n' > "$tmp/badskel.txt"
+expect weights-bad-skeleton 1 "badskel.txt:2: parent 'rot' of joint 'mid' is not a joint of an earlier line" -- "$D" weights "$tube" --skeleton "$tmp/badskel.txt" --out "$tmp/no.glb"
+printf '0 0\n' > "$tmp/badpts.txt"
+expect weights-bad-handles 1 "expected 1..1024 rows of x y z" -- "$D" weights "$tube" --handles "$tmp/badpts.txt" --weights-out "$tmp/no.txt"
+printf '0 0 0.5\n0 0 0.5001\n' > "$tmp/twopts.txt"
+expect weights-two-on-one 1 "handles 0 and 1 are both nearest to vertex" -- "$D" weights "$tube" --handles "$tmp/twopts.txt" --weights-out "$tmp/no.txt"
+check weights-no-output -- test ! -e "$tmp/no.glb" -a ! -e "$tmp/no.txt"
+
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

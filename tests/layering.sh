@@ -25,6 +25,7 @@ allowed() {
     edit)    echo "api core cl ref mesh solve" ;;
     example) echo "api core cl ref skin solve gltf" ;;
     space)   echo "api core cl ref mesh solve" ;;
+    weights) echo "api core cl ref mesh solve" ;;
     support) echo "api core gltf" ;;
     cli)     echo "api support core cl" ;;
     *)       echo "?" ;;

@@ -65,6 +65,7 @@ int cli_morph(int argc, char **argv);
 int cli_psd(int argc, char **argv);
 int cli_ffd(int argc, char **argv);
 int cli_cage(int argc, char **argv);
+int cli_weights(int argc, char **argv);
 /* A usage check of --out before any work: a mesh extension (.obj .off .ply
  * .stl, or .gltf / .glb when `gltf`) and not a folder. 0, or 2 with the
  * message printed. NULL out is fine. */
@@ -72,6 +73,13 @@ int cli_check_out(const char *cmd, const char *out, int gltf);
 
 /* df_gltf_read with the common options' read flags (--allow-outside-paths). */
 df_status cli_read_gltf(df_context *ctx, const char *path, df_gltf **out);
+
+/* 1 when path ends in .gltf or .glb (any case). */
+int cli_is_gltf(const char *path);
+
+/* MESH as a df_mesh: a mesh file as it is (df_mesh_read, flags), a glTF
+ * as its scene's rest pose (every draw, world space, one triangle mesh). */
+df_status cli_read_mesh(df_context *ctx, const char *path, uint32_t flags, df_mesh *m);
 
 /* deform info for .gltf / .glb (info.c dispatches by extension). */
 int cli_info_gltf(const char *path);

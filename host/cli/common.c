@@ -155,3 +155,18 @@ int cli_read_table(const char *cmd, const char *path, size_t *rows, size_t *cols
   *rows = r, *cols = c, *out = v;
   return 0;
 }
+
+int cli_is_gltf(const char *path) {
+  const char *dot = strrchr(path, '.');
+  return dot && (!strcasecmp(dot, ".glb") || !strcasecmp(dot, ".gltf"));
+}
+
+df_status cli_read_mesh(df_context *ctx, const char *path, uint32_t flags, df_mesh *m) {
+  if (!cli_is_gltf(path)) return df_mesh_read(ctx, path, flags, m, NULL);
+  df_gltf *g = NULL;
+  df_status st = cli_read_gltf(ctx, path, &g);
+  if (!st) st = df_gltf_pose(g, DF_SKIN_LBS);
+  if (!st) st = df_gltf_posed_mesh(g, m);
+  df_gltf_destroy(g);
+  return st;
+}

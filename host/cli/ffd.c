@@ -7,27 +7,10 @@
 #include <string.h>
 #include <strings.h>
 
-static int is_gltf(const char *path) {
-  const char *dot = strrchr(path, '.');
-  return dot && (!strcasecmp(dot, ".glb") || !strcasecmp(dot, ".gltf"));
-}
-
-/* MESH as a df_mesh: mesh files as they are; a glTF as its scene's rest
- * pose (every draw, world space, one triangle mesh). */
-static df_status read_input(df_context *ctx, const char *path, df_mesh *m) {
-  if (!is_gltf(path)) return df_mesh_read(ctx, path, 0, m, NULL);
-  df_gltf *g = NULL;
-  df_status st = cli_read_gltf(ctx, path, &g);
-  if (!st) st = df_gltf_pose(g, DF_SKIN_LBS);
-  if (!st) st = df_gltf_posed_mesh(g, m);
-  df_gltf_destroy(g);
-  return st;
-}
-
 /* A mesh file, or a glTF of positions and triangles (MESH was triangulated
  * for it). */
 static df_status write_output(df_context *ctx, const char *path, const df_mesh *m) {
-  if (!is_gltf(path)) return df_mesh_write(ctx, path, m, 0);
+  if (!cli_is_gltf(path)) return df_mesh_write(ctx, path, m, 0);
   const df_morph_mesh mm = {"ffd", m->vertex_count, m->face_count, m->positions, m->face_indices, 0, NULL, NULL, NULL};
   return df_morph_mesh_write_gltf(ctx, path, &mm);
 }
@@ -117,8 +100,8 @@ int cli_ffd(int argc, char **argv) {
   df_lattice lat = {0};
   df_ffd *f = NULL;
   df_ffd_info info = {0};
-  df_status st = read_input(ctx, args[0], &m);
-  if (!st && !make && is_gltf(out)) st = df_mesh_triangulate(ctx, &m, NULL);
+  df_status st = cli_read_mesh(ctx, args[0], 0, &m);
+  if (!st && !make && cli_is_gltf(out)) st = df_mesh_triangulate(ctx, &m, NULL);
   if (!st && make) {
     st = df_lattice_make(ctx, m.positions, m.vertex_count, dims, (df_ffd_basis)basis, margin, &lat);
     if (!st) st = df_lattice_write(ctx, out, &lat);

@@ -30,6 +30,8 @@ static const command commands[] = {
     {"morph", "apply blendshape weights (glTF morph targets or target meshes)", cli_morph},
     {"ffd", "free-form deformation by a lattice (Bernstein or B-spline); make a rest lattice", cli_ffd},
     {"cage", "cage-based deformation (mean value, barycentric, Wachspress, discrete harmonic)", cli_cage},
+    {"weights", "skinning weights for a bare mesh from a skeleton or point handles; a skinned glTF",
+     cli_weights},
     {"psd", "pose-space deformation: correctives from morph targets, example poses from a file", cli_psd},
     {"face-fit", "fit a facial rig's identity and expression weights to tracked points", cli_face_fit},
     {"smpl", "pose an SMPL-style body model (.dfbody or the synthetic one) at a shape and pose", cli_smpl},

@@ -1,0 +1,186 @@
+/* df_weights: nearest and inverse distance weights (one kernel,
+ * kernels/weights.cl, against ref/weights.c), the k-harmonic ones from
+ * harmonic.c, and the figures every method reports. */
+#include "weights/weights.h"
+
+#include <math.h>
+
+df_status df_weights_handle_offsets(df_context *ctx, const char *who, const df_weight_handles *h, uint32_t **offsets) {
+  *offsets = NULL;
+  if (!h || !h->segments || !h->segment_handles || !h->segment_count)
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: no handles", who);
+  if (h->handle_count == 0 || h->handle_count > DF_WEIGHTS_MAX_HANDLES)
+    return df_fail(ctx, DF_ERR_LIMIT, "%s: %u handles (1..%u)", who, h->handle_count, DF_WEIGHTS_MAX_HANDLES);
+  if (h->segment_count > (size_t)64 * DF_WEIGHTS_MAX_HANDLES)
+    return df_fail(ctx, DF_ERR_LIMIT, "%s: %zu segments (at most %u)", who, h->segment_count,
+                   64 * DF_WEIGHTS_MAX_HANDLES);
+  uint32_t *o = calloc((size_t)h->handle_count + 1, sizeof *o);
+  if (!o) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "%s: out of memory", who);
+  for (size_t s = 0; s < h->segment_count; ++s) {
+    const uint32_t k = h->segment_handles[s];
+    if (k >= h->handle_count || (s && k < h->segment_handles[s - 1])) {
+      free(o);
+      return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: segment %zu's handle %u is out of order or not below %u", who,
+                     s, k, h->handle_count);
+    }
+    for (int c = 0; c < 6; ++c)
+      if (!isfinite(h->segments[6 * s + (size_t)c])) {
+        free(o);
+        return df_fail(ctx, DF_ERR_NON_FINITE, "%s: segment %zu of handle %u is not finite", who, s, k);
+      }
+    o[k + 1] = (uint32_t)s + 1;
+  }
+  for (uint32_t k = 0; k < h->handle_count; ++k) {
+    if (o[k + 1] == 0 || o[k + 1] <= o[k]) {
+      free(o);
+      return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: handle %u has no segment", who, k);
+    }
+  }
+  *offsets = o;
+  return DF_OK;
+}
+
+static double box_diagonal(const float *p, size_t n) {
+  double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY}, d = 0;
+  for (size_t i = 0; i < n; ++i)
+    for (int c = 0; c < 3; ++c) lo[c] = fmin(lo[c], p[3 * i + (size_t)c]), hi[c] = fmax(hi[c], p[3 * i + (size_t)c]);
+  for (int c = 0; c < 3; ++c) d += (hi[c] - lo[c]) * (hi[c] - lo[c]);
+  return d > 0 ? sqrt(d) : 1.0;
+}
+
+typedef struct rows_job {
+  const df_ref_handles *h;
+  const float *pts;
+  size_t n;
+  int nearest;
+  double power, eps, inv_scale;
+  float *w;
+} rows_job;
+
+static void rows_block(void *arg, size_t block) {
+  const rows_job *j = arg;
+  for (size_t p = block * DF_HOST_BLOCK; p < df_block_end(block, j->n); ++p)
+    df_ref_distance_weights(j->h, j->pts + 3 * p, j->nearest, j->power, j->eps, j->inv_scale,
+                            j->w + p * j->h->count);
+}
+
+static df_status distance_device(df_context *ctx, const rows_job *j, size_t nseg) {
+  dfcl_runtime *rt = ctx->cl;
+  const uint32_t H = j->h->count;
+  float *seg = malloc(sizeof(float) * 8 * nseg);
+  if (!seg) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_weights: out of memory");
+  for (size_t s = 0; s < nseg; ++s)
+    for (int e = 0; e < 2; ++e)
+      for (int c = 0; c < 4; ++c) seg[8 * s + 4 * (size_t)e + (size_t)c] = c < 3 ? j->h->segments[6 * s + 3 * (size_t)e + (size_t)c] : 0;
+  cl_int rc = CL_SUCCESS;
+  cl_mem b_pts = dfcl_buffer(rt, CL_MEM_READ_ONLY, 12 * j->n, (void *)j->pts, &rc),
+         b_seg = dfcl_buffer(rt, CL_MEM_READ_ONLY, 32 * nseg, seg, &rc),
+         b_off = dfcl_buffer(rt, CL_MEM_READ_ONLY, 4 * ((size_t)H + 1), (void *)j->h->offsets, &rc),
+         b_w = dfcl_buffer(rt, CL_MEM_WRITE_ONLY, sizeof(float) * j->n * H, NULL, &rc);
+  df_status st = DF_OK;
+  cl_kernel k = NULL;
+  char err[DF_CL_ERR_CAPACITY];
+  const char *names[1] = {"weights.cl"};
+  if (rc != CL_SUCCESS) {
+    st = df_cl_fail(ctx, rc, "df_weights", "clCreateBuffer");
+  } else if ((rc = dfcl_kernel(rt, names, 1, "-cl-std=CL1.2", "distance_weights", &k, err, sizeof err))) {
+    st = df_cl_fail_err(ctx, rc, "df_weights", err);
+  } else {
+    const cl_float power = (cl_float)j->power, eps = (cl_float)j->eps, inv = (cl_float)j->inv_scale;
+    DFCL_ARGS(k, &rc, DFCL_UINT(j->n), DFCL_UINT(H), DFCL_INT(j->nearest), DFCL_VALUE(power), DFCL_VALUE(eps),
+              DFCL_VALUE(inv), DFCL_MEM(b_pts), DFCL_MEM(b_seg), DFCL_MEM(b_off), DFCL_MEM(b_w));
+    dfcl_launch(rt, k, j->n, 0, NULL, &rc);
+    dfcl_read(rt, b_w, 1, 0, sizeof(float) * j->n * H, j->w, &rc);
+    if (rc != CL_SUCCESS) st = df_cl_fail(ctx, rc, "df_weights", "distance_weights");
+  }
+  dfcl_kernel_release(&k);
+  dfcl_mem_release(&b_pts), dfcl_mem_release(&b_seg), dfcl_mem_release(&b_off), dfcl_mem_release(&b_w);
+  free(seg);
+  return st;
+}
+
+static const char *method_name(df_weights_method m) {
+  static const char *names[] = {"nearest", "inverse distance", "harmonic", "biharmonic", "triharmonic"};
+  return (unsigned)m < 5 ? names[m] : "?";
+}
+
+df_status df_weights(df_context *ctx, const df_weights_desc *d, float *weights, df_weights_report *report) {
+  static const char *who = "df_weights";
+  const double t0 = df_now_ms();
+  if (!d || !weights) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: NULL argument", who);
+  if ((unsigned)d->method > DF_WEIGHTS_TRIHARMONIC)
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: unknown method %d", who, (int)d->method);
+  const int harmonic = d->method >= DF_WEIGHTS_HARMONIC;
+  df_status st = df_check_mesh(ctx, who, d->mesh, harmonic, 1);
+  if (st) return st;
+  const size_t n = d->mesh->vertex_count;
+  if (n == 0) { /* nothing to weigh */
+    if (report) memset(report, 0, sizeof *report);
+    return DF_OK;
+  }
+  uint32_t *off = NULL;
+  if ((st = df_weights_handle_offsets(ctx, who, d->handles, &off))) return st;
+  const uint32_t H = d->handles->handle_count;
+  df_weights_report rep;
+  memset(&rep, 0, sizeof rep);
+  const double power = d->power > 0 ? d->power : 2.0, eps = d->epsilon > 0 ? d->epsilon : 1e-6;
+  if (!(d->power >= 0 && d->power <= 16) || !(d->epsilon >= 0 && d->epsilon <= 1) ||
+      !(d->joint_margin >= 0 && d->joint_margin < 0.5) || !(d->tolerance >= 0 && d->tolerance < 1)) {
+    st = df_fail(ctx, DF_ERR_INVALID_ARGUMENT,
+                 "%s: power %g (0..16), epsilon %g (0..1), joint_margin %g ([0, 0.5)) or tolerance %g ([0, 1)) out of range",
+                 who, d->power, d->epsilon, d->joint_margin, d->tolerance);
+  } else if (!(st = df_check_index32(ctx, who, "vertices", n, H))) {
+    if (harmonic) {
+      st = df_weights_harmonic(ctx, d, off, weights, &rep);
+    } else {
+      const df_ref_handles rh = {H, d->handles->segments, off};
+      const rows_job j = {&rh, d->mesh->positions, n, d->method == DF_WEIGHTS_NEAREST, power, eps,
+                          1.0 / box_diagonal(d->mesh->positions, n), weights};
+      if (ctx->backend == DF_BACKEND_OPENCL) st = distance_device(ctx, &j, d->handles->segment_count);
+      else df_parallel_blocks(df_block_count(n), rows_block, (void *)&j);
+    }
+  }
+  free(off);
+  if (st) return st;
+  rep.min_weight = INFINITY, rep.max_weight = -INFINITY;
+  for (size_t v = 0; v < n; ++v) {
+    double sum = 0;
+    for (uint32_t k = 0; k < H; ++k) {
+      const double w = weights[v * H + k];
+      if (!isfinite(w))
+        return df_fail(ctx, DF_ERR_NON_FINITE, "%s: %s weight of vertex %zu, handle %u is not finite", who,
+                       method_name(d->method), v, k);
+      sum += w, rep.min_weight = fmin(rep.min_weight, w), rep.max_weight = fmax(rep.max_weight, w);
+    }
+    rep.partition_error = fmax(rep.partition_error, fabs(sum - 1));
+  }
+  rep.ms = df_now_ms() - t0;
+  if (report) *report = rep;
+  return DF_OK;
+}
+
+df_status df_weight_handles_snap(df_context *ctx, const df_mesh *mesh, const df_weight_handles *h, uint32_t *vertices,
+                                 float *distances) {
+  static const char *who = "df_weight_handles_snap";
+  if (!vertices) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: vertices is NULL", who);
+  df_status st = df_check_mesh(ctx, who, mesh, 0, 1);
+  if (st) return st;
+  uint32_t *off;
+  if ((st = df_weights_handle_offsets(ctx, who, h, &off))) return st;
+  const df_ref_handles rh = {h->handle_count, h->segments, off};
+  for (uint32_t k = 0; k < h->handle_count; ++k) {
+    double best = INFINITY;
+    uint32_t arg = 0;
+    for (size_t v = 0; v < mesh->vertex_count; ++v) {
+      const double x[3] = {mesh->positions[3 * v], mesh->positions[3 * v + 1], mesh->positions[3 * v + 2]};
+      double e = INFINITY;
+      for (uint32_t s = off[k]; s < off[k + 1]; ++s)
+        e = fmin(e, df_ref_segment_distance(x, rh.segments + 6 * (size_t)s, rh.segments + 6 * (size_t)s + 3));
+      if (e < best) best = e, arg = (uint32_t)v;
+    }
+    vertices[k] = arg;
+    if (distances) distances[k] = (float)best;
+  }
+  free(off);
+  return DF_OK;
+}

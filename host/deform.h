@@ -1329,7 +1329,8 @@ typedef enum df_weights_method {
   DF_WEIGHTS_IDW,           /* Shepard: w_h = 1 / ((d_h / D)^p + eps), normalised; D the mesh's box diagonal */
   DF_WEIGHTS_HARMONIC,      /* L w = 0: cotan Laplacian */
   DF_WEIGHTS_BIHARMONIC,    /* L M^-1 L w = 0: M the lumped (Voronoi mixed) mass matrix */
-  DF_WEIGHTS_TRIHARMONIC    /* L M^-1 L M^-1 L w = 0 */
+  DF_WEIGHTS_TRIHARMONIC,   /* L M^-1 L M^-1 L w = 0 */
+  DF_WEIGHTS_BBW            /* bounded biharmonic: the biharmonic energy with 0 <= w <= 1 and sum_h w_h = 1 */
 } df_weights_method;
 
 /* Weights for every vertex of `mesh` and every handle, row-major
@@ -1355,7 +1356,19 @@ typedef enum df_weights_method {
  * DF_ERR_INVALID_ARGUMENT naming them. Such weights sum to 1 up to the solver's tolerance (the
  * report has the largest deviation); bi- and triharmonic ones may be
  * negative and exceed 1 (they are not clamped: df_weights_prune does that
- * for skinning). */
+ * for skinning).
+ *
+ * BBW (Jacobson, Baran, Popovic & Sorkine 2011) minimises the biharmonic
+ * energy with the same fixed vertices under 0 <= w <= 1 and the partition
+ * of unity, by ADMM (docs/algorithms.md): each iteration solves
+ * (Q_FF + rho M_F) W = rho M_F (Z - U) - Q_FC W_C for every handle on the
+ * context's backend (the matrix and its multigrid built once per rho),
+ * then projects each vertex's row onto the probability simplex. The
+ * weights returned are the projected rows: bounds and partition of unity
+ * hold to rounding; the report gives the iterations, the relative primal
+ * and dual residuals, and how far the unprojected iterate still violates
+ * them. DF_ERR_NOT_CONVERGED when max_iterations ends above tolerance
+ * (the weights are still written, feasible). */
 typedef struct df_weights_desc {
   const df_mesh *mesh;
   const df_weight_handles *handles;
@@ -1363,7 +1376,9 @@ typedef struct df_weights_desc {
   double power;         /* IDW: p > 0; 0 means 2 */
   double epsilon;       /* IDW: > 0; 0 means 1e-6 */
   double joint_margin;  /* k-harmonic segment handles, in [0, 0.5); 0 means 0.25 */
-  double tolerance;     /* k-harmonic: relative residual of each solve; 0 means 1e-7 */
+  double tolerance;     /* k-harmonic: relative residual of each solve; 0 means 1e-7. BBW: of the ADMM
+                           residuals; 0 means 1e-4 */
+  int max_iterations;   /* BBW: ADMM iterations; 0 means 1000 */
 } df_weights_desc;
 
 typedef struct df_weights_report {
@@ -1371,6 +1386,12 @@ typedef struct df_weights_report {
   uint32_t fewest_fixed;     /* k-harmonic: the fewest vertices one handle fixes */
   int solver_iterations;     /* k-harmonic: the most CG iterations of a solve */
   double solver_residual;    /* k-harmonic: the largest true relative residual */
+  double energy;             /* k-harmonic, BBW: sum_h w_h^T Q w_h / 2 over all vertices */
+  int outer_iterations;      /* BBW: ADMM iterations */
+  double primal_residual;    /* BBW: |W - Z|_M / max(|W|_M, |Z|_M) at the end */
+  double dual_residual;      /* BBW: rho |Z - Z_prev|_M / |rho U|_M at the end */
+  double violation;          /* BBW: the unprojected iterate's largest bound or partition violation */
+  double rho;                /* BBW: the penalty at the end */
   double min_weight, max_weight;
   double partition_error;    /* max over vertices of |sum_h w - 1| */
   double ms;                 /* wall time */

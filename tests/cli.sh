@@ -434,6 +434,8 @@ printf '# two bones up the tube\njoint root - 0 0 0\njoint mid root 0 1 0\njoint
 expect weights-text-skeleton 0 "3 joints, 8 per vertex \(unorm8\)" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --method harmonic --max-influences 8 --quantise unorm8 --out "$tmp/w8.gltf"
 expect weights-unorm8-loads 0 "skin 0 \(3 joints, 8 influences per vertex\)" -- "$D" info "$tmp/w8.gltf"
 expect weights-unorm8-poses 0 "the rest pose skins and morphs cleanly" -- "$D" info "$tmp/w8.gltf"
+expect weights-bbw 0 "ADMM: [0-9]+ iterations, primal residual" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --method bbw --out "$tmp/wb.glb" --weights-out "$tmp/wb.txt"
+check weights-bbw-bounds -- awk '!/^#/ { s = 0; for (i = 1; i <= NF; ++i) { s += $i; if ($i < 0 || $i > 1) bad = 1 } if (s < 0.999999 || s > 1.000001) bad = 1 } END { exit bad }' "$tmp/wb.txt"
 for m in nearest idw triharmonic; do
   expect weights-$m 0 "3 handles, $m: weights in" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --method $m --weights-out "$tmp/w_$m.txt"
 done

@@ -67,7 +67,7 @@ static void test_distance_kernel_vs_reference(void **state) {
     for (int method = DF_WEIGHTS_NEAREST; method <= DF_WEIGHTS_IDW; ++method)
       for (int c = 0; c < 2; ++c) {
         float *w = tu_poisoned(n * H), *r = malloc(sizeof(float) * n * H);
-        const df_weights_desc d = {&m, &h, (df_weights_method)method, t == 3 ? 3.0 : 0, t == 3 ? 1e-3 : 0, 0, 0};
+        const df_weights_desc d = {&m, &h, (df_weights_method)method, t == 3 ? 3.0 : 0, t == 3 ? 1e-3 : 0, 0, 0, 0};
         df_weights_report rep;
         assert_int_equal(df_weights(ctx_of(c), &d, w, &rep), DF_OK);
         double e = 0;
@@ -112,7 +112,7 @@ static void test_nearest_tie(void **state) {
   df_mesh m = {2, 0, (float *)x, NULL, NULL, NULL};
   for (int c = 0; c < 2; ++c) {
     float w[6];
-    const df_weights_desc d = {&m, &h, DF_WEIGHTS_NEAREST, 0, 0, 0, 0};
+    const df_weights_desc d = {&m, &h, DF_WEIGHTS_NEAREST, 0, 0, 0, 0, 0};
     assert_int_equal(df_weights(ctx_of(c), &d, w, NULL), DF_OK);
     for (int v = 0; v < 2; ++v)
       if (!(w[3 * v] == 1 && w[3 * v + 1] == 0 && w[3 * v + 2] == 0))
@@ -140,7 +140,7 @@ static void test_partition_and_kronecker(void **state) {
   for (int method = DF_WEIGHTS_NEAREST; method <= DF_WEIGHTS_TRIHARMONIC; ++method)
     for (int c = 0; c < 2; ++c) {
       float *w = tu_poisoned(n * 4);
-      const df_weights_desc d = {&m, &h, (df_weights_method)method, 0, 0, 0, 1e-9};
+      const df_weights_desc d = {&m, &h, (df_weights_method)method, 0, 0, 0, 1e-9, 0};
       df_weights_report rep;
       assert_int_equal(df_weights(ctx_of(c), &d, w, &rep), DF_OK);
       for (size_t v = 0; v < n; ++v) {
@@ -204,7 +204,7 @@ static void test_against_dense_solve(void **state) {
     assert_int_equal(LAPACKE_dposv(LAPACK_ROW_MAJOR, 'U', (lapack_int)nf, 3, A, (lapack_int)nf, B, 3), 0);
     for (int c = 0; c < 2; ++c) {
       float *w = tu_poisoned(n * 3);
-      const df_weights_desc d = {&m, &h, (df_weights_method)(DF_WEIGHTS_HARMONIC + order - 1), 0, 0, 0, 1e-10};
+      const df_weights_desc d = {&m, &h, (df_weights_method)(DF_WEIGHTS_HARMONIC + order - 1), 0, 0, 0, 1e-10, 0};
       assert_int_equal(df_weights(ctx_of(c), &d, w, NULL), DF_OK);
       double e = 0, scale = 0;
       for (size_t i = 0; i < nf; ++i)
@@ -217,6 +217,87 @@ static void test_against_dense_solve(void **state) {
     free(fr), free(A), free(B);
   }
   free(mass), free(Ld), free(Q), free(T);
+  df_csr_free(&L);
+  df_weight_handles_free(&h);
+  df_mesh_free(&m);
+}
+
+/* BBW on a tube whose biharmonic weights overshoot: bounds and partition
+ * of unity, the handles' vertices, an energy above the unconstrained one,
+ * and the KKT conditions of the QP checked from a dense Q: at each free
+ * vertex the gradient g_h = (Q W)_h is one value on the handles with
+ * w_h > 0 and no smaller on the others. */
+static void test_bbw(void **state) {
+  (void)state;
+  df_mesh m = tu_tube(10, 12);
+  const size_t n = m.vertex_count;
+  const uint32_t verts[4] = {2, 4 * 12 + 7, 9 * 12 + 3, 6 * 12 + 11}, H = 4;
+  df_weight_handles h = handles_at(&m, verts, H);
+  df_csr L;
+  assert_int_equal(df_laplacian(NULL, &m, DF_LAPLACIAN_COTAN, &L, NULL), DF_OK);
+  double *mass = malloc(sizeof(double) * n), *Ld = calloc(n * n, sizeof(double)), *Q = calloc(n * n, sizeof(double));
+  assert_int_equal(df_mass_matrix(NULL, &m, DF_MASS_VORONOI_MIXED, mass), DF_OK);
+  for (size_t i = 0; i < n; ++i)
+    for (uint32_t p = L.row_offsets[i]; p < L.row_offsets[i + 1]; ++p) Ld[i * n + L.col_indices[p]] = L.values[p];
+  for (size_t i = 0; i < n; ++i)
+    for (size_t j = 0; j < n; ++j) {
+      double s = 0;
+      for (size_t k = 0; k < n; ++k) s += Ld[i * n + k] / mass[k] * Ld[k * n + j];
+      Q[i * n + j] = s;
+    }
+  float *wb[2];
+  for (int c = 0; c < 2; ++c) {
+    float *w = tu_poisoned(n * H), *wh = tu_poisoned(n * H);
+    df_weights_report rb, rh;
+    const df_weights_desc dh = {&m, &h, DF_WEIGHTS_BIHARMONIC, 0, 0, 0, 1e-9, 0},
+                          db = {&m, &h, DF_WEIGHTS_BBW, 0, 0, 0, 1e-6, 5000};
+    assert_int_equal(df_weights(ctx_of(c), &dh, wh, &rh), DF_OK);
+    assert_true(rh.min_weight < -1e-3); /* the bounds matter here */
+    assert_int_equal(df_weights(ctx_of(c), &db, w, &rb), DF_OK);
+    assert_true(rb.min_weight >= 0 && rb.max_weight <= 1);
+    assert_true(rb.partition_error <= 1e-6);
+    assert_true(rb.outer_iterations > 1 && rb.primal_residual <= 1e-6 && rb.dual_residual <= 1e-6);
+    assert_true(rb.violation <= 1e-4);
+    if (!(rb.energy >= rh.energy * (1 - 1e-6))) fail_msg("BBW energy %.9g below the unconstrained %.9g", rb.energy, rh.energy);
+    for (uint32_t k = 0; k < H; ++k)
+      for (uint32_t q = 0; q < H; ++q) assert_true(w[verts[k] * H + q] == (k == q ? 1.0f : 0.0f));
+    /* KKT */
+    double gscale = 0, worst = 0;
+    double *g = malloc(sizeof(double) * n * H);
+    for (size_t i = 0; i < n; ++i)
+      for (uint32_t q = 0; q < H; ++q) {
+        double s = 0;
+        for (size_t j = 0; j < n; ++j) s += Q[i * n + j] * w[j * H + q];
+        g[i * H + q] = s, gscale = fmax(gscale, fabs(s));
+      }
+    for (size_t i = 0; i < n; ++i) {
+      int fixedv = 0;
+      for (uint32_t k = 0; k < H; ++k) fixedv |= verts[k] == i;
+      if (fixedv) continue;
+      double lam = 0, top = -1;
+      for (uint32_t q = 0; q < H; ++q) /* lambda from the largest weight's gradient */
+        if (w[i * H + q] > top) top = w[i * H + q], lam = g[i * H + q];
+      for (uint32_t q = 0; q < H; ++q) {
+        const double r = g[i * H + q] - lam;
+        if (w[i * H + q] > 1e-3) worst = fmax(worst, fabs(r)); /* active: equal */
+        else if (w[i * H + q] <= 0) worst = fmax(worst, -r); /* at the bound: no smaller */
+      }
+    }
+    if (!(worst <= 1e-3 * gscale)) fail_msg("backend %d: KKT violated by %.3g (gradient scale %.3g)", c, worst, gscale);
+    free(g), free(wh);
+    wb[c] = w;
+  }
+  double e = 0;
+  for (size_t i = 0; i < n * H; ++i) e = tu_max(e, fabs(wb[0][i] - wb[1][i]));
+  if (!(e <= 1e-3)) fail_msg("device and reference BBW differ by %.3g", e);
+  /* too few iterations: NOT_CONVERGED, the weights still feasible */
+  const df_weights_desc d1 = {&m, &h, DF_WEIGHTS_BBW, 0, 0, 0, 1e-9, 2};
+  df_weights_report r1;
+  assert_int_equal(df_weights(tu_ref_ctx, &d1, wb[0], &r1), DF_ERR_NOT_CONVERGED);
+  assert_non_null(strstr(df_last_error(tu_ref_ctx), "2 ADMM iterations left the primal residual"));
+  assert_true(r1.min_weight >= 0 && r1.max_weight <= 1 && r1.partition_error <= 1e-6 && r1.outer_iterations == 2);
+  free(wb[0]), free(wb[1]);
+  free(mass), free(Ld), free(Q);
   df_csr_free(&L);
   df_weight_handles_free(&h);
   df_mesh_free(&m);
@@ -251,7 +332,7 @@ static void test_rigid_invariance(void **state) {
   for (int k = 0; k < 3; ++k)
     for (int c = 0; c < 2; ++c) {
       float *w = tu_poisoned(3 * n), *w2 = tu_poisoned(3 * n);
-      const df_weights_desc d = {&m, &h, ms[k], 0, 0, 0, 1e-9}, d2 = {&moved, &h2, ms[k], 0, 0, 0, 1e-9};
+      const df_weights_desc d = {&m, &h, ms[k], 0, 0, 0, 1e-9, 0}, d2 = {&moved, &h2, ms[k], 0, 0, 0, 1e-9, 0};
       df_weights_report rep;
       assert_int_equal(df_weights(ctx_of(c), &d, w, &rep), DF_OK);
       assert_int_equal(df_weights(ctx_of(c), &d2, w2, NULL), DF_OK);
@@ -417,7 +498,7 @@ static void test_skinned_gltf(void **state) {
   assert_int_equal(df_weight_handles_from_skeleton(NULL, &sk, &h), DF_OK);
   float *w = malloc(sizeof(float) * 3 * n), *kw = malloc(sizeof(float) * 4 * n);
   uint16_t *kj = malloc(sizeof(uint16_t) * 4 * n);
-  const df_weights_desc d = {&m, &h, DF_WEIGHTS_BIHARMONIC, 0, 0, 0, 0};
+  const df_weights_desc d = {&m, &h, DF_WEIGHTS_BIHARMONIC, 0, 0, 0, 0, 0};
   assert_int_equal(df_weights(tu_ref_ctx, &d, w, NULL), DF_OK);
   for (int q = DF_QUANTISE_NONE; q <= DF_QUANTISE_UNORM16; ++q) {
     const df_weights_prune_desc pd = {n, 3, w, 4, (df_weights_quantise)q, NULL, NULL};
@@ -500,7 +581,7 @@ static void test_bad_input(void **state) {
     pts[3] += 1e-4f;
     df_weight_handles h;
     assert_int_equal(df_weight_handles_from_points(NULL, pts, 2, &h), DF_OK);
-    df_weights_desc d = {&m, &h, DF_WEIGHTS_HARMONIC, 0, 0, 0, 0};
+    df_weights_desc d = {&m, &h, DF_WEIGHTS_HARMONIC, 0, 0, 0, 0, 0};
     expect(ctx, &d, w, DF_ERR_INVALID_ARGUMENT, "handles 0 and 1 are both nearest to vertex 9");
     /* IDW takes them: it needs no vertex per handle */
     d.method = DF_WEIGHTS_IDW;
@@ -518,7 +599,7 @@ static void test_bad_input(void **state) {
     const uint32_t verts[2] = {1, 20};
     df_weight_handles h2 = handles_at(&m, verts, 2);
     float *w2 = malloc(sizeof(float) * 2 * n * 2);
-    d = (df_weights_desc){&two, &h2, DF_WEIGHTS_BIHARMONIC, 0, 0, 0, 0};
+    d = (df_weights_desc){&two, &h2, DF_WEIGHTS_BIHARMONIC, 0, 0, 0, 0, 0};
     expect(ctx, &d, w2, DF_ERR_INVALID_ARGUMENT, "the connected component of vertex");
     /* a vertex in no face */
     two.face_count = m.face_count;
@@ -533,7 +614,7 @@ static void test_bad_input(void **state) {
     free(w2);
     /* NaN in a handle, a bad method, parameters out of range */
     h2.segments[10] = NAN;
-    d = (df_weights_desc){&m, &h2, DF_WEIGHTS_IDW, 0, 0, 0, 0};
+    d = (df_weights_desc){&m, &h2, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0};
     expect(ctx, &d, w, DF_ERR_NON_FINITE, "segment 1 of handle 1 is not finite");
     h2.segments[10] = 0;
     d.method = (df_weights_method)9;
@@ -551,7 +632,7 @@ static void test_bad_input(void **state) {
     /* zero vertices: success */
     df_mesh empty = {0};
     df_weight_handles one = handles_at(&m, verts, 1);
-    d = (df_weights_desc){&empty, &one, DF_WEIGHTS_IDW, 0, 0, 0, 0};
+    d = (df_weights_desc){&empty, &one, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0};
     assert_int_equal(df_weights(ctx, &d, w, NULL), DF_OK);
     df_weight_handles_free(&one);
   }
@@ -582,6 +663,7 @@ int main(void) {
       cmocka_unit_test(test_nearest_tie),
       cmocka_unit_test(test_partition_and_kronecker),
       cmocka_unit_test(test_against_dense_solve),
+      cmocka_unit_test(test_bbw),
       cmocka_unit_test(test_rigid_invariance),
       cmocka_unit_test(test_prune),
       cmocka_unit_test(test_skeleton_files),

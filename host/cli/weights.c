@@ -7,7 +7,7 @@
 #include <stdlib.h>
 #include <string.h>
 
-static const char *const methods[] = {"nearest", "idw", "harmonic", "biharmonic", "triharmonic", NULL};
+static const char *const methods[] = {"nearest", "idw", "harmonic", "biharmonic", "triharmonic", "bbw", NULL};
 
 /* The dense weights as text: one line per vertex, one column per handle. */
 static int write_table(const char *path, const float *w, size_t n, uint32_t H, const df_skeleton *sk, int method) {
@@ -94,7 +94,7 @@ int cli_weights(int argc, char **argv) {
        .target = &handles_path,
        .help = "point handles instead: a table of x y z, one per line"},
       {.name = "--method",
-       .arg = "nearest|idw|harmonic|biharmonic|triharmonic",
+       .arg = "nearest|idw|harmonic|biharmonic|triharmonic|bbw",
        .kind = CLI_CHOICE,
        .target = &method,
        .choices = methods,
@@ -240,14 +240,19 @@ int cli_weights(int argc, char **argv) {
     goto done;
   }
   df_weights_report rep;
-  const df_weights_desc d = {&m, &hs, (df_weights_method)method, power, epsilon, margin, 0};
+  const df_weights_desc d = {&m, &hs, (df_weights_method)method, power, epsilon, margin, 0, 0};
   if ((st = df_weights(ctx, &d, w, &rep))) goto done;
   if (!common.quiet) {
     printf("deform weights: %zu vertices, %u handles, %s: weights in [%.3g, %.3g], rows sum to 1 within %.2g, %.0f ms\n",
            n, H, methods[method], rep.min_weight, rep.max_weight, rep.partition_error, rep.ms);
     if (harmonic)
-      printf("deform weights: %zu vertices fixed (at least %u per handle); CG: %d iterations at most, residual %.2g\n",
-             rep.fixed_vertices, rep.fewest_fixed, rep.solver_iterations, rep.solver_residual);
+      printf("deform weights: %zu vertices fixed (at least %u per handle); CG: %d iterations at most, residual %.2g;"
+             " energy %.6g\n",
+             rep.fixed_vertices, rep.fewest_fixed, rep.solver_iterations, rep.solver_residual, rep.energy);
+    if (method == DF_WEIGHTS_BBW)
+      printf("deform weights: ADMM: %d iterations, primal residual %.2g, dual %.2g, rho %.3g; the unprojected\n"
+             "  iterate is %.2g from the bounds and the partition of unity\n",
+             rep.outer_iterations, rep.primal_residual, rep.dual_residual, rep.rho, rep.violation);
   }
   if (weights_out && write_table(weights_out, w, n, H, &sk, method)) goto done;
   if (out) {

@@ -244,99 +244,151 @@ static df_status check_domain(df_context *ctx, const df_mesh *m) {
   return st;
 }
 
-df_status df_weights_harmonic(df_context *ctx, const df_weights_desc *d, const uint32_t *off, float *weights,
-                              df_weights_report *rep) {
+void df_weights_system_free(df_weights_system *s) {
+  free(s->fixed), free(s->unk), free(s->mass);
+  df_csr_free(&s->Q), df_csr_free(&s->Qff);
+  memset(s, 0, sizeof *s);
+}
+
+df_status df_weights_system_build(df_context *ctx, const df_weights_desc *d, const uint32_t *off, int order,
+                                  df_weights_system *sys, df_weights_report *rep) {
   const df_mesh *m = d->mesh;
   const size_t n = m->vertex_count;
-  const uint32_t H = d->handles->handle_count;
-  const int order = d->method == DF_WEIGHTS_HARMONIC ? 1 : d->method == DF_WEIGHTS_BIHARMONIC ? 2 : 3;
+  memset(sys, 0, sizeof *sys);
+  sys->n = n, sys->H = d->handles->handle_count;
   df_status st = check_domain(ctx, m);
   if (st) return st;
-  int32_t *fixed = malloc(sizeof(int32_t) * n);
-  uint32_t *unk = malloc(sizeof(uint32_t) * n);
-  double *mass = malloc(sizeof(double) * n), *b = NULL, *x = NULL;
-  df_csr L = {0}, Q = {0}, Qff = {0};
-  df_spmat *sp = NULL;
-  if (!fixed || !unk || !mass) {
+  sys->fixed = malloc(sizeof(int32_t) * n);
+  sys->unk = malloc(sizeof(uint32_t) * n);
+  sys->mass = malloc(sizeof(double) * n);
+  double *inv = malloc(sizeof(double) * n);
+  df_csr L = {0};
+  if (!sys->fixed || !sys->unk || !sys->mass || !inv) {
     st = df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_weights: out of memory");
     goto done;
   }
-  if ((st = fixed_vertices(ctx, d, off, fixed, rep))) goto done;
+  if ((st = fixed_vertices(ctx, d, off, sys->fixed, rep))) goto done;
   if ((st = df_laplacian(ctx, m, DF_LAPLACIAN_COTAN, &L, NULL))) goto done;
-  if ((st = df_mass_matrix(ctx, m, DF_MASS_VORONOI_MIXED, mass))) goto done;
+  if ((st = df_mass_matrix(ctx, m, DF_MASS_VORONOI_MIXED, sys->mass))) goto done;
   for (size_t v = 0; v < n; ++v) {
-    if (!(mass[v] > 0)) {
+    if (!(sys->mass[v] > 0)) {
       st = df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_weights: vertex %zu has zero area (degenerate faces around it)", v);
       goto done;
     }
-    mass[v] = 1.0 / mass[v];
+    inv[v] = 1.0 / sys->mass[v];
   }
   /* Q = L (M^-1 L)^(order-1) */
-  Q = L, L = (df_csr){0};
+  sys->Q = L, L = (df_csr){0};
   for (int k = 1; k < order && !st; ++k) {
     df_csr Lk, next;
     if ((st = df_laplacian(ctx, m, DF_LAPLACIAN_COTAN, &Lk, NULL))) break;
-    st = scaled_product(ctx, &Lk, mass, &Q, &next);
+    st = scaled_product(ctx, &Lk, inv, &sys->Q, &next);
     df_csr_free(&Lk);
     if (st) break;
-    df_csr_free(&Q);
-    Q = next;
+    df_csr_free(&sys->Q);
+    sys->Q = next;
   }
   if (st) goto done;
+  const df_csr *Q = &sys->Q;
+  const int32_t *fixed = sys->fixed;
   size_t nf = 0;
-  for (size_t v = 0; v < n; ++v) unk[v] = fixed[v] < 0 ? (uint32_t)nf++ : UINT32_MAX;
-  /* Q_ff, and per handle b_h = -sum over its fixed columns of Q_fc */
+  for (size_t v = 0; v < n; ++v) sys->unk[v] = fixed[v] < 0 ? (uint32_t)nf++ : UINT32_MAX;
+  sys->nf = nf;
   size_t nnz = 0;
   for (size_t v = 0; v < n; ++v)
     if (fixed[v] < 0)
-      for (uint32_t p = Q.row_offsets[v]; p < Q.row_offsets[v + 1]; ++p) nnz += fixed[Q.col_indices[p]] < 0;
-  Qff.rows = Qff.cols = nf;
-  Qff.row_offsets = malloc(sizeof(uint32_t) * (nf + 1));
-  Qff.col_indices = malloc(sizeof(uint32_t) * (nnz ? nnz : 1));
-  Qff.values = malloc(sizeof(double) * (nnz ? nnz : 1));
-  b = malloc(sizeof(double) * 3 * (nf ? nf : 1));
-  x = malloc(sizeof(double) * 3 * (nf ? nf : 1));
-  if (!Qff.row_offsets || !Qff.col_indices || !Qff.values || !b || !x) {
+      for (uint32_t p = Q->row_offsets[v]; p < Q->row_offsets[v + 1]; ++p) nnz += fixed[Q->col_indices[p]] < 0;
+  df_csr *F = &sys->Qff;
+  F->rows = F->cols = nf;
+  F->row_offsets = malloc(sizeof(uint32_t) * (nf + 1));
+  F->col_indices = malloc(sizeof(uint32_t) * (nnz ? nnz : 1));
+  F->values = malloc(sizeof(double) * (nnz ? nnz : 1));
+  if (!F->row_offsets || !F->col_indices || !F->values) {
     st = df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_weights: out of memory for %zu unknowns", nf);
     goto done;
   }
   nnz = 0;
-  Qff.row_offsets[0] = 0;
+  F->row_offsets[0] = 0;
   for (size_t v = 0; v < n; ++v) {
     if (fixed[v] >= 0) continue;
-    for (uint32_t p = Q.row_offsets[v]; p < Q.row_offsets[v + 1]; ++p)
-      if (fixed[Q.col_indices[p]] < 0) Qff.col_indices[nnz] = unk[Q.col_indices[p]], Qff.values[nnz++] = Q.values[p];
-    Qff.row_offsets[unk[v] + 1] = (uint32_t)nnz;
+    for (uint32_t p = Q->row_offsets[v]; p < Q->row_offsets[v + 1]; ++p)
+      if (fixed[Q->col_indices[p]] < 0) F->col_indices[nnz] = sys->unk[Q->col_indices[p]], F->values[nnz++] = Q->values[p];
+    F->row_offsets[sys->unk[v] + 1] = (uint32_t)nnz;
   }
-  for (size_t v = 0; v < n; ++v)
-    if (fixed[v] >= 0)
-      for (uint32_t k = 0; k < H; ++k) weights[v * H + k] = (int32_t)k == fixed[v] ? 1.0f : 0.0f;
-  if (nf && ctx->backend == DF_BACKEND_OPENCL && (st = df_spmat_create(ctx, &Qff, 0, &sp))) goto done;
+done:
+  free(inv);
+  df_csr_free(&L);
+  if (st) df_weights_system_free(sys);
+  return st;
+}
+
+void df_weights_system_rhs(const df_weights_system *sys, uint32_t h0, double *b) {
+  const df_csr *Q = &sys->Q;
+  memset(b, 0, sizeof(double) * 3 * sys->nf);
+  for (size_t v = 0; v < sys->n; ++v) {
+    const int32_t f = sys->fixed[v];
+    if (f < 0 || (uint32_t)f < h0 || (uint32_t)f >= h0 + 3) continue;
+    for (uint32_t p = Q->row_offsets[v]; p < Q->row_offsets[v + 1]; ++p) {
+      const uint32_t r = Q->col_indices[p]; /* Q is symmetric: column v of row r is Q->values[p] */
+      if (sys->fixed[r] < 0) b[3 * sys->unk[r] + (uint32_t)f - h0] -= Q->values[p];
+    }
+  }
+}
+
+void df_weights_system_fill_fixed(const df_weights_system *sys, float *weights) {
+  for (size_t v = 0; v < sys->n; ++v)
+    if (sys->fixed[v] >= 0)
+      for (uint32_t k = 0; k < sys->H; ++k) weights[v * sys->H + k] = (int32_t)k == sys->fixed[v] ? 1.0f : 0.0f;
+}
+
+double df_weights_system_energy(const df_weights_system *sys, const float *weights) {
+  const df_csr *Q = &sys->Q;
+  const uint32_t H = sys->H;
+  double e = 0;
+  for (size_t i = 0; i < sys->n; ++i)
+    for (uint32_t p = Q->row_offsets[i]; p < Q->row_offsets[i + 1]; ++p) {
+      const size_t j = Q->col_indices[p];
+      double dot = 0;
+      for (uint32_t h = 0; h < H; ++h) dot += (double)weights[i * H + h] * weights[j * H + h];
+      e += Q->values[p] * dot;
+    }
+  return 0.5 * e;
+}
+
+df_status df_weights_harmonic(df_context *ctx, const df_weights_desc *d, const uint32_t *off, float *weights,
+                              df_weights_report *rep) {
+  const int order = d->method == DF_WEIGHTS_HARMONIC ? 1 : d->method == DF_WEIGHTS_BIHARMONIC ? 2 : 3;
+  df_weights_system sys;
+  df_status st = df_weights_system_build(ctx, d, off, order, &sys, rep);
+  if (st) return st;
+  const size_t n = sys.n, nf = sys.nf;
+  const uint32_t H = sys.H;
+  double *b = malloc(sizeof(double) * 3 * (nf ? nf : 1)), *x = malloc(sizeof(double) * 3 * (nf ? nf : 1));
+  df_spmat *sp = NULL;
+  if (!b || !x) {
+    st = df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_weights: out of memory for %zu unknowns", nf);
+    goto done;
+  }
+  df_weights_system_fill_fixed(&sys, weights);
+  if (nf && ctx->backend == DF_BACKEND_OPENCL && (st = df_spmat_create(ctx, &sys.Qff, 0, &sp))) goto done;
   const double tol = d->tolerance > 0 ? d->tolerance : 1e-7;
   const df_solve_options so = {DF_SOLVE_PCG_AMG, 5000, tol, 0, 0, 0};
   for (uint32_t h0 = 0; nf && h0 < H; h0 += 3) {
-    memset(b, 0, sizeof(double) * 3 * nf);
-    for (size_t v = 0; v < n; ++v) {
-      if (fixed[v] < 0) continue;
-      for (uint32_t p = Q.row_offsets[v]; p < Q.row_offsets[v + 1]; ++p) {
-        const uint32_t r = Q.col_indices[p]; /* Q is symmetric: column v of row r is Q.values[p] */
-        if (fixed[r] < 0 && (uint32_t)fixed[v] >= h0 && (uint32_t)fixed[v] < h0 + 3)
-          b[3 * unk[r] + (uint32_t)fixed[v] - h0] -= Q.values[p];
-      }
-    }
+    df_weights_system_rhs(&sys, h0, b);
     memset(x, 0, sizeof(double) * 3 * nf);
     df_solve_report sr;
-    st = sp ? df_spmat_solve(sp, &Qff, b, x, &so, &sr) : df_solve_reference(ctx, &Qff, b, x, &so, &sr);
+    st = sp ? df_spmat_solve(sp, &sys.Qff, b, x, &so, &sr) : df_solve_reference(ctx, &sys.Qff, b, x, &so, &sr);
     if (st) goto done;
     if (sr.iterations > rep->solver_iterations) rep->solver_iterations = sr.iterations;
     rep->solver_residual = fmax(rep->solver_residual, sr.true_residual);
     for (size_t v = 0; v < n; ++v)
-      if (fixed[v] < 0)
-        for (uint32_t e = 0; e < 3 && h0 + e < H; ++e) weights[v * H + h0 + e] = (float)x[3 * unk[v] + e];
+      if (sys.fixed[v] < 0)
+        for (uint32_t e = 0; e < 3 && h0 + e < H; ++e) weights[v * H + h0 + e] = (float)x[3 * sys.unk[v] + e];
   }
+  rep->energy = df_weights_system_energy(&sys, weights);
 done:
   df_spmat_destroy(sp);
-  df_csr_free(&L), df_csr_free(&Q), df_csr_free(&Qff);
-  free(fixed), free(unk), free(mass), free(b), free(x);
+  df_weights_system_free(&sys);
+  free(b), free(x);
   return st;
 }

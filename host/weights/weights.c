@@ -100,15 +100,16 @@ static df_status distance_device(df_context *ctx, const rows_job *j, size_t nseg
 }
 
 static const char *method_name(df_weights_method m) {
-  static const char *names[] = {"nearest", "inverse distance", "harmonic", "biharmonic", "triharmonic"};
-  return (unsigned)m < 5 ? names[m] : "?";
+  static const char *names[] = {"nearest", "inverse distance", "harmonic", "biharmonic", "triharmonic",
+                                "bounded biharmonic"};
+  return (unsigned)m < 6 ? names[m] : "?";
 }
 
 df_status df_weights(df_context *ctx, const df_weights_desc *d, float *weights, df_weights_report *report) {
   static const char *who = "df_weights";
   const double t0 = df_now_ms();
   if (!d || !weights) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: NULL argument", who);
-  if ((unsigned)d->method > DF_WEIGHTS_TRIHARMONIC)
+  if ((unsigned)d->method > DF_WEIGHTS_BBW)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: unknown method %d", who, (int)d->method);
   const int harmonic = d->method >= DF_WEIGHTS_HARMONIC;
   df_status st = df_check_mesh(ctx, who, d->mesh, harmonic, 1);
@@ -125,12 +126,15 @@ df_status df_weights(df_context *ctx, const df_weights_desc *d, float *weights, 
   memset(&rep, 0, sizeof rep);
   const double power = d->power > 0 ? d->power : 2.0, eps = d->epsilon > 0 ? d->epsilon : 1e-6;
   if (!(d->power >= 0 && d->power <= 16) || !(d->epsilon >= 0 && d->epsilon <= 1) ||
-      !(d->joint_margin >= 0 && d->joint_margin < 0.5) || !(d->tolerance >= 0 && d->tolerance < 1)) {
+      !(d->joint_margin >= 0 && d->joint_margin < 0.5) || !(d->tolerance >= 0 && d->tolerance < 1) ||
+      d->max_iterations < 0) {
     st = df_fail(ctx, DF_ERR_INVALID_ARGUMENT,
                  "%s: power %g (0..16), epsilon %g (0..1), joint_margin %g ([0, 0.5)) or tolerance %g ([0, 1)) out of range",
                  who, d->power, d->epsilon, d->joint_margin, d->tolerance);
   } else if (!(st = df_check_index32(ctx, who, "vertices", n, H))) {
-    if (harmonic) {
+    if (d->method == DF_WEIGHTS_BBW) {
+      st = df_weights_bbw(ctx, d, off, weights, &rep);
+    } else if (harmonic) {
       st = df_weights_harmonic(ctx, d, off, weights, &rep);
     } else {
       const df_ref_handles rh = {H, d->handles->segments, off};
@@ -141,7 +145,9 @@ df_status df_weights(df_context *ctx, const df_weights_desc *d, float *weights, 
     }
   }
   free(off);
-  if (st) return st;
+  /* BBW that ran out of iterations still wrote feasible weights: report them */
+  const df_status late = st == DF_ERR_NOT_CONVERGED && d->method == DF_WEIGHTS_BBW ? st : DF_OK;
+  if (st && !late) return st;
   rep.min_weight = INFINITY, rep.max_weight = -INFINITY;
   for (size_t v = 0; v < n; ++v) {
     double sum = 0;
@@ -156,7 +162,7 @@ df_status df_weights(df_context *ctx, const df_weights_desc *d, float *weights, 
   }
   rep.ms = df_now_ms() - t0;
   if (report) *report = rep;
-  return DF_OK;
+  return late;
 }
 
 df_status df_weight_handles_snap(df_context *ctx, const df_mesh *mesh, const df_weight_handles *h, uint32_t *vertices,

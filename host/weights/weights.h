@@ -9,9 +9,32 @@
  * per-handle segment offsets (handle_count + 1, malloc'ed). */
 df_status df_weights_handle_offsets(df_context *ctx, const char *who, const df_weight_handles *h, uint32_t **offsets);
 
-/* The k-harmonic weights (host/weights/harmonic.c): desc checked, the
- * offsets of its handles. */
+/* The k-harmonic system (host/weights/harmonic.c): which handle fixes
+ * each vertex (-1: free), the free vertices' numbering, the lumped mass,
+ * Q = L (M^-1 L)^(order-1) and its free block Q_FF. */
+typedef struct df_weights_system {
+  size_t n, nf;
+  uint32_t H;
+  int32_t *fixed;  /* n */
+  uint32_t *unk;   /* n: the free index, UINT32_MAX for a fixed vertex */
+  double *mass;    /* n */
+  df_csr Q, Qff;
+} df_weights_system;
+df_status df_weights_system_build(df_context *ctx, const df_weights_desc *desc, const uint32_t *offsets, int order,
+                                  df_weights_system *sys, df_weights_report *report);
+void df_weights_system_free(df_weights_system *sys);
+/* b (nf x 3) = -Q_FC W_C for handles h0 .. h0 + 2. */
+void df_weights_system_rhs(const df_weights_system *sys, uint32_t h0, double *b);
+/* sum_h w_h^T Q w_h / 2 over all vertices (weights: n x H). */
+double df_weights_system_energy(const df_weights_system *sys, const float *weights);
+/* The fixed vertices' rows of weights: 1 for their handle, 0 elsewhere. */
+void df_weights_system_fill_fixed(const df_weights_system *sys, float *weights);
+
+/* The k-harmonic weights (host/weights/harmonic.c) and bounded biharmonic
+ * weights (host/weights/bbw.c): desc checked, the offsets of its handles. */
 df_status df_weights_harmonic(df_context *ctx, const df_weights_desc *desc, const uint32_t *offsets, float *weights,
                               df_weights_report *report);
+df_status df_weights_bbw(df_context *ctx, const df_weights_desc *desc, const uint32_t *offsets, float *weights,
+                         df_weights_report *report);
 
 #endif

@@ -1603,7 +1603,9 @@ df_status df_gltf_skeleton(const df_gltf *gltf, uint32_t skin, uint32_t flags, d
  * translated from its parent's head to its own, no rotation: the rest
  * pose is the identity pose), inverse bind matrices translate(-head),
  * JOINTS_0 / WEIGHTS_0 (and _1 past 4 influences; unused slots joint 0,
- * weight 0). */
+ * weight 0). With joint_rest the joints' rest transforms are those instead
+ * (the mesh, in world space, then binds to the joints' rest globals), and
+ * animations are written as channels of the joints. */
 typedef struct df_skinned_mesh {
   const char *name;              /* NULL: "mesh" */
   size_t vertex_count, triangle_count;
@@ -1615,8 +1617,37 @@ typedef struct df_skinned_mesh {
   const float *weights;          /* vertex_count x influences, >= 0, each vertex summing to 1 (1e-3) */
   df_weights_quantise quantise;  /* WEIGHTS_n as floats, or normalised bytes / shorts (rounded) */
   const df_skeleton *skeleton;
+  const float *joint_rest;       /* joint_count x 10 local TRS (df_gltf_retarget_rest), or NULL: translations
+                                    between heads; the inverse bind matrices invert the joints' rest globals */
+  uint32_t animation_count;      /* written as animations of the joints' TRS (LINEAR) */
+  const struct df_skinned_animation *animations;
 } df_skinned_mesh;
 df_status df_skinned_mesh_write_gltf(df_context *ctx, const char *path, const df_skinned_mesh *mesh);
+
+/* Retargeting a skeleton onto an animated asset by joint name, for
+ * df_skinned_mesh_write_gltf: each joint of `skeleton` whose name is a
+ * node of `gltf` (df_gltf_find_node) takes that node's world transform;
+ * the others keep their rest offset from their parent (a root: its head,
+ * unrotated). rest receives joint_count x 10 floats, each joint's local
+ * translation, rotation (x, y, z, w) and scale in the file's rest pose
+ * (df_gltf_reset_pose is applied), through a polar decomposition of the
+ * local matrix (a shear is lost; a mirror stays in the scale); *matched
+ * (may be NULL) the joints found. */
+df_status df_gltf_retarget_rest(df_gltf *gltf, const df_skeleton *skeleton, float *rest, uint32_t *matched);
+
+/* An animation sampled at every key time of its samplers (merged; at most
+ * DF_RETARGET_MAX_KEYS, else that many evenly spaced) as the same local
+ * TRS per joint. Free with df_skinned_animation_free. */
+#define DF_RETARGET_MAX_KEYS 10000u
+typedef struct df_skinned_animation {
+  char *name;
+  uint32_t key_count;
+  float *times; /* key_count, increasing */
+  float *poses; /* key_count x joint_count x 10 */
+} df_skinned_animation;
+df_status df_gltf_retarget_animation(df_gltf *gltf, const df_skeleton *skeleton, uint32_t animation,
+                                     df_skinned_animation *out);
+void df_skinned_animation_free(df_skinned_animation *animation);
 
 typedef struct df_gltf_animation_info {
   const char *name;   /* "" when unnamed */

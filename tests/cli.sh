@@ -430,6 +430,10 @@ expect weights-rest-pose 0 "" -- "$D" skin "$tmp/w.glb" --out "$tmp/w_rest.obj"
 check weights-rest-pose-exact -- awk -v d="$(obj_diff "$tube" "$tmp/w_rest.obj")" 'BEGIN { exit !(d < 1e-5) }'
 check weights-table -- test "$(grep -vc '^#' "$tmp/w.txt")" -eq 3120 -a "$(sed -n 3p "$tmp/w.txt" | wc -w)" -eq 2
 check weights-table-sum -- awk '!/^#/ { s = 0; for (i = 1; i <= NF; ++i) s += $i; if (s < 0.9999 || s > 1.0001) bad = 1 } END { exit bad }' "$tmp/w.txt"
+expect weights-anim-from 0 "retargeted 1 animation from .*demo_rig.glb onto 2 of 2 joints by name" -- "$D" weights "$tube" --skeleton "$rig" --anim-from "$rig" --out "$tmp/wa.glb"
+expect weights-anim-info 0 "0 'bend': 0.000 .. 2.000 s \(2.000 s\), 6 channels" -- "$D" info "$tmp/wa.glb"
+expect weights-anim-poses 0 "wrote" -- "$D" skin "$tmp/wa.glb" --anim bend --time 0.7 --out "$tmp/wa.obj"
+expect weights-anim-needs-out 2 "--anim-from needs --out" -- "$D" weights "$tube" --skeleton "$rig" --anim-from "$rig" --weights-out "$tmp/no.txt"
 printf '# two bones up the tube\njoint root - 0 0 0\njoint mid root 0 1 0\njoint tip mid 0 1.6 0\n' > "$tmp/skel.txt"
 expect weights-text-skeleton 0 "3 joints, 8 per vertex \(unorm8\)" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --method harmonic --max-influences 8 --quantise unorm8 --out "$tmp/w8.gltf"
 expect weights-unorm8-loads 0 "skin 0 \(3 joints, 8 influences per vertex\)" -- "$D" info "$tmp/w8.gltf"
@@ -444,6 +448,7 @@ expect weights-handles 0 "handle 1 \(0 2 0.5\) is nearest to vertex" -- "$D" wei
 check weights-handles-columns -- test "$(sed -n 3p "$tmp/wp.txt" | wc -w)" -eq 2
 expect weights-usage 2 "give exactly one of --skeleton and --handles" -- "$D" weights "$tube" --out "$tmp/no.glb"
 expect weights-not-gltf 2 "the skinned mesh is a .gltf or .glb" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --out "$tmp/no.obj"
+expect weights-anim-no-names 1 "no joint of the skeleton names one of its nodes" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --anim-from "$rig" --out "$tmp/no.glb"
 printf 'joint root - 0 0 0\njoint mid rot 0 1 0\n' > "$tmp/badskel.txt"
 expect weights-bad-skeleton 1 "badskel.txt:2: parent 'rot' of joint 'mid' is not a joint of an earlier line" -- "$D" weights "$tube" --skeleton "$tmp/badskel.txt" --out "$tmp/no.glb"
 printf '0 0\n' > "$tmp/badpts.txt"

@@ -6,6 +6,7 @@
  * glTF read back and posed, and bad input. */
 #include "test_util.h"
 #include "ref/weights.h"
+#include "support/fixtures.h"
 
 #include <lapacke.h>
 #include <math.h>
@@ -504,7 +505,7 @@ static void test_skinned_gltf(void **state) {
     const df_weights_prune_desc pd = {n, 3, w, 4, (df_weights_quantise)q, NULL, NULL};
     assert_int_equal(df_weights_prune(NULL, &pd, kj, kw, NULL), DF_OK);
     const df_skinned_mesh sm = {"tube", n, m.face_count, m.positions, NULL, m.face_indices, 4, kj, kw,
-                                (df_weights_quantise)q, &sk};
+                                (df_weights_quantise)q, &sk, NULL, 0, NULL};
     assert_int_equal(df_skinned_mesh_write_gltf(tu_ref_ctx, tmp_path("t.glb"), &sm), DF_OK);
     df_gltf *g = NULL;
     assert_int_equal(df_gltf_read(tu_ref_ctx, tmp_path("t.glb"), &g), DF_OK);
@@ -551,7 +552,8 @@ static void test_skinned_gltf(void **state) {
   float keep[4];
   memcpy(keep, kw, 16);
   for (int k = 0; k < 4; ++k) kw[k] = 0.1f;
-  df_skinned_mesh bad = {"tube", n, m.face_count, m.positions, NULL, m.face_indices, 4, kj, kw, DF_QUANTISE_NONE, &sk};
+  df_skinned_mesh bad = {"tube", n, m.face_count, m.positions, NULL, m.face_indices, 4, kj, kw, DF_QUANTISE_NONE,
+                         &sk, NULL, 0, NULL};
   assert_int_equal(df_skinned_mesh_write_gltf(tu_ref_ctx, tmp_path("bad.glb"), &bad), DF_ERR_ZERO_WEIGHTS);
   assert_non_null(strstr(df_last_error(tu_ref_ctx), "vertex 0's weights sum to"));
   memcpy(kw, keep, 16);
@@ -561,6 +563,86 @@ static void test_skinned_gltf(void **state) {
   free(w), free(kw), free(kj);
   df_weight_handles_free(&h);
   df_mesh_free(&m);
+}
+
+/* A rig (the procedural cylinder: 3 bones, a transformed mesh node, one
+ * animation of LINEAR rotations and a STEP root translation) rigged anew
+ * from its own skeleton with --anim-from's functions: read back, the
+ * joints' globals follow the source's at and between keys, the rest pose
+ * reproduces the mesh, and nothing matching is an error. */
+static void test_retarget(void **state) {
+  (void)state;
+  df_cylinder c;
+  assert_int_equal(df_cylinder_create(20, 12, 0.25f, 2.0f, 3, 0.2f, &c), DF_OK);
+  const df_cylinder_gltf_options o = {9, 2.0f, 1.2f, 0};
+  assert_int_equal(df_cylinder_write_gltf(tu_ref_ctx, &c, &o, tmp_path("src.glb")), DF_OK);
+  df_gltf *src = NULL, *g = NULL;
+  assert_int_equal(df_gltf_read(tu_ref_ctx, tmp_path("src.glb"), &src), DF_OK);
+  df_skeleton sk;
+  assert_int_equal(df_gltf_skeleton(src, 0, 0, &sk), DF_OK);
+  assert_int_equal(df_gltf_pose(src, DF_SKIN_LBS), DF_OK);
+  df_mesh m;
+  assert_int_equal(df_gltf_posed_mesh(src, &m), DF_OK);
+  const size_t n = m.vertex_count;
+  df_weight_handles h;
+  assert_int_equal(df_weight_handles_from_skeleton(NULL, &sk, &h), DF_OK);
+  float *w = malloc(sizeof(float) * 3 * n), *kw = malloc(sizeof(float) * 4 * n), rest[30];
+  uint16_t *kj = malloc(sizeof(uint16_t) * 4 * n);
+  const df_weights_desc d = {&m, &h, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0};
+  assert_int_equal(df_weights(tu_ref_ctx, &d, w, NULL), DF_OK);
+  const df_weights_prune_desc pd = {n, 3, w, 4, DF_QUANTISE_NONE, NULL, NULL};
+  assert_int_equal(df_weights_prune(NULL, &pd, kj, kw, NULL), DF_OK);
+  uint32_t matched = 0;
+  assert_int_equal(df_gltf_retarget_rest(src, &sk, rest, &matched), DF_OK);
+  assert_int_equal(matched, 3);
+  df_skinned_animation an;
+  assert_int_equal(df_gltf_retarget_animation(src, &sk, 0, &an), DF_OK);
+  assert_int_equal(an.key_count, 17); /* the 9 key times, and 8 just before the STEP channel's keys */
+  const df_skinned_mesh sm = {"tube", n, m.face_count, m.positions, NULL, m.face_indices, 4, kj, kw,
+                              DF_QUANTISE_NONE, &sk, rest, 1, &an};
+  assert_int_equal(df_skinned_mesh_write_gltf(tu_ref_ctx, tmp_path("rt.glb"), &sm), DF_OK);
+  assert_int_equal(df_gltf_read(tu_ref_ctx, tmp_path("rt.glb"), &g), DF_OK);
+  /* the rest pose is the mesh */
+  assert_int_equal(df_gltf_pose(g, DF_SKIN_LBS), DF_OK);
+  df_gltf_draw dr;
+  assert_int_equal(df_gltf_get_draw(g, 0, &dr), DF_OK);
+  double e = 0;
+  for (size_t i = 0; i < 3 * n; ++i) e = tu_max(e, fabs(dr.positions[i] - m.positions[i]));
+  if (!(e <= 1e-5)) fail_msg("the retargeted asset's rest pose is %.3g from the mesh", e);
+  /* joint globals against the source's, at keys and between them */
+  static const double times[4] = {0, 0.25, 0.9, 2.0};
+  for (int k = 0; k < 4; ++k) {
+    assert_int_equal(df_gltf_animate(src, 0, times[k]), DF_OK);
+    assert_int_equal(df_gltf_animate(g, 0, times[k]), DF_OK);
+    double ej = 0;
+    for (uint32_t j = 0; j < 3; ++j) {
+      uint32_t ns, nd;
+      assert_int_equal(df_gltf_find_node(src, sk.names[j], &ns), DF_OK);
+      assert_int_equal(df_gltf_find_node(g, sk.names[j], &nd), DF_OK);
+      float a[12], b2[12];
+      assert_int_equal(df_gltf_node_transform(src, ns, NULL, a), DF_OK);
+      assert_int_equal(df_gltf_node_transform(g, nd, NULL, b2), DF_OK);
+      for (int q = 0; q < 12; ++q) ej = tu_max(ej, fabs(a[q] - b2[q]));
+    }
+    /* exact to float at keys (every 0.25 s) and between them: the STEP root
+       translation keeps its jumps (a key just before each; without, 0.00375
+       at 0.9 s) */
+    const double tol = 1e-5;
+    if (!(ej <= tol)) fail_msg("time %g: joint globals differ by %.3g", times[k], ej);
+  }
+  /* no name in common */
+  df_skeleton other = sk;
+  char a0[] = "x0", a1[] = "x1", a2[] = "x2", *nn[3] = {a0, a1, a2};
+  other.names = nn;
+  assert_int_equal(df_gltf_retarget_rest(src, &other, rest, &matched), DF_OK);
+  assert_int_equal(matched, 0);
+  df_gltf_destroy(g), df_gltf_destroy(src);
+  df_skinned_animation_free(&an);
+  free(w), free(kw), free(kj);
+  df_weight_handles_free(&h);
+  df_skeleton_free(&sk);
+  df_mesh_free(&m);
+  df_cylinder_free(&c);
 }
 
 static void expect(df_context *ctx, const df_weights_desc *d, float *w, df_status st, const char *msg) {
@@ -651,7 +733,7 @@ static int setup(void **state) {
 }
 
 static int teardown(void **state) {
-  static const char *files[] = {"s.txt", "w.txt", "t.glb", "bad.glb"};
+  static const char *files[] = {"s.txt", "w.txt", "t.glb", "bad.glb", "src.glb", "rt.glb"};
   for (size_t i = 0; i < sizeof files / sizeof files[0]; ++i) unlink(tmp_path(files[i]));
   rmdir(dir);
   return tu_teardown_both(state);
@@ -668,6 +750,7 @@ int main(void) {
       cmocka_unit_test(test_prune),
       cmocka_unit_test(test_skeleton_files),
       cmocka_unit_test(test_skinned_gltf),
+      cmocka_unit_test(test_retarget),
       cmocka_unit_test(test_bad_input),
   };
   return TU_RUN_GROUP("weights", tests, setup, teardown);

@@ -76,7 +76,7 @@ static int points_skeleton(const float *pts, uint32_t count, df_skeleton *sk) {
 
 int cli_weights(int argc, char **argv) {
   cli_common common = {0};
-  const char *out = NULL, *skel_path = NULL, *handles_path = NULL, *weights_out = NULL, *args[1];
+  const char *out = NULL, *skel_path = NULL, *handles_path = NULL, *weights_out = NULL, *anim_from = NULL, *args[1];
   int method = DF_WEIGHTS_BIHARMONIC, quantise = DF_QUANTISE_NONE;
   long max_inf = 4;
   double power = 2, epsilon = 1e-6, margin = 0.25;
@@ -138,6 +138,12 @@ int cli_weights(int argc, char **argv) {
        .choices = quantisations,
        .help = "--out: WEIGHTS_n as floats or normalised bytes / shorts",
        .def = "none"},
+      {.name = "--anim-from",
+       .arg = "GLTF",
+       .kind = CLI_TEXT,
+       .target = &anim_from,
+       .help = "--out: the joints take the rest transforms of GLTF's nodes of the same names, and\nGLTF's animations "
+               "are retargeted onto them (sampled at their key times)"},
       {.name = "--weights-out",
        .arg = "FILE",
        .kind = CLI_TEXT,
@@ -174,13 +180,19 @@ int cli_weights(int argc, char **argv) {
     return 2;
   }
   if (cli_check_out("deform weights", out, 1)) return 2;
+  if (anim_from && !out) {
+    fprintf(stderr, "deform weights: --anim-from needs --out\n");
+    return 2;
+  }
   df_context *ctx = NULL;
   int crc = cli_context("deform weights", &common, &ctx);
   if (crc) return crc;
   df_mesh m = {0};
   df_skeleton sk = {0};
   df_weight_handles hs = {0};
-  float *pts = NULL, *w = NULL, *kw = NULL, *pose = NULL;
+  float *pts = NULL, *w = NULL, *kw = NULL, *pose = NULL, *rest = NULL;
+  df_skinned_animation *anims = NULL;
+  uint32_t anim_count = 0;
   uint16_t *kj = NULL;
   uint32_t *snap = NULL;
   int rc = 1;
@@ -267,8 +279,33 @@ int cli_weights(int argc, char **argv) {
     df_weights_prune_report pr2;
     const df_weights_prune_desc pd = {n, H, w, K, (df_weights_quantise)quantise, m.positions, pose};
     if ((st = df_weights_prune(ctx, &pd, kj, kw, &pr2))) goto done;
+    if (anim_from) {
+      df_gltf *ga = NULL;
+      df_gltf_info gi;
+      uint32_t matched = 0;
+      if (!(rest = malloc(sizeof(float) * 10 * H))) {
+        fprintf(stderr, "deform weights: out of memory\n");
+        goto done;
+      }
+      st = cli_read_gltf(ctx, anim_from, &ga);
+      if (!st) st = df_gltf_retarget_rest(ga, &sk, rest, &matched);
+      if (!st) st = df_gltf_get_info(ga, &gi);
+      if (!st && matched == 0) {
+        fprintf(stderr, "deform weights: --anim-from %s: no joint of the skeleton names one of its nodes\n", anim_from);
+        df_gltf_destroy(ga);
+        goto done;
+      }
+      if (!st && gi.animation_count && !(anims = calloc(gi.animation_count, sizeof *anims))) st = DF_ERR_OUT_OF_MEMORY;
+      for (uint32_t a = 0; !st && a < gi.animation_count; ++a, ++anim_count)
+        st = df_gltf_retarget_animation(ga, &sk, a, &anims[a]);
+      df_gltf_destroy(ga);
+      if (st) goto done;
+      if (!common.quiet)
+        printf("deform weights: retargeted %u animation%s from %s onto %u of %u joints by name\n", anim_count,
+               anim_count == 1 ? "" : "s", anim_from, matched, H);
+    }
     const df_skinned_mesh sm = {"mesh", n, m.face_count, m.positions, m.normals, m.face_indices, K, kj, kw,
-                                (df_weights_quantise)quantise, &sk};
+                                (df_weights_quantise)quantise, &sk, rest, anim_count, anims};
     if ((st = df_skinned_mesh_write_gltf(ctx, out, &sm))) goto done;
     if (!common.quiet)
       printf("deform weights: %s: %u joints, %u per vertex (%s), dropped mass %.3g at most; in a test pose the kept\n"
@@ -281,7 +318,9 @@ done:
     fprintf(stderr, "deform weights: %s: %s\n", df_status_string(st), df_last_error(ctx));
     rc = cli_exit_code(st);
   }
-  free(pts), free(w), free(kw), free(kj), free(pose), free(snap);
+  free(pts), free(w), free(kw), free(kj), free(pose), free(snap), free(rest);
+  for (uint32_t a = 0; a < anim_count; ++a) df_skinned_animation_free(&anims[a]);
+  free(anims);
   df_weight_handles_free(&hs);
   df_skeleton_free(&sk);
   df_mesh_free(&m);

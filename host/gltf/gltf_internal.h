@@ -137,6 +137,11 @@ void df_gltf_trs_matrix(const float t[3], const float q[4], const float s[3], do
 void df_gltf_affine_mul(const double a[12], const double b[12], double c[12]);
 /* Node i's local matrix (its matrix, or its TRS). */
 void df_gltf_local_matrix(const df_gltf *g, uint32_t i, double m[12]);
+/* The inverse of a 3x4 affine matrix; -1 when singular. */
+int df_gltf_affine_inverse(const double m[12], double out[12]);
+/* Translation, rotation (x, y, z, w) and scale of a 3x4 affine matrix by
+ * its polar decomposition (a shear is lost, a mirror stays in the scale). */
+void df_gltf_matrix_trs(const double m[12], float t[3], float q[4], float s[3]);
 /* Globals of every node, parents before children (g->order). */
 void df_gltf_update_globals(df_gltf *g);
 

@@ -121,6 +121,23 @@ df_status df_skinned_mesh_write_gltf(df_context *ctx, const char *path, const df
     if (fabs(sum - 1) > 1e-3)
       return df_fail(ctx, DF_ERR_ZERO_WEIGHTS, "%s: vertex %zu's weights sum to %.6g, not 1", who, v, sum);
   }
+  for (size_t i = 0; sm->joint_rest && i < 10 * (size_t)J; ++i)
+    if (!isfinite(sm->joint_rest[i]))
+      return df_fail(ctx, DF_ERR_NON_FINITE, "%s: joint %zu's rest transform is not finite", who, i / 10);
+  if (sm->animation_count && (!sm->animations || !sm->joint_rest))
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: animations need the animations and joint_rest", who);
+  for (uint32_t a = 0; a < sm->animation_count; ++a) {
+    const df_skinned_animation *an = &sm->animations[a];
+    if (!an->times || !an->poses || an->key_count == 0)
+      return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: animation %u has no keys", who, a);
+    for (uint32_t k = 0; k < an->key_count; ++k)
+      if (!isfinite(an->times[k]) || (k && !(an->times[k] > an->times[k - 1])))
+        return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: animation %u: key time %u is not finite and increasing", who,
+                       a, k);
+    for (size_t i = 0; i < 10 * (size_t)J * an->key_count; ++i)
+      if (!isfinite(an->poses[i]))
+        return df_fail(ctx, DF_ERR_NON_FINITE, "%s: animation %u: key %zu is not finite", who, a, i / (10 * (size_t)J));
+  }
   const uint32_t sets = (K + 3) / 4;
   df_gltfb b;
   memset(&b, 0, sizeof b);
@@ -175,15 +192,78 @@ df_status df_skinned_mesh_write_gltf(df_context *ctx, const char *path, const df
   /* node 0 draws the mesh; nodes 1..J are the joints */
   dfio_gltf_node *mn = df_gltfb_node(&b, sm->name ? sm->name : "mesh");
   if (mn) mn->mesh = 0, mn->skin = 0;
+  double *rest_global = sm->joint_rest ? malloc(sizeof(double) * 12 * J) : NULL;
+  if (sm->joint_rest && !rest_global) b.oom = 1;
   for (uint32_t j = 0; j < J && !b.oom; ++j) {
     dfio_gltf_node *nd = df_gltfb_node(&b, sk->names && sk->names[j] ? sk->names[j] : "joint");
     if (!nd) break;
     const int32_t par = sk->parents[j];
-    for (int c = 0; c < 3; ++c)
-      nd->t[c] = (double)sk->heads[3 * j + (uint32_t)c] - (par >= 0 ? (double)sk->heads[3 * (uint32_t)par + (uint32_t)c] : 0);
-    float *im = ibm + 16 * (size_t)j; /* column-major translate(-head) */
-    im[0] = im[5] = im[10] = im[15] = 1;
-    for (int c = 0; c < 3; ++c) im[12 + c] = -sk->heads[3 * j + (uint32_t)c];
+    float *im = ibm + 16 * (size_t)j; /* column-major */
+    if (!sm->joint_rest) { /* translate(-head) */
+      for (int c = 0; c < 3; ++c)
+        nd->t[c] = (double)sk->heads[3 * j + (uint32_t)c] - (par >= 0 ? (double)sk->heads[3 * (uint32_t)par + (uint32_t)c] : 0);
+      im[0] = im[5] = im[10] = im[15] = 1;
+      for (int c = 0; c < 3; ++c) im[12 + c] = -sk->heads[3 * j + (uint32_t)c];
+      continue;
+    }
+    const float *trs = sm->joint_rest + 10 * (size_t)j;
+    for (int c = 0; c < 3; ++c) nd->t[c] = trs[c], nd->s[c] = trs[7 + c];
+    for (int c = 0; c < 4; ++c) nd->r[c] = trs[3 + c];
+  }
+  if (sm->joint_rest && !b.oom) {
+    /* the rest globals, parents first (acyclic: checked), and their inverses */
+    uint8_t *done = calloc(J, 1);
+    if (!done) b.oom = 1;
+    for (uint32_t left = J, pass = 0; done && left && pass <= J; ++pass)
+      for (uint32_t j = 0; j < J; ++j) {
+        const int32_t p = sk->parents[j];
+        if (done[j] || (p >= 0 && !done[p])) continue;
+        const float *trs = sm->joint_rest + 10 * (size_t)j;
+        double l[12];
+        df_gltf_trs_matrix(trs, trs + 3, trs + 7, l);
+        if (p < 0) memcpy(rest_global + 12 * (size_t)j, l, sizeof l);
+        else df_gltf_affine_mul(rest_global + 12 * (size_t)p, l, rest_global + 12 * (size_t)j);
+        done[j] = 1, --left;
+      }
+    free(done);
+    for (uint32_t j = 0; j < J && !b.oom; ++j) {
+      double inv[12];
+      if (df_gltf_affine_inverse(rest_global + 12 * (size_t)j, inv)) {
+        free(rest_global), free(jt), free(wf), free(ibm);
+        free(b.bin);
+        dfio_gltf_free(&b.d);
+        return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: joint %u's rest transform is singular", who, j);
+      }
+      float *im = ibm + 16 * (size_t)j;
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 4; ++c) im[4 * c + r] = (float)inv[4 * r + c];
+      im[3] = im[7] = im[11] = 0, im[15] = 1;
+    }
+  }
+  free(rest_global);
+  /* animations: per joint a translation, a rotation and a scale channel */
+  for (uint32_t a = 0; a < sm->animation_count && !b.oom; ++a) {
+    const df_skinned_animation *an = &sm->animations[a];
+    const uint32_t keys = an->key_count;
+    dfio_gltf_animation *ga = df_gltfb_animation(&b, an->name ? an->name : "animation", 3 * (size_t)J);
+    float *vals = malloc(sizeof(float) * 4 * (keys ? keys : 1));
+    if (!ga || !vals) {
+      b.oom = 1, free(vals);
+      break;
+    }
+    const int32_t input = df_gltfb_floats(&b, an->times, keys, 1, 0, 1);
+    uint32_t ch = 0;
+    for (uint32_t j = 0; j < J && !b.oom; ++j)
+      for (int what = 0; what < 3; ++what, ++ch) {
+        const int comps = what == 1 ? 4 : 3, off = what == 0 ? 0 : what == 1 ? 3 : 7;
+        for (uint32_t k = 0; k < keys; ++k)
+          memcpy(vals + (size_t)comps * k, an->poses + 10 * ((size_t)k * J + j) + off, sizeof(float) * (size_t)comps);
+        ga->samplers[ch] = (dfio_gltf_sampler){input, df_gltfb_floats(&b, vals, keys, comps, 0, 0), DFIO_INTERP_LINEAR};
+        ga->channels[ch] = (dfio_gltf_channel){(int32_t)ch, (int32_t)j + 1,
+                                               what == 0 ? DFIO_PATH_TRANSLATION : what == 1 ? DFIO_PATH_ROTATION : DFIO_PATH_SCALE};
+      }
+    ga->sampler_count = ga->channel_count = ch;
+    free(vals);
   }
   /* children lists (node index = joint + 1) */
   for (uint32_t j = 0; j < J && !b.oom; ++j) {

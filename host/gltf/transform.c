@@ -2,6 +2,7 @@
  * locals, affine products, and the globals, parents before children. */
 #include "core/internal.h"
 #include "gltf/gltf_internal.h"
+#include "ref/xform.h"
 
 #include <math.h>
 #include <string.h>
@@ -35,6 +36,28 @@ void df_gltf_affine_mul(const double a[12], const double b[12], double c[12]) {
       c[4 * i + j] = v + (j == 3 ? a[4 * i + 3] : 0.0);
     }
   }
+}
+
+int df_gltf_affine_inverse(const double m[12], double out[12]) {
+  const double a[9] = {m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]};
+  const double det = df_det3(a);
+  if (!(fabs(det) > 1e-300) || !isfinite(det)) return -1;
+  double c[9];
+  df_cofactor3(a, c); /* a^-1 = c^T / det */
+  for (int i = 0; i < 3; ++i) {
+    for (int j = 0; j < 3; ++j) out[4 * i + j] = c[3 * j + i] / det;
+    out[4 * i + 3] = -(out[4 * i] * m[3] + out[4 * i + 1] * m[7] + out[4 * i + 2] * m[11]);
+  }
+  return 0;
+}
+
+void df_gltf_matrix_trs(const double m[12], float t[3], float q[4], float s[3]) {
+  const double a[9] = {m[0], m[1], m[2], m[4], m[5], m[6], m[8], m[9], m[10]};
+  double r[9], sym[9], qd[4];
+  df_polar3(a, r, sym);
+  df_quat_from_mat3(r, qd);
+  for (int c = 0; c < 3; ++c) t[c] = (float)m[4 * c + 3], s[c] = (float)sym[4 * c];
+  for (int c = 0; c < 4; ++c) q[c] = (float)qd[c];
 }
 
 void df_gltf_local_matrix(const df_gltf *g, uint32_t i, double m[12]) {

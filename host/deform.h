@@ -666,15 +666,32 @@ typedef struct df_tetmesh {
   uint32_t *tets;   /* tet_count x 4 */
 } df_tetmesh;
 
-/* Errors name the line: DF_ERR_IO for syntax, DF_ERR_INVALID_ARGUMENT for
- * an index out of range, DF_ERR_NON_FINITE. Writing goes through a
- * temporary file. */
+/* Reads the "tet 1" format, or by the extension .mesh a MEDIT ASCII mesh
+ * (TetGen, fTetWild, Gmsh, CGAL: its Vertices and Tetrahedra; the other
+ * sections are read past). Errors name the line: DF_ERR_IO for syntax,
+ * DF_ERR_INVALID_ARGUMENT for an index out of range, DF_ERR_NON_FINITE.
+ * Writing ("tet 1") goes through a temporary file. */
 df_status df_tetmesh_read(df_context *ctx, const char *path, df_tetmesh *out);
 df_status df_tetmesh_write(df_context *ctx, const char *path, const df_tetmesh *mesh);
 void df_tetmesh_free(df_tetmesh *mesh);
 /* An nx x ny x nz grid of cubes of edge `size`, 6 positively oriented tets
  * per cube (for tests and demos). */
 df_status df_tetmesh_box(uint32_t nx, uint32_t ny, uint32_t nz, float size, df_tetmesh *out);
+
+/* The cotan Laplacian of a tet mesh, L = D - W with w_ij the sum over the
+ * tets on edge ij of |e_kl| cot(theta_kl) / 6 (kl the opposite edge,
+ * theta_kl its dihedral angle): x^T L x is the Dirichlet energy of the
+ * piecewise-linear interpolant, and L x = 0 at interior vertices for any
+ * linear x. Either orientation; a sliver's cotangents are clamped to
+ * DF_COT_MAX (counted in *degenerate, which may be NULL). */
+df_status df_tetmesh_laplacian(df_context *ctx, const df_tetmesh *mesh, df_csr *out, size_t *degenerate);
+/* The lumped mass: a quarter of each incident tet's volume (sums to the
+ * volume). */
+df_status df_tetmesh_mass(df_context *ctx, const df_tetmesh *mesh, double *mass);
+/* The boundary surface: every vertex (interior ones in no face) and the
+ * tets' faces that belong to one tet only, oriented outward. Free with
+ * df_mesh_free. */
+df_status df_tetmesh_boundary(df_context *ctx, const df_tetmesh *mesh, df_mesh *out);
 
 /* As-rigid-as-possible shape interpolation (Alexa et al. 2000) between two
  * poses with the same elements: per element A = Q P^-1 = R S (polar),
@@ -1379,6 +1396,8 @@ typedef struct df_weights_desc {
   double tolerance;     /* k-harmonic: relative residual of each solve; 0 means 1e-7. BBW: of the ADMM
                            residuals; 0 means 1e-4 */
   int max_iterations;   /* BBW: ADMM iterations; 0 means 1000 */
+  const df_tetmesh *tets; /* instead of mesh (then NULL): a volume, with the tets' cotan Laplacian and
+                             lumped mass (df_tetmesh_laplacian); every vertex must be in a tet */
 } df_weights_desc;
 
 typedef struct df_weights_report {

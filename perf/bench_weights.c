@@ -93,7 +93,7 @@ int main(int argc, char **argv) {
     for (uint32_t k = 0; k < 3 * H; ++k) hp[k] = (float)(((k * 40503u + 17) % 1009) / 1009.0);
     df_weight_handles h;
     bench_check(df_weight_handles_from_points(cl, hp, H, &h), "handles");
-    const df_weights_desc d = {&pts, &h, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0};
+    const df_weights_desc d = {&pts, &h, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0, NULL};
     df_weights_report rep;
     bench_check(df_weights(cl, &d, w, &rep), "IDW warm-up");
     double t[5];
@@ -138,7 +138,7 @@ int main(int argc, char **argv) {
     df_weights_method method;
   } cases[] = {{"biharmonic", DF_WEIGHTS_BIHARMONIC}, {"bbw", DF_WEIGHTS_BBW}};
   for (int c = 0; c < 2; ++c) {
-    const df_weights_desc d = {&m, &h, cases[c].method, 0, 0, 0, 0, 0};
+    const df_weights_desc d = {&m, &h, cases[c].method, 0, 0, 0, 0, 0, NULL};
     df_weights_report rep;
     const double t0 = now_ms();
     bench_check(df_weights(cl, &d, w, &rep), cases[c].name);

@@ -446,6 +446,20 @@ done
 printf '0 0 0.5\n0 2 0.5\n' > "$tmp/pts.txt"
 expect weights-handles 0 "handle 1 \(0 2 0.5\) is nearest to vertex" -- "$D" weights "$tube" --handles "$tmp/pts.txt" --method idw --weights-out "$tmp/wp.txt"
 check weights-handles-columns -- test "$(sed -n 3p "$tmp/wp.txt" | wc -w)" -eq 2
+# a 2 x 6 x 2 column of cubes (edge 0.4, 6 tets each) as a MEDIT .mesh: weights in the volume
+awk 'BEGIN { nx = 2; ny = 6; nz = 2; h = 0.4; vx = nx + 1; vy = ny + 1;
+  split("0 1 3 7 0 3 2 7 0 2 6 7 0 6 4 7 0 4 5 7 0 5 1 7", six, " ");
+  printf "MeshVersionFormatted 1\nDimension 3\nVertices\n%d\n", vx * vy * (nz + 1);
+  for (k = 0; k <= nz; ++k) for (j = 0; j <= ny; ++j) for (i = 0; i <= nx; ++i) printf "%g %g %g 0\n", (i - 1) * h, j * h, (k - 1) * h;
+  printf "Tetrahedra\n%d\n", 6 * nx * ny * nz;
+  for (k = 0; k < nz; ++k) for (j = 0; j < ny; ++j) for (i = 0; i < nx; ++i) {
+    for (q = 0; q < 8; ++q) c[q] = (i + q % 2) + vx * ((j + int(q / 2) % 2) + vy * (k + int(q / 4))) + 1;
+    for (t = 0; t < 6; ++t) printf "%d %d %d %d 0\n", c[six[4 * t + 1]], c[six[4 * t + 2]], c[six[4 * t + 3]], c[six[4 * t + 4]] }
+  printf "End\n" }' > "$tmp/col.mesh"
+printf 'joint root - 0 0 0\njoint mid root 0 1.2 0\n' > "$tmp/colskel.txt"
+expect weights-tets 0 "63 vertices, 2 handles, bbw: weights in \[0, 1\]" -- "$D" weights "$tmp/col.mesh" --skeleton "$tmp/colskel.txt" --method bbw --out "$tmp/col.glb" --weights-out "$tmp/col.txt"
+expect weights-tets-surface 0 "draws        1 \(63 vertices, 112 triangles\)" -- "$D" info "$tmp/col.glb"
+check weights-tets-rows -- test "$(grep -vc '^#' "$tmp/col.txt")" -eq 63
 expect weights-usage 2 "give exactly one of --skeleton and --handles" -- "$D" weights "$tube" --out "$tmp/no.glb"
 expect weights-not-gltf 2 "the skinned mesh is a .gltf or .glb" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --out "$tmp/no.obj"
 expect weights-anim-no-names 1 "no joint of the skeleton names one of its nodes" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --anim-from "$rig" --out "$tmp/no.glb"

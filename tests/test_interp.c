@@ -240,6 +240,61 @@ static void test_tet_file(void **state) {
   df_tetmesh_free(&a);
 }
 
+/* MEDIT .mesh: a box written in its format (1-based, references,
+ * sections to read past, counts on the keyword's line or the next) reads
+ * as the box; bad files name the line. */
+static void test_medit_file(void **state) {
+  (void)state;
+  char path[] = "/tmp/libdeform-medit-XXXXXX.mesh";
+  int fd = mkstemps(path, 5);
+  assert_true(fd >= 0);
+  close(fd);
+  df_tetmesh a, b;
+  assert_int_equal(df_tetmesh_box(2, 1, 1, 0.5f, &a), DF_OK);
+  FILE *f = fopen(path, "w");
+  fprintf(f, "MeshVersionFormatted 2\n# a comment\nDimension\n3\nVertices\n%zu\n", a.vertex_count);
+  for (size_t v = 0; v < a.vertex_count; ++v)
+    fprintf(f, "%.9g %.9g %.9g 0\n", a.positions[3 * v], a.positions[3 * v + 1], a.positions[3 * v + 2]);
+  fprintf(f, "Triangles 1\n1 2 3 7\nCorners\n1\n1\nTetrahedra %zu\n", a.tet_count);
+  for (size_t q = 0; q < a.tet_count; ++q)
+    fprintf(f, "%u %u %u %u 1\n", a.tets[4 * q] + 1, a.tets[4 * q + 1] + 1, a.tets[4 * q + 2] + 1, a.tets[4 * q + 3] + 1);
+  fprintf(f, "End\n");
+  fclose(f);
+  assert_int_equal(df_tetmesh_read(tu_ref_ctx, path, &b), DF_OK);
+  assert_int_equal(b.vertex_count, a.vertex_count);
+  assert_int_equal(b.tet_count, a.tet_count);
+  assert_memory_equal(b.positions, a.positions, 12 * a.vertex_count);
+  assert_memory_equal(b.tets, a.tets, 16 * a.tet_count);
+  df_tetmesh_free(&b);
+  static const char *head = "MeshVersionFormatted 1\nDimension 3\nVertices 4\n0 0 0 0\n1 0 0 0\n0 1 0 0\n0 0 1 0\n";
+  const char *bad[][2] = {{"MeshVersionFormatted 1\nDimension 2\n", ":2: 'Dimension 3' expected"},
+                          {"Vertices 1\n0 0 0 0\n", ":1: Vertices before MeshVersionFormatted"},
+                          {"TET", ":1: unknown keyword 'TET'"},
+                          {"MeshVersionFormatted 1\nDimension 3\nVertices 2\n0 0 0 0\n0 zz 0 0\nEnd\n", ":5: vertex 2: 'zz' is not a number"},
+                          {"MeshVersionFormatted 1\nDimension 3\nVertices 1\n0 1e39 0 0\nEnd\n", ":4: vertex 1 is not a finite float"},
+                          {"tets", "Tetrahedra 1\n1 2 3 5 0\nEnd\n"},
+                          {"tets", "Tetrahedra 1\n1 2 3 0 0\nEnd\n"},
+                          {"tets", "Tetrahedra 2\n1 2 3 4 0\nEnd\n"},
+                          {"tets", "Tetrahedra 1\n1 2 3 4 0\n"},
+                          {"tets", "Tetrahedra 99999999\n1 2 3 4 0\nEnd\n"},
+                          {"tets", "End\n"}};
+  const char *want[] = {NULL, NULL, NULL, NULL, NULL, ":9: tetrahedron 1: vertex '5' is not in 1..4",
+                        ":9: tetrahedron 1: vertex '0' is not in 1..4", ":10: tetrahedron 2: vertex 'End' is not in 1..4",
+                        "no 'End'", ":8: Tetrahedra: expected a count", "no Tetrahedra section"};
+  for (size_t k = 0; k < sizeof bad / sizeof bad[0]; ++k) {
+    f = fopen(path, "w");
+    if (!strcmp(bad[k][0], "tets")) fputs(head, f), fputs(bad[k][1], f);
+    else fputs(bad[k][0], f);
+    fclose(f);
+    assert_int_not_equal(df_tetmesh_read(tu_ref_ctx, path, &b), DF_OK);
+    const char *msg = want[k] ? want[k] : bad[k][1];
+    if (!strstr(df_last_error(tu_ref_ctx), msg)) fail_msg("case %zu: '%s' lacks '%s'", k, df_last_error(tu_ref_ctx), msg);
+    assert_null(b.positions);
+  }
+  unlink(path);
+  df_tetmesh_free(&a);
+}
+
 static void test_bad_input(void **state) {
   (void)state;
   df_mesh m = grid(2, 2);
@@ -280,6 +335,7 @@ int main(void) {
       cmocka_unit_test(test_2d_mirror),
       cmocka_unit_test(test_3d),
       cmocka_unit_test(test_tet_file),
+      cmocka_unit_test(test_medit_file),
       cmocka_unit_test(test_bad_input),
   };
   return TU_RUN_GROUP("interp", tests, tu_setup_both, tu_teardown_both);

@@ -211,12 +211,84 @@ static void test_bad_input(void **state) {
   assert_int_equal(df_laplacian(NULL, NULL, DF_LAPLACIAN_COTAN, &L, NULL), DF_ERR_INVALID_ARGUMENT);
 }
 
+/* The tets' cotan Laplacian: symmetric, rows summing to 0, exact on linear
+ * functions at interior vertices, x^T L x the Dirichlet energy |a|^2 V of
+ * a linear x = a . p, and PSD; the mass sums to the volume. On a jittered
+ * box, so the tets are irregular; and a sliver stays finite. */
+static void test_tet_laplacian(void **state) {
+  (void)state;
+  df_tetmesh t;
+  assert_int_equal(df_tetmesh_box(4, 3, 3, 0.5f, &t), DF_OK);
+  const size_t n = t.vertex_count;
+  uint8_t *interior = calloc(n, 1);
+  for (size_t v = 0; v < n; ++v) {
+    float *p = t.positions + 3 * v;
+    const int in = p[0] > 0 && p[0] < 2.0f - 1e-6f && p[1] > 0 && p[1] < 1.5f - 1e-6f && p[2] > 0 && p[2] < 1.5f - 1e-6f;
+    interior[v] = (uint8_t)in;
+    for (int c = 0; c < 3 && in; ++c) p[c] += (float)tu_uniform(-0.08, 0.08);
+  }
+  df_csr L;
+  size_t bad = 1;
+  assert_int_equal(df_tetmesh_laplacian(NULL, &t, &L, &bad), DF_OK);
+  assert_int_equal(bad, 0);
+  double *mass = malloc(sizeof(double) * n), vol = 0;
+  assert_int_equal(df_tetmesh_mass(NULL, &t, mass), DF_OK);
+  for (size_t v = 0; v < n; ++v) vol += mass[v];
+  assert_true(fabs(vol - 2.0 * 1.5 * 1.5) < 1e-5); /* the jitter moves interior vertices only */
+  const double a[3] = {0.3, -1.1, 0.7};
+  double energy = 0, worst = 0, asym = 0;
+  for (size_t i = 0; i < n; ++i) {
+    double row = 0, lx = 0, sum = 0;
+    for (uint32_t p = L.row_offsets[i]; p < L.row_offsets[i + 1]; ++p) {
+      const uint32_t j = L.col_indices[p];
+      const double xj = a[0] * t.positions[3 * j] + a[1] * t.positions[3 * j + 1] + a[2] * t.positions[3 * j + 2];
+      lx += L.values[p] * xj, sum += L.values[p];
+      for (uint32_t q = L.row_offsets[j]; q < L.row_offsets[j + 1]; ++q)
+        if (L.col_indices[q] == i) asym = fmax(asym, fabs(L.values[q] - L.values[p]));
+      row = fmax(row, fabs(L.values[p]));
+    }
+    const double xi = a[0] * t.positions[3 * i] + a[1] * t.positions[3 * i + 1] + a[2] * t.positions[3 * i + 2];
+    energy += xi * lx;
+    if (interior[i]) worst = fmax(worst, fabs(lx) / row);
+    assert_true(fabs(sum) < 1e-12 * (1 + row));
+  }
+  assert_true(asym < 1e-12);
+  if (!(worst < 1e-10)) fail_msg("L x = %.3g at an interior vertex for linear x", worst);
+  const double want = (a[0] * a[0] + a[1] * a[1] + a[2] * a[2]) * vol;
+  if (!(fabs(energy - want) < 1e-9 * want)) fail_msg("Dirichlet energy %.12g, want %.12g", energy, want);
+  for (int trial = 0; trial < 5; ++trial) { /* PSD */
+    double e = 0;
+    double *x = malloc(sizeof(double) * n);
+    for (size_t i = 0; i < n; ++i) x[i] = tu_uniform(-1, 1);
+    for (size_t i = 0; i < n; ++i)
+      for (uint32_t p = L.row_offsets[i]; p < L.row_offsets[i + 1]; ++p) e += x[i] * L.values[p] * x[L.col_indices[p]];
+    assert_true(e > 0);
+    free(x);
+  }
+  df_csr_free(&L);
+  /* a sliver: four almost coplanar points */
+  const float sp[12] = {0, 0, 0, 1, 0, 0, 0, 1, 0, 0.5f, 0.5f, 1e-9f};
+  const uint32_t st4[4] = {0, 1, 2, 3};
+  df_tetmesh sl = {4, 1, (float *)sp, (uint32_t *)st4};
+  assert_int_equal(df_tetmesh_laplacian(NULL, &sl, &L, &bad), DF_OK);
+  assert_true(bad > 0);
+  for (uint32_t p = 0; p < L.row_offsets[4]; ++p) assert_true(isfinite(L.values[p]));
+  df_csr_free(&L);
+  const uint32_t oob[4] = {0, 1, 2, 4};
+  df_tetmesh bt = {4, 1, (float *)sp, (uint32_t *)oob};
+  assert_int_equal(df_tetmesh_laplacian(NULL, &bt, &L, NULL), DF_ERR_INVALID_ARGUMENT);
+  assert_non_null(strstr(df_last_error(NULL), "tet 0: vertex index 4 is not below vertex_count 4"));
+  free(mass), free(interior);
+  df_tetmesh_free(&t);
+}
+
 int main(void) {
   tu_seed_init();
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_uniform),     cmocka_unit_test(test_cotan_linear_precision),
       cmocka_unit_test(test_cotan_known_weights), cmocka_unit_test(test_mass),
       cmocka_unit_test(test_degenerate_no_nan),   cmocka_unit_test(test_bad_input),
+      cmocka_unit_test(test_tet_laplacian),
   };
   return TU_RUN_GROUP("laplacian", tests, NULL, NULL);
 }

@@ -68,7 +68,7 @@ static void test_distance_kernel_vs_reference(void **state) {
     for (int method = DF_WEIGHTS_NEAREST; method <= DF_WEIGHTS_IDW; ++method)
       for (int c = 0; c < 2; ++c) {
         float *w = tu_poisoned(n * H), *r = malloc(sizeof(float) * n * H);
-        const df_weights_desc d = {&m, &h, (df_weights_method)method, t == 3 ? 3.0 : 0, t == 3 ? 1e-3 : 0, 0, 0, 0};
+        const df_weights_desc d = {&m, &h, (df_weights_method)method, t == 3 ? 3.0 : 0, t == 3 ? 1e-3 : 0, 0, 0, 0, NULL};
         df_weights_report rep;
         assert_int_equal(df_weights(ctx_of(c), &d, w, &rep), DF_OK);
         double e = 0;
@@ -113,7 +113,7 @@ static void test_nearest_tie(void **state) {
   df_mesh m = {2, 0, (float *)x, NULL, NULL, NULL};
   for (int c = 0; c < 2; ++c) {
     float w[6];
-    const df_weights_desc d = {&m, &h, DF_WEIGHTS_NEAREST, 0, 0, 0, 0, 0};
+    const df_weights_desc d = {&m, &h, DF_WEIGHTS_NEAREST, 0, 0, 0, 0, 0, NULL};
     assert_int_equal(df_weights(ctx_of(c), &d, w, NULL), DF_OK);
     for (int v = 0; v < 2; ++v)
       if (!(w[3 * v] == 1 && w[3 * v + 1] == 0 && w[3 * v + 2] == 0))
@@ -141,7 +141,7 @@ static void test_partition_and_kronecker(void **state) {
   for (int method = DF_WEIGHTS_NEAREST; method <= DF_WEIGHTS_TRIHARMONIC; ++method)
     for (int c = 0; c < 2; ++c) {
       float *w = tu_poisoned(n * 4);
-      const df_weights_desc d = {&m, &h, (df_weights_method)method, 0, 0, 0, 1e-9, 0};
+      const df_weights_desc d = {&m, &h, (df_weights_method)method, 0, 0, 0, 1e-9, 0, NULL};
       df_weights_report rep;
       assert_int_equal(df_weights(ctx_of(c), &d, w, &rep), DF_OK);
       for (size_t v = 0; v < n; ++v) {
@@ -168,18 +168,32 @@ static void test_partition_and_kronecker(void **state) {
 }
 
 /* Q = L (M^-1 L)^(k-1) dense, from the library's own L and M (checked in
- * test_laplacian), and W_f = -Q_ff^-1 Q_fc W_c by LAPACK's Cholesky. */
-static void test_against_dense_solve(void **state) {
-  (void)state;
-  df_mesh m = tu_tube(7, 9);
+ * test_laplacian), and W_f = -Q_ff^-1 Q_fc W_c by LAPACK's Cholesky,
+ * on a surface (a tube) and in a volume (a jittered tet box). */
+static void against_dense(int volume) {
+  df_mesh m = {0};
+  df_tetmesh tm = {0};
+  if (volume) {
+    assert_int_equal(df_tetmesh_box(3, 2, 2, 0.5f, &tm), DF_OK);
+    for (size_t i = 0; i < 3 * tm.vertex_count; ++i) tm.positions[i] += (float)tu_uniform(-0.05, 0.05);
+    m = (df_mesh){tm.vertex_count, 0, tm.positions, NULL, NULL, NULL};
+  } else {
+    m = tu_tube(7, 9);
+  }
   const size_t n = m.vertex_count;
-  const uint32_t verts[3] = {0, 3 * 9 + 4, 6 * 9 + 7};
+  const uint32_t tube_verts[3] = {0, 3 * 9 + 4, 6 * 9 + 7}, box_verts[3] = {0, 17, (uint32_t)n - 1};
+  const uint32_t *verts = volume ? box_verts : tube_verts;
   df_weight_handles h = handles_at(&m, verts, 3);
   df_csr L;
-  assert_int_equal(df_laplacian(NULL, &m, DF_LAPLACIAN_COTAN, &L, NULL), DF_OK);
   double *mass = malloc(sizeof(double) * n), *Ld = calloc(n * n, sizeof(double)), *Q = calloc(n * n, sizeof(double)),
          *T = malloc(sizeof(double) * n * n);
-  assert_int_equal(df_mass_matrix(NULL, &m, DF_MASS_VORONOI_MIXED, mass), DF_OK);
+  if (volume) {
+    assert_int_equal(df_tetmesh_laplacian(NULL, &tm, &L, NULL), DF_OK);
+    assert_int_equal(df_tetmesh_mass(NULL, &tm, mass), DF_OK);
+  } else {
+    assert_int_equal(df_laplacian(NULL, &m, DF_LAPLACIAN_COTAN, &L, NULL), DF_OK);
+    assert_int_equal(df_mass_matrix(NULL, &m, DF_MASS_VORONOI_MIXED, mass), DF_OK);
+  }
   for (size_t i = 0; i < n; ++i)
     for (uint32_t p = L.row_offsets[i]; p < L.row_offsets[i + 1]; ++p) Ld[i * n + L.col_indices[p]] = L.values[p];
   for (int order = 1; order <= 3; ++order) {
@@ -205,7 +219,8 @@ static void test_against_dense_solve(void **state) {
     assert_int_equal(LAPACKE_dposv(LAPACK_ROW_MAJOR, 'U', (lapack_int)nf, 3, A, (lapack_int)nf, B, 3), 0);
     for (int c = 0; c < 2; ++c) {
       float *w = tu_poisoned(n * 3);
-      const df_weights_desc d = {&m, &h, (df_weights_method)(DF_WEIGHTS_HARMONIC + order - 1), 0, 0, 0, 1e-10, 0};
+      const df_weights_desc d = {volume ? NULL : &m, &h, (df_weights_method)(DF_WEIGHTS_HARMONIC + order - 1), 0, 0, 0,
+                                 1e-10, 0, volume ? &tm : NULL};
       assert_int_equal(df_weights(ctx_of(c), &d, w, NULL), DF_OK);
       double e = 0, scale = 0;
       for (size_t i = 0; i < nf; ++i)
@@ -220,7 +235,14 @@ static void test_against_dense_solve(void **state) {
   free(mass), free(Ld), free(Q), free(T);
   df_csr_free(&L);
   df_weight_handles_free(&h);
-  df_mesh_free(&m);
+  if (volume) df_tetmesh_free(&tm);
+  else df_mesh_free(&m);
+}
+
+static void test_against_dense_solve(void **state) {
+  (void)state;
+  against_dense(0);
+  against_dense(1);
 }
 
 /* BBW on a tube whose biharmonic weights overshoot: bounds and partition
@@ -250,8 +272,8 @@ static void test_bbw(void **state) {
   for (int c = 0; c < 2; ++c) {
     float *w = tu_poisoned(n * H), *wh = tu_poisoned(n * H);
     df_weights_report rb, rh;
-    const df_weights_desc dh = {&m, &h, DF_WEIGHTS_BIHARMONIC, 0, 0, 0, 1e-9, 0},
-                          db = {&m, &h, DF_WEIGHTS_BBW, 0, 0, 0, 1e-6, 5000};
+    const df_weights_desc dh = {&m, &h, DF_WEIGHTS_BIHARMONIC, 0, 0, 0, 1e-9, 0, NULL},
+                          db = {&m, &h, DF_WEIGHTS_BBW, 0, 0, 0, 1e-6, 5000, NULL};
     assert_int_equal(df_weights(ctx_of(c), &dh, wh, &rh), DF_OK);
     assert_true(rh.min_weight < -1e-3); /* the bounds matter here */
     assert_int_equal(df_weights(ctx_of(c), &db, w, &rb), DF_OK);
@@ -292,7 +314,7 @@ static void test_bbw(void **state) {
   for (size_t i = 0; i < n * H; ++i) e = tu_max(e, fabs(wb[0][i] - wb[1][i]));
   if (!(e <= 1e-3)) fail_msg("device and reference BBW differ by %.3g", e);
   /* too few iterations: NOT_CONVERGED, the weights still feasible */
-  const df_weights_desc d1 = {&m, &h, DF_WEIGHTS_BBW, 0, 0, 0, 1e-9, 2};
+  const df_weights_desc d1 = {&m, &h, DF_WEIGHTS_BBW, 0, 0, 0, 1e-9, 2, NULL};
   df_weights_report r1;
   assert_int_equal(df_weights(tu_ref_ctx, &d1, wb[0], &r1), DF_ERR_NOT_CONVERGED);
   assert_non_null(strstr(df_last_error(tu_ref_ctx), "2 ADMM iterations left the primal residual"));
@@ -333,7 +355,7 @@ static void test_rigid_invariance(void **state) {
   for (int k = 0; k < 3; ++k)
     for (int c = 0; c < 2; ++c) {
       float *w = tu_poisoned(3 * n), *w2 = tu_poisoned(3 * n);
-      const df_weights_desc d = {&m, &h, ms[k], 0, 0, 0, 1e-9, 0}, d2 = {&moved, &h2, ms[k], 0, 0, 0, 1e-9, 0};
+      const df_weights_desc d = {&m, &h, ms[k], 0, 0, 0, 1e-9, 0, NULL}, d2 = {&moved, &h2, ms[k], 0, 0, 0, 1e-9, 0, NULL};
       df_weights_report rep;
       assert_int_equal(df_weights(ctx_of(c), &d, w, &rep), DF_OK);
       assert_int_equal(df_weights(ctx_of(c), &d2, w2, NULL), DF_OK);
@@ -499,7 +521,7 @@ static void test_skinned_gltf(void **state) {
   assert_int_equal(df_weight_handles_from_skeleton(NULL, &sk, &h), DF_OK);
   float *w = malloc(sizeof(float) * 3 * n), *kw = malloc(sizeof(float) * 4 * n);
   uint16_t *kj = malloc(sizeof(uint16_t) * 4 * n);
-  const df_weights_desc d = {&m, &h, DF_WEIGHTS_BIHARMONIC, 0, 0, 0, 0, 0};
+  const df_weights_desc d = {&m, &h, DF_WEIGHTS_BIHARMONIC, 0, 0, 0, 0, 0, NULL};
   assert_int_equal(df_weights(tu_ref_ctx, &d, w, NULL), DF_OK);
   for (int q = DF_QUANTISE_NONE; q <= DF_QUANTISE_UNORM16; ++q) {
     const df_weights_prune_desc pd = {n, 3, w, 4, (df_weights_quantise)q, NULL, NULL};
@@ -588,7 +610,7 @@ static void test_retarget(void **state) {
   assert_int_equal(df_weight_handles_from_skeleton(NULL, &sk, &h), DF_OK);
   float *w = malloc(sizeof(float) * 3 * n), *kw = malloc(sizeof(float) * 4 * n), rest[30];
   uint16_t *kj = malloc(sizeof(uint16_t) * 4 * n);
-  const df_weights_desc d = {&m, &h, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0};
+  const df_weights_desc d = {&m, &h, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0, NULL};
   assert_int_equal(df_weights(tu_ref_ctx, &d, w, NULL), DF_OK);
   const df_weights_prune_desc pd = {n, 3, w, 4, DF_QUANTISE_NONE, NULL, NULL};
   assert_int_equal(df_weights_prune(NULL, &pd, kj, kw, NULL), DF_OK);
@@ -663,7 +685,7 @@ static void test_bad_input(void **state) {
     pts[3] += 1e-4f;
     df_weight_handles h;
     assert_int_equal(df_weight_handles_from_points(NULL, pts, 2, &h), DF_OK);
-    df_weights_desc d = {&m, &h, DF_WEIGHTS_HARMONIC, 0, 0, 0, 0, 0};
+    df_weights_desc d = {&m, &h, DF_WEIGHTS_HARMONIC, 0, 0, 0, 0, 0, NULL};
     expect(ctx, &d, w, DF_ERR_INVALID_ARGUMENT, "handles 0 and 1 are both nearest to vertex 9");
     /* IDW takes them: it needs no vertex per handle */
     d.method = DF_WEIGHTS_IDW;
@@ -681,7 +703,7 @@ static void test_bad_input(void **state) {
     const uint32_t verts[2] = {1, 20};
     df_weight_handles h2 = handles_at(&m, verts, 2);
     float *w2 = malloc(sizeof(float) * 2 * n * 2);
-    d = (df_weights_desc){&two, &h2, DF_WEIGHTS_BIHARMONIC, 0, 0, 0, 0, 0};
+    d = (df_weights_desc){&two, &h2, DF_WEIGHTS_BIHARMONIC, 0, 0, 0, 0, 0, NULL};
     expect(ctx, &d, w2, DF_ERR_INVALID_ARGUMENT, "the connected component of vertex");
     /* a vertex in no face */
     two.face_count = m.face_count;
@@ -696,7 +718,7 @@ static void test_bad_input(void **state) {
     free(w2);
     /* NaN in a handle, a bad method, parameters out of range */
     h2.segments[10] = NAN;
-    d = (df_weights_desc){&m, &h2, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0};
+    d = (df_weights_desc){&m, &h2, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0, NULL};
     expect(ctx, &d, w, DF_ERR_NON_FINITE, "segment 1 of handle 1 is not finite");
     h2.segments[10] = 0;
     d.method = (df_weights_method)9;
@@ -714,10 +736,30 @@ static void test_bad_input(void **state) {
     /* zero vertices: success */
     df_mesh empty = {0};
     df_weight_handles one = handles_at(&m, verts, 1);
-    d = (df_weights_desc){&empty, &one, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0};
+    d = (df_weights_desc){&empty, &one, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0, NULL};
     assert_int_equal(df_weights(ctx, &d, w, NULL), DF_OK);
     df_weight_handles_free(&one);
   }
+  /* tets: a vertex in no tet, and mesh and tets both given */
+  df_tetmesh tb;
+  assert_int_equal(df_tetmesh_box(1, 1, 1, 1.0f, &tb), DF_OK);
+  float *tp = malloc(12 * (tb.vertex_count + 1));
+  memcpy(tp, tb.positions, 12 * tb.vertex_count);
+  tp[3 * tb.vertex_count] = tp[3 * tb.vertex_count + 1] = tp[3 * tb.vertex_count + 2] = 2;
+  df_tetmesh extra = {tb.vertex_count + 1, tb.tet_count, tp, tb.tets};
+  const float two[6] = {0, 0, 0, 1, 1, 1};
+  df_weight_handles ht;
+  assert_int_equal(df_weight_handles_from_points(NULL, two, 2, &ht), DF_OK);
+  float *wt = malloc(sizeof(float) * 2 * (tb.vertex_count + 1));
+  df_weights_desc dt = {NULL, &ht, DF_WEIGHTS_HARMONIC, 0, 0, 0, 0, 0, &extra};
+  expect(tu_ref_ctx, &dt, wt, DF_ERR_INVALID_ARGUMENT, "vertex 8 is in no tet");
+  dt.mesh = &m;
+  expect(tu_ref_ctx, &dt, wt, DF_ERR_INVALID_ARGUMENT, "give mesh or tets, not both");
+  dt.mesh = NULL, dt.tets = &tb;
+  assert_int_equal(df_weights(tu_ref_ctx, &dt, wt, NULL), DF_OK);
+  free(tp), free(wt);
+  df_weight_handles_free(&ht);
+  df_tetmesh_free(&tb);
   const float bad_pt[3] = {0, INFINITY, 0};
   df_weight_handles h;
   assert_int_equal(df_weight_handles_from_points(tu_ref_ctx, bad_pt, 1, &h), DF_ERR_NON_FINITE);

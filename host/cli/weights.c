@@ -6,6 +6,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 
 static const char *const methods[] = {"nearest", "idw", "harmonic", "biharmonic", "triharmonic", "bbw", NULL};
 
@@ -158,7 +159,8 @@ int cli_weights(int argc, char **argv) {
   const cli_spec spec = {
       .name = "weights",
       .synopsis = "MESH (--skeleton SKEL | --handles POINTS) (--out OUT.glb | --weights-out FILE) [options]",
-      .about = "Skinning weights for a bare mesh (OBJ / PLY / OFF / STL, or a glTF's rest pose): one column per\n"
+      .about = "Skinning weights for a bare mesh (OBJ / PLY / OFF / STL, a glTF's rest pose, or a tet mesh: .tet,\n"
+               "MEDIT .mesh, weights in the volume, --out drawing its boundary): one column per\n"
                "joint or handle; --out writes MESH skinned to the skeleton, which `deform skin` and glTF viewers\n"
                "pose. The k-harmonic methods weld bit-identical vertices first (--weights-out rows follow the\n"
                "welded mesh).\n",
@@ -188,6 +190,7 @@ int cli_weights(int argc, char **argv) {
   int crc = cli_context("deform weights", &common, &ctx);
   if (crc) return crc;
   df_mesh m = {0};
+  df_tetmesh tm = {0};
   df_skeleton sk = {0};
   df_weight_handles hs = {0};
   float *pts = NULL, *w = NULL, *kw = NULL, *pose = NULL, *rest = NULL;
@@ -197,9 +200,18 @@ int cli_weights(int argc, char **argv) {
   uint32_t *snap = NULL;
   int rc = 1;
   const int harmonic = method >= DF_WEIGHTS_HARMONIC;
-  df_status st = cli_read_mesh(ctx, args[0], 0, &m);
-  if (!st) st = df_mesh_triangulate(ctx, &m, NULL);
-  if (!st && harmonic) st = df_mesh_weld(ctx, &m, NULL);
+  /* a tet mesh is the volume the weights live in; its boundary is what --out draws */
+  const char *dot = strrchr(args[0], '.');
+  const int volume = dot && (!strcasecmp(dot, ".tet") || !strcasecmp(dot, ".mesh"));
+  df_status st = DF_OK;
+  if (volume) {
+    st = df_tetmesh_read(ctx, args[0], &tm);
+    if (!st) st = df_tetmesh_boundary(ctx, &tm, &m);
+  } else {
+    st = cli_read_mesh(ctx, args[0], 0, &m);
+    if (!st) st = df_mesh_triangulate(ctx, &m, NULL);
+    if (!st && harmonic) st = df_mesh_weld(ctx, &m, NULL);
+  }
   if (!st && skel_path) {
     if (cli_is_gltf(skel_path)) {
       df_gltf *g = NULL;
@@ -252,7 +264,8 @@ int cli_weights(int argc, char **argv) {
     goto done;
   }
   df_weights_report rep;
-  const df_weights_desc d = {&m, &hs, (df_weights_method)method, power, epsilon, margin, 0, 0};
+  const df_weights_desc d = {volume ? NULL : &m, &hs, (df_weights_method)method, power, epsilon, margin, 0, 0,
+                             volume ? &tm : NULL};
   if ((st = df_weights(ctx, &d, w, &rep))) goto done;
   if (!common.quiet) {
     printf("deform weights: %zu vertices, %u handles, %s: weights in [%.3g, %.3g], rows sum to 1 within %.2g, %.0f ms\n",
@@ -324,6 +337,7 @@ done:
   df_weight_handles_free(&hs);
   df_skeleton_free(&sk);
   df_mesh_free(&m);
+  df_tetmesh_free(&tm);
   df_context_destroy(ctx);
   return rc;
 }

@@ -1,7 +1,7 @@
 /* Differential operators on triangle meshes: uniform and cotangent
  * Laplacians as CSR, lumped mass matrices. Straight from the formulas
  * (docs/algorithms.md, "Laplacians"), in double precision. */
-#include "core/internal.h"
+#include "mesh/mesh_internal.h"
 
 #include <math.h>
 #include <stdlib.h>
@@ -34,15 +34,54 @@ static double cot_clamped(const double u[3], const double v[3], size_t *clamped)
   return c / s;
 }
 
-typedef struct triplet {
-  uint32_t r, c;
-  double v;
-} triplet;
-
 static int cmp_triplet(const void *a, const void *b) {
   const triplet *x = a, *y = b;
   if (x->r != y->r) return x->r < y->r ? -1 : 1;
   return (x->c > y->c) - (x->c < y->c);
+}
+
+df_status df_laplacian_assemble(df_context *ctx, const char *who, size_t n, triplet *t, size_t k, int uniform,
+                                df_csr *out) {
+  for (size_t v = 0; v < n; ++v) t[k++] = (triplet){(uint32_t)v, (uint32_t)v, 0.0};
+  qsort(t, k, sizeof *t, cmp_triplet);
+  /* merge the contributions of each (row, column) */
+  size_t u = 0;
+  for (size_t i = 0; i < k;) {
+    size_t j = i;
+    double sum = 0.0;
+    while (j < k && t[j].r == t[i].r && t[j].c == t[i].c) sum += t[j].v, ++j;
+    if (uniform && t[i].r != t[i].c) sum = -1.0; /* one per edge, however many faces */
+    t[u].r = t[i].r, t[u].c = t[i].c, t[u].v = sum;
+    ++u;
+    i = j;
+  }
+  out->rows = out->cols = n;
+  out->row_offsets = calloc(n + 1, sizeof(uint32_t));
+  out->col_indices = malloc(sizeof(uint32_t) * (u ? u : 1));
+  out->values = malloc(sizeof(double) * (u ? u : 1));
+  if (!out->row_offsets || !out->col_indices || !out->values) {
+    free(t);
+    df_csr_free(out);
+    return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "%s: out of memory for %zu entries", who, u);
+  }
+  for (size_t i = 0; i < u; ++i) {
+    out->row_offsets[t[i].r + 1]++;
+    out->col_indices[i] = t[i].c;
+    out->values[i] = t[i].v;
+  }
+  for (size_t r = 0; r < n; ++r) out->row_offsets[r + 1] += out->row_offsets[r];
+  /* diagonal = -(sum of the row's off-diagonals), so L 1 = 0 exactly */
+  for (size_t r = 0; r < n; ++r) {
+    double s = 0.0;
+    size_t diag = SIZE_MAX;
+    for (uint32_t i = out->row_offsets[r]; i < out->row_offsets[r + 1]; ++i) {
+      if (out->col_indices[i] == r) diag = i;
+      else s += out->values[i];
+    }
+    out->values[diag] = -s;
+  }
+  free(t);
+  return DF_OK;
 }
 
 df_status df_laplacian(df_context *ctx, const df_mesh *m, df_laplacian_kind kind, df_csr *out, df_laplacian_stats *stats) {
@@ -84,45 +123,8 @@ df_status df_laplacian(df_context *ctx, const df_mesh *m, df_laplacian_kind kind
       t[k++] = (triplet){b, a, -wij};
     }
   }
-  for (size_t v = 0; v < n; ++v) t[k++] = (triplet){(uint32_t)v, (uint32_t)v, 0.0};
-  qsort(t, k, sizeof *t, cmp_triplet);
-  /* merge the contributions of each (row, column) */
-  size_t u = 0;
-  for (size_t i = 0; i < k;) {
-    size_t j = i;
-    double sum = 0.0;
-    while (j < k && t[j].r == t[i].r && t[j].c == t[i].c) sum += t[j].v, ++j;
-    if (kind == DF_LAPLACIAN_UNIFORM && t[i].r != t[i].c) sum = -1.0; /* one per edge, however many faces */
-    t[u].r = t[i].r, t[u].c = t[i].c, t[u].v = sum;
-    ++u;
-    i = j;
-  }
-  out->rows = out->cols = n;
-  out->row_offsets = calloc(n + 1, sizeof(uint32_t));
-  out->col_indices = malloc(sizeof(uint32_t) * (u ? u : 1));
-  out->values = malloc(sizeof(double) * (u ? u : 1));
-  if (!out->row_offsets || !out->col_indices || !out->values) {
-    free(t);
-    df_csr_free(out);
-    return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_laplacian: out of memory for %zu entries", u);
-  }
-  for (size_t i = 0; i < u; ++i) {
-    out->row_offsets[t[i].r + 1]++;
-    out->col_indices[i] = t[i].c;
-    out->values[i] = t[i].v;
-  }
-  for (size_t r = 0; r < n; ++r) out->row_offsets[r + 1] += out->row_offsets[r];
-  /* diagonal = -(sum of the row's off-diagonals), so L 1 = 0 exactly */
-  for (size_t r = 0; r < n; ++r) {
-    double s = 0.0;
-    size_t diag = SIZE_MAX;
-    for (uint32_t i = out->row_offsets[r]; i < out->row_offsets[r + 1]; ++i) {
-      if (out->col_indices[i] == r) diag = i;
-      else s += out->values[i];
-    }
-    out->values[diag] = -s;
-  }
-  free(t);
+  st = df_laplacian_assemble(ctx, "df_laplacian", n, t, k, kind == DF_LAPLACIAN_UNIFORM, out);
+  if (st) return st;
   if (stats) {
     stats->clamped_cotangents = clamped;
     stats->degenerate_triangles = degenerate;

@@ -1,6 +1,6 @@
 /* Tetrahedral meshes: a small documented text format (docs/cli.md) and a
  * generator for test boxes. Written through a temporary file. */
-#include "core/internal.h"
+#include "mesh/mesh_internal.h"
 
 #include <ctype.h>
 #include <errno.h>
@@ -8,6 +8,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <strings.h>
 
 void df_tetmesh_free(df_tetmesh *t) {
   if (!t) return;
@@ -23,6 +24,13 @@ df_status df_tetmesh_read(df_context *ctx, const char *path, df_tetmesh *out) {
   size_t size, line = 0;
   df_status st = df_read_file(ctx, path, &data, &size);
   if (st) return st;
+  const char *dot = strrchr(path, '.');
+  if (dot && !strcasecmp(dot, ".mesh")) {
+    st = df_medit_read(ctx, path, data, size, out);
+    free(data);
+    if (st) df_tetmesh_free(out);
+    return st;
+  }
   char *p = data, *end = data + size, *s;
   unsigned long nv = 0, nt = 0;
   int version = 0;
@@ -154,5 +162,71 @@ df_status df_tetmesh_box(uint32_t nx, uint32_t ny, uint32_t nz, float size, df_t
           }
         }
       }
+  return DF_OK;
+}
+
+typedef struct face_key {
+  uint32_t s[3]; /* sorted */
+  uint32_t f[3]; /* outward, as the tet has it */
+} face_key;
+
+static int cmp_face(const void *a, const void *b) {
+  return memcmp(((const face_key *)a)->s, ((const face_key *)b)->s, sizeof(uint32_t) * 3);
+}
+
+df_status df_tetmesh_boundary(df_context *ctx, const df_tetmesh *t, df_mesh *out) {
+  static const char *who = "df_tetmesh_boundary";
+  if (!t || !out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: NULL argument", who);
+  memset(out, 0, sizeof *out);
+  if (t->tet_count > SIZE_MAX / 4 / sizeof(face_key)) return df_fail(ctx, DF_ERR_SIZE_OVERFLOW, "%s: %zu tets", who, t->tet_count);
+  for (size_t i = 0; i < 4 * t->tet_count; ++i)
+    if (t->tets[i] >= t->vertex_count)
+      return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: tet %zu: vertex index %u is not below vertex_count %zu", who,
+                     i / 4, t->tets[i], t->vertex_count);
+  face_key *k = malloc(sizeof *k * 4 * (t->tet_count ? t->tet_count : 1));
+  if (!k) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "%s: out of memory", who);
+  /* outward faces of a positively oriented tet (0 1 2 3) */
+  static const int faces[4][3] = {{1, 2, 3}, {0, 3, 2}, {0, 1, 3}, {0, 2, 1}};
+  for (size_t q = 0; q < t->tet_count; ++q) {
+    const uint32_t *v = t->tets + 4 * q;
+    double e[3][3];
+    for (int r = 0; r < 3; ++r)
+      for (int c = 0; c < 3; ++c) e[r][c] = (double)t->positions[3 * (size_t)v[r + 1] + (size_t)c] - t->positions[3 * (size_t)v[0] + (size_t)c];
+    const double det = e[0][0] * (e[1][1] * e[2][2] - e[1][2] * e[2][1]) - e[0][1] * (e[1][0] * e[2][2] - e[1][2] * e[2][0]) +
+                       e[0][2] * (e[1][0] * e[2][1] - e[1][1] * e[2][0]);
+    for (int f = 0; f < 4; ++f) {
+      face_key *fk = k + 4 * q + (size_t)f;
+      for (int c = 0; c < 3; ++c) fk->f[c] = v[faces[f][det < 0 ? 2 - c : c]];
+      memcpy(fk->s, fk->f, sizeof fk->s);
+      for (int a = 0; a < 2; ++a)
+        for (int b = 0; b < 2 - a; ++b)
+          if (fk->s[b] > fk->s[b + 1]) {
+            const uint32_t x = fk->s[b];
+            fk->s[b] = fk->s[b + 1], fk->s[b + 1] = x;
+          }
+    }
+  }
+  const size_t nf = 4 * t->tet_count;
+  qsort(k, nf, sizeof *k, cmp_face);
+  size_t kept = 0;
+  for (size_t i = 0; i < nf;) {
+    size_t j = i + 1;
+    while (j < nf && !cmp_face(k + i, k + j)) ++j;
+    if (j == i + 1) k[kept++] = k[i]; /* in one tet only: on the boundary */
+    i = j;
+  }
+  out->vertex_count = t->vertex_count, out->face_count = kept;
+  out->positions = malloc(12 * (t->vertex_count ? t->vertex_count : 1));
+  out->face_offsets = malloc(sizeof(uint32_t) * (kept + 1));
+  out->face_indices = malloc(sizeof(uint32_t) * 3 * (kept ? kept : 1));
+  if (!out->positions || !out->face_offsets || !out->face_indices) {
+    free(k);
+    df_mesh_free(out);
+    return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "%s: out of memory", who);
+  }
+  if (t->vertex_count) memcpy(out->positions, t->positions, 12 * t->vertex_count);
+  for (size_t f = 0; f <= kept; ++f) out->face_offsets[f] = (uint32_t)(3 * f);
+  for (size_t f = 0; f < kept; ++f) memcpy(out->face_indices + 3 * f, k[f].f, sizeof(uint32_t) * 3);
+  free(k);
   return DF_OK;
 }

@@ -139,8 +139,12 @@ static uint32_t find_root(uint32_t *parent, uint32_t v) {
 }
 
 /* Every connected component needs a fixed vertex (else Q_ff is singular). */
-static df_status check_components(df_context *ctx, const df_mesh *m, const int32_t *fixed) {
+static df_status check_components(df_context *ctx, const df_weights_desc *d, const int32_t *fixed) {
+  const df_mesh *m = d->mesh;
   const size_t n = m->vertex_count;
+  /* the elements: triangles, or tets (their vertices 0-1, 0-2, 0-3 join them all) */
+  const uint32_t *el = d->tets ? d->tets->tets : m->face_indices, per = d->tets ? 4 : 3;
+  const size_t count = d->tets ? d->tets->tet_count : m->face_count;
   uint32_t *parent = malloc(sizeof(uint32_t) * n);
   uint8_t *has = calloc(n, 1);
   if (!parent || !has) {
@@ -148,9 +152,9 @@ static df_status check_components(df_context *ctx, const df_mesh *m, const int32
     return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_weights: out of memory");
   }
   for (size_t v = 0; v < n; ++v) parent[v] = (uint32_t)v;
-  for (size_t f = 0; f < m->face_count; ++f)
-    for (int e = 0; e < 2; ++e) {
-      const uint32_t a = find_root(parent, m->face_indices[3 * f]), b = find_root(parent, m->face_indices[3 * f + 1 + (size_t)e]);
+  for (size_t f = 0; f < count; ++f)
+    for (uint32_t e = 1; e < per; ++e) {
+      const uint32_t a = find_root(parent, el[per * f]), b = find_root(parent, el[per * f + e]);
       if (a != b) parent[a < b ? b : a] = a < b ? a : b;
     }
   for (size_t v = 0; v < n; ++v)
@@ -221,13 +225,28 @@ static df_status fixed_vertices(df_context *ctx, const df_weights_desc *d, const
   rep->fewest_fixed = UINT32_MAX;
   for (uint32_t k = 0; k < H; ++k) rep->fewest_fixed = count[k] < rep->fewest_fixed ? count[k] : rep->fewest_fixed;
   for (size_t v = 0; v < m->vertex_count; ++v) rep->fixed_vertices += fixed[v] >= 0;
-  st = check_components(ctx, m, fixed);
+  st = check_components(ctx, d, fixed);
 done:
   free(point), free(shared), free(snap), free(count);
   return st;
 }
 
-static df_status check_domain(df_context *ctx, const df_mesh *m) {
+static df_status check_domain(df_context *ctx, const df_weights_desc *d) {
+  const df_mesh *m = d->mesh;
+  if (d->tets) { /* every vertex in a tet */
+    uint8_t *used = calloc(m->vertex_count ? m->vertex_count : 1, 1);
+    if (!used) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_weights: out of memory");
+    for (size_t i = 0; i < 4 * d->tets->tet_count; ++i) used[d->tets->tets[i]] = 1;
+    size_t first = SIZE_MAX, count = 0;
+    for (size_t v = 0; v < m->vertex_count; ++v)
+      if (!used[v]) count++, first = first == SIZE_MAX ? v : first;
+    free(used);
+    if (count)
+      return df_fail(ctx, DF_ERR_INVALID_ARGUMENT,
+                     "df_weights: vertex %zu is in no tet (%zu such vertices): k-harmonic weights need every vertex in "
+                     "the volume", first, count);
+    return DF_OK;
+  }
   df_topology t;
   df_status st = df_mesh_topology(ctx, m, &t);
   if (st) return st;
@@ -244,6 +263,11 @@ static df_status check_domain(df_context *ctx, const df_mesh *m) {
   return st;
 }
 
+/* The cotan Laplacian of the domain: the surface's, or the tets'. */
+static df_status laplacian_of(df_context *ctx, const df_weights_desc *d, df_csr *L) {
+  return d->tets ? df_tetmesh_laplacian(ctx, d->tets, L, NULL) : df_laplacian(ctx, d->mesh, DF_LAPLACIAN_COTAN, L, NULL);
+}
+
 void df_weights_system_free(df_weights_system *s) {
   free(s->fixed), free(s->unk), free(s->mass);
   df_csr_free(&s->Q), df_csr_free(&s->Qff);
@@ -256,7 +280,7 @@ df_status df_weights_system_build(df_context *ctx, const df_weights_desc *d, con
   const size_t n = m->vertex_count;
   memset(sys, 0, sizeof *sys);
   sys->n = n, sys->H = d->handles->handle_count;
-  df_status st = check_domain(ctx, m);
+  df_status st = check_domain(ctx, d);
   if (st) return st;
   sys->fixed = malloc(sizeof(int32_t) * n);
   sys->unk = malloc(sizeof(uint32_t) * n);
@@ -268,8 +292,9 @@ df_status df_weights_system_build(df_context *ctx, const df_weights_desc *d, con
     goto done;
   }
   if ((st = fixed_vertices(ctx, d, off, sys->fixed, rep))) goto done;
-  if ((st = df_laplacian(ctx, m, DF_LAPLACIAN_COTAN, &L, NULL))) goto done;
-  if ((st = df_mass_matrix(ctx, m, DF_MASS_VORONOI_MIXED, sys->mass))) goto done;
+  if ((st = laplacian_of(ctx, d, &L))) goto done;
+  if ((st = d->tets ? df_tetmesh_mass(ctx, d->tets, sys->mass) : df_mass_matrix(ctx, m, DF_MASS_VORONOI_MIXED, sys->mass)))
+    goto done;
   for (size_t v = 0; v < n; ++v) {
     if (!(sys->mass[v] > 0)) {
       st = df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_weights: vertex %zu has zero area (degenerate faces around it)", v);
@@ -281,7 +306,7 @@ df_status df_weights_system_build(df_context *ctx, const df_weights_desc *d, con
   sys->Q = L, L = (df_csr){0};
   for (int k = 1; k < order && !st; ++k) {
     df_csr Lk, next;
-    if ((st = df_laplacian(ctx, m, DF_LAPLACIAN_COTAN, &Lk, NULL))) break;
+    if ((st = laplacian_of(ctx, d, &Lk))) break;
     st = scaled_product(ctx, &Lk, inv, &sys->Q, &next);
     df_csr_free(&Lk);
     if (st) break;

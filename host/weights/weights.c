@@ -112,7 +112,14 @@ df_status df_weights(df_context *ctx, const df_weights_desc *d, float *weights, 
   if ((unsigned)d->method > DF_WEIGHTS_BBW)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: unknown method %d", who, (int)d->method);
   const int harmonic = d->method >= DF_WEIGHTS_HARMONIC;
-  df_status st = df_check_mesh(ctx, who, d->mesh, harmonic, 1);
+  df_weights_desc dt;
+  df_mesh pm;
+  if (d->tets) { /* the tets' vertices as the point set; their Laplacian in harmonic.c */
+    if (d->mesh) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: give mesh or tets, not both", who);
+    pm = (df_mesh){d->tets->vertex_count, 0, d->tets->positions, NULL, NULL, NULL};
+    dt = *d, dt.mesh = &pm, d = &dt;
+  }
+  df_status st = df_check_mesh(ctx, who, d->mesh, harmonic && !d->tets, 1);
   if (st) return st;
   const size_t n = d->mesh->vertex_count;
   if (n == 0) { /* nothing to weigh */

@@ -1,4 +1,4 @@
-/* The handles, .tet, .dfbody, lattice, cage and point-table fuzzers' harnesses, compiled into the
+/* The handles, .tet, .dfbody, lattice, cage, point-table, skeleton and MEDIT fuzzers' harnesses, compiled into the
  * normal build so they cannot rot: each replays its seeds and every input
  * it once crashed or hung on (tests/fuzz/regressions/NAME/, when present),
  * and the seeds must parse (the harness is not vacuous). The .tet and
@@ -29,6 +29,12 @@
 #undef LLVMFuzzerTestOneInput
 #define LLVMFuzzerTestOneInput fuzz_points_one
 #include "fuzz/fuzz_points.c"
+#undef LLVMFuzzerTestOneInput
+#define LLVMFuzzerTestOneInput fuzz_skeleton_one
+#include "fuzz/fuzz_skeleton.c"
+#undef LLVMFuzzerTestOneInput
+#define LLVMFuzzerTestOneInput fuzz_medit_one
+#include "fuzz/fuzz_medit.c"
 #undef LLVMFuzzerTestOneInput
 #define main make_seeds_main
 #include "fuzz/make_seeds.c"
@@ -122,6 +128,23 @@ static void test_points(void **state) {
   free(t);
 }
 
+/* the skeleton and MEDIT seeds parse (the harnesses are not vacuous) */
+static void test_skeleton_and_medit(void **state) {
+  (void)state;
+  assert_int_equal(tu_replay_dir("tests/fuzz/corpus_skeleton", fuzz_skeleton_one), 1);
+  tu_replay_dir("tests/fuzz/regressions/skeleton", fuzz_skeleton_one);
+  assert_int_equal(tu_replay_dir("tests/fuzz/corpus_medit", fuzz_medit_one), 1);
+  tu_replay_dir("tests/fuzz/regressions/medit", fuzz_medit_one);
+  df_skeleton s;
+  if (df_skeleton_read(NULL, "tests/fuzz/corpus_skeleton/rig.txt", &s)) fail_msg("%s", df_last_error(NULL));
+  assert_int_equal(s.joint_count, 5);
+  df_skeleton_free(&s);
+  df_tetmesh t;
+  if (df_tetmesh_read(NULL, "tests/fuzz/corpus_medit/two.mesh", &t)) fail_msg("%s", df_last_error(NULL));
+  assert_int_equal(t.tet_count, 2);
+  df_tetmesh_free(&t);
+}
+
 static int setup(void **state) {
   (void)state;
   tu_seed_init();
@@ -146,7 +169,7 @@ static int teardown(void **state) {
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_handles), cmocka_unit_test(test_tet_and_body), cmocka_unit_test(test_lattice),
-      cmocka_unit_test(test_cage),    cmocka_unit_test(test_points),
+      cmocka_unit_test(test_cage),    cmocka_unit_test(test_points),  cmocka_unit_test(test_skeleton_and_medit),
   };
   return TU_RUN_GROUP("fuzz_files", tests, setup, teardown);
 }

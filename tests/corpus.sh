@@ -308,6 +308,49 @@ bf tiny "tiny.dfbody: truncated or bad header \\(10 bytes, the header alone is 6
 { head -c 16 "$t/body.dfbody"; printf '\377\377\377\177'; tail -c +21 "$t/body.dfbody"; } > "$t/counts.dfbody"
 bf counts "counts.dfbody: header counts out of range \\(vertices 2147483647"
 
+# ------------------------------------------------- skeletons (deform weights)
+sf() { # sf NAME PATTERN CONTENT
+  printf "$3" > "$t/$1.skel"
+  bad "skeleton-$1" 1 "$2" -- "$D" weights "$t/m.obj" --skeleton "$t/$1.skel" --method idw --out "$t/out/x.glb" --weights-out "$t/out/w.txt"
+}
+sf no-joints "no-joints.skel: no joints" '# only a comment\n'
+sf unknown-parent "unknown-parent.skel:2: parent .hip. of joint .spine. is not a joint of an earlier line" 'joint hips - 0 0 0\njoint spine hip 0 1 0\n'
+sf forward-parent "forward-parent.skel:1: parent .spine. of joint .hips. is not a joint of an earlier line" 'joint hips spine 0 0 0\njoint spine - 0 1 0\n'
+sf twice "twice.skel:2: joint .a. is named twice" 'joint a - 0 0 0\njoint a a 0 1 0\n'
+sf short "short.skel:1: expected .joint NAME PARENT x y z." 'joint a - 0 0\n'
+sf extra "extra.skel:1: expected .joint NAME PARENT x y z." 'joint a - 0 0 0 0\n'
+sf keyword "keyword.skel:1: expected .joint NAME PARENT x y z." 'bone a - 0 0 0\n'
+sf name "name.skel:1: joint name .a/b.: 1..63 of" 'joint a/b - 0 0 0\n'
+sf long-name "long-name.skel:1: joint name" "joint $(printf 'x%.0s' $(seq 70)) - 0 0 0\n"
+sf nan "nan.skel:1: joint .a.: its head is not a finite float" 'joint a - 0 nan 0\n'
+sf huge "huge.skel:1: joint .a.: its head is not a finite float" 'joint a - 0 1e39 0\n'
+sf control "control.skel:1: expected" 'joint\001a - 0 0 0\n'
+awk 'BEGIN { print "joint j0 - 0 0 0"; for (i = 1; i <= 1024; ++i) printf "joint j%d j%d 0 %d 0\n", i, i - 1, i }' > "$t/many.skel"
+bad skeleton-too-many 1 "many.skel:1025: more than 1024 joints" -- "$D" weights "$t/m.obj" --skeleton "$t/many.skel" --method idw --weights-out "$t/out/w.txt"
+bad skeleton-missing 1 "nope.skel: cannot open" -- "$D" weights "$t/m.obj" --skeleton "$t/nope.skel" --weights-out "$t/out/w.txt"
+bad weights-method 2 "--method" -- "$D" weights "$t/m.obj" --skeleton "$t/nope.skel" --method geodesic --weights-out "$t/out/w.txt"
+
+# ------------------------------------------------------ MEDIT .mesh files
+mf() { # mf NAME PATTERN CONTENT
+  printf "$3" > "$t/$1.mesh"
+  bad "medit-$1" 1 "$2" -- "$D" weights "$t/$1.mesh" --handles "$t/h2.txt" --method idw --weights-out "$t/out/w.txt"
+}
+printf '0 0 0\n1 1 1\n' > "$t/h2.txt"
+mh='MeshVersionFormatted 1\nDimension 3\nVertices\n4\n0 0 0 0\n1 0 0 0\n0 1 0 0\n0 0 1 0\n'
+mf dim2 "dim2.mesh:2: .Dimension 3. expected" 'MeshVersionFormatted 1\nDimension 2\n'
+mf no-version "no-version.mesh:1: Vertices before MeshVersionFormatted and Dimension" 'Vertices 1\n0 0 0 0\n'
+mf keyword "keyword.mesh:3: unknown keyword .Vertexes." 'MeshVersionFormatted 1\nDimension 3\nVertexes 1\n'
+mf nan "nan.mesh:5: vertex 1 is not a finite float" 'MeshVersionFormatted 1\nDimension 3\nVertices\n1\nnan 0 0 0\nEnd\n'
+mf word "word.mesh:5: vertex 1: .x. is not a number" 'MeshVersionFormatted 1\nDimension 3\nVertices\n1\nx 0 0 0\nEnd\n'
+mf index "index.mesh:11: tetrahedron 1: vertex .9. is not in 1..4" "${mh}Tetrahedra\n1\n1 2 3 9 0\nEnd\n"
+mf zero-index "zero-index.mesh:11: tetrahedron 1: vertex .0. is not in 1..4" "${mh}Tetrahedra\n1\n0 1 2 3 0\nEnd\n"
+mf no-tets "no-tets.mesh: no Tetrahedra section" "${mh}End\n"
+mf no-end "no-end.mesh:[0-9]+: no .End." "${mh}Tetrahedra\n1\n1 2 3 4 0\n"
+mf huge-count "huge-count.mesh:3: Vertices: expected a count of 1 or more that fits in the file" 'MeshVersionFormatted 1\nDimension 3\nVertices 4000000000\n'
+mf truncated "truncated.mesh:[0-9]+: the file ends inside Vertices" 'MeshVersionFormatted 1\nDimension 3\nVertices\n3\n0 0 0 0\n'
+mf twice "twice.mesh:9: a second Vertices section" "${mh}Vertices\n1\n0 0 0 0\nEnd\n"
+mf skip-short "skip-short.mesh:[0-9]+: the file ends inside Triangles" "${mh}Triangles\n2\n1 2 3 0\n"
+
 echo "corpus: $n cases"
 echo "corpus: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

@@ -207,6 +207,17 @@ static void test_3d(void **state) {
   df_tetmesh_free(&tm);
 }
 
+/* path reads back as exactly a. */
+static void read_back_equals(const char *path, const df_tetmesh *a) {
+  df_tetmesh b;
+  assert_int_equal(df_tetmesh_read(tu_ref_ctx, path, &b), DF_OK);
+  assert_int_equal(b.vertex_count, a->vertex_count);
+  assert_int_equal(b.tet_count, a->tet_count);
+  assert_memory_equal(b.positions, a->positions, 12 * a->vertex_count);
+  assert_memory_equal(b.tets, a->tets, 16 * a->tet_count);
+  df_tetmesh_free(&b);
+}
+
 static void test_tet_file(void **state) {
   (void)state;
   char path[] = "/tmp/libdeform-tet-XXXXXX";
@@ -216,12 +227,7 @@ static void test_tet_file(void **state) {
   df_tetmesh a, b;
   assert_int_equal(df_tetmesh_box(2, 1, 1, 1.0f, &a), DF_OK);
   assert_int_equal(df_tetmesh_write(tu_ref_ctx, path, &a), DF_OK);
-  assert_int_equal(df_tetmesh_read(tu_ref_ctx, path, &b), DF_OK);
-  assert_int_equal(b.vertex_count, a.vertex_count);
-  assert_int_equal(b.tet_count, a.tet_count);
-  assert_memory_equal(b.positions, a.positions, 12 * a.vertex_count);
-  assert_memory_equal(b.tets, a.tets, 16 * a.tet_count);
-  df_tetmesh_free(&b);
+  read_back_equals(path, &a);
   const char *bad[][2] = {{"tet 2\n", ":1: expected the header 'tet 1'"},
                           {"tet 1\nvertices 2\n0 0 0\n", ":3: vertex 1: expected three numbers"},
                           {"tet 1\nvertices 1\n0 0 x\n", ":3: vertex 0: expected three numbers"},
@@ -260,12 +266,7 @@ static void test_medit_file(void **state) {
     fprintf(f, "%u %u %u %u 1\n", a.tets[4 * q] + 1, a.tets[4 * q + 1] + 1, a.tets[4 * q + 2] + 1, a.tets[4 * q + 3] + 1);
   fprintf(f, "End\n");
   fclose(f);
-  assert_int_equal(df_tetmesh_read(tu_ref_ctx, path, &b), DF_OK);
-  assert_int_equal(b.vertex_count, a.vertex_count);
-  assert_int_equal(b.tet_count, a.tet_count);
-  assert_memory_equal(b.positions, a.positions, 12 * a.vertex_count);
-  assert_memory_equal(b.tets, a.tets, 16 * a.tet_count);
-  df_tetmesh_free(&b);
+  read_back_equals(path, &a);
   static const char *head = "MeshVersionFormatted 1\nDimension 3\nVertices 4\n0 0 0 0\n1 0 0 0\n0 1 0 0\n0 0 1 0\n";
   const char *bad[][2] = {{"MeshVersionFormatted 1\nDimension 2\n", ":2: 'Dimension 3' expected"},
                           {"Vertices 1\n0 0 0 0\n", ":1: Vertices before MeshVersionFormatted"},

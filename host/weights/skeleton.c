@@ -40,10 +40,10 @@ df_status df_skeleton_read(df_context *ctx, const char *path, df_skeleton *out) 
   size_t line = 0;
   uint32_t cap = 0;
   while ((s = df_next_line(&p, end, &line))) {
-    /* the widths are one past DF_SKELETON_MAX_NAME so that a longer name is caught, not cut */
-    char key[16], name[DF_SKELETON_MAX_NAME + 2], parent[DF_SKELETON_MAX_NAME + 2], tail;
+    /* words far wider than DF_SKELETON_MAX_NAME, so that a long name is named as such, not cut */
+    char key[16], name[512], parent[512], tail;
     double x[3];
-    if (sscanf(s, "%15s %64s %64s %lf %lf %lf %c", key, name, parent, &x[0], &x[1], &x[2], &tail) != 6 ||
+    if (sscanf(s, "%15s %511s %511s %lf %lf %lf %c", key, name, parent, &x[0], &x[1], &x[2], &tail) != 6 ||
         strcmp(key, "joint")) {
       st = df_fail(ctx, DF_ERR_IO, "%s:%zu: expected 'joint NAME PARENT x y z' (PARENT '-' for a root)", path, line);
       break;

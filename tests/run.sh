@@ -162,7 +162,7 @@ if command -v oclgrind > /dev/null 2>&1; then
     "test_mls:full:test_kernel_vs_reference" "test_mls:uninit:test_kernel_vs_reference" \
     "test_ffd:full:test_kernel_vs_reference" "test_cage:full:test_kernels_vs_reference" \
     "test_cage:full:test_green" "test_cage:full:test_truncation" \
-    "test_weights:full:test_distance_kernel_vs_reference" "test_weights:uninit:test_distance_kernel_vs_reference" \
+    "test_weights:full:test_distance_kernel_vs_reference" \
     "test_skin:uninit" "test_cl:uninit" "test_validation:uninit" "test_sparse:uninit" \
     "test_solve:uninit:test_cg_matches_direct" "test_solve:uninit:test_cg_large" "test_solve:uninit:test_jacobi" \
     "test_solve:uninit:test_not_converged" "test_solve:uninit:test_amg" "test_solve:uninit:test_cg_one_rhs" \

@@ -46,11 +46,28 @@ static void offsets_of(const df_weight_handles *h, uint32_t *off) {
 
 static void test_distance_kernel_vs_reference(void **state) {
   (void)state;
-  static const size_t sizes[][3] = {{1, 1, 0}, {37, 3, 2}, {1000, 10, 10}, {333, 40, 30}};
+  /* one segment per handle (the float8 lane kernel), and last a random
+     skeleton whose joints have up to several bones (the segment loop) */
+  static const size_t sizes[][3] = {{1, 1, 0}, {37, 3, 2}, {1000, 10, 10}, {333, 40, 30}, {500, 0, 0}};
   for (size_t t = 0; t < sizeof sizes / sizeof sizes[0]; ++t) {
-    if (tu_small() && t > 1) break; /* under Oclgrind */
+    if (tu_small() && t > 1 && t < 4) continue; /* under Oclgrind */
     const size_t n = sizes[t][0];
-    df_weight_handles h = random_handles((uint32_t)sizes[t][1], (uint32_t)sizes[t][2]);
+    df_weight_handles h;
+    if (t == 4) {
+      float heads[36];
+      int32_t parents[12];
+      char nm[12][16], *names[12];
+      for (int j = 0; j < 12; ++j) {
+        for (int c = 0; c < 3; ++c) heads[3 * j + c] = (float)tu_uniform(-1, 1);
+        parents[j] = j ? (int32_t)tu_below((uint32_t)j) : -1;
+        snprintf(nm[j], sizeof nm[j], "j%d", j), names[j] = nm[j];
+      }
+      const df_skeleton sk = {12, names, parents, heads};
+      assert_int_equal(df_weight_handles_from_skeleton(NULL, &sk, &h), DF_OK);
+      assert_true(h.segment_count > h.handle_count); /* else the lane kernel would run */
+    } else {
+      h = random_handles((uint32_t)sizes[t][1], (uint32_t)sizes[t][2]);
+    }
     const uint32_t H = h.handle_count;
     df_mesh m = cloud(n);
     uint32_t *off = malloc(sizeof(uint32_t) * (H + 1));
@@ -782,6 +799,7 @@ static int teardown(void **state) {
 }
 
 int main(void) {
+  setenv("DF_POISON", "1", 1); /* device outputs filled with NaN before every kernel (cl/dfcl.h) */
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_distance_kernel_vs_reference),
       cmocka_unit_test(test_nearest_tie),

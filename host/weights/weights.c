@@ -64,31 +64,52 @@ static void rows_block(void *arg, size_t block) {
                             j->w + p * j->h->count);
 }
 
+/* One segment per handle: the float8 lane kernel, its ends in SoA blocks
+ * of eight (docs/perf.md: 1M points x 64 handles, see "Skinning
+ * weights"); otherwise the per-handle segment loop. */
 static df_status distance_device(df_context *ctx, const rows_job *j, size_t nseg) {
   dfcl_runtime *rt = ctx->cl;
   const uint32_t H = j->h->count;
-  float *seg = malloc(sizeof(float) * 8 * nseg);
+  const int lanes = nseg == H;
+  const size_t blocks = ((size_t)H + 7) / 8, seg_floats = lanes ? 48 * blocks : 8 * nseg;
+  float *seg = malloc(sizeof(float) * seg_floats);
   if (!seg) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_weights: out of memory");
-  for (size_t s = 0; s < nseg; ++s)
-    for (int e = 0; e < 2; ++e)
-      for (int c = 0; c < 4; ++c) seg[8 * s + 4 * (size_t)e + (size_t)c] = c < 3 ? j->h->segments[6 * s + 3 * (size_t)e + (size_t)c] : 0;
+  if (lanes)
+    for (size_t k = 0; k < blocks; ++k)
+      for (int q = 0; q < 6; ++q) /* a.x a.y a.z b.x b.y b.z, eight lanes each; padding copies segment 0 */
+        for (size_t i = 0; i < 8; ++i) {
+          const size_t s = 8 * k + i < H ? 8 * k + i : 0;
+          seg[48 * k + 8 * (size_t)q + i] = j->h->segments[6 * s + (size_t)q];
+        }
+  else
+    for (size_t s = 0; s < nseg; ++s)
+      for (int e = 0; e < 2; ++e)
+        for (int c = 0; c < 4; ++c) seg[8 * s + 4 * (size_t)e + (size_t)c] = c < 3 ? j->h->segments[6 * s + 3 * (size_t)e + (size_t)c] : 0;
   cl_int rc = CL_SUCCESS;
   cl_mem b_pts = dfcl_buffer(rt, CL_MEM_READ_ONLY, 12 * j->n, (void *)j->pts, &rc),
-         b_seg = dfcl_buffer(rt, CL_MEM_READ_ONLY, 32 * nseg, seg, &rc),
+         b_seg = dfcl_buffer(rt, CL_MEM_READ_ONLY, sizeof(float) * seg_floats, seg, &rc),
          b_off = dfcl_buffer(rt, CL_MEM_READ_ONLY, 4 * ((size_t)H + 1), (void *)j->h->offsets, &rc),
-         b_w = dfcl_buffer(rt, CL_MEM_WRITE_ONLY, sizeof(float) * j->n * H, NULL, &rc);
+         b_w = dfcl_buffer(rt, CL_MEM_READ_WRITE, sizeof(float) * j->n * H, NULL, &rc); /* scaled in place */
   df_status st = DF_OK;
   cl_kernel k = NULL;
   char err[DF_CL_ERR_CAPACITY];
   const char *names[1] = {"weights.cl"};
   if (rc != CL_SUCCESS) {
     st = df_cl_fail(ctx, rc, "df_weights", "clCreateBuffer");
-  } else if ((rc = dfcl_kernel(rt, names, 1, "-cl-std=CL1.2", "distance_weights", &k, err, sizeof err))) {
+  } else if ((rc = dfcl_kernel(rt, names, 1, "-cl-std=CL1.2", lanes ? "distance_weights_lanes" : "distance_weights", &k,
+                               err, sizeof err))) {
     st = df_cl_fail_err(ctx, rc, "df_weights", err);
   } else {
-    const cl_float power = (cl_float)j->power, eps = (cl_float)j->eps, inv = (cl_float)j->inv_scale;
-    DFCL_ARGS(k, &rc, DFCL_UINT(j->n), DFCL_UINT(H), DFCL_INT(j->nearest), DFCL_VALUE(power), DFCL_VALUE(eps),
-              DFCL_VALUE(inv), DFCL_MEM(b_pts), DFCL_MEM(b_seg), DFCL_MEM(b_off), DFCL_MEM(b_w));
+    const cl_int square = j->power == 2.0;
+    const cl_float half_power = (cl_float)(j->power / 2), eps = (cl_float)j->eps,
+                   scale2 = (cl_float)(j->inv_scale * j->inv_scale);
+    if (lanes)
+      DFCL_ARGS(k, &rc, DFCL_UINT(j->n), DFCL_UINT(H), DFCL_INT(j->nearest), DFCL_INT(square), DFCL_VALUE(half_power),
+                DFCL_VALUE(eps), DFCL_VALUE(scale2), DFCL_MEM(b_pts), DFCL_MEM(b_seg), DFCL_MEM(b_w));
+    else
+      DFCL_ARGS(k, &rc, DFCL_UINT(j->n), DFCL_UINT(H), DFCL_INT(j->nearest), DFCL_INT(square), DFCL_VALUE(half_power),
+                DFCL_VALUE(eps), DFCL_VALUE(scale2), DFCL_MEM(b_pts), DFCL_MEM(b_seg), DFCL_MEM(b_off), DFCL_MEM(b_w));
+    if (rc == CL_SUCCESS) rc = dfcl_poison(rt, b_w, sizeof(float) * j->n * H); /* DF_POISON: NaN where nothing writes */
     dfcl_launch(rt, k, j->n, 0, NULL, &rc);
     dfcl_read(rt, b_w, 1, 0, sizeof(float) * j->n * H, j->w, &rc);
     if (rc != CL_SUCCESS) st = df_cl_fail(ctx, rc, "df_weights", "distance_weights");
@@ -97,6 +118,32 @@ static df_status distance_device(df_context *ctx, const rows_job *j, size_t nseg
   dfcl_mem_release(&b_pts), dfcl_mem_release(&b_seg), dfcl_mem_release(&b_off), dfcl_mem_release(&b_w);
   free(seg);
   return st;
+}
+
+typedef struct block_stats {
+  double lo, hi, partition;
+  size_t first_bad; /* the first non-finite weight's index, SIZE_MAX: none */
+} block_stats;
+typedef struct stats_job {
+  const float *w;
+  size_t n;
+  uint32_t H;
+  block_stats *blocks;
+} stats_job;
+
+static void stats_block(void *arg, size_t block) {
+  const stats_job *j = arg;
+  block_stats *b = &j->blocks[block];
+  *b = (block_stats){INFINITY, -INFINITY, 0, SIZE_MAX};
+  for (size_t v = block * DF_HOST_BLOCK; v < df_block_end(block, j->n); ++v) {
+    double sum = 0;
+    for (uint32_t k = 0; k < j->H; ++k) {
+      const double w = j->w[v * j->H + k];
+      if (!isfinite(w) && b->first_bad == SIZE_MAX) b->first_bad = v * j->H + k;
+      sum += w, b->lo = fmin(b->lo, w), b->hi = fmax(b->hi, w);
+    }
+    b->partition = fmax(b->partition, fabs(sum - 1));
+  }
 }
 
 static const char *method_name(df_weights_method m) {
@@ -155,18 +202,24 @@ df_status df_weights(df_context *ctx, const df_weights_desc *d, float *weights, 
   /* BBW that ran out of iterations still wrote feasible weights: report them */
   const df_status late = st == DF_ERR_NOT_CONVERGED && d->method == DF_WEIGHTS_BBW ? st : DF_OK;
   if (st && !late) return st;
+  /* the figures, block by block on the host's threads (a serial pass was
+     as long as the kernel at 1M x 64) */
+  const size_t nb = df_block_count(n);
+  stats_job sj = {weights, n, H, calloc(nb, sizeof(block_stats))};
+  if (!sj.blocks) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "%s: out of memory", who);
+  df_parallel_blocks(nb, stats_block, &sj);
   rep.min_weight = INFINITY, rep.max_weight = -INFINITY;
-  for (size_t v = 0; v < n; ++v) {
-    double sum = 0;
-    for (uint32_t k = 0; k < H; ++k) {
-      const double w = weights[v * H + k];
-      if (!isfinite(w))
-        return df_fail(ctx, DF_ERR_NON_FINITE, "%s: %s weight of vertex %zu, handle %u is not finite", who,
-                       method_name(d->method), v, k);
-      sum += w, rep.min_weight = fmin(rep.min_weight, w), rep.max_weight = fmax(rep.max_weight, w);
-    }
-    rep.partition_error = fmax(rep.partition_error, fabs(sum - 1));
+  size_t bad = SIZE_MAX;
+  for (size_t b = 0; b < nb; ++b) {
+    const block_stats *bs = &sj.blocks[b];
+    if (bs->first_bad != SIZE_MAX && bad == SIZE_MAX) bad = bs->first_bad;
+    rep.min_weight = fmin(rep.min_weight, bs->lo), rep.max_weight = fmax(rep.max_weight, bs->hi);
+    rep.partition_error = fmax(rep.partition_error, bs->partition);
   }
+  free(sj.blocks);
+  if (bad != SIZE_MAX)
+    return df_fail(ctx, DF_ERR_NON_FINITE, "%s: %s weight of vertex %zu, handle %zu is not finite", who,
+                   method_name(d->method), bad / H, bad % H);
   rep.ms = df_now_ms() - t0;
   if (report) *report = rep;
   return late;

@@ -358,7 +358,7 @@ check fault-no-output -- test ! -e "$tmp/fault1.obj" -a ! -e "$tmp/fault2.obj" -
 # lists is one the parser takes (none answers "unknown option"), and the
 # defaults it prints are the library's named constants (host/deform.h).
 help_takes_its_options() {
-  for c in demo devices info skin arap laplacian interpolate rbf morph psd face-fit smpl; do
+  for c in demo devices info skin arap laplacian interpolate rbf morph psd face-fit smpl ffd cage weights; do
     for o in $("$D" $c --help | sed -n 's/^  \(--[a-z-]*\).*/\1/p'); do
       [ "$o" = --help ] && continue
       # a trailing unknown option makes every run stop at parsing

@@ -1657,7 +1657,7 @@ df_status df_gltf_retarget_rest(df_gltf *gltf, const df_skeleton *skeleton, floa
 /* An animation sampled at every key time of its samplers (merged; at most
  * DF_RETARGET_MAX_KEYS, else that many evenly spaced) as the same local
  * TRS per joint. Free with df_skinned_animation_free. */
-#define DF_RETARGET_MAX_KEYS 10000u
+#define DF_RETARGET_MAX_KEYS 4096u /* 1024 joints x 4096 keys x 10 floats: 160 MB at most */
 typedef struct df_skinned_animation {
   char *name;
   uint32_t key_count;

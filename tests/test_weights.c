@@ -538,7 +538,9 @@ static void test_skinned_gltf(void **state) {
   assert_int_equal(df_weight_handles_from_skeleton(NULL, &sk, &h), DF_OK);
   float *w = malloc(sizeof(float) * 3 * n), *kw = malloc(sizeof(float) * 4 * n);
   uint16_t *kj = malloc(sizeof(uint16_t) * 4 * n);
-  const df_weights_desc d = {&m, &h, DF_WEIGHTS_BIHARMONIC, 0, 0, 0, 0, 0, NULL};
+  /* bounded weights: nothing to clamp, so the written ones differ from the
+     dense ones by the quantisation alone */
+  const df_weights_desc d = {&m, &h, DF_WEIGHTS_BBW, 0, 0, 0, 1e-6, 0, NULL};
   assert_int_equal(df_weights(tu_ref_ctx, &d, w, NULL), DF_OK);
   for (int q = DF_QUANTISE_NONE; q <= DF_QUANTISE_UNORM16; ++q) {
     const df_weights_prune_desc pd = {n, 3, w, 4, (df_weights_quantise)q, NULL, NULL};
@@ -582,6 +584,27 @@ static void test_skinned_gltf(void **state) {
                   (moves ? rot[4 * r] * x[0] + rot[4 * r + 1] * x[1] + rot[4 * r + 2] * x[2] + rot[4 * r + 3] : x[r]);
       }
       for (int r = 0; r < 3; ++r) e = tu_max(e, fabs(dr.positions[3 * v + (size_t)r] - y[r]));
+      /* against LBS with the dense weights: within sum |w_written - w_dense| x the farthest
+         a joint takes the vertex (the quantisation error), to float */
+      double yd[3] = {0, 0, 0}, dw = 0, reach = 0;
+      for (uint32_t k = 0; k < 3; ++k) {
+        double yk[3];
+        for (int r = 0; r < 3; ++r)
+          yk[r] = k >= 1 ? rot[4 * r] * x[0] + rot[4 * r + 1] * x[1] + rot[4 * r + 2] * x[2] + rot[4 * r + 3] : x[r];
+        double wk = 0;
+        for (int q2 = 0; q2 < 4; ++q2)
+          if (kj[4 * v + (size_t)q2] == k) wk += kw[4 * v + (size_t)q2];
+        dw += fabs(wk - w[3 * v + k]);
+        reach = fmax(reach, sqrt(yk[0] * yk[0] + yk[1] * yk[1] + yk[2] * yk[2]));
+        for (int r = 0; r < 3; ++r) yd[r] += w[3 * v + k] * yk[r];
+      }
+      const double ed = sqrt((dr.positions[3 * v] - yd[0]) * (dr.positions[3 * v] - yd[0]) +
+                             (dr.positions[3 * v + 1] - yd[1]) * (dr.positions[3 * v + 1] - yd[1]) +
+                             (dr.positions[3 * v + 2] - yd[2]) * (dr.positions[3 * v + 2] - yd[2]));
+      if (!(ed <= dw * reach + 1e-5))
+        fail_msg("quantise %d vertex %zu: %.3g from dense LBS, the weights' change allows %.3g", q, v, ed, dw * reach);
+      if (q == DF_QUANTISE_NONE) assert_true(dw < 1e-6);
+      else assert_true(dw <= 3 * 1.0 / (q == DF_QUANTISE_UNORM8 ? 255 : 65535));
     }
     if (!(e <= 1e-5)) fail_msg("quantise %d: the posed glTF is %.3g from LBS with the written weights", q, e);
     df_gltf_destroy(g);

@@ -1606,7 +1606,8 @@ df_status df_morph_mesh_write_gltf(df_context *ctx, const char *path, const df_m
 void df_morph_mesh_free(df_morph_mesh *mesh);
 
 /* The skeleton of skin `skin` for rigging (df_weights): its joints in the
- * skin's order, named by their nodes ("joint_N" when unnamed), each
+ * skin's order, named by their nodes ("node_K", K the node's index, when
+ * unnamed), each
  * parented to its nearest ancestor node that is a joint of the same skin
  * (-1 when none). Heads: by default each joint's world position in the
  * current pose (the file's rest pose right after loading), the space of
@@ -1645,7 +1646,8 @@ df_status df_skinned_mesh_write_gltf(df_context *ctx, const char *path, const df
 
 /* Retargeting a skeleton onto an animated asset by joint name, for
  * df_skinned_mesh_write_gltf: each joint of `skeleton` whose name is a
- * node of `gltf` (df_gltf_find_node) takes that node's world transform;
+ * node's name in `gltf` (or is "node_K" for an unnamed node K) takes that
+ * node's world transform;
  * the others keep their rest offset from their parent (a root: its head,
  * unrotated). rest receives joint_count x 10 floats, each joint's local
  * translation, rotation (x, y, z, w) and scale in the file's rest pose

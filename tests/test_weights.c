@@ -707,6 +707,91 @@ static void test_retarget(void **state) {
   df_cylinder_free(&c);
 }
 
+/* Every skinned sample asset (../shared/assets, skipped when absent)
+ * rigged anew from its own skeleton with its first animation retargeted:
+ * read back, each joint's global follows the source's node at the middle
+ * of the animation to 1e-4 of the asset's size (unnamed joints, as in
+ * SimpleSkin, matched as node_K), and the rest pose reproduces the mesh. */
+static void test_assets_rerigged(void **state) {
+  (void)state;
+  static const char *cands[] = {"../shared/assets", "../../shared/assets"};
+  const char *dir0 = getenv("DF_ASSETS");
+  for (size_t i = 0; !dir0 && i < 2; ++i)
+    if (access(cands[i], R_OK) == 0) dir0 = cands[i];
+  if (!dir0) {
+    printf("(skipped: no ../shared/assets)\n");
+    skip();
+  }
+  static const char *names[] = {"SimpleSkin.gltf", "RiggedSimple.gltf", "RiggedFigure.gltf", "Fox_three.glb"};
+  int done = 0;
+  for (size_t a = 0; a < 4; ++a) {
+    char p[1024];
+    snprintf(p, sizeof p, "%s/%s", dir0, names[a]);
+    if (access(p, R_OK)) continue;
+    df_gltf *src = NULL, *g = NULL;
+    assert_int_equal(df_gltf_read(tu_ref_ctx, p, &src), DF_OK);
+    df_skeleton sk;
+    assert_int_equal(df_gltf_skeleton(src, 0, 0, &sk), DF_OK);
+    assert_int_equal(df_gltf_pose(src, DF_SKIN_LBS), DF_OK);
+    df_mesh m;
+    assert_int_equal(df_gltf_posed_mesh(src, &m), DF_OK);
+    const size_t n = m.vertex_count;
+    const uint32_t J = sk.joint_count;
+    double lo[3] = {1e30, 1e30, 1e30}, hi[3] = {-1e30, -1e30, -1e30}, size = 0;
+    for (size_t v = 0; v < n; ++v)
+      for (int c = 0; c < 3; ++c) lo[c] = fmin(lo[c], m.positions[3 * v + c]), hi[c] = fmax(hi[c], m.positions[3 * v + c]);
+    for (int c = 0; c < 3; ++c) size = fmax(size, hi[c] - lo[c]);
+    df_weight_handles h;
+    assert_int_equal(df_weight_handles_from_skeleton(NULL, &sk, &h), DF_OK);
+    float *w = malloc(sizeof(float) * J * n), *kw = malloc(sizeof(float) * 4 * n), *rest = malloc(sizeof(float) * 10 * J);
+    uint16_t *kj = malloc(sizeof(uint16_t) * 4 * n);
+    const df_weights_desc d = {&m, &h, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0, NULL};
+    assert_int_equal(df_weights(tu_ref_ctx, &d, w, NULL), DF_OK);
+    const df_weights_prune_desc pd = {n, J, w, 4, DF_QUANTISE_NONE, NULL, NULL};
+    assert_int_equal(df_weights_prune(NULL, &pd, kj, kw, NULL), DF_OK);
+    uint32_t matched = 0;
+    assert_int_equal(df_gltf_retarget_rest(src, &sk, rest, &matched), DF_OK);
+    if (matched != J) fail_msg("%s: %u of %u joints matched", names[a], matched, J);
+    df_skinned_animation an;
+    assert_int_equal(df_gltf_retarget_animation(src, &sk, 0, &an), DF_OK);
+    const df_skinned_mesh sm = {"m", n, m.face_count, m.positions, NULL, m.face_indices, 4, kj, kw,
+                                DF_QUANTISE_NONE, &sk, rest, 1, &an};
+    assert_int_equal(df_skinned_mesh_write_gltf(tu_ref_ctx, tmp_path("re.glb"), &sm), DF_OK);
+    assert_int_equal(df_gltf_read(tu_ref_ctx, tmp_path("re.glb"), &g), DF_OK);
+    assert_int_equal(df_gltf_pose(g, DF_SKIN_LBS), DF_OK);
+    df_gltf_draw dr;
+    assert_int_equal(df_gltf_get_draw(g, 0, &dr), DF_OK);
+    double e = 0;
+    for (size_t i = 0; i < 3 * n; ++i) e = tu_max(e, fabs(dr.positions[i] - m.positions[i]));
+    if (!(e <= 1e-4 * size)) fail_msg("%s: the rest pose is %.3g from the mesh (size %.3g)", names[a], e, size);
+    df_gltf_animation_info ai;
+    assert_int_equal(df_gltf_get_animation(src, 0, &ai), DF_OK);
+    const double t = 0.5 * (ai.start + ai.end);
+    assert_int_equal(df_gltf_animate(src, 0, t), DF_OK);
+    assert_int_equal(df_gltf_animate(g, 0, t), DF_OK);
+    double ej = 0;
+    for (uint32_t j = 0; j < J; ++j) {
+      uint32_t ns = 0, nd = 0;
+      /* the source's node: by name, or node_K */
+      if (df_gltf_find_node(src, sk.names[j], &ns) != DF_OK) assert_int_equal(sscanf(sk.names[j], "node_%u", &ns), 1);
+      assert_int_equal(df_gltf_find_node(g, sk.names[j], &nd), DF_OK);
+      float ga[12], gb[12];
+      assert_int_equal(df_gltf_node_transform(src, ns, NULL, ga), DF_OK);
+      assert_int_equal(df_gltf_node_transform(g, nd, NULL, gb), DF_OK);
+      for (int q = 0; q < 12; ++q) ej = tu_max(ej, fabs(ga[q] - gb[q]) / ((q % 4 == 3) ? size : 1));
+    }
+    if (!(ej <= 1e-4)) fail_msg("%s at %.3g s: joint globals differ by %.3g (translations relative to the size)", names[a], t, ej);
+    df_gltf_destroy(g), df_gltf_destroy(src);
+    df_skinned_animation_free(&an);
+    free(w), free(kw), free(rest), free(kj);
+    df_weight_handles_free(&h);
+    df_skeleton_free(&sk);
+    df_mesh_free(&m);
+    ++done;
+  }
+  assert_true(done > 0);
+}
+
 static void expect(df_context *ctx, const df_weights_desc *d, float *w, df_status st, const char *msg) {
   assert_int_equal(df_weights(ctx, d, w, NULL), st);
   if (!strstr(df_last_error(ctx), msg)) fail_msg("message '%s' lacks '%s'", df_last_error(ctx), msg);
@@ -815,7 +900,7 @@ static int setup(void **state) {
 }
 
 static int teardown(void **state) {
-  static const char *files[] = {"s.txt", "w.txt", "t.glb", "bad.glb", "src.glb", "rt.glb"};
+  static const char *files[] = {"s.txt", "w.txt", "t.glb", "bad.glb", "src.glb", "rt.glb", "re.glb"};
   for (size_t i = 0; i < sizeof files / sizeof files[0]; ++i) unlink(tmp_path(files[i]));
   rmdir(dir);
   return tu_teardown_both(state);
@@ -834,6 +919,7 @@ int main(void) {
       cmocka_unit_test(test_skeleton_files),
       cmocka_unit_test(test_skinned_gltf),
       cmocka_unit_test(test_retarget),
+      cmocka_unit_test(test_assets_rerigged),
       cmocka_unit_test(test_bad_input),
   };
   return TU_RUN_GROUP("weights", tests, setup, teardown);

@@ -100,10 +100,17 @@ static df_status retarget_begin(df_gltf *g, const df_skeleton *s, const char *wh
   uint32_t m = 0;
   for (uint32_t j = 0; j < J; ++j) {
     const char *nm = s->names[j];
-    /* a name only: df_gltf_find_node would also take a number as an index */
+    /* a name only (df_gltf_find_node would also take a number as an index);
+       "node_K" is also unnamed node K, the name df_gltf_skeleton gives it */
     r->node[j] = -1;
     for (uint32_t i = 0; i < g->doc.node_count && r->node[j] < 0; ++i)
       if (g->doc.nodes[i].name && !strcmp(g->doc.nodes[i].name, nm)) r->node[j] = (int32_t)i;
+    unsigned long k;
+    char *end;
+    if (r->node[j] < 0 && !strncmp(nm, "node_", 5) && nm[5] >= '0' && nm[5] <= '9' &&
+        (k = strtoul(nm + 5, &end, 10)) < g->doc.node_count && !*end &&
+        (!g->doc.nodes[k].name || !*g->doc.nodes[k].name))
+      r->node[j] = (int32_t)k;
     m += r->node[j] >= 0;
   }
   if (matched) *matched = m;

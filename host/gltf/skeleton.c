@@ -32,7 +32,7 @@ df_status df_gltf_skeleton(const df_gltf *g, uint32_t skin, uint32_t flags, df_s
     const int32_t node = sk->joints[j];
     const char *nm = g->doc.nodes[node].name;
     char fallback[32];
-    snprintf(fallback, sizeof fallback, "joint_%u", j);
+    snprintf(fallback, sizeof fallback, "node_%d", node); /* retargeting finds an unnamed node by it */
     if (!nm || !*nm) nm = fallback;
     if (!(out->names[j] = malloc(strlen(nm) + 1))) {
       df_skeleton_free(out);

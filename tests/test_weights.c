@@ -627,6 +627,20 @@ static void test_skinned_gltf(void **state) {
   df_mesh_free(&m);
 }
 
+/* sm written to NAME and read back, posed at rest; *err is the largest
+ * distance of a posed coordinate from sm's positions. */
+static df_gltf *written_at_rest(const df_skinned_mesh *sm, const char *name, double *err) {
+  df_gltf *g = NULL;
+  assert_int_equal(df_skinned_mesh_write_gltf(tu_ref_ctx, tmp_path(name), sm), DF_OK);
+  assert_int_equal(df_gltf_read(tu_ref_ctx, tmp_path(name), &g), DF_OK);
+  assert_int_equal(df_gltf_pose(g, DF_SKIN_LBS), DF_OK);
+  df_gltf_draw dr;
+  assert_int_equal(df_gltf_get_draw(g, 0, &dr), DF_OK);
+  *err = 0;
+  for (size_t i = 0; i < 3 * sm->vertex_count; ++i) *err = tu_max(*err, fabs(dr.positions[i] - sm->positions[i]));
+  return g;
+}
+
 /* A rig (the procedural cylinder: 3 bones, a transformed mesh node, one
  * animation of LINEAR rotations and a STEP root translation) rigged anew
  * from its own skeleton with --anim-from's functions: read back, the
@@ -662,14 +676,9 @@ static void test_retarget(void **state) {
   assert_int_equal(an.key_count, 17); /* the 9 key times, and 8 just before the STEP channel's keys */
   const df_skinned_mesh sm = {"tube", n, m.face_count, m.positions, NULL, m.face_indices, 4, kj, kw,
                               DF_QUANTISE_NONE, &sk, rest, 1, &an};
-  assert_int_equal(df_skinned_mesh_write_gltf(tu_ref_ctx, tmp_path("rt.glb"), &sm), DF_OK);
-  assert_int_equal(df_gltf_read(tu_ref_ctx, tmp_path("rt.glb"), &g), DF_OK);
   /* the rest pose is the mesh */
-  assert_int_equal(df_gltf_pose(g, DF_SKIN_LBS), DF_OK);
-  df_gltf_draw dr;
-  assert_int_equal(df_gltf_get_draw(g, 0, &dr), DF_OK);
-  double e = 0;
-  for (size_t i = 0; i < 3 * n; ++i) e = tu_max(e, fabs(dr.positions[i] - m.positions[i]));
+  double e;
+  g = written_at_rest(&sm, "rt.glb", &e);
   if (!(e <= 1e-5)) fail_msg("the retargeted asset's rest pose is %.3g from the mesh", e);
   /* joint globals against the source's, at keys and between them */
   static const double times[4] = {0, 0.25, 0.9, 2.0};
@@ -756,13 +765,8 @@ static void test_assets_rerigged(void **state) {
     assert_int_equal(df_gltf_retarget_animation(src, &sk, 0, &an), DF_OK);
     const df_skinned_mesh sm = {"m", n, m.face_count, m.positions, NULL, m.face_indices, 4, kj, kw,
                                 DF_QUANTISE_NONE, &sk, rest, 1, &an};
-    assert_int_equal(df_skinned_mesh_write_gltf(tu_ref_ctx, tmp_path("re.glb"), &sm), DF_OK);
-    assert_int_equal(df_gltf_read(tu_ref_ctx, tmp_path("re.glb"), &g), DF_OK);
-    assert_int_equal(df_gltf_pose(g, DF_SKIN_LBS), DF_OK);
-    df_gltf_draw dr;
-    assert_int_equal(df_gltf_get_draw(g, 0, &dr), DF_OK);
-    double e = 0;
-    for (size_t i = 0; i < 3 * n; ++i) e = tu_max(e, fabs(dr.positions[i] - m.positions[i]));
+    double e;
+    g = written_at_rest(&sm, "re.glb", &e);
     if (!(e <= 1e-4 * size)) fail_msg("%s: the rest pose is %.3g from the mesh (size %.3g)", names[a], e, size);
     df_gltf_animation_info ai;
     assert_int_equal(df_gltf_get_animation(src, 0, &ai), DF_OK);

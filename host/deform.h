@@ -141,7 +141,9 @@ typedef struct df_view_mut {
 
 typedef enum df_skin_method {
   DF_SKIN_LBS = 0, /* linear blend skinning: x' = (sum_j w_j T_j) x */
-  DF_SKIN_DQS      /* dual quaternion skinning (Kavan et al. 2008), two-phase for scale/shear */
+  DF_SKIN_DQS,     /* dual quaternion skinning (Kavan et al. 2008), two-phase for scale/shear */
+  DF_SKIN_COR      /* optimised centers of rotation (Le & Hodgins 2016): needs per-vertex centers
+                      (desc.centers or df_skin_cor_centers) */
 } df_skin_method;
 
 /* Describes a skinned mesh. Copied and validated by df_skin_create.
@@ -170,6 +172,8 @@ typedef struct df_skin_desc {
   df_view joints;
   df_view weights;
   df_skin_method method;
+  df_view centers;      /* optional: vertex_count x 3 floats, the centers of rotation DF_SKIN_COR
+                           uses (cached from df_skin_cor_centers); finite */
 } df_skin_desc;
 
 typedef struct df_skin df_skin;
@@ -206,8 +210,58 @@ typedef struct df_skin_input {
 } df_skin_input;
 df_status df_skin_run(df_skin *skin, const df_skin_input *in, const df_skin_output *out);
 
-/* Changes the method for later runs (no re-upload). */
+/* Changes the method for later runs (no re-upload). DF_SKIN_COR needs the
+ * skin to have centers (DF_ERR_INVALID_ARGUMENT otherwise). */
 df_status df_skin_set_method(df_skin *skin, df_skin_method method);
+
+/* Optimised centers of rotation (Le & Hodgins 2016, docs/algorithms.md).
+ * Vertex i's center is the similarity-weighted mean of the surface,
+ *   p_i = sum_t s(w_i, w_t) a_t c_t / sum_t s(w_i, w_t) a_t,
+ *   s(w_p, w_v) = sum_{j<k} w_pj w_pk w_vj w_vk exp(-(w_pj w_vk - w_pk w_vj)^2 / sigma^2),
+ * over the triangles t (area a_t, centroid c_t, w_t the mean of its corners'
+ * weights) after splitting each triangle at its edge midpoints until no
+ * edge's corner weights differ by more than epsilon (L2). A term needs
+ * both joints j, k in both weight vectors, so each vertex only visits the
+ * triangles that share one of its joint pairs (the exact pruning), and
+ * vertices with identical influences are computed once. A vertex whose
+ * weights no triangle shares a pair with (one influence, or an isolated
+ * vertex) gets its own rest position: CoR is LBS there.
+ *
+ * DF_SKIN_COR then skins x' = R S (x - p) + sum_j w_j M_j p: R the
+ * rotation of the normalised blend of the joints' quaternions (in the
+ * dominant joint's hemisphere, as DQS), S the blended scale/shear when a
+ * joint has some (two-phase, as DQS; identity otherwise), normals by R
+ * (with S's inverse transpose first). One influence gives LBS exactly.
+ *
+ * df_skin_cor_centers computes them for `skin`'s rest positions and
+ * influences on the context's backend (one device kernel over the distinct
+ * weight vectors; check mode compares the reference), keeps them in the
+ * skin, and copies them to `centers` (vertex_count x 3) when non-NULL.
+ * The skin's method is not changed. Triangles: triangle_count x 3 uint32
+ * vertex indices < vertex_count (DF_ERR_INVALID_ARGUMENT naming one);
+ * degenerate ones weigh nothing. More than DF_COR_MAX_SUBTRIANGLES after
+ * splitting, or more than 2^26 (sub-triangle, joint pair) entries, is
+ * DF_ERR_LIMIT (raise epsilon); nothing is allocated for them first. */
+#define DF_COR_DEFAULT_SIGMA 0.1
+#define DF_COR_DEFAULT_EPSILON 0.1
+#define DF_COR_MAX_SUBTRIANGLES (1u << 23)
+#define DF_COR_MAX_DEPTH 10
+typedef struct df_cor_desc {
+  size_t triangle_count;
+  df_view triangles; /* triangle_count x 3 uint32 */
+  double sigma;      /* > 0; 0 means DF_COR_DEFAULT_SIGMA */
+  double epsilon;    /* > 0; 0 means DF_COR_DEFAULT_EPSILON; >= 2 never splits (weights differ by at most sqrt 2) */
+} df_cor_desc;
+typedef struct df_cor_report {
+  size_t subdivided_triangles;  /* after splitting */
+  size_t distinct_weights;      /* weight vectors computed (vertices with identical influences share one) */
+  size_t pair_entries;          /* (triangle, joint pair) entries the kernel reads from */
+  double evaluations;           /* similarity terms evaluated */
+  size_t fallback_vertices;     /* centers that are the vertex itself (no shared pair) */
+  double max_check_error;       /* check mode: the largest center distance to the reference */
+  double kernel_ms, ms;         /* the kernel (OpenCL), the whole call */
+} df_cor_report;
+df_status df_skin_cor_centers(df_skin *skin, const df_cor_desc *desc, float *centers, df_cor_report *report);
 
 /* New rest attributes for later runs (e.g. after morph targets moved the
  * rest shape): the same vertex count and the same attributes as at create
@@ -1710,7 +1764,10 @@ df_status df_gltf_node_weights(const df_gltf *gltf, uint32_t node, const float *
  * context's backend with joint matrices global(joint) * inverseBind (the
  * world-space form of the spec's inverse(global(mesh node)) * global(joint)
  * * inverseBind; the skinned node's own transform is ignored), or, unskinned,
- * the node's global transform. Results: df_gltf_get_draw. */
+ * the node's global transform. Results: df_gltf_get_draw. DF_SKIN_COR
+ * computes each skinned draw's centers (df_skin_cor_centers, default
+ * options, its triangles) at its first CoR pose, from the rest shape of
+ * that pose (morphed, when morph weights are set then), and keeps them. */
 df_status df_gltf_pose(df_gltf *gltf, df_skin_method method);
 
 /* The last pose as one triangle mesh (all draws concatenated, world

@@ -23,10 +23,6 @@
 #define SCALE_PARAM
 #endif
 
-/* Rotation of x (w = 0) by the unit quaternion r: x + 2 r x (r x x + r.w x).
- * cross4 ignores r.w, so r can be passed whole. */
-DF_INLINE float4 quat_rotate(float4 r, float4 x) { return x + 2.0f * cross4(r, cross4(r, x) + r.w * x); }
-
 __kernel void skin_dqs(uint vertex_count, __global const float *restrict rest_positions,
                        __global const ushort *restrict joints, __global const float *restrict weights,
                        __global const float4 *restrict dq, __global float *restrict out_positions

@@ -38,7 +38,7 @@ static int fused_vs_unfused(df_context *cl, size_t n) {
     memset(m, 0, 48);
     m[0] = m[5] = m[10] = 1, m[3] = 0.01f * (float)j;
   }
-  df_skin_desc sd = {n, K, J, {base, 12 * n, 0}, {NULL, 0, 0}, {NULL, 0, 0}, {jt, 2 * n * K, 0}, {wt, 4 * n * K, 0}, DF_SKIN_LBS};
+  df_skin_desc sd = {n, K, J, {base, 12 * n, 0}, {NULL, 0, 0}, {NULL, 0, 0}, {jt, 2 * n * K, 0}, {wt, 4 * n * K, 0}, DF_SKIN_LBS, {NULL, 0, 0}};
   df_rig_desc rd = {sd, T, d, NULL};
   df_blendshapes_desc bd = {n, T, base, NULL, tg};
   df_rig *rig;

@@ -63,9 +63,12 @@ expect demo-bad-backend 2 "--backend 'gpu'" -- "$D" demo --backend gpu
 expect demo-writes-frames 0 "max error vs reference" -- "$D" demo --out "$tmp/demo" --frames 3
 check demo-lbs-files -- test -s "$tmp/demo/demo_lbs_0000.obj" -a -s "$tmp/demo/demo_lbs_0002.obj"
 check demo-dqs-files -- test -s "$tmp/demo/demo_dqs_0002.obj" -a ! -e "$tmp/demo/demo_dqs_0003.obj"
+check demo-cor-files -- test -s "$tmp/demo/demo_cor_0002.obj" -a ! -e "$tmp/demo/demo_cor_0003.obj"
 check demo-no-temp-files -- test -z "$(ls "$tmp/demo" | grep '\.tmp$')"
 check demo-obj-content -- test "$(grep -c '^v ' "$tmp/demo/demo_lbs_0001.obj")" -eq 3120 -a "$(grep -c '^f ' "$tmp/demo/demo_lbs_0001.obj")" -eq 6144
 expect demo-report 0 "DQS mean 0\.2500 \(100\.0% of rest\)" -- "$D" demo --no-write --frames 2
+expect demo-report-cor 0 "CoR mean 0\.2500 \(100\.0% of rest\)" -- "$D" demo --no-write --frames 2
+expect demo-report-volume 0 "volume change at the bend's peak \(frame [0-9]+\): LBS -[0-9.]+%, DQS [-+][0-9.]+%, CoR [-+][0-9.]+%" -- "$D" demo --no-write --frames 5
 expect demo-unwritable-dir 1 "cannot create" -- "$D" demo --out /proc/libdeform-no-such-dir --frames 2
 expect demo-reference 0 "device +reference \(CPU, double\)" -- env DF_BACKEND=reference "$D" demo --no-write --frames 2
 expect demo-bad-env-backend 2 "DF_BACKEND='bogus'" -- env DF_BACKEND=bogus "$D" demo --no-write --frames 2
@@ -112,6 +115,12 @@ expect skin-one-gltf-info 0 "draws +5 " -- "$D" info "$tmp/all.glb"
 expect skin-static-gltf 0 "wrote" -- "$D" skin "$rig" --anim bend --time 1 --out "$tmp/static.gltf"
 expect skin-static-gltf-info 0 "draws +1 \(3120 vertices, 6144 triangles\)" -- "$D" info "$tmp/static.gltf"
 expect skin-check 0 "LBS" -- "$D" skin "$rig" --time 0.7 --check --backend opencl
+expect skin-cor-check 0 "method +CoR" -- "$D" skin "$rig" --time 0.7 --method cor --check --backend opencl
+expect skin-cor-reference 0 "method +CoR" -- env DF_BACKEND=reference "$D" skin "$rig" --time 0.7 --method cor --out "$tmp/cor_ref.obj"
+expect skin-cor-opencl 0 "wrote" -- "$D" skin "$rig" --time 0.7 --method cor --backend opencl --out "$tmp/cor_cl.obj"
+check skin-cor-same -- test "$(paste -d' ' "$tmp/cor_ref.obj" "$tmp/cor_cl.obj" | awk '$1 == "v" { n++; for (k = 2; k <= 4; ++k) { d = $k - $(k + 4); if (d < 0) d = -d; if (d > m) m = d } } END { print (n == 3120 && m < 1e-4) ? "ok" : n " vertices, max " m }')" = ok
+expect skin-lbs-07 0 "wrote" -- "$D" skin "$rig" --time 0.7 --backend opencl --out "$tmp/lbs07.obj"
+check skin-cor-not-lbs -- test "$(paste -d' ' "$tmp/cor_cl.obj" "$tmp/lbs07.obj" | awk '$1 == "v" { for (k = 2; k <= 4; ++k) { d = $k - $(k + 4); if (d < 0) d = -d; if (d > m) m = d } } END { print (m > 1e-3) ? "ok" : "max " m }')" = ok
 expect skin-frames-to-obj 2 "use a %04d pattern" -- "$D" skin "$rig" --frames 0:3 --out "$tmp/x.obj"
 expect skin-time-and-frames 2 "exclude each other" -- "$D" skin "$rig" --frames 0:3 --time 1
 expect skin-bad-frames 2 "--frames '3:1'" -- "$D" skin "$rig" --frames 3:1

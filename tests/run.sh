@@ -146,7 +146,8 @@ if command -v oclgrind > /dev/null 2>&1; then
   # iteration tests would take hours in the simulator); not in the uninit
   # pass, whose checker segfaults on the ARAP kernels as on DQS. The fused
   # rig kernel (test_rig, test_body, test_psd) likewise runs the full pass
-  # only: the uninit checker dies silently on it.
+  # only: the uninit checker dies silently on it, as on the centers-of-
+  # rotation kernels (test_cor), whose runtime kernel is DQS's shape.
   # test_solve's test_host_threads (bit-identical answers for 1, 2 and 5
   # host threads) runs everywhere but here: its kernels are the other
   # tests', and under the simulator it cost 150 s (release) and about 300 s
@@ -163,6 +164,7 @@ if command -v oclgrind > /dev/null 2>&1; then
     "test_ffd:full:test_kernel_vs_reference" "test_cage:full:test_kernels_vs_reference" \
     "test_cage:full:test_green" "test_cage:full:test_truncation" \
     "test_weights:full:test_distance_kernel_vs_reference" \
+    "test_cor:full:test_centers_kernel_vs_reference" "test_cor:full:test_runtime_kernel_vs_reference" \
     "test_skin:uninit" "test_cl:uninit" "test_validation:uninit" "test_sparse:uninit" \
     "test_solve:uninit:test_cg_matches_direct" "test_solve:uninit:test_cg_large" "test_solve:uninit:test_jacobi" \
     "test_solve:uninit:test_not_converged" "test_solve:uninit:test_amg" "test_solve:uninit:test_cg_one_rhs" \

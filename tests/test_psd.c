@@ -39,7 +39,7 @@ static void make(fix *f, uint32_t K) {
 static df_skin_desc skin_desc(fix *f) {
   const size_t n = f->tube.vertex_count;
   df_skin_desc d = {n, 2, J, {f->tube.positions, 12 * n, 0}, {NULL, 0, 0}, {NULL, 0, 0},
-                    {f->joints, 4 * n, 0}, {f->weights, 8 * n, 0}, DF_SKIN_LBS};
+                    {f->joints, 4 * n, 0}, {f->weights, 8 * n, 0}, DF_SKIN_LBS, {NULL, 0, 0}};
   return d;
 }
 

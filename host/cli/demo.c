@@ -1,5 +1,5 @@
 /* deform demo: a procedural two-bone cylinder twists 180 degrees and bends
- * over a short animation; skinned with LBS and DQS, each frame checked
+ * over a short animation; skinned with LBS, DQS and CoR, each frame checked
  * against the reference; OBJ frames under --out; a short report. */
 #include "cli.h"
 #include "support/fixtures.h"
@@ -78,8 +78,9 @@ int cli_demo(int argc, char **argv) {
                          .synopsis = "[options]",
                          .about =
                              "Skins a procedural two-bone cylinder (65 rings x 48 segments) that twists to 180\n"
-                             "degrees while bending, with LBS and DQS, checking every frame against the reference\n"
-                             "path. Writes DIR/demo_lbs_NNNN.obj, DIR/demo_dqs_NNNN.obj and DIR/demo_rig.glb.\n",
+                             "degrees while bending, with LBS, DQS and optimised centers of rotation (CoR), checking\n"
+                             "every frame against the reference path. Writes DIR/demo_{lbs,dqs,cor}_NNNN.obj and\n"
+                             "DIR/demo_rig.glb.\n",
                          .opts = opts,
                          .common = CLI_COMMON_ALL};
   const int pr = cli_parse(&spec, argc, argv, &common);
@@ -111,7 +112,7 @@ int cli_demo(int argc, char **argv) {
   };
   df_skin *skin = NULL;
   float *pos = malloc(n * 12), *nrm = malloc(n * 12);
-  double *ms = malloc(sizeof(double) * 2 * (size_t)frames);
+  double *ms = malloc(sizeof(double) * 3 * (size_t)frames);
   int rc = 0;
   if (!pos || !nrm || !ms) {
     fprintf(stderr, "deform demo: out of memory\n");
@@ -123,19 +124,28 @@ int cli_demo(int argc, char **argv) {
     rc = cli_exit_code(st);
     goto done;
   }
+  df_cor_report cor;
+  const df_cor_desc cd = {cyl.triangle_count, {cyl.triangles, cyl.triangle_count * 12, 0}, 0, 0};
+  if ((st = df_skin_cor_centers(skin, &cd, NULL, &cor))) {
+    fprintf(stderr, "deform demo: centers of rotation: %s: %s\n", df_status_string(st), df_last_error(ctx));
+    rc = cli_exit_code(st);
+    goto done;
+  }
   if (write && mkdir(outdir, 0777) != 0 && errno != EEXIST) {
     fprintf(stderr, "deform demo: cannot create %s: %s\n", outdir, strerror(errno));
     rc = 1;
     goto done;
   }
-  double max_err[2] = {0, 0}, radius_mean[2] = {0, 0}, radius_min[2] = {0, 0};
+  double max_err[3] = {0, 0, 0}, radius_mean[3] = {0, 0, 0}, radius_min[3] = {0, 0, 0}, volume[3] = {0, 0, 0};
+  const double rest_volume = df_cylinder_volume(&cyl, cyl.positions);
   df_context_info cinfo;
   df_context_get_info(ctx, &cinfo);
   int check = (cinfo.flags & DF_CONTEXT_CHECK) != 0;
-  const char *names[2] = {"lbs", "dqs"};
+  const char *names[3] = {"lbs", "dqs", "cor"}, *labels[3] = {"LBS", "DQS", "CoR"};
+  const df_skin_method methods[3] = {DF_SKIN_LBS, DF_SKIN_DQS, DF_SKIN_COR};
   float mats[24];
-  for (int m = 0; m < 2; ++m) {
-    df_skin_set_method(skin, m == 0 ? DF_SKIN_LBS : DF_SKIN_DQS);
+  for (int m = 0; m < 3; ++m) {
+    df_skin_set_method(skin, methods[m]);
     for (int f = 0; f < frames; ++f) {
       pose(&cyl, (double)f / (frames - 1), mats);
       df_skin_output out = {{pos, n * 12, 0}, {nrm, n * 12, 0}, {NULL, 0, 0}};
@@ -148,6 +158,7 @@ int cli_demo(int argc, char **argv) {
       df_skin_get_info(skin, &info);
       if (info.last_check_error > max_err[m]) max_err[m] = info.last_check_error;
       ms[m * frames + f] = info.last_run_ms;
+      if (f == (frames - 1) / 2) volume[m] = df_cylinder_volume(&cyl, pos) / rest_volume - 1.0; /* the bend's peak */
       if (write) {
         char path[4096];
         snprintf(path, sizeof path, "%s/demo_%s_%04d.obj", outdir, names[m], f);
@@ -163,11 +174,13 @@ int cli_demo(int argc, char **argv) {
   printf("libdeform demo: two-bone cylinder, 180-degree twist + bend, %d frames\n", frames);
   printf("  device      %s\n", df_context_device_name(ctx));
   printf("  vertices    %zu (%zu triangles), 2 influences\n", n, cyl.triangle_count);
-  for (int m = 0; m < 2; ++m) {
+  printf("  CoR centers %.1f ms (%zu sub-triangles, %zu distinct weights)\n", cor.ms, cor.subdivided_triangles,
+         cor.distinct_weights);
+  for (int m = 0; m < 3; ++m) {
     /* Median over frames after the first (which builds the kernel). */
     qsort(ms + m * frames + 1, (size_t)frames - 1, sizeof(double), cmp_double);
     double med = ms[m * frames + 1 + (frames - 1) / 2];
-    printf("  %s         %.3f ms/frame (median, transfers included); first frame %.1f ms", m == 0 ? "LBS" : "DQS", med,
+    printf("  %s         %.3f ms/frame (median, transfers included); first frame %.1f ms", labels[m], med,
            ms[m * frames]);
     if (check) printf("; max error vs reference %.2e", max_err[m]);
     printf("\n");
@@ -178,6 +191,10 @@ int cli_demo(int argc, char **argv) {
          100.0 * radius_mean[0] / cyl.radius, radius_min[0]);
   printf("    DQS mean %.4f (%.1f%% of rest), min %.4f\n", radius_mean[1], 100.0 * radius_mean[1] / cyl.radius,
          radius_min[1]);
+  printf("    CoR mean %.4f (%.1f%% of rest), min %.4f\n", radius_mean[2], 100.0 * radius_mean[2] / cyl.radius,
+         radius_min[2]);
+  printf("  volume change at the bend's peak (frame %d): LBS %+.2f%%, DQS %+.2f%%, CoR %+.2f%%\n", (frames - 1) / 2,
+         100 * volume[0], 100 * volume[1], 100 * volume[2]);
   if (write) {
     /* The same rig as an animated, skinned, morphing glTF for viewers and `deform skin`. */
     char path[4096];
@@ -188,7 +205,7 @@ int cli_demo(int argc, char **argv) {
       rc = cli_exit_code(st);
       goto done;
     }
-    printf("  wrote %s/demo_{lbs,dqs}_0000..%04d.obj and %s (try: deform skin %s --time 0.5)\n", outdir, frames - 1,
+    printf("  wrote %s/demo_{lbs,dqs,cor}_0000..%04d.obj and %s (try: deform skin %s --time 0.5)\n", outdir, frames - 1,
            path, path);
   }
 done:

@@ -14,7 +14,7 @@ typedef struct command {
 
 static const command commands[] = {
     {"demo",
-     "skin a procedural cylinder rig with LBS and DQS, check against the reference,\n"
+     "skin a procedural cylinder rig with LBS, DQS and CoR, check against the reference,\n"
      "write OBJ frames and print a report",
      cli_demo},
     {"devices", "list OpenCL platforms and devices and say which one would be chosen", cli_devices},
@@ -22,7 +22,7 @@ static const command commands[] = {
      "what a mesh (OBJ, OFF, PLY, STL) or glTF file holds: topology report, or\n"
      "meshes, skins, morph targets, animations and validation warnings",
      cli_info},
-    {"skin", "pose a glTF asset (morph targets, LBS / DQS skinning) at a time or frames", cli_skin},
+    {"skin", "pose a glTF asset (morph targets, LBS / DQS / CoR skinning) at a time or frames", cli_skin},
     {"arap", "as-rigid-as-possible editing of a mesh by a handles file", cli_arap},
     {"laplacian", "Laplacian surface editing (naive or rotation-invariant) by a handles file", cli_laplacian},
     {"interpolate", "as-rigid-as-possible interpolation of two poses (2D triangles, 3D tets)", cli_interpolate},

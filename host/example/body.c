@@ -111,7 +111,7 @@ df_status df_body_create(df_context *ctx, const df_body_desc *d, df_body **out) 
         for (int c = 0; c < 3; ++c) b->js[(3 * (size_t)b->J) * s + 3 * j + c] += r * b->dirs[3 * V * s + 3 * v + c];
     }
   df_rig_desc rd = {{V, b->K, b->J, {b->templ, sizeof(float) * 3 * V, 0}, {NULL, 0, 0}, {NULL, 0, 0},
-                     {b->joints, sizeof(uint16_t) * V * b->K, 0}, {b->weights, sizeof(float) * V * b->K, 0}, DF_SKIN_LBS},
+                     {b->joints, sizeof(uint16_t) * V * b->K, 0}, {b->weights, sizeof(float) * V * b->K, 0}, DF_SKIN_LBS, {NULL, 0, 0}},
                     (uint32_t)T, b->dirs, NULL};
   if ((st = df_rig_create(ctx, &rd, &b->rig))) goto fail;
   *out = b;

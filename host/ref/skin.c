@@ -221,3 +221,75 @@ double df_ref_dqs_margin(const df_ref_skin_data *d, const double *q, size_t v) {
   }
   return margin;
 }
+
+/* 3x3 rotation (row-major) of the unit quaternion (x, y, z, w). */
+static void quat_to_mat3(const double q[4], double r[9]) {
+  double x = q[0], y = q[1], z = q[2], w = q[3];
+  r[0] = 1 - 2 * (y * y + z * z), r[1] = 2 * (x * y - z * w), r[2] = 2 * (x * z + y * w);
+  r[3] = 2 * (x * y + z * w), r[4] = 1 - 2 * (x * x + z * z), r[5] = 2 * (y * z - x * w);
+  r[6] = 2 * (x * z - y * w), r[7] = 2 * (y * z + x * w), r[8] = 1 - 2 * (x * x + y * y);
+}
+
+int df_ref_skin_cor(const df_ref_skin_data *d, const float *centers, const float *mats, uint32_t joint_count,
+                    const df_ref_skin_out *out) {
+  const int two_phase = df_ref_needs_two_phase(mats, joint_count);
+  double *q = malloc(sizeof(double) * 4 * (joint_count ? joint_count : 1));
+  double *sc = malloc(sizeof(double) * 9 * (joint_count ? joint_count : 1));
+  if (!q || !sc) {
+    free(q);
+    free(sc);
+    return -1;
+  }
+  for (uint32_t j = 0; j < joint_count; ++j) {
+    double a[9], t[3], r[9];
+    df_affine_split(mats + 12 * (size_t)j, a, t);
+    if (two_phase) df_polar3(a, r, sc + 9 * (size_t)j);
+    else memcpy(r, a, sizeof r);
+    df_quat_from_mat3(r, q + 4 * (size_t)j);
+  }
+  for (size_t v = 0; v < d->vertex_count; ++v) {
+    size_t b, e;
+    slots(d, v, &b, &e);
+    const double *q0 = q + 4 * (size_t)d->joints[dominant_slot(d, b, e)];
+    double bq[4] = {0}, s[9] = {0}, m[12] = {0};
+    for (size_t k = b; k < e; ++k) {
+      double w = d->weights[k];
+      const double *qj = q + 4 * (size_t)d->joints[k];
+      double dot = q0[0] * qj[0] + q0[1] * qj[1] + q0[2] * qj[2] + q0[3] * qj[3];
+      for (int i = 0; i < 4; ++i) bq[i] += (dot < 0 ? -w : w) * qj[i];
+      const float *mj = mats + 12 * (size_t)d->joints[k];
+      for (int i = 0; i < 12; ++i) m[i] += w * mj[i];
+      if (two_phase)
+        for (int i = 0; i < 9; ++i) s[i] += w * sc[9 * (size_t)d->joints[k] + i];
+    }
+    double nq = sqrt(bq[0] * bq[0] + bq[1] * bq[1] + bq[2] * bq[2] + bq[3] * bq[3]), r[9];
+    for (int i = 0; i < 4; ++i) bq[i] /= nq;
+    quat_to_mat3(bq, r);
+    if (!two_phase) s[0] = s[4] = s[8] = 1;
+    const float *c = centers + 3 * v;
+    double x[3], xs[3], y[3];
+    for (int i = 0; i < 3; ++i) x[i] = (double)d->positions[3 * v + (size_t)i] - c[i];
+    mat3_vec(s, x, xs);
+    mat3_vec(r, xs, y);
+    float *p = at(out->positions, out->position_stride, v);
+    for (int i = 0; i < 3; ++i) /* LBS at the center */
+      p[i] = (float)(y[i] + m[4 * i] * c[0] + m[4 * i + 1] * c[1] + m[4 * i + 2] * c[2] + m[4 * i + 3]);
+    if (d->normals && out->normals) {
+      double n[3] = {d->normals[3 * v], d->normals[3 * v + 1], d->normals[3 * v + 2]}, ns[3], o[3];
+      normal_transform(s, n, ns);
+      mat3_vec(r, ns, o);
+      store_unit(at(out->normals, out->normal_stride, v), o);
+    }
+    if (d->tangents && out->tangents) {
+      double tg[3] = {d->tangents[4 * v], d->tangents[4 * v + 1], d->tangents[4 * v + 2]}, ts[3], o[3];
+      mat3_vec(s, tg, ts);
+      mat3_vec(r, ts, o);
+      float *dst = at(out->tangents, out->tangent_stride, v);
+      store_unit(dst, o);
+      dst[3] = d->tangents[4 * v + 3];
+    }
+  }
+  free(q);
+  free(sc);
+  return 0;
+}

@@ -62,6 +62,16 @@ double df_ref_dqs_margin(const df_ref_skin_data *d, const double *q, size_t v);
 int df_ref_skin_dqs(const df_ref_skin_data *d, const float *mats, uint32_t joint_count, const df_ref_skin_out *out,
                     int *two_phase);
 
+/* CoR skinning of one frame (deform.h, DF_SKIN_COR), x' = R S (x - p) +
+ * sum_j w_j M_j p with p the vertex's center (centers: n x 3): R the
+ * rotation of the normalised quaternion blend in the dominant joint's
+ * hemisphere (as DQS), S the linear blend of the joints' polar scale/shear
+ * parts when df_ref_needs_two_phase (else the identity; the quaternions
+ * then come from the polar rotations). Normals: R S^-T n; tangents: R S t.
+ * Returns 0, or -1 out of memory. */
+int df_ref_skin_cor(const df_ref_skin_data *d, const float *centers, const float *mats, uint32_t joint_count,
+                    const df_ref_skin_out *out);
+
 /* Decides the DQS path: 1 when some joint has scale or shear. */
 int df_ref_needs_two_phase(const float *mats, uint32_t joint_count);
 

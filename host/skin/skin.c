@@ -161,8 +161,12 @@ df_status df_skin_create(df_context *ctx, const df_skin_desc *d, df_skin **out) 
   if (!ctx) return df_fail(NULL, DF_ERR_INVALID_ARGUMENT, "df_skin_create: ctx is NULL");
   if (!d || !out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_skin_create: %s is NULL", d ? "out" : "desc");
   *out = NULL;
-  if (d->method != DF_SKIN_LBS && d->method != DF_SKIN_DQS)
+  if (d->method != DF_SKIN_LBS && d->method != DF_SKIN_DQS && d->method != DF_SKIN_COR)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "desc.method: unknown value %d", (int)d->method);
+  if (d->method == DF_SKIN_COR && !d->centers.data)
+    return df_fail(ctx, DF_ERR_INVALID_ARGUMENT,
+                   "desc.method is DF_SKIN_COR but desc.centers is NULL (create with another method and call "
+                   "df_skin_cor_centers, or pass cached centers)");
   if (d->influences == 0) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "desc.influences is 0 (need >= 1)");
   if (d->joint_count == 0 || d->joint_count > 65536u)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "desc.joint_count = %u: need 1..65536 (uint16 joint indices)",
@@ -185,6 +189,10 @@ df_status df_skin_create(df_context *ctx, const df_skin_desc *d, df_skin **out) 
     return st;
   if ((st = df_check_view(ctx, "desc.weights", d->weights.data, d->weights.size, d->weights.stride, n, welem, &ws)))
     return st;
+  size_t cs = 0;
+  if (d->centers.data &&
+      (st = df_check_view(ctx, "desc.centers", d->centers.data, d->centers.size, d->centers.stride, n, 12, &cs)))
+    return st;
 
   df_skin *s = calloc(1, sizeof *s);
   if (!s) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_skin_create: out of memory");
@@ -202,7 +210,8 @@ df_status df_skin_create(df_context *ctx, const df_skin_desc *d, df_skin **out) 
   if (d->normals.data && (st = pack_floats(ctx, "desc.normals", &d->normals, ns, n, 3, &s->nrm))) goto fail;
   if (d->tangents.data && (st = pack_floats(ctx, "desc.tangents", &d->tangents, ts, n, 4, &s->tan))) goto fail;
   if ((st = pack_influences(s, d, js, ws))) goto fail;
-  s->table = malloc(sizeof(float) * 16 * s->joint_count);
+  s->table_floats = 16 * (size_t)s->joint_count;
+  s->table = malloc(sizeof(float) * s->table_floats);
   s->frame_dq = malloc(sizeof(double) * 8 * s->joint_count);
   s->frame_scale = malloc(sizeof(double) * 9 * s->joint_count);
   if (!s->table || !s->frame_dq || !s->frame_scale) {
@@ -210,6 +219,7 @@ df_status df_skin_create(df_context *ctx, const df_skin_desc *d, df_skin **out) 
     goto fail;
   }
   if (ctx->backend == DF_BACKEND_OPENCL && n > 0 && (st = upload(s))) goto fail;
+  if (d->centers.data && (st = df_skin_store_centers(s, d->centers.data, cs, "desc.centers"))) goto fail;
   *out = s;
   return DF_OK;
 fail:
@@ -224,7 +234,7 @@ void df_skin_destroy(df_skin *s) {
       for (int c = 0; c < 2; ++c)
         dfcl_kernel_release(&s->kernels[a][b][c]);
   cl_mem *bufs[] = {&s->b_pos,        &s->b_nrm,   &s->b_tan,   &s->b_joints,  &s->b_weights,  &s->b_offsets,
-                    &s->b_pair_slots, &s->b_table, &s->b_scale, &s->b_out_pos, &s->b_out_nrm, &s->b_out_tan};
+                    &s->b_pair_slots, &s->b_table, &s->b_scale, &s->b_out_pos, &s->b_out_nrm, &s->b_out_tan, &s->b_centers};
   for (size_t i = 0; i < sizeof bufs / sizeof bufs[0]; ++i) dfcl_mem_release(bufs[i]);
   free(s->pos);
   free(s->nrm);
@@ -232,6 +242,7 @@ void df_skin_destroy(df_skin *s) {
   free(s->joints);
   free(s->weights);
   free(s->offsets);
+  free(s->centers);
   free(s->pair_slots);
   free(s->pair_dominant);
   free(s->pair_joint);
@@ -245,8 +256,11 @@ void df_skin_destroy(df_skin *s) {
 
 df_status df_skin_set_method(df_skin *s, df_skin_method method) {
   if (!s) return DF_ERR_INVALID_ARGUMENT;
-  if (method != DF_SKIN_LBS && method != DF_SKIN_DQS)
+  if (method != DF_SKIN_LBS && method != DF_SKIN_DQS && method != DF_SKIN_COR)
     return df_fail(s->ctx, DF_ERR_INVALID_ARGUMENT, "df_skin_set_method: unknown method %d", (int)method);
+  if (method == DF_SKIN_COR && !s->centers)
+    return df_fail(s->ctx, DF_ERR_INVALID_ARGUMENT,
+                   "df_skin_set_method: DF_SKIN_COR needs centers of rotation (df_skin_cor_centers or desc.centers)");
   s->method = method;
   return DF_OK;
 }
@@ -290,6 +304,23 @@ df_status df_skin_set_rest(df_skin *s, const df_skin_rest *r) {
   return DF_OK;
 }
 
+df_status df_skin_store_centers(df_skin *s, const float *centers, size_t stride, const char *what) {
+  float *c = NULL;
+  df_view v = {centers, stride * (s->n ? s->n - 1 : 0) + 12, stride};
+  df_status st = pack_floats(s->ctx, what, &v, stride, s->n, 3, &c);
+  if (st) return st;
+  free(s->centers);
+  s->centers = c;
+  if (s->ctx->backend == DF_BACKEND_OPENCL && s->n > 0) {
+    cl_int rc = CL_SUCCESS;
+    if (!s->b_centers) s->b_centers = dfcl_buffer(s->ctx->cl, CL_MEM_READ_ONLY, s->n * 12, NULL, &rc);
+    if (rc == CL_SUCCESS) dfcl_write(s->ctx->cl, s->b_centers, 0, 0, s->n * 12, s->centers, &rc);
+    if (rc == CL_SUCCESS) dfcl_finish(s->ctx->cl, &rc);
+    if (rc != CL_SUCCESS) return df_skin_cl_fail(s, rc, "uploading the centers of rotation");
+  }
+  return DF_OK;
+}
+
 df_status df_skin_get_info(const df_skin *s, df_skin_info *info) {
   if (!s || !info) return DF_ERR_INVALID_ARGUMENT;
   *info = s->info;
@@ -307,6 +338,16 @@ void df_skin_packed(const df_skin *s, df_ref_skin_data *ref, int *csr, cl_mem de
   *ref = df_skin_ref_data(s);
   *csr = s->csr;
   dev[0] = s->b_joints, dev[1] = s->b_weights, dev[2] = s->b_offsets;
+}
+
+int df_skin_reference(const df_skin *s, int variant, const float *mats, const df_ref_skin_out *out) {
+  df_ref_skin_data d = df_skin_ref_data(s);
+  if (variant == VARIANT_LBS) {
+    df_ref_skin_lbs(&d, mats, out);
+    return 0;
+  }
+  if (VARIANT_IS_COR(variant)) return df_ref_skin_cor(&d, s->centers, mats, s->joint_count, out);
+  return df_ref_skin_dqs(&d, mats, s->joint_count, out, NULL);
 }
 
 static df_status run_frame(df_skin *s, const float *mats, const df_skin_output *o) {
@@ -337,15 +378,14 @@ static df_status run_frame(df_skin *s, const float *mats, const df_skin_output *
   int variant = VARIANT_LBS;
   if (s->method == DF_SKIN_DQS)
     variant = df_ref_needs_two_phase(mats, s->joint_count) ? VARIANT_DQS_TWO_PHASE : VARIANT_DQS;
-  s->info.last_run_two_phase = variant == VARIANT_DQS_TWO_PHASE;
+  else if (s->method == DF_SKIN_COR)
+    variant = df_ref_needs_two_phase(mats, s->joint_count) ? VARIANT_COR_TWO_PHASE : VARIANT_COR;
+  s->info.last_run_two_phase = variant == VARIANT_DQS_TWO_PHASE || variant == VARIANT_COR_TWO_PHASE;
   if (s->n == 0) return DF_OK;
   if (ctx->backend == DF_BACKEND_REFERENCE) {
-    df_ref_skin_data d = df_skin_ref_data(s);
     df_ref_skin_out ro = {o->positions.data, ps, normals ? o->normals.data : NULL, nst,
                           tangents ? o->tangents.data : NULL, tst};
-    if (variant == VARIANT_LBS) df_ref_skin_lbs(&d, mats, &ro);
-    else if (df_ref_skin_dqs(&d, mats, s->joint_count, &ro, NULL))
-      return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "skin: out of memory");
+    if (df_skin_reference(s, variant, mats, &ro)) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "skin: out of memory");
     s->info.last_kernel_ms = 0;
   } else {
     if ((st = df_skin_run_opencl(s, variant, mats, normals, tangents, o, ps, nst, tst))) return st;

@@ -25,13 +25,12 @@ df_status df_skin_check_against_reference(df_skin *s, int variant, const float *
   float *rp = s->check_buf, *rn = rp + 3 * s->n, *rt = rn + 3 * s->n;
   df_ref_skin_data d = df_skin_ref_data(s);
   df_ref_skin_out ro = {rp, 12, normals ? rn : NULL, 12, tangents ? rt : NULL, 16};
-  if (variant == VARIANT_LBS) df_ref_skin_lbs(&d, mats, &ro);
-  else if (df_ref_skin_dqs(&d, mats, s->joint_count, &ro, NULL))
-    return df_fail(s->ctx, DF_ERR_OUT_OF_MEMORY, "check mode: out of memory");
+  if (df_skin_reference(s, variant, mats, &ro)) return df_fail(s->ctx, DF_ERR_OUT_OF_MEMORY, "check mode: out of memory");
+  const char *name = variant == VARIANT_LBS ? "LBS" : VARIANT_IS_COR(variant) ? "CoR" : "DQS";
   double scale = 1.0;
   for (size_t i = 0; i < 3 * s->n; ++i) scale = fmax(scale, fabs(rp[i]));
-  /* DQS: vertices whose hemisphere choice is within float rounding are not
-   * compared (ref/skin.h, DF_REF_DQS_SIGN_UNDEFINED) */
+  /* DQS, CoR: vertices whose hemisphere choice is within float rounding
+   * are not compared (ref/skin.h, DF_REF_DQS_SIGN_UNDEFINED) */
   double *q = NULL;
   if (variant != VARIANT_LBS && !(q = malloc(sizeof(double) * 4 * s->joint_count)))
     return df_fail(s->ctx, DF_ERR_OUT_OF_MEMORY, "check mode: out of memory");
@@ -58,9 +57,9 @@ df_status df_skin_check_against_reference(df_skin *s, int variant, const float *
   if (!(worst <= CHECK_POSITION_TOL * scale))
     return df_fail(s->ctx, DF_ERR_CHECK_MISMATCH,
                    "check: %s position of vertex %zu differs from the reference by %g (tolerance %g = 1e-4 x %g)",
-                   variant == VARIANT_LBS ? "LBS" : "DQS", wv, worst, CHECK_POSITION_TOL * scale, scale);
+                   name, wv, worst, CHECK_POSITION_TOL * scale, scale);
   if (!(worst_unit <= CHECK_UNIT_TOL))
     return df_fail(s->ctx, DF_ERR_CHECK_MISMATCH, "check: %s %s of vertex %zu differs from the reference by %g (tolerance %g)",
-                   variant == VARIANT_LBS ? "LBS" : "DQS", wattr, wu, worst_unit, CHECK_UNIT_TOL);
+                   name, wattr, wu, worst_unit, CHECK_UNIT_TOL);
   return DF_OK;
 }

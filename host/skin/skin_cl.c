@@ -64,9 +64,11 @@ static df_status build_pairs(df_skin *s) {
   s->pair_count = count;
   s->pairs_state = 1;
   s->info.dqs_pairs = count;
-  float *t = realloc(s->table, sizeof(float) * 16 * (count > s->joint_count ? count : s->joint_count));
+  size_t need = 32 * (size_t)(count > s->joint_count ? count : s->joint_count);
+  float *t = realloc(s->table, sizeof(float) * need);
   if (!t) return df_fail(s->ctx, DF_ERR_OUT_OF_MEMORY, "skin: out of memory for %u DQS pairs", count);
   s->table = t;
+  s->table_floats = need;
   cl_int rc = CL_SUCCESS;
   s->b_pair_slots = dfcl_buffer(s->ctx->cl, CL_MEM_READ_ONLY, s->slot_count * 2, s->pair_slots, &rc);
   if (rc != CL_SUCCESS) return df_skin_cl_fail(s, rc, "clCreateBuffer (DQS pair slots)");
@@ -83,9 +85,46 @@ static void store_columns(float *dst, const double a[9], const double t[3]) {
   dst[15] = 0.0f;
 }
 
+/* CoR's table (kernels/skin_cor.cl): per entry the quaternion in its
+ * pair's hemisphere, the joint's matrix and, two-phase, its scale/shear. */
+static uint32_t prepare_cor_table(df_skin *s, int variant, const float *mats) {
+  const uint32_t J = s->joint_count;
+  const int two_phase = variant == VARIANT_COR_TWO_PHASE;
+  const size_t stride = two_phase ? 32 : 20;
+  for (uint32_t j = 0; j < J; ++j) {
+    double a[9], t[3], r[9];
+    df_affine_split(mats + 12 * (size_t)j, a, t);
+    if (two_phase) df_polar3(a, r, s->frame_scale + 9 * (size_t)j);
+    else memcpy(r, a, sizeof r);
+    df_quat_from_mat3(r, s->frame_dq + 8 * (size_t)j);
+  }
+  uint32_t entries = s->pairs_state == 1 ? s->pair_count : J;
+  for (uint32_t p = 0; p < entries; ++p) {
+    uint32_t j = s->pairs_state == 1 ? s->pair_joint[p] : p;
+    const double *q = s->frame_dq + 8 * (size_t)j;
+    double sign = 1.0;
+    if (s->pairs_state == 1) {
+      const double *q0 = s->frame_dq + 8 * (size_t)s->pair_dominant[p];
+      if (q0[0] * q[0] + q0[1] * q[1] + q0[2] * q[2] + q0[3] * q[3] < 0.0) sign = -1.0;
+    }
+    float *e = s->table + stride * p;
+    for (int i = 0; i < 4; ++i) e[i] = (float)(sign * q[i]);
+    double a[9], t[3];
+    df_affine_split(mats + 12 * (size_t)j, a, t);
+    store_columns(e + 4, a, t);
+    if (two_phase) {
+      float cols[16];
+      store_columns(cols, s->frame_scale + 9 * (size_t)j, NULL);
+      memcpy(e + 20, cols, sizeof(float) * 12);
+    }
+  }
+  return entries;
+}
+
 /* Fills the per-frame kernel tables; returns their entry count. */
 static uint32_t prepare_tables(df_skin *s, int variant, const float *mats) {
   uint32_t J = s->joint_count;
+  if (VARIANT_IS_COR(variant)) return prepare_cor_table(s, variant, mats);
   for (uint32_t j = 0; j < J; ++j) {
     double a[9], t[3], r[9];
     df_affine_split(mats + 12 * (size_t)j, a, t);
@@ -139,12 +178,15 @@ static df_status get_kernel(df_skin *s, int variant, int normals, int tangents, 
   char opts[256];
   snprintf(opts, sizeof opts,
            "-cl-std=CL1.2 -DINFLUENCES=%u -DHAS_NORMALS=%d -DHAS_TANGENTS=%d -DTWO_PHASE=%d -DPAIRED=%d",
-           s->csr ? 0u : s->influences, normals, tangents, variant == VARIANT_DQS_TWO_PHASE,
+           s->csr ? 0u : s->influences, normals, tangents,
+           variant == VARIANT_DQS_TWO_PHASE || variant == VARIANT_COR_TWO_PHASE,
            variant != VARIANT_LBS && s->pairs_state == 1);
-  const char *names[2] = {"skin_common.clh", variant == VARIANT_LBS ? "skin_lbs.cl" : "skin_dqs.cl"};
+  const char *file = variant == VARIANT_LBS ? "skin_lbs.cl" : VARIANT_IS_COR(variant) ? "skin_cor.cl" : "skin_dqs.cl";
+  const char *names[2] = {"skin_common.clh", file};
   char err[DF_CL_ERR_CAPACITY];
-  cl_int rc = dfcl_kernel(s->ctx->cl, names, 2, opts, variant == VARIANT_LBS ? "skin_lbs" : "skin_dqs", slot, err,
-                          sizeof err);
+  cl_int rc = dfcl_kernel(s->ctx->cl, names, 2, opts,
+                          variant == VARIANT_LBS ? "skin_lbs" : VARIANT_IS_COR(variant) ? "skin_cor" : "skin_dqs", slot,
+                          err, sizeof err);
   if (rc != CL_SUCCESS) return df_cl_fail_err(s->ctx, rc, "skin", err);
   *out = *slot;
   return DF_OK;
@@ -162,8 +204,16 @@ df_status df_skin_run_opencl(df_skin *s, int variant, const float *mats, int nor
   cl_kernel k;
   if ((st = get_kernel(s, variant, normals, tangents, &k))) return st;
   dfcl_runtime *rt = s->ctx->cl;
+  const size_t need = 32 * (size_t)(s->pair_count > s->joint_count ? s->pair_count : s->joint_count);
+  if (VARIANT_IS_COR(variant) && s->table_floats < need) { /* CoR: up to 32 floats per entry */
+    float *t = realloc(s->table, sizeof(float) * need);
+    if (!t) return df_fail(s->ctx, DF_ERR_OUT_OF_MEMORY, "skin: out of memory for the CoR joint table");
+    s->table = t;
+    s->table_floats = need;
+  }
   uint32_t entries = prepare_tables(s, variant, mats);
-  size_t tbytes = (size_t)entries * (variant == VARIANT_LBS ? 64 : 32), sbytes = (size_t)entries * 64;
+  size_t per = variant == VARIANT_LBS ? 64 : variant == VARIANT_COR ? 80 : variant == VARIANT_COR_TWO_PHASE ? 128 : 32;
+  size_t tbytes = (size_t)entries * per, sbytes = (size_t)entries * 64;
   if ((st = ensure_buffer(s, &s->b_table, &s->b_table_size, tbytes))) return st;
   if (variant == VARIANT_DQS_TWO_PHASE && (st = ensure_buffer(s, &s->b_scale, &s->b_scale_size, sbytes))) return st;
   cl_int rc = CL_SUCCESS;
@@ -179,6 +229,7 @@ df_status df_skin_run_opencl(df_skin *s, int variant, const float *mats, int nor
   args[na++] = DFCL_MEM(s->b_weights);
   args[na++] = DFCL_MEM(s->b_table);
   args[na++] = DFCL_MEM(s->b_out_pos);
+  if (VARIANT_IS_COR(variant)) args[na++] = DFCL_MEM(s->b_centers);
   if (s->csr) args[na++] = DFCL_MEM(s->b_offsets);
   if (normals) args[na++] = DFCL_MEM(s->b_nrm), args[na++] = DFCL_MEM(s->b_out_nrm);
   if (tangents) args[na++] = DFCL_MEM(s->b_tan), args[na++] = DFCL_MEM(s->b_out_tan);

@@ -13,7 +13,11 @@
 #define CHECK_POSITION_TOL 1e-4
 #define CHECK_UNIT_TOL 1e-3
 
-enum { VARIANT_LBS, VARIANT_DQS, VARIANT_DQS_TWO_PHASE, VARIANT_COUNT };
+enum { VARIANT_LBS, VARIANT_DQS, VARIANT_DQS_TWO_PHASE, VARIANT_COR, VARIANT_COR_TWO_PHASE, VARIANT_COUNT };
+
+/* Variants that blend quaternions in the dominant joint's hemisphere. */
+#define VARIANT_IS_DQS(v) ((v) == VARIANT_DQS || (v) == VARIANT_DQS_TWO_PHASE)
+#define VARIANT_IS_COR(v) ((v) == VARIANT_COR || (v) == VARIANT_COR_TWO_PHASE)
 
 struct df_skin {
   df_context *ctx;
@@ -26,6 +30,7 @@ struct df_skin {
   uint16_t *joints;
   float *weights;
   uint32_t *offsets;   /* csr only: n + 1 */
+  float *centers;      /* DF_SKIN_COR: n x 3, or NULL until given / computed */
   df_skin_info info;
   float *check_buf;      /* check mode: n * (3 + 3 + 4) floats */
   /* DQS dominant-joint pairs (built on the first DQS run on OpenCL): slot k
@@ -35,14 +40,15 @@ struct df_skin {
   uint16_t *pair_slots;   /* slot_count */
   uint16_t *pair_dominant, *pair_joint; /* pair_count each */
   /* Per-frame kernel tables (host side), sized for max(joint_count, pair_count). */
-  float *table;           /* LBS: 16 floats per joint; DQS: 8 per entry */
+  float *table;           /* LBS: 16 floats per joint; DQS: 8 per entry; CoR: 20 or 32 per entry */
+  size_t table_floats;    /* its capacity */
   float *scale_table;     /* two-phase: 16 floats per entry */
   double *frame_dq;       /* 8 per joint */
   double *frame_scale;    /* 9 per joint */
   /* OpenCL */
   cl_mem b_pos, b_nrm, b_tan, b_joints, b_weights, b_offsets, b_pair_slots, b_table, b_scale;
   size_t b_table_size, b_scale_size;
-  cl_mem b_out_pos, b_out_nrm, b_out_tan;
+  cl_mem b_out_pos, b_out_nrm, b_out_tan, b_centers;
   cl_kernel kernels[VARIANT_COUNT][2][2]; /* [variant][normals][tangents] */
 };
 
@@ -51,6 +57,11 @@ struct df_skin {
  * the rest data, whether the CSR layout is used, and on OpenCL the device
  * buffers of the joints, weights and offsets (NULL otherwise). */
 void df_skin_packed(const df_skin *s, df_ref_skin_data *ref, int *csr, cl_mem dev[3]);
+/* Copies n x 3 centers (finite: else DF_ERR_NON_FINITE naming `what`) into
+ * the skin, and uploads them on OpenCL. */
+df_status df_skin_store_centers(df_skin *s, const float *centers, size_t stride, const char *what);
+/* The reference path for `variant` into `out`: 0, or -1 out of memory. */
+int df_skin_reference(const df_skin *s, int variant, const float *mats, const df_ref_skin_out *out);
 /* The reference's view of the skin's rest data. */
 df_ref_skin_data df_skin_ref_data(const df_skin *s);
 /* "skin: <what> failed: <CL error>". */

@@ -29,6 +29,7 @@ typedef struct df_cylinder {
   float *weights;     /* vertex_count x 2 */
   uint32_t *triangles; /* triangle_count x 3 */
   float *bone_origins; /* bones x 3: where each bone starts (its joint), on the axis */
+  uint32_t rings, segments; /* vertex v = ring * segments + k */
 } df_cylinder;
 
 df_status df_cylinder_create(uint32_t rings, uint32_t segments, float radius, float height, uint32_t bones,
@@ -60,6 +61,19 @@ df_status df_cylinder_gltf_pose(const df_cylinder *cyl, const df_cylinder_gltf_o
 
 /* The bulge target's position deltas (vertex_count x 3). */
 void df_cylinder_bulge(const df_cylinder *cyl, float *deltas);
+
+/* The volume inside `positions` (the cylinder's vertices, posed): the
+ * tube closed by a fan from each end ring's centroid, wound against the
+ * tube's triangles. */
+double df_cylinder_volume(const df_cylinder *cyl, const float *positions);
+
+/* Smooth weights over a chain of `bones` joints at heights (j + 0.5) h /
+ * bones, in place of the cylinder's own two: w_j ~ exp(-((y - y_j) /
+ * spread)^2) (1 + jitter sin(3 theta + j)), theta the angle about the
+ * axis (jitter 0: weights depend on the height alone), the K largest kept
+ * and normalised. joints / weights: vertex_count x K. */
+void df_cylinder_chain_weights(const df_cylinder *cyl, uint32_t bones, uint32_t K, double spread, double jitter,
+                               uint16_t *joints, float *weights);
 
 /* A batch of rig frames or body parameters as packed arrays (NULL: an
  * absent optional input or output), run through df_rig_run /

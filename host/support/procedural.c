@@ -28,6 +28,7 @@ df_status df_cylinder_create(uint32_t rings, uint32_t segments, float radius, fl
   size_t tris = (size_t)(rings - 1) * segments * 2;
   out->vertex_count = n;
   out->triangle_count = tris;
+  out->rings = rings, out->segments = segments;
   out->bones = bones;
   out->radius = radius;
   out->height = height;
@@ -94,4 +95,59 @@ df_status df_cylinder_create(uint32_t rings, uint32_t segments, float radius, fl
       out->triangles[t++] = b, out->triangles[t++] = c, out->triangles[t++] = d;
     }
   return DF_OK;
+}
+
+void df_cylinder_chain_weights(const df_cylinder *c, uint32_t bones, uint32_t K, double spread, double jitter,
+                               uint16_t *joints, float *weights) {
+  double w[64];
+  if (bones > 64) bones = 64;
+  for (size_t v = 0; v < c->vertex_count; ++v) {
+    const float *x = c->positions + 3 * v;
+    double theta = atan2(x[2], x[0]), sum = 0;
+    for (uint32_t j = 0; j < bones; ++j) {
+      double d = (x[1] - (j + 0.5) * c->height / bones) / spread;
+      w[j] = exp(-d * d) * (1 + jitter * sin(3 * theta + j));
+    }
+    for (uint32_t k = 0; k < K; ++k) {
+      uint32_t best = 0;
+      for (uint32_t j = 1; j < bones; ++j)
+        if (w[j] > w[best]) best = j;
+      joints[v * K + k] = (uint16_t)best;
+      weights[v * K + k] = (float)(w[best] > 0 ? w[best] : 0);
+      sum += weights[v * K + k];
+      w[best] = -INFINITY;
+    }
+    for (uint32_t k = 0; k < K; ++k) weights[v * K + k] = sum > 0 ? (float)(weights[v * K + k] / sum) : (k == 0);
+  }
+}
+
+static double tet_volume(const double *a, const double *b, const double *d) {
+  return (a[0] * (b[1] * d[2] - b[2] * d[1]) - a[1] * (b[0] * d[2] - b[2] * d[0]) + a[2] * (b[0] * d[1] - b[1] * d[0])) / 6.0;
+}
+
+double df_cylinder_volume(const df_cylinder *c, const float *p) {
+  const uint32_t rings = c->rings, segments = c->segments;
+  double v = 0;
+  for (size_t t = 0; t < c->triangle_count; ++t) {
+    double q[9];
+    for (int i = 0; i < 9; ++i) q[i] = p[3 * (size_t)c->triangles[3 * t + (size_t)i / 3] + (size_t)i % 3];
+    v += tet_volume(q, q + 3, q + 6);
+  }
+  for (int end = 0; end < 2; ++end) {
+    uint32_t r = end ? rings - 1 : 0, a0 = r * segments, a1 = a0 + 1;
+    int forward = 0; /* does a tube triangle run a0 -> a1? then the fan runs a1 -> a0 */
+    for (size_t t = 0; t < c->triangle_count; ++t)
+      for (int e = 0; e < 3; ++e)
+        if (c->triangles[3 * t + (size_t)e] == a0 && c->triangles[3 * t + (size_t)(e + 1) % 3] == a1) forward = 1;
+    double cen[3] = {0, 0, 0};
+    for (uint32_t k = 0; k < segments; ++k)
+      for (int i = 0; i < 3; ++i) cen[i] += p[3 * ((size_t)a0 + k) + (size_t)i] / segments;
+    for (uint32_t k = 0; k < segments; ++k) {
+      double a[3], b[3];
+      for (int i = 0; i < 3; ++i)
+        a[i] = p[3 * ((size_t)a0 + k) + (size_t)i], b[i] = p[3 * ((size_t)a0 + (k + 1) % segments) + (size_t)i];
+      v += forward ? tet_volume(cen, b, a) : tet_volume(cen, a, b);
+    }
+  }
+  return fabs(v);
 }

@@ -153,6 +153,7 @@ perf:
 	@$(MAKE) --no-print-directory $(PERFS) $(BUILD)/perf/peer_viennacl
 	@mkdir -p out/perf
 	$(BUILD)/perf/bench_skin --csv out/perf/skin.csv
+	$(BUILD)/perf/bench_methods --csv out/perf/methods.csv
 	$(BUILD)/perf/bench_solve --csv out/perf/solve.csv --peer $(BUILD)/perf/peer_viennacl
 	$(BUILD)/perf/bench_rbf --csv out/perf/rbf.csv
 	$(BUILD)/perf/bench_blend --csv out/perf/blend.csv

@@ -142,8 +142,9 @@ typedef struct df_view_mut {
 typedef enum df_skin_method {
   DF_SKIN_LBS = 0, /* linear blend skinning: x' = (sum_j w_j T_j) x */
   DF_SKIN_DQS,     /* dual quaternion skinning (Kavan et al. 2008), two-phase for scale/shear */
-  DF_SKIN_COR      /* optimised centers of rotation (Le & Hodgins 2016): needs per-vertex centers
+  DF_SKIN_COR,     /* optimised centers of rotation (Le & Hodgins 2016): needs per-vertex centers
                       (desc.centers or df_skin_cor_centers) */
+  DF_SKIN_DM       /* delta mush (Mancewicz et al. 2014): needs df_skin_delta_mush first */
 } df_skin_method;
 
 /* Describes a skinned mesh. Copied and validated by df_skin_create.
@@ -211,7 +212,8 @@ typedef struct df_skin_input {
 df_status df_skin_run(df_skin *skin, const df_skin_input *in, const df_skin_output *out);
 
 /* Changes the method for later runs (no re-upload). DF_SKIN_COR needs the
- * skin to have centers (DF_ERR_INVALID_ARGUMENT otherwise). */
+ * skin to have centers, DF_SKIN_DM df_skin_delta_mush's set-up
+ * (DF_ERR_INVALID_ARGUMENT otherwise). */
 df_status df_skin_set_method(df_skin *skin, df_skin_method method);
 
 /* Optimised centers of rotation (Le & Hodgins 2016, docs/algorithms.md).
@@ -242,6 +244,54 @@ df_status df_skin_set_method(df_skin *skin, df_skin_method method);
  * degenerate ones weigh nothing. More than DF_COR_MAX_SUBTRIANGLES after
  * splitting, or more than 2^26 (sub-triangle, joint pair) entries, is
  * DF_ERR_LIMIT (raise epsilon); nothing is allocated for them first. */
+/* Delta mush (Mancewicz, Derksen, Rijpkema & Wilson 2014, docs/algorithms.md).
+ * Each frame: LBS, then `iterations` smoothing steps
+ *   x_i <- (1 - step) x_i + step sum_j w_ij x_j
+ * over the mesh's edges (w_ij uniform 1 / valence, or cotangent weights
+ * (cot a + cot b) / 2 of the rest mesh clamped at 0, normalised per
+ * vertex), then each vertex's rest delta added back in a frame of the
+ * smoothed surface: x_i = s_i + F_i^T d_i, d_i = F0_i (p_i - s0_i) from the
+ * smoothed rest mesh s0. F's rows: the tangent towards a neighbour (the
+ * one whose edge projects longest off the normal on s0, fixed at set-up),
+ * the bitangent, the area-weighted normal. The
+ * smoothing runs as sparse products on the device (kernels/sparse.cl),
+ * the frames in kernels/delta_mush.cl. Normals and tangents: their rest
+ * frame coordinates carried the same way. At the rest pose the output is
+ * the rest mesh up to rounding; away from it a vertex may move from its
+ * LBS position by up to about the longest delta (tests/test_dmush.c holds
+ * every sample asset to 1.5x that).
+ *
+ * Vertices at bit-identical positions (glTF splits them at UV seams and
+ * hard edges) are one vertex for the smoothing and the frames. A frame
+ * that float could not resolve (DF_REF_DM_CONDITION in ref/dmush.h: a
+ * ring that smoothing shrinks to a point, as a lone triangle, or whose
+ * faces cancel) is replaced by the rotation of the vertex's blended joint
+ * quaternions, so such islands still turn with their bones; the report
+ * counts them.
+ *
+ * df_skin_delta_mush sets it up for `skin` (its rest data, which
+ * df_skin_set_rest later re-derives the deltas and frames from; the
+ * smoothing weights stay those of the set-up); the method is not changed.
+ * Triangles as df_cor_desc's. */
+#define DF_DM_DEFAULT_ITERATIONS 10u
+#define DF_DM_DEFAULT_STEP 0.5
+#define DF_DM_MAX_ITERATIONS 1000u
+typedef enum df_smoothing_weights { DF_SMOOTH_UNIFORM = 0, DF_SMOOTH_COTAN } df_smoothing_weights;
+typedef struct df_dm_desc {
+  size_t triangle_count;
+  df_view triangles;            /* triangle_count x 3 uint32 */
+  uint32_t iterations;          /* 1..DF_DM_MAX_ITERATIONS; 0 means DF_DM_DEFAULT_ITERATIONS */
+  double step;                  /* in (0, 1]; 0 means DF_DM_DEFAULT_STEP */
+  df_smoothing_weights weights;
+} df_dm_desc;
+typedef struct df_dm_report {
+  size_t degenerate_frames;     /* vertices turned by their joints' rotation instead of a surface frame */
+  size_t clamped_rows;          /* cotan: vertices with no positive weight, smoothed uniformly */
+  double max_delta;             /* the longest rest delta */
+  double ms;
+} df_dm_report;
+df_status df_skin_delta_mush(df_skin *skin, const df_dm_desc *desc, df_dm_report *report);
+
 #define DF_COR_DEFAULT_SIGMA 0.1
 #define DF_COR_DEFAULT_EPSILON 0.1
 #define DF_COR_MAX_SUBTRIANGLES (1u << 23)
@@ -1767,7 +1817,9 @@ df_status df_gltf_node_weights(const df_gltf *gltf, uint32_t node, const float *
  * the node's global transform. Results: df_gltf_get_draw. DF_SKIN_COR
  * computes each skinned draw's centers (df_skin_cor_centers, default
  * options, its triangles) at its first CoR pose, from the rest shape of
- * that pose (morphed, when morph weights are set then), and keeps them. */
+ * that pose (morphed, when morph weights are set then), and keeps them.
+ * DF_SKIN_DM sets delta mush up likewise (defaults, uniform weights); its
+ * deltas follow the morphed rest shape every frame. */
 df_status df_gltf_pose(df_gltf *gltf, df_skin_method method);
 
 /* The last pose as one triangle mesh (all draws concatenated, world

@@ -57,8 +57,8 @@ static int fail(const char *what, df_status st, df_context *ctx) {
   return cli_exit_code(st);
 }
 
-static const char *const method_names[] = {"lbs", "dqs", "cor", NULL};
-static const int method_values[] = {DF_SKIN_LBS, DF_SKIN_DQS, DF_SKIN_COR};
+static const char *const method_names[] = {"lbs", "dqs", "cor", "dm", NULL};
+static const int method_values[] = {DF_SKIN_LBS, DF_SKIN_DQS, DF_SKIN_COR, DF_SKIN_DM};
 
 int cli_skin(int argc, char **argv) {
   cli_common common = {0};
@@ -69,8 +69,9 @@ int cli_skin(int argc, char **argv) {
   const cli_opt opts[] = {{.name = "--method",
                            .kind = CLI_CHOICE,
                            .target = &method_arg,
-                           .help = "linear blend, dual quaternion, or optimised centers of rotation (the\n"
-                                   "centers are computed at the first frame: seconds for 10^4 vertices)",
+                           .help = "linear blend, dual quaternion, optimised centers of rotation (the\n"
+                                   "centers are computed at the first frame: seconds for 10^4 vertices), or\n"
+                                   "delta mush (uniform smoothing, the library's default iterations and step)",
                            .def = "lbs",
                            .choices = method_names,
                            .values = method_values},
@@ -235,7 +236,10 @@ int cli_skin(int argc, char **argv) {
     printf("  device      %s\n", df_context_device_name(ctx));
     printf("  draws       %zu (%zu vertices, %zu triangles)\n", info.draw_count, info.vertex_count,
            info.triangle_count);
-    printf("  method      %s\n", method == DF_SKIN_LBS ? "LBS" : method == DF_SKIN_DQS ? "DQS" : "CoR");
+    printf("  method      %s\n", method == DF_SKIN_LBS   ? "LBS"
+                                    : method == DF_SKIN_DQS ? "DQS"
+                                    : method == DF_SKIN_COR ? "CoR"
+                                                            : "delta mush");
     if (have_anim)
       printf("  animation   %u '%s' (%.3f .. %.3f s)\n", anim, ai.name, ai.start, ai.end);
     else

@@ -192,8 +192,7 @@ static df_status get_kernel(df_skin *s, int variant, int normals, int tangents, 
   return DF_OK;
 }
 
-df_status df_skin_run_opencl(df_skin *s, int variant, const float *mats, int normals, int tangents,
-                            const df_skin_output *o, size_t ps, size_t nst, size_t tst) {
+df_status df_skin_launch(df_skin *s, int variant, const float *mats, int normals, int tangents, cl_event *ev) {
   df_status st;
   if (variant != VARIANT_LBS && s->pairs_state == 0 && (st = build_pairs(s))) return st;
   if (variant == VARIANT_DQS_TWO_PHASE && !s->scale_table) {
@@ -239,10 +238,18 @@ df_status df_skin_run_opencl(df_skin *s, int variant, const float *mats, int nor
   if (s->ctx->local_size_bad)
     return df_fail(s->ctx, DF_ERR_INVALID_ARGUMENT, "DF_LOCAL_SIZE='%s': expected a work-group size 0..%d",
                    s->ctx->local_size_text, DF_MAX_LOCAL_SIZE);
-  const size_t local = s->ctx->local_size;
-  cl_event ev = NULL;
-  dfcl_launch(rt, k, s->n, local, &ev, &rc);
+  dfcl_launch(rt, k, s->n, s->ctx->local_size, ev, &rc);
   if (rc != CL_SUCCESS) return df_skin_cl_fail(s, rc, "launching the skin kernel");
+  return DF_OK;
+}
+
+df_status df_skin_run_opencl(df_skin *s, int variant, const float *mats, int normals, int tangents,
+                            const df_skin_output *o, size_t ps, size_t nst, size_t tst) {
+  cl_event ev = NULL;
+  df_status st = df_skin_launch(s, variant, mats, normals, tangents, &ev);
+  if (st) return st;
+  dfcl_runtime *rt = s->ctx->cl;
+  cl_int rc = CL_SUCCESS;
   dfcl_read_strided(rt, s->b_out_pos, 12, s->n, o->positions.data, ps, &rc);
   if (normals) dfcl_read_strided(rt, s->b_out_nrm, 12, s->n, o->normals.data, nst, &rc);
   if (tangents) dfcl_read_strided(rt, s->b_out_tan, 16, s->n, o->tangents.data, tst, &rc);

@@ -13,7 +13,10 @@
 #define CHECK_POSITION_TOL 1e-4
 #define CHECK_UNIT_TOL 1e-3
 
-enum { VARIANT_LBS, VARIANT_DQS, VARIANT_DQS_TWO_PHASE, VARIANT_COR, VARIANT_COR_TWO_PHASE, VARIANT_COUNT };
+enum { VARIANT_LBS, VARIANT_DQS, VARIANT_DQS_TWO_PHASE, VARIANT_COR, VARIANT_COR_TWO_PHASE, VARIANT_DM, VARIANT_COUNT };
+
+/* Delta mush state (host/skin/dmush.c). */
+typedef struct df_skin_dm df_skin_dm;
 
 /* Variants that blend quaternions in the dominant joint's hemisphere. */
 #define VARIANT_IS_DQS(v) ((v) == VARIANT_DQS || (v) == VARIANT_DQS_TWO_PHASE)
@@ -31,6 +34,7 @@ struct df_skin {
   float *weights;
   uint32_t *offsets;   /* csr only: n + 1 */
   float *centers;      /* DF_SKIN_COR: n x 3, or NULL until given / computed */
+  df_skin_dm *dm;      /* DF_SKIN_DM: NULL until df_skin_delta_mush */
   df_skin_info info;
   float *check_buf;      /* check mode: n * (3 + 3 + 4) floats */
   /* DQS dominant-joint pairs (built on the first DQS run on OpenCL): slot k
@@ -66,6 +70,9 @@ int df_skin_reference(const df_skin *s, int variant, const float *mats, const df
 df_ref_skin_data df_skin_ref_data(const df_skin *s);
 /* "skin: <what> failed: <CL error>". */
 df_status df_skin_cl_fail(df_skin *s, cl_int rc, const char *what);
+/* Enqueues variant's kernel for one frame, its outputs left in b_out_*
+ * (ev: its event). */
+df_status df_skin_launch(df_skin *s, int variant, const float *mats, int normals, int tangents, cl_event *ev);
 /* One frame on the device: variant's kernel, outputs read back into o's
  * views (strides ps, nst, tst). */
 df_status df_skin_run_opencl(df_skin *s, int variant, const float *mats, int normals, int tangents,
@@ -74,5 +81,14 @@ df_status df_skin_run_opencl(df_skin *s, int variant, const float *mats, int nor
  * wrote; DF_ERR_CHECK_MISMATCH names the worst vertex. */
 df_status df_skin_check_against_reference(df_skin *s, int variant, const float *mats, int normals, int tangents,
                                           const df_skin_output *o, size_t ps, size_t nst, size_t tst);
+
+/* Delta mush (dmush.c): free; one frame on the device (LBS, smoothing,
+ * frames) read back like df_skin_run_opencl; the reference into out;
+ * the rest deltas re-derived after new rest data. */
+void df_skin_dm_free(df_skin_dm *dm);
+df_status df_skin_run_dm(df_skin *s, const float *mats, int normals, int tangents, const df_skin_output *o, size_t ps,
+                         size_t nst, size_t tst);
+int df_skin_dm_reference(const df_skin *s, const float *mats, const df_ref_skin_out *out);
+df_status df_skin_dm_rest_changed(df_skin *s);
 
 #endif

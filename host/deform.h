@@ -144,7 +144,8 @@ typedef enum df_skin_method {
   DF_SKIN_DQS,     /* dual quaternion skinning (Kavan et al. 2008), two-phase for scale/shear */
   DF_SKIN_COR,     /* optimised centers of rotation (Le & Hodgins 2016): needs per-vertex centers
                       (desc.centers or df_skin_cor_centers) */
-  DF_SKIN_DM       /* delta mush (Mancewicz et al. 2014): needs df_skin_delta_mush first */
+  DF_SKIN_DM,      /* delta mush (Mancewicz et al. 2014): needs df_skin_delta_mush first */
+  DF_SKIN_DDM      /* direct delta mush (Le & Lewis 2019): needs df_skin_direct_delta_mush first */
 } df_skin_method;
 
 /* Describes a skinned mesh. Copied and validated by df_skin_create.
@@ -291,6 +292,43 @@ typedef struct df_dm_report {
   double ms;
 } df_dm_report;
 df_status df_skin_delta_mush(df_skin *skin, const df_dm_desc *desc, df_dm_report *report);
+
+/* Direct delta mush (Le & Lewis 2019, variant 0 and its alpha / kappa
+ * blend; docs/algorithms.md). Delta mush's smoothing moved into a
+ * precompute: per vertex i and joint j a symmetric 4x4
+ *   Psi_ij = sum_k B_ki w_kj (p_k, 1)(p_k, 1)^T,
+ *   B^T = ((1 + lambda) I - lambda P)^-iterations
+ * (P: delta mush's row-normalised smoothing weights on the welded mesh;
+ * implicit smoothing, each step solved to 1e-12 by its contracting fixed
+ * point), blended as Omega_ij = (1 - alpha) Psi_ij + alpha w'_ij P_i with
+ * w' the weights smoothed likewise with kappa and P_i = (p_i, 1)(p_i, 1)^T,
+ * p_i the sum over j of Psi_ij's translation column. Each vertex keeps its
+ * `influences` joints of largest smoothed weight (Omega_33; the report has
+ * the largest mass dropped). Per frame, one kernel: Q_i = sum_j M_j
+ * Omega_ij, R_i the closest rotation of its cross-covariance block
+ * (rotation.clh's SVD, shared with ARAP), t_i = q_i - R_i p_i, x_i = R_i
+ * x_i + t_i; normals and tangents by R_i. The precompute runs on the host
+ * in double (its cost: joints x iterations x sweeps x edges x 11). At the
+ * rest pose every Q_i fits the identity: the rest mesh. */
+#define DF_DDM_DEFAULT_ITERATIONS 10u
+#define DF_DDM_DEFAULT_LAMBDA 0.5
+#define DF_DDM_DEFAULT_INFLUENCES 8u
+typedef struct df_ddm_desc {
+  size_t triangle_count;
+  df_view triangles;            /* triangle_count x 3 uint32 */
+  uint32_t iterations;          /* 1..DF_DM_MAX_ITERATIONS; 0 means DF_DDM_DEFAULT_ITERATIONS */
+  double lambda;                /* > 0; 0 means DF_DDM_DEFAULT_LAMBDA */
+  double kappa;                 /* the weights' smoothing, > 0; 0 means lambda / 2 (only alpha > 0 reads it) */
+  double alpha;                 /* in [0, 1): 0 is variant 0 (at 1 each Omega is rank one: nothing to fit) */
+  uint32_t influences;          /* joints kept per vertex, 1..16; 0 means DF_DDM_DEFAULT_INFLUENCES */
+  df_smoothing_weights weights;
+} df_ddm_desc;
+typedef struct df_ddm_report {
+  double max_dropped;           /* the largest smoothed-weight mass one vertex lost to `influences` */
+  int sweeps;                   /* the most fixed-point sweeps one smoothing step took */
+  double ms;
+} df_ddm_report;
+df_status df_skin_direct_delta_mush(df_skin *skin, const df_ddm_desc *desc, df_ddm_report *report);
 
 #define DF_COR_DEFAULT_SIGMA 0.1
 #define DF_COR_DEFAULT_EPSILON 0.1
@@ -1819,7 +1857,9 @@ df_status df_gltf_node_weights(const df_gltf *gltf, uint32_t node, const float *
  * options, its triangles) at its first CoR pose, from the rest shape of
  * that pose (morphed, when morph weights are set then), and keeps them.
  * DF_SKIN_DM sets delta mush up likewise (defaults, uniform weights); its
- * deltas follow the morphed rest shape every frame. */
+ * deltas follow the morphed rest shape every frame. DF_SKIN_DDM sets
+ * direct delta mush up likewise; a morphed rest shape re-runs its
+ * precompute every frame (slow: prefer DM on morphing draws). */
 df_status df_gltf_pose(df_gltf *gltf, df_skin_method method);
 
 /* The last pose as one triangle mesh (all draws concatenated, world

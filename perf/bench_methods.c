@@ -1,6 +1,6 @@
-/* Skinning methods past LBS: the centers-of-rotation precompute
- * (df_skin_cor_centers) and the per-frame cost of LBS, DQS, CoR and delta
- * mush on the same mesh, with the bandwidth floor from a triad measured in
+/* Skinning methods past LBS: the centers-of-rotation and direct delta
+ * mush precomputes and the per-frame cost of LBS, DQS, CoR, delta mush
+ * and direct delta mush on the same mesh, with the bandwidth floor from a triad measured in
  * the same run.
  *
  *   bench_methods [--vertices N,N..] [--bones B] [--influences K]
@@ -19,7 +19,9 @@
  * reads its center too); delta mush LBS's 24 + 6K, the pack 28, per
  * smoothing iteration 92 (a float4 row read and written, the row offset,
  * 7 column-value pairs at valence 6) and the frames pass 144 (its row, 6
- * faces' ids and corners, the frame neighbour, the delta, the output). Kernel
+ * faces' ids and corners, the frame neighbour, the delta, the output);
+ * direct delta mush 12 + 8 x 50 + 12 (its rest position, 8 Omegas of 12
+ * floats and their joints, the output). Kernel
  * times from profiling (delta mush: the sum of its launches), medians after warm-up. */
 #include "deform.h"
 #include "common.h"
@@ -105,12 +107,23 @@ static void one_size(df_context *ctx, size_t want, long bones, long K, double ji
   }
   df_dm_desc dd = {c.triangle_count, {c.triangles, c.triangle_count * 12, 0}, 0, 0, DF_SMOOTH_UNIFORM};
   bench_check(df_skin_delta_mush(s, &dd, NULL), "df_skin_delta_mush");
-  const df_skin_method ms[4] = {DF_SKIN_LBS, DF_SKIN_DQS, DF_SKIN_COR, DF_SKIN_DM};
-  const char *names[4] = {"lbs", "dqs", "cor", "dm"};
-  const double per_vertex[4] = {24.0 + 6.0 * K, 24.0 + 6.0 * K, 36.0 + 6.0 * K,
-                                24.0 + 6.0 * K + 28 + DF_DM_DEFAULT_ITERATIONS * 92.0 + 144};
-  double t[4];
-  for (int m = 0; m < 4; ++m) {
+  /* direct delta mush: its precompute timed up to --precompute-max; above, one smoothing
+     iteration stands in (the per-frame kernel costs the same) */
+  df_ddm_desc ddd = {c.triangle_count, {c.triangles, c.triangle_count * 12, 0}, n <= pre_max ? 0 : 1, 0, 0, 0, 0,
+                     DF_SMOOTH_UNIFORM};
+  df_ddm_report drep;
+  bench_check(df_skin_direct_delta_mush(s, &ddd, &drep), "df_skin_direct_delta_mush");
+  printf("DDM precompute: %.1f ms (%s, host, double), %d sweeps per step, mass dropped %.2e\n", drep.ms,
+         n <= pre_max ? "10 iterations" : "1 iteration, a stand-in", drep.sweeps, drep.max_dropped);
+  if (csv && n <= pre_max) fprintf(csv, "ddm_precompute,%zu,%zu,%ld,%.3f,,,,%.2f\n", n, c.triangle_count, K, drep.ms, triad);
+  const df_skin_method ms[5] = {DF_SKIN_LBS, DF_SKIN_DQS, DF_SKIN_COR, DF_SKIN_DM, DF_SKIN_DDM};
+  const char *names[5] = {"lbs", "dqs", "cor", "dm", "ddm"};
+  /* DDM reads its rest position, 8 x (12 floats of Omega + a joint index) and writes 12 */
+  const double per_vertex[5] = {24.0 + 6.0 * K, 24.0 + 6.0 * K, 36.0 + 6.0 * K,
+                                24.0 + 6.0 * K + 28 + DF_DM_DEFAULT_ITERATIONS * 92.0 + 144,
+                                12.0 + DF_DDM_DEFAULT_INFLUENCES * (48.0 + 2.0) + 12};
+  double t[5];
+  for (int m = 0; m < 5; ++m) {
     bench_check(df_skin_set_method(s, ms[m]), "df_skin_set_method");
     t[m] = frame_ms(s, &c, (uint32_t)bones, mats, out, (int)reps);
     double floor_ms = (double)n * per_vertex[m] / (triad * 1e9) * 1e3;

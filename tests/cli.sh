@@ -65,11 +65,12 @@ check demo-lbs-files -- test -s "$tmp/demo/demo_lbs_0000.obj" -a -s "$tmp/demo/d
 check demo-dqs-files -- test -s "$tmp/demo/demo_dqs_0002.obj" -a ! -e "$tmp/demo/demo_dqs_0003.obj"
 check demo-cor-files -- test -s "$tmp/demo/demo_cor_0002.obj" -a ! -e "$tmp/demo/demo_cor_0003.obj"
 check demo-dm-files -- test -s "$tmp/demo/demo_dm_0002.obj" -a ! -e "$tmp/demo/demo_dm_0003.obj"
+check demo-ddm-files -- test -s "$tmp/demo/demo_ddm_0002.obj" -a ! -e "$tmp/demo/demo_ddm_0003.obj"
 check demo-no-temp-files -- test -z "$(ls "$tmp/demo" | grep '\.tmp$')"
 check demo-obj-content -- test "$(grep -c '^v ' "$tmp/demo/demo_lbs_0001.obj")" -eq 3120 -a "$(grep -c '^f ' "$tmp/demo/demo_lbs_0001.obj")" -eq 6144
 expect demo-report 0 "DQS mean 0\.2500 \(100\.0% of rest\)" -- "$D" demo --no-write --frames 2
 expect demo-report-cor 0 "CoR mean 0\.2500 \(100\.0% of rest\)" -- "$D" demo --no-write --frames 2
-expect demo-report-volume 0 "volume change at the bend's peak \(frame [0-9]+\): LBS -[0-9.]+%, DQS [-+][0-9.]+%, CoR [-+][0-9.]+%, DM [-+][0-9.]+%" -- "$D" demo --no-write --frames 5
+expect demo-report-volume 0 "volume change at the bend's peak \(frame [0-9]+\): LBS -[0-9.]+%, DQS [-+][0-9.]+%, CoR [-+][0-9.]+%, DM [-+][0-9.]+%, DDM [-+][0-9.]+%" -- "$D" demo --no-write --frames 5
 expect demo-report-dm 0 "DM +[0-9.]+ ms/frame .*max error vs reference" -- "$D" demo --no-write --frames 3
 expect demo-unwritable-dir 1 "cannot create" -- "$D" demo --out /proc/libdeform-no-such-dir --frames 2
 expect demo-reference 0 "device +reference \(CPU, double\)" -- env DF_BACKEND=reference "$D" demo --no-write --frames 2
@@ -121,13 +122,17 @@ expect skin-cor-check 0 "method +CoR" -- "$D" skin "$rig" --time 0.7 --method co
 expect skin-cor-reference 0 "method +CoR" -- env DF_BACKEND=reference "$D" skin "$rig" --time 0.7 --method cor --out "$tmp/cor_ref.obj"
 expect skin-cor-opencl 0 "wrote" -- "$D" skin "$rig" --time 0.7 --method cor --backend opencl --out "$tmp/cor_cl.obj"
 check skin-cor-same -- test "$(paste -d' ' "$tmp/cor_ref.obj" "$tmp/cor_cl.obj" | awk '$1 == "v" { n++; for (k = 2; k <= 4; ++k) { d = $k - $(k + 4); if (d < 0) d = -d; if (d > m) m = d } } END { print (n == 3120 && m < 1e-4) ? "ok" : n " vertices, max " m }')" = ok
+expect skin-lbs-07 0 "wrote" -- "$D" skin "$rig" --time 0.7 --backend opencl --out "$tmp/lbs07.obj"
 expect skin-dm-check 0 "method +delta mush" -- "$D" skin "$rig" --time 0.7 --method dm --check --backend opencl
 expect skin-dm-reference 0 "method +delta mush" -- env DF_BACKEND=reference "$D" skin "$rig" --time 0.7 --method dm --out "$tmp/dm_ref.obj"
 expect skin-dm-opencl 0 "wrote" -- "$D" skin "$rig" --time 0.7 --method dm --backend opencl --out "$tmp/dm_cl.obj"
 check skin-dm-same -- test "$(paste -d' ' "$tmp/dm_ref.obj" "$tmp/dm_cl.obj" | awk '$1 == "v" { n++; for (k = 2; k <= 4; ++k) { d = $k - $(k + 4); if (d < 0) d = -d; if (d > m) m = d } } END { print (n == 3120 && m < 1e-4) ? "ok" : n " vertices, max " m }')" = ok
 check skin-dm-not-lbs -- test "$(paste -d' ' "$tmp/dm_cl.obj" "$tmp/lbs07.obj" | awk '$1 == "v" { for (k = 2; k <= 4; ++k) { d = $k - $(k + 4); if (d < 0) d = -d; if (d > m) m = d } } END { print (m > 1e-3) ? "ok" : "max " m }')" = ok
+expect skin-ddm-check 0 "method +direct delta mush" -- "$D" skin "$rig" --time 0.7 --method ddm --check --backend opencl
+expect skin-ddm-reference 0 "wrote" -- env DF_BACKEND=reference "$D" skin "$rig" --time 0.7 --method ddm --out "$tmp/ddm_ref.obj"
+expect skin-ddm-opencl 0 "wrote" -- "$D" skin "$rig" --time 0.7 --method ddm --backend opencl --out "$tmp/ddm_cl.obj"
+check skin-ddm-same -- test "$(paste -d' ' "$tmp/ddm_ref.obj" "$tmp/ddm_cl.obj" | awk '$1 == "v" { n++; for (k = 2; k <= 4; ++k) { d = $k - $(k + 4); if (d < 0) d = -d; if (d > m) m = d } } END { print (n == 3120 && m < 1e-4) ? "ok" : n " vertices, max " m }')" = ok
 expect skin-dm-frames 0 "one file, frames as an animation" -- "$D" skin "$rig" --frames 0:3 --method dm --out "$tmp/dm_all.glb"
-expect skin-lbs-07 0 "wrote" -- "$D" skin "$rig" --time 0.7 --backend opencl --out "$tmp/lbs07.obj"
 check skin-cor-not-lbs -- test "$(paste -d' ' "$tmp/cor_cl.obj" "$tmp/lbs07.obj" | awk '$1 == "v" { for (k = 2; k <= 4; ++k) { d = $k - $(k + 4); if (d < 0) d = -d; if (d > m) m = d } } END { print (m > 1e-3) ? "ok" : "max " m }')" = ok
 expect skin-frames-to-obj 2 "use a %04d pattern" -- "$D" skin "$rig" --frames 0:3 --out "$tmp/x.obj"
 expect skin-time-and-frames 2 "exclude each other" -- "$D" skin "$rig" --frames 0:3 --time 1

@@ -150,7 +150,8 @@ if command -v oclgrind > /dev/null 2>&1; then
   # rotation kernels (test_cor), whose runtime kernel is DQS's shape.
   # Delta mush (test_dmush) likewise: under the uninit checker the
   # smoothing's csr_spmv3 stores are reported uninitialised although its
-  # input is dm_pack's fully written rows (docs/reliability.md).
+  # input is dm_pack's fully written rows (docs/reliability.md); on direct
+  # delta mush's kernel (its SVD is ARAP's) the checker dies silently.
   # test_solve's test_host_threads (bit-identical answers for 1, 2 and 5
   # host threads) runs everywhere but here: its kernels are the other
   # tests', and under the simulator it cost 150 s (release) and about 300 s
@@ -169,6 +170,7 @@ if command -v oclgrind > /dev/null 2>&1; then
     "test_weights:full:test_distance_kernel_vs_reference" \
     "test_cor:full:test_centers_kernel_vs_reference" "test_cor:full:test_runtime_kernel_vs_reference" \
     "test_dmush:full:test_kernel_vs_reference" "test_dmush:full:test_rest_and_rigid" \
+    "test_dmush:full:test_ddm_kernel_vs_reference" \
     "test_skin:uninit" "test_cl:uninit" "test_validation:uninit" "test_sparse:uninit" \
     "test_solve:uninit:test_cg_matches_direct" "test_solve:uninit:test_cg_large" "test_solve:uninit:test_jacobi" \
     "test_solve:uninit:test_not_converged" "test_solve:uninit:test_amg" "test_solve:uninit:test_cg_one_rhs" \

@@ -1,7 +1,8 @@
-/* Delta mush: the device pipeline (LBS, sparse smoothing, frames) against
- * the reference; the rest pose reproduced and rigid motion kept exactly;
- * every shared sample asset and synthetic rig at rest and animated without
- * a vertex blowing up; new rest data re-derives the deltas; hostile input. */
+/* Delta mush and direct delta mush: the device paths (LBS, sparse
+ * smoothing, frames; the Omega blend and per-vertex rigid fit) against the
+ * reference; the rest pose reproduced and rigid motion kept exactly; every
+ * shared sample asset and synthetic rig at rest and animated without a
+ * vertex blowing up; new rest data re-derives the set-up; hostile input. */
 #include "test_util.h"
 #include "support/fixtures.h"
 #include "ref/dmush.h"
@@ -79,6 +80,29 @@ static df_skin *tube_skin(df_context *ctx, const tube *t, uint32_t iterations, d
   assert_int_equal(st, DF_OK);
   assert_int_equal(rep.degenerate_frames, 0);
   assert_int_equal(df_skin_set_method(s, DF_SKIN_DM), DF_OK);
+  return s;
+}
+
+/* The tube's skin set up for direct delta mush. */
+static df_skin *tube_skin_ddm(df_context *ctx, const tube *t, double alpha, uint32_t keep, df_ddm_report *rep) {
+  size_t n = t->c.vertex_count;
+  df_skin_desc d = {.vertex_count = n,
+                    .influences = t->K,
+                    .joint_count = t->J,
+                    .positions = {t->c.positions, n * 12, 0},
+                    .normals = {t->c.normals, n * 12, 0},
+                    .tangents = {t->tangents, n * 16, 0},
+                    .joints = {t->joints, n * t->K * 2, 0},
+                    .weights = {t->weights, n * t->K * 4, 0},
+                    .method = DF_SKIN_LBS};
+  df_skin *s = NULL;
+  assert_int_equal(df_skin_create(ctx, &d, &s), DF_OK);
+  df_ddm_desc dd = {t->c.triangle_count, {t->c.triangles, t->c.triangle_count * 12, 0}, 0, 0, 0, alpha, keep,
+                    DF_SMOOTH_UNIFORM};
+  df_status st = df_skin_direct_delta_mush(s, &dd, rep);
+  if (st) print_error("%s\n", df_last_error(ctx));
+  assert_int_equal(st, DF_OK);
+  assert_int_equal(df_skin_set_method(s, DF_SKIN_DDM), DF_OK);
   return s;
 }
 
@@ -181,11 +205,92 @@ static void test_rest_and_rigid(void **state) {
   tube_free(&t);
 }
 
-/* The largest |DM - LBS| over the mesh, relative to `size`. */
-static double dm_vs_lbs(df_skin *s, const float *mats, uint32_t J, size_t n, double size, float *a, float *b) {
+/* Direct delta mush: the kernel against the reference (variant 0 and the
+ * alpha blend, 4 and 8 kept joints), and the rest pose and a rigid motion
+ * reproduced on both backends. */
+static void test_ddm_kernel_vs_reference(void **state) {
+  (void)state;
+  const struct {
+    double alpha;
+    uint32_t keep;
+  } cases[] = {{0, 0}, {0.5, 4}, {0.9, 8}};
+  for (size_t i = 0; i < sizeof cases / sizeof cases[0]; ++i) {
+    tube t;
+    tube_make(&t, 30, 16, 10, 4);
+    size_t n = t.c.vertex_count;
+    float *mats = malloc(48 * t.J), *out[2][3];
+    bend_pose(&t, 0.6, mats);
+    df_context *ctxs[2] = {cl_ctx, ref_ctx};
+    df_ddm_report rep;
+    for (int b = 0; b < 2; ++b) {
+      df_skin *s = tube_skin_ddm(ctxs[b], &t, cases[i].alpha, cases[i].keep, &rep);
+      out[b][0] = tu_poisoned(3 * n), out[b][1] = tu_poisoned(3 * n), out[b][2] = tu_poisoned(4 * n);
+      run(s, mats, t.J, out[b][0], out[b][1], out[b][2], n);
+      df_skin_destroy(s);
+    }
+    double ep = 0, eu = 0;
+    for (size_t v = 0; v < n; ++v) {
+      for (int c = 0; c < 3; ++c) {
+        ep = tu_max(ep, fabs((double)out[0][0][3 * v + c] - out[1][0][3 * v + c]));
+        eu = tu_max(eu, fabs((double)out[0][1][3 * v + c] - out[1][1][3 * v + c]));
+        eu = tu_max(eu, fabs((double)out[0][2][4 * v + c] - out[1][2][4 * v + c]));
+      }
+      assert_true(out[0][2][4 * v + 3] == t.tangents[4 * v + 3]);
+    }
+    printf("alpha %.1f, %u kept: max |kernel - reference| positions %.2e, unit vectors %.2e; mass dropped %.2e, "
+           "%d sweeps\n",
+           cases[i].alpha, cases[i].keep ? cases[i].keep : DF_DDM_DEFAULT_INFLUENCES, ep, eu, rep.max_dropped, rep.sweeps);
+    assert_true(ep <= 1e-5 * 4.0);
+    assert_true(eu <= 1e-4);
+    for (int b = 0; b < 2; ++b)
+      for (int a = 0; a < 3; ++a) free(out[b][a]);
+    free(mats);
+    tube_free(&t);
+  }
+}
+
+static void test_ddm_rest_and_rigid(void **state) {
+  (void)state;
+  tube t;
+  tube_make(&t, 30, 16, 10, 4);
+  size_t n = t.c.vertex_count;
+  float *mats = malloc(48 * t.J), *p = tu_poisoned(3 * n);
+  df_context *ctxs[2] = {cl_ctx, ref_ctx};
+  for (int b = 0; b < 2; ++b) {
+    df_skin *s = tube_skin_ddm(ctxs[b], &t, 0, 0, NULL);
+    bend_pose(&t, 0, mats);
+    run(s, mats, t.J, p, NULL, NULL, n);
+    double e = 0;
+    for (size_t i = 0; i < 3 * n; ++i) e = tu_max(e, fabs((double)p[i] - t.c.positions[i]));
+    printf("%s: direct delta mush at the rest pose %.2e from the rest mesh\n", b ? "reference" : "OpenCL", e);
+    assert_true(e <= 1e-5);
+    double r[9];
+    tu_random_rotation(r);
+    for (uint32_t j = 0; j < t.J; ++j)
+      for (int i = 0; i < 3; ++i) {
+        for (int k = 0; k < 3; ++k) mats[12 * j + 4 * i + k] = (float)r[3 * i + k];
+        mats[12 * j + 4 * i + 3] = (float)(i + 1);
+      }
+    run(s, mats, t.J, p, NULL, NULL, n);
+    e = 0;
+    for (size_t v = 0; v < n; ++v)
+      for (int i = 0; i < 3; ++i) {
+        const float *x = t.c.positions + 3 * v;
+        e = tu_max(e, fabs(p[3 * v + i] - (r[3 * i] * x[0] + r[3 * i + 1] * x[1] + r[3 * i + 2] * x[2] + (i + 1))));
+      }
+    assert_true(e <= 1e-5 * 4.0);
+    df_skin_destroy(s);
+  }
+  free(mats), free(p);
+  tube_free(&t);
+}
+
+/* The largest |M - LBS| over the mesh for method M, relative to `size`. */
+static double method_vs_lbs(df_skin *s, df_skin_method method, const float *mats, uint32_t J, size_t n, double size,
+                            float *a, float *b) {
   assert_int_equal(df_skin_set_method(s, DF_SKIN_LBS), DF_OK);
   run(s, mats, J, a, NULL, NULL, n);
-  assert_int_equal(df_skin_set_method(s, DF_SKIN_DM), DF_OK);
+  assert_int_equal(df_skin_set_method(s, method), DF_OK);
   run(s, mats, J, b, NULL, NULL, n);
   double e = 0;
   for (size_t i = 0; i < 3 * n; ++i) {
@@ -263,7 +368,7 @@ static void test_no_blow_up(void **state) {
         for (int f = 0; f < frames; ++f) {
           if (info.animation_count) assert_int_equal(df_gltf_animate(g, 0, ai.start + (ai.end - ai.start) * f / 8.0), DF_OK);
           assert_int_equal(df_gltf_draw_skin(g, k, &sd, mats), DF_OK);
-          worst = fmax(worst, dm_vs_lbs(s, mats, sd.joint_count, n, size, p, q));
+          worst = fmax(worst, method_vs_lbs(s, DF_SKIN_DM, mats, sd.joint_count, n, size, p, q));
         }
         printf("%s draw %zu (%zu vertices, %s): rest %.2e, largest delta %.3f, %d frames: max |DM - LBS| %.4f of the "
                "size, %zu identity frames\n",
@@ -273,6 +378,29 @@ static void test_no_blow_up(void **state) {
         if (!(worst <= 1.5 * rep.max_delta / size + 1e-5))
           fail_msg("%s draw %zu: a vertex is %.3g of the size from LBS (largest delta %.3g)", names[a], k, worst,
                    rep.max_delta / size);
+        /* direct delta mush on the same skin: the same two checks */
+        df_ddm_desc ddd = {dr.triangle_count, {dr.triangles, dr.triangle_count * 12, 0}, 0, 0, 0, 0, 0, DF_SMOOTH_UNIFORM};
+        df_ddm_report drep;
+        assert_int_equal(df_skin_direct_delta_mush(s, &ddd, &drep), DF_OK);
+        assert_int_equal(df_skin_set_method(s, DF_SKIN_DDM), DF_OK);
+        for (uint32_t j = 0; j < sd.joint_count; ++j) {
+          static const float id[12] = {1, 0, 0, 0, 0, 1, 0, 0, 0, 0, 1, 0};
+          memcpy(mats + 12 * j, id, sizeof id);
+        }
+        run(s, mats, sd.joint_count, p, NULL, NULL, n);
+        double ed = 0, worst_ddm = 0;
+        for (size_t i = 0; i < 3 * n; ++i) ed = tu_max(ed, fabs((double)p[i] - rest[i]));
+        if (!(ed <= 1e-5 * fmax(1, size)))
+          fail_msg("%s draw %zu: direct delta mush's rest pose is %.3g from the rest mesh", names[a], k, ed);
+        for (int f = 0; f < frames; ++f) {
+          if (info.animation_count) assert_int_equal(df_gltf_animate(g, 0, ai.start + (ai.end - ai.start) * f / 8.0), DF_OK);
+          assert_int_equal(df_gltf_draw_skin(g, k, &sd, mats), DF_OK);
+          worst_ddm = fmax(worst_ddm, method_vs_lbs(s, DF_SKIN_DDM, mats, sd.joint_count, n, size, p, q));
+        }
+        printf("  direct delta mush: rest %.2e, max |DDM - LBS| %.4f of the size, weight mass dropped %.2e\n", ed,
+               worst_ddm, drep.max_dropped);
+        if (!(worst_ddm <= 1.5 * rep.max_delta / size + 1e-5))
+          fail_msg("%s draw %zu: direct delta mush puts a vertex %.3g of the size from LBS", names[a], k, worst_ddm);
         df_skin_destroy(s);
         free(p), free(q), free(mats);
         ++assets;
@@ -289,7 +417,7 @@ static void test_no_blow_up(void **state) {
   float *mats = malloc(48 * t.J), *p = malloc(12 * n), *q = malloc(12 * n);
   for (int f = 0; f <= 8; ++f) {
     bend_pose(&t, 0.15 * f, mats);
-    double e = dm_vs_lbs(s, mats, t.J, n, 4.0, p, q);
+    double e = method_vs_lbs(s, DF_SKIN_DM, mats, t.J, n, 4.0, p, q);
     if (f == 8) printf("chain bent to %.2f rad per joint: max |DM - LBS| %.4f of the size\n", 0.15 * f, e);
     assert_true(e <= DM_BOUND);
   }
@@ -365,6 +493,32 @@ static void test_bad_input(void **state) {
     dd.triangles = (df_view){t.c.triangles, t.c.triangle_count * 12 - 1, 0};
     assert_int_equal(df_skin_delta_mush(s, &dd, NULL), DF_ERR_BUFFER_TOO_SMALL);
     assert_int_equal(df_skin_set_method(s, DF_SKIN_DM), DF_ERR_INVALID_ARGUMENT); /* still not set up */
+    /* direct delta mush's options */
+    df_ddm_desc bad = {t.c.triangle_count, {t.c.triangles, t.c.triangle_count * 12, 0}, 0, 0, 0, 1.0, 0, 0};
+    assert_int_equal(df_skin_direct_delta_mush(s, &bad, NULL), DF_ERR_INVALID_ARGUMENT);
+    assert_non_null(strstr(df_last_error(ctx), "desc.alpha"));
+    bad.alpha = 0, bad.lambda = -1;
+    assert_int_equal(df_skin_direct_delta_mush(s, &bad, NULL), DF_ERR_INVALID_ARGUMENT);
+    assert_non_null(strstr(df_last_error(ctx), "desc.lambda"));
+    bad.lambda = 0, bad.kappa = INFINITY;
+    assert_int_equal(df_skin_direct_delta_mush(s, &bad, NULL), DF_ERR_INVALID_ARGUMENT);
+    bad.kappa = 0, bad.influences = 17;
+    assert_int_equal(df_skin_direct_delta_mush(s, &bad, NULL), DF_ERR_INVALID_ARGUMENT);
+    bad.influences = 0, bad.iterations = DF_DM_MAX_ITERATIONS + 1;
+    assert_int_equal(df_skin_direct_delta_mush(s, &bad, NULL), DF_ERR_INVALID_ARGUMENT);
+    bad.iterations = 0;
+    uint32_t *bt = malloc(t.c.triangle_count * 12);
+    memcpy(bt, t.c.triangles, t.c.triangle_count * 12);
+    bt[3 * 2] = (uint32_t)n;
+    bad.triangles.data = bt;
+    assert_int_equal(df_skin_direct_delta_mush(s, &bad, NULL), DF_ERR_INVALID_ARGUMENT);
+    assert_non_null(strstr(df_last_error(ctx), "desc.triangles[2][0]"));
+    free(bt);
+    assert_int_equal(df_skin_set_method(s, DF_SKIN_DDM), DF_ERR_INVALID_ARGUMENT);
+    d.method = DF_SKIN_DDM;
+    df_skin *s2 = NULL;
+    assert_int_equal(df_skin_create(ctx, &d, &s2), DF_ERR_INVALID_ARGUMENT);
+    d.method = DF_SKIN_LBS;
     /* no triangles: every frame is the identity, the smoothing a no-op: DM is LBS */
     dd.triangles = (df_view){NULL, 0, 0}, dd.triangle_count = 0;
     df_dm_report rep;
@@ -378,8 +532,9 @@ static void test_bad_input(void **state) {
 
 int main(void) {
   const struct CMUnitTest tests[] = {
-      cmocka_unit_test(test_kernel_vs_reference), cmocka_unit_test(test_rest_and_rigid),
-      cmocka_unit_test(test_no_blow_up),          cmocka_unit_test(test_new_rest),
+      cmocka_unit_test(test_kernel_vs_reference),     cmocka_unit_test(test_rest_and_rigid),
+      cmocka_unit_test(test_ddm_kernel_vs_reference), cmocka_unit_test(test_ddm_rest_and_rigid),
+      cmocka_unit_test(test_no_blow_up),              cmocka_unit_test(test_new_rest),
       cmocka_unit_test(test_bad_input),
   };
   return TU_RUN_GROUP("dmush", tests, setup, teardown);

@@ -1,5 +1,6 @@
 /* deform demo: a procedural two-bone cylinder twists 180 degrees and bends
- * over a short animation; skinned with LBS, DQS, CoR and delta mush, each frame checked
+ * over a short animation; skinned with LBS, DQS, CoR, delta mush and direct
+ * delta mush, each frame checked
  * against the reference; OBJ frames under --out; a short report. */
 #include "cli.h"
 #include "support/fixtures.h"
@@ -78,9 +79,9 @@ int cli_demo(int argc, char **argv) {
                          .synopsis = "[options]",
                          .about =
                              "Skins a procedural two-bone cylinder (65 rings x 48 segments) that twists to 180\n"
-                             "degrees while bending, with LBS, DQS, optimised centers of rotation (CoR) and delta\n"
-                             "mush (DM), checking every frame against the reference path. Writes\n"
-                             "DIR/demo_{lbs,dqs,cor,dm}_NNNN.obj and DIR/demo_rig.glb.\n",
+                             "degrees while bending, with LBS, DQS, optimised centers of rotation (CoR), delta\n"
+                             "mush (DM) and direct delta mush (DDM), checking every frame against the reference\n"
+                             "path. Writes DIR/demo_{lbs,dqs,cor,dm,ddm}_NNNN.obj and DIR/demo_rig.glb.\n",
                          .opts = opts,
                          .common = CLI_COMMON_ALL};
   const int pr = cli_parse(&spec, argc, argv, &common);
@@ -112,7 +113,7 @@ int cli_demo(int argc, char **argv) {
   };
   df_skin *skin = NULL;
   float *pos = malloc(n * 12), *nrm = malloc(n * 12);
-  double *ms = malloc(sizeof(double) * 4 * (size_t)frames);
+  double *ms = malloc(sizeof(double) * 5 * (size_t)frames);
   int rc = 0;
   if (!pos || !nrm || !ms) {
     fprintf(stderr, "deform demo: out of memory\n");
@@ -137,20 +138,27 @@ int cli_demo(int argc, char **argv) {
     rc = cli_exit_code(st);
     goto done;
   }
+  const df_ddm_desc ddd = {cyl.triangle_count, {cyl.triangles, cyl.triangle_count * 12, 0}, 0, 0, 0, 0, 0,
+                           DF_SMOOTH_UNIFORM};
+  if ((st = df_skin_direct_delta_mush(skin, &ddd, NULL))) {
+    fprintf(stderr, "deform demo: direct delta mush: %s: %s\n", df_status_string(st), df_last_error(ctx));
+    rc = cli_exit_code(st);
+    goto done;
+  }
   if (write && mkdir(outdir, 0777) != 0 && errno != EEXIST) {
     fprintf(stderr, "deform demo: cannot create %s: %s\n", outdir, strerror(errno));
     rc = 1;
     goto done;
   }
-  double max_err[4] = {0}, radius_mean[4] = {0}, radius_min[4] = {0}, volume[4] = {0};
+  double max_err[5] = {0}, radius_mean[5] = {0}, radius_min[5] = {0}, volume[5] = {0};
   const double rest_volume = df_cylinder_volume(&cyl, cyl.positions);
   df_context_info cinfo;
   df_context_get_info(ctx, &cinfo);
   int check = (cinfo.flags & DF_CONTEXT_CHECK) != 0;
-  const char *names[4] = {"lbs", "dqs", "cor", "dm"}, *labels[4] = {"LBS", "DQS", "CoR", "DM "};
-  const df_skin_method methods[4] = {DF_SKIN_LBS, DF_SKIN_DQS, DF_SKIN_COR, DF_SKIN_DM};
+  const char *names[5] = {"lbs", "dqs", "cor", "dm", "ddm"}, *labels[5] = {"LBS", "DQS", "CoR", "DM ", "DDM"};
+  const df_skin_method methods[5] = {DF_SKIN_LBS, DF_SKIN_DQS, DF_SKIN_COR, DF_SKIN_DM, DF_SKIN_DDM};
   float mats[24];
-  for (int m = 0; m < 4; ++m) {
+  for (int m = 0; m < 5; ++m) {
     df_skin_set_method(skin, methods[m]);
     for (int f = 0; f < frames; ++f) {
       pose(&cyl, (double)f / (frames - 1), mats);
@@ -182,7 +190,7 @@ int cli_demo(int argc, char **argv) {
   printf("  vertices    %zu (%zu triangles), 2 influences\n", n, cyl.triangle_count);
   printf("  CoR centers %.1f ms (%zu sub-triangles, %zu distinct weights)\n", cor.ms, cor.subdivided_triangles,
          cor.distinct_weights);
-  for (int m = 0; m < 4; ++m) {
+  for (int m = 0; m < 5; ++m) {
     /* Median over frames after the first (which builds the kernel). */
     qsort(ms + m * frames + 1, (size_t)frames - 1, sizeof(double), cmp_double);
     double med = ms[m * frames + 1 + (frames - 1) / 2];
@@ -201,8 +209,11 @@ int cli_demo(int argc, char **argv) {
          radius_min[2]);
   printf("    DM  mean %.4f (%.1f%% of rest), min %.4f\n", radius_mean[3], 100.0 * radius_mean[3] / cyl.radius,
          radius_min[3]);
-  printf("  volume change at the bend's peak (frame %d): LBS %+.2f%%, DQS %+.2f%%, CoR %+.2f%%, DM %+.2f%%\n",
-         (frames - 1) / 2, 100 * volume[0], 100 * volume[1], 100 * volume[2], 100 * volume[3]);
+  printf("    DDM mean %.4f (%.1f%% of rest), min %.4f\n", radius_mean[4], 100.0 * radius_mean[4] / cyl.radius,
+         radius_min[4]);
+  printf("  volume change at the bend's peak (frame %d): LBS %+.2f%%, DQS %+.2f%%, CoR %+.2f%%, DM %+.2f%%, "
+         "DDM %+.2f%%\n",
+         (frames - 1) / 2, 100 * volume[0], 100 * volume[1], 100 * volume[2], 100 * volume[3], 100 * volume[4]);
   if (write) {
     /* The same rig as an animated, skinned, morphing glTF for viewers and `deform skin`. */
     char path[4096];
@@ -213,7 +224,7 @@ int cli_demo(int argc, char **argv) {
       rc = cli_exit_code(st);
       goto done;
     }
-    printf("  wrote %s/demo_{lbs,dqs,cor,dm}_0000..%04d.obj and %s (try: deform skin %s --time 0.5)\n", outdir, frames - 1,
+    printf("  wrote %s/demo_{lbs,dqs,cor,dm,ddm}_0000..%04d.obj and %s (try: deform skin %s --time 0.5)\n", outdir, frames - 1,
            path, path);
   }
 done:

@@ -57,8 +57,8 @@ static int fail(const char *what, df_status st, df_context *ctx) {
   return cli_exit_code(st);
 }
 
-static const char *const method_names[] = {"lbs", "dqs", "cor", "dm", NULL};
-static const int method_values[] = {DF_SKIN_LBS, DF_SKIN_DQS, DF_SKIN_COR, DF_SKIN_DM};
+static const char *const method_names[] = {"lbs", "dqs", "cor", "dm", "ddm", NULL};
+static const int method_values[] = {DF_SKIN_LBS, DF_SKIN_DQS, DF_SKIN_COR, DF_SKIN_DM, DF_SKIN_DDM};
 
 int cli_skin(int argc, char **argv) {
   cli_common common = {0};
@@ -71,7 +71,8 @@ int cli_skin(int argc, char **argv) {
                            .target = &method_arg,
                            .help = "linear blend, dual quaternion, optimised centers of rotation (the\n"
                                    "centers are computed at the first frame: seconds for 10^4 vertices), or\n"
-                                   "delta mush (uniform smoothing, the library's default iterations and step)",
+                                   "delta mush (uniform smoothing, the library's default iterations and step),\n"
+                                   "or direct delta mush (variant 0, its precompute at the first frame)",
                            .def = "lbs",
                            .choices = method_names,
                            .values = method_values},
@@ -239,7 +240,8 @@ int cli_skin(int argc, char **argv) {
     printf("  method      %s\n", method == DF_SKIN_LBS   ? "LBS"
                                     : method == DF_SKIN_DQS ? "DQS"
                                     : method == DF_SKIN_COR ? "CoR"
-                                                            : "delta mush");
+                                    : method == DF_SKIN_DM  ? "delta mush"
+                                                            : "direct delta mush");
     if (have_anim)
       printf("  animation   %u '%s' (%.3f .. %.3f s)\n", anim, ai.name, ai.start, ai.end);
     else

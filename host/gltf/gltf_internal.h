@@ -26,6 +26,7 @@ typedef struct gltf_draw {
   int skin_rest_morphed;    /* the skin's rest data is a morphed shape */
   int skin_has_centers;     /* DF_SKIN_COR's centers are computed */
   int skin_has_mush;        /* DF_SKIN_DM is set up */
+  int skin_has_direct_mush; /* DF_SKIN_DDM is set up */
   int posed;
   float *mats;              /* joint_count x 12 */
   float *morph_pos, *morph_nrm, *morph_tan;

@@ -215,7 +215,7 @@ static df_status pose_draw(df_gltf *g, gltf_draw *dr, df_skin_method method) {
     desc.joints = (df_view){p->joints, p->n * p->influences * 2, 0};
     desc.weights = (df_view){p->weights, p->n * p->influences * 4, 0};
     /* CoR and delta mush once their set-up is done (below) */
-    desc.method = method == DF_SKIN_COR || method == DF_SKIN_DM ? DF_SKIN_LBS : method;
+    desc.method = method == DF_SKIN_COR || method == DF_SKIN_DM || method == DF_SKIN_DDM ? DF_SKIN_LBS : method;
     if ((st = df_skin_create(g->ctx, &desc, &dr->skin_obj))) {
       char msg[DF_ERROR_CAPACITY];
       snprintf(msg, sizeof msg, "%s", df_last_error(g->ctx));
@@ -247,6 +247,16 @@ static df_status pose_draw(df_gltf *g, gltf_draw *dr, df_skin_method method) {
     }
     dr->skin_has_mush = 1;
   }
+  if (method == DF_SKIN_DDM && !dr->skin_has_direct_mush) {
+    df_ddm_desc dd = {p->tri_count, {p->tris, p->tri_count * 12, 0}, 0, 0, 0, 0, 0, DF_SMOOTH_UNIFORM};
+    if ((st = df_skin_direct_delta_mush(dr->skin_obj, &dd, NULL))) {
+      char msg[DF_ERROR_CAPACITY];
+      snprintf(msg, sizeof msg, "%s", df_last_error(g->ctx));
+      return df_fail(g->ctx, st, "mesh %u primitive %u (node %u): direct delta mush: %s", dr->mesh, dr->primitive,
+                     dr->node, msg);
+    }
+    dr->skin_has_direct_mush = 1;
+  }
   if ((st = df_skin_set_method(dr->skin_obj, method))) return st;
   df_skin_output o = {{dr->out_pos, p->n * 12, 0}, {dr->out_nrm, dr->out_nrm ? p->n * 12 : 0, 0}, {NULL, 0, 0}};
   const df_skin_input in = {DF_VIEW(dr->mats, 12 * (size_t)g->doc.skins[dr->skin].joint_count)};
@@ -255,7 +265,8 @@ static df_status pose_draw(df_gltf *g, gltf_draw *dr, df_skin_method method) {
 
 df_status df_gltf_pose(df_gltf *g, df_skin_method method) {
   if (!g) return DF_ERR_INVALID_ARGUMENT;
-  if (method != DF_SKIN_LBS && method != DF_SKIN_DQS && method != DF_SKIN_COR && method != DF_SKIN_DM)
+  if (method != DF_SKIN_LBS && method != DF_SKIN_DQS && method != DF_SKIN_COR && method != DF_SKIN_DM &&
+      method != DF_SKIN_DDM)
     return df_fail(g->ctx, DF_ERR_INVALID_ARGUMENT, "df_gltf_pose: unknown method %d", (int)method);
   for (size_t i = 0; i < g->draw_count; ++i) {
     g->draws[i].posed = 0;

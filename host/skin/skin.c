@@ -161,10 +161,11 @@ df_status df_skin_create(df_context *ctx, const df_skin_desc *d, df_skin **out) 
   if (!ctx) return df_fail(NULL, DF_ERR_INVALID_ARGUMENT, "df_skin_create: ctx is NULL");
   if (!d || !out) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_skin_create: %s is NULL", d ? "out" : "desc");
   *out = NULL;
-  if (d->method == DF_SKIN_DM)
+  if (d->method == DF_SKIN_DM || d->method == DF_SKIN_DDM)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT,
-                   "desc.method is DF_SKIN_DM: create with another method, call df_skin_delta_mush, then "
-                   "df_skin_set_method");
+                   "desc.method is %s: create with another method, call %s, then df_skin_set_method",
+                   d->method == DF_SKIN_DM ? "DF_SKIN_DM" : "DF_SKIN_DDM",
+                   d->method == DF_SKIN_DM ? "df_skin_delta_mush" : "df_skin_direct_delta_mush");
   if (d->method != DF_SKIN_LBS && d->method != DF_SKIN_DQS && d->method != DF_SKIN_COR)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "desc.method: unknown value %d", (int)d->method);
   if (d->method == DF_SKIN_COR && !d->centers.data)
@@ -248,6 +249,7 @@ void df_skin_destroy(df_skin *s) {
   free(s->offsets);
   free(s->centers);
   df_skin_dm_free(s->dm);
+  df_skin_ddm_free(s->ddm);
   free(s->pair_slots);
   free(s->pair_dominant);
   free(s->pair_joint);
@@ -261,10 +263,14 @@ void df_skin_destroy(df_skin *s) {
 
 df_status df_skin_set_method(df_skin *s, df_skin_method method) {
   if (!s) return DF_ERR_INVALID_ARGUMENT;
-  if (method != DF_SKIN_LBS && method != DF_SKIN_DQS && method != DF_SKIN_COR && method != DF_SKIN_DM)
+  if (method != DF_SKIN_LBS && method != DF_SKIN_DQS && method != DF_SKIN_COR && method != DF_SKIN_DM &&
+      method != DF_SKIN_DDM)
     return df_fail(s->ctx, DF_ERR_INVALID_ARGUMENT, "df_skin_set_method: unknown method %d", (int)method);
   if (method == DF_SKIN_DM && !s->dm)
     return df_fail(s->ctx, DF_ERR_INVALID_ARGUMENT, "df_skin_set_method: DF_SKIN_DM needs df_skin_delta_mush first");
+  if (method == DF_SKIN_DDM && !s->ddm)
+    return df_fail(s->ctx, DF_ERR_INVALID_ARGUMENT,
+                   "df_skin_set_method: DF_SKIN_DDM needs df_skin_direct_delta_mush first");
   if (method == DF_SKIN_COR && !s->centers)
     return df_fail(s->ctx, DF_ERR_INVALID_ARGUMENT,
                    "df_skin_set_method: DF_SKIN_COR needs centers of rotation (df_skin_cor_centers or desc.centers)");
@@ -308,7 +314,8 @@ df_status df_skin_set_rest(df_skin *s, const df_skin_rest *r) {
     dfcl_finish(rt, &rc);
     if (rc != CL_SUCCESS) return df_skin_cl_fail(s, rc, "clEnqueueWriteBuffer (rest data)");
   }
-  return s->dm ? df_skin_dm_rest_changed(s) : DF_OK;
+  if (s->dm && (st = df_skin_dm_rest_changed(s))) return st;
+  return s->ddm ? df_skin_ddm_rest_changed(s) : DF_OK;
 }
 
 df_status df_skin_store_centers(df_skin *s, const float *centers, size_t stride, const char *what) {
@@ -355,6 +362,7 @@ int df_skin_reference(const df_skin *s, int variant, const float *mats, const df
   }
   if (VARIANT_IS_COR(variant)) return df_ref_skin_cor(&d, s->centers, mats, s->joint_count, out);
   if (variant == VARIANT_DM) return df_skin_dm_reference(s, mats, out);
+  if (variant == VARIANT_DDM) return df_skin_ddm_reference(s, mats, out);
   return df_ref_skin_dqs(&d, mats, s->joint_count, out, NULL);
 }
 
@@ -390,6 +398,8 @@ static df_status run_frame(df_skin *s, const float *mats, const df_skin_output *
     variant = df_ref_needs_two_phase(mats, s->joint_count) ? VARIANT_COR_TWO_PHASE : VARIANT_COR;
   else if (s->method == DF_SKIN_DM)
     variant = VARIANT_DM;
+  else if (s->method == DF_SKIN_DDM)
+    variant = VARIANT_DDM;
   s->info.last_run_two_phase = variant == VARIANT_DQS_TWO_PHASE || variant == VARIANT_COR_TWO_PHASE;
   if (s->n == 0) return DF_OK;
   if (ctx->backend == DF_BACKEND_REFERENCE) {
@@ -398,8 +408,9 @@ static df_status run_frame(df_skin *s, const float *mats, const df_skin_output *
     if (df_skin_reference(s, variant, mats, &ro)) return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "skin: out of memory");
     s->info.last_kernel_ms = 0;
   } else {
-    st = variant == VARIANT_DM ? df_skin_run_dm(s, mats, normals, tangents, o, ps, nst, tst)
-                               : df_skin_run_opencl(s, variant, mats, normals, tangents, o, ps, nst, tst);
+    st = variant == VARIANT_DM    ? df_skin_run_dm(s, mats, normals, tangents, o, ps, nst, tst)
+         : variant == VARIANT_DDM ? df_skin_run_ddm(s, mats, normals, tangents, o, ps, nst, tst)
+                                  : df_skin_run_opencl(s, variant, mats, normals, tangents, o, ps, nst, tst);
     if (st) return st;
   }
   s->info.last_run_ms = df_now_ms() - t0;

@@ -26,13 +26,13 @@ df_status df_skin_check_against_reference(df_skin *s, int variant, const float *
   df_ref_skin_data d = df_skin_ref_data(s);
   df_ref_skin_out ro = {rp, 12, normals ? rn : NULL, 12, tangents ? rt : NULL, 16};
   if (df_skin_reference(s, variant, mats, &ro)) return df_fail(s->ctx, DF_ERR_OUT_OF_MEMORY, "check mode: out of memory");
-  const char *name = variant == VARIANT_LBS ? "LBS" : VARIANT_IS_COR(variant) ? "CoR" : variant == VARIANT_DM ? "delta mush" : "DQS";
+  const char *name = variant == VARIANT_LBS ? "LBS" : VARIANT_IS_COR(variant) ? "CoR" : variant == VARIANT_DM ? "delta mush" : variant == VARIANT_DDM ? "direct delta mush" : "DQS";
   double scale = 1.0;
   for (size_t i = 0; i < 3 * s->n; ++i) scale = fmax(scale, fabs(rp[i]));
   /* DQS, CoR: vertices whose hemisphere choice is within float rounding
    * are not compared (ref/skin.h, DF_REF_DQS_SIGN_UNDEFINED) */
   double *q = NULL;
-  if (variant != VARIANT_LBS && variant != VARIANT_DM && !(q = malloc(sizeof(double) * 4 * s->joint_count)))
+  if (variant != VARIANT_LBS && variant != VARIANT_DM && variant != VARIANT_DDM && !(q = malloc(sizeof(double) * 4 * s->joint_count)))
     return df_fail(s->ctx, DF_ERR_OUT_OF_MEMORY, "check mode: out of memory");
   if (q) df_ref_dqs_rotations(mats, s->joint_count, q);
   double worst = 0, worst_unit = 0;

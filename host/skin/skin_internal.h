@@ -13,10 +13,11 @@
 #define CHECK_POSITION_TOL 1e-4
 #define CHECK_UNIT_TOL 1e-3
 
-enum { VARIANT_LBS, VARIANT_DQS, VARIANT_DQS_TWO_PHASE, VARIANT_COR, VARIANT_COR_TWO_PHASE, VARIANT_DM, VARIANT_COUNT };
+enum { VARIANT_LBS, VARIANT_DQS, VARIANT_DQS_TWO_PHASE, VARIANT_COR, VARIANT_COR_TWO_PHASE, VARIANT_DM, VARIANT_DDM, VARIANT_COUNT };
 
-/* Delta mush state (host/skin/dmush.c). */
+/* Delta mush state (host/skin/dmush.c), direct delta mush's (ddm.c). */
 typedef struct df_skin_dm df_skin_dm;
+typedef struct df_skin_ddm df_skin_ddm;
 
 /* Variants that blend quaternions in the dominant joint's hemisphere. */
 #define VARIANT_IS_DQS(v) ((v) == VARIANT_DQS || (v) == VARIANT_DQS_TWO_PHASE)
@@ -35,6 +36,7 @@ struct df_skin {
   uint32_t *offsets;   /* csr only: n + 1 */
   float *centers;      /* DF_SKIN_COR: n x 3, or NULL until given / computed */
   df_skin_dm *dm;      /* DF_SKIN_DM: NULL until df_skin_delta_mush */
+  df_skin_ddm *ddm;    /* DF_SKIN_DDM: NULL until df_skin_direct_delta_mush */
   df_skin_info info;
   float *check_buf;      /* check mode: n * (3 + 3 + 4) floats */
   /* DQS dominant-joint pairs (built on the first DQS run on OpenCL): slot k
@@ -90,5 +92,11 @@ df_status df_skin_run_dm(df_skin *s, const float *mats, int normals, int tangent
                          size_t nst, size_t tst);
 int df_skin_dm_reference(const df_skin *s, const float *mats, const df_ref_skin_out *out);
 df_status df_skin_dm_rest_changed(df_skin *s);
+/* Direct delta mush (ddm.c), the same four. */
+void df_skin_ddm_free(df_skin_ddm *ddm);
+df_status df_skin_run_ddm(df_skin *s, const float *mats, int normals, int tangents, const df_skin_output *o,
+                          size_t ps, size_t nst, size_t tst);
+int df_skin_ddm_reference(const df_skin *s, const float *mats, const df_ref_skin_out *out);
+df_status df_skin_ddm_rest_changed(df_skin *s);
 
 #endif

@@ -14,9 +14,6 @@
 #ifndef PAIRED
 #define PAIRED 0
 #endif
-#ifndef TWO_PHASE
-#define TWO_PHASE 0
-#endif
 #if TWO_PHASE
 #define SCALE_PARAM , __global const float4 *restrict scales
 #else
@@ -64,19 +61,5 @@ __kernel void skin_dqs(uint vertex_count, __global const float *restrict rest_po
   x = linear_apply(s, x);
 #endif
   vstore3((quat_rotate(r, x) + t).xyz, v, out_positions);
-#if HAS_NORMALS
-  float4 n = load_vec3(v, rest_normals);
-#if TWO_PHASE
-  n = normal_apply(s, n);
-#endif
-  vstore3(safe_normalize(quat_rotate(r, n)).xyz, v, out_normals);
-#endif
-#if HAS_TANGENTS
-  float4 tg = vload4(v, rest_tangents);
-  float4 tv = (float4)(tg.xyz, 0.0f);
-#if TWO_PHASE
-  tv = linear_apply(s, tv);
-#endif
-  store_tangent(quat_rotate(r, tv), tg.w, v, out_tangents);
-#endif
+  STORE_ROTATED_FRAME(r, v);
 }

@@ -13,23 +13,6 @@
 #include <stdlib.h>
 #include <string.h>
 
-static df_context *cl_ctx, *ref_ctx;
-
-static int setup(void **state) {
-  (void)state;
-  tu_seed_init();
-  cl_ctx = tu_context(DF_BACKEND_OPENCL, 0);
-  ref_ctx = tu_context(DF_BACKEND_REFERENCE, 0);
-  return cl_ctx && ref_ctx ? 0 : -1;
-}
-
-static int teardown(void **state) {
-  (void)state;
-  df_context_destroy(cl_ctx);
-  df_context_destroy(ref_ctx);
-  return 0;
-}
-
 /* A cylinder along +y skinned to a chain of `bones` joints with K
  * influences (df_cylinder_chain_weights); quantum > 0 rounds the weights
  * to its multiples (many vertices then share a weight vector); jitter
@@ -109,8 +92,8 @@ static void test_centers_kernel_vs_reference(void **state) {
     size_t n = c.cyl.vertex_count;
     float *a = tu_poisoned(3 * n), *b = tu_poisoned(3 * n);
     df_cor_report ra, rb;
-    centers_on(cl_ctx, &c, 0, cases[i].epsilon, a, &ra);
-    centers_on(ref_ctx, &c, 0, cases[i].epsilon, b, &rb);
+    centers_on(tu_cl_ctx, &c, 0, cases[i].epsilon, a, &ra);
+    centers_on(tu_ref_ctx, &c, 0, cases[i].epsilon, b, &rb);
     double worst = 0;
     for (size_t k = 0; k < 3 * n; ++k) worst = tu_max(worst, fabs((double)a[k] - b[k]));
     printf("case %zu: %zu vertices, %zu distinct weights, %zu sub-triangles, %zu entries, %.3g evaluations, "
@@ -176,7 +159,7 @@ static void test_runtime_kernel_vs_reference(void **state) {
       df_skin_desc d = tu_rig_desc(&rig, DF_SKIN_COR, 1, 1);
       d.centers = (df_view){centers, 12 * n, 0};
       float *out[2][3];
-      df_context *ctxs[2] = {cl_ctx, ref_ctx};
+      df_context *ctxs[2] = {tu_cl_ctx, tu_ref_ctx};
       for (int b = 0; b < 2; ++b) {
         df_skin *s = NULL;
         assert_int_equal(df_skin_create(ctxs[b], &d, &s), DF_OK);
@@ -229,7 +212,7 @@ static void test_one_bone_is_lbs(void **state) {
   const uint32_t J = 8;
   df_context *check = tu_context(DF_BACKEND_OPENCL, DF_CONTEXT_CHECK);
   assert_non_null(check);
-  df_context *ctxs[3] = {cl_ctx, ref_ctx, check};
+  df_context *ctxs[3] = {tu_cl_ctx, tu_ref_ctx, check};
   for (int scale = 0; scale < 2; ++scale)
     for (int b = 0; b < 3; ++b) {
       tu_rig rig;
@@ -315,7 +298,7 @@ static void test_candy_wrapper(void **state) {
   const float axis[3] = {0, 1, 0};
   df_affine_rotation(mats + 12, axis, (float)M_PI, c.bone_origins + 3);
   float *p = malloc(c.vertex_count * 12);
-  df_context *ctxs[2] = {cl_ctx, ref_ctx};
+  df_context *ctxs[2] = {tu_cl_ctx, tu_ref_ctx};
   for (int b = 0; b < 2; ++b) {
     pose_cylinder(ctxs[b], &c, DF_SKIN_COR, mats, p);
     double rmin = INFINITY, rmax = 0;
@@ -353,7 +336,7 @@ static void test_bend_volume(void **state) {
   for (int i = 0; i < 3; ++i) tip[i] = mats[12 + 4 * i] * 0 + mats[12 + 4 * i + 1] * 2.0 + mats[12 + 4 * i + 2] * 0 + mats[12 + 4 * i + 3];
   double bulge[3];
   for (int m = 0; m < 3; ++m) {
-    pose_cylinder(cl_ctx, &c, ms[m], mats, p);
+    pose_cylinder(tu_cl_ctx, &c, ms[m], mats, p);
     change[m] = df_cylinder_volume(&c, p) / rest - 1.0;
     /* how far the skin leaves the bent bones: the rest radius is 0.25 */
     double far = 0;
@@ -384,7 +367,7 @@ static void test_symmetric_centers(void **state) {
   chain ch = {c, 2, 2, c.joints, c.weights};
   float *ctr = tu_poisoned(3 * n);
   df_cor_report rep;
-  centers_on(cl_ctx, &ch, 0, 0, ctr, &rep);
+  centers_on(tu_cl_ctx, &ch, 0, 0, ctr, &rep);
   double worst_mirror = 0, worst_axis = 0;
   size_t blended = 0;
   for (uint32_t r = 0; r < rings; ++r)
@@ -408,7 +391,7 @@ static void test_bad_input(void **state) {
   chain c;
   chain_make(&c, 10, 8, 3, 2, 0.7, 0, 0);
   size_t n = c.cyl.vertex_count;
-  df_context *ctxs[2] = {cl_ctx, ref_ctx};
+  df_context *ctxs[2] = {tu_cl_ctx, tu_ref_ctx};
   for (int b = 0; b < 2; ++b) {
     df_context *ctx = ctxs[b];
     df_skin_desc d = chain_desc(&c, DF_SKIN_COR);
@@ -470,5 +453,5 @@ int main(void) {
       cmocka_unit_test(test_symmetric_centers),
       cmocka_unit_test(test_bad_input),
   };
-  return TU_RUN_GROUP("cor", tests, setup, teardown);
+  return TU_RUN_GROUP("cor", tests, tu_setup_both, tu_teardown_both);
 }

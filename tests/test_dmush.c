@@ -13,23 +13,6 @@
 #include <string.h>
 #include <unistd.h>
 
-static df_context *cl_ctx, *ref_ctx;
-
-static int setup(void **state) {
-  (void)state;
-  tu_seed_init();
-  cl_ctx = tu_context(DF_BACKEND_OPENCL, 0);
-  ref_ctx = tu_context(DF_BACKEND_REFERENCE, 0);
-  return cl_ctx && ref_ctx ? 0 : -1;
-}
-
-static int teardown(void **state) {
-  (void)state;
-  df_context_destroy(cl_ctx);
-  df_context_destroy(ref_ctx);
-  return 0;
-}
-
 /* A chain-weighted cylinder (df_cylinder_chain_weights) with tangents
  * around the axis. */
 typedef struct tube {
@@ -114,6 +97,26 @@ static void bend_pose(const tube *t, double amount, float *mats) {
   }
 }
 
+/* The OpenCL (out[0]) and reference (out[1]) outputs agree: positions to
+ * 1e-5 of the tube's length, normals and tangents to 1e-4, tangents keep
+ * their w; `what` names the case in the printed differences. Frees them. */
+static void compare_backends(float *out[2][3], const tube *t, size_t n, const char *what) {
+  double ep = 0, eu = 0;
+  for (size_t v = 0; v < n; ++v) {
+    for (int c = 0; c < 3; ++c) {
+      ep = tu_max(ep, fabs((double)out[0][0][3 * v + c] - out[1][0][3 * v + c]));
+      eu = tu_max(eu, fabs((double)out[0][1][3 * v + c] - out[1][1][3 * v + c]));
+      eu = tu_max(eu, fabs((double)out[0][2][4 * v + c] - out[1][2][4 * v + c]));
+    }
+    assert_true(out[0][2][4 * v + 3] == t->tangents[4 * v + 3]);
+  }
+  printf("%s: max |kernel - reference| positions %.2e, unit vectors %.2e\n", what, ep, eu);
+  assert_true(ep <= 1e-5 * 4.0);
+  assert_true(eu <= 1e-4);
+  for (int b = 0; b < 2; ++b)
+    for (int a = 0; a < 3; ++a) free(out[b][a]);
+}
+
 static void run(df_skin *s, const float *mats, uint32_t J, float *p, float *n, float *tg, size_t count) {
   df_skin_output o = {{p, count * 12, 0}, {n, n ? count * 12 : 0, 0}, {tg, tg ? count * 16 : 0, 0}};
   df_status st = df_skin_run(s, &(df_skin_input){DF_VIEW(mats, 12 * (size_t)J)}, &o);
@@ -137,27 +140,16 @@ static void test_kernel_vs_reference(void **state) {
     size_t n = t.c.vertex_count;
     float *mats = malloc(48 * t.J), *out[2][3];
     bend_pose(&t, 0.6, mats);
-    df_context *ctxs[2] = {cl_ctx, ref_ctx};
+    df_context *ctxs[2] = {tu_cl_ctx, tu_ref_ctx};
     for (int b = 0; b < 2; ++b) {
       df_skin *s = tube_skin(ctxs[b], &t, cases[i].iterations, cases[i].step, cases[i].w);
       out[b][0] = tu_poisoned(3 * n), out[b][1] = tu_poisoned(3 * n), out[b][2] = tu_poisoned(4 * n);
       run(s, mats, t.J, out[b][0], out[b][1], out[b][2], n);
       df_skin_destroy(s);
     }
-    double ep = 0, eu = 0;
-    for (size_t v = 0; v < n; ++v) {
-      for (int c = 0; c < 3; ++c) {
-        ep = tu_max(ep, fabs((double)out[0][0][3 * v + c] - out[1][0][3 * v + c]));
-        eu = tu_max(eu, fabs((double)out[0][1][3 * v + c] - out[1][1][3 * v + c]));
-        eu = tu_max(eu, fabs((double)out[0][2][4 * v + c] - out[1][2][4 * v + c]));
-      }
-      assert_true(out[0][2][4 * v + 3] == t.tangents[4 * v + 3]);
-    }
-    printf("case %zu: max |kernel - reference| positions %.2e, unit vectors %.2e\n", i, ep, eu);
-    assert_true(ep <= 1e-5 * 4.0);
-    assert_true(eu <= 1e-4);
-    for (int b = 0; b < 2; ++b)
-      for (int a = 0; a < 3; ++a) free(out[b][a]);
+    char what[32];
+    snprintf(what, sizeof what, "case %zu", i);
+    compare_backends(out, &t, n, what);
     free(mats);
     tube_free(&t);
   }
@@ -172,7 +164,7 @@ static void test_rest_and_rigid(void **state) {
   tube_make(&t, 40, 24, 14, 4);
   size_t n = t.c.vertex_count;
   float *mats = malloc(48 * t.J), *p = tu_poisoned(3 * n), *nn = tu_poisoned(3 * n);
-  df_context *ctxs[2] = {cl_ctx, ref_ctx};
+  df_context *ctxs[2] = {tu_cl_ctx, tu_ref_ctx};
   for (int b = 0; b < 2; ++b) {
     df_skin *s = tube_skin(ctxs[b], &t, 0, 0, DF_SMOOTH_COTAN);
     bend_pose(&t, 0, mats);
@@ -220,7 +212,7 @@ static void test_ddm_kernel_vs_reference(void **state) {
     size_t n = t.c.vertex_count;
     float *mats = malloc(48 * t.J), *out[2][3];
     bend_pose(&t, 0.6, mats);
-    df_context *ctxs[2] = {cl_ctx, ref_ctx};
+    df_context *ctxs[2] = {tu_cl_ctx, tu_ref_ctx};
     df_ddm_report rep;
     for (int b = 0; b < 2; ++b) {
       df_skin *s = tube_skin_ddm(ctxs[b], &t, cases[i].alpha, cases[i].keep, &rep);
@@ -228,22 +220,10 @@ static void test_ddm_kernel_vs_reference(void **state) {
       run(s, mats, t.J, out[b][0], out[b][1], out[b][2], n);
       df_skin_destroy(s);
     }
-    double ep = 0, eu = 0;
-    for (size_t v = 0; v < n; ++v) {
-      for (int c = 0; c < 3; ++c) {
-        ep = tu_max(ep, fabs((double)out[0][0][3 * v + c] - out[1][0][3 * v + c]));
-        eu = tu_max(eu, fabs((double)out[0][1][3 * v + c] - out[1][1][3 * v + c]));
-        eu = tu_max(eu, fabs((double)out[0][2][4 * v + c] - out[1][2][4 * v + c]));
-      }
-      assert_true(out[0][2][4 * v + 3] == t.tangents[4 * v + 3]);
-    }
-    printf("alpha %.1f, %u kept: max |kernel - reference| positions %.2e, unit vectors %.2e; mass dropped %.2e, "
-           "%d sweeps\n",
-           cases[i].alpha, cases[i].keep ? cases[i].keep : DF_DDM_DEFAULT_INFLUENCES, ep, eu, rep.max_dropped, rep.sweeps);
-    assert_true(ep <= 1e-5 * 4.0);
-    assert_true(eu <= 1e-4);
-    for (int b = 0; b < 2; ++b)
-      for (int a = 0; a < 3; ++a) free(out[b][a]);
+    char what[80];
+    snprintf(what, sizeof what, "alpha %.1f, %u kept (mass dropped %.2e, %d sweeps)", cases[i].alpha,
+             cases[i].keep ? cases[i].keep : DF_DDM_DEFAULT_INFLUENCES, rep.max_dropped, rep.sweeps);
+    compare_backends(out, &t, n, what);
     free(mats);
     tube_free(&t);
   }
@@ -255,7 +235,7 @@ static void test_ddm_rest_and_rigid(void **state) {
   tube_make(&t, 30, 16, 10, 4);
   size_t n = t.c.vertex_count;
   float *mats = malloc(48 * t.J), *p = tu_poisoned(3 * n);
-  df_context *ctxs[2] = {cl_ctx, ref_ctx};
+  df_context *ctxs[2] = {tu_cl_ctx, tu_ref_ctx};
   for (int b = 0; b < 2; ++b) {
     df_skin *s = tube_skin_ddm(ctxs[b], &t, 0, 0, NULL);
     bend_pose(&t, 0, mats);
@@ -314,7 +294,7 @@ static void test_no_blow_up(void **state) {
   for (size_t i = 0; !dir && i < 2; ++i)
     if (access(cands[i], R_OK) == 0) dir = cands[i];
   static const char *names[] = {"RiggedSimple.gltf", "RiggedFigure.gltf", "Fox_three.glb", "SimpleSkin.gltf"};
-  df_context *ctxs[2] = {cl_ctx, ref_ctx};
+  df_context *ctxs[2] = {tu_cl_ctx, tu_ref_ctx};
   int assets = 0;
   for (size_t a = 0; dir && a < 4; ++a) {
     char path[1024];
@@ -413,7 +393,7 @@ static void test_no_blow_up(void **state) {
   tube t;
   tube_make(&t, 60, 24, 14, 4);
   size_t n = t.c.vertex_count;
-  df_skin *s = tube_skin(cl_ctx, &t, 0, 0, DF_SMOOTH_UNIFORM);
+  df_skin *s = tube_skin(tu_cl_ctx, &t, 0, 0, DF_SMOOTH_UNIFORM);
   float *mats = malloc(48 * t.J), *p = malloc(12 * n), *q = malloc(12 * n);
   for (int f = 0; f <= 8; ++f) {
     bend_pose(&t, 0.15 * f, mats);
@@ -433,7 +413,7 @@ static void test_new_rest(void **state) {
   tube t;
   tube_make(&t, 20, 12, 4, 2);
   size_t n = t.c.vertex_count;
-  df_context *ctxs[2] = {cl_ctx, ref_ctx};
+  df_context *ctxs[2] = {tu_cl_ctx, tu_ref_ctx};
   float *moved = malloc(12 * n), *p = malloc(12 * n), *mats = malloc(48 * t.J);
   for (size_t v = 0; v < n; ++v)
     for (int c = 0; c < 3; ++c) moved[3 * v + c] = t.c.positions[3 * v + c] * (c == 0 ? 1.5f : 1.0f);
@@ -457,7 +437,7 @@ static void test_bad_input(void **state) {
   tube t;
   tube_make(&t, 10, 8, 3, 2);
   size_t n = t.c.vertex_count;
-  df_context *ctxs[2] = {cl_ctx, ref_ctx};
+  df_context *ctxs[2] = {tu_cl_ctx, tu_ref_ctx};
   for (int b = 0; b < 2; ++b) {
     df_context *ctx = ctxs[b];
     df_skin_desc d = {.vertex_count = n,
@@ -537,5 +517,5 @@ int main(void) {
       cmocka_unit_test(test_no_blow_up),              cmocka_unit_test(test_new_rest),
       cmocka_unit_test(test_bad_input),
   };
-  return TU_RUN_GROUP("dmush", tests, setup, teardown);
+  return TU_RUN_GROUP("dmush", tests, tu_setup_both, tu_teardown_both);
 }

@@ -240,12 +240,11 @@ int df_ref_skin_cor(const df_ref_skin_data *d, const float *centers, const float
     free(sc);
     return -1;
   }
-  for (uint32_t j = 0; j < joint_count; ++j) {
+  df_ref_dqs_rotations(mats, joint_count, q); /* the polar rotations' quaternions when two-phase */
+  for (uint32_t j = 0; two_phase && j < joint_count; ++j) {
     double a[9], t[3], r[9];
     df_affine_split(mats + 12 * (size_t)j, a, t);
-    if (two_phase) df_polar3(a, r, sc + 9 * (size_t)j);
-    else memcpy(r, a, sizeof r);
-    df_quat_from_mat3(r, q + 4 * (size_t)j);
+    df_polar3(a, r, sc + 9 * (size_t)j);
   }
   for (size_t v = 0; v < d->vertex_count; ++v) {
     size_t b, e;

@@ -85,6 +85,18 @@ static void store_columns(float *dst, const double a[9], const double t[3]) {
   dst[15] = 0.0f;
 }
 
+/* Table entry p's joint: its pair's joint, or p itself when unpaired. */
+static uint32_t entry_joint(const df_skin *s, uint32_t p) { return s->pairs_state == 1 ? s->pair_joint[p] : p; }
+
+/* -1 when entry p's quaternion q (frame_dq's real part first) lies in the
+ * other hemisphere from its pair's dominant joint's: the reference's test,
+ * in double. */
+static double entry_sign(const df_skin *s, uint32_t p, const double *q) {
+  if (s->pairs_state != 1) return 1.0;
+  const double *q0 = s->frame_dq + 8 * (size_t)s->pair_dominant[p];
+  return q0[0] * q[0] + q0[1] * q[1] + q0[2] * q[2] + q0[3] * q[3] < 0.0 ? -1.0 : 1.0;
+}
+
 /* CoR's table (kernels/skin_cor.cl): per entry the quaternion in its
  * pair's hemisphere, the joint's matrix and, two-phase, its scale/shear. */
 static uint32_t prepare_cor_table(df_skin *s, int variant, const float *mats) {
@@ -100,13 +112,9 @@ static uint32_t prepare_cor_table(df_skin *s, int variant, const float *mats) {
   }
   uint32_t entries = s->pairs_state == 1 ? s->pair_count : J;
   for (uint32_t p = 0; p < entries; ++p) {
-    uint32_t j = s->pairs_state == 1 ? s->pair_joint[p] : p;
+    uint32_t j = entry_joint(s, p);
     const double *q = s->frame_dq + 8 * (size_t)j;
-    double sign = 1.0;
-    if (s->pairs_state == 1) {
-      const double *q0 = s->frame_dq + 8 * (size_t)s->pair_dominant[p];
-      if (q0[0] * q[0] + q0[1] * q[1] + q0[2] * q[2] + q0[3] * q[3] < 0.0) sign = -1.0;
-    }
+    const double sign = entry_sign(s, p, q);
     float *e = s->table + stride * p;
     for (int i = 0; i < 4; ++i) e[i] = (float)(sign * q[i]);
     double a[9], t[3];
@@ -140,14 +148,9 @@ static uint32_t prepare_tables(df_skin *s, int variant, const float *mats) {
   if (variant == VARIANT_LBS) return J;
   uint32_t entries = s->pairs_state == 1 ? s->pair_count : J;
   for (uint32_t p = 0; p < entries; ++p) {
-    uint32_t j = s->pairs_state == 1 ? s->pair_joint[p] : p;
+    uint32_t j = entry_joint(s, p);
     const double *q = s->frame_dq + 8 * (size_t)j;
-    double sign = 1.0;
-    if (s->pairs_state == 1) {
-      const double *q0 = s->frame_dq + 8 * (size_t)s->pair_dominant[p];
-      /* the reference's test, in double */
-      if (q0[0] * q[0] + q0[1] * q[1] + q0[2] * q[2] + q0[3] * q[3] < 0.0) sign = -1.0;
-    }
+    const double sign = entry_sign(s, p, q);
     for (int i = 0; i < 8; ++i) s->table[8 * (size_t)p + i] = (float)(sign * q[i]);
     if (variant == VARIANT_DQS_TWO_PHASE) store_columns(s->scale_table + 16 * (size_t)p, s->frame_scale + 9 * (size_t)j, NULL);
   }

@@ -350,6 +350,9 @@ typedef struct df_cor_report {
   double kernel_ms, ms;         /* the kernel (OpenCL), the whole call */
 } df_cor_report;
 df_status df_skin_cor_centers(df_skin *skin, const df_cor_desc *desc, float *centers, df_cor_report *report);
+/* Cached centers for a skin made without them (vertex_count x 3 floats,
+ * finite), replacing any it has. */
+df_status df_skin_set_centers(df_skin *skin, df_view centers);
 
 /* New rest attributes for later runs (e.g. after morph targets moved the
  * rest shape): the same vertex count and the same attributes as at create
@@ -1861,6 +1864,15 @@ df_status df_gltf_node_weights(const df_gltf *gltf, uint32_t node, const float *
  * direct delta mush up likewise; a morphed rest shape re-runs its
  * precompute every frame (slow: prefer DM on morphing draws). */
 df_status df_gltf_pose(df_gltf *gltf, df_skin_method method);
+
+/* CoR centers of skinned draw `draw` (vertex_count x 3, in the draw's
+ * mesh space), computed from its unmorphed rest mesh with the default
+ * sigma and epsilon at its first DF_SKIN_COR pose: *centers is NULL
+ * before that. Valid while the df_gltf lives. A cache (deform skin
+ * --cor-cache) gives them back with df_gltf_set_cor_centers before the
+ * first CoR pose, which then uses them instead of computing. */
+df_status df_gltf_cor_centers(const df_gltf *gltf, size_t draw, const float **centers);
+df_status df_gltf_set_cor_centers(df_gltf *gltf, size_t draw, const float *centers);
 
 /* The last pose as one triangle mesh (all draws concatenated, world
  * space; normals when every draw has them). Free with df_mesh_free. */

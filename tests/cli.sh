@@ -122,6 +122,19 @@ expect skin-cor-check 0 "method +CoR" -- "$D" skin "$rig" --time 0.7 --method co
 expect skin-cor-reference 0 "method +CoR" -- env DF_BACKEND=reference "$D" skin "$rig" --time 0.7 --method cor --out "$tmp/cor_ref.obj"
 expect skin-cor-opencl 0 "wrote" -- "$D" skin "$rig" --time 0.7 --method cor --backend opencl --out "$tmp/cor_cl.obj"
 check skin-cor-same -- test "$(paste -d' ' "$tmp/cor_ref.obj" "$tmp/cor_cl.obj" | awk '$1 == "v" { n++; for (k = 2; k <= 4; ++k) { d = $k - $(k + 4); if (d < 0) d = -d; if (d > m) m = d } } END { print (n == 3120 && m < 1e-4) ? "ok" : n " vertices, max " m }')" = ok
+expect skin-cor-cache-write 0 "centers +computed, written to $tmp/c.cor" -- "$D" skin "$rig" --time 0.7 --method cor --cor-cache "$tmp/c.cor" --out "$tmp/cc1.obj"
+expect skin-cor-cache-read 0 "centers +read from $tmp/c.cor" -- "$D" skin "$rig" --time 0.7 --method cor --cor-cache "$tmp/c.cor" --out "$tmp/cc2.obj"
+check skin-cor-cache-same -- cmp -s "$tmp/cc1.obj" "$tmp/cc2.obj"
+check skin-cor-cache-matches -- cmp -s "$tmp/cc1.obj" "$tmp/cor_cl.obj"
+head -c 100 /dev/urandom > "$tmp/junk.cor"
+expect skin-cor-cache-junk 0 "has the wrong size for this file" -- "$D" skin "$rig" --time 0.7 --method cor --cor-cache "$tmp/junk.cor"
+check skin-cor-cache-junk-rewritten -- cmp -s "$tmp/junk.cor" "$tmp/c.cor"
+cp "$tmp/c.cor" "$tmp/key.cor" && printf 'X' | dd of="$tmp/key.cor" bs=1 seek=9 conv=notrunc 2> /dev/null
+expect skin-cor-cache-key 0 "was made for another asset or version" -- "$D" skin "$rig" --time 0.7 --method cor --cor-cache "$tmp/key.cor"
+cp "$tmp/c.cor" "$tmp/nan.cor" && printf '\000\000\300\177' | dd of="$tmp/nan.cor" bs=1 seek=40 conv=notrunc 2> /dev/null
+expect skin-cor-cache-nan 0 "holds a value that is not finite" -- "$D" skin "$rig" --time 0.7 --method cor --cor-cache "$tmp/nan.cor"
+expect skin-cor-cache-lbs 0 "--cor-cache is only read with --method cor" -- "$D" skin "$rig" --time 0.7 --cor-cache "$tmp/c.cor"
+expect skin-cor-cache-unwritable 1 "--cor-cache" -- "$D" skin "$rig" --time 0.7 --method cor --cor-cache /proc/libdeform-no-such-dir/c.cor
 expect skin-lbs-07 0 "wrote" -- "$D" skin "$rig" --time 0.7 --backend opencl --out "$tmp/lbs07.obj"
 expect skin-dm-check 0 "method +delta mush" -- "$D" skin "$rig" --time 0.7 --method dm --check --backend opencl
 expect skin-dm-reference 0 "method +delta mush" -- env DF_BACKEND=reference "$D" skin "$rig" --time 0.7 --method dm --out "$tmp/dm_ref.obj"

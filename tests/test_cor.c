@@ -12,6 +12,7 @@
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <unistd.h>
 
 /* A cylinder along +y skinned to a chain of `bones` joints with K
  * influences (df_cylinder_chain_weights); quantum > 0 rounds the weights
@@ -386,6 +387,57 @@ static void test_symmetric_centers(void **state) {
   df_cylinder_free(&c);
 }
 
+/* glTF: the centers appear at the first CoR pose, from the unmorphed rest;
+ * given back to a fresh instance they give the same pose without being
+ * computed; bad draws and values are refused. */
+static void test_gltf_centers(void **state) {
+  (void)state;
+  df_cylinder c;
+  assert_int_equal(df_cylinder_create(21, 12, 0.25f, 2.0f, 2, 0.25f, &c), DF_OK);
+  char path[] = "/tmp/libdeform-cor-XXXXXX.glb";
+  int fd = mkstemps(path, 4);
+  assert_true(fd >= 0);
+  close(fd);
+  const df_cylinder_gltf_options go = {5, 1.0f, 1.0f, 1};
+  assert_int_equal(df_cylinder_write_gltf(tu_ref_ctx, &c, &go, path), DF_OK);
+  df_gltf *a = NULL, *b = NULL;
+  assert_int_equal(df_gltf_read(tu_cl_ctx, path, &a), DF_OK);
+  assert_int_equal(df_gltf_read(tu_cl_ctx, path, &b), DF_OK);
+  const float *ca = NULL;
+  assert_int_equal(df_gltf_cor_centers(a, 0, &ca), DF_OK);
+  assert_null(ca);
+  assert_int_equal(df_gltf_animate(a, 0, 0.5), DF_OK);
+  assert_int_equal(df_gltf_pose(a, DF_SKIN_COR), DF_OK);
+  assert_int_equal(df_gltf_cor_centers(a, 0, &ca), DF_OK);
+  assert_non_null(ca);
+  /* the same as the skin API's on the unmorphed rest */
+  size_t n = c.vertex_count;
+  chain ch = {c, 2, 2, c.joints, c.weights};
+  float *direct = tu_poisoned(3 * n);
+  centers_on(tu_cl_ctx, &ch, 0, 0, direct, NULL);
+  double e = 0;
+  for (size_t i = 0; i < 3 * n; ++i) e = tu_max(e, fabs((double)ca[i] - direct[i]));
+  assert_true(e <= 1e-6);
+  assert_int_equal(df_gltf_set_cor_centers(b, 0, ca), DF_OK);
+  assert_int_equal(df_gltf_animate(b, 0, 0.5), DF_OK);
+  assert_int_equal(df_gltf_pose(b, DF_SKIN_COR), DF_OK);
+  df_gltf_draw da, db;
+  assert_int_equal(df_gltf_get_draw(a, 0, &da), DF_OK);
+  assert_int_equal(df_gltf_get_draw(b, 0, &db), DF_OK);
+  assert_memory_equal(da.positions, db.positions, 12 * n);
+  /* hostile: no such draw, a NaN */
+  assert_int_equal(df_gltf_set_cor_centers(b, 7, ca), DF_ERR_INVALID_ARGUMENT);
+  assert_int_equal(df_gltf_cor_centers(b, 7, &ca), DF_ERR_INVALID_ARGUMENT);
+  direct[4] = NAN;
+  assert_int_equal(df_gltf_set_cor_centers(b, 0, direct), DF_ERR_NON_FINITE);
+  assert_non_null(strstr(df_last_error(tu_cl_ctx), "vertex 1"));
+  free(direct);
+  df_gltf_destroy(a);
+  df_gltf_destroy(b);
+  unlink(path);
+  df_cylinder_free(&c);
+}
+
 static void test_bad_input(void **state) {
   (void)state;
   chain c;
@@ -451,6 +503,7 @@ int main(void) {
       cmocka_unit_test(test_candy_wrapper),
       cmocka_unit_test(test_bend_volume),
       cmocka_unit_test(test_symmetric_centers),
+      cmocka_unit_test(test_gltf_centers),
       cmocka_unit_test(test_bad_input),
   };
   return TU_RUN_GROUP("cor", tests, tu_setup_both, tu_teardown_both);

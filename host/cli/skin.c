@@ -57,12 +57,145 @@ static int fail(const char *what, df_status st, df_context *ctx) {
   return cli_exit_code(st);
 }
 
+/* ---- the CoR centers cache (--cor-cache): a file keyed by the skinned
+ * draws' rest meshes, influences and triangles, so a changed asset never
+ * reads stale centers. Layout (native byte order): "DFCOR1\n\0", the
+ * 64-bit key, the skinned draw count and 0 (32 bits each), then per
+ * skinned draw its index and 0 (32 bits), its vertex count n (64 bits)
+ * and n x 3 floats. Its size is fixed by the loaded file, so a cache is
+ * read only when it is exactly that long. */
+
+static uint64_t fnv(uint64_t h, const void *p, size_t n) {
+  const unsigned char *b = p;
+  for (size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 0x100000001b3ull;
+  return h;
+}
+
+static const char cache_magic[8] = {'D', 'F', 'C', 'O', 'R', '1', '\n', 0};
+
+/* The key and the file size the cache must have; *skinned counts the draws. */
+static uint64_t cache_key(const df_gltf *g, size_t draws, size_t *size, uint32_t *skinned) {
+  uint64_t h = fnv(0xcbf29ce484222325ull, cache_magic, sizeof cache_magic);
+  const double opts[2] = {DF_COR_DEFAULT_SIGMA, DF_COR_DEFAULT_EPSILON};
+  h = fnv(h, opts, sizeof opts);
+  *size = 24, *skinned = 0;
+  for (size_t k = 0; k < draws; ++k) {
+    df_gltf_draw dr;
+    df_gltf_skin_data sd;
+    const float *rest, *rn;
+    if (df_gltf_get_draw(g, k, &dr) || dr.skin < 0 || df_gltf_draw_skin(g, k, &sd, NULL) ||
+        df_gltf_draw_rest(g, k, &rest, &rn))
+      continue;
+    uint64_t head[3] = {k, dr.vertex_count, dr.triangle_count};
+    h = fnv(h, head, sizeof head);
+    h = fnv(h, rest, dr.vertex_count * 12);
+    h = fnv(h, &sd.influences, sizeof sd.influences);
+    h = fnv(h, sd.joints, dr.vertex_count * sd.influences * 2);
+    h = fnv(h, sd.weights, dr.vertex_count * sd.influences * 4);
+    h = fnv(h, dr.triangles, dr.triangle_count * 12);
+    *size += 16 + 12 * dr.vertex_count;
+    ++*skinned;
+  }
+  return h;
+}
+
+/* Gives the cache's centers to the draws: 0, or -1 with *why set. */
+static int cache_read(df_context *ctx, df_gltf *g, size_t draws, const char *path, const char **why) {
+  size_t want, size = 0;
+  uint32_t skinned;
+  uint64_t key = cache_key(g, draws, &want, &skinned);
+  (void)ctx;
+  /* at most the size it must have, plus one byte to tell a longer file */
+  char *data = malloc(want + 1);
+  FILE *f = data ? fopen(path, "rb") : NULL;
+  if (!f) {
+    free(data);
+    return *why = "cannot be read", -1;
+  }
+  size = fread(data, 1, want + 1, f);
+  fclose(f);
+  int rc = -1;
+  uint64_t fkey;
+  uint32_t fcount;
+  if (size != want) {
+    *why = "has the wrong size for this file (another asset, or damaged)";
+    goto done;
+  }
+  memcpy(&fkey, data + 8, 8);
+  memcpy(&fcount, data + 16, 4);
+  if (memcmp(data, cache_magic, 8) || fkey != key || fcount != skinned) {
+    *why = "was made for another asset or version";
+    goto done;
+  }
+  size_t at = 24;
+  for (size_t k = 0; k < draws; ++k) {
+    df_gltf_draw dr;
+    if (df_gltf_get_draw(g, k, &dr) || dr.skin < 0) continue;
+    uint32_t idx;
+    uint64_t n;
+    memcpy(&idx, data + at, 4);
+    memcpy(&n, data + at + 8, 8);
+    if (idx != k || n != dr.vertex_count) {
+      *why = "does not list this file's draws";
+      goto done;
+    }
+    float *c = malloc(12 * (n ? n : 1));
+    if (!c) {
+      *why = "cannot be read (out of memory)";
+      goto done;
+    }
+    memcpy(c, data + at + 16, 12 * n);
+    df_status st = df_gltf_set_cor_centers(g, k, c);
+    free(c);
+    if (st) {
+      *why = "holds a value that is not finite";
+      goto done;
+    }
+    at += 16 + 12 * n;
+  }
+  rc = 0;
+done:
+  free(data);
+  return rc;
+}
+
+/* Writes the draws' centers (after a CoR pose) to the cache, atomically. */
+static df_status cache_write(df_context *ctx, const df_gltf *g, size_t draws, const char *path) {
+  size_t size;
+  uint32_t skinned;
+  uint64_t key = cache_key(g, draws, &size, &skinned);
+  unsigned char *buf = calloc(1, size);
+  if (!buf) return DF_ERR_OUT_OF_MEMORY;
+  memcpy(buf, cache_magic, 8);
+  memcpy(buf + 8, &key, 8);
+  memcpy(buf + 16, &skinned, 4);
+  size_t at = 24;
+  for (size_t k = 0; k < draws; ++k) {
+    df_gltf_draw dr;
+    const float *c;
+    if (df_gltf_get_draw(g, k, &dr) || dr.skin < 0) continue;
+    if (df_gltf_cor_centers(g, k, &c) || !c) {
+      free(buf);
+      return DF_ERR_INVALID_ARGUMENT;
+    }
+    uint32_t idx = (uint32_t)k;
+    uint64_t n = dr.vertex_count;
+    memcpy(buf + at, &idx, 4);
+    memcpy(buf + at + 8, &n, 8);
+    memcpy(buf + at + 16, c, 12 * n);
+    at += 16 + 12 * n;
+  }
+  df_status st = df_output_write_all(ctx, path, buf, size);
+  free(buf);
+  return st;
+}
+
 static const char *const method_names[] = {"lbs", "dqs", "cor", "dm", "ddm", NULL};
 static const int method_values[] = {DF_SKIN_LBS, DF_SKIN_DQS, DF_SKIN_COR, DF_SKIN_DM, DF_SKIN_DDM};
 
 int cli_skin(int argc, char **argv) {
   cli_common common = {0};
-  const char *out = NULL, *anim_key = NULL, *frames_text = NULL, *args[1];
+  const char *out = NULL, *anim_key = NULL, *frames_text = NULL, *cor_cache = NULL, *args[1];
   int method_arg = DF_SKIN_LBS;
   double time = NAN, fps = 30;
   long fa = 0, fb = 0;
@@ -99,6 +232,12 @@ int cli_skin(int argc, char **argv) {
                            .target = &fps,
                            .help = "frames per second of --frames",
                            .def = "30"},
+                          {.name = "--cor-cache",
+                           .arg = "FILE",
+                           .kind = CLI_TEXT,
+                           .target = &cor_cache,
+                           .help = "--method cor: read the centers from FILE when it was made for this\n"
+                                   "asset, else compute them and write FILE"},
                           {.name = "--out",
                            .arg = "PATH",
                            .kind = CLI_TEXT,
@@ -175,6 +314,19 @@ int cli_skin(int argc, char **argv) {
     rc = fail("", st, ctx);
     goto done;
   }
+  int cache_state = 0; /* 1 read, 2 to write */
+  if (cor_cache && method == DF_SKIN_COR) {
+    const char *why = NULL;
+    if (access(cor_cache, F_OK) == 0 && cache_read(ctx, g, info.draw_count, cor_cache, &why) == 0) {
+      cache_state = 1;
+    } else {
+      if (why && !common.quiet)
+        fprintf(stderr, "deform skin: warning: --cor-cache '%s' %s; computing the centers anew\n", cor_cache, why);
+      cache_state = 2;
+    }
+  } else if (cor_cache && !common.quiet) {
+    fprintf(stderr, "deform skin: warning: --cor-cache is only read with --method cor\n");
+  }
   const int bar = !common.quiet && frames > 1 && isatty(2);
   double total_ms = 0, lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
   for (int f = 0; f < frames; ++f) {
@@ -232,6 +384,10 @@ int cli_skin(int argc, char **argv) {
     rc = fail("", st, ctx);
     goto done;
   }
+  if (cache_state == 2 && (st = cache_write(ctx, g, info.draw_count, cor_cache))) {
+    rc = fail("--cor-cache", st, ctx);
+    goto done;
+  }
   if (!common.quiet) {
     printf("%s\n", path);
     printf("  device      %s\n", df_context_device_name(ctx));
@@ -253,6 +409,8 @@ int cli_skin(int argc, char **argv) {
     printf("  pose        %.3f ms/frame (mean, morph + skin + transfers)\n", total_ms / frames);
     printf("  bounds      [%.4g %.4g %.4g] .. [%.4g %.4g %.4g] (last frame)\n", lo[0], lo[1], lo[2], hi[0], hi[1],
            hi[2]);
+    if (cache_state)
+      printf("  centers     %s %s\n", cache_state == 1 ? "read from" : "computed, written to", cor_cache);
     if (out)
       printf("  wrote       %s%s\n", out, w ? " (one file, frames as an animation)" : "");
     else

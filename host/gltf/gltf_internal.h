@@ -24,7 +24,8 @@ typedef struct gltf_draw {
   gltf_prim *prim;
   df_skin *skin_obj;        /* created on the first pose */
   int skin_rest_morphed;    /* the skin's rest data is a morphed shape */
-  int skin_has_centers;     /* DF_SKIN_COR's centers are computed */
+  int skin_has_centers;     /* DF_SKIN_COR's centers are in skin_obj */
+  float *cor_centers;       /* prim->n x 3: computed at the first CoR pose, or given (a cache) */
   int skin_has_mush;        /* DF_SKIN_DM is set up */
   int skin_has_direct_mush; /* DF_SKIN_DDM is set up */
   int posed;

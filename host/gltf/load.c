@@ -626,7 +626,7 @@ void df_gltf_destroy(df_gltf *g) {
     gltf_draw *dr = &g->draws[i];
     df_skin_destroy(dr->skin_obj);
     free(dr->out_pos), free(dr->out_nrm), free(dr->morph_pos), free(dr->morph_nrm), free(dr->morph_tan),
-        free(dr->mats);
+        free(dr->mats), free(dr->cor_centers);
   }
   for (size_t p = 0; g->prims && p < g->prim_count; ++p) free_prim(&g->prims[p]);
   for (uint32_t s = 0; g->ibm && s < g->doc.skin_count; ++s) free(g->ibm[s]);

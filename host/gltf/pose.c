@@ -183,6 +183,38 @@ static void place(const double m[12], const float *pos, const float *nrm, size_t
   }
 }
 
+/* CoR centers of the draw's unmorphed rest mesh (so they do not depend on
+ * the frame that first asked, and a cache keyed by the file holds), by a
+ * skin of that rest shape made for the purpose. */
+static df_status compute_centers(df_gltf *g, gltf_draw *dr) {
+  const gltf_prim *p = dr->prim;
+  const dfio_gltf_skin *sk = &g->doc.skins[dr->skin];
+  df_skin_desc desc = {.vertex_count = p->n,
+                       .influences = p->influences,
+                       .joint_count = sk->joint_count,
+                       .positions = {p->pos, p->n * 12, 0},
+                       .joints = {p->joints, p->n * p->influences * 2, 0},
+                       .weights = {p->weights, p->n * p->influences * 4, 0},
+                       .method = DF_SKIN_LBS};
+  df_skin *tmp = NULL;
+  float *c = malloc(sizeof(float) * 3 * (p->n ? p->n : 1));
+  df_status st = c ? df_skin_create(g->ctx, &desc, &tmp) : DF_ERR_OUT_OF_MEMORY;
+  if (!st) {
+    df_cor_desc cd = {p->tri_count, {p->tris, p->tri_count * 12, 0}, 0, 0};
+    st = df_skin_cor_centers(tmp, &cd, c, NULL);
+  }
+  df_skin_destroy(tmp);
+  if (st) {
+    free(c);
+    char msg[DF_ERROR_CAPACITY];
+    snprintf(msg, sizeof msg, "%s", st == DF_ERR_OUT_OF_MEMORY && !c ? "out of memory" : df_last_error(g->ctx));
+    return df_fail(g->ctx, st, "mesh %u primitive %u (node %u): centers of rotation: %s", dr->mesh, dr->primitive,
+                   dr->node, msg);
+  }
+  dr->cor_centers = c;
+  return DF_OK;
+}
+
 static df_status pose_draw(df_gltf *g, gltf_draw *dr, df_skin_method method) {
   df_status st;
   if ((st = ensure_draw_buffers(g, dr))) return st;
@@ -228,13 +260,8 @@ static df_status pose_draw(df_gltf *g, gltf_draw *dr, df_skin_method method) {
     dr->skin_rest_morphed = morphed;
   }
   if (method == DF_SKIN_COR && !dr->skin_has_centers) {
-    df_cor_desc cd = {p->tri_count, {p->tris, p->tri_count * 12, 0}, 0, 0};
-    if ((st = df_skin_cor_centers(dr->skin_obj, &cd, NULL, NULL))) {
-      char msg[DF_ERROR_CAPACITY];
-      snprintf(msg, sizeof msg, "%s", df_last_error(g->ctx));
-      return df_fail(g->ctx, st, "mesh %u primitive %u (node %u): centers of rotation: %s", dr->mesh, dr->primitive,
-                     dr->node, msg);
-    }
+    if (!dr->cor_centers && (st = compute_centers(g, dr))) return st;
+    if ((st = df_skin_set_centers(dr->skin_obj, (df_view){dr->cor_centers, p->n * 12, 0}))) return st;
     dr->skin_has_centers = 1;
   }
   if (method == DF_SKIN_DM && !dr->skin_has_mush) {

@@ -92,6 +92,42 @@ df_status df_gltf_draw_skin(const df_gltf *g, size_t i, df_gltf_skin_data *out, 
   return DF_OK;
 }
 
+static df_status skinned_draw(const df_gltf *g, size_t i, const char *who) {
+  if (i >= g->draw_count)
+    return df_fail(g->ctx, DF_ERR_INVALID_ARGUMENT, "%s: draw %zu does not exist (%zu draws)", who, i, g->draw_count);
+  if (g->draws[i].skin < 0)
+    return df_fail(g->ctx, DF_ERR_INVALID_ARGUMENT, "%s: draw %zu (node %u) is not skinned", who, i, g->draws[i].node);
+  return DF_OK;
+}
+
+df_status df_gltf_cor_centers(const df_gltf *g, size_t i, const float **centers) {
+  if (!g || !centers) return DF_ERR_INVALID_ARGUMENT;
+  *centers = NULL;
+  df_status st = skinned_draw(g, i, "df_gltf_cor_centers");
+  if (!st) *centers = g->draws[i].cor_centers;
+  return st;
+}
+
+df_status df_gltf_set_cor_centers(df_gltf *g, size_t i, const float *centers) {
+  if (!g || !centers) return DF_ERR_INVALID_ARGUMENT;
+  df_status st = skinned_draw(g, i, "df_gltf_set_cor_centers");
+  if (st) return st;
+  gltf_draw *dr = &g->draws[i];
+  size_t n = dr->prim->n;
+  for (size_t k = 0; k < 3 * n; ++k)
+    if (!isfinite(centers[k]))
+      return df_fail(g->ctx, DF_ERR_NON_FINITE, "df_gltf_set_cor_centers: draw %zu: centers[vertex %zu][%zu] is not finite",
+                     i, k / 3, k % 3);
+  float *c = malloc(sizeof(float) * 3 * (n ? n : 1));
+  if (!c) return df_fail(g->ctx, DF_ERR_OUT_OF_MEMORY, "df_gltf_set_cor_centers: out of memory");
+  memcpy(c, centers, sizeof(float) * 3 * n);
+  free(dr->cor_centers);
+  dr->cor_centers = c;
+  if (dr->skin_obj && (st = df_skin_set_centers(dr->skin_obj, (df_view){c, n * 12, 0}))) return st;
+  dr->skin_has_centers = dr->skin_obj != NULL;
+  return DF_OK;
+}
+
 df_status df_gltf_node_rotation(const df_gltf *g, uint32_t node, float q[4]) {
   if (!g || !q) return DF_ERR_INVALID_ARGUMENT;
   if (node >= g->doc.node_count)

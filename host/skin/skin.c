@@ -335,6 +335,13 @@ df_status df_skin_store_centers(df_skin *s, const float *centers, size_t stride,
   return DF_OK;
 }
 
+df_status df_skin_set_centers(df_skin *s, df_view c) {
+  if (!s) return DF_ERR_INVALID_ARGUMENT;
+  size_t cs;
+  df_status st = df_check_view(s->ctx, "centers", c.data, c.size, c.stride, s->n, 12, &cs);
+  return st ? st : df_skin_store_centers(s, c.data, cs, "centers");
+}
+
 df_status df_skin_get_info(const df_skin *s, df_skin_info *info) {
   if (!s || !info) return DF_ERR_INVALID_ARGUMENT;
   *info = s->info;

@@ -93,25 +93,33 @@ oom:
   return -1;
 }
 
-static const float *weld_positions;
-static int cmp_position(const void *a, const void *b) {
-  uint32_t i = *(const uint32_t *)a, j = *(const uint32_t *)b;
-  int c = memcmp(weld_positions + 3 * (size_t)i, weld_positions + 3 * (size_t)j, 12);
-  return c ? c : (i > j) - (i < j);
+/* A vertex's position bits and index, sorted to find coincident ones
+ * (the comparator needs no global: the reference is called from any thread). */
+typedef struct keyed {
+  uint32_t bits[3], index;
+} keyed;
+static int cmp_keyed(const void *a, const void *b) {
+  const keyed *x = a, *y = b;
+  for (int k = 0; k < 3; ++k)
+    if (x->bits[k] != y->bits[k]) return x->bits[k] < y->bits[k] ? -1 : 1;
+  return (x->index > y->index) - (x->index < y->index);
 }
 
 int df_ref_dm_mesh_build(size_t n, const float *p, const uint32_t *tris, size_t ntris, int cotan, df_ref_dm_mesh *m) {
   /* rep[v]: the lowest vertex at v's bit-identical position */
-  uint32_t *order = malloc(sizeof(uint32_t) * (n ? n : 1)), *rep = malloc(sizeof(uint32_t) * (n ? n : 1));
+  keyed *order = malloc(sizeof(keyed) * (n ? n : 1));
+  uint32_t *rep = malloc(sizeof(uint32_t) * (n ? n : 1));
   uint32_t *mapped = malloc(sizeof(uint32_t) * 3 * (ntris ? ntris : 1));
   df_ref_dm_mesh w;
   int rc = -1;
   if (!order || !rep || !mapped) goto done;
-  for (size_t v = 0; v < n; ++v) order[v] = (uint32_t)v;
-  weld_positions = p; /* the reference is single-threaded */
-  qsort(order, n, sizeof(uint32_t), cmp_position);
+  for (size_t v = 0; v < n; ++v) {
+    memcpy(order[v].bits, p + 3 * v, 12);
+    order[v].index = (uint32_t)v;
+  }
+  qsort(order, n, sizeof(keyed), cmp_keyed);
   for (size_t i = 0; i < n; ++i)
-    rep[order[i]] = i > 0 && !memcmp(p + 3 * (size_t)order[i], p + 3 * (size_t)order[i - 1], 12) ? rep[order[i - 1]] : order[i];
+    rep[order[i].index] = i > 0 && !memcmp(order[i].bits, order[i - 1].bits, 12) ? rep[order[i - 1].index] : order[i].index;
   for (size_t k = 0; k < 3 * ntris; ++k) mapped[k] = rep[tris[k]];
   if (build(n, p, mapped, ntris, cotan, &w)) goto done;
   /* every vertex takes its representative's rows */

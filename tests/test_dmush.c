@@ -5,6 +5,7 @@
  * vertex blowing up; new rest data re-derives the set-up; hostile input. */
 #include "test_util.h"
 #include "support/fixtures.h"
+#include "core/internal.h" /* df_host_threads_set */
 #include "ref/dmush.h"
 
 #include <math.h>
@@ -227,6 +228,31 @@ static void test_ddm_kernel_vs_reference(void **state) {
     free(mats);
     tube_free(&t);
   }
+}
+
+/* The precompute smooths joints on several host threads: 1, 2 and 3 give
+ * bit-identical output. */
+static void test_ddm_threads(void **state) {
+  (void)state;
+  tube t;
+  tube_make(&t, 20, 12, 11, 4); /* 11 joints: two batches */
+  size_t n = t.c.vertex_count;
+  float *mats = malloc(48 * t.J), *p[3];
+  bend_pose(&t, 0.5, mats);
+  const int counts[3] = {1, 2, 3};
+  for (int k = 0; k < 3; ++k) {
+    df_host_threads_set(counts[k]);
+    df_skin *s = tube_skin_ddm(tu_ref_ctx, &t, 0.3, 0, NULL);
+    p[k] = tu_poisoned(3 * n);
+    run(s, mats, t.J, p[k], NULL, NULL, n);
+    df_skin_destroy(s);
+  }
+  df_host_threads_set(0);
+  assert_memory_equal(p[0], p[1], 12 * n);
+  assert_memory_equal(p[0], p[2], 12 * n);
+  for (int k = 0; k < 3; ++k) free(p[k]);
+  free(mats);
+  tube_free(&t);
 }
 
 static void test_ddm_rest_and_rigid(void **state) {
@@ -514,6 +540,7 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_kernel_vs_reference),     cmocka_unit_test(test_rest_and_rigid),
       cmocka_unit_test(test_ddm_kernel_vs_reference), cmocka_unit_test(test_ddm_rest_and_rigid),
+      cmocka_unit_test(test_ddm_threads),
       cmocka_unit_test(test_no_blow_up),              cmocka_unit_test(test_new_rest),
       cmocka_unit_test(test_bad_input),
   };

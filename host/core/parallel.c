@@ -1,9 +1,13 @@
-/* Host work split into fixed blocks over a few threads (C11 threads).
- * The blocks, not the threads, decide what each call of fn computes, so a
- * caller that reduces per block and adds the blocks in order gets the
- * same bits whatever the thread count. */
+/* Host work split into fixed blocks over a few threads. The blocks, not
+ * the threads, decide what each call of fn computes, so a caller that
+ * reduces per block and adds the blocks in order gets the same bits
+ * whatever the thread count. The workers are POSIX threads: glibc's C11
+ * thrd_create reaches pthread_create past ThreadSanitizer's interceptor,
+ * so under TSan every worker crashed on entry (test_solve's host-thread
+ * test and direct delta mush's, before this). call_once stays C11. */
 #include "core/internal.h"
 
+#include <pthread.h>
 #include <stdlib.h>
 #include <threads.h>
 #include <unistd.h>
@@ -37,10 +41,10 @@ typedef struct span {
   size_t begin, end;
 } span;
 
-static int run_span(void *arg) {
+static void *run_span(void *arg) {
   const span *s = arg;
   for (size_t k = s->begin; k < s->end; ++k) s->fn(s->ctx, k);
-  return 0;
+  return NULL;
 }
 
 void df_parallel_blocks(size_t nblocks, void (*fn)(void *ctx, size_t block), void *ctx) {
@@ -51,13 +55,13 @@ void df_parallel_blocks(size_t nblocks, void (*fn)(void *ctx, size_t block), voi
     return;
   }
   span spans[MAX_HOST_THREADS];
-  thrd_t ids[MAX_HOST_THREADS];
+  pthread_t ids[MAX_HOST_THREADS];
   int started[MAX_HOST_THREADS] = {0};
   for (size_t i = 0; i < t; ++i) spans[i] = (span){fn, ctx, nblocks * i / t, nblocks * (i + 1) / t};
-  for (size_t i = 1; i < t; ++i) started[i] = thrd_create(&ids[i], run_span, &spans[i]) == thrd_success;
+  for (size_t i = 1; i < t; ++i) started[i] = pthread_create(&ids[i], NULL, run_span, &spans[i]) == 0;
   run_span(&spans[0]);
   for (size_t i = 1; i < t; ++i) {
-    if (started[i]) thrd_join(ids[i], NULL);
+    if (started[i]) pthread_join(ids[i], NULL);
     else run_span(&spans[i]); /* could not start a thread: this one does that share */
   }
 }

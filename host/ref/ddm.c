@@ -55,60 +55,99 @@ static int smooth(const df_ref_dm_mesh *m, double lambda, uint32_t iterations, s
 
 static const int SYM[10][2] = {{0, 0}, {0, 1}, {0, 2}, {0, 3}, {1, 1}, {1, 2}, {1, 3}, {2, 2}, {2, 3}, {3, 3}};
 
+/* One joint's smoothed columns: Psi_ij (10 per vertex) into psi, w'_ij into
+ * wk (n), with its own scratch; *sweeps the most a step took, *any whether
+ * the joint weighs anything. */
+typedef struct joint_job {
+  const df_ref_skin_data *d;
+  const df_ref_dm_mesh *m;
+  uint32_t base, count, iterations;
+  double lambda, kappa;
+  double *out;     /* count x n x 11: Psi (10) then w' */
+  double *scratch; /* count x n x 23 */
+  int *sweeps, *any;
+} joint_job;
+
+static void one_joint(void *ctx, size_t b) {
+  const joint_job *jb = ctx;
+  const df_ref_skin_data *d = jb->d;
+  size_t n = d->vertex_count;
+  uint32_t j = jb->base + (uint32_t)b;
+  double *sc = jb->scratch + 23 * n * b, *x = sc, *y = sc + 10 * n, *wk = sc + 20 * n;
+  double *tmp = jb->out + 11 * n * b; /* the output doubles as the solves' scratch until the end */
+  int any = 0;
+  for (size_t k = 0; k < n; ++k) {
+    double w = 0;
+    size_t s0 = d->offsets ? d->offsets[k] : k * d->influences, e = d->offsets ? d->offsets[k + 1] : s0 + d->influences;
+    for (size_t s = s0; s < e; ++s)
+      if (d->joints[s] == j) w += d->weights[s];
+    double u[4] = {d->positions[3 * k], d->positions[3 * k + 1], d->positions[3 * k + 2], 1};
+    for (int c = 0; c < 10; ++c) x[10 * k + (size_t)c] = w * u[SYM[c][0]] * u[SYM[c][1]];
+    wk[k] = w;
+    any |= w > 0;
+  }
+  jb->any[b] = any;
+  jb->sweeps[b] = 0;
+  if (!any) return;
+  int s1 = smooth(jb->m, jb->lambda, jb->iterations, 10, x, y, tmp);
+  int s2 = smooth(jb->m, jb->kappa, jb->iterations, 1, wk, wk + n, wk + 2 * n);
+  jb->sweeps[b] = s1 > s2 ? s1 : s2;
+  double *o = jb->out + 11 * n * b;
+  for (size_t k = 0; k < n; ++k) {
+    memcpy(o + 11 * k, y + 10 * k, sizeof(double) * 10);
+    o[11 * k + 10] = wk[n + k];
+  }
+}
+
+#define JOINT_BATCH 8
+
 int df_ref_ddm_precompute(const df_ref_skin_data *d, uint32_t J, const df_ref_dm_mesh *m, uint32_t iterations,
-                          double lambda, double kappa, double alpha, uint32_t keep, df_ref_ddm *o) {
+                          double lambda, double kappa, double alpha, uint32_t keep, df_ref_parallel parallel,
+                          df_ref_ddm *o) {
   size_t n = d->vertex_count;
   memset(o, 0, sizeof *o);
   o->vertex_count = n, o->keep = keep;
   o->joints = calloc(n * keep + 1, sizeof(uint16_t));
   o->omega = calloc(n * keep * 10 + 1, sizeof(float));
-  double *x = malloc(sizeof(double) * 11 * (n ? n : 1)), *y = malloc(sizeof(double) * 11 * (n ? n : 1));
-  double *tmp = malloc(sizeof(double) * 11 * (n ? n : 1));
+  double *out = malloc(sizeof(double) * 11 * JOINT_BATCH * (n ? n : 1));
+  double *scratch = malloc(sizeof(double) * 23 * JOINT_BATCH * (n ? n : 1));
   double *best = malloc(sizeof(double) * (n * keep + 1)); /* each kept entry's smoothed weight */
   double *total = calloc(n + 1, sizeof(double));
   double *pvec = calloc(3 * n + 1, sizeof(double)); /* p_i = sum_j Psi_ij's translation column */
   double *full = malloc(sizeof(double) * 11 * (n * keep + 1)); /* kept Psi (10) and w' (1) in double */
+  int sweeps[JOINT_BATCH], any[JOINT_BATCH];
   int rc = -1;
-  if (!o->joints || !o->omega || !x || !y || !tmp || !best || !total || !pvec || !full) goto done;
+  if (!o->joints || !o->omega || !out || !scratch || !best || !total || !pvec || !full) goto done;
   for (size_t i = 0; i < n * keep; ++i) best[i] = -1;
-  for (uint32_t j = 0; j < J; ++j) {
-    /* columns 0..9: w_kj u_k u_k^T; column 10: w_kj (for w', smoothed with kappa) */
-    int any = 0;
-    for (size_t k = 0; k < n; ++k) {
-      double w = 0;
-      size_t b = d->offsets ? d->offsets[k] : k * d->influences, e = d->offsets ? d->offsets[k + 1] : b + d->influences;
-      for (size_t s = b; s < e; ++s)
-        if (d->joints[s] == j) w += d->weights[s];
-      double u[4] = {d->positions[3 * k], d->positions[3 * k + 1], d->positions[3 * k + 2], 1};
-      for (int c = 0; c < 10; ++c) x[10 * k + (size_t)c] = w * u[SYM[c][0]] * u[SYM[c][1]];
-      any |= w > 0;
-      tmp[k] = w; /* kept for the kappa pass below */
-    }
-    if (!any) continue;
-    double *wk = malloc(sizeof(double) * 3 * (n ? n : 1));
-    if (!wk) goto done;
-    for (size_t k = 0; k < n; ++k) wk[k] = tmp[k];
-    int s1 = smooth(m, lambda, iterations, 10, x, y, tmp);
-    int s2 = smooth(m, kappa, iterations, 1, wk, wk + n, wk + 2 * n);
-    if (s1 > o->sweeps) o->sweeps = s1;
-    if (s2 > o->sweeps) o->sweeps = s2;
-    for (size_t i = 0; i < n; ++i) {
-      const double *psi = y + 10 * i;
-      for (int c = 0; c < 3; ++c) pvec[3 * i + (size_t)c] += psi[3 + (c == 0 ? 0 : c == 1 ? 3 : 5)];
-      double mass = psi[9];
-      total[i] += mass;
-      /* keep the `keep` largest smoothed weights */
-      size_t slot = 0;
-      for (size_t q = 1; q < keep; ++q)
-        if (best[i * keep + q] < best[i * keep + slot]) slot = q;
-      if (mass > best[i * keep + slot]) {
-        best[i * keep + slot] = mass;
-        o->joints[i * keep + slot] = (uint16_t)j;
-        memcpy(full + 11 * (i * keep + slot), psi, sizeof(double) * 10);
-        full[11 * (i * keep + slot) + 10] = wk[n + i];
+  /* joints in batches, each batch's joints in parallel, merged in joint order (the result does not
+     depend on the thread count) */
+  for (uint32_t base = 0; base < J; base += JOINT_BATCH) {
+    uint32_t count = J - base < JOINT_BATCH ? J - base : JOINT_BATCH;
+    joint_job jb = {d, m, base, count, iterations, lambda, kappa, out, scratch, sweeps, any};
+    if (parallel) parallel(count, one_joint, &jb);
+    else
+      for (uint32_t b = 0; b < count; ++b) one_joint(&jb, b);
+    for (uint32_t b = 0; b < count; ++b) {
+      if (!any[b]) continue;
+      if (sweeps[b] > o->sweeps) o->sweeps = sweeps[b];
+      const uint32_t j = base + b;
+      const double *jo = out + 11 * n * b;
+      for (size_t i = 0; i < n; ++i) {
+        const double *psi = jo + 11 * i;
+        for (int c = 0; c < 3; ++c) pvec[3 * i + (size_t)c] += psi[3 + (c == 0 ? 0 : c == 1 ? 3 : 5)];
+        double mass = psi[9];
+        total[i] += mass;
+        /* keep the `keep` largest smoothed weights */
+        size_t slot = 0;
+        for (size_t q = 1; q < keep; ++q)
+          if (best[i * keep + q] < best[i * keep + slot]) slot = q;
+        if (mass > best[i * keep + slot]) {
+          best[i * keep + slot] = mass;
+          o->joints[i * keep + slot] = (uint16_t)j;
+          memcpy(full + 11 * (i * keep + slot), psi, sizeof(double) * 11);
+        }
       }
     }
-    free(wk);
   }
   for (size_t i = 0; i < n; ++i) {
     double kept = 0;
@@ -148,7 +187,7 @@ int df_ref_ddm_precompute(const df_ref_skin_data *d, uint32_t J, const df_ref_dm
   }
   rc = 0;
 done:
-  free(x), free(y), free(tmp), free(best), free(total), free(pvec), free(full);
+  free(out), free(scratch), free(best), free(total), free(pvec), free(full);
   if (rc) df_ref_ddm_free(o);
   return rc;
 }

@@ -30,10 +30,17 @@ typedef struct df_ref_ddm {
   int sweeps;         /* the most fixed-point sweeps one solve took */
 } df_ref_ddm;
 
+/* Runs fn(ctx, k) for every k below count, in any order or at once (the
+ * caller's thread pool: host/core's df_parallel_blocks); NULL: in turn. */
+typedef void (*df_ref_parallel)(size_t count, void (*fn)(void *ctx, size_t k), void *ctx);
+
 /* d: the skin's rest data (normalised weights); m: the topology (only its
- * rows and weights are read). 0, or -1 out of memory. */
+ * rows and weights are read). Joints are smoothed in batches of 8 through
+ * `parallel` and merged in joint order, so the result does not depend on
+ * it. 0, or -1 out of memory. */
 int df_ref_ddm_precompute(const df_ref_skin_data *d, uint32_t joint_count, const df_ref_dm_mesh *m, uint32_t iterations,
-                          double lambda, double kappa, double alpha, uint32_t keep, df_ref_ddm *out);
+                          double lambda, double kappa, double alpha, uint32_t keep, df_ref_parallel parallel,
+                          df_ref_ddm *out);
 void df_ref_ddm_free(df_ref_ddm *o);
 
 /* One frame: positions (and normals / tangents by R_i when both the rest

@@ -39,7 +39,7 @@ static df_status precompute(df_skin *s, df_skin_ddm *d) {
   df_ref_ddm_free(&d->omega);
   df_ref_skin_data rd = df_skin_ref_data(s);
   int rc = df_ref_ddm_precompute(&rd, s->joint_count, &m, o->iterations, o->lambda, o->kappa, o->alpha, o->influences,
-                                 &d->omega);
+                                 df_parallel_blocks, &d->omega);
   df_ref_dm_mesh_free(&m);
   if (rc) return df_fail(s->ctx, DF_ERR_OUT_OF_MEMORY, "direct delta mush: out of memory for the Omega matrices");
   if (s->ctx->backend != DF_BACKEND_OPENCL || s->n == 0) return DF_OK;

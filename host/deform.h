@@ -308,7 +308,9 @@ df_status df_skin_delta_mush(df_skin *skin, const df_dm_desc *desc, df_dm_report
  * Omega_ij, R_i the closest rotation of its cross-covariance block
  * (rotation.clh's SVD, shared with ARAP), t_i = q_i - R_i p_i, x_i = R_i
  * x_i + t_i; normals and tangents by R_i. The precompute runs on the host
- * in double (its cost: joints x iterations x sweeps x edges x 11). At the
+ * in double, joints on the host's worker threads (its cost: joints x
+ * iterations x sweeps x edges x 11; the result does not depend on the
+ * thread count). At the
  * rest pose every Q_i fits the identity: the rest mesh. */
 #define DF_DDM_DEFAULT_ITERATIONS 10u
 #define DF_DDM_DEFAULT_LAMBDA 0.5

@@ -156,6 +156,26 @@ static void test_kernel_vs_reference(void **state) {
   }
 }
 
+/* One rigid motion (a random rotation, translation (1, 2, 3)) of every
+ * joint moves the tube rigidly, to 1e-5 of its length; p: scratch n x 3. */
+static void check_rigid(df_skin *s, const tube *t, float *mats, float *p) {
+  size_t n = t->c.vertex_count;
+  double r[9], e = 0;
+  tu_random_rotation(r);
+  for (uint32_t j = 0; j < t->J; ++j)
+    for (int i = 0; i < 3; ++i) {
+      for (int k = 0; k < 3; ++k) mats[12 * j + 4 * i + k] = (float)r[3 * i + k];
+      mats[12 * j + 4 * i + 3] = (float)(i + 1);
+    }
+  run(s, mats, t->J, p, NULL, NULL, n);
+  for (size_t v = 0; v < n; ++v)
+    for (int i = 0; i < 3; ++i) {
+      const float *x = t->c.positions + 3 * v;
+      e = tu_max(e, fabs(p[3 * v + i] - (r[3 * i] * x[0] + r[3 * i + 1] * x[1] + r[3 * i + 2] * x[2] + (i + 1))));
+    }
+  assert_true(e <= 1e-5 * 4.0);
+}
+
 /* The rest pose gives the rest mesh; one rigid motion of every joint gives
  * that motion of the rest mesh (the smoothing and the frames commute with
  * it), on both backends. */
@@ -176,22 +196,7 @@ static void test_rest_and_rigid(void **state) {
     printf("%s: rest pose %.2e from the rest mesh, normals %.2e\n", b ? "reference" : "OpenCL", e, en);
     assert_true(e <= 1e-5);
     assert_true(en <= 1e-5);
-    double r[9];
-    tu_random_rotation(r);
-    for (uint32_t j = 0; j < t.J; ++j)
-      for (int i = 0; i < 3; ++i) {
-        for (int k = 0; k < 3; ++k) mats[12 * j + 4 * i + k] = (float)r[3 * i + k];
-        mats[12 * j + 4 * i + 3] = (float)(i + 1);
-      }
-    run(s, mats, t.J, p, NULL, NULL, n);
-    e = 0;
-    for (size_t v = 0; v < n; ++v)
-      for (int i = 0; i < 3; ++i) {
-        const float *x = t.c.positions + 3 * v;
-        double want = r[3 * i] * x[0] + r[3 * i + 1] * x[1] + r[3 * i + 2] * x[2] + (i + 1);
-        e = tu_max(e, fabs(p[3 * v + i] - want));
-      }
-    assert_true(e <= 1e-5 * 4.0);
+    check_rigid(s, &t, mats, p);
     df_skin_destroy(s);
   }
   free(mats), free(p), free(nn);
@@ -270,21 +275,7 @@ static void test_ddm_rest_and_rigid(void **state) {
     for (size_t i = 0; i < 3 * n; ++i) e = tu_max(e, fabs((double)p[i] - t.c.positions[i]));
     printf("%s: direct delta mush at the rest pose %.2e from the rest mesh\n", b ? "reference" : "OpenCL", e);
     assert_true(e <= 1e-5);
-    double r[9];
-    tu_random_rotation(r);
-    for (uint32_t j = 0; j < t.J; ++j)
-      for (int i = 0; i < 3; ++i) {
-        for (int k = 0; k < 3; ++k) mats[12 * j + 4 * i + k] = (float)r[3 * i + k];
-        mats[12 * j + 4 * i + 3] = (float)(i + 1);
-      }
-    run(s, mats, t.J, p, NULL, NULL, n);
-    e = 0;
-    for (size_t v = 0; v < n; ++v)
-      for (int i = 0; i < 3; ++i) {
-        const float *x = t.c.positions + 3 * v;
-        e = tu_max(e, fabs(p[3 * v + i] - (r[3 * i] * x[0] + r[3 * i + 1] * x[1] + r[3 * i + 2] * x[2] + (i + 1))));
-      }
-    assert_true(e <= 1e-5 * 4.0);
+    check_rigid(s, &t, mats, p);
     df_skin_destroy(s);
   }
   free(mats), free(p);

@@ -44,7 +44,8 @@ static void tube_free(tube *t) {
   free(t->joints), free(t->weights), free(t->tangents);
 }
 
-static df_skin *tube_skin(df_context *ctx, const tube *t, uint32_t iterations, double step, df_smoothing_weights w) {
+/* The tube's LBS skin with normals and tangents. */
+static df_skin *tube_lbs(df_context *ctx, const tube *t) {
   size_t n = t->c.vertex_count;
   df_skin_desc d = {.vertex_count = n,
                     .influences = t->K,
@@ -57,6 +58,11 @@ static df_skin *tube_skin(df_context *ctx, const tube *t, uint32_t iterations, d
                     .method = DF_SKIN_LBS};
   df_skin *s = NULL;
   assert_int_equal(df_skin_create(ctx, &d, &s), DF_OK);
+  return s;
+}
+
+static df_skin *tube_skin(df_context *ctx, const tube *t, uint32_t iterations, double step, df_smoothing_weights w) {
+  df_skin *s = tube_lbs(ctx, t);
   df_dm_desc dd = {t->c.triangle_count, {t->c.triangles, t->c.triangle_count * 12, 0}, iterations, step, w};
   df_dm_report rep;
   df_status st = df_skin_delta_mush(s, &dd, &rep);
@@ -69,18 +75,7 @@ static df_skin *tube_skin(df_context *ctx, const tube *t, uint32_t iterations, d
 
 /* The tube's skin set up for direct delta mush. */
 static df_skin *tube_skin_ddm(df_context *ctx, const tube *t, double alpha, uint32_t keep, df_ddm_report *rep) {
-  size_t n = t->c.vertex_count;
-  df_skin_desc d = {.vertex_count = n,
-                    .influences = t->K,
-                    .joint_count = t->J,
-                    .positions = {t->c.positions, n * 12, 0},
-                    .normals = {t->c.normals, n * 12, 0},
-                    .tangents = {t->tangents, n * 16, 0},
-                    .joints = {t->joints, n * t->K * 2, 0},
-                    .weights = {t->weights, n * t->K * 4, 0},
-                    .method = DF_SKIN_LBS};
-  df_skin *s = NULL;
-  assert_int_equal(df_skin_create(ctx, &d, &s), DF_OK);
+  df_skin *s = tube_lbs(ctx, t);
   df_ddm_desc dd = {t->c.triangle_count, {t->c.triangles, t->c.triangle_count * 12, 0}, 0, 0, 0, alpha, keep,
                     DF_SMOOTH_UNIFORM};
   df_status st = df_skin_direct_delta_mush(s, &dd, rep);

@@ -32,7 +32,7 @@ CXXFLAGS_ALL := -std=c++17 -Wall -Wextra -Wno-maybe-uninitialized -fPIC $(OPT) $
 # The library's wings (docs/architecture.md): one folder per capability,
 # the reference at the bottom. host/support/ holds the test fixtures, in an
 # archive of their own that the CLI, the tests and the benchmarks link.
-WINGS := core mesh gltf skin solve edit example space weights ref
+WINGS := core mesh gltf skin solve edit example space weights bake ref
 LIB_SRC := cl/dfcl.c $(foreach w,$(WINGS),$(sort $(wildcard host/$(w)/*.c)))
 SUPPORT_SRC := $(sort $(wildcard host/support/*.c))
 SUPPORT_OBJ := $(SUPPORT_SRC:%.c=$(BUILD)/obj/%.o)

@@ -2012,6 +2012,79 @@ df_status df_face_synthetic(df_context *ctx, const df_face_synthetic_options *op
  * NULL arrays, a zero axis or non-finite input (out untouched). */
 df_status df_affine_rotation(float out[12], const float axis[3], float angle, const float origin[3]);
 
+/* ------------------------------------------------------------------ bake */
+
+/* Baking many assets x many frames to files (docs/bake.md has the manifest
+ * format). A manifest lists jobs: a glTF animation, an SMPL-style body and
+ * a pose file, or a face rig and an expression-weight file, each with a
+ * frame range, a method and an output pattern ("out/walk_{frame:04}.obj").
+ * Frames are cut into chunks (one job's consecutive frames, chunk_frames
+ * of them): the unit a shard (chunk % N == I) or a Dask task runs, so an
+ * asset is loaded and uploaded once per chunk.
+ *
+ * Every output is written through a temporary file (complete or absent),
+ * and each job keeps a ledger, OUTPUT_FOLDER/NAME.done: per frame its file
+ * name, size and 64-bit FNV-1a content hash, sorted by frame, rewritten
+ * atomically under an flock so shards of one job may run at once. A frame
+ * whose file exists with the recorded size and hash is skipped; one that
+ * is missing, unrecorded or differs is baked again. The outputs and the
+ * ledgers depend only on the manifest, the assets and the backend, not on
+ * the shards or the order chunks ran in.
+ *
+ * Paths in the manifest are relative to its folder; an absolute path or a
+ * '..' component is DF_ERR_IO naming the job unless flags has
+ * DF_BAKE_ALLOW_OUTSIDE_PATHS. */
+#define DF_BAKE_ALLOW_OUTSIDE_PATHS 1u
+#define DF_BAKE_MAX_MANIFEST_BYTES (16u << 20)
+#define DF_BAKE_MAX_JOBS 65536u
+#define DF_BAKE_MAX_FRAMES 10000000u /* frame indices are below this */
+#define DF_BAKE_DEFAULT_CHUNK_FRAMES 32u
+#define DF_BAKE_MAX_CHUNK_FRAMES 4096u
+
+typedef struct df_bake df_bake;
+
+/* Reads and checks the manifest: its syntax, every field's type and range,
+ * names (unique, [A-Za-z0-9_.-], 1..64 bytes), that each asset and pose /
+ * weight file is a readable file, that output patterns have one {frame}
+ * in the file name and a known extension, and that each output folder
+ * exists or can be made in a writable folder. Nothing is written. A
+ * failure names the manifest's line and the job. */
+df_status df_bake_open(df_context *ctx, const char *manifest, uint32_t flags, df_bake **out);
+void df_bake_destroy(df_bake *bake);
+
+typedef struct df_bake_info {
+  size_t job_count, chunk_count;
+  uint64_t frame_count;         /* over every job */
+} df_bake_info;
+df_status df_bake_get_info(const df_bake *bake, df_bake_info *info);
+
+typedef struct df_bake_chunk_info {
+  size_t job;
+  const char *job_name;         /* valid while the bake is */
+  uint64_t first_frame, frame_count;
+} df_bake_chunk_info;
+df_status df_bake_get_chunk(const df_bake *bake, size_t chunk, df_bake_chunk_info *info);
+
+/* The checks that need the assets: loads job `job`'s asset and sequence
+ * and checks the animation exists, the frame range lies inside it (glTF:
+ * last / fps at most the animation's duration plus one frame; body / face:
+ * below the file's line count), each sequence line has the right count of
+ * finite numbers, the betas / identity fit the model and the method suits
+ * the asset. Run it for every job before baking (deform bake and the Dask
+ * driver do) so that a bad job fails before any work starts. */
+df_status df_bake_check_job(df_bake *bake, size_t job);
+
+typedef struct df_bake_report {
+  uint64_t written;             /* frames baked and written */
+  uint64_t skipped;             /* frames whose output matched the ledger */
+  uint64_t redone;              /* of written: an output was there but missing from the ledger or different */
+  double ms;
+} df_bake_report;
+/* Bakes chunk `chunk` (df_bake_get_chunk), skipping frames the ledger
+ * vouches for; the ledger is updated every 16 frames and at the end. The
+ * asset stays loaded for the next chunk of the same job. */
+df_status df_bake_run_chunk(df_bake *bake, size_t chunk, df_bake_report *report);
+
 #ifdef __cplusplus
 }
 #endif

@@ -506,5 +506,48 @@ printf '0 0 0.5\n0 0 0.5001\n' > "$tmp/twopts.txt"
 expect weights-two-on-one 1 "handles 0 and 1 are both nearest to vertex" -- "$D" weights "$tube" --handles "$tmp/twopts.txt" --weights-out "$tmp/no.txt"
 check weights-no-output -- test ! -e "$tmp/no.glb" -a ! -e "$tmp/no.txt"
 
+# deform bake: a manifest of a glTF job and a body job, the plan, shards
+# equal to a serial run, resuming, and manifests refused before any work
+bk="$tmp/bake"
+mkdir -p "$bk"
+cp "$rig" "$bk/rig.glb"
+awk 'BEGIN { for (k = 0; k < 6; ++k) { for (j = 0; j < 72; ++j) printf "%g ", (j == 56 ? 0.1 * k : 0); printf "\n" } }' > "$bk/poses.txt"
+cat > "$bk/m.json" <<'JSON'
+{"version": 1, "chunk_frames": 2, "jobs": [
+ {"name": "bend", "kind": "gltf", "asset": "rig.glb", "animation": "bend", "fps": 4, "frames": [0, 8],
+  "method": "dqs", "output": "out/bend_{frame:02}.obj"},
+ {"name": "body", "kind": "body", "asset": "synthetic", "poses": "poses.txt", "frames": [1, 5],
+  "output": "out/body/{frame}.ply"}]}
+JSON
+expect bake-help 0 "usage: deform bake MANIFEST.json" -- "$D" bake --help
+expect bake-list 0 "^7 body 5 1$" -- "$D" bake "$bk/m.json" --list
+expect bake-check 0 "2 jobs, 8 chunks, 14 frames: all checked" -- "$D" bake "$bk/m.json" --check
+check bake-check-writes-nothing -- test ! -e "$bk/out"
+expect bake-serial 0 "8 chunks: 14 frames written \(0 redone\), 0 skipped" -- "$D" bake "$bk/m.json"
+mv "$bk/out" "$bk/serial"
+expect bake-shard0 0 "4 chunks: 7 frames written" -- "$D" bake "$bk/m.json" --shard 0/2
+expect bake-shard1 0 "4 chunks: 7 frames written" -- "$D" bake "$bk/m.json" --shard 1/2
+check bake-shards-equal-serial -- diff -r "$bk/serial" "$bk/out"
+expect bake-again 0 "8 chunks: 0 frames written \(0 redone\), 14 skipped" -- "$D" bake "$bk/m.json"
+printf 'x' >> "$bk/out/bend_03.obj"
+rm "$bk/out/body/4.ply"
+expect bake-resume 0 "8 chunks: 2 frames written \(1 redone\), 12 skipped" -- "$D" bake "$bk/m.json"
+check bake-resume-equals-serial -- diff -r "$bk/serial" "$bk/out"
+expect bake-one-chunk 0 "1 chunks: 0 frames written \(0 redone\), 2 skipped" -- "$D" bake "$bk/m.json" --chunk 3
+expect bake-bad-chunk 2 "--chunk 8: the manifest has 8 chunks" -- "$D" bake "$bk/m.json" --chunk 8
+expect bake-bad-shard 2 "--shard I" -- "$D" bake "$bk/m.json" --shard 2/2
+sed 's/"frames": \[1, 5\]/"frames": [1, 6]/; s|out/|o2/|g' "$bk/m.json" > "$bk/o2.json"
+expect bake-bad-range 1 "job 'body' \(manifest line 4\): frames \[1, 6\]: .*poses.txt has 6 frames \(0..5\)" -- "$D" bake "$bk/o2.json"
+check bake-bad-range-nothing-written -- test ! -e "$bk/o2"
+sed 's/"rig.glb"/"gone.glb"/; s|out/|o3/|g' "$bk/m.json" > "$bk/o3.json"
+expect bake-missing-asset 1 "line 2: job 'bend' \(#0\): asset: .*gone.glb: No such file" -- "$D" bake "$bk/o3.json"
+sed 's|"out/bend_|"../bend_|' "$bk/m.json" > "$bk/o4.json"
+expect bake-outside 1 "job 'bend' \(#0\): output: '..' has a '..' component" -- "$D" bake "$bk/o4.json"
+sed 's|"out/bend_|"rig.glb/bend_|' "$bk/m.json" > "$bk/o5.json"
+expect bake-unwritable 1 "job 'bend' \(#0\): output: .*rig.glb is not a folder" -- "$D" bake "$bk/o5.json"
+printf '{"version": 1, "jobs": [}' > "$bk/bad.json"
+expect bake-bad-json 1 "bad.json: not valid JSON: line 1, column 25: expected a value" -- "$D" bake "$bk/bad.json"
+check bake-bad-nothing-written -- test ! -e "$bk/o3" -a ! -e "$bk/bend_00.obj"
+
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

@@ -26,6 +26,7 @@ allowed() {
     example) echo "api core cl ref skin solve gltf" ;;
     space)   echo "api core cl ref mesh solve" ;;
     weights) echo "api core cl ref mesh solve" ;;
+    bake)    echo "api core" ;;
     support) echo "api core gltf" ;;
     cli)     echo "api support core cl" ;;
     *)       echo "?" ;;

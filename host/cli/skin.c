@@ -1,6 +1,7 @@
 /* deform skin FILE: poses a glTF asset (morphs, skins, scene graph) at one
  * time or a range of frames and writes world-space meshes. */
 #include "cli.h"
+#include "core/internal.h" /* df_fnv1a64 */
 
 #include <math.h>
 #include <stdio.h>
@@ -65,19 +66,13 @@ static int fail(const char *what, df_status st, df_context *ctx) {
  * and n x 3 floats. Its size is fixed by the loaded file, so a cache is
  * read only when it is exactly that long. */
 
-static uint64_t fnv(uint64_t h, const void *p, size_t n) {
-  const unsigned char *b = p;
-  for (size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 0x100000001b3ull;
-  return h;
-}
-
 static const char cache_magic[8] = {'D', 'F', 'C', 'O', 'R', '1', '\n', 0};
 
 /* The key and the file size the cache must have; *skinned counts the draws. */
 static uint64_t cache_key(const df_gltf *g, size_t draws, size_t *size, uint32_t *skinned) {
-  uint64_t h = fnv(0xcbf29ce484222325ull, cache_magic, sizeof cache_magic);
+  uint64_t h = df_fnv1a64(DF_FNV1A64_SEED, cache_magic, sizeof cache_magic);
   const double opts[2] = {DF_COR_DEFAULT_SIGMA, DF_COR_DEFAULT_EPSILON};
-  h = fnv(h, opts, sizeof opts);
+  h = df_fnv1a64(h, opts, sizeof opts);
   *size = 24, *skinned = 0;
   for (size_t k = 0; k < draws; ++k) {
     df_gltf_draw dr;
@@ -87,12 +82,12 @@ static uint64_t cache_key(const df_gltf *g, size_t draws, size_t *size, uint32_t
         df_gltf_draw_rest(g, k, &rest, &rn))
       continue;
     uint64_t head[3] = {k, dr.vertex_count, dr.triangle_count};
-    h = fnv(h, head, sizeof head);
-    h = fnv(h, rest, dr.vertex_count * 12);
-    h = fnv(h, &sd.influences, sizeof sd.influences);
-    h = fnv(h, sd.joints, dr.vertex_count * sd.influences * 2);
-    h = fnv(h, sd.weights, dr.vertex_count * sd.influences * 4);
-    h = fnv(h, dr.triangles, dr.triangle_count * 12);
+    h = df_fnv1a64(h, head, sizeof head);
+    h = df_fnv1a64(h, rest, dr.vertex_count * 12);
+    h = df_fnv1a64(h, &sd.influences, sizeof sd.influences);
+    h = df_fnv1a64(h, sd.joints, dr.vertex_count * sd.influences * 2);
+    h = df_fnv1a64(h, sd.weights, dr.vertex_count * sd.influences * 4);
+    h = df_fnv1a64(h, dr.triangles, dr.triangle_count * 12);
     *size += 16 + 12 * dr.vertex_count;
     ++*skinned;
   }

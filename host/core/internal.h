@@ -114,6 +114,16 @@ df_status df_check_index32(df_context *ctx, const char *who, const char *what, s
 
 double df_now_ms(void);
 
+/* 64-bit FNV-1a of n bytes, continuing from h (start: DF_FNV1A64_SEED):
+ * cache keys and the bake ledger's content hashes (not a cryptographic
+ * hash: it detects corruption, not tampering). */
+#define DF_FNV1A64_SEED 0xcbf29ce484222325ull
+static inline uint64_t df_fnv1a64(uint64_t h, const void *p, size_t n) {
+  const unsigned char *b = (const unsigned char *)p;
+  for (size_t i = 0; i < n; ++i) h = (h ^ b[i]) * 0x100000001b3ull;
+  return h;
+}
+
 /* The whole file, malloc'ed and NUL-terminated (host/fileutil.c). */
 df_status df_read_file(df_context *ctx, const char *path, char **data, size_t *size);
 

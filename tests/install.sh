@@ -85,5 +85,35 @@ EOC
 fi
 if "$tmp/prefix/bin/deform" version | grep -q "^libdeform "; then ok installed-deform-runs; else bad installed-deform-runs; fi
 
+# pip install host/python into a venv (system site packages for numpy and
+# cffi; no index, no build isolation: nothing is fetched), then the
+# installed package finds the installed library through the loader and
+# reads the header it was built with. From a copy: pip writes build/ and
+# *.egg-info/ next to setup.py.
+mkdir -p "$tmp/src/host"
+cp -r host/python "$tmp/src/host/python"
+cp host/deform.h "$tmp/src/host/deform.h"
+rm -rf "$tmp/src/host/python/build" "$tmp/src/host/python/deform.egg-info"
+if /usr/bin/python3 -m venv --system-site-packages "$tmp/venv" > "$tmp/venv.log" 2>&1 &&
+  "$tmp/venv/bin/pip" install -q --no-index --no-build-isolation "$tmp/src/host/python" >> "$tmp/venv.log" 2>&1; then
+  ok pip-install
+  if (cd "$tmp" && env -u DF_LIBRARY LD_LIBRARY_PATH="$tmp/prefix/lib" "$tmp/venv/bin/python" -c '
+import deform, deform._ffi as f, numpy as np
+assert f.header_path().startswith(deform.__path__[0]), f.header_path()
+with deform.Context(backend="reference") as ctx:
+    s = deform.Skin(ctx, np.zeros((1, 3)), [[0]], [[1.0]], joint_count=1)
+    m = np.eye(3, 4)
+    m[:, 3] = [1, 2, 3]
+    assert np.allclose(s.run([m]), [[1, 2, 3]])
+print("pip package ok")' 2>&1 | grep -q "pip package ok"); then
+    ok pip-package-runs
+  else
+    bad pip-package-runs
+  fi
+else
+  bad pip-install
+  cat "$tmp/venv.log"
+fi
+
 echo "install: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

@@ -69,6 +69,27 @@ run_script() {
   echo "$tag/$1: $p passed, $f failed"
 }
 
+# pytest over host/python/tests: its closing line "N passed, N failed,
+# N skipped, N errors in Ts" counted like a cmocka summary.
+run_pytest() {
+  log="$logdir/pytest.log"
+  DF_BUILD=$(pwd)/$BUILD DF_LIBRARY=$(pwd)/$BUILD/libdeform.so timeout 1200 \
+    /usr/bin/python3 -m pytest -q -p no:cacheprovider host/python/tests > "$log" 2>&1
+  status=$?
+  last=$(grep -E "^(=+ )?[0-9]+ (passed|failed|skipped|error)" "$log" | tail -n 1)
+  count() { echo "$last" | grep -oE "[0-9]+ $1" | grep -oE "^[0-9]+" || echo 0; }
+  p=$(count passed); f=$(count failed); e=$(count error); s=$(count skipped)
+  f=$((f + e))
+  [ "$status" -ne 0 ] && [ "$f" -eq 0 ] && f=1
+  [ $((p + f + s)) -eq 0 ] && f=1
+  passed=$((passed + p)); failed=$((failed + f)); skipped=$((skipped + s))
+  if [ "$f" -ne 0 ]; then
+    failures="$failures $tag/pytest"
+    grep -E "^(FAILED|ERROR)|Error" "$log" | head -n 40
+  fi
+  echo "$tag/pytest: $p passed, $f failed, $s skipped"
+}
+
 # The runner's own rules, checked on real cmocka output before anything
 # relies on them: a filter that matches nothing must count as a failure, a
 # skip as a skip, and a missing binary as a failure.
@@ -245,6 +266,12 @@ run_script corpus tests/corpus.sh
 # Installing and building the README example against the install (release
 # only: the sanitize library needs the sanitizer runtimes at link time).
 [ "$tag" = release ] && run_script install tests/install.sh
+
+# The Python package (host/python/) and the Dask bake driver, with pytest
+# over this build's libdeform.so (release only: an ASan library cannot be
+# dlopen'ed into an uninstrumented python). Debian's python3, which has
+# the packages .ci/deps installs.
+[ "$tag" = release ] && run_pytest
 
 }
 

@@ -501,9 +501,10 @@ typedef struct df_mesh_read_stats {
 df_status df_mesh_read(df_context *ctx, const char *path, uint32_t flags, df_mesh *out, df_mesh_read_stats *stats);
 
 /* Writes OBJ, OFF, PLY or STL (by extension; DF_MESH_BINARY for binary PLY /
- * STL) with OpenMesh's writers, to a temporary file in the same folder that
- * is renamed into place: a failure never leaves a partial file. STL holds
- * triangles only; OpenMesh's writers need a manifold mesh. */
+ * STL; floats as %.9g in text, which round-trips them), to a temporary file
+ * in the same folder that is put in place whole: a failure never leaves a
+ * partial file. Any face list is written, manifold or not; STL holds
+ * triangles only, PLY faces of at most 255 corners (DF_ERR_LIMIT). */
 df_status df_mesh_write(df_context *ctx, const char *path, const df_mesh *mesh, uint32_t flags);
 
 /* Splits every polygon of `mesh` into a fan of triangles, in place;

@@ -289,16 +289,32 @@ static void test_write_errors_leave_nothing(void **state) {
   assert_int_equal(df_mesh_write(NULL, path_of("bad.obj"), &m, 0), DF_ERR_INVALID_ARGUMENT);
   assert_non_null(strstr(df_last_error(NULL), "face 1: vertex index 99 is not below vertex_count 8"));
   df_mesh_free(&m);
-  /* OpenMesh cannot store a non-manifold edge: an error, and no partial file */
+  /* A non-manifold edge (three faces on edge 1-2) is written in every
+   * format and reads back face for face (OpenMesh's writers refused it). */
   df_mesh fin;
   const char text[] = "v 0 0 0\nv 1 0 0\nv 0 1 0\nv 0 -1 0\nv 0 0 1\nf 1 2 3\nf 2 1 4\nf 1 2 5\n";
   write_file("fin3.obj", text, sizeof text - 1);
   assert_int_equal(df_mesh_read(NULL, path_of("fin3.obj"), 0, &fin, NULL), DF_OK);
-  assert_int_equal(df_mesh_write(NULL, path_of("fin_out.ply"), &fin, 0), DF_ERR_IO);
-  assert_non_null(strstr(df_last_error(NULL), "face 2 cannot be written"));
-  assert_int_equal(access(path_of("fin_out.ply"), F_OK), -1);
-  assert_int_equal(stray_files(), 0);
+  const char *names[] = {"fin_out.ply", "fin_bin.ply", "fin_out.off", "fin_out.obj"};
+  for (int k = 0; k < 4; ++k) {
+    df_mesh back;
+    assert_int_equal(df_mesh_write(NULL, path_of(names[k]), &fin, k == 1 ? DF_MESH_BINARY : 0), DF_OK);
+    df_status st = df_mesh_read(NULL, path_of(names[k]), 0, &back, NULL);
+    if (st) fail_msg("%s: %s", names[k], df_last_error(NULL));
+    assert_same_mesh(&fin, &back, 0);
+    df_mesh_free(&back);
+  }
   df_mesh_free(&fin);
+  /* PLY counts a face's corners in a uchar. */
+  df_mesh big = {256, 1, calloc(3 * 256, sizeof(float)), NULL, malloc(2 * sizeof(uint32_t)), malloc(256 * sizeof(uint32_t))};
+  big.face_offsets[0] = 0, big.face_offsets[1] = 256;
+  for (uint32_t k = 0; k < 256; ++k) big.face_indices[k] = k;
+  assert_int_equal(df_mesh_write(NULL, path_of("big.ply"), &big, DF_MESH_BINARY), DF_ERR_LIMIT);
+  assert_non_null(strstr(df_last_error(NULL), "face 0 has 256 corners; PLY's uchar count holds 255"));
+  assert_int_equal(access(path_of("big.ply"), F_OK), -1);
+  assert_int_equal(df_mesh_write(NULL, path_of("big.off"), &big, 0), DF_OK);
+  df_mesh_free(&big);
+  assert_int_equal(stray_files(), 0);
 }
 
 /* STL output of a mesh with normals (OpenMesh's writer refused it: "could

@@ -24,14 +24,8 @@ typedef struct dfio_mesh {
  * mesh is built). On success the arrays are malloc'ed. */
 int dfio_openmesh_read(const char *path, dfio_mesh *out, char *err, size_t err_size);
 
-/* Significant digits of written coordinates: enough to round-trip a float. */
-#define DFIO_FLOAT_DIGITS 9
-
-/* Serialises the mesh in the format of `ext` ("ply", "off"; binary PLY
- * when `binary`) into a malloc'ed *data of *size bytes. normals may be
- * NULL. (OBJ and STL are written by host/meshfile.c itself.) */
-int dfio_openmesh_write_memory(const char *ext, const dfio_mesh *mesh, int binary, unsigned char **data, size_t *size,
-                               char *err, size_t err_size);
+/* (Every format is written by host/mesh/meshfile.c itself: OpenMesh's
+ * writers need a halfedge mesh, slow to build and manifold only.) */
 
 #ifdef __cplusplus
 }

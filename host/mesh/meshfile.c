@@ -153,6 +153,80 @@ static df_status write_stl(df_context *ctx, const char *path, const df_mesh *m, 
   return df_output_commit(ctx, &out);
 }
 
+/* PLY (ASCII or binary little-endian) and OFF, written here too: OpenMesh's
+ * writers build a halfedge mesh first (add_face was 16% of a bake of
+ * 7168-vertex bodies, and a non-manifold face could not be written at
+ * all). Headers as OpenMesh's readers, and Blender's and MeshLab's, read
+ * them: float x y z (nx ny nz), faces as "list uchar int"; %.9g for text. */
+static df_status write_ply(df_context *ctx, const char *path, const df_mesh *m, int binary) {
+  for (size_t fc = 0; fc < m->face_count; ++fc)
+    if (m->face_offsets[fc + 1] - m->face_offsets[fc] > 255)
+      return df_fail(ctx, DF_ERR_LIMIT, "%s: face %zu has %u corners; PLY's uchar count holds 255; nothing written", path, fc,
+                     m->face_offsets[fc + 1] - m->face_offsets[fc]);
+  df_output out;
+  df_status st = df_output_open(ctx, path, &out);
+  if (st) return st;
+  FILE *f = out.f;
+  fprintf(f, "ply\nformat %s 1.0\ncomment written by libdeform\nelement vertex %zu\n",
+          binary ? "binary_little_endian" : "ascii", m->vertex_count);
+  fputs("property float x\nproperty float y\nproperty float z\n", f);
+  if (m->normals) fputs("property float nx\nproperty float ny\nproperty float nz\n", f);
+  fprintf(f, "element face %zu\nproperty list uchar int vertex_indices\nend_header\n", m->face_count);
+  const int nk = m->normals ? 6 : 3;
+  for (size_t v = 0; v < m->vertex_count; ++v) {
+    float x[6];
+    memcpy(x, m->positions + 3 * v, 12);
+    if (m->normals) memcpy(x + 3, m->normals + 3 * v, 12);
+    if (binary) {
+      unsigned char rec[24];
+      for (int k = 0; k < nk; ++k) {
+        uint32_t u;
+        memcpy(&u, &x[k], 4);
+        put_le32(rec + 4 * k, u);
+      }
+      fwrite(rec, 4, (size_t)nk, f);
+    } else {
+      for (int k = 0; k < nk; ++k) fprintf(f, k ? " %.9g" : "%.9g", x[k]);
+      fputc('\n', f);
+    }
+  }
+  for (size_t fc = 0; fc < m->face_count; ++fc) {
+    uint32_t b = m->face_offsets[fc], e = m->face_offsets[fc + 1];
+    if (binary) {
+      unsigned char rec[1 + 4 * 255];
+      rec[0] = (unsigned char)(e - b);
+      for (uint32_t k = b; k < e; ++k) put_le32(rec + 1 + 4 * (k - b), m->face_indices[k]);
+      fwrite(rec, 1, 1 + 4 * (size_t)(e - b), f);
+    } else {
+      fprintf(f, "%u", e - b);
+      for (uint32_t k = b; k < e; ++k) fprintf(f, " %u", m->face_indices[k]);
+      fputc('\n', f);
+    }
+  }
+  return df_output_commit(ctx, &out);
+}
+
+/* OFF (ASCII; normals make it NOFF). */
+static df_status write_off(df_context *ctx, const char *path, const df_mesh *m) {
+  df_output out;
+  df_status st = df_output_open(ctx, path, &out);
+  if (st) return st;
+  FILE *f = out.f;
+  fprintf(f, "%s\n%zu %zu 0\n", m->normals ? "NOFF" : "OFF", m->vertex_count, m->face_count);
+  for (size_t v = 0; v < m->vertex_count; ++v) {
+    const float *p = m->positions + 3 * v;
+    fprintf(f, "%.9g %.9g %.9g", p[0], p[1], p[2]);
+    if (m->normals) fprintf(f, " %.9g %.9g %.9g", m->normals[3 * v], m->normals[3 * v + 1], m->normals[3 * v + 2]);
+    fputc('\n', f);
+  }
+  for (size_t fc = 0; fc < m->face_count; ++fc) {
+    fprintf(f, "%u", m->face_offsets[fc + 1] - m->face_offsets[fc]);
+    for (uint32_t k = m->face_offsets[fc]; k < m->face_offsets[fc + 1]; ++k) fprintf(f, " %u", m->face_indices[k]);
+    fputc('\n', f);
+  }
+  return df_output_commit(ctx, &out);
+}
+
 df_status df_mesh_write(df_context *ctx, const char *path, const df_mesh *mesh, uint32_t flags) {
   if (!path || !mesh) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "df_mesh_write: %s is NULL", path ? "mesh" : "path");
   const size_t len = strlen(path);
@@ -179,7 +253,7 @@ df_status df_mesh_write(df_context *ctx, const char *path, const df_mesh *mesh, 
       if (mesh->face_indices[k] >= mesh->vertex_count)
         return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "face %zu: vertex index %u is not below vertex_count %zu", f,
                        mesh->face_indices[k], mesh->vertex_count);
-      /* OpenMesh's halfedge mesh cannot hold it (its add_face asserts) */
+      /* a face through one vertex twice does not read back (OpenMesh's add_face asserts) */
       for (uint32_t j = b; j < k; ++j)
         if (mesh->face_indices[j] == mesh->face_indices[k])
           return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "face %zu uses vertex %u twice; nothing written", f,
@@ -188,14 +262,6 @@ df_status df_mesh_write(df_context *ctx, const char *path, const df_mesh *mesh, 
   }
   if (!strcasecmp(ext, "obj")) return write_obj(ctx, path, mesh);
   if (!strcasecmp(ext, "stl")) return write_stl(ctx, path, mesh, (flags & DF_MESH_BINARY) != 0);
-  dfio_mesh m = {mesh->vertex_count, mesh->face_count, mesh->positions, mesh->normals, mesh->face_offsets,
-                 mesh->face_indices};
-  char err[DF_ERROR_CAPACITY - 16];
-  unsigned char *bytes;
-  size_t size;
-  if (dfio_openmesh_write_memory(ext, &m, (flags & DF_MESH_BINARY) != 0, &bytes, &size, err, sizeof err))
-    return df_fail(ctx, DF_ERR_IO, "%s: %s; nothing written", path, err);
-  df_status st = df_output_write_all(ctx, path, bytes, size);
-  free(bytes);
-  return st;
+  if (!strcasecmp(ext, "ply")) return write_ply(ctx, path, mesh, (flags & DF_MESH_BINARY) != 0);
+  return write_off(ctx, path, mesh);
 }

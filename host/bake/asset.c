@@ -123,16 +123,32 @@ static df_status load_gltf(df_bake *b, const bake_job *j, bake_asset *a) {
   return DF_OK;
 }
 
+/* The job's own part of a body or face job: its betas / identity and its
+ * sequence, against the model in a. */
+static df_status reuse_model(df_bake *b, const bake_job *j, bake_asset *a) {
+  df_status st;
+  if (a->body) {
+    df_body_info info;
+    if ((st = df_body_get_info(a->body, &info))) return job_wrap(b, j, st);
+    if ((st = padded_params(b, j, info.shape_count, "betas", a))) return st;
+    size_t w = 3 * (size_t)info.joint_count;
+    if ((st = read_rows(b, j, w, w + 3, a))) return st;
+  } else {
+    df_face_info info;
+    if ((st = df_face_get_info(a->face, &info))) return job_wrap(b, j, st);
+    if ((st = padded_params(b, j, info.identity_count, "identity weights", a))) return st;
+    if ((st = read_rows(b, j, info.expression_count, info.expression_count, a))) return st;
+  }
+  return frames_in_rows(b, j, a);
+}
+
 static df_status load_body(df_bake *b, const bake_job *j, bake_asset *a) {
   df_status st = j->asset ? df_body_read(b->ctx, j->asset, &a->body) : df_body_synthetic(b->ctx, NULL, &a->body);
   if (st) return job_wrap(b, j, st);
   df_body_info info;
   if ((st = df_body_get_info(a->body, &info))) return job_wrap(b, j, st);
-  if ((st = padded_params(b, j, info.shape_count, "betas", a))) return st;
-  size_t w = 3 * (size_t)info.joint_count;
-  if ((st = read_rows(b, j, w, w + 3, a))) return st;
   a->vertex_count = info.vertex_count;
-  return frames_in_rows(b, j, a);
+  return reuse_model(b, j, a);
 }
 
 static df_status load_face(df_bake *b, const bake_job *j, bake_asset *a) {
@@ -142,8 +158,6 @@ static df_status load_face(df_bake *b, const bake_job *j, bake_asset *a) {
   df_face_info info;
   df_gltf_draw draw;
   if ((st = df_face_get_info(a->face, &info)) || (st = df_gltf_get_draw(a->gltf, 0, &draw))) return job_wrap(b, j, st);
-  if ((st = padded_params(b, j, info.identity_count, "identity weights", a))) return st;
-  if ((st = read_rows(b, j, info.expression_count, info.expression_count, a))) return st;
   a->vertex_count = info.vertex_count;
   a->triangle_count = draw.triangle_count;
   a->triangles = malloc((draw.triangle_count ? draw.triangle_count : 1) * 3 * sizeof *a->triangles);
@@ -152,16 +166,38 @@ static df_status load_face(df_bake *b, const bake_job *j, bake_asset *a) {
   /* The glTF was only the rig's container. */
   df_gltf_destroy(a->gltf);
   a->gltf = NULL;
-  return frames_in_rows(b, j, a);
+  return reuse_model(b, j, a);
+}
+
+/* Body and face models are stateless between runs, so consecutive jobs of
+ * one model (many characters' betas or identities) share it: building the
+ * synthetic body was 20% of a 64-job bake. glTF assets keep a pose and
+ * set-ups per method, so each job loads its own. */
+static int same_model(const bake_job *a, const bake_job *j) {
+  if (a->kind != j->kind || j->kind == BAKE_GLTF) return 0;
+  return a->asset && j->asset ? !strcmp(a->asset, j->asset) : !a->asset && !j->asset;
 }
 
 df_status bake_load(df_bake *b, size_t job) {
   if (b->asset.job == job) return DF_OK;
-  bake_asset_free(&b->asset);
   const bake_job *j = &b->jobs[job];
-  df_status st = j->kind == BAKE_GLTF ? load_gltf(b, j, &b->asset)
-                 : j->kind == BAKE_BODY ? load_body(b, j, &b->asset)
-                                        : load_face(b, j, &b->asset);
+  bake_asset keep = {.job = SIZE_MAX};
+  if (b->asset.job != SIZE_MAX && same_model(&b->jobs[b->asset.job], j)) {
+    keep.body = b->asset.body, keep.face = b->asset.face, keep.triangles = b->asset.triangles;
+    keep.vertex_count = b->asset.vertex_count, keep.triangle_count = b->asset.triangle_count;
+    b->asset.body = NULL, b->asset.face = NULL, b->asset.triangles = NULL;
+  }
+  bake_asset_free(&b->asset);
+  df_status st;
+  if (keep.body || keep.face) {
+    b->asset.body = keep.body, b->asset.face = keep.face, b->asset.triangles = keep.triangles;
+    b->asset.vertex_count = keep.vertex_count, b->asset.triangle_count = keep.triangle_count;
+    st = reuse_model(b, j, &b->asset);
+  } else {
+    st = j->kind == BAKE_GLTF ? load_gltf(b, j, &b->asset)
+         : j->kind == BAKE_BODY ? load_body(b, j, &b->asset)
+                                : load_face(b, j, &b->asset);
+  }
   if (st) {
     bake_asset_free(&b->asset);
     return st;

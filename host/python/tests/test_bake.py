@@ -32,7 +32,7 @@ def write_sequences(d):
 
 
 def make_bake(assets, d, jobs=None):
-    """A folder with the assets, sequences and a manifest of 5 jobs (19 chunks)."""
+    """A folder with the assets, sequences and a manifest of 6 jobs (21 chunks; body2 shares body's model)."""
     d.mkdir(parents=True, exist_ok=True)
     for name in ("rig.glb", "face.glb", "body.dfbody"):
         shutil.copy(assets / name, d / name)
@@ -44,6 +44,8 @@ def make_bake(assets, d, jobs=None):
          "method": "dm", "output": "out/bend_dm/{frame}.glb"},
         {"name": "body", "kind": "body", "asset": "body.dfbody", "betas": [1, -0.5], "poses": "poses.txt",
          "frames": [0, 11], "output": "out/body/b{frame:04}.ply"},
+        {"name": "body2", "kind": "body", "asset": "body.dfbody", "betas": [-1, 0.3], "poses": "poses.txt",
+         "frames": [0, 5], "output": "out/body2/{frame}.obj"},
         {"name": "body_dqs", "kind": "body", "asset": "synthetic", "poses": "poses.txt", "frames": [3, 9],
          "method": "dqs", "output": "out/body_dqs/{frame:02}.stl"},
         {"name": "face", "kind": "face", "asset": "face.glb", "identity": [0.5], "weights": "face_weights.txt",
@@ -100,13 +102,13 @@ def test_dask_equals_serial(assets, tmp_path, serial, cluster):
     manifest = make_bake(assets, tmp_path)
     seen = []
     total = deform.bake.run(manifest, client=cluster, progress=lambda *a: seen.append(a))
-    assert total["chunks"] == 19 and total["written"] == 54 and total["skipped"] == 0
-    assert seen[-1][:4] == (19, 19, 54, 54)
+    assert total["chunks"] == 21 and total["written"] == 60 and total["skipped"] == 0
+    assert seen[-1][:4] == (21, 21, 60, 60)
     same_tree(serial, tmp_path / "out")
     # A second run is a no-op: nothing written, no file touched.
     stamps = {f: os.stat(tmp_path / "out" / f).st_mtime_ns for f in tree(tmp_path / "out")}
     again = deform.bake.run(manifest, client=cluster)
-    assert again["written"] == 0 and again["skipped"] == 54
+    assert again["written"] == 0 and again["skipped"] == 60
     assert stamps == {f: os.stat(tmp_path / "out" / f).st_mtime_ns for f in tree(tmp_path / "out")}
 
 
@@ -124,7 +126,7 @@ def test_killed_worker(assets, tmp_path, serial, cluster):
             os.kill(victim, signal.SIGKILL)
 
     total = deform.bake.run(manifest, client=cluster, progress=progress)
-    assert killed.is_set() and total["chunks"] == 19
+    assert killed.is_set() and total["chunks"] == 21
     cluster.wait_for_workers(2, timeout=60)
     assert victim not in cluster.run(os.getpid).values()
     same_tree(serial, tmp_path / "out")

@@ -250,3 +250,16 @@ def test_closing_a_context_closes_its_objects():
     c.close()
     with pytest.raises(ValueError, match="closed"):
         skin.run(np.zeros((2, 12)))
+
+
+def test_docs_python_example(tmp_path, monkeypatch):
+    """docs/python.md's example runs as written (in a scratch folder)."""
+    import re
+    doc = open(os.path.join(os.path.dirname(__file__), "..", "..", "..", "docs", "python.md")).read()
+    code = re.search(r"```python\n(.*?)```", doc, re.S).group(1)
+    monkeypatch.chdir(tmp_path)
+    scope = {}
+    exec(compile(code, "docs/python.md", "exec"), scope)
+    assert scope["verts"].shape == (8, 7168, 3)
+    m = deform.read_mesh(tmp_path / "elbow.ply")
+    np.testing.assert_array_equal(m.positions, scope["verts"][-1])

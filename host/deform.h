@@ -114,6 +114,26 @@ df_status df_context_get_info(const df_context *ctx, df_context_info *info);
 /* The device's name alone (a string getter: never NULL for a context). */
 const char *df_context_device_name(const df_context *ctx);
 
+/* OpenCL devices, as `deform devices` lists them: every device of every
+ * platform, in platform then device order. df_device_list writes at most
+ * `max` entries (out may be NULL with max 0) and sets *count to the total
+ * (0 without any OpenCL platform: the reference backend is what remains).
+ * `chosen` marks the device a context would pick for the spec `device`
+ * (the df_context_options.device syntax; NULL: DF_DEVICE, else the first
+ * GPU, else the first CPU); a spec that matches none is
+ * DF_ERR_NO_DEVICE (message: df_last_error(NULL)), with the list still
+ * written. */
+typedef struct df_device_info {
+  uint32_t platform, device;    /* the "P:D" indices */
+  char platform_name[128], name[128], version[128];
+  int gpu, cpu;                 /* the device type (neither: an accelerator) */
+  uint32_t compute_units;
+  uint64_t global_mem_bytes;
+  int fp64;                     /* cl_khr_fp64 */
+  int chosen;
+} df_device_info;
+df_status df_device_list(const char *device, df_device_info *out, uint32_t max, uint32_t *count);
+
 /* ------------------------------------------------------------------- views */
 
 /* A read-only strided array: `size` bytes at `data`, elements `stride`

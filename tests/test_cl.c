@@ -48,6 +48,34 @@ static void test_device_selection(void **state) {
   assert_int_equal(dfcl_select_device("1:x", &e, err, sizeof err), DFCL_BAD_DEVICE_SPEC);
 }
 
+/* The public list (df_device_list) against dfcl's, and its chosen mark
+ * against the device a context picks. */
+static void test_public_device_list(void **state) {
+  (void)state;
+  uint32_t n = 0;
+  assert_int_equal(df_device_list(NULL, NULL, 0, &n), DF_OK);
+  assert_int_equal(n, dfcl_list_devices(NULL, 0));
+  df_device_info *all = calloc(n + 1, sizeof *all);
+  uint32_t got = 0;
+  assert_int_equal(df_device_list(NULL, all, n + 1, &got), DF_OK);
+  assert_int_equal(got, n);
+  int chosen = 0;
+  df_context *ctx = tu_context(DF_BACKEND_OPENCL, DF_CONTEXT_QUIET);
+  for (uint32_t i = 0; i < n; ++i) {
+    chosen += all[i].chosen;
+    assert_true(all[i].name[0] && all[i].compute_units > 0 && all[i].global_mem_bytes > 0);
+    if (all[i].chosen) assert_non_null(strstr(df_context_device_name(ctx), all[i].name));
+  }
+  assert_int_equal(chosen, 1);
+  df_context_destroy(ctx);
+  assert_int_equal(df_device_list("9:9", all, n, &got), DF_ERR_NO_DEVICE);
+  assert_non_null(strstr(df_last_error(NULL), "no device 9 on platform 9"));
+  assert_int_equal(got, n); /* the list is still written */
+  for (uint32_t i = 0; i < n; ++i) assert_int_equal(all[i].chosen, 0);
+  assert_int_equal(df_device_list(NULL, NULL, 1, &got), DF_ERR_INVALID_ARGUMENT);
+  free(all);
+}
+
 static void test_context_device_errors(void **state) {
   (void)state;
   df_context *ctx = NULL;
@@ -241,6 +269,7 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_error_strings),
       cmocka_unit_test(test_device_selection),
+      cmocka_unit_test(test_public_device_list),
       cmocka_unit_test(test_context_device_errors),
       cmocka_unit_test(test_program_cache_and_build_log),
       cmocka_unit_test(test_event_timing),

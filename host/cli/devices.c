@@ -1,5 +1,4 @@
 /* deform devices: list OpenCL platforms/devices and the default choice. */
-#include "dfcl.h"
 #include "cli.h"
 
 #include <stdio.h>
@@ -17,33 +16,26 @@ int cli_devices(int argc, char **argv) {
                          .common = CLI_COMMON_DEVICE};
   const int pr = cli_parse(&spec, argc, argv, &common);
   if (pr != CLI_GO) return pr;
-  const char *spec_text = common.options.device ? common.options.device : getenv("DF_DEVICE");
-  unsigned n = dfcl_list_devices(NULL, 0);
+  uint32_t n = 0;
+  df_device_list(NULL, NULL, 0, &n);
   if (n == 0) {
     printf(
         "no OpenCL platform or device found (install pocl-opencl-icd for the CPU); "
         "the reference backend will be used\n");
     return 0;
   }
-  dfcl_device_desc *all = calloc(n, sizeof *all);
+  df_device_info *all = calloc(n, sizeof *all);
   if (!all) return 1;
-  n = dfcl_list_devices(all, n);
-  dfcl_device_desc chosen;
-  char err[512];
-  cl_int rc = dfcl_select_device(spec_text, &chosen, err, sizeof err);
-  for (unsigned i = 0; i < n; ++i) {
-    const dfcl_device_desc *d = &all[i];
-    int mark = rc == CL_SUCCESS && d->device == chosen.device;
-    printf("%c %u:%u  %-4s %s | %s | %s | %u CU, %.1f GiB%s\n", mark ? '*' : ' ', d->platform_index, d->device_index,
-           (d->type & CL_DEVICE_TYPE_GPU)   ? "GPU"
-           : (d->type & CL_DEVICE_TYPE_CPU) ? "CPU"
-                                            : "ACC",
-           d->platform_name, d->device_name, d->version, d->compute_units, (double)d->global_mem_bytes / (1 << 30),
-           d->has_fp64 ? ", fp64" : "");
+  df_status st = df_device_list(common.options.device, all, n, &n);
+  for (uint32_t i = 0; i < n; ++i) {
+    const df_device_info *d = &all[i];
+    printf("%c %u:%u  %-4s %s | %s | %s | %u CU, %.1f GiB%s\n", d->chosen ? '*' : ' ', d->platform, d->device,
+           d->gpu ? "GPU" : d->cpu ? "CPU" : "ACC", d->platform_name, d->name, d->version, d->compute_units,
+           (double)d->global_mem_bytes / (1 << 30), d->fp64 ? ", fp64" : "");
   }
   free(all);
-  if (rc != CL_SUCCESS) {
-    fprintf(stderr, "deform devices: %s\n", err);
+  if (st) {
+    fprintf(stderr, "deform devices: %s\n", df_last_error(NULL));
     return 3;
   }
   return 0;

@@ -201,3 +201,34 @@ df_status df_cl_fail_err(df_context *ctx, cl_int rc, const char *who, const char
   drain(ctx);
   return df_fail(ctx, cl_status(rc), "%s: %s", who, err);
 }
+
+df_status df_device_list(const char *device, df_device_info *out, uint32_t max, uint32_t *count) {
+  if (!count || (max && !out)) return df_fail(NULL, DF_ERR_INVALID_ARGUMENT, "df_device_list: NULL count or out");
+  unsigned n = dfcl_list_devices(NULL, 0);
+  *count = n;
+  if (n == 0 || max == 0) return DF_OK;
+  dfcl_device_desc *all = calloc(n, sizeof *all);
+  if (!all) return df_fail(NULL, DF_ERR_OUT_OF_MEMORY, "df_device_list: out of memory");
+  n = dfcl_list_devices(all, n);
+  const char *spec = device ? device : getenv("DF_DEVICE");
+  dfcl_device_desc pick;
+  char err[512];
+  cl_int rc = dfcl_select_device(spec, &pick, err, sizeof err);
+  for (unsigned i = 0; i < n && i < max; ++i) {
+    const dfcl_device_desc *d = &all[i];
+    df_device_info *o = &out[i];
+    memset(o, 0, sizeof *o);
+    o->platform = d->platform_index, o->device = d->device_index;
+    snprintf(o->platform_name, sizeof o->platform_name, "%s", d->platform_name);
+    snprintf(o->name, sizeof o->name, "%s", d->device_name);
+    snprintf(o->version, sizeof o->version, "%s", d->version);
+    o->gpu = (d->type & CL_DEVICE_TYPE_GPU) != 0, o->cpu = (d->type & CL_DEVICE_TYPE_CPU) != 0;
+    o->compute_units = d->compute_units;
+    o->global_mem_bytes = d->global_mem_bytes;
+    o->fp64 = d->has_fp64;
+    o->chosen = rc == CL_SUCCESS && d->device == pick.device;
+  }
+  *count = n;
+  free(all);
+  return rc == CL_SUCCESS ? DF_OK : df_fail(NULL, DF_ERR_NO_DEVICE, "%s", err);
+}

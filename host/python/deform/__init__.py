@@ -20,7 +20,7 @@ import numpy as np
 
 from ._ffi import CONSTANTS, ffi, lib
 
-__all__ = ["Error", "Context", "Skin", "Blendshapes", "Rig", "Mesh", "read_mesh", "write_mesh", "Arap",
+__all__ = ["Error", "devices", "Context", "Skin", "Blendshapes", "Rig", "Mesh", "read_mesh", "write_mesh", "Arap",
            "LaplacianEdit", "Rbf", "Psd", "Pca", "Body", "Face", "Gltf", "GltfWriter", "weights",
            "prune_weights", "Bake", "CONSTANTS", "version"]
 
@@ -128,6 +128,21 @@ class _Handle:
             self.close()
         except Exception:
             pass
+
+
+def devices(device=None):
+    """Every OpenCL device (platform then device order) as dicts; "chosen"
+    marks the one a Context(device=device) would use. [] without OpenCL."""
+    count = ffi.new("uint32_t *")
+    _check(lib.df_device_list(ffi.NULL, ffi.NULL, 0, count))
+    out = ffi.new("df_device_info[]", max(1, count[0]))
+    spec = ffi.new("char[]", device.encode()) if device else ffi.NULL
+    _check(lib.df_device_list(spec, out, count[0], count))
+    text = lambda c: ffi.string(c).decode("utf-8", "replace")  # noqa: E731
+    return [{"id": "%d:%d" % (d.platform, d.device), "platform": text(d.platform_name), "name": text(d.name),
+             "version": text(d.version), "type": "gpu" if d.gpu else "cpu" if d.cpu else "accelerator",
+             "compute_units": d.compute_units, "global_mem_bytes": d.global_mem_bytes, "fp64": bool(d.fp64),
+             "chosen": bool(d.chosen)} for d in out[0:count[0]]]
 
 
 class Context:

@@ -110,16 +110,21 @@ def main(argv=None):
     p.add_argument("--scheduler", help="tcp://HOST:PORT of an existing Dask scheduler")
     p.add_argument("--workers", type=int, default=2, help="LocalCluster worker processes (default 2)")
     p.add_argument("--backend", default="auto", choices=("auto", "opencl", "reference"))
-    p.add_argument("--devices", help="comma-separated DF_DEVICE values, one per worker round-robin")
+    p.add_argument("--devices", help="comma-separated DF_DEVICE values, one per worker round-robin; "
+                                     "'gpus': this machine's GPUs (a LocalCluster's workers)")
     p.add_argument("--retries", type=int, default=3, help="reruns of a chunk that raised (default 3)")
     p.add_argument("--allow-outside", action="store_true", help="the manifest may name paths outside its folder")
     p.add_argument("--quiet", "-q", action="store_true")
     a = p.parse_args(argv)
     if a.workers < 1:
         p.error("--workers must be at least 1")
+    devices = a.devices.split(",") if a.devices else None
+    if a.devices == "gpus":
+        from . import devices as listed
+        devices = [d["id"] for d in listed() if d["type"] == "gpu"] or None
     try:
-        total = run(a.manifest, scheduler=a.scheduler, workers=a.workers, backend=a.backend,
-                    devices=a.devices.split(",") if a.devices else None, allow_outside=a.allow_outside,
+        total = run(a.manifest, scheduler=a.scheduler, workers=a.workers, backend=a.backend, devices=devices,
+                    allow_outside=a.allow_outside,
                     retries=a.retries, progress=None if a.quiet else _print_progress)
     except Error as e:
         sys.stderr.write("deform.bake: %s\n" % e)

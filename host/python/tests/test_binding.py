@@ -45,6 +45,17 @@ def test_context(ctx):
         assert ref.backend == "reference"
 
 
+def test_devices(ctx):
+    listed = deform.devices()
+    if ctx.backend == "opencl":
+        chosen = [d for d in listed if d["chosen"]]
+        assert len(chosen) == 1 and chosen[0]["name"] in ctx.device_name
+        with deform.Context(device=chosen[0]["id"]) as c:
+            assert c.device_name == ctx.device_name
+    with pytest.raises(deform.Error, match="no device 9 on platform 9"):
+        deform.devices("9:9")
+
+
 def test_errors_carry_status_and_message(ctx):
     p, t, j, w = tube()
     w = w.copy()

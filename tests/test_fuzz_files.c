@@ -1,4 +1,4 @@
-/* The handles, .tet, .dfbody, lattice, cage, point-table, skeleton and MEDIT fuzzers' harnesses, compiled into the
+/* The handles, .tet, .dfbody, lattice, cage, point-table, skeleton, MEDIT and bake-manifest fuzzers' harnesses, compiled into the
  * normal build so they cannot rot: each replays its seeds and every input
  * it once crashed or hung on (tests/fuzz/regressions/NAME/, when present),
  * and the seeds must parse (the harness is not vacuous). The .tet and
@@ -35,6 +35,9 @@
 #undef LLVMFuzzerTestOneInput
 #define LLVMFuzzerTestOneInput fuzz_medit_one
 #include "fuzz/fuzz_medit.c"
+#undef LLVMFuzzerTestOneInput
+#define LLVMFuzzerTestOneInput fuzz_manifest_one
+#include "fuzz/fuzz_manifest.c"
 #undef LLVMFuzzerTestOneInput
 #define main make_seeds_main
 #include "fuzz/make_seeds.c"
@@ -145,6 +148,27 @@ static void test_skeleton_and_medit(void **state) {
   df_tetmesh_free(&t);
 }
 
+/* the manifest seed opens with its four jobs (the harness is not vacuous) */
+static void test_manifest(void **state) {
+  (void)state;
+  assert_int_equal(tu_replay_dir("tests/fuzz/corpus_manifest", fuzz_manifest_one), 1);
+  tu_replay_dir("tests/fuzz/regressions/manifest", fuzz_manifest_one);
+  char p[300];
+  snprintf(p, sizeof p, "cp tests/fuzz/corpus_manifest/jobs.json '%s/m.json'", fuzz_manifest_dir());
+  assert_int_equal(system(p), 0);
+  snprintf(p, sizeof p, "%s/m.json", fuzz_manifest_dir());
+  df_bake *b;
+  if (df_bake_open(fuzz_context(), p, 0, &b)) fail_msg("%s", df_last_error(fuzz_context()));
+  df_bake_info info;
+  assert_int_equal(df_bake_get_info(b, &info), DF_OK);
+  assert_int_equal(info.job_count, 4);
+  assert_int_equal(info.chunk_count, 3 + 1 + 1 + 1);
+  assert_int_equal(info.frame_count, 10 + 1 + 4 + 2);
+  df_bake_destroy(b);
+  snprintf(p, sizeof p, "rm -rf '%s'", fuzz_manifest_dir());
+  assert_int_equal(system(p), 0);
+}
+
 static int setup(void **state) {
   (void)state;
   tu_seed_init();
@@ -169,7 +193,7 @@ static int teardown(void **state) {
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_handles), cmocka_unit_test(test_tet_and_body), cmocka_unit_test(test_lattice),
-      cmocka_unit_test(test_cage),    cmocka_unit_test(test_points),  cmocka_unit_test(test_skeleton_and_medit),
+      cmocka_unit_test(test_cage),    cmocka_unit_test(test_points),  cmocka_unit_test(test_skeleton_and_medit), cmocka_unit_test(test_manifest),
   };
   return TU_RUN_GROUP("fuzz_files", tests, setup, teardown);
 }

@@ -206,6 +206,9 @@ df_status bake_load(df_bake *b, size_t job) {
   return DF_OK;
 }
 
+/* Binary where the format has both (smaller, and no float printing). */
+static uint32_t mesh_flags(const bake_job *j) { return j->format == BAKE_PLY || j->format == BAKE_STL ? DF_MESH_BINARY : 0; }
+
 /* A triangle mesh as df_mesh (offsets made here) or as a static glTF. */
 static df_status write_triangles(df_bake *b, const bake_job *j, const char *path, const float *positions, size_t n,
                                  const uint32_t *tris, size_t t) {
@@ -218,7 +221,7 @@ static df_status write_triangles(df_bake *b, const bake_job *j, const char *path
     if (!offsets) return df_fail(b->ctx, DF_ERR_OUT_OF_MEMORY, "out of memory");
     for (size_t f = 0; f <= t; ++f) offsets[f] = (uint32_t)(3 * f);
     df_mesh mesh = {n, t, (float *)positions, NULL, offsets, (uint32_t *)tris};
-    st = df_mesh_write(b->ctx, path, &mesh, j->format == BAKE_PLY || j->format == BAKE_STL ? DF_MESH_BINARY : 0);
+    st = df_mesh_write(b->ctx, path, &mesh, mesh_flags(j));
     free(offsets);
   }
   return st;
@@ -240,7 +243,7 @@ static df_status frame_gltf(df_bake *b, const bake_job *j, uint64_t frame, const
   }
   df_mesh mesh;
   if ((st = df_gltf_posed_mesh(a->gltf, &mesh))) return st;
-  st = df_mesh_write(b->ctx, path, &mesh, j->format == BAKE_PLY || j->format == BAKE_STL ? DF_MESH_BINARY : 0);
+  st = df_mesh_write(b->ctx, path, &mesh, mesh_flags(j));
   df_mesh_free(&mesh);
   return st;
 }

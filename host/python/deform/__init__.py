@@ -90,7 +90,23 @@ class _Keep:
         cview.stride = 0
 
 
-class _Handle:
+class _Closing:
+    """close() at the end of a with block and when collected."""
+
+    def __enter__(self):
+        return self
+
+    def __exit__(self, *exc):
+        self.close()
+
+    def __del__(self):
+        try:
+            self.close()
+        except Exception:
+            pass
+
+
+class _Handle(_Closing):
     """One library object: its pointer, its destroy call, its context."""
     _destroy = None
 
@@ -117,18 +133,6 @@ class _Handle:
             type(self)._destroy(self._ptr)
             self._ptr = None
 
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
-
 
 def devices(device=None):
     """Every OpenCL device (platform then device order) as dicts; "chosen"
@@ -145,7 +149,7 @@ def devices(device=None):
              "chosen": bool(d.chosen)} for d in out[0:count[0]]]
 
 
-class Context:
+class Context(_Closing):
     """A backend and device: backend "auto" | "opencl" | "reference";
     device "P:D" or a name substring (default DF_DEVICE, else the first GPU,
     else the first CPU); check=True compares every kernel with the reference."""
@@ -173,18 +177,6 @@ class Context:
                 child.close()
             lib.df_context_destroy(self._ptr)
             self._ptr = None
-
-    def __enter__(self):
-        return self
-
-    def __exit__(self, *exc):
-        self.close()
-
-    def __del__(self):
-        try:
-            self.close()
-        except Exception:
-            pass
 
     def __repr__(self):
         return "deform.Context(%s: %s)" % (self.backend, self.device_name)

@@ -137,7 +137,7 @@ TEST_BUILDS ?= build/release build/sanitize
 # ThreadSanitizer: the library and the threaded tests only (tests/run.sh
 # runs them with TSAN_BUILD).
 TSAN_TESTS := build/tsan/tests/test_threads build/tsan/tests/test_meshfile build/tsan/tests/test_solve \
-              build/tsan/tests/test_dmush
+              build/tsan/tests/test_dmush build/tsan/tests/test_fitskin
 test:
 	@$(MAKE) --no-print-directory deps
 	@$(MAKE) --no-print-directory all config=release

@@ -1620,6 +1620,58 @@ typedef struct df_weights_prune_report {
 df_status df_weights_prune(df_context *ctx, const df_weights_prune_desc *desc, uint16_t *joints, float *weights,
                            df_weights_prune_report *report);
 
+/* Weights and bones from examples: skinning decomposition (Le & Deng
+ * 2012, SSDR; docs/algorithms.md). Given a rest mesh and example meshes
+ * in correspondence, finds `bones` rigid transforms per example and
+ * sparse weights (at most `influences` per vertex, >= 0, summing to 1)
+ * minimising sum_e sum_i |sum_b w_ib T_eb p_i - v_ei|^2, alternating a
+ * weight step (per vertex: NNLS over the `candidates` bones that fit it
+ * best alone, with sum w = 1 as a heavily weighted row; the largest
+ * `influences` kept and solved again) and a transform step (per example,
+ * bone by bone: weighted Procrustes against what the other bones leave),
+ * from bones initialised by clustering vertex trajectories. Stops after
+ * `iterations` or when an iteration lowers the RMS by less than 1e-7 of
+ * it. Solved on the host in double on the worker threads (the result does
+ * not depend on their count); the reported error is that of the fitted
+ * rig posed by LBS on the context's backend (the device's float kernel on
+ * OpenCL), so it is what a renderer would show. The rest pose is not one
+ * of the examples unless passed as one. Bones no vertex ends up on get
+ * identity transforms (report.empty_bones). */
+#define DF_FIT_SKIN_MAX_BONES 1024u
+#define DF_FIT_SKIN_MAX_EXAMPLES 4096u
+#define DF_FIT_SKIN_DEFAULT_INFLUENCES 4u
+#define DF_FIT_SKIN_DEFAULT_ITERATIONS 30u
+#define DF_FIT_SKIN_MAX_CANDIDATES 32u
+typedef struct df_fit_skin_desc {
+  size_t vertex_count;
+  uint32_t example_count;       /* 1..DF_FIT_SKIN_MAX_EXAMPLES */
+  const float *rest;            /* vertex_count x 3 */
+  const float *examples;        /* example_count x vertex_count x 3 */
+  uint32_t bones;               /* 1..DF_FIT_SKIN_MAX_BONES, at most vertex_count */
+  uint32_t influences;          /* 1..8, at most bones; 0: DF_FIT_SKIN_DEFAULT_INFLUENCES (or bones) */
+  uint32_t iterations;          /* 0: DF_FIT_SKIN_DEFAULT_ITERATIONS */
+  uint32_t candidates;          /* bones tried per vertex, influences..32; 0: min(bones, max(2 influences, 8)) */
+} df_fit_skin_desc;
+typedef struct df_fit_skin_output {
+  float *transforms;            /* example_count x bones x 12 (3x4 row-major, rest -> example), required */
+  uint16_t *joints;             /* vertex_count x influences, required (unused slots: 0 with weight 0) */
+  float *weights;               /* vertex_count x influences, required, by weight descending */
+  float *heads;                 /* bones x 3: each bone's weighted rest centroid, or NULL */
+  float *example_rms;           /* example_count, or NULL */
+  float *example_max;           /* example_count, or NULL */
+} df_fit_skin_output;
+typedef struct df_fit_skin_report {
+  uint32_t iterations;          /* alternations run */
+  uint32_t empty_bones;
+  double rms, max;              /* over every example, as LBS on the context's backend poses the fit */
+  double solver_rms;            /* the fit's own RMS, in double */
+  double initial_rms;           /* the clustered start's (one bone per vertex) */
+  double extent;                /* the rest mesh's bounding-box diagonal: rms / extent is scale-free */
+  double ms;
+} df_fit_skin_report;
+df_status df_fit_skin(df_context *ctx, const df_fit_skin_desc *desc, const df_fit_skin_output *out,
+                      df_fit_skin_report *report);
+
 /* ------------------------------------------------------------------- glTF */
 
 /* A glTF 2.0 asset loaded for posing (docs/gltf.md has the conventions).

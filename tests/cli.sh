@@ -549,5 +549,24 @@ printf '{"version": 1, "jobs": [}' > "$bk/bad.json"
 expect bake-bad-json 1 "bad.json: not valid JSON: line 1, column 25: expected a value" -- "$D" bake "$bk/bad.json"
 check bake-bad-nothing-written -- test ! -e "$bk/o3" -a ! -e "$bk/bend_00.obj"
 
+# deform fit-skin: bones and weights fitted to the demo's DQS bend, played
+# back by deform skin at the error it reports; bad input
+fs="$tmp/fitskin"
+mkdir -p "$fs"
+expect fit-skin-examples 0 "" -- "$D" skin "$rig" --method dqs --frames 0:11 --fps 6 --out "$fs/ex_%04d.obj" -q
+expect fit-skin-help 0 "usage: deform fit-skin EXAMPLE" -- "$D" fit-skin --help
+expect fit-skin 0 "12 examples, 5 bones \(0 unused\), 4 per vertex" -- "$D" fit-skin "$fs"/ex_*.obj --bones 5 --out "$fs/fit.glb" --weights-out "$fs/w.txt"
+check fit-skin-rms-small -- test "$(sed -n 's/.*rms [0-9.e+-]* (\([0-9.e+-]*\) of the rest.*/\1/p' "$tmp/out" | awk '{ print ($1 < 5e-3) ? "ok" : $1 }')" = ok
+expect fit-skin-gltf 0 "animations   1" -- "$D" info "$fs/fit.glb"
+expect fit-skin-playback 0 "" -- "$D" skin "$fs/fit.glb" --anim fit --frames 7:7 --fps 30 --out "$fs/back.obj" -q
+check fit-skin-playback-matches -- test "$(paste -d' ' "$fs/back.obj" "$fs/ex_0007.obj" | awk '$1 == "v" { n++; d = 0; for (k = 2; k <= 4; ++k) { x = $k - $(k + 4); d += x * x } s += d } END { print (n == 3120 && sqrt(s / n) < 0.01) ? "ok" : n " vertices, rms " sqrt(s / n) }')" = ok
+check fit-skin-weights-rows -- test "$(grep -vc '^#' "$fs/w.txt")" -eq 3120
+expect fit-skin-no-bones 2 "--bones is required" -- "$D" fit-skin "$fs/ex_0001.obj" --out "$fs/no1.glb"
+expect fit-skin-not-gltf 2 "the skinned mesh is a .gltf or .glb" -- "$D" fit-skin "$fs/ex_0001.obj" --bones 2 --out "$fs/no2.obj"
+expect fit-skin-mismatch 1 "has 7168 vertices, the rest mesh 3120: examples must correspond vertex by vertex" -- "$D" fit-skin "$fs/ex_0001.obj" "$tmp/body.obj" --bones 2 --out "$fs/no3.glb" --weights-out "$fs/no3.txt"
+printf 'v 0 0 0\nv 1 0 0\nv 0 1 0\nf 1 2 3\n' > "$fs/tri.obj"
+expect fit-skin-too-many-bones 1 "4 bones \(1..1024, at most the 3 vertices\)" -- "$D" fit-skin "$fs/tri.obj" --bones 4 --out "$fs/no4.glb"
+check fit-skin-no-output -- test ! -e "$fs/no1.glb" -a ! -e "$fs/no2.obj" -a ! -e "$fs/no3.glb" -a ! -e "$fs/no3.txt" -a ! -e "$fs/no4.glb"
+
 echo "cli: $pass passed, $fail failed"
 [ "$fail" -eq 0 ]

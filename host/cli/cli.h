@@ -67,6 +67,7 @@ int cli_ffd(int argc, char **argv);
 int cli_cage(int argc, char **argv);
 int cli_weights(int argc, char **argv);
 int cli_bake(int argc, char **argv);
+int cli_fit_skin(int argc, char **argv);
 /* A usage check of --out before any work: a mesh extension (.obj .off .ply
  * .stl, or .gltf / .glb when `gltf`) and not a folder. 0, or 2 with the
  * message printed. NULL out is fine. */

@@ -34,6 +34,8 @@ static const command commands[] = {
      cli_weights},
     {"psd", "pose-space deformation: correctives from morph targets, example poses from a file", cli_psd},
     {"face-fit", "fit a facial rig's identity and expression weights to tracked points", cli_face_fit},
+    {"fit-skin", "fit bones and skinning weights to example meshes (SSDR); a skinned, animated glTF",
+     cli_fit_skin},
     {"bake", "bake a manifest of jobs x frames to files, by shard or chunk, resumable", cli_bake},
     {"smpl", "pose an SMPL-style body model (.dfbody or the synthetic one) at a shape and pose", cli_smpl},
 };

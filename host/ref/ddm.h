@@ -12,6 +12,7 @@
 #ifndef LIBDEFORM_REF_DDM_H
 #define LIBDEFORM_REF_DDM_H
 
+#include "parallel.h"
 #include "dmush.h"
 
 #include <stddef.h>
@@ -30,9 +31,6 @@ typedef struct df_ref_ddm {
   int sweeps;         /* the most fixed-point sweeps one solve took */
 } df_ref_ddm;
 
-/* Runs fn(ctx, k) for every k below count, in any order or at once (the
- * caller's thread pool: host/core's df_parallel_blocks); NULL: in turn. */
-typedef void (*df_ref_parallel)(size_t count, void (*fn)(void *ctx, size_t k), void *ctx);
 
 /* d: the skin's rest data (normalised weights); m: the topology (only its
  * rows and weights are read). Joints are smoothed in batches of 8 through

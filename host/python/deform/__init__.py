@@ -22,7 +22,7 @@ from ._ffi import CONSTANTS, ffi, lib
 
 __all__ = ["Error", "devices", "Context", "Skin", "Blendshapes", "Rig", "Mesh", "read_mesh", "write_mesh", "Arap",
            "LaplacianEdit", "Rbf", "Psd", "Pca", "Body", "Face", "Gltf", "GltfWriter", "weights",
-           "prune_weights", "Bake", "CONSTANTS", "version"]
+           "prune_weights", "fit_skin", "Bake", "CONSTANTS", "version"]
 
 version = "%d.%d.%d" % (CONSTANTS["DF_VERSION_MAJOR"], CONSTANTS["DF_VERSION_MINOR"], CONSTANTS["DF_VERSION_PATCH"])
 
@@ -886,6 +886,34 @@ def prune_weights(ctx, weights_, influences=4):
     o = np.empty((w.shape[0], influences), np.float32)
     _check(lib.df_weights_prune(ctx._ptr, d, keep.ptr(j, "uint16_t *"), keep.ptr(o, "float *"), ffi.NULL), ctx._ptr)
     return j, o
+
+
+def fit_skin(ctx, rest, examples, bones, influences=4, iterations=0, candidates=0):
+    """Bones and weights from examples (SSDR): rest (n, 3), examples (e, n, 3).
+    Returns (transforms (e, bones, 3, 4), joints (n, k), weights (n, k), report)."""
+    keep = _Keep()
+    r = _array(rest, "rest", np.float32, (3,))
+    n = r.shape[0]
+    x = _array(examples, "examples", np.float32, (n, 3))
+    x = x.reshape(-1, n, 3)
+    e = x.shape[0]
+    d = ffi.new("df_fit_skin_desc *")
+    d.vertex_count, d.example_count, d.bones, d.influences = n, e, bones, influences
+    d.iterations, d.candidates = iterations, candidates
+    d.rest, d.examples = keep.ptr(r, "float *"), keep.ptr(x, "float *")
+    t = np.empty((e, bones, 3, 4), np.float32)
+    j = np.empty((n, influences), np.uint16)
+    w = np.empty((n, influences), np.float32)
+    heads = np.empty((bones, 3), np.float32)
+    rms, mx = np.empty(e, np.float32), np.empty(e, np.float32)
+    o = ffi.new("df_fit_skin_output *")
+    o.transforms, o.joints, o.weights = keep.ptr(t, "float *"), keep.ptr(j, "uint16_t *"), keep.ptr(w, "float *")
+    o.heads, o.example_rms, o.example_max = keep.ptr(heads, "float *"), keep.ptr(rms, "float *"), keep.ptr(mx, "float *")
+    rep = ffi.new("df_fit_skin_report *")
+    _check(lib.df_fit_skin(ctx._ptr, d, o, rep), ctx._ptr)
+    return t, j, w, {"iterations": rep.iterations, "rms": rep.rms, "max": rep.max, "extent": rep.extent,
+                     "initial_rms": rep.initial_rms, "empty_bones": rep.empty_bones, "heads": heads,
+                     "example_rms": rms, "example_max": mx, "ms": rep.ms}
 
 
 class Bake(_Handle):

@@ -274,3 +274,21 @@ def test_docs_python_example(tmp_path, monkeypatch):
     assert scope["verts"].shape == (8, 7168, 3)
     m = deform.read_mesh(tmp_path / "elbow.ply")
     np.testing.assert_array_equal(m.positions, scope["verts"][-1])
+
+
+def test_fit_skin_recovers_its_own_lbs(ctx):
+    """Examples made by Skin (LBS) from known weights: fit_skin finds a rig
+    that Skin poses back onto them (the transforms it returns, its weights)."""
+    p, t, j, w = tube(rings=16)
+    rng = np.random.default_rng(5)
+    skin = deform.Skin(ctx, p, j, w)
+    mats = [np.stack([rot_z(rng.uniform(-1, 1)), rot_z(rng.uniform(-1, 1), (0, 1, 0))]) for _ in range(8)]
+    examples = np.stack([skin.run(m) for m in mats])
+    # the alternation converges linearly: 300 iterations (it stops at about 170)
+    tr, joints, weights, rep = deform.fit_skin(ctx, p, examples, bones=2, influences=2, iterations=300)
+    assert rep["rms"] / rep["extent"] < 1e-6 and rep["iterations"] < 300, rep
+    back = deform.Skin(ctx, p, joints, weights, joint_count=2)
+    for e in range(8):
+        assert np.abs(back.run(tr[e]) - examples[e]).max() < 1e-3
+    with pytest.raises(deform.Error, match="bones"):
+        deform.fit_skin(ctx, p, examples, bones=0)

@@ -130,10 +130,9 @@ static df_status output_pattern(const where *w, const df_json *v, const char *di
   const char *slash = NULL;
   for (const char *c = s; c < open; ++c) if (*c == '/') slash = c;
   df_json folder = *v;
-  char *text = strndup(s, slash ? (size_t)(slash - s) : 1);
+  /* the folder part: "." without one, "/" for a file in the root */
+  char *text = !slash ? strdup(".") : slash == s ? strdup("/") : strndup(s, (size_t)(slash - s));
   if (!text) return df_fail(w->b->ctx, DF_ERR_OUT_OF_MEMORY, "out of memory");
-  if (!slash) text[0] = '.';
-  if (slash == s) text[1] = 0, text[0] = '/';
   folder.string = text;
   df_status st = resolve(w, &folder, "output", dir, &j->out_dir);
   free(text);

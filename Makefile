@@ -160,6 +160,7 @@ perf:
 	$(BUILD)/perf/bench_blend --csv out/perf/blend.csv
 	$(BUILD)/perf/bench_body --csv out/perf/body.csv
 	BUILD=$(BUILD) sh perf/bench_weights.sh
+	BUILD=$(BUILD) sh perf/bench_fitskin.sh
 	/usr/bin/python3 perf/bench_bake.py --build $(BUILD) --csv out/perf/bake.csv
 	@if /usr/bin/python3 -c 'import matplotlib' 2> /dev/null; then \
 	  /usr/bin/python3 perf/plot.py out/perf/skin.csv out/perf/skin.png && echo "plot: out/perf/skin.png"; \

@@ -11,9 +11,11 @@ import threading
 import numpy as np
 import pytest
 
+import sys
+
 import deform
 import deform.bake
-from conftest import deform_cli
+from conftest import DEFORM, deform_cli
 
 
 def write_sequences(d):
@@ -188,3 +190,39 @@ def test_unwritable_output_folder(assets, tmp_path):
                                              "output": "locked/sub/{frame}.obj"}])
     with pytest.raises(deform.Error, match="not writable"):
         deform.bake.check(manifest)
+
+
+def test_existing_scheduler(assets, tmp_path, serial, cluster):
+    """python -m deform.bake --scheduler: the driver as a command, submitting
+    to a running cluster (loopback), ends equal to the serial bake."""
+    import subprocess
+    manifest = make_bake(assets, tmp_path)
+    r = subprocess.run([sys.executable, "-m", "deform.bake", str(manifest), "--scheduler",
+                        cluster.scheduler.address], capture_output=True, text=True, timeout=600)
+    assert r.returncode == 0, r.stderr
+    assert "21 chunks: 60 frames written (0 redone), 0 skipped" in r.stdout
+    assert "21/21 chunks, 60/60 frames" in r.stderr  # the progress line
+    same_tree(serial, tmp_path / "out")
+
+
+def test_killed_cli_bake_resumes(assets, tmp_path, serial):
+    """deform bake SIGKILLed part-way (after its first ledger appears), then
+    run again: the frames it finished are skipped and the result is the
+    serial one, with no stray temporary file."""
+    import subprocess
+    import time
+    manifest = make_bake(assets, tmp_path)
+    p = subprocess.Popen([DEFORM, "bake", str(manifest), "-q"])
+    ledger = tmp_path / "out" / "bend" / "bend.done"
+    deadline = time.monotonic() + 120
+    while not ledger.exists() and p.poll() is None and time.monotonic() < deadline:
+        time.sleep(0.005)
+    p.kill()
+    p.wait()
+    r = deform_cli("bake", manifest)
+    import re
+    skipped = int(re.search(r"(\d+) skipped", r.stdout).group(1))
+    # killed: what its ledger recorded is skipped (at least the first
+    # flush); finished before the kill: everything is
+    assert skipped >= 1 if p.returncode != 0 else skipped == 60, (p.returncode, r.stdout)
+    same_tree(serial, tmp_path / "out")

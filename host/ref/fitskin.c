@@ -286,10 +286,14 @@ static void nnls(const double *g, const double *h, int m, double *w) {
 
 /* The vertex's weights over candidate bones cand[0..m): normal equations
  * of the stacked examples plus the affinity row, NNLS. */
-static void fit_weights(const state *s, size_t i, const uint32_t *cand, int m, double *u, double *w) {
+/* cols: every bone's column for this vertex (B x 3E), or NULL: made in u. */
+static void fit_weights(const state *s, size_t i, const uint32_t *cand, int m, const double *cols, double *u, double *w) {
   const uint32_t E = s->E;
-  for (int c = 0; c < m; ++c)
-    for (uint32_t e = 0; e < E; ++e) apply(transform(s, e, cand[c]), rest(s, i), u + (size_t)c * 3 * E + 3 * e);
+  for (int c = 0; c < m; ++c) {
+    if (cols) memcpy(u + (size_t)c * 3 * E, cols + (size_t)cand[c] * 3 * E, sizeof(double) * 3 * E);
+    else
+      for (uint32_t e = 0; e < E; ++e) apply(transform(s, e, cand[c]), rest(s, i), u + (size_t)c * 3 * E + 3 * e);
+  }
   double g[32 * 32], h[32], tr = 0;
   for (int a = 0; a < m; ++a) {
     double ha = 0;
@@ -324,9 +328,26 @@ static void weight_block(void *ctx, size_t block) {
   size_t i0 = block * WEIGHT_BLOCK, i1 = i0 + WEIGHT_BLOCK < s->n ? i0 + WEIGHT_BLOCK : s->n;
   double *u = malloc(sizeof(double) * C * 3 * s->E), *err = malloc(sizeof(double) * s->B);
   uint32_t *order = malloc(sizeof(uint32_t) * s->B);
-  if (!u || !err || !order) { free(u), free(err), free(order); s->failed = 1; return; }
+  /* every bone's column once per vertex, when it fits in 8 MB: the single-bone
+   * errors and both solves read it (else each recomputes its columns) */
+  const size_t col = 3 * (size_t)s->E;
+  double *cols = (size_t)s->B * col <= ((size_t)1 << 20) ? malloc(sizeof(double) * s->B * col) : NULL;
+  if (!u || !err || !order) { free(u), free(err), free(order), free(cols); s->failed = 1; return; }
   for (size_t i = i0; i < i1; ++i) {
-    for (uint32_t b = 0; b < s->B; ++b) err[b] = single_error(s, i, b), order[b] = b;
+    for (uint32_t b = 0; b < s->B; ++b) {
+      order[b] = b;
+      if (!cols) {
+        err[b] = single_error(s, i, b);
+        continue;
+      }
+      double e2 = 0, *c = cols + b * col;
+      for (uint32_t e = 0; e < s->E; ++e) {
+        apply(transform(s, e, b), rest(s, i), c + 3 * e);
+        const float *v = example(s, e, i);
+        for (int d = 0; d < 3; ++d) e2 += (c[3 * e + d] - v[d]) * (c[3 * e + d] - v[d]);
+      }
+      err[b] = e2;
+    }
     /* the C best single-bone fits (ties: the lower bone) */
     for (uint32_t a = 0; a < C; ++a)
       for (uint32_t b = a + 1; b < s->B; ++b)
@@ -335,7 +356,7 @@ static void weight_block(void *ctx, size_t block) {
           order[a] = order[b], order[b] = t;
         }
     double w[32];
-    fit_weights(s, i, order, (int)C, u, w);
+    fit_weights(s, i, order, (int)C, cols, u, w);
     /* keep the k largest, solve again on them */
     uint32_t keep[8];
     int nk = 0;
@@ -351,7 +372,7 @@ static void weight_block(void *ctx, size_t block) {
     }
     double wk[8] = {0};
     if (nk == 0) keep[0] = order[0], wk[0] = 1, nk = 1;
-    else fit_weights(s, i, keep, nk, u, wk);
+    else fit_weights(s, i, keep, nk, cols, u, wk);
     double sum = 0;
     for (int q = 0; q < nk; ++q) sum += wk[q];
     if (!(sum > 0)) {
@@ -372,7 +393,7 @@ static void weight_block(void *ctx, size_t block) {
       s->r->weights[i * k + q] = (int)q < nk ? (float)(wk[q] / sum) : 0.0f;
     }
   }
-  free(u), free(err), free(order);
+  free(u), free(err), free(order), free(cols);
 }
 
 /* ---- the transform step */
@@ -402,8 +423,10 @@ static int build_bone_lists(state *s) {
 static void transform_example(void *ctx, size_t e) {
   state *s = ctx;
   size_t n = s->n, k = s->k;
-  double *rec = malloc(sizeof(double) * 3 * n);
-  if (!rec) { s->failed = 1; return; }
+  /* rec: the running reconstruction; xb: T_b p of the bone's members,
+   * made once per bone and read by its three passes */
+  double *rec = malloc(sizeof(double) * 3 * n), *xb = malloc(sizeof(double) * 3 * n);
+  if (!rec || !xb) { free(rec), free(xb); s->failed = 1; return; }
   for (size_t i = 0; i < n; ++i) {
     double acc[3] = {0, 0, 0}, x[3];
     for (size_t q = 0; q < k; ++q) {
@@ -417,14 +440,15 @@ static void transform_example(void *ctx, size_t e) {
   for (uint32_t b = 0; b < s->B; ++b) {
     size_t lo = s->bone_start[b], hi = s->bone_start[b + 1];
     if (lo == hi) continue;
-    double *t = transform(s, (uint32_t)e, b), x[3], q[3];
+    double *t = transform(s, (uint32_t)e, b), q[3];
     procrustes a = {0};
+    for (size_t m = lo; m < hi; ++m) apply(t, rest(s, s->bone_vertex[m]), xb + 3 * (m - lo));
     for (int pass = 0; pass < 2; ++pass) {
       for (size_t m = lo; m < hi; ++m) {
         size_t i = s->bone_vertex[m];
         double w = s->bone_weight[m];
         const float *v = example(s, (uint32_t)e, i);
-        apply(t, rest(s, i), x);
+        const double *x = xb + 3 * (m - lo);
         for (int d = 0; d < 3; ++d) q[d] = v[d] - rec[3 * i + d] + w * x[d];
         if (pass == 0) pc_add1(&a, w, rest(s, i), q);
         else pc_add2(&a, w, rest(s, i), q);
@@ -436,13 +460,13 @@ static void transform_example(void *ctx, size_t e) {
     for (size_t m = lo; m < hi; ++m) {
       size_t i = s->bone_vertex[m];
       double w = s->bone_weight[m], y[3];
-      apply(t, rest(s, i), x);
+      const double *x = xb + 3 * (m - lo);
       apply(t2, rest(s, i), y);
       for (int d = 0; d < 3; ++d) rec[3 * i + d] += w * (y[d] - x[d]);
     }
     memcpy(t, t2, sizeof t2);
   }
-  free(rec);
+  free(rec), free(xb);
 }
 
 /* ---- the error */

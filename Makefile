@@ -112,13 +112,17 @@ $(BUILD)/obj/perf/bench_cage.o: CPPFLAGS += -DHAVE_CHOLMOD -I/usr/include/suites
 PEER_LIBS += -lcholmod
 endif
 
-# bench_cage's peer is an OpenMP SIMD loop of the same formula (gcc's libgomp).
+# bench_cage's and bench_rbf's peers are OpenMP SIMD loops of the same formula (gcc's libgomp);
+# bench_rbf's in its own file, with the flags a user would give it.
 $(BUILD)/obj/perf/bench_cage.o: CFLAGS_ALL += -fopenmp
-$(BUILD)/perf/bench_cage: LDFLAGS_ALL += -fopenmp
+$(BUILD)/obj/perf/peer_rbf.o: CFLAGS_ALL += -ffast-math -fopenmp
+$(BUILD)/perf/bench_cage $(BUILD)/perf/bench_rbf: LDFLAGS_ALL += -fopenmp
+$(BUILD)/perf/bench_rbf: $(BUILD)/obj/perf/peer_rbf.o
+$(BUILD)/perf/bench_rbf: PEER_OBJ := $(BUILD)/obj/perf/peer_rbf.o
 
 $(BUILD)/perf/%: $(BUILD)/obj/perf/%.o $(BUILD)/obj/perf/common.o $(SUPPORT) $(STATIC)
 	@mkdir -p $(@D)
-	$(CC) $(LDFLAGS_ALL) -o $@ $< $(BUILD)/obj/perf/common.o $(SUPPORT) $(STATIC) $(PEER_LIBS) $(LIBS) -lpthread
+	$(CC) $(LDFLAGS_ALL) -o $@ $< $(BUILD)/obj/perf/common.o $(PEER_OBJ) $(SUPPORT) $(STATIC) $(PEER_LIBS) $(LIBS) -lpthread
 
 # ViennaCL's CG on a matrix file written by bench_solve (C++: the peer only
 # has a C++ API; nothing of libdeform is C++ outside host/io/).

@@ -18,6 +18,10 @@
 #include <stdlib.h>
 #include <string.h>
 
+/* The peer (perf/peer_rbf.c, its own flags). */
+void peer_rbf(const float *c, const float *w, size_t K, const float *q, size_t Q, int thin, float e2, const float tail[4],
+              float *out);
+
 static double peak_gflops(df_context *ctx, const char *name, double flops_per_iter) {
   char err[4096];
   const char *names[] = {"rbf.cl"};
@@ -73,7 +77,9 @@ int main(int argc, char **argv) {
   printf("device: %s\n", df_context_device_name(cl));
   printf("FMA peak: %.1f GFLOP/s scalar, %.1f GFLOP/s on float8\n", p1, p8);
   FILE *f = csv ? fopen(csv, "w") : NULL;
-  if (f) fprintf(f, "kernel,queries,centers,kernel_ms,gflops,fraction_scalar_peak,fraction_vector_peak,reference_ms,speedup,max_rel_diff\n");
+  if (f)
+    fprintf(f, "kernel,queries,centers,kernel_ms,gflops,fraction_scalar_peak,fraction_vector_peak,reference_ms,speedup,"
+               "max_rel_diff,peer_ms,peer_max_rel_diff\n");
   const struct {
     df_rbf_kernel k;
     uint32_t power;
@@ -105,13 +111,31 @@ int main(int argc, char **argv) {
     double rms = (now_ms() - t0) * (double)Q / (double)slice;
     double diff = 0, scale = 1e-30;
     for (size_t i = 0; i < slice; ++i) diff = fmax(diff, fabs((double)out[i] - out_ref[i])), scale = fmax(scale, fabs(out_ref[i]));
+    /* the peer on the same weights (float, as it would be written) */
+    double *wd = malloc(sizeof(double) * K), td[4] = {0, 0, 0, 0};
+    float *wf = malloc(sizeof(float) * K), tf[4], *pout = malloc(sizeof(float) * Q);
+    bench_check(df_rbf_get_weights(rc, wd, td), "rbf weights");
+    for (size_t k = 0; k < K; ++k) wf[k] = (float)wd[k];
+    for (int k = 0; k < 4; ++k) tf[k] = (float)td[k];
+    const int thin = ks[t].k == DF_RBF_POLYHARMONIC_LOG;
+    double pt[5];
+    for (int r = 0; r < 5; ++r) {
+      double p0 = now_ms();
+      peer_rbf(c, wf, K, q, Q, thin, (float)(ks[t].shape * ks[t].shape), tf, pout);
+      pt[r] = now_ms() - p0;
+    }
+    double peer_ms = median(pt, 5), pdiff = 0;
+    for (size_t i = 0; i < slice; ++i) pdiff = fmax(pdiff, fabs((double)pout[i] - out_ref[i]));
+    printf("%-10s peer (OpenMP SIMD C loop, fast-math): %.1f ms; ours / peer = %.2f; its max difference %.1e\n",
+           ks[t].name, peer_ms, kms / peer_ms, pdiff / scale);
+    free(wd), free(wf), free(pout);
     double gf = flops / (kms * 1e-3) / 1e9;
     printf("%-10s %zu queries x %zu centers: %.1f ms, %.1f GFLOP/s (%.0f%% of the scalar peak, %.0f%% of the float8 peak); "
            "reference %.0f ms (x%.0f); max difference %.1e of max |s|\n",
            ks[t].name, Q, K, kms, gf, 100 * gf / p1, 100 * gf / p8, rms, rms / kms, diff / scale);
     if (f)
-      fprintf(f, "%s,%zu,%zu,%.3f,%.2f,%.3f,%.3f,%.1f,%.1f,%.2e\n", ks[t].name, Q, K, kms, gf, gf / p1, gf / p8, rms, rms / kms,
-              diff / scale);
+      fprintf(f, "%s,%zu,%zu,%.3f,%.2f,%.3f,%.3f,%.1f,%.1f,%.2e,%.3f,%.2e\n", ks[t].name, Q, K, kms, gf, gf / p1, gf / p8, rms,
+              rms / kms, diff / scale, peer_ms, pdiff / scale);
     df_rbf_destroy(rc), df_rbf_destroy(rr);
   }
   if (f) fclose(f);

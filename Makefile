@@ -1,4 +1,4 @@
-# libdeform — make [all|deps|demo|test|perf|install|clean] [config=release|debug|sanitize|tsan]
+# libdeform — make [all|deps|demo|test|perf|sweep|install|clean] [config=release|debug|sanitize|tsan]
 config ?= release
 PREFIX ?= /usr/local
 BUILD := build/$(config)
@@ -52,7 +52,7 @@ SUPPORT := $(BUILD)/libdfsupport.a
 SHARED := $(BUILD)/libdeform.so.$(shell sed -n 's/^#define DF_VERSION_MAJOR //p' host/deform.h)
 DEFORM := $(BUILD)/deform
 
-.PHONY: all deps demo test test-run perf install clean fuzz
+.PHONY: all deps demo test test-run perf sweep install clean fuzz
 all: $(STATIC) $(SUPPORT) $(SHARED) $(DEFORM) $(TESTS) $(PERFS)
 
 deps:
@@ -169,6 +169,14 @@ perf:
 	@if /usr/bin/python3 -c 'import matplotlib' 2> /dev/null; then \
 	  /usr/bin/python3 perf/plot.py out/perf/skin.csv out/perf/skin.png && echo "plot: out/perf/skin.png"; \
 	else echo "plot skipped: apt-get install python3-matplotlib"; fi
+
+# make sweep (issue 13): every family over its sizes with floors and peers,
+# then out/perf/summary.csv (perf/sweep.sh, perf/summary.py).
+sweep:
+	@$(MAKE) --no-print-directory deps
+	@sh .ci/deps perf
+	@$(MAKE) --no-print-directory $(PERFS) $(SHARED) $(BUILD)/perf/peer_viennacl
+	BUILD=$(BUILD) sh perf/sweep.sh
 
 install: $(STATIC) $(SUPPORT) $(SHARED) $(DEFORM)
 	install -d $(DESTDIR)$(PREFIX)/lib $(DESTDIR)$(PREFIX)/include $(DESTDIR)$(PREFIX)/bin $(DESTDIR)$(PREFIX)/lib/pkgconfig

@@ -11,7 +11,7 @@
  * against the unfused stages' kernels (blend_dense, then skin_lbs), and
  * both against the bandwidth floor (bytes each must move over the triad).
  *
- *   bench_body [--batches 1,64,1024] [--rings R] [--rig-vertices N] [--csv FILE] */
+ *   bench_body [--batches 1,64,1024] [--rings R] [--rig-vertices N] [--csv FILE] [--frame-csv FILE] */
 #include "deform.h"
 #include "common.h"
 #include "support/fixtures.h"
@@ -21,7 +21,7 @@
 #include <string.h>
 
 
-static int fused_vs_unfused(df_context *cl, size_t n) {
+static int fused_vs_unfused(df_context *cl, size_t n, const char *csv) {
   const uint32_t T = 52, K = 4, J = 32;
   float *base = malloc(12 * n), *d = malloc(12 * n * T), *w = malloc(4 * T), *wt = malloc(4 * n * K), *out = malloc(12 * n);
   uint16_t *jt = malloc(2 * n * K);
@@ -74,22 +74,30 @@ static int fused_vs_unfused(df_context *cl, size_t n) {
          "skin %.3f = %.3f ms (%.2fx its floor); floors at %.1f GB/s triad\n",
          n, T, K, f_ms, f_ms / (fused_b / (triad * 1e6)), b_ms, s_ms, b_ms + s_ms, (b_ms + s_ms) / (unfused_b / (triad * 1e6)),
          triad);
+  FILE *f = csv ? fopen(csv, "w") : NULL;
+  if (f) {
+    fprintf(f, "vertices,targets,influences,fused_ms,fused_floor_ms,unfused_ms,unfused_floor_ms,triad_gbps\n");
+    fprintf(f, "%zu,%u,%u,%.4f,%.4f,%.4f,%.4f,%.2f\n", n, T, K, f_ms, fused_b / (triad * 1e6), b_ms + s_ms,
+            unfused_b / (triad * 1e6), triad);
+    fclose(f);
+  }
   df_rig_destroy(rig), df_blendshapes_destroy(bs), df_skin_destroy(skin);
   free(base), free(d), free(w), free(wt), free(out), free(jt), free(tg);
   return 0;
 }
 
 int main(int argc, char **argv) {
-  const char *csv = NULL, *list = "1,64,1024";
+  const char *csv = NULL, *frame_csv = NULL, *list = "1,64,1024";
   uint32_t rings = 16;
   size_t rig_n = 100000;
   for (int i = 1; i < argc; ++i) {
     if (!strcmp(argv[i], "--batches") && i + 1 < argc) list = argv[++i];
     else if (!strcmp(argv[i], "--rings") && i + 1 < argc) rings = (uint32_t)strtoul(argv[++i], NULL, 10);
     else if (!strcmp(argv[i], "--csv") && i + 1 < argc) csv = argv[++i];
+    else if (!strcmp(argv[i], "--frame-csv") && i + 1 < argc) frame_csv = argv[++i];
     else if (!strcmp(argv[i], "--rig-vertices") && i + 1 < argc) rig_n = strtoul(argv[++i], NULL, 10);
     else {
-      fprintf(stderr, "usage: bench_body [--batches 1,64,1024] [--rings R] [--rig-vertices N] [--csv FILE]\n");
+      fprintf(stderr, "usage: bench_body [--batches 1,64,1024] [--rings R] [--rig-vertices N] [--csv FILE] [--frame-csv FILE]\n");
       return 2;
     }
   }
@@ -154,7 +162,7 @@ int main(int argc, char **argv) {
     free(beta), free(pose), free(out);
   }
   if (f) fclose(f);
-  if (rig_n > 0 && fused_vs_unfused(cl, rig_n)) return 1;
+  if (rig_n > 0 && fused_vs_unfused(cl, rig_n, frame_csv)) return 1;
   df_body_destroy(bc), df_body_destroy(br);
   df_context_destroy(cl), df_context_destroy(ref);
   return 0;

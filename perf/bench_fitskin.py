@@ -70,6 +70,11 @@ def rms(p, joints, weights, mats_per_example, examples):
 
 
 def main():
+    import argparse
+    ap = argparse.ArgumentParser()
+    ap.add_argument("--csv", help="rows: data,ours_s,ours_rms,peer_s,peer_rms (RMS relative to the diagonal)")
+    args = ap.parse_args()
+    rows = []
     import py_dem_bones as pdb
     bones, n_examples = 6, 20
     p, tris = tube()
@@ -101,6 +106,12 @@ def main():
             print("%-10s Dem Bones: %6.3f s, rms %.2e of the diagonal (%d bones)" % (label, theirs_s, theirs, nb))
             print("%-10s time ours / Dem Bones %.2f, rms ours / Dem Bones %.2f" % (label, ours_s / theirs_s,
                                                                                    ours / theirs))
+            rows.append((method, ours_s, ours, theirs_s, theirs))
+    if args.csv:
+        with open(args.csv, "w") as f:
+            f.write("data,ours_s,ours_rms,peer_s,peer_rms\n")
+            for r in rows:
+                f.write("%s,%.4f,%.3e,%.4f,%.3e\n" % r)
 
 
 if __name__ == "__main__":

@@ -97,6 +97,7 @@ typedef struct row {
   double spmv_csr_ms, spmv_ell_ms, spmv_bytes, cg_iter_ms, cg_bytes, triad;
   double vcl_iter_ms;
   double cg1_iter_ms;           /* our CG with one right-hand side, like ViennaCL's */
+  double setup_ms;              /* --step-runs: ARAP set-up for a new handle set */
   double local_ms, global_ms;   /* the first 10 iterations (multigrid setup included) */
   double global_mean_ms;        /* mean over the whole gap run (steady state, warm-started) */
   double step_min_ms, step_median_ms; /* --step-runs: single steps after the 10 */
@@ -236,7 +237,7 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
               "arap (10 iterations)");
   r->local_ms = ar.local_ms / (ar.iterations + 1), r->global_ms = ar.global_ms / ar.iterations;
   df_arap_destroy(a);
-  r->step_min_ms = r->step_median_ms = NAN;
+  r->step_min_ms = r->step_median_ms = r->setup_ms = NAN;
   if (step_runs > 0) { /* single iterations, each continuing from the last */
     ao.iterations = 1;
     double *g = malloc(sizeof(double) * (size_t)step_runs);
@@ -250,6 +251,13 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
     r->step_min_ms = g[0];
     for (int k = 1; k < step_runs; ++k) r->step_min_ms = fmin(r->step_min_ms, g[k]);
     r->step_median_ms = median(g, step_runs);
+    /* a new handle set (the same vertices, so the cost is the set-up, not a
+     * different problem): set_handles + one iteration, less a steady one */
+    double s0 = now_ms();
+    bench_check(df_arap_set_handles(a, h, hc), "arap set handles");
+    bench_check(df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &ar}),
+                "arap (after new handles)");
+    r->setup_ms = now_ms() - s0 - (ar.local_ms + r->step_median_ms);
     df_arap_destroy(a);
     free(g);
   }
@@ -402,7 +410,8 @@ int main(int argc, char **argv) {
   if (csv)
     fprintf(csv, "vertices,nnz,spmv_csr_ms,spmv_ell_ms,spmv_gbps,spmv_fraction_of_triad,cg_iter_ms,cg_gbps,"
                  "cg_fraction_of_triad,viennacl_iter_ms_1rhs,arap_local_ms,arap_global_ms,it_1e3,ms_1e3,it_1e6,ms_1e6,"
-                 "cholmod_factor_ms,cholmod_solve3_ms,cholmod_arap_1e3_ms,triad_gbps\n");
+                 "cholmod_factor_ms,cholmod_solve3_ms,cholmod_arap_1e3_ms,triad_gbps,cg1_iter_ms,arap_step_global_ms,"
+                 "arap_setup_ms\n");
   printf("device: %s\n", df_context_device_name(cl));
   printf("%9s %9s | %8s %8s %6s | %8s %6s | %9s | %7s %8s | %11s %11s | %9s %9s %9s\n", "vertices", "nnz", "spmvCSR",
          "spmvELL", "%triad", "CG it ms", "%triad", "VCL it ms", "local", "global", "1e-3 it/ms", "1e-6 it/ms", "chol fac",
@@ -433,10 +442,10 @@ int main(int argc, char **argv) {
              r.chol_solve_ms > 0 ? r.step_median_ms / r.chol_solve_ms : 0.0);
     fflush(stdout);
     if (csv)
-      fprintf(csv, "%zu,%zu,%.4f,%.4f,%.2f,%.3f,%.4f,%.2f,%.3f,%.4f,%.3f,%.3f,%d,%.1f,%d,%.1f,%.2f,%.3f,%.1f,%.2f\n", r.n,
+      fprintf(csv, "%zu,%zu,%.4f,%.4f,%.2f,%.3f,%.4f,%.2f,%.3f,%.4f,%.3f,%.3f,%d,%.1f,%d,%.1f,%.2f,%.3f,%.1f,%.2f,%.4f,%.3f,%.3f\n", r.n,
               r.nnz, r.spmv_csr_ms, r.spmv_ell_ms, sg, sg / r.triad, r.cg_iter_ms, cg, cg / r.triad, r.vcl_iter_ms,
               r.local_ms, r.global_ms, r.it_1e3, r.ms_1e3, r.it_1e6, r.ms_1e6, r.chol_factor_ms, r.chol_solve_ms,
-              r.chol_arap_1e3_ms, r.triad);
+              r.chol_arap_1e3_ms, r.triad, r.cg1_iter_ms, r.step_median_ms, r.setup_ms);
   }
   if (csv) fclose(csv);
   df_context_destroy(cl);

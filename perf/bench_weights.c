@@ -9,7 +9,7 @@
  * (DIR/handles.txt) are written for perf/peer_bbw.py, libigl's bbw on the
  * same problem (perf/bench_weights.sh runs both and prints the ratios).
  *
- *   bench_weights [--points N] [--rings R] [--csv FILE] [--peer-dir DIR] [--skip-idw] */
+ *   bench_weights [--points N] [--rings R] [--csv FILE] [--peer-dir DIR] [--skip-idw] [--idw-only] */
 #include "deform.h"
 #include "common.h"
 #include "support/fixtures.h"
@@ -58,7 +58,7 @@ int main(int argc, char **argv) {
   size_t n = 1000000;
   uint32_t rings = 250;
   const char *csv = NULL, *peer = NULL;
-  int skip_idw = 0;
+  int skip_idw = 0, idw_only = 0;
   for (int i = 1; i < argc; ++i) {
     if (!strcmp(argv[i], "--points") && i + 1 < argc)
       n = strtoul(argv[++i], NULL, 10);
@@ -70,8 +70,10 @@ int main(int argc, char **argv) {
       peer = argv[++i];
     else if (!strcmp(argv[i], "--skip-idw"))
       skip_idw = 1;
+    else if (!strcmp(argv[i], "--idw-only"))
+      idw_only = 1;
     else {
-      fprintf(stderr, "usage: bench_weights [--points N] [--rings R] [--csv FILE] [--peer-dir DIR] [--skip-idw]\n");
+      fprintf(stderr, "usage: bench_weights [--points N] [--rings R] [--csv FILE] [--peer-dir DIR] [--skip-idw] [--idw-only]\n");
       return 2;
     }
   }
@@ -108,6 +110,11 @@ int main(int argc, char **argv) {
     if (f) fprintf(f, "idw,%zu,%u,%.3f,%.3f,%.3f,,,%.3g\n", n, H, ms, floor_ms, ms / floor_ms, rep.partition_error);
     df_weight_handles_free(&h);
     free(pts.positions), free(hp), free(w);
+  }
+  if (idw_only) {
+    if (f) fclose(f);
+    df_context_destroy(cl);
+    return 0;
   }
   df_mesh m = wobbly_tube(rings, 200);
   const size_t nv = m.vertex_count;

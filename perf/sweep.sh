@@ -1,0 +1,50 @@
+#!/bin/sh
+# make sweep (issue 13): every kernel family over its sizes, with the floor
+# and every installed peer measured in the same run, per-family CSVs in
+# out/perf/, then out/perf/summary.csv, the plots and docs/perf.md's
+# summary table (perf/summary.py). Peers that are not installed leave their
+# row's peer empty and say so. Needs BUILD (default build/release).
+#   sh perf/sweep.sh [--quick]   (--quick: the small sizes only, for a smoke run)
+set -eu
+B=${BUILD:-build/release}
+P=$B/perf
+o=out/perf
+mkdir -p "$o"
+quick=0
+[ "${1:-}" = --quick ] && quick=1
+t0=$(date +%s)
+step() { echo "== $* ($(($(date +%s) - t0)) s)"; }
+if [ "$quick" = 1 ]; then
+  sizes=1000,10000,100000 rbf_q=100000 solve=20000 ffd=100000 cage=10000 idw=100000 methods=20000 body="1,8"
+else
+  sizes=1000,10000,100000,1000000,4000000 rbf_q=1000000 solve=100000 ffd=1000000 cage=100000 idw=1000000 methods=100000 body="1,64"
+fi
+step skinning; "$P/bench_skin" --sizes "$sizes" --influences 4,8 --no-reference --csv "$o/skin.csv" > "$o/skin.txt"
+step blendshapes; "$P/bench_blend" --csv "$o/blend.csv" > "$o/blend.txt"
+step bodies; "$P/bench_body" --batches "$body" --csv "$o/body.csv" --frame-csv "$o/frame.csv" > "$o/body.txt"
+step rbf; "$P/bench_rbf" --queries "$rbf_q" --centers 1000 --csv "$o/rbf.csv" > "$o/rbf.txt"
+peer=""
+[ -x "$P/peer_viennacl" ] && peer="--peer $P/peer_viennacl"
+step "sparse solves and ARAP${peer:+ (ViennaCL)}"
+# shellcheck disable=SC2086
+# no convergence-gap run (--gap-max 0: minutes); 20 single ARAP steps and a new handle set instead
+"$P/bench_solve" --sizes "$solve" $peer --gap-max 0 --step-runs 20 --csv "$o/solve.csv" > "$o/solve.txt"
+step "skinning methods"; "$P/bench_methods" --vertices "$methods" --precompute-max 20000 --csv "$o/methods.csv" > "$o/methods.txt"
+step ffd; "$P/bench_ffd" --points "$ffd" --csv "$o/ffd.csv" > "$o/ffd.txt"
+step cage; "$P/bench_cage" --points "$cage" --csv "$o/cage.csv" > "$o/cage.txt"
+step "weights (IDW)"; "$P/bench_weights" --points "$idw" --idw-only --csv "$o/weights.csv" > "$o/weights.txt"
+if /usr/bin/python3 -c 'import dask, distributed' 2> /dev/null; then
+  step bake
+  if [ "$quick" = 1 ]; then /usr/bin/python3 perf/bench_bake.py --build "$B" --jobs 8 --frames 4 --csv "$o/bake.csv" > "$o/bake.txt"
+  else /usr/bin/python3 perf/bench_bake.py --build "$B" --csv "$o/bake.csv" > "$o/bake.txt"; fi
+fi
+if [ -x build/perf-venv/bin/python ] && build/perf-venv/bin/python -c 'import py_dem_bones' 2> /dev/null; then
+  step "fit-skin (Dem Bones)"
+  DF_LIBRARY="$(pwd)/$B/libdeform.so" build/perf-venv/bin/python perf/bench_fitskin.py --csv "$o/fitskin.csv" > "$o/fitskin.txt"
+else
+  rm -f "$o/fitskin.csv"
+  echo "fit-skin's peer skipped: sh perf/bench_fitskin.sh installs py-dem-bones into build/perf-venv"
+fi
+step summary
+/usr/bin/python3 perf/summary.py --dir "$o" --plots "$o"
+echo "sweep: $(($(date +%s) - t0)) s"

@@ -459,6 +459,18 @@ def write_mesh(path, mesh, triangles=None, binary=False, ctx=None):
 
 
 class _Solver(_Handle):
+    """ARAP and Laplacian editing: a mesh, handle vertices, targets per run."""
+
+    @staticmethod
+    def _desc(ctype, positions, triangles, handles):
+        keep = _Keep()
+        mesh = _mesh(positions, triangles)
+        h = _array(handles, "handles", np.uint32, None).reshape(-1)
+        d = ffi.new(ctype + " *")
+        d.mesh = mesh._c(keep)
+        d.handles, d.handle_count = keep.ptr(h, "uint32_t *"), h.shape[0]
+        return keep, d, mesh.positions.shape[0], h.shape[0]
+
     def _targets_run(self, fn, out_type, targets, report_fields):
         keep = _Keep()
         inp = ffi.new(out_type.replace("output", "input") + " *")
@@ -480,12 +492,7 @@ class Arap(_Solver):
 
     def __init__(self, ctx, positions, triangles, handles, energy="spokes", iterations=0, energy_tolerance=0.0,
                  max_iterations=0, preconditioner="multigrid"):
-        keep = _Keep()
-        mesh = _mesh(positions, triangles)
-        h = _array(handles, "handles", np.uint32, None).reshape(-1)
-        d = ffi.new("df_arap_desc *")
-        d.mesh = mesh._c(keep)
-        d.handles, d.handle_count = keep.ptr(h, "uint32_t *"), h.shape[0]
+        keep, d, n, hc = self._desc("df_arap_desc", positions, triangles, handles)
         d.options.energy = _enum("energy", energy, {"spokes": lib.DF_ARAP_SPOKES,
                                                     "spokes_and_rims": lib.DF_ARAP_SPOKES_AND_RIMS})
         d.options.iterations, d.options.energy_tolerance, d.options.max_iterations = iterations, energy_tolerance, \
@@ -496,7 +503,7 @@ class Arap(_Solver):
         out = ffi.new("df_arap **")
         _check(lib.df_arap_create(ctx._ptr, d, out), ctx._ptr)
         super().__init__(ctx, out[0])
-        self.vertex_count, self.handle_count, self.report = mesh.positions.shape[0], h.shape[0], None
+        self.vertex_count, self.handle_count, self.report = n, hc, None
 
     def run(self, targets):
         return self._targets_run(lib.df_arap_run, "df_arap_output", targets,
@@ -512,12 +519,7 @@ class LaplacianEdit(_Solver):
     _destroy = lib.df_lapedit_destroy
 
     def __init__(self, ctx, positions, triangles, handles, laplacian="uniform", mode="naive", soft_weight=0.0):
-        keep = _Keep()
-        mesh = _mesh(positions, triangles)
-        h = _array(handles, "handles", np.uint32, None).reshape(-1)
-        d = ffi.new("df_lapedit_desc *")
-        d.mesh = mesh._c(keep)
-        d.handles, d.handle_count = keep.ptr(h, "uint32_t *"), h.shape[0]
+        keep, d, n, hc = self._desc("df_lapedit_desc", positions, triangles, handles)
         d.options.laplacian = _enum("laplacian", laplacian, {"uniform": lib.DF_LAPLACIAN_UNIFORM,
                                                              "cotan": lib.DF_LAPLACIAN_COTAN})
         d.options.mode = _enum("mode", mode, {"naive": lib.DF_LAPEDIT_NAIVE,
@@ -526,7 +528,7 @@ class LaplacianEdit(_Solver):
         out = ffi.new("df_lapedit **")
         _check(lib.df_lapedit_create(ctx._ptr, d, out), ctx._ptr)
         super().__init__(ctx, out[0])
-        self.vertex_count, self.handle_count, self.report = mesh.positions.shape[0], h.shape[0], None
+        self.vertex_count, self.handle_count, self.report = n, hc, None
 
     def run(self, targets):
         return self._targets_run(lib.df_lapedit_run, "df_lapedit_output", targets,

@@ -135,6 +135,9 @@ static void test_manifest_errors(void **state) {
       {"{\"name\": \"../x\", \"kind\": \"body\"}", "name: must be 1..64 of [A-Za-z0-9_.-]"},
       {"{\"name\": \"x\", \"kind\": \"fbx\"}", "kind: must be \"gltf\", \"body\" or \"face\""},
       {"{\"name\": \"x\", \"kind\": \"body\", \"asset\": \"synthetic\", \"poses\": \"none.txt\"}", "poses: "},
+      {BODY "\"frames\": [0, 1], \"output\": \"o/a\\nb_{frame}.obj\"}", "output: control byte 0x0a at byte 3 of the pattern"},
+      {"{\"name\": \"x\", \"kind\": \"body\", \"asset\": \"synthetic\", \"poses\": \"p\\u0007.txt\"}",
+       "poses: control byte 0x07 at byte 1 of the path"},
   };
   for (size_t k = 0; k < sizeof cases / sizeof *cases; ++k) {
     df_bake *b = (df_bake *)1;
@@ -168,7 +171,7 @@ static void test_plan_and_ledger(void **state) {
   df_bake *b;
   assert_int_equal(open_manifest(BODY "\"frames\": [0, 4], \"output\": \"o/b_{frame:02}.ply\"},\n"
                                       "{\"name\": \"c\", \"kind\": \"body\", \"asset\": \"synthetic\", \"poses\": "
-                                      "\"poses.txt\", \"frames\": [3, 3], \"method\": \"dqs\", \"output\": \"o/c_{frame}.obj\"}",
+                                      "\"poses.txt\", \"frames\": [3, 3], \"method\": \"dqs\", \"output\": \"o/c {frame}.obj\"}",
                                  &b),
                    DF_OK);
   df_bake_info info;
@@ -199,6 +202,9 @@ static void test_plan_and_ledger(void **state) {
   while (fgets(line, sizeof line, f)) records += line[0] != '#';
   fclose(f);
   assert_int_equal(records, 5);
+  /* a name with a space is vouched for by its ledger line too */
+  assert_int_equal(df_bake_run_chunk(b, 3, &r), DF_OK);
+  assert_int_equal(r.skipped, 1);
   /* Again: everything skipped. Then damage one output by a byte. */
   assert_int_equal(df_bake_run_chunk(b, 1, &r), DF_OK);
   assert_int_equal(r.skipped, 2);

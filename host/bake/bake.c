@@ -92,10 +92,14 @@ typedef struct record {
 static void ledger_read(const bake_job *j, record *rec) {
   FILE *f = fopen(j->ledger, "rb");
   if (!f) return;
-  char line[PATH_CAP + 128], name[PATH_CAP], expect[PATH_CAP];
+  char line[PATH_CAP + 128], expect[PATH_CAP];
   while (fgets(line, sizeof line, f)) {
     unsigned long long frame, size, hash;
-    if (line[0] == '#' || sscanf(line, "%llu %llu %16llx %4095s", &frame, &size, &hash, name) != 4) continue;
+    int at = -1;
+    /* the file name is the rest of the line: it may hold spaces */
+    if (line[0] == '#' || sscanf(line, "%llu %llu %16llx %n", &frame, &size, &hash, &at) != 3 || at < 0) continue;
+    char *name = line + at;
+    name[strcspn(name, "\n")] = 0;
     if (frame < j->first || frame > j->last) continue;
     snprintf(expect, sizeof expect, "%s%0*llu%s", j->out_prefix, j->digits, frame, j->out_suffix);
     if (strcmp(name, expect)) continue;

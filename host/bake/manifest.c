@@ -56,6 +56,10 @@ static df_status resolve(const where *w, const df_json *v, const char *field, co
   const char *s = v->string;
   size_t n = strlen(s);
   if (n == 0 || n >= PATH_CAP / 2) return bad(w, DF_ERR_INVALID_ARGUMENT, v, field, "a path of %zu bytes (1..%d)", n, PATH_CAP / 2 - 1);
+  /* a newline in a file name would break the ledger's lines (and messages) */
+  for (size_t k = 0; k < n; ++k)
+    if ((unsigned char)s[k] < 0x20 || s[k] == 0x7f)
+      return bad(w, DF_ERR_INVALID_ARGUMENT, v, field, "control byte 0x%02x at byte %zu of the path", (unsigned char)s[k], k);
   if (!(w->b->flags & DF_BAKE_ALLOW_OUTSIDE_PATHS)) {
     if (s[0] == '/') return bad(w, DF_ERR_IO, v, field, "'%s' is absolute: paths are relative to the manifest's folder", s);
     for (const char *c = s; *c;) {
@@ -110,6 +114,10 @@ static df_status output_pattern(const where *w, const df_json *v, const char *di
   if (!v || v->kind != DF_JSON_STRING)
     return bad(w, DF_ERR_INVALID_ARGUMENT, v, "output", v ? "must be a string" : "missing");
   const char *s = v->string, *open = strstr(s, "{frame");
+  for (size_t k = 0; s[k]; ++k)
+    if ((unsigned char)s[k] < 0x20 || s[k] == 0x7f)
+      return bad(w, DF_ERR_INVALID_ARGUMENT, v, "output", "control byte 0x%02x at byte %zu of the pattern",
+                 (unsigned char)s[k], k);
   if (!open) return bad(w, DF_ERR_INVALID_ARGUMENT, v, "output", "'%s' has no {frame}", s);
   const char *close = strchr(open, '}');
   int digits = 0;

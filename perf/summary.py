@@ -75,7 +75,7 @@ def summary(d):
         r = pick(ffd, case=case, normals=0)
         add(name + ("_%s" % r["points"] if r else ""), num(r, "kernel_ms"), floor=num(r, "floor_ms"))
     r = (rows_of(os.path.join(d, "cage.csv")) or [None])[0]
-    add("cage_mvc_run", num(r, "run_ms"), "OpenMP SIMD C loop (weights)" if r else "", None, num(r, "floor_ms"))
+    add("cage_mvc_run", num(r, "run_ms"), floor=num(r, "floor_ms"))
     r = (rows_of(os.path.join(d, "cage.csv")) or [None])[0]
     add("cage_mvc_weights", num(r, "weights_ms"), "OpenMP SIMD C loop", num(r, "peer_ms"))
     r = pick(rows_of(os.path.join(d, "weights.csv")), case="idw")
@@ -153,8 +153,10 @@ def plots(d, outdir):
             n = [int(r["vertices"]) for r in rs]
             a.loglog(n, [float(r["kernel_ms"]) for r in rs], "o-", label="%s K=%s" % (method, k))
             b.semilogx(n, [1 / float(r["x_floor"]) for r in rs], "o-", label="%s K=%s" % (method, k))
-    rs = sorted((r for r in skin if r["method"] == "lbs"), key=lambda r: int(r["vertices"]))
-    a.loglog([int(r["vertices"]) for r in rs], [float(r["floor_ms"]) for r in rs], "k--", label="floor (K=4/8)")
+    for k, style in (("4", "k--"), ("8", "k:")):
+        rs = sorted((r for r in skin if r["method"] == "lbs" and r["influences"] == k), key=lambda r: int(r["vertices"]))
+        if rs:
+            a.loglog([int(r["vertices"]) for r in rs], [float(r["floor_ms"]) for r in rs], style, label="floor K=%s" % k)
     a.set_xlabel("vertices"), a.set_ylabel("kernel ms"), a.legend(fontsize=7), a.set_title("skinning kernel time")
     b.set_xlabel("vertices"), b.set_ylabel("fraction of the floor"), b.set_ylim(0, 1.1), b.legend(fontsize=7)
     b.set_title("floor time / kernel time")

@@ -13,7 +13,7 @@ void bake_asset_free(bake_asset *a) {
   df_gltf_destroy(a->gltf);
   df_body_destroy(a->body);
   df_face_destroy(a->face);
-  free(a->triangles), free(a->rows), free(a->params);
+  free(a->triangles), free(a->rows), free(a->params), free(a->posed);
   memset(a, 0, sizeof *a);
   a->job = SIZE_MAX;
   a->animation = UINT32_MAX;
@@ -148,6 +148,7 @@ static df_status load_body(df_bake *b, const bake_job *j, bake_asset *a) {
   df_body_info info;
   if ((st = df_body_get_info(a->body, &info))) return job_wrap(b, j, st);
   a->vertex_count = info.vertex_count;
+  if (!(a->posed = malloc(sizeof(float) * 3 * a->vertex_count))) return df_fail(b->ctx, DF_ERR_OUT_OF_MEMORY, "out of memory");
   return reuse_model(b, j, a);
 }
 
@@ -163,6 +164,8 @@ static df_status load_face(df_bake *b, const bake_job *j, bake_asset *a) {
   a->triangles = malloc((draw.triangle_count ? draw.triangle_count : 1) * 3 * sizeof *a->triangles);
   if (!a->triangles) return df_fail(b->ctx, DF_ERR_OUT_OF_MEMORY, "out of memory");
   memcpy(a->triangles, draw.triangles, draw.triangle_count * 3 * sizeof *a->triangles);
+  if (!(a->posed = malloc(sizeof(float) * 3 * (a->vertex_count ? a->vertex_count : 1))))
+    return df_fail(b->ctx, DF_ERR_OUT_OF_MEMORY, "out of memory");
   /* The glTF was only the rig's container. */
   df_gltf_destroy(a->gltf);
   a->gltf = NULL;
@@ -184,13 +187,15 @@ df_status bake_load(df_bake *b, size_t job) {
   bake_asset keep = {.job = SIZE_MAX};
   if (b->asset.job != SIZE_MAX && same_model(&b->jobs[b->asset.job], j)) {
     keep.body = b->asset.body, keep.face = b->asset.face, keep.triangles = b->asset.triangles;
+    keep.posed = b->asset.posed;
     keep.vertex_count = b->asset.vertex_count, keep.triangle_count = b->asset.triangle_count;
-    b->asset.body = NULL, b->asset.face = NULL, b->asset.triangles = NULL;
+    b->asset.body = NULL, b->asset.face = NULL, b->asset.triangles = NULL, b->asset.posed = NULL;
   }
   bake_asset_free(&b->asset);
   df_status st;
   if (keep.body || keep.face) {
     b->asset.body = keep.body, b->asset.face = keep.face, b->asset.triangles = keep.triangles;
+    b->asset.posed = keep.posed;
     b->asset.vertex_count = keep.vertex_count, b->asset.triangle_count = keep.triangle_count;
     st = reuse_model(b, j, &b->asset);
   } else {
@@ -255,18 +260,14 @@ static df_status frame_body(df_bake *b, const bake_job *j, uint64_t frame, const
   if (st) return st;
   const float *row = a->rows + frame * a->row_width;
   size_t n = info.vertex_count, pose = 3 * (size_t)info.joint_count;
-  float *positions = malloc(n * 3 * sizeof *positions);
-  if (!positions) return df_fail(b->ctx, DF_ERR_OUT_OF_MEMORY, "out of memory");
   df_body_input in = {.count = 1,
                       .betas = {a->params, info.shape_count * sizeof(float), 0},
                       .poses = {row, pose * sizeof(float), 0},
                       .translations = {a->row_width > pose ? row + pose : NULL, 3 * sizeof(float), 0},
                       .method = j->method};
-  df_body_output out = {.positions = {positions, n * 3 * sizeof(float), 0}};
+  df_body_output out = {.positions = {a->posed, n * 3 * sizeof(float), 0}};
   st = df_body_run(a->body, &in, &out);
-  if (!st) st = write_triangles(b, j, path, positions, n, info.faces, info.face_count);
-  free(positions);
-  return st;
+  return st ? st : write_triangles(b, j, path, a->posed, n, info.faces, info.face_count);
 }
 
 static df_status frame_face(df_bake *b, const bake_job *j, uint64_t frame, const char *path) {
@@ -274,15 +275,11 @@ static df_status frame_face(df_bake *b, const bake_job *j, uint64_t frame, const
   df_face_info info;
   df_status st = df_face_get_info(a->face, &info);
   if (st) return st;
-  float *positions = malloc(a->vertex_count * 3 * sizeof *positions);
-  if (!positions) return df_fail(b->ctx, DF_ERR_OUT_OF_MEMORY, "out of memory");
   df_face_input in = {{a->params, info.identity_count * sizeof(float), 0},
                       {a->rows + frame * a->row_width, a->row_width * sizeof(float), 0}};
-  df_face_output out = {{positions, a->vertex_count * 3 * sizeof(float), 0}};
+  df_face_output out = {{a->posed, a->vertex_count * 3 * sizeof(float), 0}};
   st = df_face_run(a->face, &in, &out);
-  if (!st) st = write_triangles(b, j, path, positions, a->vertex_count, a->triangles, a->triangle_count);
-  free(positions);
-  return st;
+  return st ? st : write_triangles(b, j, path, a->posed, a->vertex_count, a->triangles, a->triangle_count);
 }
 
 df_status bake_frame(df_bake *b, size_t job, uint64_t frame, const char *path) {

@@ -46,6 +46,7 @@ typedef struct bake_asset {
   float *rows;                /* the sequence: row_count x row_width */
   size_t row_count, row_width;
   float *params;              /* betas / identity padded to the model's count */
+  float *posed;               /* body / face: one frame's positions, reused frame to frame */
 } bake_asset;
 
 struct df_bake {

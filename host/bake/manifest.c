@@ -9,6 +9,7 @@
 #include <stdarg.h>
 #include <limits.h>
 #include <math.h>
+#include <stdint.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
@@ -48,6 +49,14 @@ df_status bake_read_bounded(df_context *ctx, const char *path, size_t limit, cha
   return df_read_file(ctx, path, data, size);
 }
 
+/* The first control byte of s (a newline in a file name would break the
+ * ledger's lines and the messages), or SIZE_MAX. */
+static size_t control_byte(const char *s) {
+  for (size_t k = 0; s[k]; ++k)
+    if ((unsigned char)s[k] < 0x20 || s[k] == 0x7f) return k;
+  return SIZE_MAX;
+}
+
 /* A relative path inside the manifest's folder: no absolute path and no
  * '..' component unless DF_BAKE_ALLOW_OUTSIDE_PATHS. */
 static df_status resolve(const where *w, const df_json *v, const char *field, const char *dir, char **out) {
@@ -56,10 +65,9 @@ static df_status resolve(const where *w, const df_json *v, const char *field, co
   const char *s = v->string;
   size_t n = strlen(s);
   if (n == 0 || n >= PATH_CAP / 2) return bad(w, DF_ERR_INVALID_ARGUMENT, v, field, "a path of %zu bytes (1..%d)", n, PATH_CAP / 2 - 1);
-  /* a newline in a file name would break the ledger's lines (and messages) */
-  for (size_t k = 0; k < n; ++k)
-    if ((unsigned char)s[k] < 0x20 || s[k] == 0x7f)
-      return bad(w, DF_ERR_INVALID_ARGUMENT, v, field, "control byte 0x%02x at byte %zu of the path", (unsigned char)s[k], k);
+  size_t cb = control_byte(s);
+  if (cb != SIZE_MAX)
+    return bad(w, DF_ERR_INVALID_ARGUMENT, v, field, "control byte 0x%02x at byte %zu of the path", (unsigned char)s[cb], cb);
   if (!(w->b->flags & DF_BAKE_ALLOW_OUTSIDE_PATHS)) {
     if (s[0] == '/') return bad(w, DF_ERR_IO, v, field, "'%s' is absolute: paths are relative to the manifest's folder", s);
     for (const char *c = s; *c;) {
@@ -114,10 +122,10 @@ static df_status output_pattern(const where *w, const df_json *v, const char *di
   if (!v || v->kind != DF_JSON_STRING)
     return bad(w, DF_ERR_INVALID_ARGUMENT, v, "output", v ? "must be a string" : "missing");
   const char *s = v->string, *open = strstr(s, "{frame");
-  for (size_t k = 0; s[k]; ++k)
-    if ((unsigned char)s[k] < 0x20 || s[k] == 0x7f)
-      return bad(w, DF_ERR_INVALID_ARGUMENT, v, "output", "control byte 0x%02x at byte %zu of the pattern",
-                 (unsigned char)s[k], k);
+  size_t cb = control_byte(s);
+  if (cb != SIZE_MAX)
+    return bad(w, DF_ERR_INVALID_ARGUMENT, v, "output", "control byte 0x%02x at byte %zu of the pattern",
+               (unsigned char)s[cb], cb);
   if (!open) return bad(w, DF_ERR_INVALID_ARGUMENT, v, "output", "'%s' has no {frame}", s);
   const char *close = strchr(open, '}');
   int digits = 0;

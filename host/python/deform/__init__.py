@@ -420,6 +420,9 @@ class Mesh:
         m.normals = keep.ptr(self.normals, "float *")
         m.face_offsets = keep.ptr(self.offsets, "uint32_t *")
         m.face_indices = keep.ptr(self.indices, "uint32_t *")
+        # a struct's pointer field does not keep what it points to alive:
+        # without this, d.mesh = mesh._c(keep) left d.mesh dangling
+        keep.items.append((self, m))
         return m
 
     @classmethod

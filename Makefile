@@ -141,7 +141,7 @@ TEST_BUILDS ?= build/release build/sanitize
 # ThreadSanitizer: the library and the threaded tests only (tests/run.sh
 # runs them with TSAN_BUILD).
 TSAN_TESTS := build/tsan/tests/test_threads build/tsan/tests/test_meshfile build/tsan/tests/test_solve \
-              build/tsan/tests/test_dmush build/tsan/tests/test_fitskin
+              build/tsan/tests/test_dmush build/tsan/tests/test_fitskin build/tsan/tests/test_geodesic
 test:
 	@$(MAKE) --no-print-directory deps
 	@$(MAKE) --no-print-directory all config=release
@@ -165,6 +165,7 @@ perf:
 	$(BUILD)/perf/bench_body --csv out/perf/body.csv
 	BUILD=$(BUILD) sh perf/bench_weights.sh
 	BUILD=$(BUILD) sh perf/bench_fitskin.sh
+	BUILD=$(BUILD) sh perf/bench_geodesic.sh
 	/usr/bin/python3 perf/bench_bake.py --build $(BUILD) --csv out/perf/bake.csv
 	@if /usr/bin/python3 -c 'import matplotlib' 2> /dev/null; then \
 	  /usr/bin/python3 perf/plot.py out/perf/skin.csv out/perf/skin.png && echo "plot: out/perf/skin.png"; \

@@ -1509,13 +1509,69 @@ df_status df_weight_handles_from_skeleton(df_context *ctx, const df_skeleton *sk
 df_status df_weight_handles_from_points(df_context *ctx, const float *points, uint32_t count, df_weight_handles *out);
 void df_weight_handles_free(df_weight_handles *handles);
 
+/* Geodesic distance by the heat method (Crane, Weischedel & Wardetzky
+ * 2013), on a triangle mesh whose every edge has at most two faces and
+ * every vertex a face: one backward-Euler heat step (M + t L) u = delta
+ * from the sources, X = -grad u / |grad u| per face, then the Poisson
+ * equation L phi = -div X; phi less its least value at a source is the
+ * distance (0 at the sources; values below 0 within the method's error of
+ * a source are set to 0). On faces whose three corners are sources X is
+ * 0: u is flat inside a source region and its normalised gradient would
+ * be noise. L is the cotan Laplacian, M the lumped Voronoi mass,
+ * t = time_factor h^2 with h the mean edge length. Where the mesh has a
+ * boundary, u is by default the mean of the Neumann and the Dirichlet
+ * (u = 0 on the boundary) solutions, as the paper recommends;
+ * BOUNDARY_NEUMANN uses the first only.
+ *
+ * The heat step's u decays by about e per edge (t = h^2), so its far
+ * field is hundreds of orders of magnitude below its peak and still sets
+ * the direction there: a solver stopped on a relative residual (the
+ * device's float CG) leaves it to noise. The systems are therefore
+ * factored once at create by sparse Cholesky in double with a nested
+ * dissection order (host/ref/cholesky.c), whose triangular solves keep
+ * each entry's relative accuracy on these M-matrices; each run is then
+ * six (Neumann: four) triangular solves per field, fields eight at a time
+ * per pass and the groups on the host's worker threads, the same on both
+ * backends. Where u underflows (beyond ~700 edges from every source at
+ * t = h^2) its gradient is taken as 0 and the distance there is the
+ * Poisson solve's smooth continuation; raise time_factor on such meshes. */
+typedef struct df_geodesic df_geodesic;
+typedef enum df_geodesic_boundary {
+  DF_GEODESIC_BOUNDARY_AVERAGE = 0, /* mean of the Neumann and Dirichlet heat solutions */
+  DF_GEODESIC_BOUNDARY_NEUMANN
+} df_geodesic_boundary;
+typedef struct df_geodesic_desc {
+  const df_mesh *mesh;            /* triangles; copied where needed */
+  double time_factor;             /* t / h^2, in (0, 1e4]; 0 means 1 */
+  df_geodesic_boundary boundary;
+} df_geodesic_desc;
+typedef struct df_geodesic_report {
+  double time_step;               /* t */
+  double mean_edge;               /* h */
+  size_t factor_nonzeros;         /* of the Cholesky factors together */
+  size_t components;              /* connected components (each pinned at its first vertex for the Poisson solve) */
+  size_t unreached;               /* run: vertices of components without a source (distance INFINITY) */
+  double ms;                      /* wall time of the call */
+} df_geodesic_report;
+df_status df_geodesic_create(df_context *ctx, const df_geodesic_desc *desc, df_geodesic **out,
+                             df_geodesic_report *report);
+/* field_count distance fields: field f is the distance to the vertices
+ * sources[source_offsets[f] .. source_offsets[f + 1]) (at least one,
+ * each < vertex_count; repeats allowed), written to distances + f n
+ * (n = vertex_count floats per field). A vertex in a connected component
+ * holding none of a field's sources gets INFINITY there. */
+df_status df_geodesic_run(df_geodesic *geodesic, uint32_t field_count, const uint32_t *source_offsets,
+                          const uint32_t *sources, float *distances, df_geodesic_report *report);
+void df_geodesic_destroy(df_geodesic *geodesic);
+
 typedef enum df_weights_method {
   DF_WEIGHTS_NEAREST = 0,   /* 1 for the nearest handle (ties: the lower index), 0 elsewhere */
   DF_WEIGHTS_IDW,           /* Shepard: w_h = 1 / ((d_h / D)^p + eps), normalised; D the mesh's box diagonal */
   DF_WEIGHTS_HARMONIC,      /* L w = 0: cotan Laplacian */
   DF_WEIGHTS_BIHARMONIC,    /* L M^-1 L w = 0: M the lumped (Voronoi mixed) mass matrix */
   DF_WEIGHTS_TRIHARMONIC,   /* L M^-1 L M^-1 L w = 0 */
-  DF_WEIGHTS_BBW            /* bounded biharmonic: the biharmonic energy with 0 <= w <= 1 and sum_h w_h = 1 */
+  DF_WEIGHTS_BBW,           /* bounded biharmonic: the biharmonic energy with 0 <= w <= 1 and sum_h w_h = 1 */
+  DF_WEIGHTS_GEODESIC       /* Shepard's form of the heat-method geodesic distance to each handle's vertices */
 } df_weights_method;
 
 /* Weights for every vertex of `mesh` and every handle, row-major
@@ -1553,7 +1609,14 @@ typedef enum df_weights_method {
  * hold to rounding; the report gives the iterations, the relative primal
  * and dual residuals, and how far the unprojected iterate still violates
  * them. DF_ERR_NOT_CONVERGED when max_iterations ends above tolerance
- * (the weights are still written, feasible). */
+ * (the weights are still written, feasible).
+ *
+ * GEODESIC fixes the same vertices as the k-harmonic methods (needing the
+ * same surface; not on tets) and gives each other vertex Shepard's weights
+ * w_h = 1 / ((g_h / D)^p + eps), normalised, where g_h is the heat-method
+ * distance (df_geodesic, boundary AVERAGE, time_factor 1) to handle h's
+ * fixed vertices along the surface rather than through space: an arm
+ * next to the torso is not weighed by the torso's bones. */
 typedef struct df_weights_desc {
   const df_mesh *mesh;
   const df_weight_handles *handles;

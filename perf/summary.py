@@ -95,6 +95,10 @@ def summary(d):
         add("fitskin_3k_20_%s" % r["data"], 1000 * float(r["ours_s"]), "Dem Bones", 1000 * float(r["peer_s"]))
     if not fs:
         add("fitskin_3k_20_lbs", None, "Dem Bones (not installed)")
+    for r in rows_of(os.path.join(d, "geodesic.csv")):
+        peer_ms = num(r, "peer_ms")
+        add("geodesic_%s_%s" % (r["vertices"], r["what"]), num(r, "ours_ms"),
+            "potpourri3d" if peer_ms is not None else "potpourri3d (not installed)", peer_ms)
     return out
 
 

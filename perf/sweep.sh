@@ -45,6 +45,17 @@ else
   rm -f "$o/fitskin.csv"
   echo "fit-skin's peer skipped: sh perf/bench_fitskin.sh installs py-dem-bones into build/perf-venv"
 fi
+if [ -x build/perf-venv/bin/python ] && build/perf-venv/bin/python -c 'import potpourri3d' 2> /dev/null; then
+  step "heat geodesics (potpourri3d)"
+  g_rings=316
+  [ "$quick" = 1 ] && g_rings=100
+  DF_LIBRARY="$(pwd)/$B/libdeform.so" build/perf-venv/bin/python perf/bench_geodesic.py --rings $g_rings \
+    --csv "$o/geodesic.csv" > "$o/geodesic.txt"
+else
+  step "heat geodesics"
+  DF_LIBRARY="$(pwd)/$B/libdeform.so" /usr/bin/python3 perf/bench_geodesic.py --csv "$o/geodesic.csv" > "$o/geodesic.txt"
+  echo "geodesics' peer skipped: sh perf/bench_geodesic.sh installs potpourri3d into build/perf-venv"
+fi
 step summary
 /usr/bin/python3 perf/summary.py --dir "$o" --plots "$o"
 echo "sweep: $(($(date +%s) - t0)) s"

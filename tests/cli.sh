@@ -478,6 +478,8 @@ check weights-bbw-bounds -- awk '!/^#/ { s = 0; for (i = 1; i <= NF; ++i) { s +=
 for m in nearest idw triharmonic; do
   expect weights-$m 0 "3 handles, $m: weights in" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --method $m --weights-out "$tmp/w_$m.txt"
 done
+expect weights-geodesic 0 "3 handles, geodesic: weights in \[0, 1\]" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --method geodesic --out "$tmp/wg.glb" --weights-out "$tmp/w_geodesic.txt"
+expect weights-geodesic-poses 0 "wrote" -- "$D" skin "$tmp/wg.glb" --out "$tmp/wg.obj"
 printf '0 0 0.5\n0 2 0.5\n' > "$tmp/pts.txt"
 expect weights-handles 0 "handle 1 \(0 2 0.5\) is nearest to vertex" -- "$D" weights "$tube" --handles "$tmp/pts.txt" --method idw --weights-out "$tmp/wp.txt"
 check weights-handles-columns -- test "$(sed -n 3p "$tmp/wp.txt" | wc -w)" -eq 2
@@ -495,6 +497,8 @@ printf 'joint root - 0 0 0\njoint mid root 0 1.2 0\n' > "$tmp/colskel.txt"
 expect weights-tets 0 "63 vertices, 2 handles, bbw: weights in \[0, 1\]" -- "$D" weights "$tmp/col.mesh" --skeleton "$tmp/colskel.txt" --method bbw --out "$tmp/col.glb" --weights-out "$tmp/col.txt"
 expect weights-tets-surface 0 "draws        1 \(63 vertices, 112 triangles\)" -- "$D" info "$tmp/col.glb"
 check weights-tets-rows -- test "$(grep -vc '^#' "$tmp/col.txt")" -eq 63
+expect weights-geodesic-tets 1 "geodesic weights are measured along a surface" -- "$D" weights "$tmp/col.mesh" --skeleton "$tmp/colskel.txt" --method geodesic --weights-out "$tmp/no_geo.txt"
+check weights-geodesic-tets-nothing -- test ! -e "$tmp/no_geo.txt"
 expect weights-usage 2 "give exactly one of --skeleton and --handles" -- "$D" weights "$tube" --out "$tmp/no.glb"
 expect weights-not-gltf 2 "the skinned mesh is a .gltf or .glb" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --out "$tmp/no.obj"
 expect weights-anim-no-names 1 "no joint of the skeleton names one of its nodes" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --anim-from "$rig" --out "$tmp/no.glb"

@@ -368,8 +368,9 @@ static void test_rigid_invariance(void **state) {
   /* the leaf's segment continues its parent's bone */
   assert_int_equal(h.segment_count, 3);
   assert_true(fabsf(h.segments[6 * 2 + 4] - 2.2f) < 1e-6f);
-  static const df_weights_method ms[3] = {DF_WEIGHTS_IDW, DF_WEIGHTS_HARMONIC, DF_WEIGHTS_BIHARMONIC};
-  for (int k = 0; k < 3; ++k)
+  static const df_weights_method ms[4] = {DF_WEIGHTS_IDW, DF_WEIGHTS_HARMONIC, DF_WEIGHTS_BIHARMONIC,
+                                          DF_WEIGHTS_GEODESIC};
+  for (int k = 0; k < 4; ++k)
     for (int c = 0; c < 2; ++c) {
       float *w = tu_poisoned(3 * n), *w2 = tu_poisoned(3 * n);
       const df_weights_desc d = {&m, &h, ms[k], 0, 0, 0, 1e-9, 0, NULL}, d2 = {&moved, &h2, ms[k], 0, 0, 0, 1e-9, 0, NULL};

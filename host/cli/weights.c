@@ -8,7 +8,8 @@
 #include <string.h>
 #include <strings.h>
 
-static const char *const methods[] = {"nearest", "idw", "harmonic", "biharmonic", "triharmonic", "bbw", NULL};
+static const char *const methods[] = {"nearest",     "idw", "harmonic", "biharmonic",
+                                      "triharmonic", "bbw", "geodesic", NULL};
 
 /* The dense weights as text: one line per vertex, one column per handle. */
 static int write_table(const char *path, const float *w, size_t n, uint32_t H, const df_skeleton *sk, int method) {
@@ -95,7 +96,7 @@ int cli_weights(int argc, char **argv) {
        .target = &handles_path,
        .help = "point handles instead: a table of x y z, one per line"},
       {.name = "--method",
-       .arg = "nearest|idw|harmonic|biharmonic|triharmonic|bbw",
+       .arg = "nearest|idw|harmonic|biharmonic|triharmonic|bbw|geodesic",
        .kind = CLI_CHOICE,
        .target = &method,
        .choices = methods,
@@ -106,14 +107,14 @@ int cli_weights(int argc, char **argv) {
        .kind = CLI_POSITIVE,
        .target = &power,
        .hi = 16,
-       .help = "idw: the distance's power",
+       .help = "idw, geodesic: the distance's power",
        .def = "2"},
       {.name = "--epsilon",
        .arg = "E",
        .kind = CLI_POSITIVE,
        .target = &epsilon,
        .hi = 1,
-       .help = "idw: added to (d / box diagonal)^P",
+       .help = "idw, geodesic: added to (d / box diagonal)^P",
        .def = "1e-6"},
       {.name = "--joint-margin",
        .arg = "F",
@@ -121,7 +122,7 @@ int cli_weights(int argc, char **argv) {
        .target = &margin,
        .lo = 0,
        .hi = 0.49,
-       .help = "k-harmonic: the fraction of each bone next to a joint where weights blend (the\nrest of a bone's "
+       .help = "k-harmonic, geodesic: the fraction of each bone next to a joint where weights blend (the\nrest of a bone's "
                "nearest vertices are fixed to it)",
        .def = "0.25"},
       {.name = "--max-influences",
@@ -270,7 +271,10 @@ int cli_weights(int argc, char **argv) {
   if (!common.quiet) {
     printf("deform weights: %zu vertices, %u handles, %s: weights in [%.3g, %.3g], rows sum to 1 within %.2g, %.0f ms\n",
            n, H, methods[method], rep.min_weight, rep.max_weight, rep.partition_error, rep.ms);
-    if (harmonic)
+    if (method == DF_WEIGHTS_GEODESIC)
+      printf("deform weights: %zu vertices fixed (at least %u per handle); heat-method distances to them\n",
+             rep.fixed_vertices, rep.fewest_fixed);
+    else if (harmonic)
       printf("deform weights: %zu vertices fixed (at least %u per handle); CG: %d iterations at most, residual %.2g;"
              " energy %.6g\n",
              rep.fixed_vertices, rep.fewest_fixed, rep.solver_iterations, rep.solver_residual, rep.energy);

@@ -169,8 +169,7 @@ static df_status check_components(df_context *ctx, const df_weights_desc *d, con
   return st;
 }
 
-/* Which handle fixes each vertex (-1: free). */
-static df_status fixed_vertices(df_context *ctx, const df_weights_desc *d, const uint32_t *off, int32_t *fixed,
+df_status df_weights_fixed_vertices(df_context *ctx, const df_weights_desc *d, const uint32_t *off, int32_t *fixed,
                                 df_weights_report *rep) {
   const df_mesh *m = d->mesh;
   const df_weight_handles *h = d->handles;
@@ -248,18 +247,8 @@ static df_status check_domain(df_context *ctx, const df_weights_desc *d) {
     return DF_OK;
   }
   df_topology t;
-  df_status st = df_mesh_topology(ctx, m, &t);
-  if (st) return st;
-  if (t.nonmanifold_edges)
-    st = df_fail(ctx, DF_ERR_INVALID_ARGUMENT,
-                 "df_weights: edge %u-%u has more than two faces (%zu such edges): k-harmonic weights need a manifold "
-                 "surface", t.edges[2 * t.first_nonmanifold_edge], t.edges[2 * t.first_nonmanifold_edge + 1],
-                 t.nonmanifold_edges);
-  else if (t.isolated_vertices)
-    st = df_fail(ctx, DF_ERR_INVALID_ARGUMENT,
-                 "df_weights: vertex %zu is in no face (%zu such vertices): k-harmonic weights need every vertex on the "
-                 "surface", t.first_isolated_vertex, t.isolated_vertices);
-  df_topology_free(&t);
+  df_status st = df_weights_surface_topology(ctx, "df_weights", "k-harmonic weighting", m, &t);
+  if (!st) df_topology_free(&t);
   return st;
 }
 
@@ -291,7 +280,7 @@ df_status df_weights_system_build(df_context *ctx, const df_weights_desc *d, con
     st = df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_weights: out of memory");
     goto done;
   }
-  if ((st = fixed_vertices(ctx, d, off, sys->fixed, rep))) goto done;
+  if ((st = df_weights_fixed_vertices(ctx, d, off, sys->fixed, rep))) goto done;
   if ((st = laplacian_of(ctx, d, &L))) goto done;
   if ((st = d->tets ? df_tetmesh_mass(ctx, d->tets, sys->mass) : df_mass_matrix(ctx, m, DF_MASS_VORONOI_MIXED, sys->mass)))
     goto done;

@@ -40,7 +40,7 @@ df_status df_weights_handle_offsets(df_context *ctx, const char *who, const df_w
   return DF_OK;
 }
 
-static double box_diagonal(const float *p, size_t n) {
+double df_weights_box_diagonal(const float *p, size_t n) {
   double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY}, d = 0;
   for (size_t i = 0; i < n; ++i)
     for (int c = 0; c < 3; ++c) lo[c] = fmin(lo[c], p[3 * i + (size_t)c]), hi[c] = fmax(hi[c], p[3 * i + (size_t)c]);
@@ -148,15 +148,15 @@ static void stats_block(void *arg, size_t block) {
 
 static const char *method_name(df_weights_method m) {
   static const char *names[] = {"nearest", "inverse distance", "harmonic", "biharmonic", "triharmonic",
-                                "bounded biharmonic"};
-  return (unsigned)m < 6 ? names[m] : "?";
+                                "bounded biharmonic", "geodesic"};
+  return (unsigned)m < 7 ? names[m] : "?";
 }
 
 df_status df_weights(df_context *ctx, const df_weights_desc *d, float *weights, df_weights_report *report) {
   static const char *who = "df_weights";
   const double t0 = df_now_ms();
   if (!d || !weights) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: NULL argument", who);
-  if ((unsigned)d->method > DF_WEIGHTS_BBW)
+  if ((unsigned)d->method > DF_WEIGHTS_GEODESIC)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: unknown method %d", who, (int)d->method);
   const int harmonic = d->method >= DF_WEIGHTS_HARMONIC;
   df_weights_desc dt;
@@ -188,12 +188,14 @@ df_status df_weights(df_context *ctx, const df_weights_desc *d, float *weights, 
   } else if (!(st = df_check_index32(ctx, who, "vertices", n, H))) {
     if (d->method == DF_WEIGHTS_BBW) {
       st = df_weights_bbw(ctx, d, off, weights, &rep);
+    } else if (d->method == DF_WEIGHTS_GEODESIC) {
+      st = df_weights_geodesic(ctx, d, off, weights, &rep);
     } else if (harmonic) {
       st = df_weights_harmonic(ctx, d, off, weights, &rep);
     } else {
       const df_ref_handles rh = {H, d->handles->segments, off};
       const rows_job j = {&rh, d->mesh->positions, n, d->method == DF_WEIGHTS_NEAREST, power, eps,
-                          1.0 / box_diagonal(d->mesh->positions, n), weights};
+                          1.0 / df_weights_box_diagonal(d->mesh->positions, n), weights};
       if (ctx->backend == DF_BACKEND_OPENCL) st = distance_device(ctx, &j, d->handles->segment_count);
       else df_parallel_blocks(df_block_count(n), rows_block, (void *)&j);
     }

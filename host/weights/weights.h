@@ -30,9 +30,24 @@ double df_weights_system_energy(const df_weights_system *sys, const float *weigh
 /* The fixed vertices' rows of weights: 1 for their handle, 0 elsewhere. */
 void df_weights_system_fill_fixed(const df_weights_system *sys, float *weights);
 
-/* The k-harmonic weights (host/weights/harmonic.c) and bounded biharmonic
- * weights (host/weights/bbw.c): desc checked, the offsets of its handles. */
+/* Which handle fixes each vertex (-1: free; n entries), as deform.h's
+ * k-harmonic methods say; every connected component gets one. */
+df_status df_weights_fixed_vertices(df_context *ctx, const df_weights_desc *desc, const uint32_t *offsets, int32_t *fixed,
+                                    df_weights_report *report);
+/* m's topology, refused (message: "WHO: ... NEED needs ...") when an edge
+ * has more than two faces or a vertex none (host/weights/geodesic.c). */
+df_status df_weights_surface_topology(df_context *ctx, const char *who, const char *need, const df_mesh *m,
+                                      df_topology *t);
+
+/* The diagonal of the points' box (1 when it is 0). */
+double df_weights_box_diagonal(const float *points, size_t n);
+
+/* The k-harmonic weights (host/weights/harmonic.c), geodesic weights
+ * (host/weights/geodesic.c) and bounded biharmonic weights
+ * (host/weights/bbw.c): desc checked, the offsets of its handles. */
 df_status df_weights_harmonic(df_context *ctx, const df_weights_desc *desc, const uint32_t *offsets, float *weights,
+                              df_weights_report *report);
+df_status df_weights_geodesic(df_context *ctx, const df_weights_desc *desc, const uint32_t *offsets, float *weights,
                               df_weights_report *report);
 df_status df_weights_bbw(df_context *ctx, const df_weights_desc *desc, const uint32_t *offsets, float *weights,
                          df_weights_report *report);

@@ -22,7 +22,7 @@ from ._ffi import CONSTANTS, ffi, lib
 
 __all__ = ["Error", "devices", "Context", "Skin", "Blendshapes", "Rig", "Mesh", "read_mesh", "write_mesh", "Arap",
            "LaplacianEdit", "Rbf", "Psd", "Pca", "Body", "Face", "Gltf", "GltfWriter", "weights",
-           "prune_weights", "fit_skin", "Bake", "CONSTANTS", "version"]
+           "prune_weights", "fit_skin", "Geodesic", "Bake", "CONSTANTS", "version"]
 
 version = "%d.%d.%d" % (CONSTANTS["DF_VERSION_MAJOR"], CONSTANTS["DF_VERSION_MINOR"], CONSTANTS["DF_VERSION_PATCH"])
 
@@ -845,7 +845,46 @@ class GltfWriter(_Handle):
 
 _WEIGHTS = {"nearest": lib.DF_WEIGHTS_NEAREST, "idw": lib.DF_WEIGHTS_IDW, "harmonic": lib.DF_WEIGHTS_HARMONIC,
             "biharmonic": lib.DF_WEIGHTS_BIHARMONIC, "triharmonic": lib.DF_WEIGHTS_TRIHARMONIC,
-            "bbw": lib.DF_WEIGHTS_BBW}
+            "bbw": lib.DF_WEIGHTS_BBW, "geodesic": lib.DF_WEIGHTS_GEODESIC}
+_GEODESIC_BOUNDARY = {"average": lib.DF_GEODESIC_BOUNDARY_AVERAGE, "neumann": lib.DF_GEODESIC_BOUNDARY_NEUMANN}
+
+
+class Geodesic(_Handle):
+    """Heat-method geodesic distance on a triangle mesh, factored once:
+    g(sources) -> (n,) distances to a vertex or a set of them;
+    g.fields([set, set, ...]) -> (fields, n)."""
+    _destroy = lib.df_geodesic_destroy
+
+    def __init__(self, ctx, mesh, triangles=None, time_factor=0.0, boundary="average"):
+        keep = _Keep()
+        m = _mesh(mesh, triangles)
+        d = ffi.new("df_geodesic_desc *")
+        d.mesh, d.time_factor = m._c(keep), time_factor
+        d.boundary = _enum("boundary", boundary, _GEODESIC_BOUNDARY)
+        out = ffi.new("df_geodesic **")
+        rep = ffi.new("df_geodesic_report *")
+        _check(lib.df_geodesic_create(ctx._ptr, d, out, rep), ctx._ptr)
+        super().__init__(ctx, out[0])
+        self.vertex_count = m.positions.shape[0]
+        self.report = {"time_step": rep.time_step, "mean_edge": rep.mean_edge,
+                       "factor_nonzeros": rep.factor_nonzeros, "components": rep.components, "ms": rep.ms}
+
+    def fields(self, source_sets):
+        keep = _Keep()
+        sets = [np.atleast_1d(np.asarray(s, dtype=np.int64)) for s in source_sets]
+        for s in sets:
+            if s.ndim != 1 or (s.size and (s.min() < 0 or s.max() >= 2**32)):
+                raise ValueError("sources: each set is vertex indices")
+        off = np.zeros(len(sets) + 1, np.uint32)
+        off[1:] = np.cumsum([s.size for s in sets])
+        src = np.ascontiguousarray(np.concatenate(sets) if sets else np.zeros(0), np.uint32)
+        d = np.empty((len(sets), self.vertex_count), np.float32)
+        self._call(lib.df_geodesic_run(self._live(), len(sets), keep.ptr(off, "uint32_t *"),
+                                       keep.ptr(src, "uint32_t *"), keep.ptr(d, "float *"), ffi.NULL))
+        return d
+
+    def __call__(self, sources):
+        return self.fields([sources])[0]
 
 
 def weights(ctx, mesh, triangles=None, skeleton=None, points=None, method="bbw", power=0.0, tolerance=0.0,

@@ -227,6 +227,26 @@ def test_weights_partition_of_unity_and_prune(ctx):
     assert joints.shape == (len(p), 2) and np.abs(pruned.sum(1) - 1).max() < 1e-5
 
 
+def test_geodesic_on_a_plane(ctx):
+    n = 33
+    ys, xs = np.mgrid[0:n, 0:n]
+    p = np.stack([xs.ravel() * 2.0 / (n - 1) - 1, ys.ravel() * 2.0 / (n - 1) - 1, 0 * xs.ravel()], 1)
+    a = (ys[:-1, :-1] * n + xs[:-1, :-1]).ravel()
+    t = np.concatenate([np.stack([a, a + 1, a + n + 1], 1), np.stack([a, a + n + 1, a + n], 1)])
+    g = deform.Geodesic(ctx, p, t)
+    assert g.report["components"] == 1
+    centre = (n // 2) * n + n // 2
+    d = g(centre)
+    assert d.shape == (n * n,) and d[centre] == 0
+    assert np.abs(d - np.hypot(p[:, 0], p[:, 1])).mean() < 0.03
+    two = g.fields([[0], [centre, 0]])
+    assert two.shape == (2, n * n) and np.all(two[1] <= two[0] + 0.05)  # about the nearer of the two
+    with pytest.raises(deform.Error, match="source 0 is vertex"):
+        g(n * n)
+    w, rep = deform.weights(ctx, p, t, points=[[-1, -1, 0], [1, 1, 0]], method="geodesic")
+    assert np.abs(w.sum(1) - 1).max() < 1e-5 and w[0, 0] == 1
+
+
 def test_gltf_pose_and_write(ctx, assets, tmp_path):
     g = deform.Gltf(ctx, assets / "rig.glb")
     assert g.animations and g.animations[0][0] == "bend"

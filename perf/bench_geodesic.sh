@@ -1,0 +1,10 @@
+#!/bin/sh
+# Heat-method geodesics against potpourri3d in one run (perf/bench_geodesic.py).
+# potpourri3d comes from PyPI into the benchmark's virtual environment under
+# build/ (the perf set-up only; the library never needs it).
+set -eu
+venv=build/perf-venv
+if [ ! -x "$venv/bin/python" ]; then /usr/bin/python3 -m venv --system-site-packages "$venv"; fi
+if ! "$venv/bin/python" -c 'import potpourri3d' 2> /dev/null; then "$venv/bin/pip" install -q potpourri3d; fi
+mkdir -p out/perf
+DF_LIBRARY="$(pwd)/${BUILD:-build/release}/libdeform.so" "$venv/bin/python" perf/bench_geodesic.py --csv out/perf/geodesic.csv

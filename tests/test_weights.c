@@ -815,6 +815,11 @@ static void test_bad_input(void **state) {
     pts[3] += 1e-4f;
     df_weight_handles h;
     assert_int_equal(df_weight_handles_from_points(NULL, pts, 2, &h), DF_OK);
+    /* no context: refused, not a NULL dereference (every method) */
+    for (int method = DF_WEIGHTS_NEAREST; c == 0 && method <= DF_WEIGHTS_GEODESIC; ++method) {
+      const df_weights_desc dn = {&m, &h, (df_weights_method)method, 0, 0, 0, 0, 0, NULL};
+      assert_int_equal(df_weights(NULL, &dn, w, NULL), DF_ERR_INVALID_ARGUMENT);
+    }
     df_weights_desc d = {&m, &h, DF_WEIGHTS_HARMONIC, 0, 0, 0, 0, 0, NULL};
     expect(ctx, &d, w, DF_ERR_INVALID_ARGUMENT, "handles 0 and 1 are both nearest to vertex 9");
     /* IDW takes them: it needs no vertex per handle */

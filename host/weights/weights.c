@@ -155,7 +155,7 @@ static const char *method_name(df_weights_method m) {
 df_status df_weights(df_context *ctx, const df_weights_desc *d, float *weights, df_weights_report *report) {
   static const char *who = "df_weights";
   const double t0 = df_now_ms();
-  if (!d || !weights) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: NULL argument", who);
+  if (!ctx || !d || !weights) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: NULL argument", who);
   if ((unsigned)d->method > DF_WEIGHTS_GEODESIC)
     return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: unknown method %d", who, (int)d->method);
   const int harmonic = d->method >= DF_WEIGHTS_HARMONIC;

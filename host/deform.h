@@ -2016,6 +2016,25 @@ df_status df_gltf_set_cor_centers(df_gltf *gltf, size_t draw, const float *cente
  * space; normals when every draw has them). Free with df_mesh_free. */
 df_status df_gltf_posed_mesh(const df_gltf *gltf, df_mesh *out);
 
+/* Writes the asset as it was read (.gltf or .glb by the extension, through
+ * a temporary file), with every drawn primitive's POSITION (and NORMAL,
+ * where the primitive has normals and `normals` is given) replaced by
+ * deformed world-space data laid out as df_gltf_posed_mesh gives it (all
+ * draws concatenated). The data are taken back into each primitive's mesh
+ * space through the last df_gltf_pose: the node's global transform, or for
+ * a skinned draw each vertex's LBS blend of that pose's joint matrices, and
+ * the pose's morph displacement taken off (the targets' deltas are kept).
+ * A mesh drawn by several nodes is copied per node, so each instance
+ * keeps its own deformation. TANGENT is dropped (viewers compute
+ * MikkTSpace tangents when none are given). Materials, textures, UVs,
+ * colours, skins, animations and extensions are kept; images outside the
+ * binary buffer are embedded as data URIs, so the output stands on its own
+ * wherever it is written (a df_gltf keeps the bytes it was read from for
+ * this). DF_ERR_NON_FINITE for NaN / Inf input,
+ * DF_ERR_INVALID_ARGUMENT before any pose or where a vertex's transform is
+ * singular. */
+df_status df_gltf_write_deformed(const df_gltf *gltf, const char *path, const float *positions, const float *normals);
+
 /* Collects posed frames and writes them as one glTF. */
 typedef struct df_gltf_writer df_gltf_writer;
 

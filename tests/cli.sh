@@ -430,7 +430,14 @@ awk 'BEGIN { last = 0 } /^[-0-9]/ { last = NR } { line[NR] = $0 } END { for (i =
 expect ffd-moved 0 "3120 vertices" -- "$D" ffd "$tube" --lattice "$tmp/moved.lat" --out "$tmp/moved.obj"
 check ffd-moved-moves -- awk -v d="$(obj_diff "$tube" "$tmp/moved.obj")" 'BEGIN { exit !(d > 0.01 && d < 1) }'
 expect ffd-gltf 0 "ffd.glb: 3120 vertices" -- "$D" ffd "$rig" --lattice "$tmp/moved.lat" --out "$tmp/ffd.glb" --backend reference
+"$D" ffd "$rig" --lattice "$tmp/moved.lat" --out "$tmp/moved_rig.obj" -q
+"$D" skin "$tmp/ffd.glb" --out "$tmp/ffd_rest.obj" -q
 expect ffd-gltf-info 0 "draws        1 \(3120 vertices, 6144 triangles\)" -- "$D" info "$tmp/ffd.glb"
+# a glTF from a glTF keeps the rest: the skin and the animation still play
+expect ffd-gltf-keeps-skin 0 "skin 0 \(2 joints, 4 influences per vertex\)" -- "$D" info "$tmp/ffd.glb"
+expect ffd-gltf-keeps-anim 0 "0 'bend': 0.000 .. 2.000 s" -- "$D" info "$tmp/ffd.glb"
+expect ffd-gltf-animates 0 "wrote" -- "$D" skin "$tmp/ffd.glb" --anim bend --time 1 --out "$tmp/ffd_bent.obj"
+check ffd-gltf-rest-is-ffd -- awk -v d="$(obj_diff "$tmp/moved_rig.obj" "$tmp/ffd_rest.obj")" 'BEGIN { exit !(d < 1e-4) }'
 expect ffd-bspline-make 0 "the rest bspline lattice 4 x 4 x 4" -- "$D" ffd "$tube" --make-lattice 4,4,4 --basis bspline --margin 0 --out "$tmp/bs.lat"
 expect ffd-bspline 0 "0 outside \(extend\)" -- "$D" ffd "$tube" --lattice "$tmp/bs.lat" --outside extend --out "$tmp/bs.ply" --check
 
@@ -454,6 +461,8 @@ expect cage-green 0 "3120 vertices by a 3D cage of 8 vertices \(green\)" -- "$D"
 check cage-green-columns -- test "$(sed -n 2p "$tmp/cage_gw.txt" | wc -w)" -eq 20
 expect cage-harmonic 0 "3120 vertices by a 3D cage of 8 vertices \(harmonic\), weights in \[0" -- "$D" cage "$tube" --cage "$tmp/box.obj" --deformed "$tmp/box.obj" --coords harmonic --grid 16 --out "$tmp/cage_h.obj"
 check cage-harmonic-identity -- awk -v d="$(obj_diff "$tube" "$tmp/cage_h.obj")" 'BEGIN { exit !(d < 0.15) }'
+expect cage-gltf 0 "cage.glb: 3120 vertices by a 3D cage of 8 vertices \(mvc\)" -- "$D" cage "$rig" --cage "$tmp/box.obj" --deformed "$tmp/box2.obj" --out "$tmp/cage.glb"
+expect cage-gltf-keeps-anim 0 "0 'bend': 0.000 .. 2.000 s" -- "$D" info "$tmp/cage.glb"
 expect cage-mismatch 1 "must have the same vertices and faces" -- "$D" cage "$tube" --cage "$tmp/box.obj" --deformed "$tmp/sq.obj" --out "$tmp/no.obj"
 check cage-mismatch-no-output -- test ! -e "$tmp/no.obj"
 

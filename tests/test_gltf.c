@@ -736,6 +736,138 @@ static void test_assets(void **state) {
   assert_true(models > 0);
 }
 
+/* ------------------------------------------ writing a deformed asset */
+
+/* A non-linear map of the posed mesh (so no transform reproduces it). */
+static void bend(const float *p, float *q, size_t n, double size) {
+  for (size_t i = 0; i < n; ++i) {
+    const double x = p[3 * i], y = p[3 * i + 1], z = p[3 * i + 2];
+    q[3 * i] = (float)(x + 0.1 * size * sin(3 * y / size));
+    q[3 * i + 1] = (float)(y + 0.05 * size * cos(2 * z / size));
+    q[3 * i + 2] = (float)(z + 0.1 * x * y / size);
+  }
+}
+
+/* Writes g's posed mesh bent, reads it back, poses it (LBS, the same
+ * animation state: the rest) and returns the largest distance to the bent
+ * mesh; info of the written file in *out. */
+static double write_bent(df_gltf *g, const char *name, double *size, df_gltf_info *out) {
+  assert_int_equal(df_gltf_pose(g, DF_SKIN_LBS), DF_OK);
+  df_mesh m;
+  assert_int_equal(df_gltf_posed_mesh(g, &m), DF_OK);
+  const size_t n = m.vertex_count;
+  double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY}, d2 = 0;
+  for (size_t i = 0; i < n; ++i)
+    for (int c = 0; c < 3; ++c)
+      lo[c] = fmin(lo[c], m.positions[3 * i + (size_t)c]), hi[c] = fmax(hi[c], m.positions[3 * i + (size_t)c]);
+  for (int c = 0; c < 3; ++c) d2 += (hi[c] - lo[c]) * (hi[c] - lo[c]);
+  *size = sqrt(d2);
+  float *q = malloc(12 * n);
+  bend(m.positions, q, n, *size);
+  assert_int_equal(df_gltf_write_deformed(g, path_of(name), q, m.normals), DF_OK);
+  df_gltf *back;
+  if (df_gltf_read(ref_ctx, path_of(name), &back)) fail_msg("%s: %s", name, df_last_error(ref_ctx));
+  assert_int_equal(df_gltf_get_info(back, out), DF_OK);
+  assert_int_equal(df_gltf_pose(back, DF_SKIN_LBS), DF_OK);
+  df_mesh b;
+  assert_int_equal(df_gltf_posed_mesh(back, &b), DF_OK);
+  assert_int_equal(b.vertex_count, n);
+  assert_int_equal(b.face_count, m.face_count);
+  assert_memory_equal(b.face_indices, m.face_indices, 4 * b.face_offsets[b.face_count]);
+  double err = 0;
+  for (size_t i = 0; i < 3 * n; ++i) err = tu_max(err, fabs(b.positions[i] - q[i]));
+  /* normals: unit, and the given ones where the file has them */
+  if (b.normals && m.normals)
+    for (size_t i = 0; i < n; ++i) {
+      double dot = 0;
+      for (int c = 0; c < 3; ++c) dot += (double)b.normals[3 * i + (size_t)c] * m.normals[3 * i + (size_t)c];
+      if (!(dot > 0.999)) fail_msg("%s: vertex %zu's normal came back at cos %g", name, i, dot);
+    }
+  free(q);
+  df_mesh_free(&m), df_mesh_free(&b);
+  df_gltf_destroy(back);
+  return err;
+}
+
+static void test_write_deformed(void **state) {
+  (void)state;
+  /* one mesh drawn by two nodes (moved, scaled, mirrored), with a material
+     and UVs that must survive */
+  uint8_t bin[TRI_BYTES];
+  triangle_bin(bin, -1);
+  float uv[6] = {0, 0, 1, 0, 0, 1};
+  memcpy(bin + 44, uv, 24); /* over the joints and half the weights: unused here */
+  char *u = data_uri(bin);
+  char *j = triangle_json(u);
+  free(u);
+  j = replace(j, "{\"mesh\":0,\"skin\":0},{\"name\":\"joint\"}",
+              "{\"mesh\":0,\"translation\":[0,0,1]},{\"mesh\":0,\"translation\":[5,0,0],\"scale\":[2,-2,2]}");
+  j = replace(j, "\"skins\":[{\"joints\":[1],\"inverseBindMatrices\":4}],",
+              "\"materials\":[{\"name\":\"kept\",\"pbrMetallicRoughness\":{\"baseColorFactor\":[1,0,0,1]}}],");
+  j = replace(j, "\"JOINTS_0\":2,\"WEIGHTS_0\":3},\"indices\":1}", "\"TEXCOORD_0\":2},\"indices\":1,\"material\":0}");
+  j = replace(j, "{\"bufferView\":2,\"componentType\":5121,\"count\":3,\"type\":\"VEC4\"}",
+              "{\"bufferView\":2,\"componentType\":5126,\"count\":3,\"type\":\"VEC2\"}");
+  j = replace(j, "{\"buffer\":0,\"byteOffset\":44,\"byteLength\":12}",
+              "{\"buffer\":0,\"byteOffset\":44,\"byteLength\":24}");
+  df_gltf *g = NULL;
+  if (df_gltf_read_memory(ref_ctx, j, strlen(j), NULL, &g)) fail_msg("%s", df_last_error(ref_ctx));
+  free(j);
+  const float p0[9] = {0};
+  assert_int_equal(df_gltf_write_deformed(g, path_of("early.gltf"), p0, NULL), DF_ERR_INVALID_ARGUMENT);
+  assert_non_null(strstr(df_last_error(ref_ctx), "pose the asset first"));
+  double size;
+  df_gltf_info info;
+  for (int k = 0; k < 2; ++k) {
+    const char *name = k ? "instances.glb" : "instances.gltf";
+    const double err = write_bent(g, name, &size, &info);
+    if (!(err <= 1e-5 * size)) fail_msg("%s: posed back %g from the deformed positions (size %g)", name, err, size);
+    assert_int_equal(info.material_count, 1);
+    assert_int_equal(info.mesh_count, 2); /* the second instance got its own copy */
+    assert_int_equal(info.draw_count, 2);
+  }
+  /* the material and the UVs are in the written JSON */
+  FILE *f = fopen(path_of("instances.gltf"), "rb");
+  assert_non_null(f);
+  char *text = calloc(1, 1 << 16);
+  assert_true(fread(text, 1, (1 << 16) - 1, f) > 0);
+  fclose(f);
+  assert_non_null(strstr(text, "\"kept\""));
+  assert_non_null(strstr(text, "TEXCOORD_0"));
+  free(text);
+  /* bad input: NaN, a wrong extension */
+  df_mesh m;
+  assert_int_equal(df_gltf_posed_mesh(g, &m), DF_OK);
+  m.positions[4] = NAN;
+  assert_int_equal(df_gltf_write_deformed(g, path_of("nan.glb"), m.positions, NULL), DF_ERR_NON_FINITE);
+  assert_false(file_exists(path_of("nan.glb")));
+  m.positions[4] = 0;
+  assert_int_equal(df_gltf_write_deformed(g, path_of("t.obj"), m.positions, NULL), DF_ERR_IO);
+  df_mesh_free(&m);
+  df_gltf_destroy(g);
+  /* the shared assets: skinned, morphed, textured */
+  const char *ad = assets_dir();
+  if (!ad) {
+    printf("(shared assets skipped: no ../shared/assets)\n");
+    return;
+  }
+  static const char *names[] = {"Fox_three.glb", "RiggedFigure.gltf", "RiggedSimple.gltf", "SimpleMorph.gltf",
+                                "SimpleSkin.gltf"};
+  for (size_t a = 0; a < sizeof names / sizeof names[0]; ++a) {
+    char p[1024];
+    snprintf(p, sizeof p, "%s/%s", ad, names[a]);
+    if (!file_exists(p)) continue;
+    df_gltf_info before;
+    assert_int_equal(df_gltf_read(ref_ctx, p, &g), DF_OK);
+    assert_int_equal(df_gltf_get_info(g, &before), DF_OK);
+    const double err = write_bent(g, "asset.glb", &size, &info);
+    printf("%s: posed back within %.3g of the deformed positions (size %.3g)\n", names[a], err, size);
+    if (!(err <= 1e-5 * size)) fail_msg("%s: posed back %g from the deformed positions (size %g)", names[a], err, size);
+    assert_true(info.material_count == before.material_count && info.skin_count == before.skin_count &&
+                info.animation_count == before.animation_count && info.node_count == before.node_count);
+    df_gltf_destroy(g);
+  }
+}
+
 int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_sample_step_linear_clamp),
@@ -750,6 +882,7 @@ int main(void) {
       cmocka_unit_test(test_mirrored_nodes),
       cmocka_unit_test(test_bad_glb),
       cmocka_unit_test(test_assets),
+      cmocka_unit_test(test_write_deformed),
   };
   return TU_RUN_GROUP("gltf", tests, setup, teardown);
 }

@@ -103,14 +103,16 @@ int cli_cage(int argc, char **argv) {
     cli_help(stderr, &spec);
     return 2;
   }
-  if (cli_check_out("deform cage", out, 0)) return 2;
+  if (cli_check_out("deform cage", out, 1)) return 2;
   df_context *ctx = NULL;
   int crc = cli_context("deform cage", &common, &ctx);
   if (crc) return crc;
   df_mesh m = {0}, rest = {0}, moved = {0}, res = {0};
   df_cage *cg = NULL;
   int rc = 1;
-  df_status st = df_mesh_read(ctx, args[0], 0, &m, NULL);
+  df_gltf *gltf = NULL;
+  df_status st = cli_read_mesh_keep(ctx, args[0], 0, &m, &gltf);
+  if (!st && !gltf && cli_is_gltf(out)) st = df_mesh_triangulate(ctx, &m, NULL);
   if (!st) st = df_mesh_read(ctx, cage_path, 0, &rest, NULL);
   if (!st) st = df_mesh_read(ctx, deformed_path, 0, &moved, NULL);
   const int dim = !st && planar(&rest) ? 2 : 3;
@@ -165,7 +167,7 @@ int cli_cage(int argc, char **argv) {
       write_weights(ctx, weights_out, cg, m.vertex_count,
                     rest.vertex_count + (coords == DF_CAGE_GREEN ? rest.face_count : 0), coords == DF_CAGE_GREEN))
     goto done;
-  if (!st) st = df_mesh_write(ctx, out, &res, 0);
+  if (!st) st = cli_write_deformed(ctx, out, gltf, &res, "cage");
   if (!st) {
     df_cage_info info;
     df_cage_get_info(cg, &info);
@@ -184,6 +186,7 @@ done:
   }
   free(res.positions), free(res.normals);
   df_cage_destroy(cg);
+  df_gltf_destroy(gltf);
   df_mesh_free(&m), df_mesh_free(&rest), df_mesh_free(&moved);
   df_context_destroy(ctx);
   return rc;

@@ -82,6 +82,14 @@ int cli_is_gltf(const char *path);
 /* MESH as a df_mesh: a mesh file as it is (df_mesh_read, flags), a glTF
  * as its scene's rest pose (every draw, world space, one triangle mesh). */
 df_status cli_read_mesh(df_context *ctx, const char *path, uint32_t flags, df_mesh *m);
+/* The same, keeping a glTF's df_gltf (posed) in *gltf (NULL for other
+ * files), for cli_write_deformed. */
+df_status cli_read_mesh_keep(df_context *ctx, const char *path, uint32_t flags, df_mesh *m, df_gltf **gltf);
+/* A deformed mesh to `out`: back into the glTF it came from (`from`, whose
+ * other data are kept: df_gltf_write_deformed) when `out` is a glTF too; a
+ * glTF of positions and triangles named `name` from another file (m
+ * triangulated); else a mesh file. */
+df_status cli_write_deformed(df_context *ctx, const char *out, const df_gltf *from, const df_mesh *m, const char *name);
 
 /* deform info for .gltf / .glb (info.c dispatches by extension). */
 int cli_info_gltf(const char *path);

@@ -162,11 +162,25 @@ int cli_is_gltf(const char *path) {
 }
 
 df_status cli_read_mesh(df_context *ctx, const char *path, uint32_t flags, df_mesh *m) {
+  return cli_read_mesh_keep(ctx, path, flags, m, NULL);
+}
+
+df_status cli_read_mesh_keep(df_context *ctx, const char *path, uint32_t flags, df_mesh *m, df_gltf **gltf) {
+  if (gltf) *gltf = NULL;
   if (!cli_is_gltf(path)) return df_mesh_read(ctx, path, flags, m, NULL);
   df_gltf *g = NULL;
   df_status st = cli_read_gltf(ctx, path, &g);
   if (!st) st = df_gltf_pose(g, DF_SKIN_LBS);
   if (!st) st = df_gltf_posed_mesh(g, m);
-  df_gltf_destroy(g);
+  if (!st && gltf) *gltf = g;
+  else df_gltf_destroy(g);
   return st;
+}
+
+df_status cli_write_deformed(df_context *ctx, const char *out, const df_gltf *from, const df_mesh *m,
+                             const char *name) {
+  if (!cli_is_gltf(out)) return df_mesh_write(ctx, out, m, 0);
+  if (from) return df_gltf_write_deformed(from, out, m->positions, m->normals);
+  const df_morph_mesh mm = {name, m->vertex_count, m->face_count, m->positions, m->face_indices, 0, NULL, NULL, NULL};
+  return df_morph_mesh_write_gltf(ctx, out, &mm);
 }

@@ -7,14 +7,6 @@
 #include <string.h>
 #include <strings.h>
 
-/* A mesh file, or a glTF of positions and triangles (MESH was triangulated
- * for it). */
-static df_status write_output(df_context *ctx, const char *path, const df_mesh *m) {
-  if (!cli_is_gltf(path)) return df_mesh_write(ctx, path, m, 0);
-  const df_morph_mesh mm = {"ffd", m->vertex_count, m->face_count, m->positions, m->face_indices, 0, NULL, NULL, NULL};
-  return df_morph_mesh_write_gltf(ctx, path, &mm);
-}
-
 int cli_ffd(int argc, char **argv) {
   cli_common common = {0};
   const char *out = NULL, *lattice_path = NULL, *make = NULL, *args[1];
@@ -65,7 +57,8 @@ int cli_ffd(int argc, char **argv) {
       .synopsis = "MESH (--lattice FILE | --make-lattice L,M,N) --out OUT [options]",
       .about =
           "Free-form deformation (Sederberg & Parry 1986): MESH (OBJ / PLY / OFF / STL, or a glTF's rest\n"
-          "pose) moves with the lattice's control points, normals through the map's Jacobian.\n"
+          "pose) moves with the lattice's control points, normals through the map's Jacobian. A glTF\n"
+          "written from a glTF keeps its materials, textures, skins and animations.\n"
           "--make-lattice writes the rest lattice around MESH to edit and pass back as --lattice.\n",
       .opts = opts,
       .common = CLI_COMMON_ALL,
@@ -100,7 +93,8 @@ int cli_ffd(int argc, char **argv) {
   df_lattice lat = {0};
   df_ffd *f = NULL;
   df_ffd_info info = {0};
-  df_status st = cli_read_mesh(ctx, args[0], 0, &m);
+  df_gltf *gltf = NULL;
+  df_status st = cli_read_mesh_keep(ctx, args[0], 0, &m, make ? NULL : &gltf);
   if (!st && !make && cli_is_gltf(out)) st = df_mesh_triangulate(ctx, &m, NULL);
   if (!st && make) {
     st = df_lattice_make(ctx, m.positions, m.vertex_count, dims, (df_ffd_basis)basis, margin, &lat);
@@ -129,7 +123,7 @@ int cli_ffd(int argc, char **argv) {
           DF_VIEW_MUT(res.positions, 3 * n), res.normals ? DF_VIEW_MUT(res.normals, 3 * n) : (df_view_mut){0}, {0}};
       st = df_ffd_run(f, &(df_ffd_input){DF_VIEW(lat.points, 3 * ncp)}, &o);
     }
-    if (!st) st = write_output(ctx, out, &res);
+    if (!st) st = cli_write_deformed(ctx, out, gltf, &res, "ffd");
     if (!st) df_ffd_get_info(f, &info);
     if (!st && !common.quiet)
       printf("deform ffd: %s: %zu vertices by a %u x %u x %u %s lattice, %zu outside (%s)\n", out, n, lat.dims[0],
@@ -142,6 +136,7 @@ int cli_ffd(int argc, char **argv) {
     rc = cli_exit_code(st);
   }
   df_ffd_destroy(f);
+  df_gltf_destroy(gltf);
   df_lattice_free(&lat);
   df_mesh_free(&m);
   df_context_destroy(ctx);

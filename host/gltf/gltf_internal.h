@@ -83,6 +83,11 @@ struct df_gltf {
   size_t draw_count;
   char **warnings;
   size_t warning_count, warning_cap;
+  /* the file as read, for df_gltf_write_deformed (host/gltf/gltf_rewrite.c) */
+  uint8_t *source;
+  size_t source_size;
+  char *base_dir; /* NULL: none */
+  unsigned io_flags;
 };
 
 

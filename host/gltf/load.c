@@ -585,6 +585,16 @@ df_status df_gltf_read_memory_with(df_context *ctx, const void *data, size_t siz
     return df_fail(ctx, DF_ERR_IO, "%s", err);
   }
   g->backed_count = backed_count(&g->doc);
+  g->io_flags = io_flags;
+  g->source = malloc(size ? size : 1);
+  g->base_dir = base_dir ? malloc(strlen(base_dir) + 1) : NULL;
+  if (!g->source || (base_dir && !g->base_dir)) {
+    df_gltf_destroy(g);
+    return df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_gltf_read: out of memory keeping the file (%zu bytes)", size);
+  }
+  if (size) memcpy(g->source, data, size);
+  g->source_size = size;
+  if (base_dir) strcpy(g->base_dir, base_dir);
   st = load(g);
   if (st) {
     df_gltf_destroy(g);
@@ -639,5 +649,6 @@ void df_gltf_destroy(df_gltf *g) {
   free(g->warnings), free(g->draws), free(g->prims), free(g->prim_offset), free(g->ibm), free(g->anims);
   free(g->parent), free(g->order), free(g->global), free(g->state), free(g->weights);
   dfio_gltf_free(&g->doc);
+  free(g->source), free(g->base_dir);
   free(g);
 }

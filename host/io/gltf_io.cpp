@@ -8,7 +8,10 @@
 
 #include <sys/stat.h>
 
+#include <algorithm>
 #include <cctype>
+#include <cmath>
+#include <map>
 #include <climits>
 #include <cstdarg>
 #include <cstdio>
@@ -508,6 +511,76 @@ tinygltf::Model to_model(const dfio_gltf *d) {
   return m;
 }
 
+// The rewrite keeps each image's bytes (undecoded) to embed them again.
+bool keep_image_bytes(tinygltf::Image *image, const int, std::string *, std::string *, int, int,
+                      const unsigned char *bytes, int size, void *) {
+  image->image.assign(bytes, bytes + size);
+  image->as_is = true;
+  if (image->mimeType.empty()) {  // an external file: its extension says
+    std::string ext = image->uri.substr(image->uri.find_last_of('.') + 1);
+    for (char &c : ext) c = static_cast<char>(std::tolower(static_cast<unsigned char>(c)));
+    if (ext == "png") image->mimeType = "image/png";
+    else if (ext == "jpg" || ext == "jpeg") image->mimeType = "image/jpeg";
+    else if (ext == "webp") image->mimeType = "image/webp";
+    else if (ext == "ktx2") image->mimeType = "image/ktx2";
+  }
+  return true;
+}
+
+std::string base64(const std::vector<unsigned char> &in) {
+  static const char tab[] = "ABCDEFGHIJKLMNOPQRSTUVWXYZabcdefghijklmnopqrstuvwxyz0123456789+/";
+  std::string out;
+  out.reserve((in.size() + 2) / 3 * 4);
+  for (size_t i = 0; i < in.size(); i += 3) {
+    const unsigned v = static_cast<unsigned>(in[i]) << 16 | (i + 1 < in.size() ? in[i + 1] << 8 : 0) |
+                       (i + 2 < in.size() ? in[i + 2] : 0);
+    out += tab[v >> 18 & 63];
+    out += tab[v >> 12 & 63];
+    out += i + 1 < in.size() ? tab[v >> 6 & 63] : '=';
+    out += i + 2 < in.size() ? tab[v & 63] : '=';
+  }
+  return out;
+}
+
+bool embed_image(const std::string *, const std::string *, const tinygltf::Image *image, bool, std::string *uri,
+                 void *) {
+  if (image->bufferView >= 0 || image->image.empty() || image->mimeType.empty()) return false;  // kept as it was
+  *uri = "data:" + image->mimeType + ";base64," + base64(image->image);
+  return true;
+}
+
+// Appends count x 3 floats to buffer 0 as a new accessor (bounds: POSITION).
+int append_vec3(tinygltf::Model &m, const float *v, size_t count, bool bounds) {
+  if (m.buffers.empty()) m.buffers.emplace_back();
+  std::vector<unsigned char> &b = m.buffers[0].data;
+  while (b.size() % 4) b.push_back(0);
+  tinygltf::BufferView view;
+  view.buffer = 0;
+  view.byteOffset = b.size();
+  view.byteLength = 12 * count;
+  view.target = TINYGLTF_TARGET_ARRAY_BUFFER;
+  const auto *bytes = reinterpret_cast<const unsigned char *>(v);
+  b.insert(b.end(), bytes, bytes + 12 * count);
+  m.bufferViews.push_back(view);
+  tinygltf::Accessor a;
+  a.bufferView = static_cast<int>(m.bufferViews.size() - 1);
+  a.byteOffset = 0;
+  a.componentType = TINYGLTF_COMPONENT_TYPE_FLOAT;
+  a.type = TINYGLTF_TYPE_VEC3;
+  a.count = count;
+  if (bounds && count) {
+    a.minValues.assign(3, INFINITY);
+    a.maxValues.assign(3, -INFINITY);
+    for (size_t i = 0; i < count; ++i)
+      for (int c = 0; c < 3; ++c) {
+        a.minValues[c] = std::min(a.minValues[c], static_cast<double>(v[3 * i + c]));
+        a.maxValues[c] = std::max(a.maxValues[c], static_cast<double>(v[3 * i + c]));
+      }
+  }
+  m.accessors.push_back(a);
+  return static_cast<int>(m.accessors.size() - 1);
+}
+
 }  // namespace
 
 extern "C" int dfio_gltf_parse(const void *data, size_t size, const char *base_dir, unsigned flags, dfio_gltf *out,
@@ -568,6 +641,87 @@ extern "C" int dfio_gltf_write_memory(const dfio_gltf *doc, int binary, unsigned
     if (!*data) throw std::bad_alloc();
     std::memcpy(*data, bytes.data(), bytes.size());
     *size = bytes.size();
+    return 0;
+  } catch (const std::bad_alloc &) {
+    set_err(err, err_size, "out of memory");
+  } catch (const std::exception &ex) {
+    set_err(err, err_size, "%s", ex.what());
+  } catch (...) {
+    set_err(err, err_size, "unknown exception in tinygltf");
+  }
+  return -1;
+}
+
+extern "C" int dfio_gltf_rewrite(const void *data, size_t size, const char *base_dir, unsigned flags,
+                                 const dfio_gltf_patch *patches, size_t patch_count, const char *generator,
+                                 int binary, unsigned char **out, size_t *out_size, char *err, size_t err_size) {
+  *out = nullptr;
+  *out_size = 0;
+  if (size > UINT_MAX) {
+    set_err(err, err_size, "file of %zu bytes is over tinygltf's 4 GiB limit", size);
+    return -1;
+  }
+  try {
+    FsState fs_state{base_dir != nullptr, (flags & DFIO_GLTF_ALLOW_OUTSIDE) != 0, base_dir ? base_dir : "", ""};
+    tinygltf::TinyGLTF io;
+    io.SetImageLoader(keep_image_bytes, nullptr);
+    io.SetImageWriter(embed_image, nullptr);
+    io.SetFsCallbacks({fs_exists, fs_expand, fs_read, fs_write, &fs_state});
+    tinygltf::Model m;
+    std::string e, w;
+    const auto *bytes = static_cast<const unsigned char *>(data);
+    const bool glb = size >= 4 && std::memcmp(bytes, "glTF", 4) == 0;
+    const std::string dir = base_dir ? base_dir : "";
+    const bool ok = glb ? io.LoadBinaryFromMemory(&m, &e, &w, bytes, static_cast<unsigned>(size), dir)
+                        : io.LoadASCIIFromString(&m, &e, &w, static_cast<const char *>(data),
+                                                 static_cast<unsigned>(size), dir);
+    if (!ok) {
+      if (!fs_state.refusal.empty()) e = fs_state.refusal;
+      set_err(err, err_size, "%s", trim(e.empty() ? std::string("tinygltf refused the file") : e).c_str());
+      return -1;
+    }
+    std::map<int, int> owner;                 // mesh -> the node whose patch changed it first
+    std::map<std::pair<int, int>, int> copy;  // (mesh, node) -> that node's own copy
+    for (size_t i = 0; i < patch_count; ++i) {
+      const dfio_gltf_patch &p = patches[i];
+      if (p.node < 0 || static_cast<size_t>(p.node) >= m.nodes.size() || m.nodes[p.node].mesh != p.mesh ||
+          p.mesh < 0 || static_cast<size_t>(p.mesh) >= m.meshes.size() || p.primitive < 0 ||
+          static_cast<size_t>(p.primitive) >= m.meshes[p.mesh].primitives.size()) {
+        set_err(err, err_size, "patch %zu (node %d, mesh %d, primitive %d) names nothing in the document", i, p.node,
+                p.mesh, p.primitive);
+        return -1;
+      }
+      int mesh = p.mesh;
+      auto it = owner.find(mesh);
+      if (it == owner.end()) {
+        owner[mesh] = p.node;
+      } else if (it->second != p.node) {
+        auto c = copy.find({mesh, p.node});
+        if (c == copy.end()) {
+          tinygltf::Mesh dup_mesh = m.meshes[mesh];
+          m.meshes.push_back(dup_mesh);
+          c = copy.insert({{mesh, p.node}, static_cast<int>(m.meshes.size() - 1)}).first;
+        }
+        mesh = c->second;
+        m.nodes[p.node].mesh = mesh;
+      }
+      tinygltf::Primitive &prim = m.meshes[mesh].primitives[p.primitive];
+      prim.attributes["POSITION"] = append_vec3(m, p.positions, p.count, true);
+      if (p.normals) prim.attributes["NORMAL"] = append_vec3(m, p.normals, p.count, false);
+      prim.attributes.erase("TANGENT");
+    }
+    m.buffers.empty() ? void() : m.buffers[0].uri.clear();  // embedded (.gltf) or the BIN chunk (.glb)
+    if (generator) m.asset.generator = generator;
+    std::ostringstream f(std::ios::binary);
+    if (!io.WriteGltfSceneToStream(&m, f, !binary, binary != 0)) {
+      set_err(err, err_size, "tinygltf could not serialise the document");
+      return -1;
+    }
+    const std::string bytes_out = f.str();
+    *out = static_cast<unsigned char *>(std::malloc(bytes_out.size() ? bytes_out.size() : 1));
+    if (!*out) throw std::bad_alloc();
+    std::memcpy(*out, bytes_out.data(), bytes_out.size());
+    *out_size = bytes_out.size();
     return 0;
   } catch (const std::bad_alloc &) {
     set_err(err, err_size, "out of memory");

@@ -168,6 +168,30 @@ int dfio_gltf_parse(const void *data, size_t size, const char *base_dir, unsigne
 int dfio_gltf_write_memory(const dfio_gltf *doc, int binary, unsigned char **data, size_t *size, char *err,
                            size_t err_size);
 
+/* New POSITION (and NORMAL) data, in mesh space, for one primitive as
+ * drawn by one node. */
+typedef struct dfio_gltf_patch {
+  int32_t node, mesh, primitive;
+  size_t count;
+  const float *positions; /* count x 3 */
+  const float *normals;   /* count x 3, or NULL: NORMAL kept */
+} dfio_gltf_patch;
+
+/* Parses the document as dfio_gltf_parse does (the same confinement), then
+ * for each patch points the primitive's POSITION (and NORMAL) at new
+ * float accessors appended to buffer 0 (POSITION with its bounds) and
+ * drops its TANGENT (stale after a deformation; viewers compute MikkTSpace
+ * tangents when none are given). A mesh that an earlier patch changed for
+ * another node is first copied for this node, so instances deform apart.
+ * Everything else tinygltf keeps (materials, textures, samplers, UVs,
+ * colours, skins, animations, cameras, extensions, extras) is written
+ * back; images that are not in a bufferView are embedded as data URIs, so
+ * the output does not depend on the input's folder. Binary as in
+ * dfio_gltf_write_memory; asset.generator becomes `generator` (NULL: kept). */
+int dfio_gltf_rewrite(const void *data, size_t size, const char *base_dir, unsigned flags, const dfio_gltf_patch *patches,
+                      size_t patch_count, const char *generator, int binary, unsigned char **out, size_t *out_size,
+                      char *err, size_t err_size);
+
 void dfio_gltf_free(dfio_gltf *doc);
 
 #ifdef __cplusplus

@@ -774,7 +774,8 @@ class Face(_Handle):
 
 class Gltf(_Handle):
     """A glTF 2.0 asset to pose: animate(name or index, seconds), pose(method),
-    then posed_mesh() or write(path) (a static .glb / .gltf)."""
+    then posed_mesh(), write(path) (a static .glb / .gltf of the pose) or
+    write_deformed(path, positions) (the asset itself, new geometry)."""
     _destroy = lib.df_gltf_destroy
 
     def __init__(self, ctx, path, allow_outside_paths=False):
@@ -820,6 +821,16 @@ class Gltf(_Handle):
         m = ffi.new("df_mesh *")
         self._call(lib.df_gltf_posed_mesh(self._live(), m))
         return Mesh._take(m)
+
+    def write_deformed(self, path, positions, normals=None):
+        """The asset as read, its drawn positions (and normals) replaced by
+        world-space ones laid out as posed_mesh() gives them (taken back
+        through the last pose); materials, textures, skins, animations kept."""
+        keep = _Keep()
+        p = _array(positions, "positions", np.float32, (self.vertex_count, 3))
+        nr = _array(normals, "normals", np.float32, (self.vertex_count, 3), True)
+        self._call(lib.df_gltf_write_deformed(self._live(), str(path).encode(), keep.ptr(p, "float *"),
+                                              keep.ptr(nr, "float *")))
 
     def write(self, path):
         with GltfWriter(self._ctx) as w:

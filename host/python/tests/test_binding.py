@@ -261,6 +261,16 @@ def test_gltf_pose_and_write(ctx, assets, tmp_path):
     assert np.abs(again.posed_mesh().positions - m.positions).max() < 1e-6
     with pytest.raises(deform.Error, match="bend"):
         g.animate("walk", 0.0)
+    # the asset itself with new geometry: it still animates, and its rest is the new shape
+    rest = deform.Gltf(ctx, assets / "rig.glb")
+    rest.pose()
+    p = rest.posed_mesh().positions
+    moved = p + np.array([0.0, 0.0, 0.5], np.float32) * p[:, 1:2]
+    rest.write_deformed(tmp_path / "sheared.glb", moved)
+    again = deform.Gltf(ctx, tmp_path / "sheared.glb")
+    assert again.animations == rest.animations
+    again.pose()
+    assert np.abs(again.posed_mesh().positions - moved).max() < 1e-5
 
 
 def test_readme_example(assets, tmp_path):

@@ -328,7 +328,7 @@ sf control "control.skel:1: expected" 'joint\001a - 0 0 0\n'
 awk 'BEGIN { print "joint j0 - 0 0 0"; for (i = 1; i <= 1024; ++i) printf "joint j%d j%d 0 %d 0\n", i, i - 1, i }' > "$t/many.skel"
 bad skeleton-too-many 1 "many.skel:1025: more than 1024 joints" -- "$D" weights "$t/m.obj" --skeleton "$t/many.skel" --method idw --weights-out "$t/out/w.txt"
 bad skeleton-missing 1 "nope.skel: cannot open" -- "$D" weights "$t/m.obj" --skeleton "$t/nope.skel" --weights-out "$t/out/w.txt"
-bad weights-method 2 "--method" -- "$D" weights "$t/m.obj" --skeleton "$t/nope.skel" --method geodesic --weights-out "$t/out/w.txt"
+bad weights-method 2 "--method" -- "$D" weights "$t/m.obj" --skeleton "$t/nope.skel" --method voronoi --weights-out "$t/out/w.txt"
 
 # ------------------------------------------------------ MEDIT .mesh files
 mf() { # mf NAME PATTERN CONTENT

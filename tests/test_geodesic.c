@@ -152,13 +152,36 @@ static void test_cholesky(void **state) {
   df_mesh_free(&m);
 }
 
-/* Mean and max |d - exact| of one field over all vertices. */
-static void field_error(const float *d, const double *exact, size_t n, double *mean, double *max) {
+/* The field from vertex src on ctx's backend, and its mean and max
+ * |d - exact| over all vertices. */
+static void source_error(df_context *ctx, const df_mesh *m, df_geodesic_boundary boundary, uint32_t src,
+                         const double *exact, double *mean, double *max, df_geodesic_report *rep) {
+  const size_t n = m->vertex_count;
+  const uint32_t off[2] = {0, 1};
+  df_geodesic *g;
+  const df_geodesic_desc d = {m, 0, boundary};
+  assert_int_equal(df_geodesic_create(ctx, &d, &g, rep), DF_OK);
+  float *dist = tu_poisoned(n);
+  df_geodesic_report run;
+  assert_int_equal(df_geodesic_run(g, 1, off, &src, dist, &run), DF_OK);
+  assert_int_equal(run.unreached, 0);
+  assert_true(dist[src] == 0);
   *mean = 0, *max = 0;
   for (size_t v = 0; v < n; ++v) {
-    const double e = fabs(d[v] - exact[v]);
+    const double e = fabs(dist[v] - exact[v]);
     *mean += e / (double)n, *max = tu_max(*max, e);
   }
+  free(dist);
+  df_geodesic_destroy(g);
+}
+
+/* Errors against bounds that must also fall at each refinement. */
+static void check_refined(const char *what, size_t level, double mean, double max, const double *mean_bound,
+                          const double *max_bound, double *prev) {
+  if (!(mean <= mean_bound[level] && max <= max_bound[level] && mean < *prev))
+    fail_msg("%s level %zu: mean %g (bound %g, coarser %g), max %g (bound %g)", what, level, mean, mean_bound[level],
+             *prev, max, max_bound[level]);
+  *prev = mean;
 }
 
 static void test_plane(void **state) {
@@ -175,39 +198,22 @@ static void test_plane(void **state) {
     for (size_t s = 0; s < 3; ++s) {
       df_mesh m = plane(sizes[s]);
       const size_t n = m.vertex_count;
-      const uint32_t src = (sizes[s] / 2) * sizes[s] + sizes[s] / 2, off[2] = {0, 1};
-      df_geodesic *g;
+      const uint32_t src = (sizes[s] / 2) * sizes[s] + sizes[s] / 2;
+      double *exact = malloc(sizeof(double) * n), mean, max, mean_n, max_n;
+      for (size_t v = 0; v < n; ++v) exact[v] = hypot(m.positions[3 * v], m.positions[3 * v + 1]);
       df_geodesic_report rep;
-      const df_geodesic_desc d = {&m, 0, DF_GEODESIC_BOUNDARY_AVERAGE};
-      assert_int_equal(df_geodesic_create(ctx_of(c), &d, &g, &rep), DF_OK);
+      source_error(ctx_of(c), &m, DF_GEODESIC_BOUNDARY_AVERAGE, src, exact, &mean, &max, &rep);
       assert_int_equal(rep.components, 1);
       const double h = 2.0 / (sizes[s] - 1), nn = sizes[s]; /* 2n(n-1) sides of h, (n-1)^2 diagonals */
       assert_true(fabs(rep.mean_edge - h * (2 * nn + (nn - 1) * sqrt(2.0)) / (3 * nn - 1)) < 1e-6);
-      float *dist = tu_poisoned(n);
-      assert_int_equal(df_geodesic_run(g, 1, off, &src, dist, &rep), DF_OK);
-      assert_int_equal(rep.unreached, 0);
-      double *exact = malloc(sizeof(double) * n), mean, max;
-      for (size_t v = 0; v < n; ++v) exact[v] = hypot(m.positions[3 * v], m.positions[3 * v + 1]);
-      field_error(dist, exact, n, &mean, &max);
       printf("plane %u^2, backend %d: mean error %.4g, max %.4g (distances up to %.3g)\n", sizes[s], c, mean, max,
              sqrt(2.0));
-      if (!(mean <= mean_bound[s] && max <= max_bound[s] && mean < prev))
-        fail_msg("plane %u: mean %g (bound %g, coarser %g), max %g (bound %g)", sizes[s], mean, mean_bound[s], prev,
-                 max, max_bound[s]);
-      assert_true(dist[src] == 0);
+      check_refined("plane", s, mean, max, mean_bound, max_bound, &prev);
       /* Neumann alone bends the distance near the boundary: a larger max error */
-      df_geodesic *gn;
-      const df_geodesic_desc dn = {&m, 0, DF_GEODESIC_BOUNDARY_NEUMANN};
-      assert_int_equal(df_geodesic_create(ctx_of(c), &dn, &gn, NULL), DF_OK);
-      assert_int_equal(df_geodesic_run(gn, 1, off, &src, dist, NULL), DF_OK);
-      double mean_n, max_n;
-      field_error(dist, exact, n, &mean_n, &max_n);
+      source_error(ctx_of(c), &m, DF_GEODESIC_BOUNDARY_NEUMANN, src, exact, &mean_n, &max_n, &rep);
       printf("  Neumann alone: mean %.4g, max %.4g\n", mean_n, max_n);
       assert_true(max_n > max);
-      df_geodesic_destroy(gn);
-      prev = mean;
-      free(dist), free(exact);
-      df_geodesic_destroy(g);
+      free(exact);
       df_mesh_free(&m);
     }
   }
@@ -222,27 +228,17 @@ static void test_sphere(void **state) {
     for (int l = 2; l <= 4; ++l) {
       df_mesh m = sphere(l);
       const size_t n = m.vertex_count;
-      const uint32_t off[2] = {0, 1}, src = 0;
-      df_geodesic *g;
-      df_geodesic_report rep;
-      const df_geodesic_desc d = {&m, 0, 0};
-      assert_int_equal(df_geodesic_create(ctx_of(c), &d, &g, &rep), DF_OK);
-      float *dist = tu_poisoned(n);
-      assert_int_equal(df_geodesic_run(g, 1, off, &src, dist, NULL), DF_OK);
       double *exact = malloc(sizeof(double) * n), mean, max;
       const float *p0 = m.positions;
       for (size_t v = 0; v < n; ++v) {
         const float *p = m.positions + 3 * v;
         exact[v] = acos(fmin(1.0, fmax(-1.0, (double)p[0] * p0[0] + (double)p[1] * p0[1] + (double)p[2] * p0[2])));
       }
-      field_error(dist, exact, n, &mean, &max);
+      df_geodesic_report rep;
+      source_error(ctx_of(c), &m, DF_GEODESIC_BOUNDARY_AVERAGE, 0, exact, &mean, &max, &rep);
       printf("sphere %zu vertices, backend %d: mean error %.4g, max %.4g (distances up to pi)\n", n, c, mean, max);
-      if (!(mean <= mean_bound[l - 2] && max <= max_bound[l - 2] && mean < prev))
-        fail_msg("sphere level %d: mean %g (bound %g, coarser %g), max %g (bound %g)", l, mean, mean_bound[l - 2], prev,
-                 max, max_bound[l - 2]);
-      prev = mean;
-      free(dist), free(exact);
-      df_geodesic_destroy(g);
+      check_refined("sphere", (size_t)l - 2, mean, max, mean_bound, max_bound, &prev);
+      free(exact);
       df_mesh_free(&m);
     }
   }

@@ -583,73 +583,125 @@ int append_vec3(tinygltf::Model &m, const float *v, size_t count, bool bounds) {
 
 }  // namespace
 
+namespace {
+
+// Runs fn (returning 0 or -1 with err set), turning exceptions into messages.
+template <typename F>
+int guarded(char *err, size_t err_size, F &&fn) {
+  try {
+    return fn();
+  } catch (const std::bad_alloc &) {
+    set_err(err, err_size, "out of memory");
+  } catch (const std::exception &ex) {
+    set_err(err, err_size, "%s", ex.what());
+  } catch (...) {
+    set_err(err, err_size, "unknown exception in tinygltf");
+  }
+  return -1;
+}
+
+// Parses .gltf or .glb (by the magic) with io's callbacks and the
+// confinement of fs; false with err set on failure.
+bool load_model(tinygltf::TinyGLTF &io, FsState &fs, const void *data, size_t size, tinygltf::Model &m, char *err,
+                size_t err_size) {
+  if (size > UINT_MAX) {
+    set_err(err, err_size, "file of %zu bytes is over tinygltf's 4 GiB limit", size);
+    return false;
+  }
+  io.SetFsCallbacks({fs_exists, fs_expand, fs_read, fs_write, &fs});
+  std::string e, w;
+  const auto *bytes = static_cast<const unsigned char *>(data);
+  const bool glb = size >= 4 && std::memcmp(bytes, "glTF", 4) == 0;
+  const bool ok = glb ? io.LoadBinaryFromMemory(&m, &e, &w, bytes, static_cast<unsigned>(size), fs.base)
+                      : io.LoadASCIIFromString(&m, &e, &w, static_cast<const char *>(data),
+                                               static_cast<unsigned>(size), fs.base);
+  if (!ok) {
+    if (!fs.refusal.empty()) e = fs.refusal;
+    set_err(err, err_size, "%s", trim(e.empty() ? std::string("tinygltf refused the file") : e).c_str());
+  }
+  return ok;
+}
+
+// Serialises m into a malloc'ed *out.
+int serialise(tinygltf::TinyGLTF &io, tinygltf::Model &m, int binary, unsigned char **out, size_t *out_size, char *err,
+              size_t err_size) {
+  std::ostringstream f(std::ios::binary);
+  if (!io.WriteGltfSceneToStream(&m, f, !binary, binary != 0)) {
+    set_err(err, err_size, "tinygltf could not serialise the document");
+    return -1;
+  }
+  const std::string bytes = f.str();
+  *out = static_cast<unsigned char *>(std::malloc(bytes.size() ? bytes.size() : 1));
+  if (!*out) throw std::bad_alloc();
+  std::memcpy(*out, bytes.data(), bytes.size());
+  *out_size = bytes.size();
+  return 0;
+}
+
+// Points each patch's primitive at its new data (dfio_gltf_rewrite).
+int apply_patches(tinygltf::Model &m, const dfio_gltf_patch *patches, size_t patch_count, char *err, size_t err_size) {
+  std::map<int, int> owner;                 // mesh -> the node whose patch changed it first
+  std::map<std::pair<int, int>, int> copy;  // (mesh, node) -> that node's own copy
+  for (size_t i = 0; i < patch_count; ++i) {
+    const dfio_gltf_patch &p = patches[i];
+    if (p.node < 0 || static_cast<size_t>(p.node) >= m.nodes.size() || m.nodes[p.node].mesh != p.mesh || p.mesh < 0 ||
+        static_cast<size_t>(p.mesh) >= m.meshes.size() || p.primitive < 0 ||
+        static_cast<size_t>(p.primitive) >= m.meshes[p.mesh].primitives.size()) {
+      set_err(err, err_size, "patch %zu (node %d, mesh %d, primitive %d) names nothing in the document", i, p.node,
+              p.mesh, p.primitive);
+      return -1;
+    }
+    int mesh = p.mesh;
+    auto it = owner.find(mesh);
+    if (it == owner.end()) {
+      owner[mesh] = p.node;
+    } else if (it->second != p.node) {
+      auto c = copy.find({mesh, p.node});
+      if (c == copy.end()) {
+        tinygltf::Mesh dup_mesh = m.meshes[mesh];
+        m.meshes.push_back(dup_mesh);
+        c = copy.insert({{mesh, p.node}, static_cast<int>(m.meshes.size() - 1)}).first;
+      }
+      mesh = c->second;
+      m.nodes[p.node].mesh = mesh;
+    }
+    tinygltf::Primitive &prim = m.meshes[mesh].primitives[p.primitive];
+    prim.attributes["POSITION"] = append_vec3(m, p.positions, p.count, true);
+    if (p.normals) prim.attributes["NORMAL"] = append_vec3(m, p.normals, p.count, false);
+    prim.attributes.erase("TANGENT");
+  }
+  if (!m.buffers.empty()) m.buffers[0].uri.clear();  // embedded (.gltf) or the BIN chunk (.glb)
+  return 0;
+}
+
+}  // namespace
+
 extern "C" int dfio_gltf_parse(const void *data, size_t size, const char *base_dir, unsigned flags, dfio_gltf *out,
                                char *err, size_t err_size) {
   std::memset(out, 0, sizeof *out);
   out->default_scene = -1;
-  if (size > UINT_MAX) {
-    set_err(err, err_size, "file of %zu bytes is over tinygltf's 4 GiB limit", size);
-    return -1;
-  }
-  try {
-    FsState fs_state{base_dir != nullptr, (flags & DFIO_GLTF_ALLOW_OUTSIDE) != 0, base_dir ? base_dir : "", ""};
+  const int rc = guarded(err, err_size, [&] {
+    FsState fs{base_dir != nullptr, (flags & DFIO_GLTF_ALLOW_OUTSIDE) != 0, base_dir ? base_dir : "", ""};
     tinygltf::TinyGLTF loader;
     loader.SetImageLoader(no_images, nullptr);
-    loader.SetFsCallbacks({fs_exists, fs_expand, fs_read, fs_write, &fs_state});
     tinygltf::Model model;
-    std::string e, w;
-    const auto *bytes = static_cast<const unsigned char *>(data);
-    bool glb = size >= 4 && std::memcmp(bytes, "glTF", 4) == 0;
-    std::string dir = base_dir ? base_dir : "";
-    bool ok = glb ? loader.LoadBinaryFromMemory(&model, &e, &w, bytes, static_cast<unsigned>(size), dir)
-                  : loader.LoadASCIIFromString(&model, &e, &w, static_cast<const char *>(data),
-                                               static_cast<unsigned>(size), dir);
-    if (!ok) {
-      if (!fs_state.refusal.empty()) e = fs_state.refusal;
-      set_err(err, err_size, "%s", trim(e.empty() ? std::string("tinygltf refused the file") : e).c_str());
-      return -1;
-    }
+    if (!load_model(loader, fs, data, size, model, err, err_size)) return -1;
     convert(model, out);
     return 0;
-  } catch (const std::bad_alloc &) {
-    dfio_gltf_free(out);
-    set_err(err, err_size, "out of memory");
-  } catch (const std::exception &ex) {
-    dfio_gltf_free(out);
-    set_err(err, err_size, "%s", ex.what());
-  } catch (...) {
-    dfio_gltf_free(out);
-    set_err(err, err_size, "unknown exception in tinygltf");
-  }
-  return -1;
+  });
+  if (rc) dfio_gltf_free(out);
+  return rc;
 }
 
 extern "C" int dfio_gltf_write_memory(const dfio_gltf *doc, int binary, unsigned char **data, size_t *size, char *err,
                                       size_t err_size) {
   *data = nullptr;
   *size = 0;
-  try {
+  return guarded(err, err_size, [&] {
     tinygltf::Model model = to_model(doc);
-    std::ostringstream f(std::ios::binary);
     tinygltf::TinyGLTF writer;
-    if (!writer.WriteGltfSceneToStream(&model, f, !binary, binary != 0)) {
-      set_err(err, err_size, "tinygltf could not serialise the document");
-      return -1;
-    }
-    const std::string bytes = f.str();
-    *data = static_cast<unsigned char *>(std::malloc(bytes.size() ? bytes.size() : 1));
-    if (!*data) throw std::bad_alloc();
-    std::memcpy(*data, bytes.data(), bytes.size());
-    *size = bytes.size();
-    return 0;
-  } catch (const std::bad_alloc &) {
-    set_err(err, err_size, "out of memory");
-  } catch (const std::exception &ex) {
-    set_err(err, err_size, "%s", ex.what());
-  } catch (...) {
-    set_err(err, err_size, "unknown exception in tinygltf");
-  }
-  return -1;
+    return serialise(writer, model, binary, data, size, err, err_size);
+  });
 }
 
 extern "C" int dfio_gltf_rewrite(const void *data, size_t size, const char *base_dir, unsigned flags,
@@ -657,80 +709,17 @@ extern "C" int dfio_gltf_rewrite(const void *data, size_t size, const char *base
                                  int binary, unsigned char **out, size_t *out_size, char *err, size_t err_size) {
   *out = nullptr;
   *out_size = 0;
-  if (size > UINT_MAX) {
-    set_err(err, err_size, "file of %zu bytes is over tinygltf's 4 GiB limit", size);
-    return -1;
-  }
-  try {
-    FsState fs_state{base_dir != nullptr, (flags & DFIO_GLTF_ALLOW_OUTSIDE) != 0, base_dir ? base_dir : "", ""};
+  return guarded(err, err_size, [&] {
+    FsState fs{base_dir != nullptr, (flags & DFIO_GLTF_ALLOW_OUTSIDE) != 0, base_dir ? base_dir : "", ""};
     tinygltf::TinyGLTF io;
     io.SetImageLoader(keep_image_bytes, nullptr);
     io.SetImageWriter(embed_image, nullptr);
-    io.SetFsCallbacks({fs_exists, fs_expand, fs_read, fs_write, &fs_state});
     tinygltf::Model m;
-    std::string e, w;
-    const auto *bytes = static_cast<const unsigned char *>(data);
-    const bool glb = size >= 4 && std::memcmp(bytes, "glTF", 4) == 0;
-    const std::string dir = base_dir ? base_dir : "";
-    const bool ok = glb ? io.LoadBinaryFromMemory(&m, &e, &w, bytes, static_cast<unsigned>(size), dir)
-                        : io.LoadASCIIFromString(&m, &e, &w, static_cast<const char *>(data),
-                                                 static_cast<unsigned>(size), dir);
-    if (!ok) {
-      if (!fs_state.refusal.empty()) e = fs_state.refusal;
-      set_err(err, err_size, "%s", trim(e.empty() ? std::string("tinygltf refused the file") : e).c_str());
-      return -1;
-    }
-    std::map<int, int> owner;                 // mesh -> the node whose patch changed it first
-    std::map<std::pair<int, int>, int> copy;  // (mesh, node) -> that node's own copy
-    for (size_t i = 0; i < patch_count; ++i) {
-      const dfio_gltf_patch &p = patches[i];
-      if (p.node < 0 || static_cast<size_t>(p.node) >= m.nodes.size() || m.nodes[p.node].mesh != p.mesh ||
-          p.mesh < 0 || static_cast<size_t>(p.mesh) >= m.meshes.size() || p.primitive < 0 ||
-          static_cast<size_t>(p.primitive) >= m.meshes[p.mesh].primitives.size()) {
-        set_err(err, err_size, "patch %zu (node %d, mesh %d, primitive %d) names nothing in the document", i, p.node,
-                p.mesh, p.primitive);
-        return -1;
-      }
-      int mesh = p.mesh;
-      auto it = owner.find(mesh);
-      if (it == owner.end()) {
-        owner[mesh] = p.node;
-      } else if (it->second != p.node) {
-        auto c = copy.find({mesh, p.node});
-        if (c == copy.end()) {
-          tinygltf::Mesh dup_mesh = m.meshes[mesh];
-          m.meshes.push_back(dup_mesh);
-          c = copy.insert({{mesh, p.node}, static_cast<int>(m.meshes.size() - 1)}).first;
-        }
-        mesh = c->second;
-        m.nodes[p.node].mesh = mesh;
-      }
-      tinygltf::Primitive &prim = m.meshes[mesh].primitives[p.primitive];
-      prim.attributes["POSITION"] = append_vec3(m, p.positions, p.count, true);
-      if (p.normals) prim.attributes["NORMAL"] = append_vec3(m, p.normals, p.count, false);
-      prim.attributes.erase("TANGENT");
-    }
-    m.buffers.empty() ? void() : m.buffers[0].uri.clear();  // embedded (.gltf) or the BIN chunk (.glb)
+    if (!load_model(io, fs, data, size, m, err, err_size)) return -1;
+    if (apply_patches(m, patches, patch_count, err, err_size)) return -1;
     if (generator) m.asset.generator = generator;
-    std::ostringstream f(std::ios::binary);
-    if (!io.WriteGltfSceneToStream(&m, f, !binary, binary != 0)) {
-      set_err(err, err_size, "tinygltf could not serialise the document");
-      return -1;
-    }
-    const std::string bytes_out = f.str();
-    *out = static_cast<unsigned char *>(std::malloc(bytes_out.size() ? bytes_out.size() : 1));
-    if (!*out) throw std::bad_alloc();
-    std::memcpy(*out, bytes_out.data(), bytes_out.size());
-    *out_size = bytes_out.size();
-    return 0;
-  } catch (const std::bad_alloc &) {
-    set_err(err, err_size, "out of memory");
-  } catch (const std::exception &ex) {
-    set_err(err, err_size, "%s", ex.what());
-  } catch (...) {
-    set_err(err, err_size, "unknown exception in tinygltf");
-  }
-  return -1;
+    return serialise(io, m, binary, out, out_size, err, err_size);
+  });
 }
 
 extern "C" void dfio_gltf_free(dfio_gltf *d) {

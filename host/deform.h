@@ -2047,7 +2047,8 @@ df_status df_gltf_writer_add_frame(df_gltf_writer *w, const df_gltf *gltf, doubl
 /* Writes .gltf (JSON, buffers as base64 data URIs) or .glb (by extension)
  * through a temporary file renamed into place. Positions, normals and
  * indices are written, one node per draw; materials, textures and UVs are
- * not (dropped). With one frame the file is that static pose; with several
+ * not (dropped; df_gltf_write_deformed keeps them for one asset with new
+ * geometry). With one frame the file is that static pose; with several
  * each frame is its own set of nodes, shown during its time by a STEP scale
  * animation (scale 1 in its frame, 0 otherwise), so a viewer plays the
  * sequence. */

@@ -6,10 +6,12 @@
 #include "support/fixtures.h"
 
 #include <dirent.h>
+#include <errno.h>
 #include <math.h>
 #include <stdio.h>
 #include <stdlib.h>
 #include <string.h>
+#include <sys/stat.h>
 #include <sys/stat.h>
 #include <unistd.h>
 
@@ -834,6 +836,61 @@ static void test_write_deformed(void **state) {
   assert_non_null(strstr(text, "\"kept\""));
   assert_non_null(strstr(text, "TEXCOORD_0"));
   free(text);
+  /* external buffer and image files: embedded in the output, which then
+     stands on its own wherever it is written */
+  {
+    char sub[600];
+    snprintf(sub, sizeof sub, "%s/ext", dir);
+    assert_true(mkdir(sub, 0700) == 0 || errno == EEXIST);
+    uint8_t tri[44] = {0};
+    const float pos[9] = {0, 0, 0, 1, 0, 0, 0, 1, 0};
+    const uint16_t idx[3] = {0, 1, 2};
+    memcpy(tri, pos, 36), memcpy(tri + 36, idx, 6);
+    static const uint8_t png[8] = {0x89, 'P', 'N', 'G', 0x0d, 0x0a, 0x1a, 0x0a}; /* the bytes are kept, not decoded */
+    static const char *json =
+        "{\"asset\":{\"version\":\"2.0\"},\"scene\":0,\"scenes\":[{\"nodes\":[0]}],\"nodes\":[{\"mesh\":0}],"
+        "\"meshes\":[{\"primitives\":[{\"attributes\":{\"POSITION\":0},\"indices\":1,\"material\":0}]}],"
+        "\"materials\":[{\"pbrMetallicRoughness\":{\"baseColorTexture\":{\"index\":0}}}],"
+        "\"textures\":[{\"source\":0}],\"images\":[{\"uri\":\"tex.png\"}],"
+        "\"accessors\":[{\"bufferView\":0,\"componentType\":5126,\"count\":3,\"type\":\"VEC3\",\"min\":[0,0,0],"
+        "\"max\":[1,1,0]},{\"bufferView\":1,\"componentType\":5123,\"count\":3,\"type\":\"SCALAR\"}],"
+        "\"bufferViews\":[{\"buffer\":0,\"byteOffset\":0,\"byteLength\":36},"
+        "{\"buffer\":0,\"byteOffset\":36,\"byteLength\":6}],\"buffers\":[{\"byteLength\":44,\"uri\":\"tri.bin\"}]}";
+    const struct {
+      const char *name;
+      const void *data;
+      size_t size;
+    } files[3] = {{"tri.bin", tri, sizeof tri}, {"tex.png", png, sizeof png}, {"tri.gltf", json, strlen(json)}};
+    for (int k = 0; k < 3; ++k) {
+      char fp[700];
+      snprintf(fp, sizeof fp, "%s/%s", sub, files[k].name);
+      FILE *out = fopen(fp, "wb");
+      assert_non_null(out);
+      assert_true(fwrite(files[k].data, 1, files[k].size, out) == files[k].size);
+      fclose(out);
+    }
+    char fp[700];
+    snprintf(fp, sizeof fp, "%s/tri.gltf", sub);
+    df_gltf *ge;
+    if (df_gltf_read(ref_ctx, fp, &ge)) fail_msg("%s", df_last_error(ref_ctx));
+    const double err = write_bent(ge, "ext_out.gltf", &size, &info);
+    assert_true(err <= 1e-5 * size);
+    df_gltf_destroy(ge);
+    FILE *fe = fopen(path_of("ext_out.gltf"), "rb");
+    assert_non_null(fe);
+    char *t = calloc(1, 1 << 16);
+    assert_true(fread(t, 1, (1 << 16) - 1, fe) > 0);
+    fclose(fe);
+    assert_non_null(strstr(t, "data:image/png;base64,iVBORw0KGgo="));
+    assert_null(strstr(t, "tri.bin"));
+    assert_null(strstr(t, "tex.png"));
+    free(t);
+    for (int k = 0; k < 3; ++k) {
+      snprintf(fp, sizeof fp, "%s/%s", sub, files[k].name);
+      unlink(fp);
+    }
+    rmdir(sub);
+  }
   /* bad input: NaN, a wrong extension */
   df_mesh m;
   assert_int_equal(df_gltf_posed_mesh(g, &m), DF_OK);

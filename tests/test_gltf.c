@@ -791,6 +791,16 @@ static double write_bent(df_gltf *g, const char *name, double *size, df_gltf_inf
   return err;
 }
 
+/* A small written file's text (NUL-terminated, up to 64 KiB). */
+static char *written_text(const char *name) {
+  FILE *f = fopen(path_of(name), "rb");
+  assert_non_null(f);
+  char *text = calloc(1, 1 << 16);
+  assert_true(fread(text, 1, (1 << 16) - 1, f) > 0);
+  fclose(f);
+  return text;
+}
+
 static void test_write_deformed(void **state) {
   (void)state;
   /* one mesh drawn by two nodes (moved, scaled, mirrored), with a material
@@ -828,11 +838,7 @@ static void test_write_deformed(void **state) {
     assert_int_equal(info.draw_count, 2);
   }
   /* the material and the UVs are in the written JSON */
-  FILE *f = fopen(path_of("instances.gltf"), "rb");
-  assert_non_null(f);
-  char *text = calloc(1, 1 << 16);
-  assert_true(fread(text, 1, (1 << 16) - 1, f) > 0);
-  fclose(f);
+  char *text = written_text("instances.gltf");
   assert_non_null(strstr(text, "\"kept\""));
   assert_non_null(strstr(text, "TEXCOORD_0"));
   free(text);
@@ -876,11 +882,7 @@ static void test_write_deformed(void **state) {
     const double err = write_bent(ge, "ext_out.gltf", &size, &info);
     assert_true(err <= 1e-5 * size);
     df_gltf_destroy(ge);
-    FILE *fe = fopen(path_of("ext_out.gltf"), "rb");
-    assert_non_null(fe);
-    char *t = calloc(1, 1 << 16);
-    assert_true(fread(t, 1, (1 << 16) - 1, fe) > 0);
-    fclose(fe);
+    char *t = written_text("ext_out.gltf");
     assert_non_null(strstr(t, "data:image/png;base64,iVBORw0KGgo="));
     assert_null(strstr(t, "tri.bin"));
     assert_null(strstr(t, "tex.png"));

@@ -1574,6 +1574,15 @@ typedef enum df_weights_method {
   DF_WEIGHTS_GEODESIC       /* Shepard's form of the heat-method geodesic distance to each handle's vertices */
 } df_weights_method;
 
+/* How the k-harmonic and BBW weights solve their systems. */
+typedef enum df_weights_solver {
+  DF_WEIGHTS_SOLVER_AUTO = 0, /* DIRECT, or CG when the factor does not fit in memory */
+  DF_WEIGHTS_SOLVER_DIRECT,   /* a sparse Cholesky factor of the free block, on the host in double: exact, and
+                                 every handle (every ADMM iteration's solve) one pass over it */
+  DF_WEIGHTS_SOLVER_CG        /* the context's backend's multigrid-preconditioned CG (the device's on OpenCL),
+                                 three handles at a time, to `tolerance` */
+} df_weights_solver;
+
 /* Weights for every vertex of `mesh` and every handle, row-major
  * (vertex_count x handle_count floats). d_h is the distance from the
  * vertex to handle h's nearest segment.
@@ -1585,9 +1594,9 @@ typedef enum df_weights_method {
  * The k-harmonic methods need a triangle mesh whose every edge has at most
  * two faces and every vertex a face. They fix w = 1 on each handle's
  * vertices and 0 there for the other handles, and minimise the k-th
- * order energy elsewhere: one solve of Q_ff W_f = -Q_fc W_c per handle on
- * the context's backend (the device's multigrid-preconditioned CG, three
- * right-hand sides at a time). A point handle fixes its nearest vertex; a
+ * order energy elsewhere: one solve of Q_ff W_f = -Q_fc W_c per handle, by
+ * `solver` (a sparse Cholesky factor by default; CG on the context's
+ * backend on request). A point handle fixes its nearest vertex; a
  * handle with segments fixes the vertices nearer to it than to any other
  * handle whose closest point on its nearest segment is not within
  * joint_margin x the segment's length of an end that another handle's
@@ -1602,8 +1611,8 @@ typedef enum df_weights_method {
  * BBW (Jacobson, Baran, Popovic & Sorkine 2011) minimises the biharmonic
  * energy with the same fixed vertices under 0 <= w <= 1 and the partition
  * of unity, by ADMM (docs/algorithms.md): each iteration solves
- * (Q_FF + rho M_F) W = rho M_F (Z - U) - Q_FC W_C for every handle on the
- * context's backend (the matrix and its multigrid built once per rho),
+ * (Q_FF + rho M_F) W = rho M_F (Z - U) - Q_FC W_C for every handle by
+ * `solver` (the matrix factored, or its multigrid built, once per rho),
  * then projects each vertex's row onto the probability simplex. The
  * weights returned are the projected rows: bounds and partition of unity
  * hold to rounding; the report gives the iterations, the relative primal
@@ -1624,18 +1633,19 @@ typedef struct df_weights_desc {
   double power;         /* IDW: p > 0; 0 means 2 */
   double epsilon;       /* IDW: > 0; 0 means 1e-6 */
   double joint_margin;  /* k-harmonic segment handles, in [0, 0.5); 0 means 0.25 */
-  double tolerance;     /* k-harmonic: relative residual of each solve; 0 means 1e-7. BBW: of the ADMM
-                           residuals; 0 means 1e-4 */
+  double tolerance;     /* k-harmonic with CG: relative residual of each solve; 0 means 1e-7. BBW: of the
+                           ADMM residuals; 0 means 1e-4 */
   int max_iterations;   /* BBW: ADMM iterations; 0 means 1000 */
   const df_tetmesh *tets; /* instead of mesh (then NULL): a volume, with the tets' cotan Laplacian and
                              lumped mass (df_tetmesh_laplacian); every vertex must be in a tet */
+  df_weights_solver solver; /* k-harmonic and BBW; 0: AUTO */
 } df_weights_desc;
 
 typedef struct df_weights_report {
   size_t fixed_vertices;     /* k-harmonic: vertices with fixed weights */
   uint32_t fewest_fixed;     /* k-harmonic: the fewest vertices one handle fixes */
-  int solver_iterations;     /* k-harmonic: the most CG iterations of a solve */
-  double solver_residual;    /* k-harmonic: the largest true relative residual */
+  int solver_iterations;     /* k-harmonic, BBW: the most CG iterations of a solve (0: the direct solver) */
+  double solver_residual;    /* k-harmonic: the largest true relative residual (BBW with CG: of its solves) */
   double energy;             /* k-harmonic, BBW: sum_h w_h^T Q w_h / 2 over all vertices */
   int outer_iterations;      /* BBW: ADMM iterations */
   double primal_residual;    /* BBW: |W - Z|_M / max(|W|_M, |Z|_M) at the end */

@@ -9,7 +9,11 @@
  * (DIR/handles.txt) are written for perf/peer_bbw.py, libigl's bbw on the
  * same problem (perf/bench_weights.sh runs both and prints the ratios).
  *
- *   bench_weights [--points N] [--rings R] [--csv FILE] [--peer-dir DIR] [--skip-idw] [--idw-only] */
+ * --solver picks the k-harmonic and BBW solver (default: the library's,
+ * the direct one).
+ *
+ *   bench_weights [--points N] [--rings R] [--solver direct|cg] [--csv FILE] [--peer-dir DIR] [--skip-idw]
+ *                 [--idw-only] */
 #include "deform.h"
 #include "common.h"
 #include "support/fixtures.h"
@@ -59,6 +63,7 @@ int main(int argc, char **argv) {
   uint32_t rings = 250;
   const char *csv = NULL, *peer = NULL;
   int skip_idw = 0, idw_only = 0;
+  df_weights_solver solver = DF_WEIGHTS_SOLVER_AUTO;
   for (int i = 1; i < argc; ++i) {
     if (!strcmp(argv[i], "--points") && i + 1 < argc)
       n = strtoul(argv[++i], NULL, 10);
@@ -68,12 +73,15 @@ int main(int argc, char **argv) {
       csv = argv[++i];
     else if (!strcmp(argv[i], "--peer-dir") && i + 1 < argc)
       peer = argv[++i];
+    else if (!strcmp(argv[i], "--solver") && i + 1 < argc && (!strcmp(argv[i + 1], "direct") || !strcmp(argv[i + 1], "cg")))
+      solver = !strcmp(argv[++i], "cg") ? DF_WEIGHTS_SOLVER_CG : DF_WEIGHTS_SOLVER_DIRECT;
     else if (!strcmp(argv[i], "--skip-idw"))
       skip_idw = 1;
     else if (!strcmp(argv[i], "--idw-only"))
       idw_only = 1;
     else {
-      fprintf(stderr, "usage: bench_weights [--points N] [--rings R] [--csv FILE] [--peer-dir DIR] [--skip-idw] [--idw-only]\n");
+      fprintf(stderr, "usage: bench_weights [--points N] [--rings R] [--solver direct|cg] [--csv FILE] [--peer-dir DIR] "
+                      "[--skip-idw] [--idw-only]\n");
       return 2;
     }
   }
@@ -95,7 +103,7 @@ int main(int argc, char **argv) {
     for (uint32_t k = 0; k < 3 * H; ++k) hp[k] = (float)(((k * 40503u + 17) % 1009) / 1009.0);
     df_weight_handles h;
     bench_check(df_weight_handles_from_points(cl, hp, H, &h), "handles");
-    const df_weights_desc d = {&pts, &h, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0, NULL};
+    const df_weights_desc d = {&pts, &h, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0, NULL, DF_WEIGHTS_SOLVER_AUTO};
     df_weights_report rep;
     bench_check(df_weights(cl, &d, w, &rep), "IDW warm-up");
     double t[5];
@@ -145,7 +153,7 @@ int main(int argc, char **argv) {
     df_weights_method method;
   } cases[] = {{"biharmonic", DF_WEIGHTS_BIHARMONIC}, {"bbw", DF_WEIGHTS_BBW}};
   for (int c = 0; c < 2; ++c) {
-    const df_weights_desc d = {&m, &h, cases[c].method, 0, 0, 0, 0, 0, NULL};
+    const df_weights_desc d = {&m, &h, cases[c].method, 0, 0, 0, 0, 0, NULL, solver};
     df_weights_report rep;
     const double t0 = now_ms();
     bench_check(df_weights(cl, &d, w, &rep), cases[c].name);
@@ -155,6 +163,8 @@ int main(int argc, char **argv) {
     if (cases[c].method == DF_WEIGHTS_BBW)
       printf("; ADMM %d iterations, residuals %.2g / %.2g, rho %.3g, CG %d at most", rep.outer_iterations,
              rep.primal_residual, rep.dual_residual, rep.rho, rep.solver_iterations);
+    else
+      printf("; residual %.2g, CG %d iterations at most", rep.solver_residual, rep.solver_iterations);
     printf("\n");
     if (f)
       fprintf(f, "%s,%zu,%u,%.1f,,,%d,%.9g,%.3g\n", cases[c].name, nv, H, ms,

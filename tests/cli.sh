@@ -484,6 +484,11 @@ expect weights-unorm8-loads 0 "skin 0 \(3 joints, 8 influences per vertex\)" -- 
 expect weights-unorm8-poses 0 "the rest pose skins and morphs cleanly" -- "$D" info "$tmp/w8.gltf"
 expect weights-bbw 0 "ADMM: [0-9]+ iterations, primal residual" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --method bbw --out "$tmp/wb.glb" --weights-out "$tmp/wb.txt"
 check weights-bbw-bounds -- awk '!/^#/ { s = 0; for (i = 1; i <= NF; ++i) { s += $i; if ($i < 0 || $i > 1) bad = 1 } if (s < 0.999999 || s > 1.000001) bad = 1 } END { exit bad }' "$tmp/wb.txt"
+# the direct solver (the default) and CG agree
+expect weights-direct 0 "direct solves, residual" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --weights-out "$tmp/wd.txt"
+expect weights-cg 0 "CG: [0-9]+ iterations at most" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --solver cg --weights-out "$tmp/wc.txt"
+check weights-cg-agrees -- awk 'NR == FNR { if (!/^#/) a[FNR] = $0; next } !/^#/ { n = split(a[FNR], x, " "); for (i = 1; i <= n; ++i) { e = x[i] - $i; if (e < 0) e = -e; if (e > m) m = e } } END { exit !(m < 1e-5) }' "$tmp/wd.txt" "$tmp/wc.txt"
+expect weights-bad-solver 2 "--solver" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --solver lu --weights-out "$tmp/no.txt"
 for m in nearest idw triharmonic; do
   expect weights-$m 0 "3 handles, $m: weights in" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --method $m --weights-out "$tmp/w_$m.txt"
 done

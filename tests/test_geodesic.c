@@ -405,7 +405,7 @@ static void test_geodesic_weights(void **state) {
   float *geo[2];
   for (int c = 0; c < 2; ++c) {
     geo[c] = tu_poisoned(3 * n);
-    const df_weights_desc d = {&m, &h, DF_WEIGHTS_GEODESIC, 0, 0, 0, 0, 0, NULL};
+    const df_weights_desc d = {&m, &h, DF_WEIGHTS_GEODESIC, 0, 0, 0, 0, 0, NULL, DF_WEIGHTS_SOLVER_AUTO};
     df_weights_report rep;
     assert_int_equal(df_weights(ctx_of(c), &d, geo[c], &rep), DF_OK);
     assert_true(rep.partition_error <= 1e-6 && rep.min_weight >= 0);
@@ -414,7 +414,7 @@ static void test_geodesic_weights(void **state) {
   }
   assert_memory_equal(geo[0], geo[1], 12 * n);
   float *idw = tu_poisoned(3 * n);
-  const df_weights_desc di = {&m, &h, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0, NULL};
+  const df_weights_desc di = {&m, &h, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0, NULL, DF_WEIGHTS_SOLVER_AUTO};
   assert_int_equal(df_weights(tu_ref_ctx, &di, idw, NULL), DF_OK);
   printf("right tip's weight for the left tip's handle: geodesic %.3g, inverse distance %.3g\n", geo[0][3 * probe],
          idw[3 * probe]);
@@ -422,7 +422,7 @@ static void test_geodesic_weights(void **state) {
   /* tets are refused */
   df_tetmesh tm;
   assert_int_equal(df_tetmesh_box(2, 2, 2, 0.5f, &tm), DF_OK);
-  const df_weights_desc dt = {NULL, &h, DF_WEIGHTS_GEODESIC, 0, 0, 0, 0, 0, &tm};
+  const df_weights_desc dt = {NULL, &h, DF_WEIGHTS_GEODESIC, 0, 0, 0, 0, 0, &tm, DF_WEIGHTS_SOLVER_AUTO};
   float *wt = malloc(12 * tm.vertex_count);
   assert_int_equal(df_weights(tu_ref_ctx, &dt, wt, NULL), DF_ERR_INVALID_ARGUMENT);
   assert_non_null(strstr(df_last_error(tu_ref_ctx), "not tets"));

@@ -85,7 +85,8 @@ static void test_distance_kernel_vs_reference(void **state) {
     for (int method = DF_WEIGHTS_NEAREST; method <= DF_WEIGHTS_IDW; ++method)
       for (int c = 0; c < 2; ++c) {
         float *w = tu_poisoned(n * H), *r = malloc(sizeof(float) * n * H);
-        const df_weights_desc d = {&m, &h, (df_weights_method)method, t == 3 ? 3.0 : 0, t == 3 ? 1e-3 : 0, 0, 0, 0, NULL};
+        const df_weights_desc d = {&m,   &h, (df_weights_method)method, t == 3 ? 3.0 : 0, t == 3 ? 1e-3 : 0, 0, 0, 0,
+                                   NULL, DF_WEIGHTS_SOLVER_AUTO};
         df_weights_report rep;
         assert_int_equal(df_weights(ctx_of(c), &d, w, &rep), DF_OK);
         double e = 0;
@@ -130,7 +131,7 @@ static void test_nearest_tie(void **state) {
   df_mesh m = {2, 0, (float *)x, NULL, NULL, NULL};
   for (int c = 0; c < 2; ++c) {
     float w[6];
-    const df_weights_desc d = {&m, &h, DF_WEIGHTS_NEAREST, 0, 0, 0, 0, 0, NULL};
+    const df_weights_desc d = {&m, &h, DF_WEIGHTS_NEAREST, 0, 0, 0, 0, 0, NULL, DF_WEIGHTS_SOLVER_AUTO};
     assert_int_equal(df_weights(ctx_of(c), &d, w, NULL), DF_OK);
     for (int v = 0; v < 2; ++v)
       if (!(w[3 * v] == 1 && w[3 * v + 1] == 0 && w[3 * v + 2] == 0))
@@ -155,12 +156,14 @@ static void test_partition_and_kronecker(void **state) {
   const uint32_t verts[4] = {3, 5 * 16 + 8, 11 * 16 + 1, 8 * 16 + 12};
   df_weight_handles h = handles_at(&m, verts, 4);
   const size_t n = m.vertex_count;
+  /* c: the backend (c % 2) and the solver (c / 2: direct, CG) */
   for (int method = DF_WEIGHTS_NEAREST; method <= DF_WEIGHTS_TRIHARMONIC; ++method)
-    for (int c = 0; c < 2; ++c) {
+    for (int c = 0; c < 4; ++c) {
       float *w = tu_poisoned(n * 4);
-      const df_weights_desc d = {&m, &h, (df_weights_method)method, 0, 0, 0, 1e-9, 0, NULL};
+      const df_weights_solver sv = c < 2 ? DF_WEIGHTS_SOLVER_DIRECT : DF_WEIGHTS_SOLVER_CG;
+      const df_weights_desc d = {&m, &h, (df_weights_method)method, 0, 0, 0, 1e-9, 0, NULL, sv};
       df_weights_report rep;
-      assert_int_equal(df_weights(ctx_of(c), &d, w, &rep), DF_OK);
+      assert_int_equal(df_weights(ctx_of(c % 2), &d, w, &rep), DF_OK);
       for (size_t v = 0; v < n; ++v) {
         double s = 0;
         for (int k = 0; k < 4; ++k) s += w[4 * v + (size_t)k];
@@ -176,7 +179,8 @@ static void test_partition_and_kronecker(void **state) {
       if (method >= DF_WEIGHTS_HARMONIC) {
         assert_int_equal(rep.fixed_vertices, 4);
         assert_int_equal(rep.fewest_fixed, 1);
-        assert_true(rep.solver_residual <= 1e-9);
+        assert_true(rep.solver_residual <= (sv == DF_WEIGHTS_SOLVER_DIRECT ? 1e-12 : 1e-9));
+        assert_true(sv == DF_WEIGHTS_SOLVER_CG ? rep.solver_iterations > 0 : rep.solver_iterations == 0);
       }
       free(w);
     }
@@ -234,17 +238,19 @@ static void against_dense(int volume) {
       for (int k = 0; k < 3; ++k) B[i * 3 + (size_t)k] = -Q[fr[i] * n + verts[k]];
     }
     assert_int_equal(LAPACKE_dposv(LAPACK_ROW_MAJOR, 'U', (lapack_int)nf, 3, A, (lapack_int)nf, B, 3), 0);
-    for (int c = 0; c < 2; ++c) {
+    for (int c = 0; c < 4; ++c) { /* the backend (c % 2) and the solver (c / 2: direct, CG) */
       float *w = tu_poisoned(n * 3);
+      const df_weights_solver sv = c < 2 ? DF_WEIGHTS_SOLVER_DIRECT : DF_WEIGHTS_SOLVER_CG;
       const df_weights_desc d = {volume ? NULL : &m, &h, (df_weights_method)(DF_WEIGHTS_HARMONIC + order - 1), 0, 0, 0,
-                                 1e-10, 0, volume ? &tm : NULL};
-      assert_int_equal(df_weights(ctx_of(c), &d, w, NULL), DF_OK);
+                                 1e-10, 0, volume ? &tm : NULL, sv};
+      assert_int_equal(df_weights(ctx_of(c % 2), &d, w, NULL), DF_OK);
       double e = 0, scale = 0;
       for (size_t i = 0; i < nf; ++i)
         for (int k = 0; k < 3; ++k)
           e = tu_max(e, fabs(w[3 * fr[i] + (size_t)k] - B[3 * i + (size_t)k])), scale = fmax(scale, fabs(B[3 * i + (size_t)k]));
       /* float weights: a few ulps of the largest */
-      if (!(e <= 1e-6 * fmax(scale, 1))) fail_msg("order %d backend %d: %.3g from the dense solve", order, c, e);
+      if (!(e <= 1e-6 * fmax(scale, 1)))
+        fail_msg("order %d backend %d solver %d: %.3g from the dense solve", order, c % 2, c / 2, e);
       free(w);
     }
     free(fr), free(A), free(B);
@@ -285,15 +291,17 @@ static void test_bbw(void **state) {
       for (size_t k = 0; k < n; ++k) s += Ld[i * n + k] / mass[k] * Ld[k * n + j];
       Q[i * n + j] = s;
     }
-  float *wb[2];
-  for (int c = 0; c < 2; ++c) {
+  /* c: CG on the reference, CG on the device, the direct solver */
+  float *wb[3];
+  for (int c = 0; c < 3; ++c) {
     float *w = tu_poisoned(n * H), *wh = tu_poisoned(n * H);
     df_weights_report rb, rh;
-    const df_weights_desc dh = {&m, &h, DF_WEIGHTS_BIHARMONIC, 0, 0, 0, 1e-9, 0, NULL},
-                          db = {&m, &h, DF_WEIGHTS_BBW, 0, 0, 0, 1e-6, 5000, NULL};
-    assert_int_equal(df_weights(ctx_of(c), &dh, wh, &rh), DF_OK);
+    const df_weights_solver sv = c < 2 ? DF_WEIGHTS_SOLVER_CG : DF_WEIGHTS_SOLVER_DIRECT;
+    const df_weights_desc dh = {&m, &h, DF_WEIGHTS_BIHARMONIC, 0, 0, 0, 1e-9, 0, NULL, sv},
+                          db = {&m, &h, DF_WEIGHTS_BBW, 0, 0, 0, 1e-6, 5000, NULL, sv};
+    assert_int_equal(df_weights(ctx_of(c % 2), &dh, wh, &rh), DF_OK);
     assert_true(rh.min_weight < -1e-3); /* the bounds matter here */
-    assert_int_equal(df_weights(ctx_of(c), &db, w, &rb), DF_OK);
+    assert_int_equal(df_weights(ctx_of(c % 2), &db, w, &rb), DF_OK);
     assert_true(rb.min_weight >= 0 && rb.max_weight <= 1);
     assert_true(rb.partition_error <= 1e-6);
     assert_true(rb.outer_iterations > 1 && rb.primal_residual <= 1e-6 && rb.dual_residual <= 1e-6);
@@ -327,16 +335,19 @@ static void test_bbw(void **state) {
     free(g), free(wh);
     wb[c] = w;
   }
-  double e = 0;
-  for (size_t i = 0; i < n * H; ++i) e = tu_max(e, fabs(wb[0][i] - wb[1][i]));
-  if (!(e <= 1e-3)) fail_msg("device and reference BBW differ by %.3g", e);
+  for (int c = 1; c < 3; ++c) {
+    double e = 0;
+    for (size_t i = 0; i < n * H; ++i) e = tu_max(e, fabs(wb[0][i] - wb[c][i]));
+    if (!(e <= 1e-3))
+      fail_msg("BBW by %s and by CG on the reference differ by %.3g", c == 1 ? "the device" : "the direct solver", e);
+  }
   /* too few iterations: NOT_CONVERGED, the weights still feasible */
-  const df_weights_desc d1 = {&m, &h, DF_WEIGHTS_BBW, 0, 0, 0, 1e-9, 2, NULL};
+  const df_weights_desc d1 = {&m, &h, DF_WEIGHTS_BBW, 0, 0, 0, 1e-9, 2, NULL, DF_WEIGHTS_SOLVER_AUTO};
   df_weights_report r1;
   assert_int_equal(df_weights(tu_ref_ctx, &d1, wb[0], &r1), DF_ERR_NOT_CONVERGED);
   assert_non_null(strstr(df_last_error(tu_ref_ctx), "2 ADMM iterations left the primal residual"));
   assert_true(r1.min_weight >= 0 && r1.max_weight <= 1 && r1.partition_error <= 1e-6 && r1.outer_iterations == 2);
-  free(wb[0]), free(wb[1]);
+  free(wb[0]), free(wb[1]), free(wb[2]);
   free(mass), free(Ld), free(Q);
   df_csr_free(&L);
   df_weight_handles_free(&h);
@@ -373,7 +384,10 @@ static void test_rigid_invariance(void **state) {
   for (int k = 0; k < 4; ++k)
     for (int c = 0; c < 2; ++c) {
       float *w = tu_poisoned(3 * n), *w2 = tu_poisoned(3 * n);
-      const df_weights_desc d = {&m, &h, ms[k], 0, 0, 0, 1e-9, 0, NULL}, d2 = {&moved, &h2, ms[k], 0, 0, 0, 1e-9, 0, NULL};
+      /* the reference with the default (direct) solver, the device with CG */
+      const df_weights_solver sv = c ? DF_WEIGHTS_SOLVER_CG : DF_WEIGHTS_SOLVER_AUTO;
+      const df_weights_desc d = {&m, &h, ms[k], 0, 0, 0, 1e-9, 0, NULL, sv},
+                            d2 = {&moved, &h2, ms[k], 0, 0, 0, 1e-9, 0, NULL, sv};
       df_weights_report rep;
       assert_int_equal(df_weights(ctx_of(c), &d, w, &rep), DF_OK);
       assert_int_equal(df_weights(ctx_of(c), &d2, w2, NULL), DF_OK);
@@ -541,7 +555,7 @@ static void test_skinned_gltf(void **state) {
   uint16_t *kj = malloc(sizeof(uint16_t) * 4 * n);
   /* bounded weights: nothing to clamp, so the written ones differ from the
      dense ones by the quantisation alone */
-  const df_weights_desc d = {&m, &h, DF_WEIGHTS_BBW, 0, 0, 0, 1e-6, 0, NULL};
+  const df_weights_desc d = {&m, &h, DF_WEIGHTS_BBW, 0, 0, 0, 1e-6, 0, NULL, DF_WEIGHTS_SOLVER_AUTO};
   assert_int_equal(df_weights(tu_ref_ctx, &d, w, NULL), DF_OK);
   for (int q = DF_QUANTISE_NONE; q <= DF_QUANTISE_UNORM16; ++q) {
     const df_weights_prune_desc pd = {n, 3, w, 4, (df_weights_quantise)q, NULL, NULL};
@@ -665,7 +679,7 @@ static void test_retarget(void **state) {
   assert_int_equal(df_weight_handles_from_skeleton(NULL, &sk, &h), DF_OK);
   float *w = malloc(sizeof(float) * 3 * n), *kw = malloc(sizeof(float) * 4 * n), rest[30];
   uint16_t *kj = malloc(sizeof(uint16_t) * 4 * n);
-  const df_weights_desc d = {&m, &h, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0, NULL};
+  const df_weights_desc d = {&m, &h, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0, NULL, DF_WEIGHTS_SOLVER_AUTO};
   assert_int_equal(df_weights(tu_ref_ctx, &d, w, NULL), DF_OK);
   const df_weights_prune_desc pd = {n, 3, w, 4, DF_QUANTISE_NONE, NULL, NULL};
   assert_int_equal(df_weights_prune(NULL, &pd, kj, kw, NULL), DF_OK);
@@ -755,7 +769,7 @@ static void test_assets_rerigged(void **state) {
     assert_int_equal(df_weight_handles_from_skeleton(NULL, &sk, &h), DF_OK);
     float *w = malloc(sizeof(float) * J * n), *kw = malloc(sizeof(float) * 4 * n), *rest = malloc(sizeof(float) * 10 * J);
     uint16_t *kj = malloc(sizeof(uint16_t) * 4 * n);
-    const df_weights_desc d = {&m, &h, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0, NULL};
+    const df_weights_desc d = {&m, &h, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0, NULL, DF_WEIGHTS_SOLVER_AUTO};
     assert_int_equal(df_weights(tu_ref_ctx, &d, w, NULL), DF_OK);
     const df_weights_prune_desc pd = {n, J, w, 4, DF_QUANTISE_NONE, NULL, NULL};
     assert_int_equal(df_weights_prune(NULL, &pd, kj, kw, NULL), DF_OK);
@@ -817,10 +831,10 @@ static void test_bad_input(void **state) {
     assert_int_equal(df_weight_handles_from_points(NULL, pts, 2, &h), DF_OK);
     /* no context: refused, not a NULL dereference (every method) */
     for (int method = DF_WEIGHTS_NEAREST; c == 0 && method <= DF_WEIGHTS_GEODESIC; ++method) {
-      const df_weights_desc dn = {&m, &h, (df_weights_method)method, 0, 0, 0, 0, 0, NULL};
+      const df_weights_desc dn = {&m, &h, (df_weights_method)method, 0, 0, 0, 0, 0, NULL, DF_WEIGHTS_SOLVER_AUTO};
       assert_int_equal(df_weights(NULL, &dn, w, NULL), DF_ERR_INVALID_ARGUMENT);
     }
-    df_weights_desc d = {&m, &h, DF_WEIGHTS_HARMONIC, 0, 0, 0, 0, 0, NULL};
+    df_weights_desc d = {&m, &h, DF_WEIGHTS_HARMONIC, 0, 0, 0, 0, 0, NULL, DF_WEIGHTS_SOLVER_AUTO};
     expect(ctx, &d, w, DF_ERR_INVALID_ARGUMENT, "handles 0 and 1 are both nearest to vertex 9");
     /* IDW takes them: it needs no vertex per handle */
     d.method = DF_WEIGHTS_IDW;
@@ -838,7 +852,7 @@ static void test_bad_input(void **state) {
     const uint32_t verts[2] = {1, 20};
     df_weight_handles h2 = handles_at(&m, verts, 2);
     float *w2 = malloc(sizeof(float) * 2 * n * 2);
-    d = (df_weights_desc){&two, &h2, DF_WEIGHTS_BIHARMONIC, 0, 0, 0, 0, 0, NULL};
+    d = (df_weights_desc){&two, &h2, DF_WEIGHTS_BIHARMONIC, 0, 0, 0, 0, 0, NULL, DF_WEIGHTS_SOLVER_AUTO};
     expect(ctx, &d, w2, DF_ERR_INVALID_ARGUMENT, "the connected component of vertex");
     /* a vertex in no face */
     two.face_count = m.face_count;
@@ -853,7 +867,7 @@ static void test_bad_input(void **state) {
     free(w2);
     /* NaN in a handle, a bad method, parameters out of range */
     h2.segments[10] = NAN;
-    d = (df_weights_desc){&m, &h2, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0, NULL};
+    d = (df_weights_desc){&m, &h2, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0, NULL, DF_WEIGHTS_SOLVER_AUTO};
     expect(ctx, &d, w, DF_ERR_NON_FINITE, "segment 1 of handle 1 is not finite");
     h2.segments[10] = 0;
     d.method = (df_weights_method)9;
@@ -871,7 +885,7 @@ static void test_bad_input(void **state) {
     /* zero vertices: success */
     df_mesh empty = {0};
     df_weight_handles one = handles_at(&m, verts, 1);
-    d = (df_weights_desc){&empty, &one, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0, NULL};
+    d = (df_weights_desc){&empty, &one, DF_WEIGHTS_IDW, 0, 0, 0, 0, 0, NULL, DF_WEIGHTS_SOLVER_AUTO};
     assert_int_equal(df_weights(ctx, &d, w, NULL), DF_OK);
     df_weight_handles_free(&one);
   }
@@ -886,7 +900,7 @@ static void test_bad_input(void **state) {
   df_weight_handles ht;
   assert_int_equal(df_weight_handles_from_points(NULL, two, 2, &ht), DF_OK);
   float *wt = malloc(sizeof(float) * 2 * (tb.vertex_count + 1));
-  df_weights_desc dt = {NULL, &ht, DF_WEIGHTS_HARMONIC, 0, 0, 0, 0, 0, &extra};
+  df_weights_desc dt = {NULL, &ht, DF_WEIGHTS_HARMONIC, 0, 0, 0, 0, 0, &extra, DF_WEIGHTS_SOLVER_AUTO};
   expect(tu_ref_ctx, &dt, wt, DF_ERR_INVALID_ARGUMENT, "vertex 8 is in no tet");
   dt.mesh = &m;
   expect(tu_ref_ctx, &dt, wt, DF_ERR_INVALID_ARGUMENT, "give mesh or tets, not both");

@@ -79,10 +79,11 @@ static int points_skeleton(const float *pts, uint32_t count, df_skeleton *sk) {
 int cli_weights(int argc, char **argv) {
   cli_common common = {0};
   const char *out = NULL, *skel_path = NULL, *handles_path = NULL, *weights_out = NULL, *anim_from = NULL, *args[1];
-  int method = DF_WEIGHTS_BIHARMONIC, quantise = DF_QUANTISE_NONE;
+  int method = DF_WEIGHTS_BIHARMONIC, quantise = DF_QUANTISE_NONE, solver = DF_WEIGHTS_SOLVER_AUTO;
   long max_inf = 4;
   double power = 2, epsilon = 1e-6, margin = 0.25;
   static const char *const quantisations[] = {"none", "unorm8", "unorm16", NULL};
+  static const char *const solvers[] = {"auto", "direct", "cg", NULL}; /* df_weights_solver's order */
   const cli_opt opts[] = {
       {.name = "--skeleton",
        .arg = "SKEL",
@@ -125,6 +126,14 @@ int cli_weights(int argc, char **argv) {
        .help = "k-harmonic, geodesic: the fraction of each bone next to a joint where weights blend (the\nrest of a bone's "
                "nearest vertices are fixed to it)",
        .def = "0.25"},
+      {.name = "--solver",
+       .arg = "auto|direct|cg",
+       .kind = CLI_CHOICE,
+       .target = &solver,
+       .choices = solvers,
+       .help = "k-harmonic, bbw: a sparse Cholesky factor on the host (direct; auto: unless it does not fit\nin memory) "
+               "or the backend's multigrid-preconditioned CG",
+       .def = "auto"},
       {.name = "--max-influences",
        .arg = "K",
        .kind = CLI_INT,
@@ -266,7 +275,7 @@ int cli_weights(int argc, char **argv) {
   }
   df_weights_report rep;
   const df_weights_desc d = {volume ? NULL : &m, &hs, (df_weights_method)method, power, epsilon, margin, 0, 0,
-                             volume ? &tm : NULL};
+                             volume ? &tm : NULL, (df_weights_solver)solver};
   if ((st = df_weights(ctx, &d, w, &rep))) goto done;
   if (!common.quiet) {
     printf("deform weights: %zu vertices, %u handles, %s: weights in [%.3g, %.3g], rows sum to 1 within %.2g, %.0f ms\n",
@@ -274,10 +283,12 @@ int cli_weights(int argc, char **argv) {
     if (method == DF_WEIGHTS_GEODESIC)
       printf("deform weights: %zu vertices fixed (at least %u per handle); heat-method distances to them\n",
              rep.fixed_vertices, rep.fewest_fixed);
-    else if (harmonic)
-      printf("deform weights: %zu vertices fixed (at least %u per handle); CG: %d iterations at most, residual %.2g;"
-             " energy %.6g\n",
-             rep.fixed_vertices, rep.fewest_fixed, rep.solver_iterations, rep.solver_residual, rep.energy);
+    else if (harmonic) {
+      char how[64] = "direct solves";
+      if (rep.solver_iterations) snprintf(how, sizeof how, "CG: %d iterations at most", rep.solver_iterations);
+      printf("deform weights: %zu vertices fixed (at least %u per handle); %s, residual %.2g; energy %.6g\n",
+             rep.fixed_vertices, rep.fewest_fixed, how, rep.solver_residual, rep.energy);
+    }
     if (method == DF_WEIGHTS_BBW)
       printf("deform weights: ADMM: %d iterations, primal residual %.2g, dual %.2g, rho %.3g; the unprojected\n"
              "  iterate is %.2g from the bounds and the partition of unity\n",

@@ -238,7 +238,15 @@ void df_ref_cholesky_solve(const df_ref_cholesky *c, size_t k, const double *b, 
     case 2: solve_k(c, 2, b, x, y); break;
     case 3: solve_k(c, 3, b, x, y); break;
     case 4: solve_k(c, 4, b, x, y); break;
+    case 5: solve_k(c, 5, b, x, y); break;
+    case 6: solve_k(c, 6, b, x, y); break;
+    case 7: solve_k(c, 7, b, x, y); break;
     case 8: solve_k(c, 8, b, x, y); break;
+    case 9: solve_k(c, 9, b, x, y); break;
+    case 10: solve_k(c, 10, b, x, y); break;
+    case 11: solve_k(c, 11, b, x, y); break;
+    case 12: solve_k(c, 12, b, x, y); break;
+    case 16: solve_k(c, 16, b, x, y); break;
     default: solve_k(c, k, b, x, y); break;
   }
 }

@@ -3,15 +3,15 @@
  * each vertex's row of weights on the probability simplex (0 <= w <= 1,
  * sum 1) and the handles' vertices fixed. Splitting W = Z with Z on the
  * simplex, in the mass-weighted norm (scaled form, Boyd et al. 2011, 3.1.1):
- *   W <- (Q_FF + rho M)^-1 (rho M (Z - U) - Q_FC W_C)   (the solver, per handle)
+ *   W <- (Q_FF + rho M)^-1 (rho M (Z - U) - Q_FC W_C)   (every handle at once)
  *   W' = alpha W + (1 - alpha) Z                         (over-relaxation)
  *   Z <- the rows of W' + U projected onto the simplex   (exact, per vertex)
  *   U <- U + W' - Z
  * The residuals are normalised as OSQP does; rho is rebalanced by
- * sqrt(primal / dual) when they are 5 times apart, which rebuilds the
- * matrix and its multigrid, at most BBW_MAX_RHO_CHANGES times. */
+ * sqrt(primal / dual) when they are 5 times apart, which refactors the
+ * matrix (or rebuilds its multigrid, with CG), at most
+ * BBW_MAX_RHO_CHANGES times. */
 #include "weights/weights.h"
-#include "solve/spmat.h"
 
 #include <math.h>
 
@@ -42,7 +42,7 @@ typedef struct bbw {
   const df_weights_system *sys;
   df_csr A;         /* Q_FF + rho M_F */
   size_t *diag;     /* where each row's diagonal entry sits in values (nf) */
-  df_spmat *sp;
+  df_weights_lsolve sv;
   double rho;
 } bbw;
 
@@ -52,20 +52,7 @@ static df_status set_rho(bbw *b, double rho) {
   for (size_t i = 0; i < s->nf; ++i) b->A.values[b->diag[i]] = s->Qff.values[b->diag[i]];
   for (size_t v = 0; v < s->n; ++v)
     if (s->fixed[v] < 0) b->A.values[b->diag[s->unk[v]]] += rho * s->mass[v];
-  df_spmat_destroy(b->sp);
-  b->sp = NULL;
-  if (b->ctx->backend == DF_BACKEND_OPENCL) return df_spmat_create(b->ctx, &b->A, 0, &b->sp);
-  return DF_OK;
-}
-
-static df_status solve(bbw *b, const double *rhs, double *x, const df_solve_options *so, df_weights_report *rep) {
-  df_solve_report sr;
-  df_status st = b->sp ? df_spmat_solve(b->sp, &b->A, rhs, x, so, &sr) : df_solve_reference(b->ctx, &b->A, rhs, x, so, &sr);
-  if (!st) {
-    if (sr.iterations > rep->solver_iterations) rep->solver_iterations = sr.iterations;
-    rep->solver_residual = fmax(rep->solver_residual, sr.true_residual);
-  }
-  return st;
+  return df_weights_lsolve_set(&b->sv, &b->A);
 }
 
 df_status df_weights_bbw(df_context *ctx, const df_weights_desc *d, const uint32_t *off, float *weights,
@@ -76,15 +63,16 @@ df_status df_weights_bbw(df_context *ctx, const df_weights_desc *d, const uint32
   const size_t n = sys.n, nf = sys.nf;
   const uint32_t H = sys.H;
   const size_t cells = nf * H;
-  bbw b = {ctx, &sys, {0}, NULL, NULL, 0};
-  double *W = malloc(sizeof(double) * (cells ? cells : 1)), *Z = malloc(sizeof(double) * (cells ? cells : 1)),
-         *U = calloc(cells ? cells : 1, sizeof(double)), *Bc = malloc(sizeof(double) * 3 * (nf ? nf : 1) * ((H + 2) / 3)),
-         *rhs = malloc(sizeof(double) * 3 * (nf ? nf : 1)), *x = malloc(sizeof(double) * 3 * (nf ? nf : 1)),
-         *row = malloc(sizeof(double) * 2 * H), *mf = malloc(sizeof(double) * (nf ? nf : 1));
+  bbw b = {ctx, &sys, {0}, NULL, {0}, 0};
+  double *W = calloc(cells ? cells : 1, sizeof(double)), *Z = malloc(sizeof(double) * (cells ? cells : 1)),
+         *U = calloc(cells ? cells : 1, sizeof(double)), *Bc = malloc(sizeof(double) * (cells ? cells : 1)),
+         *rhs = malloc(sizeof(double) * (cells ? cells : 1)), *row = malloc(sizeof(double) * 2 * H),
+         *mf = malloc(sizeof(double) * (nf ? nf : 1));
+  if ((st = df_weights_lsolve_init(ctx, d, &sys, &b.sv))) goto done;
   b.diag = malloc(sizeof(size_t) * (nf ? nf : 1));
   b.A = (df_csr){nf, nf, malloc(sizeof(uint32_t) * (nf + 1)), malloc(sizeof(uint32_t) * (sys.Qff.row_offsets[nf] + 1)),
                  malloc(sizeof(double) * (sys.Qff.row_offsets[nf] + 1))};
-  if (!W || !Z || !U || !Bc || !rhs || !x || !row || !mf || !b.diag || !b.A.row_offsets || !b.A.col_indices ||
+  if (!W || !Z || !U || !Bc || !rhs || !row || !mf || !b.diag || !b.A.row_offsets || !b.A.col_indices ||
       !b.A.values) {
     st = df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_weights: out of memory for %zu x %u bounded biharmonic weights", nf, H);
     goto done;
@@ -110,24 +98,20 @@ df_status df_weights_bbw(df_context *ctx, const df_weights_desc *d, const uint32
     scale_sum += log(sys.Qff.values[b.diag[i]] / mf[i]);
   }
   const double scale = exp(scale_sum / (double)nf); /* geometric mean of Q_ii / M_ii */
-  for (uint32_t h0 = 0; h0 < H; h0 += 3) df_weights_system_rhs(&sys, h0, Bc + 3 * nf * (h0 / 3));
+  df_weights_system_rhs(&sys, Bc);
   const double tol = d->tolerance > 0 ? d->tolerance : 1e-4;
   const int max_it = d->max_iterations > 0 ? d->max_iterations : 1000;
   /* W starts from the unconstrained biharmonic weights (rho = 0: Q_FF
-     alone), solved to 1e-4 only: that start is what ADMM corrects, and on
-     a 10k-vertex tube 1e-8 cost 3 times the CG iterations for the same
-     ADMM iterations and energy. Starting from the harmonic weights instead,
-     feasible and far cheaper to solve for, took 521 ADMM iterations
-     instead of 78 on a 4000-vertex tube (perf/bench_weights.c). */
+     alone); with CG solved to 1e-4 only: that start is what ADMM
+     corrects, and on a 10k-vertex tube 1e-8 cost 3 times the CG
+     iterations for the same ADMM iterations and energy. Starting from the
+     harmonic weights instead, feasible and far cheaper to solve for, took
+     521 ADMM iterations instead of 78 on a 4000-vertex tube
+     (perf/bench_weights.c). */
   if ((st = set_rho(&b, 0))) goto done;
   {
     const df_solve_options so = {DF_SOLVE_PCG_AMG, 5000, 1e-4, 0, 0, 0};
-    for (uint32_t h0 = 0; h0 < H; h0 += 3) {
-      memset(x, 0, sizeof(double) * 3 * nf);
-      if ((st = solve(&b, Bc + 3 * nf * (h0 / 3), x, &so, rep))) goto done;
-      for (size_t i = 0; i < nf; ++i)
-        for (uint32_t e = 0; e < 3 && h0 + e < H; ++e) W[i * H + h0 + e] = x[3 * i + e];
-    }
+    if ((st = df_weights_lsolve_solve(&b.sv, H, Bc, W, &so, 0, rep))) goto done;
   }
   for (size_t i = 0; i < nf; ++i) {
     memcpy(Z + i * H, W + i * H, sizeof(double) * H);
@@ -141,18 +125,9 @@ df_status df_weights_bbw(df_context *ctx, const df_weights_desc *d, const uint32
      second iteration (they take a few) */
   const df_solve_options so = {DF_SOLVE_PCG_AMG, 2000, 1e-9, 2, 0.05, 0};
   for (it = 1; it <= max_it; ++it) {
-    for (uint32_t h0 = 0; h0 < H; h0 += 3) {
-      const double *bc = Bc + 3 * nf * (h0 / 3);
-      for (size_t i = 0; i < nf; ++i)
-        for (uint32_t e = 0; e < 3; ++e) {
-          const uint32_t h = h0 + e;
-          rhs[3 * i + e] = h < H ? b.rho * mf[i] * (Z[i * H + h] - U[i * H + h]) + bc[3 * i + e] : 0;
-          x[3 * i + e] = h < H ? W[i * H + h] : 0;
-        }
-      if ((st = solve(&b, rhs, x, &so, rep))) goto done;
-      for (size_t i = 0; i < nf; ++i)
-        for (uint32_t e = 0; e < 3 && h0 + e < H; ++e) W[i * H + h0 + e] = x[3 * i + e];
-    }
+    for (size_t i = 0; i < nf; ++i)
+      for (uint32_t h = 0; h < H; ++h) rhs[i * H + h] = b.rho * mf[i] * (Z[i * H + h] - U[i * H + h]) + Bc[i * H + h];
+    if ((st = df_weights_lsolve_solve(&b.sv, H, rhs, W, &so, 1, rep))) goto done;
     /* over-relaxed (alpha = 1.6, Boyd et al. 3.4.3) projection and dual
        step; the residuals as OSQP normalises them: the primal against the
        iterates, the dual against the larger of Q W, Q_FC W_C and rho M U
@@ -162,7 +137,7 @@ df_status df_weights_bbw(df_context *ctx, const df_weights_desc *d, const uint32
       double *z = Z + i * H, *zo = row + H;
       const double mi = mf[i];
       for (uint32_t h = 0; h < H; ++h) {
-        const double bc = Bc[3 * nf * (h / 3) + 3 * i + h % 3];
+        const double bc = Bc[i * H + h];
         const double g = b.rho * mi * (z[h] - U[i * H + h] - W[i * H + h]) + bc;
         qn += g * g / mi, bn += bc * bc / mi;
       }
@@ -215,9 +190,9 @@ df_status df_weights_bbw(df_context *ctx, const df_weights_desc *d, const uint32
                  "dual at %.3g (tolerance %.3g); the weights written are the feasible projection",
                  max_it, rp, rd, tol);
 done:
-  df_spmat_destroy(b.sp);
+  df_weights_lsolve_free(&b.sv);
   df_csr_free(&b.A);
   df_weights_system_free(&sys);
-  free(W), free(Z), free(U), free(Bc), free(rhs), free(x), free(row), free(mf), free(b.diag);
+  free(W), free(Z), free(U), free(Bc), free(rhs), free(row), free(mf), free(b.diag);
   return st;
 }

@@ -1,10 +1,8 @@
 /* k-harmonic weights (harmonic, biharmonic, triharmonic): fix each
  * handle's vertices, then minimise w^T Q w with Q = L (M^-1 L)^(k-1) over
- * the others, one right-hand side per handle, on the project's solvers
- * (the device's multigrid-preconditioned CG, or the reference's in
- * double). */
+ * the others, one right-hand side per handle, all solved together
+ * (host/weights/solver.c: a sparse Cholesky of Q_FF by default, or CG). */
 #include "weights/weights.h"
-#include "solve/spmat.h"
 
 #include <math.h>
 
@@ -336,15 +334,16 @@ done:
   return st;
 }
 
-void df_weights_system_rhs(const df_weights_system *sys, uint32_t h0, double *b) {
+void df_weights_system_rhs(const df_weights_system *sys, double *b) {
   const df_csr *Q = &sys->Q;
-  memset(b, 0, sizeof(double) * 3 * sys->nf);
+  const uint32_t H = sys->H;
+  memset(b, 0, sizeof(double) * H * sys->nf);
   for (size_t v = 0; v < sys->n; ++v) {
     const int32_t f = sys->fixed[v];
-    if (f < 0 || (uint32_t)f < h0 || (uint32_t)f >= h0 + 3) continue;
+    if (f < 0) continue;
     for (uint32_t p = Q->row_offsets[v]; p < Q->row_offsets[v + 1]; ++p) {
       const uint32_t r = Q->col_indices[p]; /* Q is symmetric: column v of row r is Q->values[p] */
-      if (sys->fixed[r] < 0) b[3 * sys->unk[r] + (uint32_t)f - h0] -= Q->values[p];
+      if (sys->fixed[r] < 0) b[(size_t)H * sys->unk[r] + (uint32_t)f] -= Q->values[p];
     }
   }
 }
@@ -377,31 +376,24 @@ df_status df_weights_harmonic(df_context *ctx, const df_weights_desc *d, const u
   if (st) return st;
   const size_t n = sys.n, nf = sys.nf;
   const uint32_t H = sys.H;
-  double *b = malloc(sizeof(double) * 3 * (nf ? nf : 1)), *x = malloc(sizeof(double) * 3 * (nf ? nf : 1));
-  df_spmat *sp = NULL;
+  double *b = malloc(sizeof(double) * H * (nf ? nf : 1)), *x = calloc((size_t)H * (nf ? nf : 1), sizeof(double));
+  df_weights_lsolve sv;
+  if ((st = df_weights_lsolve_init(ctx, d, &sys, &sv))) goto done;
   if (!b || !x) {
-    st = df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_weights: out of memory for %zu unknowns", nf);
+    st = df_fail(ctx, DF_ERR_OUT_OF_MEMORY, "df_weights: out of memory for %zu x %u unknowns", nf, H);
     goto done;
   }
   df_weights_system_fill_fixed(&sys, weights);
-  if (nf && ctx->backend == DF_BACKEND_OPENCL && (st = df_spmat_create(ctx, &sys.Qff, 0, &sp))) goto done;
+  if ((st = df_weights_lsolve_set(&sv, &sys.Qff))) goto done;
   const double tol = d->tolerance > 0 ? d->tolerance : 1e-7;
   const df_solve_options so = {DF_SOLVE_PCG_AMG, 5000, tol, 0, 0, 0};
-  for (uint32_t h0 = 0; nf && h0 < H; h0 += 3) {
-    df_weights_system_rhs(&sys, h0, b);
-    memset(x, 0, sizeof(double) * 3 * nf);
-    df_solve_report sr;
-    st = sp ? df_spmat_solve(sp, &sys.Qff, b, x, &so, &sr) : df_solve_reference(ctx, &sys.Qff, b, x, &so, &sr);
-    if (st) goto done;
-    if (sr.iterations > rep->solver_iterations) rep->solver_iterations = sr.iterations;
-    rep->solver_residual = fmax(rep->solver_residual, sr.true_residual);
-    for (size_t v = 0; v < n; ++v)
-      if (sys.fixed[v] < 0)
-        for (uint32_t e = 0; e < 3 && h0 + e < H; ++e) weights[v * H + h0 + e] = (float)x[3 * sys.unk[v] + e];
-  }
+  df_weights_system_rhs(&sys, b);
+  if ((st = df_weights_lsolve_solve(&sv, H, b, x, &so, 1, rep))) goto done;
+  for (size_t v = 0; v < n; ++v)
+    if (sys.fixed[v] < 0) for (uint32_t h = 0; h < H; ++h) weights[v * H + h] = (float)x[(size_t)sys.unk[v] * H + h];
   rep->energy = df_weights_system_energy(&sys, weights);
 done:
-  df_spmat_destroy(sp);
+  df_weights_lsolve_free(&sv);
   df_weights_system_free(&sys);
   free(b), free(x);
   return st;

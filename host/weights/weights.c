@@ -185,6 +185,8 @@ df_status df_weights(df_context *ctx, const df_weights_desc *d, float *weights, 
     st = df_fail(ctx, DF_ERR_INVALID_ARGUMENT,
                  "%s: power %g (0..16), epsilon %g (0..1), joint_margin %g ([0, 0.5)) or tolerance %g ([0, 1)) out of range",
                  who, d->power, d->epsilon, d->joint_margin, d->tolerance);
+  } else if ((unsigned)d->solver > DF_WEIGHTS_SOLVER_CG) {
+    st = df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "%s: unknown solver %d", who, (int)d->solver);
   } else if (!(st = df_check_index32(ctx, who, "vertices", n, H))) {
     if (d->method == DF_WEIGHTS_BBW) {
       st = df_weights_bbw(ctx, d, off, weights, &rep);

@@ -3,6 +3,7 @@
 #define LIBDEFORM_WEIGHTS_WEIGHTS_H
 
 #include "core/internal.h"
+#include "ref/cholesky.h"
 #include "ref/weights.h"
 
 /* Checks `h` (sorted, every handle present, finite) and gives its
@@ -23,12 +24,35 @@ typedef struct df_weights_system {
 df_status df_weights_system_build(df_context *ctx, const df_weights_desc *desc, const uint32_t *offsets, int order,
                                   df_weights_system *sys, df_weights_report *report);
 void df_weights_system_free(df_weights_system *sys);
-/* b (nf x 3) = -Q_FC W_C for handles h0 .. h0 + 2. */
-void df_weights_system_rhs(const df_weights_system *sys, uint32_t h0, double *b);
+/* b (nf x H, row-major) = -Q_FC W_C. */
+void df_weights_system_rhs(const df_weights_system *sys, double *b);
 /* sum_h w_h^T Q w_h / 2 over all vertices (weights: n x H). */
 double df_weights_system_energy(const df_weights_system *sys, const float *weights);
 /* The fixed vertices' rows of weights: 1 for their handle, 0 elsewhere. */
 void df_weights_system_fill_fixed(const df_weights_system *sys, float *weights);
+
+/* The weights' linear solves (host/weights/solver.c): A set once (per BBW
+ * penalty), then X = A^-1 B for all H columns at once (B, X: nf x H
+ * row-major; X is CG's starting guess). DIRECT factors A on the host;
+ * AUTO is DIRECT, falling back to CG when the factor does not fit in
+ * memory; CG is the context's backend's. */
+typedef struct df_weights_lsolve {
+  df_context *ctx;
+  size_t nf;
+  int direct, fallback;
+  uint32_t *order; /* DIRECT: the nested-dissection order of the free vertices, for every A */
+  df_ref_cholesky chol;
+  struct df_spmat *sp;
+  const df_csr *a;
+} df_weights_lsolve;
+df_status df_weights_lsolve_init(df_context *ctx, const df_weights_desc *desc, const df_weights_system *sys,
+                                 df_weights_lsolve *s);
+df_status df_weights_lsolve_set(df_weights_lsolve *s, const df_csr *a);
+/* check: DIRECT computes the true residual into report->solver_residual
+ * (one product; CG reports its own always). */
+df_status df_weights_lsolve_solve(df_weights_lsolve *s, uint32_t H, const double *B, double *X,
+                                  const df_solve_options *so, int check, df_weights_report *report);
+void df_weights_lsolve_free(df_weights_lsolve *s);
 
 /* Which handle fixes each vertex (-1: free; n entries), as deform.h's
  * k-harmonic methods say; every connected component gets one. */

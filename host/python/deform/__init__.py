@@ -857,6 +857,8 @@ class GltfWriter(_Handle):
 _WEIGHTS = {"nearest": lib.DF_WEIGHTS_NEAREST, "idw": lib.DF_WEIGHTS_IDW, "harmonic": lib.DF_WEIGHTS_HARMONIC,
             "biharmonic": lib.DF_WEIGHTS_BIHARMONIC, "triharmonic": lib.DF_WEIGHTS_TRIHARMONIC,
             "bbw": lib.DF_WEIGHTS_BBW, "geodesic": lib.DF_WEIGHTS_GEODESIC}
+_WEIGHTS_SOLVER = {"auto": lib.DF_WEIGHTS_SOLVER_AUTO, "direct": lib.DF_WEIGHTS_SOLVER_DIRECT,
+                   "cg": lib.DF_WEIGHTS_SOLVER_CG}
 _GEODESIC_BOUNDARY = {"average": lib.DF_GEODESIC_BOUNDARY_AVERAGE, "neumann": lib.DF_GEODESIC_BOUNDARY_NEUMANN}
 
 
@@ -899,9 +901,11 @@ class Geodesic(_Handle):
 
 
 def weights(ctx, mesh, triangles=None, skeleton=None, points=None, method="bbw", power=0.0, tolerance=0.0,
-            max_iterations=0):
+            max_iterations=0, solver="auto"):
     """Skinning weights (n, handles) for a mesh from a skeleton file or
-    point handles (h, 3); returns (weights, report)."""
+    point handles (h, 3); returns (weights, report). solver: "auto",
+    "direct" (a sparse Cholesky factor) or "cg" (the backend's CG), for
+    the k-harmonic methods and bbw."""
     keep = _Keep()
     m = _mesh(mesh, triangles)
     h = ffi.new("df_weight_handles *")
@@ -922,13 +926,15 @@ def weights(ctx, mesh, triangles=None, skeleton=None, points=None, method="bbw",
         d.mesh, d.handles = m._c(keep), h
         d.method = _enum("method", method, _WEIGHTS)
         d.power, d.tolerance, d.max_iterations = power, tolerance, max_iterations
+        d.solver = _enum("solver", solver, _WEIGHTS_SOLVER)
         w = np.empty((m.positions.shape[0], h.handle_count), np.float32)
         rep = ffi.new("df_weights_report *")
         _check(lib.df_weights(ctx._ptr, d, keep.ptr(w, "float *"), rep), ctx._ptr)
     finally:
         lib.df_weight_handles_free(h)
     return w, {"partition_error": rep.partition_error, "min_weight": rep.min_weight,
-               "max_weight": rep.max_weight, "ms": rep.ms}
+               "max_weight": rep.max_weight, "ms": rep.ms, "energy": rep.energy,
+               "solver_iterations": rep.solver_iterations, "solver_residual": rep.solver_residual}
 
 
 def prune_weights(ctx, weights_, influences=4):

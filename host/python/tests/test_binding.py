@@ -227,6 +227,18 @@ def test_weights_partition_of_unity_and_prune(ctx):
     assert joints.shape == (len(p), 2) and np.abs(pruned.sum(1) - 1).max() < 1e-5
 
 
+def test_biharmonic_weights_by_both_solvers(ctx):
+    p, t, _, _ = tube()
+    handles = [[0.3, 0, 0], [0.3, 1, 0], [0.3, 2, 0]]
+    wd, rd = deform.weights(ctx, p, t, points=handles, method="biharmonic", solver="direct")
+    wc, rc = deform.weights(ctx, p, t, points=handles, method="biharmonic", solver="cg", tolerance=1e-9)
+    assert rd["solver_iterations"] == 0 and rd["solver_residual"] < 1e-12
+    assert rc["solver_iterations"] > 0
+    assert np.abs(wd - wc).max() < 1e-5 and abs(rd["energy"] - rc["energy"]) < 1e-6 * rd["energy"]
+    with pytest.raises(ValueError, match="solver"):
+        deform.weights(ctx, p, t, points=handles, method="biharmonic", solver="lu")
+
+
 def test_geodesic_on_a_plane(ctx):
     n = 33
     ys, xs = np.mgrid[0:n, 0:n]

@@ -57,17 +57,16 @@ __kernel void distance_weights(uint n, uint handles, int nearest, int square, fl
 /* The same when every handle is one segment (point handles, a skeleton
  * whose joints have at most one child), eight handles per float8 lane
  * block: sa holds per block the ends' x, y, z as six float8 (the last
- * block padded with copies of segment 0). Blocks are computed eight at a
- * time; full ones are written with vstore8, the lanes of a partial one by
- * name (through a private array filled by vstore8 and read back by index,
- * Oclgrind saw uninitialised values). The nearest handle's tie goes to the
- * lower index. */
-#define DW_LANE(c)                                  \
-  if (c < lanes) {                                  \
-    if (d2.s##c < best) best = d2.s##c, arg = 8 * k + c; \
-    sum += v.s##c;                                  \
-    if (lanes < 8) row[8 * k + c] = v.s##c;         \
-  }
+ * block padded with copies of segment 0). The row's sum and the nearest
+ * handle are kept per lane and reduced once at the end: summed lane by
+ * lane, their dependent scalar chains (64 adds a point at 64 handles) cost
+ * more than the distances. Full blocks are written with vstore8, the lanes
+ * of a partial one by name (through a private array filled by vstore8 and
+ * read back by index, Oclgrind saw uninitialised values). The nearest
+ * handle's tie goes to the lower index: within a lane the earlier block
+ * (strict <), across lanes the lower index. */
+#define DW_LANE(c) \
+  if (c < lanes) row[8 * k + c] = v.s##c;
 __kernel void distance_weights_lanes(uint n, uint handles, int nearest, int square, float half_power, float eps,
                                      float scale2, __global const float *points, __global const float8 *sa,
                                      __global float *w) {
@@ -76,8 +75,9 @@ __kernel void distance_weights_lanes(uint n, uint handles, int nearest, int squa
   const float3 x = vload3(p, points);
   __global float *row = w + p * handles;
   const uint blocks = (handles + 7) / 8, full = handles / 8;
-  float sum = 0.0f, best = INFINITY;
-  uint arg = 0;
+  const int8 lane = (int8)(0, 1, 2, 3, 4, 5, 6, 7);
+  float8 acc = (float8)(0.0f), bestv = (float8)(INFINITY);
+  int8 argv = (int8)(0);
   for (uint k = 0; k < blocks; ++k) {
     __global const float8 *b = sa + 6 * (size_t)k;
     const float8 abx = b[3] - b[0], aby = b[4] - b[1], abz = b[5] - b[2];
@@ -89,16 +89,30 @@ __kernel void distance_weights_lanes(uint n, uint handles, int nearest, int squa
     const float8 pw = square ? q : select((float8)(0.0f), exp2(half_power * log2(q)), q > 0.0f);
     const float8 v = 1.0f / (pw + eps);
     const uint lanes = min(8u, handles - 8 * k);
-    DW_LANE(0) DW_LANE(1) DW_LANE(2) DW_LANE(3) DW_LANE(4) DW_LANE(5) DW_LANE(6) DW_LANE(7)
-    if (lanes == 8) vstore8(v, k, row);
+    const int8 live = lane < (int8)((int)lanes);
+    acc += select((float8)(0.0f), v, live);
+    const int8 better = live & (d2 < bestv);
+    bestv = select(bestv, d2, better);
+    argv = select(argv, lane + (int8)(8 * (int)k), better);
+    if (lanes == 8) {
+      vstore8(v, k, row);
+    } else {
+      DW_LANE(0) DW_LANE(1) DW_LANE(2) DW_LANE(3) DW_LANE(4) DW_LANE(5) DW_LANE(6)
+    }
   }
   if (nearest) {
+    float best = bestv.s0;
+    int arg = argv.s0;
+#define DW_BEST(c) \
+    if (bestv.s##c < best || (bestv.s##c == best && argv.s##c < arg)) best = bestv.s##c, arg = argv.s##c;
+    DW_BEST(1) DW_BEST(2) DW_BEST(3) DW_BEST(4) DW_BEST(5) DW_BEST(6) DW_BEST(7)
     for (uint k = 0; k < full; ++k) vstore8((float8)(0.0f), k, row);
     for (uint h = 8 * full; h < handles; ++h) row[h] = 0.0f;
     row[arg] = 1.0f;
     return;
   }
-  const float inv = 1.0f / sum;
+  const float4 a4 = acc.lo + acc.hi;
+  const float inv = 1.0f / ((a4.x + a4.y) + (a4.z + a4.w));
   for (uint k = 0; k < full; ++k) vstore8(vload8(k, row) * inv, k, row);
   for (uint h = 8 * full; h < handles; ++h) row[h] *= inv;
 }

@@ -41,10 +41,15 @@ df_status df_weights_handle_offsets(df_context *ctx, const char *who, const df_w
 }
 
 double df_weights_box_diagonal(const float *p, size_t n) {
-  double lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY}, d = 0;
+  /* comparisons, not libm's fmin / fmax calls (the points are finite) */
+  float lo[3] = {INFINITY, INFINITY, INFINITY}, hi[3] = {-INFINITY, -INFINITY, -INFINITY};
+  double d = 0;
   for (size_t i = 0; i < n; ++i)
-    for (int c = 0; c < 3; ++c) lo[c] = fmin(lo[c], p[3 * i + (size_t)c]), hi[c] = fmax(hi[c], p[3 * i + (size_t)c]);
-  for (int c = 0; c < 3; ++c) d += (hi[c] - lo[c]) * (hi[c] - lo[c]);
+    for (int c = 0; c < 3; ++c) {
+      const float x = p[3 * i + (size_t)c];
+      lo[c] = x < lo[c] ? x : lo[c], hi[c] = x > hi[c] ? x : hi[c];
+    }
+  for (int c = 0; c < 3; ++c) d += ((double)hi[c] - lo[c]) * ((double)hi[c] - lo[c]);
   return d > 0 ? sqrt(d) : 1.0;
 }
 
@@ -131,19 +136,38 @@ typedef struct stats_job {
   block_stats *blocks;
 } stats_job;
 
+/* Written for speed: at 1M x 64 this pass took longer than the kernel
+ * (libm's fmin / fmax calls per weight, one serial sum). Four lanes of
+ * partial sums, minima, maxima and a finite flag (x - x is 0 for a
+ * finite x, NaN otherwise), so no chain of dependent operations runs
+ * through a whole block. */
 static void stats_block(void *arg, size_t block) {
   const stats_job *j = arg;
   block_stats *b = &j->blocks[block];
   *b = (block_stats){INFINITY, -INFINITY, 0, SIZE_MAX};
+  const uint32_t H = j->H;
+  float lo[4] = {INFINITY, INFINITY, INFINITY, INFINITY}, hi[4] = {-INFINITY, -INFINITY, -INFINITY, -INFINITY};
   for (size_t v = block * DF_HOST_BLOCK; v < df_block_end(block, j->n); ++v) {
-    double sum = 0;
-    for (uint32_t k = 0; k < j->H; ++k) {
-      const double w = j->w[v * j->H + k];
-      if (!isfinite(w) && b->first_bad == SIZE_MAX) b->first_bad = v * j->H + k;
-      sum += w, b->lo = fmin(b->lo, w), b->hi = fmax(b->hi, w);
+    const float *r = j->w + v * H;
+    double s[4] = {0, 0, 0, 0};
+    float fin[4] = {0, 0, 0, 0};
+    uint32_t k = 0;
+    for (; k + 4 <= H; k += 4)
+      for (int q = 0; q < 4; ++q) {
+        const float x = r[k + (uint32_t)q];
+        s[q] += x, lo[q] = x < lo[q] ? x : lo[q], hi[q] = x > hi[q] ? x : hi[q], fin[q] += x - x;
+      }
+    for (; k < H; ++k) {
+      const float x = r[k];
+      s[0] += x, lo[0] = x < lo[0] ? x : lo[0], hi[0] = x > hi[0] ? x : hi[0], fin[0] += x - x;
     }
-    b->partition = fmax(b->partition, fabs(sum - 1));
+    if ((fin[0] + fin[1]) + (fin[2] + fin[3]) != 0 && b->first_bad == SIZE_MAX) /* NaN != 0 */
+      for (k = 0; k < H && b->first_bad == SIZE_MAX; ++k)
+        if (!isfinite(r[k])) b->first_bad = v * H + k;
+    const double e = fabs((s[0] + s[1]) + (s[2] + s[3]) - 1);
+    b->partition = e > b->partition ? e : b->partition;
   }
+  for (int q = 0; q < 4; ++q) b->lo = lo[q] < b->lo ? lo[q] : b->lo, b->hi = hi[q] > b->hi ? hi[q] : b->hi;
 }
 
 static const char *method_name(df_weights_method m) {

@@ -141,7 +141,8 @@ TEST_BUILDS ?= build/release build/sanitize
 # ThreadSanitizer: the library and the threaded tests only (tests/run.sh
 # runs them with TSAN_BUILD).
 TSAN_TESTS := build/tsan/tests/test_threads build/tsan/tests/test_meshfile build/tsan/tests/test_solve \
-              build/tsan/tests/test_dmush build/tsan/tests/test_fitskin build/tsan/tests/test_geodesic
+              build/tsan/tests/test_dmush build/tsan/tests/test_fitskin build/tsan/tests/test_geodesic \
+              build/tsan/tests/test_weights
 test:
 	@$(MAKE) --no-print-directory deps
 	@$(MAKE) --no-print-directory all config=release

@@ -284,13 +284,14 @@ done
 # ThreadSanitizer (make test builds build/tsan): two contexts in two
 # threads, mesh I/O from several threads, and the host's worker threads
 # (df_parallel_blocks) in the solvers' host passes, direct delta mush's
-# precompute, the skinning decomposition and the heat method's fields.
+# precompute, the skinning decomposition, the heat method's fields and
+# the weights' direct solves (their handle groups on the threads).
 # Any report fails the run.
 if [ -n "${TSAN_BUILD:-}" ]; then
   echo "== $TSAN_BUILD"
   mkdir -p "$TSAN_BUILD/test-logs"
   for run in "test_threads:" "test_meshfile:test_threads" "test_solve:test_host_threads" "test_dmush:test_ddm_threads" \
-             "test_fitskin:test_threads_do_not_change_it" "test_geodesic:test_fields"; do
+             "test_fitskin:test_threads_do_not_change_it" "test_geodesic:test_fields" "test_weights:test_bbw"; do
     t=${run%%:*}
     filter=${run#*:}
     log="$TSAN_BUILD/test-logs/$t.log"

@@ -21,26 +21,33 @@ static void identity(double *t) {
 
 /* The rigid T minimising sum_i |w_i T p_i - q_i|^2 over the n items
  * (w_i > 0): t = Q - R P with P = sum w^2 p / sum w^2, Q = sum w q /
- * sum w^2, R the closest rotation to sum (w (p - P)) (q - w Q)^T. */
+ * sum w^2, R the closest rotation to S = sum (w (p - P)) (q - w Q)^T.
+ * One pass: S = sum w p q^T - sum w^2 P Q^T, with p taken about the
+ * first item's point o (S does not change with o; it keeps the two terms
+ * small where a bone lies far from the origin). The two-pass form cost
+ * the transform step a second sweep over every bone's vertices. */
 typedef struct procrustes {
-  double sw2, p[3], q[3], s[9];
+  double sw2, p[3], q[3], s[9], o[3];
+  int started;
 } procrustes;
 
-static void pc_add1(procrustes *a, double w, const float *p, const double q[3]) {
+static void pc_add(procrustes *a, double w, const float *p, const double q[3]) {
+  if (!a->started)
+    for (int d = 0; d < 3; ++d) a->o[d] = p[d], a->started = 1;
+  double pp[3];
+  for (int d = 0; d < 3; ++d) pp[d] = p[d] - a->o[d];
   a->sw2 += w * w;
-  for (int d = 0; d < 3; ++d) a->p[d] += w * w * p[d], a->q[d] += w * q[d];
-}
-
-/* Second pass: the covariance about the means. */
-static void pc_add2(procrustes *a, double w, const float *p, const double q[3]) {
-  double pa[3], qb[3];
-  for (int d = 0; d < 3; ++d) pa[d] = w * (p[d] - a->p[d]), qb[d] = q[d] - w * a->q[d];
+  for (int d = 0; d < 3; ++d) a->p[d] += w * w * pp[d], a->q[d] += w * q[d];
   for (int r = 0; r < 3; ++r)
-    for (int c = 0; c < 3; ++c) a->s[3 * r + c] += pa[r] * qb[c];
+    for (int c = 0; c < 3; ++c) a->s[3 * r + c] += w * pp[r] * q[c];
 }
 
-static void pc_means(procrustes *a) {
+/* The means, S about them, and P back about the origin. */
+static void pc_finish(procrustes *a) {
   for (int d = 0; d < 3; ++d) a->p[d] /= a->sw2, a->q[d] /= a->sw2;
+  for (int r = 0; r < 3; ++r)
+    for (int c = 0; c < 3; ++c) a->s[3 * r + c] -= a->sw2 * a->p[r] * a->q[c];
+  for (int d = 0; d < 3; ++d) a->p[d] += a->o[d];
 }
 
 static void pc_solve(const procrustes *a, double *t) {
@@ -159,14 +166,9 @@ static void cluster_transforms(state *s) {
     for (size_t i = 0; i < s->n; ++i) {
       const float *v = example(s, e, i);
       double q[3] = {v[0], v[1], v[2]};
-      pc_add1(&a[s->label[i]], 1.0, rest(s, i), q);
+      pc_add(&a[s->label[i]], 1.0, rest(s, i), q);
     }
-    for (uint32_t b = 0; b < s->B; ++b) if (a[b].sw2 > 0) pc_means(&a[b]);
-    for (size_t i = 0; i < s->n; ++i) {
-      const float *v = example(s, e, i);
-      double q[3] = {v[0], v[1], v[2]};
-      pc_add2(&a[s->label[i]], 1.0, rest(s, i), q);
-    }
+    for (uint32_t b = 0; b < s->B; ++b) if (a[b].sw2 > 0) pc_finish(&a[b]);
     for (uint32_t b = 0; b < s->B; ++b) {
       if (a[b].sw2 > 0) pc_solve(&a[b], transform(s, e, b));
       else identity(transform(s, e, b));
@@ -423,10 +425,10 @@ static int build_bone_lists(state *s) {
 static void transform_example(void *ctx, size_t e) {
   state *s = ctx;
   size_t n = s->n, k = s->k;
-  /* rec: the running reconstruction; xb: T_b p of the bone's members,
-   * made once per bone and read by its three passes */
-  double *rec = malloc(sizeof(double) * 3 * n), *xb = malloc(sizeof(double) * 3 * n);
-  if (!rec || !xb) { free(rec), free(xb); s->failed = 1; return; }
+  /* rec: the running reconstruction, updated by w (T_b' - T_b) p after
+   * each bone (affine in T, so the difference applies at once) */
+  double *rec = malloc(sizeof(double) * 3 * n);
+  if (!rec) { s->failed = 1; return; }
   for (size_t i = 0; i < n; ++i) {
     double acc[3] = {0, 0, 0}, x[3];
     for (size_t q = 0; q < k; ++q) {
@@ -442,31 +444,28 @@ static void transform_example(void *ctx, size_t e) {
     if (lo == hi) continue;
     double *t = transform(s, (uint32_t)e, b), q[3];
     procrustes a = {0};
-    for (size_t m = lo; m < hi; ++m) apply(t, rest(s, s->bone_vertex[m]), xb + 3 * (m - lo));
-    for (int pass = 0; pass < 2; ++pass) {
-      for (size_t m = lo; m < hi; ++m) {
-        size_t i = s->bone_vertex[m];
-        double w = s->bone_weight[m];
-        const float *v = example(s, (uint32_t)e, i);
-        const double *x = xb + 3 * (m - lo);
-        for (int d = 0; d < 3; ++d) q[d] = v[d] - rec[3 * i + d] + w * x[d];
-        if (pass == 0) pc_add1(&a, w, rest(s, i), q);
-        else pc_add2(&a, w, rest(s, i), q);
-      }
-      if (pass == 0) pc_means(&a);
+    for (size_t m = lo; m < hi; ++m) {
+      size_t i = s->bone_vertex[m];
+      double w = s->bone_weight[m];
+      const float *v = example(s, (uint32_t)e, i);
+      double x[3];
+      apply(t, rest(s, i), x);
+      for (int d = 0; d < 3; ++d) q[d] = v[d] - rec[3 * i + d] + w * x[d];
+      pc_add(&a, w, rest(s, i), q);
     }
-    double t2[12];
+    pc_finish(&a);
+    double t2[12], dt[12];
     pc_solve(&a, t2);
+    for (int c = 0; c < 12; ++c) dt[c] = t2[c] - t[c];
     for (size_t m = lo; m < hi; ++m) {
       size_t i = s->bone_vertex[m];
       double w = s->bone_weight[m], y[3];
-      const double *x = xb + 3 * (m - lo);
-      apply(t2, rest(s, i), y);
-      for (int d = 0; d < 3; ++d) rec[3 * i + d] += w * (y[d] - x[d]);
+      apply(dt, rest(s, i), y);
+      for (int d = 0; d < 3; ++d) rec[3 * i + d] += w * y[d];
     }
     memcpy(t, t2, sizeof t2);
   }
-  free(rec), free(xb);
+  free(rec);
 }
 
 /* ---- the error */

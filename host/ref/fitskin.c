@@ -286,29 +286,43 @@ static void nnls(const double *g, const double *h, int m, double *w) {
   }
 }
 
-/* The vertex's weights over candidate bones cand[0..m): normal equations
- * of the stacked examples plus the affinity row, NNLS. */
-/* cols: every bone's column for this vertex (B x 3E), or NULL: made in u. */
-static void fit_weights(const state *s, size_t i, const uint32_t *cand, int m, const double *cols, double *u, double *w) {
+/* The normal equations of the vertex's fit over candidate bones
+ * cand[0..m) (G = U^T U and h = U^T v over the stacked examples, G m x m).
+ * cols: every bone's column for this vertex (B x 3E), or NULL: made in u. */
+static void gram(const state *s, size_t i, const uint32_t *cand, int m, const double *cols, double *u, double *g,
+                 double *h) {
   const uint32_t E = s->E;
+  const double *ua[32];
   for (int c = 0; c < m; ++c) {
-    if (cols) memcpy(u + (size_t)c * 3 * E, cols + (size_t)cand[c] * 3 * E, sizeof(double) * 3 * E);
-    else
+    if (cols) {
+      ua[c] = cols + (size_t)cand[c] * 3 * E;
+    } else {
       for (uint32_t e = 0; e < E; ++e) apply(transform(s, e, cand[c]), rest(s, i), u + (size_t)c * 3 * E + 3 * e);
+      ua[c] = u + (size_t)c * 3 * E;
+    }
   }
-  double g[32 * 32], h[32], tr = 0;
   for (int a = 0; a < m; ++a) {
     double ha = 0;
     for (uint32_t e = 0; e < E; ++e) {
       const float *v = example(s, e, i);
-      for (int k = 0; k < 3; ++k) ha += u[(size_t)a * 3 * E + 3 * e + k] * v[k];
+      for (int k = 0; k < 3; ++k) ha += ua[a][3 * e + k] * v[k];
     }
     h[a] = ha;
     for (int b = 0; b <= a; ++b) {
       double gab = 0;
-      for (size_t k = 0; k < 3 * (size_t)E; ++k) gab += u[(size_t)a * 3 * E + k] * u[(size_t)b * 3 * E + k];
+      for (size_t k = 0; k < 3 * (size_t)E; ++k) gab += ua[a][k] * ua[b][k];
       g[a * m + b] = g[b * m + a] = gab;
     }
+  }
+}
+
+/* The weights over the m bones of pick[] (indices into the M x M normal
+ * equations g0, h0): those equations plus the affinity row, NNLS. */
+static void fit_weights(const double *g0, const double *h0, int M, const int *pick, int m, double *w) {
+  double g[32 * 32], h[32], tr = 0;
+  for (int a = 0; a < m; ++a) {
+    h[a] = h0[pick[a]];
+    for (int b = 0; b < m; ++b) g[a * m + b] = g0[pick[a] * M + pick[b]];
     tr += g[a * m + a];
   }
   /* sum w = 1 as a row weighted far above the data (Le & Deng's
@@ -357,11 +371,16 @@ static void weight_block(void *ctx, size_t block) {
           uint32_t t = order[a];
           order[a] = order[b], order[b] = t;
         }
-    double w[32];
-    fit_weights(s, i, order, (int)C, cols, u, w);
+    /* the candidates' normal equations, once: the solve on the kept ones
+       reads its rows and columns of them */
+    double w[32], g[32 * 32], h[32];
+    int all[32];
+    for (uint32_t c = 0; c < C; ++c) all[c] = (int)c;
+    gram(s, i, order, (int)C, cols, u, g, h);
+    fit_weights(g, h, (int)C, all, (int)C, w);
     /* keep the k largest, solve again on them */
     uint32_t keep[8];
-    int nk = 0;
+    int keep_c[8], nk = 0;
     for (uint32_t pass = 0; pass < k; ++pass) {
       int bi = -1;
       for (uint32_t c = 0; c < C; ++c) {
@@ -370,11 +389,11 @@ static void weight_block(void *ctx, size_t block) {
         if (!taken && w[c] > 0 && (bi < 0 || w[c] > w[bi])) bi = (int)c;
       }
       if (bi < 0) break;
-      keep[nk++] = order[bi];
+      keep_c[nk] = bi, keep[nk++] = order[bi];
     }
     double wk[8] = {0};
     if (nk == 0) keep[0] = order[0], wk[0] = 1, nk = 1;
-    else fit_weights(s, i, keep, nk, cols, u, wk);
+    else fit_weights(g, h, (int)C, keep_c, nk, wk);
     double sum = 0;
     for (int q = 0; q < nk; ++q) sum += wk[q];
     if (!(sum > 0)) {

@@ -2,8 +2,9 @@
  * penalty), then X = A^-1 B for every handle's column at once.
  *
  * DIRECT factors A by ref/cholesky.c (nested dissection over the free
- * vertices' positions, in double) and solves eight columns per pass over
- * the factor, the groups on the worker threads. The matrices here are
+ * vertices' positions, in double) and solves the columns in as many
+ * groups as there are host threads (up to GROUP columns each), one pass
+ * over the factor per group, the groups on the worker threads. The matrices here are
  * fixed and have many right-hand sides (one per handle, and BBW solves
  * them again every ADMM iteration), the case a factorisation wins: at 50k
  * vertices the biharmonic Q_FF took multigrid CG 1500 iterations per three
@@ -21,7 +22,7 @@
 df_status df_weights_lsolve_init(df_context *ctx, const df_weights_desc *d, const df_weights_system *sys,
                                  df_weights_lsolve *s) {
   memset(s, 0, sizeof *s);
-  s->ctx = ctx, s->nf = sys->nf;
+  s->ctx = ctx, s->sys = sys, s->nf = sys->nf;
   s->direct = d->solver != DF_WEIGHTS_SOLVER_CG;
   s->fallback = d->solver == DF_WEIGHTS_SOLVER_AUTO;
   if (!s->direct || !sys->nf) return DF_OK;
@@ -51,11 +52,14 @@ df_status df_weights_lsolve_set(df_weights_lsolve *s, const df_csr *a) {
     const df_ref_csr ra = {a->rows, a->cols, a->row_offsets, a->col_indices, a->values};
     df_ref_where where = {0};
     const df_ref_code rc = df_ref_cholesky_factor(&ra, s->order, &s->chol, &where);
-    if (rc == DF_REF_NOT_SPD)
+    if (rc == DF_REF_NOT_SPD) {
+      size_t v = 0; /* the mesh's vertex of that free row */
+      while (v < s->sys->n && s->sys->unk[v] != where.row) ++v;
       return df_fail(s->ctx, DF_ERR_INVALID_ARGUMENT,
-                     "df_weights: the system is not positive definite at free vertex %zu (pivot %g): degenerate "
+                     "df_weights: the system is not positive definite at vertex %zu (pivot %g): degenerate "
                      "faces or tets around it?",
-                     where.row, where.value);
+                     v, where.value);
+    }
     if (rc == DF_REF_OK) return DF_OK;
     if (!s->fallback)
       return df_fail(s->ctx, DF_ERR_OUT_OF_MEMORY, "df_weights: out of memory factoring %zu unknowns", s->nf);

@@ -38,6 +38,7 @@ void df_weights_system_fill_fixed(const df_weights_system *sys, float *weights);
  * memory; CG is the context's backend's. */
 typedef struct df_weights_lsolve {
   df_context *ctx;
+  const df_weights_system *sys;
   size_t nf;
   int direct, fallback;
   uint32_t *order; /* DIRECT: the nested-dissection order of the free vertices, for every A */

@@ -1645,7 +1645,8 @@ typedef struct df_weights_report {
   size_t fixed_vertices;     /* k-harmonic: vertices with fixed weights */
   uint32_t fewest_fixed;     /* k-harmonic: the fewest vertices one handle fixes */
   int solver_iterations;     /* k-harmonic, BBW: the most CG iterations of a solve (0: the direct solver) */
-  double solver_residual;    /* k-harmonic: the largest true relative residual (BBW with CG: of its solves) */
+  double solver_residual;    /* k-harmonic: the largest true relative residual; BBW: of its CG solves, or with
+                                the direct solver of the last W step */
   double energy;             /* k-harmonic, BBW: sum_h w_h^T Q w_h / 2 over all vertices */
   int outer_iterations;      /* BBW: ADMM iterations */
   double primal_residual;    /* BBW: |W - Z|_M / max(|W|_M, |Z|_M) at the end */

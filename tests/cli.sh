@@ -488,7 +488,8 @@ check weights-bbw-bounds -- awk '!/^#/ { s = 0; for (i = 1; i <= NF; ++i) { s +=
 expect weights-direct 0 "direct solves, residual" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --weights-out "$tmp/wd.txt"
 expect weights-cg 0 "CG: [0-9]+ iterations at most" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --solver cg --weights-out "$tmp/wc.txt"
 check weights-cg-agrees -- awk 'NR == FNR { if (!/^#/) a[FNR] = $0; next } !/^#/ { n = split(a[FNR], x, " "); for (i = 1; i <= n; ++i) { e = x[i] - $i; if (e < 0) e = -e; if (e > m) m = e } } END { exit !(m < 1e-5) }' "$tmp/wd.txt" "$tmp/wc.txt"
-expect weights-bad-solver 2 "--solver" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --solver lu --weights-out "$tmp/no.txt"
+expect weights-bad-solver 2 "--solver" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --solver lu --weights-out "$tmp/no-solver.txt"
+check weights-bad-solver-no-file -- test ! -e "$tmp/no-solver.txt"
 for m in nearest idw triharmonic; do
   expect weights-$m 0 "3 handles, $m: weights in" -- "$D" weights "$tube" --skeleton "$tmp/skel.txt" --method $m --weights-out "$tmp/w_$m.txt"
 done

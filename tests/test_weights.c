@@ -306,6 +306,8 @@ static void test_bbw(void **state) {
     assert_true(rb.partition_error <= 1e-6);
     assert_true(rb.outer_iterations > 1 && rb.primal_residual <= 1e-6 && rb.dual_residual <= 1e-6);
     assert_true(rb.violation <= 1e-4);
+    if (sv == DF_WEIGHTS_SOLVER_DIRECT) /* the last W step's true residual, exact solves */
+      assert_true(rb.solver_iterations == 0 && rb.solver_residual > 0 && rb.solver_residual <= 1e-12);
     if (!(rb.energy >= rh.energy * (1 - 1e-6))) fail_msg("BBW energy %.9g below the unconstrained %.9g", rb.energy, rh.energy);
     for (uint32_t k = 0; k < H; ++k)
       for (uint32_t q = 0; q < H; ++q) assert_true(w[verts[k] * H + q] == (k == q ? 1.0f : 0.0f));
@@ -839,6 +841,10 @@ static void test_bad_input(void **state) {
     /* IDW takes them: it needs no vertex per handle */
     d.method = DF_WEIGHTS_IDW;
     assert_int_equal(df_weights(ctx, &d, w, NULL), DF_OK);
+    /* a solver the enum does not have */
+    d.solver = (df_weights_solver)7;
+    expect(ctx, &d, w, DF_ERR_INVALID_ARGUMENT, "unknown solver 7");
+    d.solver = DF_WEIGHTS_SOLVER_AUTO;
     df_weight_handles_free(&h);
     /* a second component with no handle: the tube twice, handles on the first */
     df_mesh two = {2 * n, 2 * m.face_count, malloc(24 * n), NULL, malloc(4 * (2 * m.face_count + 1)),

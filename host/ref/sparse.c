@@ -19,25 +19,30 @@ void df_ref_csr_mul(const df_ref_csr *a, int nrhs, const double *x, double *y) {
     }
 }
 
-/* max over the three systems of |b - A x|_W / |b|_W (|b| = 0: absolute),
- * |v|_W^2 = sum_i w_i v_i^2 (w NULL: all 1). */
-double df_ref_relative_residual_w(const df_ref_csr *a, const double *b, const double *x, const double *w) {
-  double *ax = malloc(sizeof(double) * 3 * (a->rows ? a->rows : 1));
+/* max over the nrhs interleaved systems of |b - A x|_W / |b|_W (|b| = 0:
+ * absolute), |v|_W^2 = sum_i w_i v_i^2 (w NULL: all 1). */
+double df_ref_relative_residual_k(const df_ref_csr *a, int nrhs, const double *b, const double *x, const double *w) {
+  const size_t k = (size_t)nrhs;
+  double *ax = malloc(sizeof(double) * k * (a->rows ? a->rows : 1));
   if (!ax) return INFINITY;
-  df_ref_csr_mul(a, 3, x, ax);
+  df_ref_csr_mul(a, nrhs, x, ax);
   double worst = 0;
-  for (int c = 0; c < 3; ++c) {
+  for (size_t c = 0; c < k; ++c) {
     double rr = 0, bb = 0;
     for (size_t i = 0; i < a->rows; ++i) {
-      double d = b[3 * i + c] - ax[3 * i + c], wi = w ? w[i] : 1.0;
+      double d = b[k * i + c] - ax[k * i + c], wi = w ? w[i] : 1.0;
       rr += wi * d * d;
-      bb += wi * b[3 * i + c] * b[3 * i + c];
+      bb += wi * b[k * i + c] * b[k * i + c];
     }
     double rel = bb > 0 ? sqrt(rr / bb) : sqrt(rr);
     if (!(rel <= worst)) worst = rel;
   }
   free(ax);
   return worst;
+}
+
+double df_ref_relative_residual_w(const df_ref_csr *a, const double *b, const double *x, const double *w) {
+  return df_ref_relative_residual_k(a, 3, b, x, w);
 }
 
 double df_ref_relative_residual(const df_ref_csr *a, const double *b, const double *x) {

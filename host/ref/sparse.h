@@ -86,6 +86,8 @@ void df_ref_csr_mul(const df_ref_csr *a, int nrhs, const double *x, double *y);
  * _w form in the weighted norm |v|_W^2 = sum_i w_i v_i^2 (w NULL: plain). */
 double df_ref_relative_residual(const df_ref_csr *a, const double *b, const double *x);
 double df_ref_relative_residual_w(const df_ref_csr *a, const double *b, const double *x, const double *w);
+/* The same over nrhs interleaved systems (out of memory: INFINITY). */
+double df_ref_relative_residual_k(const df_ref_csr *a, int nrhs, const double *b, const double *x, const double *w);
 
 /* Solves A x = b (rows x 3, interleaved; x the warm start on entry) by the
  * method of `opts` (NULL: defaults), checking the residual every

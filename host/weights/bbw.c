@@ -111,7 +111,7 @@ df_status df_weights_bbw(df_context *ctx, const df_weights_desc *d, const uint32
   if ((st = set_rho(&b, 0))) goto done;
   {
     const df_solve_options so = {DF_SOLVE_PCG_AMG, 5000, 1e-4, 0, 0, 0};
-    if ((st = df_weights_lsolve_solve(&b.sv, H, Bc, W, &so, 0, rep))) goto done;
+    if ((st = df_weights_lsolve_solve(&b.sv, H, Bc, W, &so, rep))) goto done;
   }
   for (size_t i = 0; i < nf; ++i) {
     memcpy(Z + i * H, W + i * H, sizeof(double) * H);
@@ -127,7 +127,7 @@ df_status df_weights_bbw(df_context *ctx, const df_weights_desc *d, const uint32
   for (it = 1; it <= max_it; ++it) {
     for (size_t i = 0; i < nf; ++i)
       for (uint32_t h = 0; h < H; ++h) rhs[i * H + h] = b.rho * mf[i] * (Z[i * H + h] - U[i * H + h]) + Bc[i * H + h];
-    if ((st = df_weights_lsolve_solve(&b.sv, H, rhs, W, &so, 1, rep))) goto done;
+    if ((st = df_weights_lsolve_solve(&b.sv, H, rhs, W, &so, rep))) goto done;
     /* over-relaxed (alpha = 1.6, Boyd et al. 3.4.3) projection and dual
        step; the residuals as OSQP normalises them: the primal against the
        iterates, the dual against the larger of Q W, Q_FC W_C and rho M U
@@ -158,14 +158,17 @@ df_status df_weights_bbw(df_context *ctx, const df_weights_desc *d, const uint32
       break;
     }
     /* residual balancing every 10 iterations: rho x sqrt(rp / rd) when they
-       are 5 times apart (OSQP's rule) */
-    if (it % 10 == 0 && changes < BBW_MAX_RHO_CHANGES && (rp > 5 * rd || rd > 5 * rp)) {
+       are 5 times apart (OSQP's rule); not after the last iteration, whose
+       matrix the residual check below still needs */
+    if (it % 10 == 0 && it < max_it && changes < BBW_MAX_RHO_CHANGES && (rp > 5 * rd || rd > 5 * rp)) {
       const double f = fmin(fmax(sqrt(rp / rd), 0.1), 10.0);
       for (size_t k = 0; k < cells; ++k) U[k] /= f; /* the scaled dual u = y / rho */
       if ((st = set_rho(&b, b.rho * f))) goto done;
       ++changes;
     }
   }
+  /* the last W step's true residual, once (rhs and W are still its) */
+  df_weights_lsolve_check(&b.sv, H, rhs, W, rep);
   rep->outer_iterations = converged ? it : max_it;
   rep->primal_residual = rp, rep->dual_residual = rd, rep->rho = b.rho;
   /* how far the unprojected W is from feasible */

@@ -388,7 +388,8 @@ df_status df_weights_harmonic(df_context *ctx, const df_weights_desc *d, const u
   const double tol = d->tolerance > 0 ? d->tolerance : 1e-7;
   const df_solve_options so = {DF_SOLVE_PCG_AMG, 5000, tol, 0, 0, 0};
   df_weights_system_rhs(&sys, b);
-  if ((st = df_weights_lsolve_solve(&sv, H, b, x, &so, 1, rep))) goto done;
+  if ((st = df_weights_lsolve_solve(&sv, H, b, x, &so, rep))) goto done;
+  df_weights_lsolve_check(&sv, H, b, x, rep);
   for (size_t v = 0; v < n; ++v)
     if (sys.fixed[v] < 0) for (uint32_t h = 0; h < H; ++h) weights[v * H + h] = (float)x[(size_t)sys.unk[v] * H + h];
   rep->energy = df_weights_system_energy(&sys, weights);

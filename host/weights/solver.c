@@ -85,24 +85,8 @@ static void solve_group(void *arg, size_t g) {
   for (size_t i = 0; i < nf; ++i) memcpy(j->X + i * j->H + h0, b + k * i, sizeof(double) * k);
 }
 
-/* max over columns of |B - A X| / |B| (|B| = 0: the absolute residual) */
-static double true_residual(const df_csr *a, uint32_t H, const double *B, const double *X) {
-  double rr[DF_WEIGHTS_MAX_HANDLES] = {0}, bb[DF_WEIGHTS_MAX_HANDLES] = {0}, worst = 0;
-  for (size_t i = 0; i < a->rows; ++i) {
-    const double *b = B + i * H;
-    for (uint32_t h = 0; h < H; ++h) {
-      double r = b[h];
-      for (uint32_t p = a->row_offsets[i]; p < a->row_offsets[i + 1]; ++p)
-        r -= a->values[p] * X[(size_t)a->col_indices[p] * H + h];
-      rr[h] += r * r, bb[h] += b[h] * b[h];
-    }
-  }
-  for (uint32_t h = 0; h < H; ++h) worst = fmax(worst, bb[h] > 0 ? sqrt(rr[h] / bb[h]) : sqrt(rr[h]));
-  return worst;
-}
-
 df_status df_weights_lsolve_solve(df_weights_lsolve *s, uint32_t H, const double *B, double *X,
-                                  const df_solve_options *so, int check, df_weights_report *rep) {
+                                  const df_solve_options *so, df_weights_report *rep) {
   const size_t nf = s->nf;
   if (!nf || !H) return DF_OK;
   if (s->direct) {
@@ -116,7 +100,6 @@ df_status df_weights_lsolve_solve(df_weights_lsolve *s, uint32_t H, const double
     const group_job j = {s, H, per, B, X, work};
     df_parallel_blocks(groups, solve_group, (void *)&j);
     free(work);
-    if (check) rep->solver_residual = fmax(rep->solver_residual, true_residual(s->a, H, B, X));
     return DF_OK;
   }
   double *b = malloc(sizeof(double) * 3 * nf), *x = malloc(sizeof(double) * 3 * nf);
@@ -138,6 +121,13 @@ df_status df_weights_lsolve_solve(df_weights_lsolve *s, uint32_t H, const double
   }
   free(b), free(x);
   return st;
+}
+
+void df_weights_lsolve_check(const df_weights_lsolve *s, uint32_t H, const double *B, const double *X,
+                             df_weights_report *rep) {
+  if (!s->direct || !s->nf || !H) return; /* CG reported its own with each solve */
+  const df_ref_csr a = {s->a->rows, s->a->cols, s->a->row_offsets, s->a->col_indices, s->a->values};
+  rep->solver_residual = fmax(rep->solver_residual, df_ref_relative_residual_k(&a, (int)H, B, X, NULL));
 }
 
 void df_weights_lsolve_free(df_weights_lsolve *s) {

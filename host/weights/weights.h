@@ -49,10 +49,13 @@ typedef struct df_weights_lsolve {
 df_status df_weights_lsolve_init(df_context *ctx, const df_weights_desc *desc, const df_weights_system *sys,
                                  df_weights_lsolve *s);
 df_status df_weights_lsolve_set(df_weights_lsolve *s, const df_csr *a);
-/* check: DIRECT computes the true residual into report->solver_residual
- * (one product; CG reports its own always). */
+/* CG's iterations and true residuals go into report with each solve. */
 df_status df_weights_lsolve_solve(df_weights_lsolve *s, uint32_t H, const double *B, double *X,
-                                  const df_solve_options *so, int check, df_weights_report *report);
+                                  const df_solve_options *so, df_weights_report *report);
+/* DIRECT: the true residual of X against B (one product) into
+ * report->solver_residual; with CG nothing (it has been reported). */
+void df_weights_lsolve_check(const df_weights_lsolve *s, uint32_t H, const double *B, const double *X,
+                             df_weights_report *report);
 void df_weights_lsolve_free(df_weights_lsolve *s);
 
 /* Which handle fixes each vertex (-1: free; n entries), as deform.h's

@@ -230,6 +230,7 @@ struct dfcl_runtime {
   program_entry *programs;
   unsigned builds, hits;
   uint64_t max_alloc, too_large; /* the cap on one buffer; the last request above it */
+  int unified, zero_copy;        /* host-unified memory; dfcl_outs_bind writes in place */
 };
 
 cl_int dfcl_runtime_create(const dfcl_device_desc *device, dfcl_runtime **out, char *err, size_t err_size) {
@@ -239,6 +240,12 @@ cl_int dfcl_runtime_create(const dfcl_device_desc *device, dfcl_runtime **out, c
   rt->desc = *device;
   rt->max_alloc = device->max_alloc_bytes ? device->max_alloc_bytes : UINT64_MAX;
   cl_int rc = CL_SUCCESS;
+  cl_bool unified = CL_FALSE;
+  if (clGetDeviceInfo(device->device, CL_DEVICE_HOST_UNIFIED_MEMORY, sizeof unified, &unified, NULL) != CL_SUCCESS)
+    unified = CL_FALSE;
+  const char *zc = getenv("DF_ZERO_COPY");
+  rt->unified = unified == CL_TRUE;
+  rt->zero_copy = rt->unified && !(zc && strcmp(zc, "0") == 0);
   cl_context_properties props[] = {CL_CONTEXT_PLATFORM, (cl_context_properties)device->platform, 0};
   rt->context = clCreateContext(props, 1, &device->device, NULL, NULL, &rc);
   if (rc != CL_SUCCESS) {
@@ -546,6 +553,56 @@ void dfcl_read_strided(dfcl_runtime *rt, cl_mem buf, size_t elem, size_t rows, v
   size_t origin[3] = {0, 0, 0}, region[3] = {elem, rows, 1};
   *rc = clEnqueueReadBufferRect(rt->queue, buf, CL_FALSE, origin, origin, region, elem, 0, stride, 0, dst, 0, NULL,
                                 NULL);
+}
+
+int dfcl_zero_copy(const dfcl_runtime *rt) { return rt->zero_copy; }
+void dfcl_set_zero_copy(dfcl_runtime *rt, int on) { rt->zero_copy = on && rt->unified; }
+
+static int overlaps(const dfcl_out *a, const dfcl_out *b) {
+  if (!a->dst || !b->dst) return 0;
+  uintptr_t a0 = (uintptr_t)a->dst, a1 = a0 + a->stride * a->rows;
+  uintptr_t b0 = (uintptr_t)b->dst, b1 = b0 + b->stride * b->rows;
+  return a0 < b1 && b0 < a1;
+}
+
+void dfcl_outs_bind(dfcl_runtime *rt, dfcl_out *o, unsigned n, cl_int *rc) {
+  for (unsigned i = 0; i < n; ++i) o[i].mem = o[i].dst ? o[i].dev : NULL, o[i].view = NULL;
+  for (unsigned i = 0; i < n && *rc == CL_SUCCESS; ++i) {
+    int in_place = rt->zero_copy && o[i].dst && o[i].rows && o[i].stride == o[i].elem && (uintptr_t)o[i].dst % 16 == 0;
+    for (unsigned j = 0; j < n && in_place; ++j) in_place = j == i || !overlaps(&o[i], &o[j]);
+    if (!in_place) continue;
+    if (fault(DFCL_FAULT_ALLOC)) {
+      *rc = CL_MEM_OBJECT_ALLOCATION_FAILURE;
+      break;
+    }
+    o[i].view =
+        clCreateBuffer(rt->context, CL_MEM_READ_WRITE | CL_MEM_USE_HOST_PTR, o[i].elem * o[i].rows, o[i].dst, rc);
+    if (*rc != CL_SUCCESS) o[i].view = NULL;
+    o[i].mem = o[i].view;
+  }
+}
+
+void dfcl_outs_collect(dfcl_runtime *rt, dfcl_out *o, unsigned n, cl_int *rc) {
+  for (unsigned i = 0; i < n && *rc == CL_SUCCESS; ++i) {
+    if (!o[i].dst || o[i].rows == 0) continue;
+    if (!o[i].view) {
+      dfcl_read_strided(rt, o[i].mem, o[i].elem, o[i].rows, o[i].dst, o[i].stride, rc);
+      continue;
+    }
+    if (fault(DFCL_FAULT_READ)) {
+      *rc = CL_OUT_OF_RESOURCES;
+      break;
+    }
+    /* OpenCL hands a USE_HOST_PTR buffer's contents to the host only
+     * through a map; on a host-unified device it returns dst itself. */
+    size_t bytes = o[i].elem * o[i].rows;
+    void *p = clEnqueueMapBuffer(rt->queue, o[i].view, CL_FALSE, CL_MAP_READ, 0, bytes, 0, NULL, NULL, rc);
+    if (*rc == CL_SUCCESS) *rc = clEnqueueUnmapMemObject(rt->queue, o[i].view, p, 0, NULL, NULL);
+  }
+}
+
+void dfcl_outs_release(dfcl_out *o, unsigned n) {
+  for (unsigned i = 0; i < n; ++i) dfcl_mem_release(&o[i].view);
 }
 
 void dfcl_copy(dfcl_runtime *rt, cl_mem src, cl_mem dst, size_t src_offset, size_t dst_offset, size_t bytes,

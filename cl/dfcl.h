@@ -173,6 +173,40 @@ void dfcl_read(dfcl_runtime *rt, cl_mem buf, int blocking, size_t offset, size_t
 void dfcl_read_strided(dfcl_runtime *rt, cl_mem buf, size_t elem, size_t rows, void *dst, size_t stride, cl_int *rc);
 void dfcl_copy(dfcl_runtime *rt, cl_mem src, cl_mem dst, size_t src_offset, size_t dst_offset, size_t bytes,
                cl_int *rc);
+/* Kernel outputs the caller receives in its own arrays. Where the device
+ * shares the host's memory (CL_DEVICE_HOST_UNIFIED_MEMORY: PoCL and other
+ * CPU devices) and an output's rows are packed, the kernel writes the
+ * caller's array in place through a CL_MEM_USE_HOST_PTR buffer (no
+ * read-back copy; docs/perf.md); otherwise it writes `dev` and the rows are
+ * read back. The caller fills dev, dst (NULL: not asked for), elem, rows
+ * and stride of each of n outputs, then:
+ *   dfcl_outs_bind     picks each one's path and sets .mem, the buffer to
+ *                      pass to the kernel (NULL where dst is NULL). Chained.
+ *   dfcl_outs_collect  enqueues the read-backs, or the map / unmap that
+ *                      makes in-place writes the host's (non-blocking:
+ *                      dfcl_finish after, as for reads). Chained.
+ *   dfcl_outs_release  releases the views (after dfcl_finish, and on
+ *                      error paths too).
+ * In place needs dst aligned to 16 bytes, stride == elem, and no overlap
+ * with the call's other outputs; the kernel may read what it wrote (the
+ * view is CL_MEM_READ_WRITE), never what dst held before. */
+typedef struct dfcl_out {
+  cl_mem dev;
+  void *dst;
+  size_t elem, rows, stride;
+  cl_mem mem;  /* set by dfcl_outs_bind: the view or dev */
+  cl_mem view; /* the buffer over dst, or NULL */
+} dfcl_out;
+void dfcl_outs_bind(dfcl_runtime *rt, dfcl_out *o, unsigned n, cl_int *rc);
+void dfcl_outs_collect(dfcl_runtime *rt, dfcl_out *o, unsigned n, cl_int *rc);
+void dfcl_outs_release(dfcl_out *o, unsigned n);
+/* Whether dfcl_outs_bind writes in place on this runtime: the device's
+ * host-unified memory, unless DF_ZERO_COPY=0 was set when the runtime was
+ * created or dfcl_set_zero_copy(rt, 0) was called (tests run both paths;
+ * turning it on again needs the host-unified device). */
+int dfcl_zero_copy(const dfcl_runtime *rt);
+void dfcl_set_zero_copy(dfcl_runtime *rt, int on);
+
 /* Waits for the queue, whatever *rc holds (reads in flight land before a
  * caller frees their memory); keeps the first error. */
 void dfcl_finish(dfcl_runtime *rt, cl_int *rc);

@@ -145,6 +145,85 @@ static void test_event_timing(void **state) {
   dfcl_runtime_destroy(rt);
 }
 
+/* dfcl_outs_bind: in place exactly for packed, 16-byte aligned,
+ * non-overlapping outputs on a host-unified device with zero-copy on; what
+ * the device writes reaches the caller's array on either path. */
+static void test_outputs_in_place(void **state) {
+  (void)state;
+  dfcl_device_desc d;
+  char err[512];
+  assert_int_equal(dfcl_select_device(NULL, &d, err, sizeof err), CL_SUCCESS);
+  dfcl_runtime *rt;
+  assert_int_equal(dfcl_runtime_create(&d, &rt, err, sizeof err), CL_SUCCESS);
+  cl_bool unified = CL_FALSE;
+  assert_int_equal(clGetDeviceInfo(d.device, CL_DEVICE_HOST_UNIFIED_MEMORY, sizeof unified, &unified, NULL), CL_SUCCESS);
+  const char *zc = getenv("DF_ZERO_COPY");
+  assert_int_equal(dfcl_zero_copy(rt), unified == CL_TRUE && !(zc && strcmp(zc, "0") == 0));
+  const size_t rows = 1000, bytes = 16 * rows + 64;
+  cl_int rc = CL_SUCCESS;
+  cl_mem dev = dfcl_buffer(rt, CL_MEM_READ_WRITE, bytes, NULL, &rc);
+  assert_int_equal(rc, CL_SUCCESS);
+  float *host = malloc(bytes), *host2 = malloc(bytes);
+  assert_non_null(host), assert_non_null(host2);
+  assert_true((uintptr_t)host % 16 == 0 && (uintptr_t)host2 % 16 == 0); /* malloc's alignment on this ABI */
+  const struct {
+    int zero_copy;
+    size_t offset, stride, offset2; /* offset2: a second output in host (overlap) or host2 */
+    int overlap, expect_view;
+  } cases[] = {
+      {1, 0, 12, 0, 0, 1},  /* packed, aligned */
+      {1, 4, 12, 0, 0, 0},  /* misaligned */
+      {1, 0, 16, 0, 0, 0},  /* strided (12-byte rows 16 apart) */
+      {1, 0, 12, 48, 1, 0}, /* overlapping the second output */
+      {0, 0, 12, 0, 0, 0},  /* zero-copy off */
+  };
+  for (size_t c = 0; c < sizeof cases / sizeof *cases; ++c) {
+    dfcl_set_zero_copy(rt, cases[c].zero_copy);
+    for (size_t i = 0; i < bytes / 4; ++i) host[i] = host2[i] = -1.0f;
+    char *dst = (char *)host + cases[c].offset;
+    void *dst2 = cases[c].overlap ? (void *)((char *)host + cases[c].offset2) : (void *)host2;
+    dfcl_out o[2] = {{.dev = dev, .dst = dst, .elem = 12, .rows = rows, .stride = cases[c].stride},
+                     {.dev = NULL, .dst = dst2, .elem = 4, .rows = 4, .stride = 4}};
+    cl_mem dev2 = dfcl_buffer(rt, CL_MEM_READ_WRITE, 16, NULL, &rc);
+    o[1].dev = dev2;
+    dfcl_outs_bind(rt, o, 2, &rc);
+    assert_int_equal(rc, CL_SUCCESS);
+    const int view = unified == CL_TRUE && cases[c].expect_view;
+    assert_int_equal(o[0].view != NULL, view);
+    assert_ptr_equal(o[0].mem, view ? o[0].view : dev);
+    /* the device writes the kernel's buffer: 7.0 over the 12-byte rows */
+    const float seven = 7.0f;
+    assert_int_equal(clEnqueueFillBuffer(dfcl_queue(rt), o[0].mem, &seven, 4, 0, 12 * rows, 0, NULL, NULL), CL_SUCCESS);
+    const float two = 2.0f;
+    assert_int_equal(clEnqueueFillBuffer(dfcl_queue(rt), o[1].mem, &two, 4, 0, 16, 0, NULL, NULL), CL_SUCCESS);
+    dfcl_outs_collect(rt, o, 1, &rc); /* only the first; the second is not read */
+    dfcl_finish(rt, &rc);
+    dfcl_outs_release(o, 2);
+    assert_int_equal(rc, CL_SUCCESS);
+    assert_null(o[0].view);
+    for (size_t r = 0; r < rows; ++r) {
+      const float *row = (const float *)(dst + r * cases[c].stride);
+      for (int i = 0; i < 3; ++i) assert_true(row[i] == 7.0f);
+      if (cases[c].stride == 16) assert_true(row[3] == -1.0f); /* the gap is not touched */
+    }
+    dfcl_mem_release(&dev2);
+  }
+  /* A buffer creation failure is reported, with nothing left to release. */
+  dfcl_set_zero_copy(rt, 1);
+  if (dfcl_zero_copy(rt)) {
+    dfcl_out o = {.dev = dev, .dst = host, .elem = 12, .rows = rows, .stride = 12};
+    dfcl_fault_set(DFCL_FAULT_ALLOC, 1);
+    dfcl_outs_bind(rt, &o, 1, &rc);
+    assert_int_equal(rc, CL_MEM_OBJECT_ALLOCATION_FAILURE);
+    assert_null(o.view);
+    dfcl_fault_set(DFCL_FAULT_ALLOC, 0);
+    dfcl_outs_release(&o, 1);
+  }
+  free(host), free(host2);
+  dfcl_mem_release(&dev);
+  dfcl_runtime_destroy(rt);
+}
+
 /* Copies kernels/ into a temp dir with `from` replaced by `to` in `file`. */
 static void sabotaged_kernel_dir(char *dir, size_t size, const char *file, const char *from, const char *to) {
   snprintf(dir, size, "/tmp/libdeform-test-kernels-XXXXXX");
@@ -204,7 +283,8 @@ static void test_check_mode_catches_wrong_kernel(void **state) {
   assert_int_equal(df_skin_create(ctx, &d, &s), DF_OK);
   float *out = tu_poisoned(3 * 64);
   df_skin_output o = {{out, 64 * 12, 0}, {0}, {0}};
-  assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &o), DF_ERR_CHECK_MISMATCH);
+  assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &o),
+                   DF_ERR_CHECK_MISMATCH);
   assert_non_null(strstr(df_last_error(ctx), "vertex 5 "));
   df_skin_info info;
   df_skin_get_info(s, &info);
@@ -221,7 +301,8 @@ static void test_check_mode_catches_wrong_kernel(void **state) {
   df_context_destroy(ctx);
   /* A broken kernel source gives DF_ERR_KERNEL_BUILD with the log. */
   remove_dir(dir);
-  sabotaged_kernel_dir(dir, sizeof dir, "skin_lbs.cl", "a = cols_madd(a, weights[k],", "a = cols_madd(a, weights[k] +,");
+  sabotaged_kernel_dir(dir, sizeof dir, "skin_lbs.cl", "a = cols_madd(a, weights[k],",
+                       "a = cols_madd(a, weights[k] +,");
   setenv("DF_KERNEL_DIR", dir, 1);
   ctx = tu_context(DF_BACKEND_OPENCL, 0);
   tu_rig_random(&rig, 8, 2, 4);
@@ -229,7 +310,8 @@ static void test_check_mode_catches_wrong_kernel(void **state) {
   assert_int_equal(df_skin_create(ctx, &d, &s), DF_OK);
   out = tu_poisoned(3 * 8);
   o.positions = (df_view_mut){out, 8 * 12, 0};
-  assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &o), DF_ERR_KERNEL_BUILD);
+  assert_int_equal(df_skin_run(s, &(df_skin_input){DF_VIEW(mats, sizeof mats / sizeof *mats)}, &o),
+                   DF_ERR_KERNEL_BUILD);
   assert_non_null(strstr(df_last_error(ctx), "-DINFLUENCES=2"));
   df_skin_destroy(s);
   free(out);
@@ -273,6 +355,7 @@ int main(void) {
       cmocka_unit_test(test_context_device_errors),
       cmocka_unit_test(test_program_cache_and_build_log),
       cmocka_unit_test(test_event_timing),
+      cmocka_unit_test(test_outputs_in_place),
       cmocka_unit_test(test_check_mode_catches_wrong_kernel),
       cmocka_unit_test(test_max_alloc),
   };

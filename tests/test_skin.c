@@ -3,6 +3,8 @@
 #include "test_util.h"
 #include "support/fixtures.h"
 #include "ref/skin.h"
+#include "dfcl.h"
+#include "core/internal.h"
 
 #include <math.h>
 #include <stdio.h>
@@ -240,6 +242,49 @@ static void test_strided_output(void **state) {
   tu_rig_free(&rig);
 }
 
+/* Where the device shares host memory the kernel writes the caller's
+ * packed, 16-byte aligned arrays in place (dfcl_outs_bind, tested in
+ * test_cl); with zero-copy off, or a misaligned array, the outputs are read
+ * back. Every path gives the same bits. */
+static void test_output_paths(void **state) {
+  (void)state;
+  const size_t n = 1003;
+  tu_rig rig;
+  tu_rig_random(&rig, n, 4, 9);
+  float mats[12 * 9];
+  tu_random_pose(mats, 9, 0);
+  const int unified = dfcl_zero_copy(cl_ctx->cl);
+  printf("device host-unified (zero-copy outputs): %s\n", unified ? "yes" : "no");
+  for (int m = 0; m < 2; ++m) {
+    if (m == 1 && tu_no_dqs()) break;
+    df_skin_desc d = tu_rig_desc(&rig, m ? DF_SKIN_DQS : DF_SKIN_LBS, 1, 1);
+    df_skin *s;
+    assert_int_equal(df_skin_create(cl_ctx, &d, &s), DF_OK);
+    df_skin_input in = {DF_VIEW(mats, sizeof mats / sizeof *mats)};
+    outputs ref = outputs_poisoned(n);
+    run_one(ref_ctx, &d, mats, &ref, 1, 1);
+    outputs a[3];
+    float *spare[3];
+    for (int path = 0; path < 3; ++path) { /* in place if unified; read back; misaligned (read back) */
+      dfcl_set_zero_copy(cl_ctx->cl, path != 1);
+      a[path] = outputs_poisoned(n + 1);
+      spare[path] = a[path].p;
+      if (path == 2) a[path].p += 1; /* 4 bytes off 16-byte alignment */
+      df_skin_output out = as_output(&a[path], n, 1, 1);
+      assert_int_equal(df_skin_run(s, &in, &out), DF_OK);
+      assert_true(tu_rel_l2(a[path].p, ref.p, 3 * n) <= TOL_POSITIONS);
+      assert_memory_equal(a[path].p, a[0].p, 12 * n);
+      assert_memory_equal(a[path].n, a[0].n, 12 * n);
+      assert_memory_equal(a[path].t, a[0].t, 16 * n);
+    }
+    dfcl_set_zero_copy(cl_ctx->cl, unified);
+    for (int path = 0; path < 3; ++path) a[path].p = spare[path], outputs_free(&a[path]);
+    outputs_free(&ref);
+    df_skin_destroy(s);
+  }
+  tu_rig_free(&rig);
+}
+
 /* ------------------------------------------------------------ properties */
 
 static void for_each_backend_method(void (*fn)(df_context *, df_skin_method)) {
@@ -445,6 +490,7 @@ int main(void) {
       cmocka_unit_test(test_dqs_two_phase_kernel_vs_reference),
       cmocka_unit_test(test_dqs_unpaired_kernel_vs_reference),
       cmocka_unit_test(test_strided_output),
+      cmocka_unit_test(test_output_paths),
       cmocka_unit_test(test_identity_pose_gives_rest),
       cmocka_unit_test(test_rigid_motion_reproduced),
       cmocka_unit_test(test_candy_wrapper),

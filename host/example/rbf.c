@@ -297,15 +297,19 @@ static df_status run_packed(df_rbf *r, const float *queries, size_t count, float
   }
   dfcl_runtime *rt = ctx->cl;
   dfcl_write(rt, r->c_q, 0, 0, sizeof(float) * count * dim, queries, &rc);
-  if (rc == CL_SUCCESS) rc = dfcl_poison(rt, r->c_out, sizeof(float) * count * m);
+  dfcl_out o = {.dev = r->c_out, .dst = out, .elem = sizeof(float) * m, .rows = count, .stride = sizeof(float) * m};
+  dfcl_outs_bind(rt, &o, 1, &rc);
+  if (rc == CL_SUCCESS) rc = dfcl_poison(rt, o.mem, sizeof(float) * count * m);
   DFCL_ARGS(r->k, &rc, DFCL_UINT(count), DFCL_UINT(r->d.center_count), DFCL_FLOAT(r->d.shape), DFCL_MEM(r->c_centers),
-            DFCL_MEM(r->c_weights), DFCL_MEM(r->c_tail), DFCL_MEM(r->c_q), DFCL_MEM(r->c_out));
+            DFCL_MEM(r->c_weights), DFCL_MEM(r->c_tail), DFCL_MEM(r->c_q), DFCL_MEM(o.mem));
   cl_event ev = NULL;
   /* vec8: 8 queries per work-item, the group the runtime's; tiled: RBF_TILE per group */
   if (r->vec8) dfcl_launch(rt, r->k, (count + 7) / 8, 0, &ev, &rc);
   else dfcl_launch(rt, r->k, count, RBF_TILE, &ev, &rc);
-  dfcl_read(rt, r->c_out, 1, 0, sizeof(float) * count * m, out, &rc);
-  if (ev) r->info.last_kernel_ms = dfcl_event_ms(ev);
+  dfcl_outs_collect(rt, &o, 1, &rc);
+  dfcl_finish(rt, &rc);
+  dfcl_outs_release(&o, 1);
+  if (ev && rc == CL_SUCCESS) r->info.last_kernel_ms = dfcl_event_ms(ev);
   dfcl_event_release(&ev);
   if (rc != CL_SUCCESS) return df_cl_fail(ctx, rc, "df_rbf_run", "the evaluation");
   r->info.last_run_ms = df_now_ms() - t0;

@@ -212,7 +212,7 @@ df_status df_skin_run_dm(df_skin *s, const float *mats, int normals, int tangent
   const size_t nev = (size_t)dm->iterations + 3;
   cl_event *ev = calloc(nev, sizeof *ev);
   if (!ev) return df_fail(s->ctx, DF_ERR_OUT_OF_MEMORY, "delta mush: out of memory");
-  if ((st = df_skin_launch(s, VARIANT_LBS, mats, 0, 0, &ev[0]))) { /* LBS positions into b_out_pos */
+  if ((st = df_skin_launch(s, VARIANT_LBS, mats, 0, 0, NULL, &ev[0]))) { /* LBS positions into b_out_pos */
     dfcl_event_release(&ev[0]);
     free(ev);
     return st;
@@ -246,19 +246,20 @@ df_status df_skin_run_dm(df_skin *s, const float *mats, int normals, int tangent
   args[na++] = DFCL_MEM(dm->b_tris);
   args[na++] = DFCL_MEM(dm->b_first);
   args[na++] = DFCL_MEM(dm->b_deltas);
-  args[na++] = DFCL_MEM(s->b_out_pos); /* LBS was read into b_s[0] already */
+  dfcl_out out[3];
+  df_skin_outs_bind(s, o, normals, tangents, ps, nst, tst, out, &rc);
+  args[na++] = DFCL_MEM(out[0].mem); /* LBS was read into b_s[0] already */
   args[na++] = DFCL_MEM(s->b_joints);
   args[na++] = DFCL_MEM(s->b_weights);
   args[na++] = DFCL_MEM(dm->b_rot);
   if (s->csr) args[na++] = DFCL_MEM(s->b_offsets);
-  if (normals) args[na++] = DFCL_MEM(dm->b_ln), args[na++] = DFCL_MEM(s->b_out_nrm);
-  if (tangents) args[na++] = DFCL_MEM(dm->b_lt), args[na++] = DFCL_MEM(s->b_tan), args[na++] = DFCL_MEM(s->b_out_tan);
+  if (normals) args[na++] = DFCL_MEM(dm->b_ln), args[na++] = DFCL_MEM(out[1].mem);
+  if (tangents) args[na++] = DFCL_MEM(dm->b_lt), args[na++] = DFCL_MEM(s->b_tan), args[na++] = DFCL_MEM(out[2].mem);
   if (rc == CL_SUCCESS) dfcl_set_args(k, args, na, &rc);
   if (rc == CL_SUCCESS) dfcl_launch(rt, k, s->n, local, &ev[nev - 1], &rc);
-  if (rc == CL_SUCCESS) dfcl_read_strided(rt, s->b_out_pos, 12, s->n, o->positions.data, ps, &rc);
-  if (normals && rc == CL_SUCCESS) dfcl_read_strided(rt, s->b_out_nrm, 12, s->n, o->normals.data, nst, &rc);
-  if (tangents && rc == CL_SUCCESS) dfcl_read_strided(rt, s->b_out_tan, 16, s->n, o->tangents.data, tst, &rc);
+  dfcl_outs_collect(rt, out, 3, &rc);
   dfcl_finish(rt, &rc);
+  dfcl_outs_release(out, 3);
   double ms = 0;
   for (size_t i = 0; i < nev; ++i) {
     if (rc == CL_SUCCESS && ev[i]) ms += dfcl_event_ms(ev[i]);

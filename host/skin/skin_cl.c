@@ -195,7 +195,8 @@ static df_status get_kernel(df_skin *s, int variant, int normals, int tangents, 
   return DF_OK;
 }
 
-df_status df_skin_launch(df_skin *s, int variant, const float *mats, int normals, int tangents, cl_event *ev) {
+df_status df_skin_launch(df_skin *s, int variant, const float *mats, int normals, int tangents, const cl_mem *out,
+                         cl_event *ev) {
   df_status st;
   if (variant != VARIANT_LBS && s->pairs_state == 0 && (st = build_pairs(s))) return st;
   if (variant == VARIANT_DQS_TWO_PHASE && !s->scale_table) {
@@ -223,6 +224,7 @@ df_status df_skin_launch(df_skin *s, int variant, const float *mats, int normals
   if (variant == VARIANT_DQS_TWO_PHASE) dfcl_write(rt, s->b_scale, 0, 0, sbytes, s->scale_table, &rc);
   if (rc != CL_SUCCESS) return df_skin_cl_fail(s, rc, "clEnqueueWriteBuffer (joint data)");
   cl_mem slots = (variant != VARIANT_LBS && s->pairs_state == 1) ? s->b_pair_slots : s->b_joints;
+  cl_mem o_pos = out ? out[0] : s->b_out_pos, o_nrm = out ? out[1] : s->b_out_nrm, o_tan = out ? out[2] : s->b_out_tan;
   dfcl_arg args[12];
   unsigned na = 0;
   args[na++] = DFCL_UINT(s->n);
@@ -230,11 +232,11 @@ df_status df_skin_launch(df_skin *s, int variant, const float *mats, int normals
   args[na++] = DFCL_MEM(slots);
   args[na++] = DFCL_MEM(s->b_weights);
   args[na++] = DFCL_MEM(s->b_table);
-  args[na++] = DFCL_MEM(s->b_out_pos);
+  args[na++] = DFCL_MEM(o_pos);
   if (VARIANT_IS_COR(variant)) args[na++] = DFCL_MEM(s->b_centers);
   if (s->csr) args[na++] = DFCL_MEM(s->b_offsets);
-  if (normals) args[na++] = DFCL_MEM(s->b_nrm), args[na++] = DFCL_MEM(s->b_out_nrm);
-  if (tangents) args[na++] = DFCL_MEM(s->b_tan), args[na++] = DFCL_MEM(s->b_out_tan);
+  if (normals) args[na++] = DFCL_MEM(s->b_nrm), args[na++] = DFCL_MEM(o_nrm);
+  if (tangents) args[na++] = DFCL_MEM(s->b_tan), args[na++] = DFCL_MEM(o_tan);
   if (variant == VARIANT_DQS_TWO_PHASE) args[na++] = DFCL_MEM(s->b_scale);
   dfcl_set_args(k, args, na, &rc);
   if (rc != CL_SUCCESS) return df_skin_cl_fail(s, rc, "clSetKernelArg");
@@ -246,17 +248,37 @@ df_status df_skin_launch(df_skin *s, int variant, const float *mats, int normals
   return DF_OK;
 }
 
+void df_skin_outs_bind(df_skin *s, const df_skin_output *o, int normals, int tangents, size_t ps, size_t nst,
+                       size_t tst, dfcl_out out[3], cl_int *rc) {
+  out[0] = (dfcl_out){.dev = s->b_out_pos, .dst = o->positions.data, .elem = 12, .rows = s->n, .stride = ps};
+  out[1] =
+      (dfcl_out){.dev = s->b_out_nrm, .dst = normals ? o->normals.data : NULL, .elem = 12, .rows = s->n, .stride = nst};
+  out[2] = (dfcl_out){
+      .dev = s->b_out_tan, .dst = tangents ? o->tangents.data : NULL, .elem = 16, .rows = s->n, .stride = tst};
+  dfcl_outs_bind(s->ctx->cl, out, 3, rc);
+}
+
 df_status df_skin_run_opencl(df_skin *s, int variant, const float *mats, int normals, int tangents,
                             const df_skin_output *o, size_t ps, size_t nst, size_t tst) {
-  cl_event ev = NULL;
-  df_status st = df_skin_launch(s, variant, mats, normals, tangents, &ev);
-  if (st) return st;
   dfcl_runtime *rt = s->ctx->cl;
   cl_int rc = CL_SUCCESS;
-  dfcl_read_strided(rt, s->b_out_pos, 12, s->n, o->positions.data, ps, &rc);
-  if (normals) dfcl_read_strided(rt, s->b_out_nrm, 12, s->n, o->normals.data, nst, &rc);
-  if (tangents) dfcl_read_strided(rt, s->b_out_tan, 16, s->n, o->tangents.data, tst, &rc);
+  dfcl_out out[3];
+  df_skin_outs_bind(s, o, normals, tangents, ps, nst, tst, out, &rc);
+  if (rc != CL_SUCCESS) {
+    dfcl_outs_release(out, 3);
+    return df_skin_cl_fail(s, rc, "skinning run (output buffers)");
+  }
+  cl_event ev = NULL;
+  const cl_mem mems[3] = {out[0].mem, out[1].mem, out[2].mem};
+  df_status st = df_skin_launch(s, variant, mats, normals, tangents, mems, &ev);
+  if (st) {
+    dfcl_finish(rt, &rc);
+    dfcl_outs_release(out, 3);
+    return st;
+  }
+  dfcl_outs_collect(rt, out, 3, &rc);
   dfcl_finish(rt, &rc);
+  dfcl_outs_release(out, 3);
   if (rc == CL_SUCCESS) s->info.last_kernel_ms = dfcl_event_ms(ev);
   dfcl_event_release(&ev);
   if (rc != CL_SUCCESS) return df_skin_cl_fail(s, rc, "skinning run (kernel or read-back)");

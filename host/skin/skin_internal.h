@@ -72,11 +72,18 @@ int df_skin_reference(const df_skin *s, int variant, const float *mats, const df
 df_ref_skin_data df_skin_ref_data(const df_skin *s);
 /* "skin: <what> failed: <CL error>". */
 df_status df_skin_cl_fail(df_skin *s, cl_int rc, const char *what);
-/* Enqueues variant's kernel for one frame, its outputs left in b_out_*
- * (ev: its event). */
-df_status df_skin_launch(df_skin *s, int variant, const float *mats, int normals, int tangents, cl_event *ev);
-/* One frame on the device: variant's kernel, outputs read back into o's
- * views (strides ps, nst, tst). */
+/* Enqueues variant's kernel for one frame, its outputs written to out[0..2]
+ * (positions, normals, tangents; out NULL: the skin's b_out_*; ev: its
+ * event). */
+df_status df_skin_launch(df_skin *s, int variant, const float *mats, int normals, int tangents, const cl_mem *out,
+                         cl_event *ev);
+/* A frame's outputs as cl/'s dfcl_out (positions, normals, tangents over
+ * b_out_*), bound: written in place in o's arrays where the device shares
+ * host memory, else read back by dfcl_outs_collect. */
+void df_skin_outs_bind(df_skin *s, const df_skin_output *o, int normals, int tangents, size_t ps, size_t nst,
+                       size_t tst, dfcl_out out[3], cl_int *rc);
+/* One frame on the device: variant's kernel, outputs into o's views
+ * (strides ps, nst, tst). */
 df_status df_skin_run_opencl(df_skin *s, int variant, const float *mats, int normals, int tangents,
                              const df_skin_output *o, size_t ps, size_t nst, size_t tst);
 /* Check mode: the reference into scratch, compared with what the kernel

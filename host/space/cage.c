@@ -616,16 +616,20 @@ static df_status run_packed(df_cage *c, const float *cg, float *p) {
   dfcl_runtime *rt = c->ctx->cl;
   cl_int rc = CL_SUCCESS;
   dfcl_write(rt, c->c_cage, 0, 0, 12 * c->ncol, c->stage, &rc);
-  if (rc == CL_SUCCESS) rc = dfcl_poison(rt, c->c_out, 12 * c->n);
+  dfcl_out out = {.dev = c->c_out, .dst = p, .elem = 12, .rows = c->n, .stride = 12};
+  dfcl_outs_bind(rt, &out, 1, &rc);
+  if (rc == CL_SUCCESS) rc = dfcl_poison(rt, out.mem, 12 * c->n);
   if (c->K)
     DFCL_ARGS(c->k_apply, &rc, DFCL_UINT(c->n), DFCL_UINT(c->K), DFCL_UINT(c->ncol), DFCL_MEM(c->c_idx),
-              DFCL_MEM(c->c_val), DFCL_MEM(c->c_cage), DFCL_MEM(c->c_rest), DFCL_UINT(c->dim == 2), DFCL_MEM(c->c_out));
+              DFCL_MEM(c->c_val), DFCL_MEM(c->c_cage), DFCL_MEM(c->c_rest), DFCL_UINT(c->dim == 2), DFCL_MEM(out.mem));
   else
     DFCL_ARGS(c->k_apply, &rc, DFCL_UINT(c->n), DFCL_UINT(c->ncol), DFCL_MEM(c->c_w), DFCL_MEM(c->c_cage),
-              DFCL_MEM(c->c_rest), DFCL_UINT(c->dim == 2), DFCL_MEM(c->c_out));
+              DFCL_MEM(c->c_rest), DFCL_UINT(c->dim == 2), DFCL_MEM(out.mem));
   cl_event ev = NULL;
   dfcl_launch(rt, c->k_apply, c->n, 0, &ev, &rc);
-  dfcl_read(rt, c->c_out, 1, 0, 12 * c->n, p, &rc);
+  dfcl_outs_collect(rt, &out, 1, &rc);
+  dfcl_finish(rt, &rc);
+  dfcl_outs_release(&out, 1);
   if (rc == CL_SUCCESS && ev) c->info.last_kernel_ms = dfcl_event_ms(ev);
   dfcl_event_release(&ev);
   if (rc != CL_SUCCESS) return df_cl_fail(c->ctx, rc, "df_cage_run", "the cage_apply kernel");

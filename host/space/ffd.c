@@ -245,20 +245,24 @@ static df_status run_device(df_ffd *f, const float *cp, float *p, float *n, floa
   const cl_uint segs[4] = {f->frame.dims[0], f->frame.dims[1], f->frame.dims[2], 0};
   cl_int rc = CL_SUCCESS;
   dfcl_write(rt, f->c_grid, 0, 0, 16 * f->ngrid, f->grid, &rc);
-  if (rc == CL_SUCCESS) rc = dfcl_poison(rt, f->c_out_p, 12 * f->n);
-  if (rc == CL_SUCCESS && n) rc = dfcl_poison(rt, f->c_out_n, 12 * f->n);
-  if (rc == CL_SUCCESS && t) rc = dfcl_poison(rt, f->c_out_t, 16 * f->n);
+  dfcl_out out[3] = {{.dev = f->c_out_p, .dst = p, .elem = 12, .rows = f->n, .stride = 12},
+                     {.dev = f->c_out_n, .dst = n, .elem = 12, .rows = f->n, .stride = 12},
+                     {.dev = f->c_out_t, .dst = t, .elem = 16, .rows = f->n, .stride = 16}};
+  dfcl_outs_bind(rt, out, 3, &rc);
+  if (rc == CL_SUCCESS) rc = dfcl_poison(rt, out[0].mem, 12 * f->n);
+  if (rc == CL_SUCCESS && n) rc = dfcl_poison(rt, out[1].mem, 12 * f->n);
+  if (rc == CL_SUCCESS && t) rc = dfcl_poison(rt, out[2].mem, 16 * f->n);
   dfcl_arg args[12] = {DFCL_UINT(f->n),     DFCL_VALUE(segs),      DFCL_MEM(f->c_stu),
-                       DFCL_MEM(f->c_grid), DFCL_MEM(f->c_rest_p), DFCL_MEM(f->c_out_p)};
+                       DFCL_MEM(f->c_grid), DFCL_MEM(f->c_rest_p), DFCL_MEM(out[0].mem)};
   unsigned na = 6;
-  if (n) args[na++] = DFCL_MEM(f->c_m), args[na++] = DFCL_MEM(f->c_rest_n), args[na++] = DFCL_MEM(f->c_out_n);
-  if (t) args[na++] = DFCL_MEM(f->c_q), args[na++] = DFCL_MEM(f->c_rest_t), args[na++] = DFCL_MEM(f->c_out_t);
+  if (n) args[na++] = DFCL_MEM(f->c_m), args[na++] = DFCL_MEM(f->c_rest_n), args[na++] = DFCL_MEM(out[1].mem);
+  if (t) args[na++] = DFCL_MEM(f->c_q), args[na++] = DFCL_MEM(f->c_rest_t), args[na++] = DFCL_MEM(out[2].mem);
   dfcl_set_args(k, args, na, &rc);
   cl_event ev = NULL;
   dfcl_launch(rt, k, f->lanes ? (f->n + (size_t)f->lanes - 1) / (size_t)f->lanes : f->n, 0, &ev, &rc);
-  dfcl_read(rt, f->c_out_p, !n && !t, 0, 12 * f->n, p, &rc);
-  if (n) dfcl_read(rt, f->c_out_n, !t, 0, 12 * f->n, n, &rc);
-  if (t) dfcl_read(rt, f->c_out_t, 1, 0, 16 * f->n, t, &rc);
+  dfcl_outs_collect(rt, out, 3, &rc);
+  dfcl_finish(rt, &rc);
+  dfcl_outs_release(out, 3);
   if (rc == CL_SUCCESS && ev) f->info.last_kernel_ms = dfcl_event_ms(ev);
   dfcl_event_release(&ev);
   if (rc != CL_SUCCESS) return df_cl_fail(f->ctx, rc, "df_ffd_run", "the ffd kernel");

@@ -93,8 +93,13 @@ static df_status distance_device(df_context *ctx, const rows_job *j, size_t nseg
   cl_int rc = CL_SUCCESS;
   cl_mem b_pts = dfcl_buffer(rt, CL_MEM_READ_ONLY, 12 * j->n, (void *)j->pts, &rc),
          b_seg = dfcl_buffer(rt, CL_MEM_READ_ONLY, sizeof(float) * seg_floats, seg, &rc),
-         b_off = dfcl_buffer(rt, CL_MEM_READ_ONLY, 4 * ((size_t)H + 1), (void *)j->h->offsets, &rc),
-         b_w = dfcl_buffer(rt, CL_MEM_READ_WRITE, sizeof(float) * j->n * H, NULL, &rc); /* scaled in place */
+         b_off = dfcl_buffer(rt, CL_MEM_READ_ONLY, 4 * ((size_t)H + 1), (void *)j->h->offsets, &rc), b_w = NULL;
+  /* The rows are scaled in place by the kernel: written straight into j->w
+   * where the device shares host memory, else into b_w and read back. */
+  dfcl_out o = {.dst = j->w, .elem = sizeof(float) * H, .rows = j->n, .stride = sizeof(float) * H};
+  dfcl_outs_bind(rt, &o, 1, &rc);
+  if (rc == CL_SUCCESS && !o.view)
+    o.dev = o.mem = b_w = dfcl_buffer(rt, CL_MEM_READ_WRITE, sizeof(float) * j->n * H, NULL, &rc);
   df_status st = DF_OK;
   cl_kernel k = NULL;
   char err[DF_CL_ERR_CAPACITY];
@@ -110,15 +115,20 @@ static df_status distance_device(df_context *ctx, const rows_job *j, size_t nseg
                    scale2 = (cl_float)(j->inv_scale * j->inv_scale);
     if (lanes)
       DFCL_ARGS(k, &rc, DFCL_UINT(j->n), DFCL_UINT(H), DFCL_INT(j->nearest), DFCL_INT(square), DFCL_VALUE(half_power),
-                DFCL_VALUE(eps), DFCL_VALUE(scale2), DFCL_MEM(b_pts), DFCL_MEM(b_seg), DFCL_MEM(b_w));
+                DFCL_VALUE(eps), DFCL_VALUE(scale2), DFCL_MEM(b_pts), DFCL_MEM(b_seg), DFCL_MEM(o.mem));
     else
       DFCL_ARGS(k, &rc, DFCL_UINT(j->n), DFCL_UINT(H), DFCL_INT(j->nearest), DFCL_INT(square), DFCL_VALUE(half_power),
-                DFCL_VALUE(eps), DFCL_VALUE(scale2), DFCL_MEM(b_pts), DFCL_MEM(b_seg), DFCL_MEM(b_off), DFCL_MEM(b_w));
-    if (rc == CL_SUCCESS) rc = dfcl_poison(rt, b_w, sizeof(float) * j->n * H); /* DF_POISON: NaN where nothing writes */
+                DFCL_VALUE(eps), DFCL_VALUE(scale2), DFCL_MEM(b_pts), DFCL_MEM(b_seg), DFCL_MEM(b_off),
+                DFCL_MEM(o.mem));
+    if (rc == CL_SUCCESS)
+      rc = dfcl_poison(rt, o.mem, sizeof(float) * j->n * H); /* DF_POISON: NaN where nothing writes */
     dfcl_launch(rt, k, j->n, 0, NULL, &rc);
-    dfcl_read(rt, b_w, 1, 0, sizeof(float) * j->n * H, j->w, &rc);
+    dfcl_outs_collect(rt, &o, 1, &rc);
+    dfcl_finish(rt, &rc);
     if (rc != CL_SUCCESS) st = df_cl_fail(ctx, rc, "df_weights", "distance_weights");
   }
+  dfcl_finish(rt, &rc);
+  dfcl_outs_release(&o, 1);
   dfcl_kernel_release(&k);
   dfcl_mem_release(&b_pts), dfcl_mem_release(&b_seg), dfcl_mem_release(&b_off), dfcl_mem_release(&b_w);
   free(seg);

@@ -78,15 +78,20 @@ static void centers_on(df_context *ctx, const chain *c, double sigma, double eps
 }
 
 /* The kernel's centers against the reference's, on chains with 2, 4 and
- * 12 (CSR) influences, with and without shared weight vectors. */
+ * 12 (CSR) influences, with and without shared weight vectors, in both
+ * kernel shapes (16 lanes, the CPU's; 4, a GPU's); the last case (not
+ * under DF_TEST_SMALL) has pair lists of thousands of groups. */
 static void test_centers_kernel_vs_reference(void **state) {
   (void)state;
   const struct {
     uint32_t rings, segments, bones, K;
     double quantum, epsilon, jitter;
-  } cases[] = {{24, 12, 4, 2, 0, 0, 0},         {30, 16, 6, 4, 0, 0, 0.3}, {30, 16, 6, 4, 1.0 / 16, 0.05, 0.3},
-               {20, 10, 14, 12, 0, 2, 0.2},     {30, 16, 6, 4, 0, 0, 0}};
-  for (size_t i = 0; i < sizeof cases / sizeof cases[0]; ++i) {
+  } cases[] = {{24, 12, 4, 2, 0, 0, 0},     {30, 16, 6, 4, 0, 0, 0.3}, {30, 16, 6, 4, 1.0 / 16, 0.05, 0.3},
+               {20, 10, 14, 12, 0, 2, 0.2}, {30, 16, 6, 4, 0, 0, 0},   {80, 40, 8, 4, 0, 0, 0.3}};
+  const size_t ncases = sizeof cases / sizeof cases[0] - (tu_small() ? 1 : 0);
+  for (size_t run = 0; run < 2 * ncases; ++run) {
+    const size_t i = run % ncases;
+    if (i == 0) tu_cl_ctx_switch("DF_COR_KERNEL", run < ncases ? "lanes16" : "lanes4");
     chain c;
     chain_make(&c, cases[i].rings, cases[i].segments, cases[i].bones, cases[i].K, 0.7, cases[i].quantum,
                cases[i].jitter);
@@ -97,9 +102,10 @@ static void test_centers_kernel_vs_reference(void **state) {
     centers_on(tu_ref_ctx, &c, 0, cases[i].epsilon, b, &rb);
     double worst = 0;
     for (size_t k = 0; k < 3 * n; ++k) worst = tu_max(worst, fabs((double)a[k] - b[k]));
-    printf("case %zu: %zu vertices, %zu distinct weights, %zu sub-triangles, %zu entries, %.3g evaluations, "
+    printf("%s case %zu: %zu vertices, %zu distinct weights, %zu sub-triangles, %zu entries, %.3g evaluations, "
            "max |kernel - reference| %.2e\n",
-           i, n, ra.distinct_weights, ra.subdivided_triangles, ra.pair_entries, ra.evaluations, worst);
+           run < ncases ? "lanes16" : "lanes4", i, n, ra.distinct_weights, ra.subdivided_triangles, ra.pair_entries,
+           ra.evaluations, worst);
     assert_true(worst <= 1e-5 * 4.0); /* 1e-5 of the mesh's extent */
     assert_int_equal(ra.distinct_weights, rb.distinct_weights);
     assert_int_equal(ra.fallback_vertices, rb.fallback_vertices);
@@ -110,6 +116,7 @@ static void test_centers_kernel_vs_reference(void **state) {
     free(b);
     chain_free(&c);
   }
+  tu_cl_ctx_switch("DF_COR_KERNEL", NULL);
 }
 
 /* Splitting: a triangle whose weights differ by D splits to depth

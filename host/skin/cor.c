@@ -156,8 +156,9 @@ static int find_distinct(const df_skin *s, distinct *out) {
 
 typedef struct pair_lists {
   size_t pair_count, entry_count, group_count;
+  size_t lanes;            /* sub-triangles per group */
   uint32_t *group_offsets; /* pair_count + 1 */
-  float *groups;           /* group_count x 24 */
+  float *groups;           /* group_count x 6 lanes: w_tj, w_tk, area, cx, cy, cz */
   table ids;               /* pair key -> pair id */
 } pair_lists;
 
@@ -167,10 +168,13 @@ static void pair_lists_free(pair_lists *p) {
   table_free(&p->ids);
 }
 
-/* Lists every sub-triangle under each joint pair of its mean weights, four
- * lanes per group, centroids relative to `origin`. */
-static df_status build_pair_lists(df_context *ctx, const df_ref_cor_tris *t, const double origin[3], pair_lists *p) {
+/* Lists every sub-triangle under each joint pair of its mean weights,
+ * `lanes` per group, centroids relative to `origin`. */
+static df_status build_pair_lists(df_context *ctx, const df_ref_cor_tris *t, const double origin[3], size_t lanes,
+                                  pair_lists *p) {
   memset(p, 0, sizeof *p);
+  p->lanes = lanes;
+  const size_t gf = 6 * lanes; /* floats per group */
   uint32_t *count = NULL, *fill = NULL;
   size_t count_cap = 0;
   df_status st = DF_OK;
@@ -204,9 +208,9 @@ static df_status build_pair_lists(df_context *ctx, const df_ref_cor_tris *t, con
   fill = malloc(sizeof(uint32_t) * (p->pair_count ? p->pair_count : 1));
   if (!p->group_offsets || !fill) goto oom;
   p->group_offsets[0] = 0;
-  for (size_t i = 0; i < p->pair_count; ++i) p->group_offsets[i + 1] = p->group_offsets[i] + (count[i] + 3) / 4;
+  for (size_t i = 0; i < p->pair_count; ++i) p->group_offsets[i + 1] = p->group_offsets[i] + (count[i] + lanes - 1) / lanes;
   p->group_count = p->group_offsets[p->pair_count];
-  p->groups = calloc(p->group_count ? 24 * p->group_count : 24, sizeof(float)); /* padding lanes: area 0 */
+  p->groups = calloc(gf * (p->group_count ? p->group_count : 1), sizeof(float)); /* padding lanes: area 0 */
   if (!p->groups) goto oom;
   for (size_t i = 0; i < p->pair_count; ++i) fill[i] = 0;
   /* pass 2: lanes */
@@ -217,12 +221,13 @@ static df_status build_pair_lists(df_context *ctx, const df_ref_cor_tris *t, con
         int fresh;
         table_get(&p->ids, pair_key(t->joints[a], t->joints[c]), 0, &id, &fresh); /* present: cannot fail */
         size_t lane = fill[id]++;
-        float *g = p->groups + 24 * ((size_t)p->group_offsets[id] + lane / 4);
-        size_t l = lane % 4;
+        float *g = p->groups + gf * ((size_t)p->group_offsets[id] + lane / lanes);
+        size_t l = lane % lanes;
         g[l] = (float)t->weights[a]; /* joints ascending: a is the lower joint */
-        g[4 + l] = (float)t->weights[c];
-        g[8 + l] = (float)t->area[s];
-        for (int i = 0; i < 3; ++i) g[12 + 4 * i + l] = (float)(t->centroid[3 * s + (size_t)i] - origin[i]);
+        g[lanes + l] = (float)t->weights[c];
+        g[2 * lanes + l] = (float)t->area[s];
+        for (int i = 0; i < 3; ++i)
+          g[(3 + (size_t)i) * lanes + l] = (float)(t->centroid[3 * s + (size_t)i] - origin[i]);
       }
   goto done;
 oom:
@@ -271,7 +276,7 @@ static df_status build_vertex_pairs(df_skin *s, const distinct *ds, pair_lists *
         vp->ids[vp->total] = id;
         vp->w[2 * vp->total] = lower_first ? s->weights[a] : s->weights[c];
         vp->w[2 * vp->total + 1] = lower_first ? s->weights[c] : s->weights[a];
-        vp->evaluations += 4.0 * (p->group_offsets[id + 1] - p->group_offsets[id]);
+        vp->evaluations += (double)p->lanes * (p->group_offsets[id + 1] - p->group_offsets[id]);
         vp->total++;
       }
     if (vp->total > UINT32_MAX) goto oom;
@@ -291,7 +296,10 @@ static df_status run_device(df_skin *s, const distinct *ds, const df_ref_cor_tri
                             const double origin[3], float *sums, df_cor_report *rep) {
   pair_lists p;
   vertex_pairs vp;
-  df_status st = build_pair_lists(s->ctx, t, origin, &p);
+  /* 16 sub-triangles per work-item step on a CPU device (PoCL widens only
+   * explicit vectors: float16 ran 3.7x float4 here, docs/perf.md), 4 on a GPU */
+  const size_t lanes = df_use_cpu_kernel(s->ctx, DF_SHAPE_COR, "lanes4") ? 16 : 4;
+  df_status st = build_pair_lists(s->ctx, t, origin, lanes, &p);
   if (st) return st;
   if ((st = build_vertex_pairs(s, ds, &p, &vp))) {
     pair_lists_free(&p);
@@ -306,7 +314,7 @@ static df_status run_device(df_skin *s, const distinct *ds, const df_ref_cor_tri
   cl_mem b_ids = dfcl_buffer(rt, ro, sizeof(uint32_t) * (vp.total ? vp.total : 1), vp.total ? vp.ids : NULL, &rc);
   cl_mem b_w = dfcl_buffer(rt, ro, sizeof(float) * 2 * (vp.total ? vp.total : 1), vp.total ? vp.w : NULL, &rc);
   cl_mem b_goff = dfcl_buffer(rt, ro, sizeof(uint32_t) * (p.pair_count + 1), p.group_offsets, &rc);
-  cl_mem b_groups = dfcl_buffer(rt, ro, sizeof(float) * 24 * (p.group_count ? p.group_count : 1), p.groups, &rc);
+  cl_mem b_groups = dfcl_buffer(rt, ro, sizeof(float) * 6 * p.lanes * (p.group_count ? p.group_count : 1), p.groups, &rc);
   cl_mem b_out = dfcl_buffer(rt, CL_MEM_WRITE_ONLY, sizeof(float) * 4 * ds->count, NULL, &rc);
   if (rc == CL_SUCCESS) rc = dfcl_poison(rt, b_out, sizeof(float) * 4 * ds->count); /* DF_POISON */
   cl_kernel k = NULL;
@@ -317,7 +325,9 @@ static df_status run_device(df_skin *s, const distinct *ds, const df_ref_cor_tri
     st = df_skin_cl_fail(s, rc, "clCreateBuffer (centers of rotation tables)");
     goto done;
   }
-  if ((rc = dfcl_kernel(rt, names, 1, "-cl-std=CL1.2", "cor_centers", &k, err, sizeof err)) != CL_SUCCESS) {
+  char opts[64];
+  snprintf(opts, sizeof opts, "-cl-std=CL1.2 -DLANES=%zu", p.lanes);
+  if ((rc = dfcl_kernel(rt, names, 1, opts, "cor_centers", &k, err, sizeof err)) != CL_SUCCESS) {
     st = df_cl_fail_err(s->ctx, rc, "skin", err);
     goto done;
   }

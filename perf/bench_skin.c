@@ -178,7 +178,12 @@ int main(int argc, char **argv) {
     return 3;
   }
   df_context_create(&orf, &ref);
-  printf("device: %s\ntriad (%d threads, host): %.1f GB/s\n", df_context_device_name(cl), threads, triad);
+  /* A GPU's floor is its own memory, measured by a device copy; a CPU
+   * device's is the host triad (its copy runs through PoCL's memcpy). */
+  const int on_cpu = device_is_cpu(cl);
+  double copy = device_copy_gbps(cl, (size_t)256 << 20);
+  printf("device: %s\ntriad (%d threads, host): %.1f GB/s\ndevice copy (read + write): %.1f GB/s; floor from the %s\n",
+         df_context_device_name(cl), threads, triad, copy, on_cpu ? "triad (CPU device)" : "device copy");
   FILE *csv = NULL;
   if (csv_path) {
     csv = fopen(csv_path, "w");
@@ -186,7 +191,8 @@ int main(int argc, char **argv) {
       perror(csv_path);
       return 1;
     }
-    fprintf(csv, "method,backend,vertices,influences,kernel_ms,wall_ms,bytes,gbps,floor_ms,x_floor,fraction_of_triad,triad_gbps\n");
+    fprintf(csv, "method,backend,vertices,influences,kernel_ms,wall_ms,bytes,gbps,floor_ms,x_floor,fraction_of_triad,"
+                 "triad_gbps,device_copy_gbps,fraction_of_copy\n");
   }
   printf("%-4s %-9s %9s %3s %10s %10s %8s %9s %7s\n", "meth", "backend", "vertices", "K", "kernel_ms", "wall_ms",
          "GB/s", "floor_ms", "x_floor");
@@ -200,8 +206,9 @@ int main(int argc, char **argv) {
       /* The floor is re-measured next to each configuration: on a shared
        * machine bandwidth drifts by tens of percent within a minute. */
       triad = triad_gbps(threads, (size_t)1 << 24);
+      if (!on_cpu) copy = device_copy_gbps(cl, (size_t)256 << 20);
       double bytes = (double)r.n * (24.0 + 6.0 * r.k);
-      double floor_ms = bytes / (triad * 1e9) * 1e3;
+      double floor_ms = bytes / ((on_cpu || copy <= 0 ? triad : copy) * 1e9) * 1e3;
       for (int m = 0; m < 2; ++m) {
         for (int b = 0; b < (with_ref ? 2 : 1); ++b) {
           result res;
@@ -212,8 +219,9 @@ int main(int argc, char **argv) {
           printf("%-4s %-9s %9zu %3u %10.3f %10.3f %8.1f %9.3f %7.2f\n", mn, bn, r.n, r.k, res.kernel_ms, res.wall_ms,
                  gbps, floor_ms, res.kernel_ms / floor_ms);
           if (csv)
-            fprintf(csv, "%s,%s,%zu,%u,%.4f,%.4f,%.0f,%.2f,%.4f,%.3f,%.3f,%.2f\n", mn, bn, r.n, r.k, res.kernel_ms,
-                    res.wall_ms, bytes, gbps, floor_ms, res.kernel_ms / floor_ms, gbps / triad, triad);
+            fprintf(csv, "%s,%s,%zu,%u,%.4f,%.4f,%.0f,%.2f,%.4f,%.3f,%.3f,%.2f,%.2f,%.3f\n", mn, bn, r.n, r.k,
+                    res.kernel_ms, res.wall_ms, bytes, gbps, floor_ms, res.kernel_ms / floor_ms, gbps / triad, triad,
+                    copy, copy > 0 ? gbps / copy : 0.0);
           fflush(stdout);
         }
       }

@@ -2,6 +2,8 @@
  * gives the bandwidth floor. */
 #include "common.h"
 #include "deform.h"
+#include "core/internal.h"
+#include "dfcl.h"
 
 #include <math.h>
 #include <pthread.h>
@@ -73,6 +75,30 @@ double triad_gbps(int threads, size_t n) {
   free(b);
   free(c);
   return 24.0 * (double)n / (best * 1e-3) / 1e9;
+}
+
+double device_copy_gbps(df_context *ctx, size_t bytes) {
+  if (!ctx || !ctx->cl) return 0;
+  cl_int rc = CL_SUCCESS;
+  cl_mem a = dfcl_buffer(ctx->cl, CL_MEM_READ_WRITE, bytes, NULL, &rc);
+  cl_mem b = dfcl_buffer(ctx->cl, CL_MEM_READ_WRITE, bytes, NULL, &rc);
+  double best = 0;
+  dfcl_copy(ctx->cl, a, b, 0, 0, bytes, &rc); /* first touch: allocation, page faults */
+  dfcl_finish(ctx->cl, &rc);
+  for (int r = 0; r < 10 && rc == CL_SUCCESS; ++r) {
+    double t0 = now_ms();
+    for (int k = 0; k < 4; ++k) dfcl_copy(ctx->cl, k % 2 ? b : a, k % 2 ? a : b, 0, 0, bytes, &rc);
+    dfcl_finish(ctx->cl, &rc);
+    double gbps = 4 * 2.0 * (double)bytes / ((now_ms() - t0) * 1e-3) / 1e9;
+    if (rc == CL_SUCCESS && gbps > best) best = gbps;
+  }
+  dfcl_mem_release(&a);
+  dfcl_mem_release(&b);
+  return rc == CL_SUCCESS ? best : 0;
+}
+
+int device_is_cpu(df_context *ctx) {
+  return !ctx || !ctx->cl || (dfcl_device_type(ctx->cl) & CL_DEVICE_TYPE_CPU) != 0;
 }
 
 void bench_check(int status, const char *what) {

@@ -73,6 +73,9 @@ def main():
     import argparse
     ap = argparse.ArgumentParser()
     ap.add_argument("--csv", help="rows: data,ours_s,ours_rms,peer_s,peer_rms (RMS relative to the diagonal)")
+    ap.add_argument("--repeats", type=int, default=1,
+                    help="time each fit this many times, interleaved, and keep the best (a shared machine's wall "
+                    "time only ever adds)")
     args = ap.parse_args()
     rows = []
     import py_dem_bones as pdb
@@ -87,14 +90,20 @@ def main():
         for label, method in (("exact LBS", "lbs"), ("DQS bend", "dqs")):
             skin = deform.Skin(ctx, p, joints, weights, joint_count=bones, method=method)
             ex = np.stack([skin.run(m) for m in poses])
-            t0 = time.perf_counter()
-            tr, jj, ww, rep = deform.fit_skin(ctx, p, ex, bones=bones, influences=4, iterations=30)
-            ours_s = time.perf_counter() - t0
+            ours_t, theirs_t = [], []
+            for _ in range(max(1, args.repeats)):
+                t0 = time.perf_counter()
+                tr, jj, ww, rep = deform.fit_skin(ctx, p, ex, bones=bones, influences=4, iterations=30)
+                ours_t.append(time.perf_counter() - t0)
+                t0 = time.perf_counter()
+                res = pdb.solve_skinning(p.astype(np.float64), ex.astype(np.float64), bones, faces=tris.tolist(),
+                                         max_influences=4, iterations=30)
+                theirs_t.append(time.perf_counter() - t0)
+            ours_s, theirs_s = min(ours_t), min(theirs_t)
+            if len(ours_t) > 1:
+                print("%-10s %d runs each: ours %s s, Dem Bones %s s" % (
+                    label, len(ours_t), " ".join("%.3f" % t for t in ours_t), " ".join("%.3f" % t for t in theirs_t)))
             ours = rms(p, jj, ww, tr.reshape(n_examples, bones, 3, 4), ex) / diag
-            t0 = time.perf_counter()
-            res = pdb.solve_skinning(p.astype(np.float64), ex.astype(np.float64), bones, faces=tris.tolist(),
-                                     max_influences=4, iterations=30)
-            theirs_s = time.perf_counter() - t0
             w_dense = np.asarray(res.weights).T  # (V, bones)
             nb = w_dense.shape[1]
             order = np.argsort(-w_dense, 1)[:, :min(4, nb)]

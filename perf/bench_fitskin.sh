@@ -9,4 +9,4 @@ if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c 'import py_dem_bones' 
   "$venv/bin/pip" install -q py-dem-bones
 fi
 mkdir -p out/perf
-DF_LIBRARY="$(pwd)/${BUILD:-build/release}/libdeform.so" "$venv/bin/python" perf/bench_fitskin.py --csv out/perf/fitskin.csv
+DF_LIBRARY="$(pwd)/${BUILD:-build/release}/libdeform.so" "$venv/bin/python" perf/bench_fitskin.py --csv out/perf/fitskin.csv "$@"

@@ -68,8 +68,22 @@ typedef struct state {
   size_t *bone_start;  /* B + 1: CSR of the vertices each bone influences */
   uint32_t *bone_vertex;
   float *bone_weight;
+  double *bone_wp;          /* 3 per entry: w (p - o_b), o_b the bone's first point */
+  struct bone_rest *bone_r; /* B: the rest-side sums of the transform step */
   int failed;
 } state;
+
+/* A bone's Procrustes sums that do not depend on the example (weights
+ * and rest points only), formed once per weight step: with the residual
+ * r = v - rec and q = r + w T p~ (p~ = (p, 1)), the one-pass sums become
+ *   sum w q = sum w r + T N,  sum w (p - o) q^T = sum w (p - o) r^T + M T^T
+ * so the per-example pass over a bone's vertices reads r and w (p - o)
+ * only (12 multiply-adds a vertex instead of an affine map and 30). */
+typedef struct bone_rest {
+  double o[3], sw2, swp[3]; /* swp = sum w^2 (p - o) */
+  double M[12];             /* sum w^2 (p - o) p~^T, 3 x 4 */
+  double N[4];              /* sum w^2 p~ */
+} bone_rest;
 
 static const float *example(const state *s, uint32_t e, size_t i) { return s->p->examples + 3 * ((size_t)e * s->n + i); }
 static const float *rest(const state *s, size_t i) { return s->p->rest + 3 * i; }
@@ -438,6 +452,23 @@ static int build_bone_lists(state *s) {
       }
     }
   free(fill);
+  for (uint32_t b = 0; b < s->B; ++b) {
+    bone_rest *br = &s->bone_r[b];
+    memset(br, 0, sizeof *br);
+    size_t lo = s->bone_start[b], hi = s->bone_start[b + 1];
+    if (lo == hi) continue;
+    for (int d = 0; d < 3; ++d) br->o[d] = rest(s, s->bone_vertex[lo])[d];
+    for (size_t m = lo; m < hi; ++m) {
+      const float *pt = rest(s, s->bone_vertex[m]);
+      double w = s->bone_weight[m], pp[3], pt4[4] = {pt[0], pt[1], pt[2], 1};
+      for (int d = 0; d < 3; ++d) pp[d] = pt[d] - br->o[d], s->bone_wp[3 * m + (size_t)d] = w * pp[d];
+      br->sw2 += w * w;
+      for (int d = 0; d < 3; ++d) br->swp[d] += w * w * pp[d];
+      for (int r = 0; r < 3; ++r)
+        for (int c = 0; c < 4; ++c) br->M[4 * r + c] += w * w * pp[r] * pt4[c];
+      for (int c = 0; c < 4; ++c) br->N[c] += w * w * pt4[c];
+    }
+  }
   return 0;
 }
 
@@ -461,17 +492,30 @@ static void transform_example(void *ctx, size_t e) {
   for (uint32_t b = 0; b < s->B; ++b) {
     size_t lo = s->bone_start[b], hi = s->bone_start[b + 1];
     if (lo == hi) continue;
-    double *t = transform(s, (uint32_t)e, b), q[3];
-    procrustes a = {0};
+    double *t = transform(s, (uint32_t)e, b);
+    const bone_rest *br = &s->bone_r[b];
+    double swr[3] = {0, 0, 0}, cr[9] = {0}; /* sum w r, sum w (p - o) r^T */
     for (size_t m = lo; m < hi; ++m) {
       size_t i = s->bone_vertex[m];
-      double w = s->bone_weight[m];
+      double w = s->bone_weight[m], r[3];
       const float *v = example(s, (uint32_t)e, i);
-      double x[3];
-      apply(t, rest(s, i), x);
-      for (int d = 0; d < 3; ++d) q[d] = v[d] - rec[3 * i + d] + w * x[d];
-      pc_add(&a, w, rest(s, i), q);
+      const double *wp = s->bone_wp + 3 * m;
+      for (int d = 0; d < 3; ++d) r[d] = v[d] - rec[3 * i + d], swr[d] += w * r[d];
+      for (int row = 0; row < 3; ++row)
+        for (int col = 0; col < 3; ++col) cr[3 * row + col] += wp[row] * r[col];
     }
+    procrustes a = {.sw2 = br->sw2, .started = 1};
+    for (int d = 0; d < 3; ++d) {
+      a.o[d] = br->o[d], a.p[d] = br->swp[d];
+      const double *td = t + 4 * d;
+      a.q[d] = swr[d] + td[0] * br->N[0] + td[1] * br->N[1] + td[2] * br->N[2] + td[3] * br->N[3];
+    }
+    for (int row = 0; row < 3; ++row)
+      for (int col = 0; col < 3; ++col) {
+        double mt = 0;
+        for (int k4 = 0; k4 < 4; ++k4) mt += br->M[4 * row + k4] * t[4 * col + k4];
+        a.s[3 * row + col] = cr[3 * row + col] + mt;
+      }
     pc_finish(&a);
     double t2[12], dt[12];
     pc_solve(&a, t2);
@@ -520,15 +564,19 @@ static void run(const state *s, size_t count, void (*fn)(void *, size_t)) {
 }
 
 int df_ref_fitskin_solve(const df_ref_fitskin *p, df_ref_fitskin_result *r) {
-  state s = {p, r, p->influences, p->example_count, p->bones, 0, p->vertex_count, NULL, NULL, NULL, NULL, 0};
+  state s = {.p = p, .r = r, .k = p->influences, .E = p->example_count, .B = p->bones, .n = p->vertex_count};
   s.C = p->candidates < p->bones ? p->candidates : p->bones;
   if (s.C < s.k) s.C = s.k;
   s.label = malloc(sizeof(int) * s.n);
   s.bone_start = malloc(sizeof(size_t) * (s.B + 1));
   s.bone_vertex = malloc(sizeof(uint32_t) * s.n * s.k);
   s.bone_weight = malloc(sizeof(float) * s.n * s.k);
+  s.bone_wp = malloc(sizeof(double) * 3 * s.n * s.k);
+  s.bone_r = malloc(sizeof(bone_rest) * (s.B ? s.B : 1));
   int rc = -1;
-  if (!s.label || !s.bone_start || !s.bone_vertex || !s.bone_weight || cluster_trajectories(&s)) goto done;
+  if (!s.label || !s.bone_start || !s.bone_vertex || !s.bone_weight || !s.bone_wp || !s.bone_r ||
+      cluster_trajectories(&s))
+    goto done;
   for (int it = 0; it < 4 && !s.failed; ++it) {
     cluster_transforms(&s);
     reassign(&s);
@@ -577,6 +625,6 @@ int df_ref_fitskin_solve(const df_ref_fitskin *p, df_ref_fitskin_result *r) {
   free(mass);
   rc = 0;
 done:
-  free(s.label), free(s.bone_start), free(s.bone_vertex), free(s.bone_weight);
+  free(s.label), free(s.bone_start), free(s.bone_vertex), free(s.bone_weight), free(s.bone_wp), free(s.bone_r);
   return rc;
 }

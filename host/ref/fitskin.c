@@ -475,10 +475,15 @@ static int build_bone_lists(state *s) {
 static void transform_example(void *ctx, size_t e) {
   state *s = ctx;
   size_t n = s->n, k = s->k;
-  /* rec: the running reconstruction, updated by w (T_b' - T_b) p after
-   * each bone (affine in T, so the difference applies at once) */
-  double *rec = malloc(sizeof(double) * 3 * n);
-  if (!rec) { s->failed = 1; return; }
+  /* res: the example minus its running reconstruction, updated by
+   * -w (T_b' - T_b) p after each bone (affine in T, so the difference
+   * applies at once) and carried from sweep to sweep: an example's sweeps
+   * read only its own transforms, so they run here back to back */
+  double *res = malloc(sizeof(double) * 3 * n);
+  if (!res) {
+    s->failed = 1;
+    return;
+  }
   for (size_t i = 0; i < n; ++i) {
     double acc[3] = {0, 0, 0}, x[3];
     for (size_t q = 0; q < k; ++q) {
@@ -487,48 +492,49 @@ static void transform_example(void *ctx, size_t e) {
       apply(transform(s, (uint32_t)e, s->r->joints[i * k + q]), rest(s, i), x);
       for (int d = 0; d < 3; ++d) acc[d] += w * x[d];
     }
-    memcpy(rec + 3 * i, acc, sizeof acc);
+    const float *v = example(s, (uint32_t)e, i);
+    for (int d = 0; d < 3; ++d) res[3 * i + d] = v[d] - acc[d];
   }
-  for (uint32_t b = 0; b < s->B; ++b) {
-    size_t lo = s->bone_start[b], hi = s->bone_start[b + 1];
-    if (lo == hi) continue;
-    double *t = transform(s, (uint32_t)e, b);
-    const bone_rest *br = &s->bone_r[b];
-    double swr[3] = {0, 0, 0}, cr[9] = {0}; /* sum w r, sum w (p - o) r^T */
-    for (size_t m = lo; m < hi; ++m) {
-      size_t i = s->bone_vertex[m];
-      double w = s->bone_weight[m], r[3];
-      const float *v = example(s, (uint32_t)e, i);
-      const double *wp = s->bone_wp + 3 * m;
-      for (int d = 0; d < 3; ++d) r[d] = v[d] - rec[3 * i + d], swr[d] += w * r[d];
-      for (int row = 0; row < 3; ++row)
-        for (int col = 0; col < 3; ++col) cr[3 * row + col] += wp[row] * r[col];
-    }
-    procrustes a = {.sw2 = br->sw2, .started = 1};
-    for (int d = 0; d < 3; ++d) {
-      a.o[d] = br->o[d], a.p[d] = br->swp[d];
-      const double *td = t + 4 * d;
-      a.q[d] = swr[d] + td[0] * br->N[0] + td[1] * br->N[1] + td[2] * br->N[2] + td[3] * br->N[3];
-    }
-    for (int row = 0; row < 3; ++row)
-      for (int col = 0; col < 3; ++col) {
-        double mt = 0;
-        for (int k4 = 0; k4 < 4; ++k4) mt += br->M[4 * row + k4] * t[4 * col + k4];
-        a.s[3 * row + col] = cr[3 * row + col] + mt;
+  for (int sweep = 0; sweep < FITSKIN_TRANSFORM_SWEEPS; ++sweep)
+    for (uint32_t b = 0; b < s->B; ++b) {
+      size_t lo = s->bone_start[b], hi = s->bone_start[b + 1];
+      if (lo == hi) continue;
+      double *t = transform(s, (uint32_t)e, b);
+      const bone_rest *br = &s->bone_r[b];
+      double swr[3] = {0, 0, 0}, cr[9] = {0}; /* sum w r, sum w (p - o) r^T */
+      for (size_t m = lo; m < hi; ++m) {
+        size_t i = s->bone_vertex[m];
+        double w = s->bone_weight[m];
+        const double *wp = s->bone_wp + 3 * m, *r = res + 3 * i;
+        for (int d = 0; d < 3; ++d) swr[d] += w * r[d];
+        for (int row = 0; row < 3; ++row)
+          for (int col = 0; col < 3; ++col) cr[3 * row + col] += wp[row] * r[col];
       }
-    pc_finish(&a);
-    double t2[12], dt[12];
-    pc_solve(&a, t2);
-    for (int c = 0; c < 12; ++c) dt[c] = t2[c] - t[c];
-    for (size_t m = lo; m < hi; ++m) {
-      size_t i = s->bone_vertex[m];
-      double w = s->bone_weight[m], y[3];
-      apply(dt, rest(s, i), y);
-      for (int d = 0; d < 3; ++d) rec[3 * i + d] += w * y[d];
+      procrustes a = {.sw2 = br->sw2, .started = 1};
+      for (int d = 0; d < 3; ++d) {
+        a.o[d] = br->o[d], a.p[d] = br->swp[d];
+        const double *td = t + 4 * d;
+        a.q[d] = swr[d] + td[0] * br->N[0] + td[1] * br->N[1] + td[2] * br->N[2] + td[3] * br->N[3];
+      }
+      for (int row = 0; row < 3; ++row)
+        for (int col = 0; col < 3; ++col) {
+          double mt = 0;
+          for (int k4 = 0; k4 < 4; ++k4) mt += br->M[4 * row + k4] * t[4 * col + k4];
+          a.s[3 * row + col] = cr[3 * row + col] + mt;
+        }
+      pc_finish(&a);
+      double t2[12], dt[12];
+      pc_solve(&a, t2);
+      for (int c = 0; c < 12; ++c) dt[c] = t2[c] - t[c];
+      for (size_t m = lo; m < hi; ++m) {
+        size_t i = s->bone_vertex[m];
+        double w = s->bone_weight[m], y[3];
+        apply(dt, rest(s, i), y);
+        for (int d = 0; d < 3; ++d) res[3 * i + d] -= w * y[d];
+      }
+      memcpy(t, t2, sizeof t2);
     }
-    memcpy(t, t2, sizeof t2);
-  }
-  free(rec);
+  free(res);
 }
 
 /* ---- the error */
@@ -594,7 +600,7 @@ int df_ref_fitskin_solve(const df_ref_fitskin *p, df_ref_fitskin_result *r) {
   for (uint32_t it = 0; it < p->iterations && !s.failed; ++it) {
     run(&s, (s.n + WEIGHT_BLOCK - 1) / WEIGHT_BLOCK, weight_block);
     if (s.failed || build_bone_lists(&s)) break;
-    for (int sweep = 0; sweep < FITSKIN_TRANSFORM_SWEEPS; ++sweep) run(&s, s.E, transform_example);
+    run(&s, s.E, transform_example); /* FITSKIN_TRANSFORM_SWEEPS sweeps per example */
     double now = evaluate(&s);
     r->iterations_run = it + 1;
     if (r->history) r->history[it + 1] = now;

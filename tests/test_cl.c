@@ -96,13 +96,20 @@ static void test_context_device_errors(void **state) {
   df_context_destroy(ctx);
 }
 
+/* A runtime on the default device (d: its description). */
+static dfcl_runtime *default_runtime(dfcl_device_desc *d) {
+  char err[8192];
+  assert_int_equal(dfcl_select_device(NULL, d, err, sizeof err), CL_SUCCESS);
+  dfcl_runtime *rt;
+  assert_int_equal(dfcl_runtime_create(d, &rt, err, sizeof err), CL_SUCCESS);
+  return rt;
+}
+
 static void test_program_cache_and_build_log(void **state) {
   (void)state;
   dfcl_device_desc d;
   char err[8192];
-  assert_int_equal(dfcl_select_device(NULL, &d, err, sizeof err), CL_SUCCESS);
-  dfcl_runtime *rt;
-  assert_int_equal(dfcl_runtime_create(&d, &rt, err, sizeof err), CL_SUCCESS);
+  dfcl_runtime *rt = default_runtime(&d);
   const char *names[2] = {"skin_common.clh", "skin_lbs.cl"};
   cl_program a, b, c;
   assert_int_equal(dfcl_program(rt, names, 2, "-DINFLUENCES=3", &a, err, sizeof err), CL_SUCCESS);
@@ -127,10 +134,7 @@ static void test_program_cache_and_build_log(void **state) {
 static void test_event_timing(void **state) {
   (void)state;
   dfcl_device_desc d;
-  char err[512];
-  assert_int_equal(dfcl_select_device(NULL, &d, err, sizeof err), CL_SUCCESS);
-  dfcl_runtime *rt;
-  assert_int_equal(dfcl_runtime_create(&d, &rt, err, sizeof err), CL_SUCCESS);
+  dfcl_runtime *rt = default_runtime(&d);
   cl_int rc;
   cl_mem m = clCreateBuffer(dfcl_context(rt), CL_MEM_READ_WRITE, 1 << 20, NULL, &rc);
   assert_int_equal(rc, CL_SUCCESS);
@@ -151,10 +155,7 @@ static void test_event_timing(void **state) {
 static void test_outputs_in_place(void **state) {
   (void)state;
   dfcl_device_desc d;
-  char err[512];
-  assert_int_equal(dfcl_select_device(NULL, &d, err, sizeof err), CL_SUCCESS);
-  dfcl_runtime *rt;
-  assert_int_equal(dfcl_runtime_create(&d, &rt, err, sizeof err), CL_SUCCESS);
+  dfcl_runtime *rt = default_runtime(&d);
   cl_bool unified = CL_FALSE;
   assert_int_equal(clGetDeviceInfo(d.device, CL_DEVICE_HOST_UNIFIED_MEMORY, sizeof unified, &unified, NULL), CL_SUCCESS);
   const char *zc = getenv("DF_ZERO_COPY");

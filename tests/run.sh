@@ -12,7 +12,15 @@ failed=0
 skipped=0
 failures=""
 # ASan must not insist on coming first when Oclgrind preloads its runtime.
-export ASAN_OPTIONS="${ASAN_OPTIONS:-}${ASAN_OPTIONS:+:}verify_asan_link_order=0"
+# intercept_tls_get_addr=0: GCC 12's LeakSanitizer walks the dynamic TLS of
+# the libraries the OpenCL loader dlopens (PoCL, LLVM) and, on the 2-vCPU
+# AMD EPYC machine, met a bogus entry ("DTLS 10 at 0x892") and died with
+# "Tracer caught signal 11" after every test had passed (test_gltf_cases,
+# on this tree and the one before it); a sanitizer bug fixed upstream.
+# Untracked, those blocks are no longer scanned as roots, which can only add
+# leak reports (none in the 36 suites), never hide one; stacks and static
+# TLS (libdeform's own, linked in) are still scanned.
+export ASAN_OPTIONS="${ASAN_OPTIONS:-}${ASAN_OPTIONS:+:}verify_asan_link_order=0:intercept_tls_get_addr=0"
 export UBSAN_OPTIONS="${UBSAN_OPTIONS:-print_stacktrace=1}"
 # Leaks inside PoCL's compiler threads are not ours (tests/lsan.supp).
 export LSAN_OPTIONS="${LSAN_OPTIONS:-}${LSAN_OPTIONS:+:}suppressions=$(pwd)/tests/lsan.supp"

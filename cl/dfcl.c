@@ -568,7 +568,9 @@ static int overlaps(const dfcl_out *a, const dfcl_out *b) {
 void dfcl_outs_bind(dfcl_runtime *rt, dfcl_out *o, unsigned n, cl_int *rc) {
   for (unsigned i = 0; i < n; ++i) o[i].mem = o[i].dst ? o[i].dev : NULL, o[i].view = NULL;
   for (unsigned i = 0; i < n && *rc == CL_SUCCESS; ++i) {
-    int in_place = rt->zero_copy && o[i].dst && o[i].rows && o[i].stride == o[i].elem && (uintptr_t)o[i].dst % 16 == 0;
+    /* over the buffer cap, the owner's path reports the limit (DFCL_TOO_LARGE) */
+    int in_place = rt->zero_copy && o[i].dst && o[i].rows && o[i].stride == o[i].elem &&
+                   (uintptr_t)o[i].dst % 16 == 0 && (uint64_t)(o[i].elem * o[i].rows) <= rt->max_alloc;
     for (unsigned j = 0; j < n && in_place; ++j) in_place = j == i || !overlaps(&o[i], &o[j]);
     if (!in_place) continue;
     if (fault(DFCL_FAULT_ALLOC)) {

@@ -187,8 +187,8 @@ void dfcl_copy(dfcl_runtime *rt, cl_mem src, cl_mem dst, size_t src_offset, size
  *                      dfcl_finish after, as for reads). Chained.
  *   dfcl_outs_release  releases the views (after dfcl_finish, and on
  *                      error paths too).
- * In place needs dst aligned to 16 bytes, stride == elem, and no overlap
- * with the call's other outputs; the kernel may read what it wrote (the
+ * In place needs dst aligned to 16 bytes, stride == elem, no more bytes
+ * than dfcl_max_alloc, and no overlap with the call's other outputs; the kernel may read what it wrote (the
  * view is CL_MEM_READ_WRITE), never what dst held before. */
 typedef struct dfcl_out {
   cl_mem dev;

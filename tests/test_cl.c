@@ -209,6 +209,19 @@ static void test_outputs_in_place(void **state) {
     }
     dfcl_mem_release(&dev2);
   }
+  /* Above the buffer cap the output is not wrapped: the owner's own
+   * buffer, created through dfcl_buffer, is what reports the limit. */
+  dfcl_set_zero_copy(rt, 1);
+  if (dfcl_zero_copy(rt)) {
+    const uint64_t cap = dfcl_max_alloc(rt);
+    dfcl_set_max_alloc(rt, 12 * rows - 4);
+    dfcl_out o = {.dev = dev, .dst = host, .elem = 12, .rows = rows, .stride = 12};
+    dfcl_outs_bind(rt, &o, 1, &rc);
+    assert_int_equal(rc, CL_SUCCESS);
+    assert_null(o.view);
+    assert_ptr_equal(o.mem, dev);
+    dfcl_set_max_alloc(rt, cap);
+  }
   /* A buffer creation failure is reported, with nothing left to release. */
   dfcl_set_zero_copy(rt, 1);
   if (dfcl_zero_copy(rt)) {

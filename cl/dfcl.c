@@ -607,6 +607,12 @@ void dfcl_outs_release(dfcl_out *o, unsigned n) {
   for (unsigned i = 0; i < n; ++i) dfcl_mem_release(&o[i].view);
 }
 
+void dfcl_outs_finish(dfcl_runtime *rt, dfcl_out *o, unsigned n, cl_int *rc) {
+  dfcl_outs_collect(rt, o, n, rc);
+  dfcl_finish(rt, rc);
+  dfcl_outs_release(o, n);
+}
+
 void dfcl_copy(dfcl_runtime *rt, cl_mem src, cl_mem dst, size_t src_offset, size_t dst_offset, size_t bytes,
                cl_int *rc) {
   if (*rc != CL_SUCCESS || bytes == 0) return;

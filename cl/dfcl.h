@@ -187,6 +187,7 @@ void dfcl_copy(dfcl_runtime *rt, cl_mem src, cl_mem dst, size_t src_offset, size
  *                      dfcl_finish after, as for reads). Chained.
  *   dfcl_outs_release  releases the views (after dfcl_finish, and on
  *                      error paths too).
+ *   dfcl_outs_finish   the end of a run: collect, dfcl_finish, release.
  * In place needs dst aligned to 16 bytes, stride == elem, no more bytes
  * than dfcl_max_alloc, and no overlap with the call's other outputs; the kernel may read what it wrote (the
  * view is CL_MEM_READ_WRITE), never what dst held before. */
@@ -200,6 +201,7 @@ typedef struct dfcl_out {
 void dfcl_outs_bind(dfcl_runtime *rt, dfcl_out *o, unsigned n, cl_int *rc);
 void dfcl_outs_collect(dfcl_runtime *rt, dfcl_out *o, unsigned n, cl_int *rc);
 void dfcl_outs_release(dfcl_out *o, unsigned n);
+void dfcl_outs_finish(dfcl_runtime *rt, dfcl_out *o, unsigned n, cl_int *rc);
 /* Whether dfcl_outs_bind writes in place on this runtime: the device's
  * host-unified memory, unless DF_ZERO_COPY=0 was set when the runtime was
  * created or dfcl_set_zero_copy(rt, 0) was called (tests run both paths;

@@ -306,9 +306,7 @@ static df_status run_packed(df_rbf *r, const float *queries, size_t count, float
   /* vec8: 8 queries per work-item, the group the runtime's; tiled: RBF_TILE per group */
   if (r->vec8) dfcl_launch(rt, r->k, (count + 7) / 8, 0, &ev, &rc);
   else dfcl_launch(rt, r->k, count, RBF_TILE, &ev, &rc);
-  dfcl_outs_collect(rt, &o, 1, &rc);
-  dfcl_finish(rt, &rc);
-  dfcl_outs_release(&o, 1);
+  dfcl_outs_finish(rt, &o, 1, &rc);
   if (ev && rc == CL_SUCCESS) r->info.last_kernel_ms = dfcl_event_ms(ev);
   dfcl_event_release(&ev);
   if (rc != CL_SUCCESS) return df_cl_fail(ctx, rc, "df_rbf_run", "the evaluation");

@@ -208,7 +208,8 @@ static df_status build_pair_lists(df_context *ctx, const df_ref_cor_tris *t, con
   fill = malloc(sizeof(uint32_t) * (p->pair_count ? p->pair_count : 1));
   if (!p->group_offsets || !fill) goto oom;
   p->group_offsets[0] = 0;
-  for (size_t i = 0; i < p->pair_count; ++i) p->group_offsets[i + 1] = p->group_offsets[i] + (count[i] + lanes - 1) / lanes;
+  for (size_t i = 0; i < p->pair_count; ++i)
+    p->group_offsets[i + 1] = p->group_offsets[i] + (count[i] + lanes - 1) / lanes;
   p->group_count = p->group_offsets[p->pair_count];
   p->groups = calloc(gf * (p->group_count ? p->group_count : 1), sizeof(float)); /* padding lanes: area 0 */
   if (!p->groups) goto oom;
@@ -314,7 +315,8 @@ static df_status run_device(df_skin *s, const distinct *ds, const df_ref_cor_tri
   cl_mem b_ids = dfcl_buffer(rt, ro, sizeof(uint32_t) * (vp.total ? vp.total : 1), vp.total ? vp.ids : NULL, &rc);
   cl_mem b_w = dfcl_buffer(rt, ro, sizeof(float) * 2 * (vp.total ? vp.total : 1), vp.total ? vp.w : NULL, &rc);
   cl_mem b_goff = dfcl_buffer(rt, ro, sizeof(uint32_t) * (p.pair_count + 1), p.group_offsets, &rc);
-  cl_mem b_groups = dfcl_buffer(rt, ro, sizeof(float) * 6 * p.lanes * (p.group_count ? p.group_count : 1), p.groups, &rc);
+  cl_mem b_groups =
+      dfcl_buffer(rt, ro, sizeof(float) * 6 * p.lanes * (p.group_count ? p.group_count : 1), p.groups, &rc);
   cl_mem b_out = dfcl_buffer(rt, CL_MEM_WRITE_ONLY, sizeof(float) * 4 * ds->count, NULL, &rc);
   if (rc == CL_SUCCESS) rc = dfcl_poison(rt, b_out, sizeof(float) * 4 * ds->count); /* DF_POISON */
   cl_kernel k = NULL;

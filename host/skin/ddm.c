@@ -159,9 +159,7 @@ df_status df_skin_run_ddm(df_skin *s, const float *mats, int normals, int tangen
   if (rc == CL_SUCCESS) dfcl_set_args(*k, args, na, &rc);
   cl_event ev = NULL;
   if (rc == CL_SUCCESS) dfcl_launch(rt, *k, s->n, s->ctx->local_size, &ev, &rc);
-  dfcl_outs_collect(rt, out, 3, &rc);
-  dfcl_finish(rt, &rc);
-  dfcl_outs_release(out, 3);
+  dfcl_outs_finish(rt, out, 3, &rc);
   if (rc == CL_SUCCESS) s->info.last_kernel_ms = dfcl_event_ms(ev);
   dfcl_event_release(&ev);
   return rc == CL_SUCCESS ? DF_OK : df_skin_cl_fail(s, rc, "direct delta mush run (kernel or read-back)");

@@ -257,9 +257,7 @@ df_status df_skin_run_dm(df_skin *s, const float *mats, int normals, int tangent
   if (tangents) args[na++] = DFCL_MEM(dm->b_lt), args[na++] = DFCL_MEM(s->b_tan), args[na++] = DFCL_MEM(out[2].mem);
   if (rc == CL_SUCCESS) dfcl_set_args(k, args, na, &rc);
   if (rc == CL_SUCCESS) dfcl_launch(rt, k, s->n, local, &ev[nev - 1], &rc);
-  dfcl_outs_collect(rt, out, 3, &rc);
-  dfcl_finish(rt, &rc);
-  dfcl_outs_release(out, 3);
+  dfcl_outs_finish(rt, out, 3, &rc);
   double ms = 0;
   for (size_t i = 0; i < nev; ++i) {
     if (rc == CL_SUCCESS && ev[i]) ms += dfcl_event_ms(ev[i]);

@@ -276,9 +276,7 @@ df_status df_skin_run_opencl(df_skin *s, int variant, const float *mats, int nor
     dfcl_outs_release(out, 3);
     return st;
   }
-  dfcl_outs_collect(rt, out, 3, &rc);
-  dfcl_finish(rt, &rc);
-  dfcl_outs_release(out, 3);
+  dfcl_outs_finish(rt, out, 3, &rc);
   if (rc == CL_SUCCESS) s->info.last_kernel_ms = dfcl_event_ms(ev);
   dfcl_event_release(&ev);
   if (rc != CL_SUCCESS) return df_skin_cl_fail(s, rc, "skinning run (kernel or read-back)");

@@ -627,9 +627,7 @@ static df_status run_packed(df_cage *c, const float *cg, float *p) {
               DFCL_MEM(c->c_rest), DFCL_UINT(c->dim == 2), DFCL_MEM(out.mem));
   cl_event ev = NULL;
   dfcl_launch(rt, c->k_apply, c->n, 0, &ev, &rc);
-  dfcl_outs_collect(rt, &out, 1, &rc);
-  dfcl_finish(rt, &rc);
-  dfcl_outs_release(&out, 1);
+  dfcl_outs_finish(rt, &out, 1, &rc);
   if (rc == CL_SUCCESS && ev) c->info.last_kernel_ms = dfcl_event_ms(ev);
   dfcl_event_release(&ev);
   if (rc != CL_SUCCESS) return df_cl_fail(c->ctx, rc, "df_cage_run", "the cage_apply kernel");

@@ -260,9 +260,7 @@ static df_status run_device(df_ffd *f, const float *cp, float *p, float *n, floa
   dfcl_set_args(k, args, na, &rc);
   cl_event ev = NULL;
   dfcl_launch(rt, k, f->lanes ? (f->n + (size_t)f->lanes - 1) / (size_t)f->lanes : f->n, 0, &ev, &rc);
-  dfcl_outs_collect(rt, out, 3, &rc);
-  dfcl_finish(rt, &rc);
-  dfcl_outs_release(out, 3);
+  dfcl_outs_finish(rt, out, 3, &rc);
   if (rc == CL_SUCCESS && ev) f->info.last_kernel_ms = dfcl_event_ms(ev);
   dfcl_event_release(&ev);
   if (rc != CL_SUCCESS) return df_cl_fail(f->ctx, rc, "df_ffd_run", "the ffd kernel");

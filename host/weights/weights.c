@@ -123,12 +123,10 @@ static df_status distance_device(df_context *ctx, const rows_job *j, size_t nseg
     if (rc == CL_SUCCESS)
       rc = dfcl_poison(rt, o.mem, sizeof(float) * j->n * H); /* DF_POISON: NaN where nothing writes */
     dfcl_launch(rt, k, j->n, 0, NULL, &rc);
-    dfcl_outs_collect(rt, &o, 1, &rc);
-    dfcl_finish(rt, &rc);
+    dfcl_outs_finish(rt, &o, 1, &rc);
     if (rc != CL_SUCCESS) st = df_cl_fail(ctx, rc, "df_weights", "distance_weights");
   }
-  dfcl_finish(rt, &rc);
-  dfcl_outs_release(&o, 1);
+  dfcl_outs_release(&o, 1); /* the paths that never launched */
   dfcl_kernel_release(&k);
   dfcl_mem_release(&b_pts), dfcl_mem_release(&b_seg), dfcl_mem_release(&b_off), dfcl_mem_release(&b_w);
   free(seg);

@@ -56,23 +56,74 @@ DF_INLINE mat3 covariance_rims(uint i, __global const uint *vt_offsets, __global
   return s;
 }
 
+/* The energy of vertex i's cell under its rotation r, sum w |f - r e|^2
+ * over the cell's edges (e rest, f current). The current positions come
+ * as float pairs (cur + lo: the host's doubles split), so the difference
+ * of two nearby positions keeps the doubles' digits and the energy is the
+ * double iterate's to float rounding of the terms, not of the positions
+ * (the relative-change rule and the rounding floor rest on that). */
+DF_INLINE float4 cur_diff(uint a, uint b, __global const float4 *cur, __global const float4 *lo) {
+  return (cur[a] - cur[b]) + (lo[a] - lo[b]);
+}
+
+DF_INLINE float edge_energy(float w, mat3 r, float4 e, float4 f) {
+  float4 g = f - mat3_vec(r, e);
+  return w * dot(g, g);
+}
+
+DF_INLINE float energy_spokes(uint i, __global const uint *ring_offsets, __global const uint *ring_cols,
+                              __global const float *ring_w, __global const float4 *rest, __global const float4 *cur,
+                              __global const float4 *lo, mat3 r) {
+  float4 pi = rest[i];
+  float q = 0.0f;
+  for (uint k = ring_offsets[i], e = ring_offsets[i + 1]; k < e; ++k) {
+    uint j = ring_cols[k];
+    q += edge_energy(ring_w[k], r, pi - rest[j], cur_diff(i, j, cur, lo));
+  }
+  return q;
+}
+
+DF_INLINE float energy_rims(uint i, __global const uint *vt_offsets, __global const uint *vt, __global const uint4 *tris,
+                            __global const float4 *tw, __global const float4 *rest, __global const float4 *cur,
+                            __global const float4 *lo, mat3 r) {
+  float q = 0.0f;
+  for (uint k = vt_offsets[i], e = vt_offsets[i + 1]; k < e; ++k) {
+    uint t = vt[k];
+    uint4 c = tris[t];
+    float4 w = tw[t];
+    float4 p0 = rest[c.x], p1 = rest[c.y], p2 = rest[c.z];
+    q += edge_energy(w.x, r, p1 - p2, cur_diff(c.y, c.z, cur, lo));
+    q += edge_energy(w.y, r, p2 - p0, cur_diff(c.z, c.x, cur, lo));
+    q += edge_energy(w.z, r, p0 - p1, cur_diff(c.x, c.y, cur, lo));
+  }
+  return q;
+}
+
+/* Each local kernel also writes E[i], vertex i's energy under R_i: the
+ * host sums them in double, so R stays on the device. */
 __kernel void arap_local_spokes(uint n, __global const uint *restrict ring_offsets,
                                 __global const uint *restrict ring_cols, __global const float *restrict ring_w,
                                 __global const float4 *restrict rest, __global const float4 *restrict cur,
-                                __global float4 *restrict R) {
+                                __global float4 *restrict R, __global const float4 *restrict lo,
+                                __global float *restrict E) {
   uint i = get_global_id(0);
   if (i >= n) return;
-  store_rot(R, i, closest_rotation(covariance_spokes(i, ring_offsets, ring_cols, ring_w, rest, cur)));
+  mat3 r = closest_rotation(covariance_spokes(i, ring_offsets, ring_cols, ring_w, rest, cur));
+  store_rot(R, i, r);
+  E[i] = energy_spokes(i, ring_offsets, ring_cols, ring_w, rest, cur, lo, r);
 }
 
 /* Local step, spokes and rims: every edge of every triangle around i. */
 __kernel void arap_local_rims(uint n, __global const uint *restrict vt_offsets, __global const uint *restrict vt,
                               __global const uint4 *restrict tris, __global const float4 *restrict tw,
                               __global const float4 *restrict rest, __global const float4 *restrict cur,
-                              __global float4 *restrict R) {
+                              __global float4 *restrict R, __global const float4 *restrict lo,
+                              __global float *restrict E) {
   uint i = get_global_id(0);
   if (i >= n) return;
-  store_rot(R, i, closest_rotation(covariance_rims(i, vt_offsets, vt, tris, tw, rest, cur)));
+  mat3 r = closest_rotation(covariance_rims(i, vt_offsets, vt, tris, tw, rest, cur));
+  store_rot(R, i, r);
+  E[i] = energy_rims(i, vt_offsets, vt, tris, tw, rest, cur, lo, r);
 }
 
 /* Right-hand side, spokes: for a free vertex i,
@@ -289,7 +340,8 @@ __kernel void closest_rotations8(uint n, __global const float4 *restrict S, __gl
 __kernel void arap_local_spokes8(uint n, __global const uint *restrict ring_offsets,
                                  __global const uint *restrict ring_cols, __global const float *restrict ring_w,
                                  __global const float4 *restrict rest, __global const float4 *restrict cur,
-                                 __global float4 *restrict R) {
+                                 __global float4 *restrict R, __global const float4 *restrict lo,
+                                 __global float *restrict E) {
   const uint i0 = get_global_id(0) * 8;
   if (i0 >= n) return;
   float sv[9][8], (*svp)[8] = sv;
@@ -297,16 +349,21 @@ __kernel void arap_local_spokes8(uint n, __global const uint *restrict ring_offs
   for (uint l = 0; l < 8 && i0 + l < n; ++l)
     put_lane(svp, l, covariance_spokes(i0 + l, ring_offsets, ring_cols, ring_w, rest, cur));
   rotations_of_lanes(svp, R, i0, n);
+  for (uint l = 0; l < 8 && i0 + l < n; ++l)
+    E[i0 + l] = energy_spokes(i0 + l, ring_offsets, ring_cols, ring_w, rest, cur, lo, load_rot(R, i0 + l));
 }
 
 __kernel void arap_local_rims8(uint n, __global const uint *restrict vt_offsets, __global const uint *restrict vt,
                                __global const uint4 *restrict tris, __global const float4 *restrict tw,
                                __global const float4 *restrict rest, __global const float4 *restrict cur,
-                               __global float4 *restrict R) {
+                               __global float4 *restrict R, __global const float4 *restrict lo,
+                               __global float *restrict E) {
   const uint i0 = get_global_id(0) * 8;
   if (i0 >= n) return;
   float sv[9][8], (*svp)[8] = sv;
   zero_lanes(svp);
   for (uint l = 0; l < 8 && i0 + l < n; ++l) put_lane(svp, l, covariance_rims(i0 + l, vt_offsets, vt, tris, tw, rest, cur));
   rotations_of_lanes(svp, R, i0, n);
+  for (uint l = 0; l < 8 && i0 + l < n; ++l)
+    E[i0 + l] = energy_rims(i0 + l, vt_offsets, vt, tris, tw, rest, cur, lo, load_rot(R, i0 + l));
 }

@@ -37,6 +37,8 @@ struct df_arap {
   /* OpenCL */
   cl_mem c_rest, c_cur, c_ring_off, c_ring_cols, c_ring_w, c_fixed, c_R, c_b, c_vt_off, c_vt, c_tris, c_tw;
   cl_mem c_free; /* the free vertices (the rhs kernel's rows) */
+  cl_mem c_lo, c_E; /* x - (float)x per vertex; each vertex's energy (the local kernel's) */
+  float *ev;        /* c_E read back */
   cl_kernel k_local, k_rhs;
   int lanes;                    /* the local step with 8 vertices per work-item (CPU devices) */
   cl_uint fixed_arg; /* the rhs kernel's argument index of the fixed flags */
@@ -117,6 +119,19 @@ static void to_float4(const double *src, float *dst, size_t n) {
   }
 }
 
+/* src as float4 pairs, hi = (float)x and lo = (float)(x - hi): the local
+ * kernels' energy takes differences of hi + lo (arap.cl, cur_diff). */
+static void to_float4_split(const double *src, float *hi, float *lo, size_t n) {
+  for (size_t i = 0; i < n; ++i) {
+    for (int c = 0; c < 3; ++c) {
+      const double x = src[3 * i + (size_t)c];
+      hi[4 * i + (size_t)c] = (float)x;
+      lo[4 * i + (size_t)c] = (float)(x - (double)(float)x);
+    }
+    hi[4 * i + 3] = lo[4 * i + 3] = 0.0f;
+  }
+}
+
 /* CPU devices: the local step's SVD in float8 lanes, 8 vertices per
  * work-item (PoCL does not vectorise float4 code across work-items);
  * others: a vertex per work-item. DF_ARAP_KERNEL=lanes|vertex overrides
@@ -129,10 +144,11 @@ static df_status upload_static(df_arap *a) {
   cl_int rc = CL_SUCCESS;
   const cl_mem_flags ro = CL_MEM_READ_ONLY, rw = CL_MEM_READ_WRITE;
   a->staging = calloc(12 * (n ? n : 1), sizeof(float));
+  a->ev = calloc(n ? n : 1, sizeof(float));
   float *w = malloc(sizeof(float) * (nnz ? nnz : 1));
   uint32_t *t4 = calloc(4 * (a->nt ? a->nt : 1), sizeof(uint32_t));
   float *tw4 = calloc(4 * (a->nt ? a->nt : 1), sizeof(float));
-  if (!a->staging || !w || !t4 || !tw4) {
+  if (!a->staging || !a->ev || !w || !t4 || !tw4) {
     free(w), free(t4), free(tw4);
     return oom(a, "device staging");
   }
@@ -152,6 +168,8 @@ static df_status upload_static(df_arap *a) {
   memset(a->staging, 0, sizeof(float) * 12 * n);
   a->c_R = dfcl_buffer(rt, rw, 48 * n, a->staging, &rc);
   a->c_b = dfcl_buffer(rt, rw, 16 * n, a->staging, &rc);
+  a->c_lo = dfcl_buffer(rt, rw, 16 * n, a->staging, &rc);
+  a->c_E = dfcl_buffer(rt, rw, 4 * n, a->staging, &rc);
   free(w), free(t4), free(tw4);
   if (rc != CL_SUCCESS) return cl_err(a, rc, "clCreateBuffer");
   char err[DF_CL_ERR_CAPACITY];
@@ -166,10 +184,11 @@ static df_status upload_static(df_arap *a) {
   if (rc != CL_SUCCESS) return df_cl_fail_err(a->ctx, rc, "arap", err);
   /* arguments: n, then the buffers in the kernels' order (arap.cl) */
   cl_mem *tri[] = {&a->c_vt_off, &a->c_vt, &a->c_tris, &a->c_tw}, *ring[] = {&a->c_ring_off, &a->c_ring_cols, &a->c_ring_w};
-  cl_mem *local[8], *rhs[14];
+  cl_mem *local[10], *rhs[14];
   int nl = 0, nr = 1; /* rhs: 0 nfree and 1 free_list, set with the handles */
   for (int q = 0; q < (rims ? 4 : 3); ++q) local[nl++] = rims ? tri[q] : ring[q];
   local[nl++] = &a->c_rest, local[nl++] = &a->c_cur, local[nl++] = &a->c_R;
+  local[nl++] = &a->c_lo, local[nl++] = &a->c_E;
   for (int q = 0; rims && q < 4; ++q) rhs[nr++] = tri[q];
   for (int q = 0; q < 3; ++q) rhs[nr++] = ring[q];
   a->fixed_arg = (cl_uint)nr + 1;
@@ -186,7 +205,8 @@ static df_status upload_static(df_arap *a) {
 void df_arap_destroy(df_arap *a) {
   if (!a) return;
   cl_mem *bufs[] = {&a->c_rest, &a->c_cur, &a->c_ring_off, &a->c_ring_cols, &a->c_ring_w, &a->c_fixed, &a->c_free,
-                    &a->c_R,    &a->c_b,   &a->c_vt_off,   &a->c_vt,        &a->c_tris,   &a->c_tw};
+                    &a->c_R,    &a->c_b,   &a->c_vt_off,   &a->c_vt,        &a->c_tris,   &a->c_tw,
+                    &a->c_lo,   &a->c_E};
   for (size_t i = 0; i < sizeof bufs / sizeof bufs[0]; ++i) dfcl_mem_release(bufs[i]);
   dfcl_kernel_release(&a->k_local);
   dfcl_kernel_release(&a->k_rhs);
@@ -197,7 +217,7 @@ void df_arap_destroy(df_arap *a) {
   free(a->vt_offsets), free(a->vt), free(a->component);
   df_constraints_free(&a->con);
   free(a->x), free(a->R), free(a->b), free(a->bf), free(a->xf), free(a->energies), free(a->energy_sums);
-  free(a->staging);
+  free(a->staging), free(a->ev);
   free(a);
 }
 
@@ -351,8 +371,14 @@ static void rotations_block(void *arg, size_t block) {
 
 static void energy_block(void *arg, size_t block) {
   host_job *j = arg;
-  j->sums[block] = df_ref_arap_energy_range(&j->a->data, j->a->x, j->a->R, block * DF_HOST_BLOCK,
-                                              df_block_end(block, j->a->n));
+  const size_t i0 = block * DF_HOST_BLOCK, i1 = df_block_end(block, j->a->n);
+  if (j->a->ctx->backend != DF_BACKEND_OPENCL) {
+    j->sums[block] = df_ref_arap_energy_range(&j->a->data, j->a->x, j->a->R, i0, i1);
+    return;
+  }
+  double e = 0; /* the local kernel's per-vertex energies */
+  for (size_t i = i0; i < i1; ++i) e += j->a->ev[i];
+  j->sums[block] = e;
 }
 
 static double energy(df_arap *a) {
@@ -364,8 +390,8 @@ static double energy(df_arap *a) {
   return e;
 }
 
-/* Local step into a->R (both backends; OpenCL leaves R on the device and
- * reads it back for the energy). */
+/* Local step: into a->R on the reference; on OpenCL R stays on the device
+ * and the kernel's per-vertex energies come back into a->ev instead. */
 /* The right-hand side kernel: the free rows of b as float4s into staging
  * (one work-item even with no free row: the kernel guards). */
 static cl_int rhs_kernel(df_arap *a) {
@@ -384,15 +410,15 @@ static df_status local_step(df_arap *a, double *ms) {
   } else {
     dfcl_runtime *rt = a->ctx->cl;
     const size_t n = a->n;
-    to_float4(a->x, a->staging, n);
+    to_float4_split(a->x, a->staging, a->staging + 4 * n, n);
     cl_int rc = CL_SUCCESS;
     dfcl_write(rt, a->c_cur, 0, 0, 16 * n, a->staging, &rc);
+    dfcl_write(rt, a->c_lo, 0, 0, 16 * n, a->staging + 4 * n, &rc);
     if (rc == CL_SUCCESS) rc = dfcl_poison(rt, a->c_R, 48 * n);
+    if (rc == CL_SUCCESS) rc = dfcl_poison(rt, a->c_E, 4 * n);
     dfcl_launch(rt, a->k_local, a->lanes ? (n + 7) / 8 : n, 0, NULL, &rc);
-    dfcl_read(rt, a->c_R, 1, 0, 48 * n, a->staging, &rc);
+    dfcl_read(rt, a->c_E, 1, 0, 4 * n, a->ev, &rc);
     if (rc != CL_SUCCESS) return cl_err(a, rc, "local step");
-    host_job j = {a, NULL};
-    df_parallel_blocks(df_block_count(n), rotations_block, &j);
   }
   *ms += df_now_ms() - t0;
   return DF_OK;
@@ -537,6 +563,13 @@ df_status df_arap_kernel_steps(df_arap *a, const double *x, double *R, double *b
   double ms = 0;
   df_status st = local_step(a, &ms);
   if (st) return st;
+  if (a->ctx->backend == DF_BACKEND_OPENCL) { /* the rotations the device kept */
+    cl_int rc = CL_SUCCESS;
+    dfcl_read(a->ctx->cl, a->c_R, 1, 0, 48 * a->n, a->staging, &rc);
+    if (rc != CL_SUCCESS) return cl_err(a, rc, "reading the rotations");
+    host_job j = {a, NULL};
+    df_parallel_blocks(df_block_count(a->n), rotations_block, &j);
+  }
   memcpy(R, a->R, sizeof(double) * 9 * a->n);
   if (a->ctx->backend != DF_BACKEND_OPENCL) {
     df_ref_arap_rhs(&a->data, a->con.fixed, a->x, a->R, b);

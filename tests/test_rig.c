@@ -50,13 +50,15 @@ static void test_fused_vs_reference_and_unfused(void **state) {
   (void)state;
   const size_t ns_full[] = {1, 37, 2000, 30011}, ns_small[] = {1, 37, 200};
   const size_t *ns = tu_small() ? ns_small : ns_full, nn = tu_small() ? 3 : 4;
-  const size_t batches[] = {1, 3, 8, 13};
+  /* 13 and 21: whole groups and a tail for the wide variants (8 bodies a
+     work-item per vertex, 16 in vertex blocks: host/skin/rig.c) */
+  const size_t batches[] = {1, 3, 8, 13, 21};
   const uint32_t Ks[] = {1, 4, 11}; /* 11: the CSR layout */
   for (int kv = 0; kv < 2; ++kv)
   for (size_t a = 0; a < nn; ++a)
     for (size_t c = 0; c < 3; ++c) {
       const int normals = (a + c) % 2;
-      const size_t B = batches[(a + c) % 4];
+      const size_t B = batches[(a + c) % 5];
       const uint32_t T = (uint32_t)(1 + 5 * c), J = 16;
       fixture f = make(ns[a], Ks[c], J, T, normals);
       df_rig *rc, *rr;

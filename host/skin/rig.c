@@ -12,9 +12,14 @@
 #include <stdlib.h>
 #include <string.h>
 
-#define RIG_BODIES 8            /* bodies per work-item (BODIES in the kernel) */
+#define RIG_BODIES 8            /* bodies per work-item of morph_skin_lbs (BODIES in the kernel) */
 #define RIG_VBLOCK 64           /* vertices per work-item of morph_skin_block, one body */
-#define RIG_VBLOCK_WIDE 16      /* ... and with RIG_BODIES bodies */
+/* ... and with several bodies: RIG_BLOCK_BODIES x RIG_VBLOCK_WIDE. On the
+ * 2-vCPU EPYC (PoCL, AVX-512), batch 64 of the synthetic body, best of 5
+ * interleaved runs: 8 x 16 36.5 ms, 8 x 24 16.2, 16 x 24 12.4, 32 x 24
+ * 13.7, 16 x 16 19.5, 32 x 8 17.5 (docs/perf.md, "Bodies") */
+#define RIG_BLOCK_BODIES 16
+#define RIG_VBLOCK_WIDE 24
 #define RIG_BLOCK_GROUP 4       /* work-group size of the block kernels */
 #define RIG_LAUNCH_FLOATS (1u << 26) /* output floats per launch at most (256 MiB) */
 
@@ -41,7 +46,7 @@ struct df_rig {
   cl_mem c_rest_p, c_rest_n, c_dp, c_dn, c_act, c_w, c_m, c_out_p, c_out_n;
   size_t c_wcap, c_mcap, c_outcap;
   cl_kernel k[2][4];             /* [normals][variant: 0/1 a vertex per work-item, 1/RIG_BODIES
-                                    bodies; 2/3 vertex blocks, 1/RIG_BODIES bodies] */
+                                    bodies; 2/3 vertex blocks, 1/RIG_BLOCK_BODIES bodies] */
   int block;                     /* vertex blocks (CPU devices) */
 };
 
@@ -216,7 +221,7 @@ static df_status grow_dev(df_rig *r, cl_mem *buf, size_t *cap, size_t bytes, cl_
 
 /* variant 0: a vertex of one body per work-item, 1: of RIG_BODIES bodies,
    2: a block of RIG_VBLOCK vertices of one body, 3: RIG_VBLOCK_WIDE vertices
-   of RIG_BODIES bodies */
+   of RIG_BLOCK_BODIES bodies */
 static df_status get_kernel(df_rig *r, int normals, int variant, cl_kernel *out) {
   cl_kernel *slot = &r->k[normals][variant];
   if (*slot) {
@@ -224,8 +229,9 @@ static df_status get_kernel(df_rig *r, int normals, int variant, cl_kernel *out)
     return DF_OK;
   }
   char opts[160];
+  const int bodies = variant == 1 ? RIG_BODIES : variant == 3 ? RIG_BLOCK_BODIES : 1;
   snprintf(opts, sizeof opts, "-cl-std=CL1.2 -DINFLUENCES=%u -DHAS_NORMALS=%d -DHAS_TANGENTS=0 -DBODIES=%d -DVBLOCK=%d",
-           r->csr ? 0u : r->ref.influences, normals, variant % 2 ? RIG_BODIES : 1, variant == 3 ? RIG_VBLOCK_WIDE : RIG_VBLOCK);
+           r->csr ? 0u : r->ref.influences, normals, bodies, variant == 3 ? RIG_VBLOCK_WIDE : RIG_VBLOCK);
   const char *names[2] = {"skin_common.clh", "morph_skin.cl"};
   char err[DF_CL_ERR_CAPACITY];
   cl_int rc = dfcl_kernel(r->ctx->cl, names, 2, opts, variant >= 2 ? "morph_skin_block" : "morph_skin_lbs", slot, err,
@@ -236,13 +242,16 @@ static df_status get_kernel(df_rig *r, int normals, int variant, cl_kernel *out)
 }
 
 /* One launch for bodies [b0, b0 + nb). */
+/* Bodies per work-item of the wide variant on this rig's device. */
+static size_t bodies_of(const df_rig *r) { return r->block ? RIG_BLOCK_BODIES : RIG_BODIES; }
+
 static df_status run_chunk(df_rig *r, const rig_batch *f, size_t b0, size_t nb, double *kms) {
   const size_t n = r->n;
   const int normals = f->normals != NULL;
-  /* a batch below RIG_BODIES runs one body per work-item: the wide
-     variant's unused lanes would cost as much as used ones */
-  const int wide = nb >= RIG_BODIES, blocks = r->block;
-  const size_t bodies = wide ? RIG_BODIES : 1, vblock = !blocks ? 1 : wide ? RIG_VBLOCK_WIDE : RIG_VBLOCK;
+  /* a batch below the wide variant's bodies runs one body per work-item:
+     its unused lanes would cost as much as used ones */
+  const int blocks = r->block, wide = nb >= bodies_of(r);
+  const size_t bodies = wide ? bodies_of(r) : 1, vblock = !blocks ? 1 : wide ? RIG_VBLOCK_WIDE : RIG_VBLOCK;
   cl_kernel k;
   df_status st = get_kernel(r, normals, 2 * blocks + wide, &k);
   if (st) return st;
@@ -351,7 +360,7 @@ static df_status run_fused(df_rig *r, const rig_batch *f) {
     return DF_OK;
   }
   size_t per = RIG_LAUNCH_FLOATS / (3 * r->n);
-  per = per < RIG_BODIES ? RIG_BODIES : per / RIG_BODIES * RIG_BODIES;
+  per = per < bodies_of(r) ? bodies_of(r) : per / bodies_of(r) * bodies_of(r);
   for (size_t b0 = 0; b0 < f->count && !st; b0 += per)
     st = run_chunk(r, f, b0, f->count - b0 < per ? f->count - b0 : per, &kms);
   r->info.last_kernel_ms = kms;

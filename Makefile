@@ -172,11 +172,13 @@ perf:
 	  /usr/bin/python3 perf/plot.py out/perf/skin.csv out/perf/skin.png && echo "plot: out/perf/skin.png"; \
 	else echo "plot skipped: apt-get install python3-matplotlib"; fi
 
-# make sweep (issue 13): every family over its sizes with floors and peers,
+# make sweep (issue 13): every family over its sizes with floors and peers
+# (Debian's from `.ci/deps perf`, PyPI's into build/perf-venv by perf/venv.sh),
 # then out/perf/summary.csv (perf/sweep.sh, perf/summary.py).
 sweep:
 	@$(MAKE) --no-print-directory deps
 	@sh .ci/deps perf
+	@sh perf/venv.sh || echo "sweep: a PyPI peer is missing; its rows say so"
 	@$(MAKE) --no-print-directory $(PERFS) $(SHARED) $(BUILD)/perf/peer_viennacl
 	BUILD=$(BUILD) sh perf/sweep.sh
 

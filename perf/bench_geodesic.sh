@@ -4,7 +4,6 @@
 # build/ (the perf set-up only; the library never needs it).
 set -eu
 venv=build/perf-venv
-if [ ! -x "$venv/bin/python" ]; then /usr/bin/python3 -m venv --system-site-packages "$venv"; fi
-if ! "$venv/bin/python" -c 'import potpourri3d' 2> /dev/null; then "$venv/bin/pip" install -q potpourri3d; fi
+sh perf/venv.sh potpourri3d
 mkdir -p out/perf
 DF_LIBRARY="$(pwd)/${BUILD:-build/release}/libdeform.so" "$venv/bin/python" perf/bench_geodesic.py --csv out/perf/geodesic.csv

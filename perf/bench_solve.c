@@ -5,7 +5,16 @@
  * with CHOLMOD), the direct approach libigl-style ARAP uses.
  *
  *   bench_solve [--csv FILE] [--sizes N,N,...] [--peer PATH] [--gap-max N] [--cg-cap N] [--threads T]
- *               [--estar E] [--step-runs K]
+ *               [--estar E] [--step-runs K] [--peer-dir DIR] [--energy spokes|spokes-and-rims]
+ *
+ * --energy picks every ARAP run's energy (default spokes; the sweep and
+ * issue 13's row use spokes-and-rims, libigl's SPOKES_AND_RIMS).
+ *
+ * --peer-dir DIR writes each size's ARAP problem for perf/peer_arap.py
+ * (libigl): DIR/arap-N.obj, DIR/arap-N-handles.txt (index x y z per
+ * handle) and DIR/arap-N-ours10.f32 (our positions after the 10 fixed
+ * iterations, float32 x 3N), so both time one problem and their results
+ * can be compared.
  *
  * --step-runs K times K single ARAP iterations after a 10-iteration
  * warm-up and prints the global step's minimum and median (a noisy
@@ -101,6 +110,7 @@ typedef struct row {
   double local_ms, global_ms;   /* the first 10 iterations (multigrid setup included) */
   double global_mean_ms;        /* mean over the whole gap run (steady state, warm-started) */
   double step_min_ms, step_median_ms; /* --step-runs: single steps after the 10 */
+  double iter_wall_ms;          /* --step-runs: the wall time an iteration adds to a run, everything included */
   double cg_per_step;
   int it_1e3, it_1e6;
   double ms_1e3, ms_1e6;
@@ -149,6 +159,27 @@ static int cg_cap; /* --cg-cap: CG iterations per ARAP global step (0: the libra
 static int step_runs; /* --step-runs: single ARAP iterations timed after the first 10 (0: none) */
 static double given_estar = NAN; /* --estar: E* given (from an earlier run at the same size): the peer's ARAP is skipped */
 static double cg_tol_opt, cg_red_opt; /* --cg-tol / --cg-reduction: ARAP's global-step stopping rule (0: defaults) */
+static const char *peer_dir; /* --peer-dir: where the ARAP problem goes for perf/peer_arap.py */
+static df_arap_energy arap_energy = DF_ARAP_SPOKES; /* --energy */
+
+/* The ARAP problem and our 10-iteration result for perf/peer_arap.py. */
+static void write_arap_problem(df_context *cl, const df_mesh *m, const uint32_t *h, const float *t, size_t hc,
+                               const float *out) {
+  char path[1024];
+  snprintf(path, sizeof path, "%s/arap-%zu.obj", peer_dir, m->vertex_count);
+  bench_check(df_mesh_write(cl, path, m, 0), "write the ARAP mesh");
+  snprintf(path, sizeof path, "%s/arap-%zu-handles.txt", peer_dir, m->vertex_count);
+  FILE *f = fopen(path, "w");
+  if (f) fprintf(f, "# energy %s\n", arap_energy == DF_ARAP_SPOKES ? "spokes" : "spokes-and-rims");
+  for (size_t k = 0; f && k < hc; ++k) fprintf(f, "%u %.9g %.9g %.9g\n", h[k], t[3 * k], t[3 * k + 1], t[3 * k + 2]);
+  int bad = !f || fclose(f) != 0;
+  snprintf(path, sizeof path, "%s/arap-%zu-ours10.f32", peer_dir, m->vertex_count);
+  f = bad ? NULL : fopen(path, "wb");
+  if (!f || fwrite(out, 12, m->vertex_count, f) != m->vertex_count || fclose(f) != 0) {
+    fprintf(stderr, "bench_solve: cannot write %s\n", path);
+    exit(1);
+  }
+}
 
 typedef struct gap_track {
   double estar, t0;
@@ -228,6 +259,7 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
   remove(mpath);
   /* ARAP step times (10 fixed iterations) */
   df_arap_options ao = {0};
+  ao.energy = arap_energy;
   ao.iterations = 10;
   df_arap *a;
   bench_check(df_arap_create(cl, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = ao}, &a),
@@ -237,29 +269,54 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
               "arap (10 iterations)");
   r->local_ms = ar.local_ms / (ar.iterations + 1), r->global_ms = ar.global_ms / ar.iterations;
   df_arap_destroy(a);
-  r->step_min_ms = r->step_median_ms = r->setup_ms = NAN;
+  if (peer_dir) write_arap_problem(cl, &m, h, t, hc, out);
+  r->step_min_ms = r->step_median_ms = r->setup_ms = r->iter_wall_ms = NAN;
   if (step_runs > 0) { /* single iterations, each continuing from the last */
     ao.iterations = 1;
-    double *g = malloc(sizeof(double) * (size_t)step_runs);
+    double *g = malloc(sizeof(double) * (size_t)step_runs), *w1 = malloc(sizeof(double) * (size_t)step_runs);
     bench_check(df_arap_create(cl, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = ao}, &a),
                 "arap create");
     for (int k = -10; k < step_runs; ++k) { /* 10 for setup and warm-up */
+      double w0 = now_ms();
       bench_check(df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &ar}),
                   "arap (one iteration)");
-      if (k >= 0) g[k] = ar.global_ms;
+      if (k >= 0) g[k] = ar.global_ms, w1[k] = now_ms() - w0;
+    }
+    /* A run's wall time is a fixed part (its first local step and energy,
+     * the positions in and out) plus its iterations: 11-iteration runs of
+     * a second warm solver against the 1-iteration runs above give what
+     * one iteration adds, local step, energy and global step included
+     * (what libigl's arap_solve with max_iter 1 is timed for). */
+    {
+      df_arap_options o11 = ao;
+      o11.iterations = 11;
+      df_arap *a11;
+      const int runs = step_runs < 5 ? step_runs : 5;
+      double w11[5];
+      bench_check(df_arap_create(cl, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = o11}, &a11),
+                  "arap create");
+      for (int k = -1; k < runs; ++k) {
+        double w0 = now_ms();
+        bench_check(df_arap_run(a11, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &ar}),
+                    "arap (11 iterations)");
+        if (k >= 0) w11[k] = now_ms() - w0;
+      }
+      df_arap_destroy(a11);
+      r->iter_wall_ms = (median(w11, runs) - median(w1, step_runs)) / 10;
     }
     r->step_min_ms = g[0];
     for (int k = 1; k < step_runs; ++k) r->step_min_ms = fmin(r->step_min_ms, g[k]);
     r->step_median_ms = median(g, step_runs);
     /* a new handle set (the same vertices, so the cost is the set-up, not a
-     * different problem): set_handles + one iteration, less a steady one */
+     * different problem): set_handles + a 1-iteration run, less the median
+     * 1-iteration run of a warm solver */
     double s0 = now_ms();
     bench_check(df_arap_set_handles(a, h, hc), "arap set handles");
     bench_check(df_arap_run(a, &(df_arap_input){DF_VIEW(t, 3 * hc)}, &(df_arap_output){DF_VIEW_MUT(out, 3 * m.vertex_count), &ar}),
                 "arap (after new handles)");
-    r->setup_ms = now_ms() - s0 - (ar.local_ms + r->step_median_ms);
+    r->setup_ms = now_ms() - s0 - median(w1, step_runs);
     df_arap_destroy(a);
-    free(g);
+    free(g), free(w1);
   }
 #ifdef HAVE_CHOLMOD
   if (n > gap_max) { /* factor and solve times only */
@@ -290,6 +347,7 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
     cholmod_peer(&Lff, r, &cc, &F, &A);
     df_arap *ra;
     df_arap_options lo = {0};
+  lo.energy = arap_energy;
     lo.iterations = 1;
     df_arap_create(ref, &(df_arap_desc){.mesh = &m, .handles = h, .handle_count = hc, .options = lo}, &ra); /* for its tables */
     const uint8_t *fixed;
@@ -340,6 +398,7 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
 #else
     if (n <= 20000) {
       df_arap_options ro = {0};
+  ro.energy = arap_energy;
       ro.energy_tolerance = 1e-12;
       ro.max_iterations = 3000;
       ro.cg_tolerance = 1e-10;
@@ -355,6 +414,7 @@ static void bench_size(uint32_t rings, uint32_t segs, const char *peer, size_t g
          local step) stamps the time and the gap of every iteration */
       gap_track tr = {estar, now_ms(), -1, -1, 0, 0, NAN, 0};
       df_arap_options go = {0};
+  go.energy = arap_energy;
       go.iterations = n <= 20000 ? 600 : 2500;
       go.cg_max_iterations = cg_cap;
       go.cg_tolerance = cg_tol_opt, go.cg_reduction = cg_red_opt;
@@ -390,12 +450,16 @@ int main(int argc, char **argv) {
     else if (!strcmp(argv[i], "--estar") && i + 1 < argc) given_estar = atof(argv[++i]);
     else if (!strcmp(argv[i], "--cg-tol") && i + 1 < argc) cg_tol_opt = atof(argv[++i]);
     else if (!strcmp(argv[i], "--cg-reduction") && i + 1 < argc) cg_red_opt = atof(argv[++i]);
+    else if (!strcmp(argv[i], "--peer-dir") && i + 1 < argc) peer_dir = argv[++i];
+    else if (!strcmp(argv[i], "--energy") && i + 1 < argc && !strcmp(argv[i + 1], "spokes")) arap_energy = DF_ARAP_SPOKES, ++i;
+    else if (!strcmp(argv[i], "--energy") && i + 1 < argc && !strcmp(argv[i + 1], "spokes-and-rims"))
+      arap_energy = DF_ARAP_SPOKES_AND_RIMS, ++i;
     else if (!strcmp(argv[i], "--sizes") && i + 1 < argc) {
       ns = 0;
       for (char *s = strtok(argv[++i], ","); s && ns < 8; s = strtok(NULL, ",")) sizes[ns++] = strtoul(s, NULL, 10);
     } else {
       fprintf(stderr, "usage: bench_solve [--csv FILE] [--sizes N,N,...] [--peer PATH] [--gap-max N] [--cg-cap N] [--threads T] "
-                      "[--estar E] [--step-runs K]\n");
+                      "[--estar E] [--step-runs K] [--peer-dir DIR] [--energy spokes|spokes-and-rims]\n");
       return 2;
     }
   }
@@ -411,7 +475,7 @@ int main(int argc, char **argv) {
     fprintf(csv, "vertices,nnz,spmv_csr_ms,spmv_ell_ms,spmv_gbps,spmv_fraction_of_triad,cg_iter_ms,cg_gbps,"
                  "cg_fraction_of_triad,viennacl_iter_ms_1rhs,arap_local_ms,arap_global_ms,it_1e3,ms_1e3,it_1e6,ms_1e6,"
                  "cholmod_factor_ms,cholmod_solve3_ms,cholmod_arap_1e3_ms,triad_gbps,cg1_iter_ms,arap_step_global_ms,"
-                 "arap_setup_ms\n");
+                 "arap_setup_ms,arap_iter_wall_ms\n");
   printf("device: %s\n", df_context_device_name(cl));
   printf("%9s %9s | %8s %8s %6s | %8s %6s | %9s | %7s %8s | %11s %11s | %9s %9s %9s\n", "vertices", "nnz", "spmvCSR",
          "spmvELL", "%triad", "CG it ms", "%triad", "VCL it ms", "local", "global", "1e-3 it/ms", "1e-6 it/ms", "chol fac",
@@ -440,12 +504,16 @@ int main(int argc, char **argv) {
       printf("%9s single steps (%d after 10): global step min %.2f, median %.2f ms%s%.2fx CHOLMOD's 3-column solve\n", "",
              step_runs, r.step_min_ms, r.step_median_ms, r.chol_solve_ms > 0 ? ", median " : "",
              r.chol_solve_ms > 0 ? r.step_median_ms / r.chol_solve_ms : 0.0);
+    if (isfinite(r.iter_wall_ms))
+      printf("%9s a whole iteration (local step, energy, global step): %.2f ms; a new handle set: %.1f ms\n", "",
+             r.iter_wall_ms, r.setup_ms);
     fflush(stdout);
     if (csv)
-      fprintf(csv, "%zu,%zu,%.4f,%.4f,%.2f,%.3f,%.4f,%.2f,%.3f,%.4f,%.3f,%.3f,%d,%.1f,%d,%.1f,%.2f,%.3f,%.1f,%.2f,%.4f,%.3f,%.3f\n", r.n,
+      fprintf(csv, "%zu,%zu,%.4f,%.4f,%.2f,%.3f,%.4f,%.2f,%.3f,%.4f,%.3f,%.3f,%d,%.1f,%d,%.1f,%.2f,%.3f,%.1f,%.2f,%.4f,%.3f,%.3f,%.3f\n", r.n,
               r.nnz, r.spmv_csr_ms, r.spmv_ell_ms, sg, sg / r.triad, r.cg_iter_ms, cg, cg / r.triad, r.vcl_iter_ms,
               r.local_ms, r.global_ms, r.it_1e3, r.ms_1e3, r.it_1e6, r.ms_1e6, r.chol_factor_ms, r.chol_solve_ms,
-              r.chol_arap_1e3_ms, r.triad, r.cg1_iter_ms, r.step_median_ms, r.setup_ms);
+              r.chol_arap_1e3_ms, r.triad, r.cg1_iter_ms, r.step_median_ms, r.setup_ms,
+              r.iter_wall_ms);
   }
   if (csv) fclose(csv);
   df_context_destroy(cl);

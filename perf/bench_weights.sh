@@ -11,10 +11,7 @@ B=${BUILD:-build/release}
 rings=250
 [ "${1:-}" = --rings ] && rings=$2
 venv=build/perf-venv
-if [ ! -x "$venv/bin/python" ] || ! "$venv/bin/python" -c 'import igl' 2> /dev/null; then
-  /usr/bin/python3 -m venv --system-site-packages "$venv"
-  "$venv/bin/pip" install -q libigl
-fi
+sh perf/venv.sh libigl
 t=$(mktemp -d /tmp/libdeform-weights-XXXXXX)
 trap 'rm -rf "$t"' EXIT
 mkdir -p out/perf

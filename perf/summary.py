@@ -63,12 +63,16 @@ def summary(d):
     vcl = num(r, "viennacl_iter_ms_1rhs")
     add("cg1_100k", num(r, "cg1_iter_ms"), "ViennaCL" if vcl and vcl > 0 else "ViennaCL (not installed)",
         vcl if vcl and vcl > 0 else None)
-    # one steady ARAP iteration: its local step plus the median single global step
-    local, glob = num(r, "arap_local_ms"), num(r, "arap_step_global_ms")
-    add("arap_iter_100k", local + glob if local is not None and glob is not None else None, "libigl (not measured)")
-    add("arap_setup_100k", num(r, "arap_setup_ms"), "libigl (not measured)")
+    # one steady ARAP iteration, everything it costs (bench_solve's arap_iter_wall_ms), against libigl's
+    # arap_solve with max_iter 1 on the same problem (perf/peer_arap.py); a new handle set against
+    # arap_precomputation
+    ap = pick(rows_of(os.path.join(d, "arap_peer.csv")), vertices=r["vertices"]) if r else None
+    igl = "libigl" if ap else "libigl (not installed)"
+    add("arap_iter_100k", num(r, "arap_iter_wall_ms"), igl, num(ap, "igl_iter_ms"))
+    add("arap_setup_100k", num(r, "arap_setup_ms"), igl, num(ap, "igl_setup_ms"))
     r = pick(rows_of(os.path.join(d, "body.csv")), batch=64)
-    add("body_b64", num(r, "wall_ms"), "smplx (not installed)")
+    bp = pick(rows_of(os.path.join(d, "body_peer.csv")), batch=64)
+    add("body_b64", num(r, "wall_ms"), "smplx" if bp else "smplx (not installed)", num(bp, "smplx_ms"))
     # the families that landed after the issue: each its own row
     ffd = rows_of(os.path.join(d, "ffd.csv"))
     for case, name in (("bernstein-3x3x3", "ffd_bernstein3"), ("bspline-8x8x8", "ffd_bspline8")):

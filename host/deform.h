@@ -1705,8 +1705,11 @@ df_status df_weights_prune(df_context *ctx, const df_weights_prune_desc *desc, u
  * bone by bone: weighted Procrustes against what the other bones leave),
  * from bones initialised by clustering vertex trajectories. Stops after
  * `iterations` or when an iteration lowers the RMS by less than 1e-7 of
- * it. Solved on the host in double on the worker threads (the result does
- * not depend on their count); the reported error is that of the fitted
+ * it. Solved in double: the weight step and the per-iteration error run on
+ * the device where it has doubles (cl_khr_fp64; report.on_device), the
+ * rest (and, on other devices and the reference backend, everything) on
+ * the worker threads, the result not depending on their count; the two
+ * executors agree to rounding (test_fitskin). The reported error is that of the fitted
  * rig posed by LBS on the context's backend (the device's float kernel on
  * OpenCL), so it is what a renderer would show. The rest pose is not one
  * of the examples unless passed as one. Bones no vertex ends up on get
@@ -1742,6 +1745,7 @@ typedef struct df_fit_skin_report {
   double initial_rms;           /* the clustered start's (one bone per vertex) */
   double extent;                /* the rest mesh's bounding-box diagonal: rms / extent is scale-free */
   double ms;
+  uint32_t on_device;           /* 1: the weight steps and errors ran on the device, 0: on the host */
 } df_fit_skin_report;
 df_status df_fit_skin(df_context *ctx, const df_fit_skin_desc *desc, const df_fit_skin_output *out,
                       df_fit_skin_report *report);

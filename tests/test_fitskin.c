@@ -187,6 +187,45 @@ static void test_threads_do_not_change_it(void **state) {
   free_truth(&t);
 }
 
+/* The weight step and the error on the device (kernels/fitskin.cl, in
+ * double, where the device has doubles) are the reference's computations:
+ * the two backends' fits agree after 60 iterations to the rounding of the
+ * weights, which both keep as floats between steps (a 1e-16 difference
+ * can move one by a float ulp, 6e-8; seen: weights 6e-8, transforms
+ * 1.2e-7, solver rms 1e-8 relative). A wrong kernel moves them apart by
+ * far more; the final rms is each backend's LBS, compared at float's level. */
+static void test_device_matches_reference(void **state) {
+  (void)state;
+  truth t;
+  make_truth(&t, 0, 60 * M_PI / 180);
+  fit a, b;
+  memset(&a, 0, sizeof a), memset(&b, 0, sizeof b);
+  run_fit_with(tu_cl_ctx, &t, &a, 2 * BONES, 4);
+  run_fit_with(tu_ref_ctx, &t, &b, 2 * BONES, 4);
+  assert_false(b.report.on_device);
+  if (!a.report.on_device) {
+    free_truth(&t);
+    print_message("fit-skin: this device has no doubles; the host ran both fits\n");
+    skip();
+  }
+  assert_int_equal(a.report.iterations, b.report.iterations);
+  size_t differ = 0;
+  double wmax = 0, tmax = 0;
+  for (size_t i = 0; i < 4 * t.n; ++i) {
+    differ += a.joints[i] != b.joints[i];
+    wmax = tu_max(wmax, fabs(a.weights[i] - b.weights[i]));
+  }
+  for (size_t i = 0; i < EXAMPLES * 2 * BONES * 12; ++i) tmax = tu_max(tmax, fabs(a.transforms[i] - b.transforms[i]));
+  const double srel = fabs(a.report.solver_rms - b.report.solver_rms) / b.report.solver_rms;
+  print_message("fit-skin device vs reference, %u iterations: %zu of %zu joint slots differ, weights to %.2g, "
+                "transforms to %.2g, solver rms %.9g vs %.9g (%.2g relative)\n",
+                a.report.iterations, differ, 4 * t.n, wmax, tmax, a.report.solver_rms, b.report.solver_rms, srel);
+  assert_int_equal(differ, 0);
+  assert_true(wmax < 1e-5 && tmax < 1e-5 && srel < 1e-6);
+  assert_true(fabs(a.report.rms - b.report.rms) < 1e-5 * b.report.rms + 1e-6 * a.report.extent);
+  free_truth(&t);
+}
+
 static void test_bad_input(void **state) {
   (void)state;
   truth t;
@@ -227,6 +266,7 @@ int main(void) {
       cmocka_unit_test(test_recovers_lbs),
       cmocka_unit_test(test_non_lbs_examples),
       cmocka_unit_test(test_threads_do_not_change_it),
+      cmocka_unit_test(test_device_matches_reference),
       cmocka_unit_test(test_bad_input),
   };
   return TU_RUN_GROUP("fitskin", tests, tu_setup_both, tu_teardown_both);

@@ -155,8 +155,9 @@ int cli_fit_skin(int argc, char **argv) {
   }
   if (f && cli_output_commit("deform fit-skin", &wo)) goto done;
   if (!common.quiet) {
-    printf("deform fit-skin: %zu vertices, %u examples, %u bones (%u unused), %u per vertex, %u iterations, %.0f ms\n", n,
-           E, B, r.empty_bones, K, r.iterations, r.ms);
+    printf("deform fit-skin: %zu vertices, %u examples, %u bones (%u unused), %u per vertex, %u iterations, %.0f ms "
+           "(weight steps on the %s)\n",
+           n, E, B, r.empty_bones, K, r.iterations, r.ms, r.on_device ? "device" : "host");
     for (uint32_t e = 0; e < E; ++e)
       printf("  example %u %s: rms %.3g, max %.3g\n", e, examples[e], rms[e], mx[e]);
     printf("deform fit-skin: %s: rms %.3g (%.2e of the rest mesh's diagonal %.3g), max %.3g; clustered start %.3g\n", out,

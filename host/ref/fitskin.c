@@ -541,6 +541,18 @@ static void transform_example(void *ctx, size_t e) {
 
 static double evaluate(state *s) {
   double total = 0;
+  const df_ref_fitskin_device *dev = s->p->device;
+  if (dev && dev->errors) { /* the sums into rms / max, then as below */
+    if (dev->errors(dev->user, s->r->transforms, s->r->joints, s->r->weights, s->r->rms, s->r->max)) {
+      s->failed = 1;
+      return 0;
+    }
+    for (uint32_t e = 0; e < s->E; ++e) {
+      total += s->r->rms[e];
+      s->r->rms[e] = sqrt(s->r->rms[e] / (double)s->n), s->r->max[e] = sqrt(s->r->max[e]);
+    }
+    return sqrt(total / ((double)s->n * s->E));
+  }
   for (uint32_t e = 0; e < s->E; ++e) {
     double sq = 0, mx = 0;
     for (size_t i = 0; i < s->n; ++i) {
@@ -598,7 +610,11 @@ int df_ref_fitskin_solve(const df_ref_fitskin *p, df_ref_fitskin_result *r) {
   if (r->history) r->history[0] = prev;
   r->iterations_run = 0;
   for (uint32_t it = 0; it < p->iterations && !s.failed; ++it) {
-    run(&s, (s.n + WEIGHT_BLOCK - 1) / WEIGHT_BLOCK, weight_block);
+    if (p->device && p->device->weights) {
+      if (p->device->weights(p->device->user, r->transforms, r->joints, r->weights)) s.failed = 1;
+    } else {
+      run(&s, (s.n + WEIGHT_BLOCK - 1) / WEIGHT_BLOCK, weight_block);
+    }
     if (s.failed || build_bone_lists(&s)) break;
     run(&s, s.E, transform_example); /* FITSKIN_TRANSFORM_SWEEPS sweeps per example */
     double now = evaluate(&s);

@@ -24,6 +24,21 @@
 #define DF_REF_FITSKIN_MAX_CANDIDATES 32
 #define DF_REF_FITSKIN_MAX_INFLUENCES 8
 
+/* Another executor of the weight step and the error (the OpenCL
+ * backend's kernels, host/weights/fitskin.c), each the same computation as
+ * the reference's own; a NULL hook: the reference's on p->parallel.
+ *   weights: every vertex's weight step under the transforms (E x B x 12),
+ *            joints and weights (n x k) out;
+ *   errors:  for each example e, sq[e] the sum over the vertices of the
+ *            fit's squared error and max_sq[e] the largest.
+ * Each returns 0, or -1 (its executor keeps why; the solve then fails). */
+typedef struct df_ref_fitskin_device {
+  void *user;
+  int (*weights)(void *user, const double *transforms, uint16_t *joints, float *weights);
+  int (*errors)(void *user, const double *transforms, const uint16_t *joints, const float *weights, double *sq,
+                double *max_sq);
+} df_ref_fitskin_device;
+
 typedef struct df_ref_fitskin {
   size_t vertex_count;
   uint32_t example_count, bones, influences, iterations;
@@ -32,6 +47,7 @@ typedef struct df_ref_fitskin {
   const float *rest;       /* vertex_count x 3 */
   const float *examples;   /* example_count x vertex_count x 3 */
   df_ref_parallel parallel;
+  const df_ref_fitskin_device *device; /* NULL: all on the host */
 } df_ref_fitskin;
 
 typedef struct df_ref_fitskin_result {

@@ -974,7 +974,8 @@ def fit_skin(ctx, rest, examples, bones, influences=4, iterations=0, candidates=
     _check(lib.df_fit_skin(ctx._ptr, d, o, rep), ctx._ptr)
     return t, j, w, {"iterations": rep.iterations, "rms": rep.rms, "max": rep.max, "extent": rep.extent,
                      "initial_rms": rep.initial_rms, "empty_bones": rep.empty_bones, "heads": heads,
-                     "example_rms": rms, "example_max": mx, "ms": rep.ms}
+                     "example_rms": rms, "example_max": mx, "ms": rep.ms,
+                     "on_device": bool(rep.on_device)}
 
 
 class Bake(_Handle):

@@ -4,6 +4,7 @@
  * falling as the mesh is refined, several sources and several fields,
  * components without a source, and bad input. */
 #include "test_util.h"
+#include "solve/supernodal.h"
 #include "ref/cholesky.h"
 
 #include <math.h>
@@ -141,11 +142,42 @@ static void test_cholesky(void **state) {
   assert_int_equal(df_ref_cholesky_factor(&a, perm, &natural, NULL), DF_REF_OK);
   assert_true(c.col_offsets[n] < natural.col_offsets[n]);
   df_ref_cholesky_free(&natural);
+  /* the supernodal factor: the same pattern, the same values to rounding
+     (in nested-dissection order, whose separators are its supernodes, and
+     in the natural order's band) */
+  for (int order = 0; order < 2; ++order) {
+    if (order) {
+      df_ref_cholesky_free(&c);
+      assert_int_equal(df_ref_cholesky_factor(&a, perm, &c, NULL), DF_REF_OK); /* perm: natural now */
+    }
+    /* supernodes whole, and cut at 1, 3 and 5 columns (panels of 4 whole,
+       partial and alone) */
+    const size_t cuts[4] = {0, 1, 3, 5};
+    for (int q4 = 0; q4 < 4; ++q4) {
+      df_ref_cholesky sn;
+      const uint32_t *pm = order ? perm : c.perm;
+      assert_int_equal(q4 ? df_supernodal_factor_cut(&a, pm, cuts[q4], &sn, NULL) : df_supernodal_factor(&a, pm, &sn, NULL),
+                       DF_REF_OK);
+      assert_memory_equal(sn.perm, c.perm, sizeof(uint32_t) * n);
+      assert_memory_equal(sn.col_offsets, c.col_offsets, sizeof(size_t) * (n + 1));
+      assert_memory_equal(sn.row_indices, c.row_indices, sizeof(uint32_t) * c.col_offsets[n]);
+      double dmax = 0, vmax = 0;
+      for (size_t q = 0; q < c.col_offsets[n]; ++q)
+        dmax = fmax(dmax, fabs(sn.values[q] - c.values[q])), vmax = fmax(vmax, fabs(c.values[q]));
+      print_message("supernodal factor (%s order, cut at %zu): %zu entries, largest difference %.3g of %.3g\n",
+                    order ? "natural" : "nested dissection", cuts[q4], c.col_offsets[n], dmax, vmax);
+      assert_true(dmax <= 1e-13 * vmax);
+      df_ref_cholesky_free(&sn);
+    }
+  }
   df_ref_cholesky_free(&c);
   for (uint32_t p = L.row_offsets[100]; p < L.row_offsets[101]; ++p)
     if (L.col_indices[p] == 100) L.values[p] = -1;
   df_ref_where where;
   assert_int_equal(df_ref_cholesky_factor(&a, perm, &c, &where), DF_REF_NOT_SPD);
+  assert_int_equal(where.row, 100);
+  where.row = 0;
+  assert_int_equal(df_supernodal_factor(&a, perm, &c, &where), DF_REF_NOT_SPD);
   assert_int_equal(where.row, 100);
   free(perm), free(seen), free(b), free(x), free(w);
   df_csr_free(&L);

@@ -1,5 +1,6 @@
 /* Sparse Cholesky: nested dissection order, elimination tree, column
- * counts, up-looking numeric factorisation, triangular solves. */
+ * counts and pattern (the analysis host/solve/supernodal.c shares),
+ * up-looking numeric factorisation, triangular solves. */
 #include "cholesky.h"
 
 #include <math.h>
@@ -116,21 +117,19 @@ static size_t ereach(const df_ref_csr *a, const uint32_t *perm, const uint32_t *
   return top;
 }
 
-df_ref_code df_ref_cholesky_factor(const df_ref_csr *a, const uint32_t *perm_in, df_ref_cholesky *out,
-                                   df_ref_where *where) {
+df_ref_code df_ref_cholesky_analyse(const df_ref_csr *a, const uint32_t *perm_in, df_ref_cholesky *out,
+                                    uint32_t *parent) {
   const size_t n = a->rows;
   memset(out, 0, sizeof *out);
   out->n = n;
   const size_t n1 = n ? n : 1;
-  uint32_t *pinv = malloc(sizeof(uint32_t) * n1), *parent = malloc(sizeof(uint32_t) * n1),
-           *anc = malloc(sizeof(uint32_t) * n1), *s = malloc(sizeof(uint32_t) * n1),
+  uint32_t *pinv = malloc(sizeof(uint32_t) * n1), *anc = malloc(sizeof(uint32_t) * n1), *s = malloc(sizeof(uint32_t) * n1),
            *stack = malloc(sizeof(uint32_t) * n1), *w = malloc(sizeof(uint32_t) * n1);
   size_t *next = malloc(sizeof(size_t) * n1);
-  double *x = calloc(n1, sizeof(double));
   out->perm = malloc(sizeof(uint32_t) * n1);
   out->col_offsets = calloc(n + 1, sizeof(size_t));
   df_ref_code rc = DF_REF_OK;
-  if (!pinv || !parent || !anc || !s || !stack || !w || !next || !x || !out->perm || !out->col_offsets) {
+  if (!pinv || !anc || !s || !stack || !w || !next || !out->perm || !out->col_offsets) {
     rc = DF_REF_OUT_OF_MEMORY;
     goto done;
   }
@@ -165,7 +164,36 @@ df_ref_code df_ref_cholesky_factor(const df_ref_csr *a, const uint32_t *perm_in,
     rc = DF_REF_OUT_OF_MEMORY;
     goto done;
   }
+  /* the pattern, row by row: each column's rows come ascending, its
+     diagonal first (row k reaches columns i < k only) */
   for (size_t k = 0; k < n; ++k) w[k] = none, next[k] = out->col_offsets[k];
+  for (size_t k = 0; k < n; ++k) {
+    for (size_t t = ereach(a, out->perm, pinv, k, parent, s, w, stack); t < n; ++t)
+      out->row_indices[next[s[t]]++] = (uint32_t)k;
+    out->row_indices[next[k]++] = (uint32_t)k;
+  }
+done:
+  free(pinv), free(anc), free(s), free(stack), free(w), free(next);
+  if (rc) df_ref_cholesky_free(out);
+  return rc;
+}
+
+df_ref_code df_ref_cholesky_factor(const df_ref_csr *a, const uint32_t *perm_in, df_ref_cholesky *out,
+                                   df_ref_where *where) {
+  const size_t n = a->rows, n1 = n ? n : 1;
+  uint32_t *parent = malloc(sizeof(uint32_t) * n1);
+  if (!parent) return memset(out, 0, sizeof *out), DF_REF_OUT_OF_MEMORY;
+  df_ref_code rc = df_ref_cholesky_analyse(a, perm_in, out, parent);
+  if (rc) return free(parent), rc;
+  uint32_t *pinv = malloc(sizeof(uint32_t) * n1), *s = malloc(sizeof(uint32_t) * n1),
+           *stack = malloc(sizeof(uint32_t) * n1), *w = malloc(sizeof(uint32_t) * n1);
+  size_t *next = malloc(sizeof(size_t) * n1);
+  double *x = calloc(n1, sizeof(double));
+  if (!pinv || !s || !stack || !w || !next || !x) {
+    rc = DF_REF_OUT_OF_MEMORY;
+    goto done;
+  }
+  for (size_t k = 0; k < n; ++k) pinv[out->perm[k]] = (uint32_t)k, w[k] = UINT32_MAX, next[k] = out->col_offsets[k];
   size_t *Lp = out->col_offsets;
   uint32_t *Li = out->row_indices;
   double *Lx = out->values;
@@ -184,19 +212,17 @@ df_ref_code df_ref_cholesky_factor(const df_ref_csr *a, const uint32_t *perm_in,
       x[i] = 0;
       for (size_t p = Lp[i] + 1; p < next[i]; ++p) x[Li[p]] -= Lx[p] * lki;
       d -= lki * lki;
-      const size_t p = next[i]++;
-      Li[p] = (uint32_t)k, Lx[p] = lki;
+      Lx[next[i]++] = lki; /* at row k of column i: the analysis put it there */
     }
     if (!(d > 0)) {
       rc = DF_REF_NOT_SPD;
       if (where) *where = (df_ref_where){0, row, k, d};
       goto done;
     }
-    const size_t p = next[k]++;
-    Li[p] = (uint32_t)k, Lx[p] = sqrt(d);
+    Lx[next[k]++] = sqrt(d);
   }
 done:
-  free(pinv), free(parent), free(anc), free(s), free(stack), free(w), free(next), free(x);
+  free(parent), free(pinv), free(s), free(stack), free(w), free(next), free(x);
   if (rc) df_ref_cholesky_free(out);
   return rc;
 }

@@ -36,6 +36,13 @@ int df_ref_nd_order(const df_ref_csr *a, const float *points, uint32_t *perm);
 df_ref_code df_ref_cholesky_factor(const df_ref_csr *a, const uint32_t *perm, df_ref_cholesky *out,
                                    df_ref_where *where);
 
+/* The symbolic factorisation alone: out->perm, col_offsets and row_indices
+ * (each column's rows ascending, its diagonal first) as df_ref_cholesky_factor
+ * leaves them, values allocated but not set, and the elimination tree
+ * (parent: n entries, UINT32_MAX at a root). DF_REF_OK or
+ * DF_REF_OUT_OF_MEMORY (out then freed). */
+df_ref_code df_ref_cholesky_analyse(const df_ref_csr *a, const uint32_t *perm, df_ref_cholesky *out, uint32_t *parent);
+
 /* x = A^-1 b for k right-hand sides interleaved (b[k i + r]: row i of
  * right-hand side r; x may be b); work: k n doubles. One pass over L
  * serves all k, which is what a pass costs: it streams the factor. */

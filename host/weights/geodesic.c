@@ -1,10 +1,12 @@
 /* Geodesic distance by the heat method (Crane, Weischedel & Wardetzky
  * 2013): deform.h's df_geodesic. The three systems are factored once by
- * ref/cholesky.c (why not CG: deform.h); a run is per-face gradients and
- * per-vertex divergences around the triangular solves. */
+ * solve/supernodal.c over ref/cholesky.c's order (why not CG: deform.h);
+ * a run is per-face gradients and per-vertex divergences around the
+ * triangular solves. */
 #include "weights/weights.h"
 #include "ref/cholesky.h"
 #include "solve/spmat.h"
+#include "solve/supernodal.h"
 
 #include <math.h>
 
@@ -91,7 +93,7 @@ static void factor_one(void *arg, size_t q) {
   size_t k = 0;
   for (size_t i = 0; i < f->a->rows; ++i)
     if (f->map[f->order[i]] != UINT32_MAX) perm[k++] = f->map[f->order[i]];
-  f->rc = df_ref_cholesky_factor(&s, perm, f->out, &f->where);
+  f->rc = df_supernodal_factor(&s, perm, f->out, &f->where);
   free(perm);
   df_ref_csr_free(&s);
 }

@@ -1,8 +1,9 @@
 /* The weights' linear solves behind one shape: a matrix set once (per BBW
  * penalty), then X = A^-1 B for every handle's column at once.
  *
- * DIRECT factors A by ref/cholesky.c (nested dissection over the free
- * vertices' positions, in double) and solves the columns in as many
+ * DIRECT factors A by solve/supernodal.c (ref/cholesky.c's nested
+ * dissection over the free vertices' positions and analysis, dense blocks
+ * for the supernodes, in double) and solves the columns in as many
  * groups as there are host threads (up to GROUP columns each), one pass
  * over the factor per group, the groups on the worker threads. The matrices here are
  * fixed and have many right-hand sides (one per handle, and BBW solves
@@ -13,6 +14,7 @@
  * time, warm-started from X. */
 #include "weights/weights.h"
 #include "ref/cholesky.h"
+#include "solve/supernodal.h"
 #include "solve/spmat.h"
 
 #include <math.h>
@@ -51,7 +53,7 @@ df_status df_weights_lsolve_set(df_weights_lsolve *s, const df_csr *a) {
   if (s->direct) {
     const df_ref_csr ra = {a->rows, a->cols, a->row_offsets, a->col_indices, a->values};
     df_ref_where where = {0};
-    const df_ref_code rc = df_ref_cholesky_factor(&ra, s->order, &s->chol, &where);
+    const df_ref_code rc = df_supernodal_factor(&ra, s->order, &s->chol, &where);
     if (rc == DF_REF_NOT_SPD) {
       size_t v = 0; /* the mesh's vertex of that free row */
       while (v < s->sys->n && s->sys->unk[v] != where.row) ++v;

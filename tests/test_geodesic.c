@@ -135,6 +135,21 @@ static void test_cholesky(void **state) {
   df_ref_cholesky_solve(&c, 3, b3, x3, w3);
   for (size_t i = 0; i < n; ++i)
     assert_true(x3[3 * i] == -x[i] && x3[3 * i + 1] == x[i] && fabs(x3[3 * i + 2] - 2 * x[i]) <= 1e-15 * fabs(x[i]));
+  /* a right-hand side zero outside a few rows: the solve over their
+     elimination-tree paths gives the same x, bit for bit */
+  {
+    const uint32_t rows[3] = {5, 217, 5}; /* a row twice: its path once */
+    double *bs = calloc(2 * n, sizeof(double)), *xs = malloc(sizeof(double) * 2 * n),
+           *xf = malloc(sizeof(double) * 2 * n), *ws = malloc(sizeof(double) * 2 * n);
+    uint8_t *mark = calloc(n, 1);
+    uint32_t *cols = malloc(sizeof(uint32_t) * n);
+    bs[2 * 5] = 1, bs[2 * 217 + 1] = -2, bs[2 * 217] = 0.5;
+    df_ref_cholesky_solve(&c, 2, bs, xf, ws);
+    df_ref_cholesky_solve_sparse(&c, 2, rows, 3, bs, xs, ws, mark, cols);
+    assert_memory_equal(xs, xf, sizeof(double) * 2 * n);
+    for (size_t i = 0; i < n; ++i) assert_int_equal(mark[i], 0);
+    free(bs), free(xs), free(xf), free(ws), free(mark), free(cols);
+  }
   free(b3), free(x3), free(w3);
   /* the fill of nested dissection against the natural order's band */
   df_ref_cholesky natural;

@@ -94,7 +94,7 @@ int df_ref_nd_order(const df_ref_csr *a, const float *points, uint32_t *perm) {
 }
 
 void df_ref_cholesky_free(df_ref_cholesky *c) {
-  free(c->perm), free(c->col_offsets), free(c->row_indices), free(c->values);
+  free(c->perm), free(c->pinv), free(c->col_offsets), free(c->row_indices), free(c->values);
   memset(c, 0, sizeof *c);
 }
 
@@ -123,8 +123,8 @@ df_ref_code df_ref_cholesky_analyse(const df_ref_csr *a, const uint32_t *perm_in
   memset(out, 0, sizeof *out);
   out->n = n;
   const size_t n1 = n ? n : 1;
-  uint32_t *pinv = malloc(sizeof(uint32_t) * n1), *anc = malloc(sizeof(uint32_t) * n1), *s = malloc(sizeof(uint32_t) * n1),
-           *stack = malloc(sizeof(uint32_t) * n1), *w = malloc(sizeof(uint32_t) * n1);
+  uint32_t *pinv = out->pinv = malloc(sizeof(uint32_t) * n1), *anc = malloc(sizeof(uint32_t) * n1),
+           *s = malloc(sizeof(uint32_t) * n1), *stack = malloc(sizeof(uint32_t) * n1), *w = malloc(sizeof(uint32_t) * n1);
   size_t *next = malloc(sizeof(size_t) * n1);
   out->perm = malloc(sizeof(uint32_t) * n1);
   out->col_offsets = calloc(n + 1, sizeof(size_t));
@@ -173,7 +173,7 @@ df_ref_code df_ref_cholesky_analyse(const df_ref_csr *a, const uint32_t *perm_in
     out->row_indices[next[k]++] = (uint32_t)k;
   }
 done:
-  free(pinv), free(anc), free(s), free(stack), free(w), free(next);
+  free(anc), free(s), free(stack), free(w), free(next);
   if (rc) df_ref_cholesky_free(out);
   return rc;
 }
@@ -185,15 +185,15 @@ df_ref_code df_ref_cholesky_factor(const df_ref_csr *a, const uint32_t *perm_in,
   if (!parent) return memset(out, 0, sizeof *out), DF_REF_OUT_OF_MEMORY;
   df_ref_code rc = df_ref_cholesky_analyse(a, perm_in, out, parent);
   if (rc) return free(parent), rc;
-  uint32_t *pinv = malloc(sizeof(uint32_t) * n1), *s = malloc(sizeof(uint32_t) * n1),
-           *stack = malloc(sizeof(uint32_t) * n1), *w = malloc(sizeof(uint32_t) * n1);
+  const uint32_t *pinv = out->pinv;
+  uint32_t *s = malloc(sizeof(uint32_t) * n1), *stack = malloc(sizeof(uint32_t) * n1), *w = malloc(sizeof(uint32_t) * n1);
   size_t *next = malloc(sizeof(size_t) * n1);
   double *x = calloc(n1, sizeof(double));
-  if (!pinv || !s || !stack || !w || !next || !x) {
+  if (!s || !stack || !w || !next || !x) {
     rc = DF_REF_OUT_OF_MEMORY;
     goto done;
   }
-  for (size_t k = 0; k < n; ++k) pinv[out->perm[k]] = (uint32_t)k, w[k] = UINT32_MAX, next[k] = out->col_offsets[k];
+  for (size_t k = 0; k < n; ++k) w[k] = UINT32_MAX, next[k] = out->col_offsets[k];
   size_t *Lp = out->col_offsets;
   uint32_t *Li = out->row_indices;
   double *Lx = out->values;
@@ -222,29 +222,37 @@ df_ref_code df_ref_cholesky_factor(const df_ref_csr *a, const uint32_t *perm_in,
     Lx[next[k]++] = sqrt(d);
   }
 done:
-  free(parent), free(pinv), free(s), free(stack), free(w), free(next), free(x);
+  free(parent), free(s), free(stack), free(w), free(next), free(x);
   if (rc) df_ref_cholesky_free(out);
   return rc;
 }
 
+/* Column j of the forward solve L y' = y. */
+static inline void forward_col(const df_ref_cholesky *c, const size_t k, size_t j, double *y) {
+  const size_t *Lp = c->col_offsets;
+  const uint32_t *Li = c->row_indices;
+  const double *Lx = c->values;
+  double *yj = y + k * j;
+  const double inv = 1.0 / Lx[Lp[j]];
+  for (size_t r = 0; r < k; ++r) yj[r] *= inv;
+  for (size_t p = Lp[j] + 1; p < Lp[j + 1]; ++p) {
+    double *yi = y + k * (size_t)Li[p];
+    const double l = Lx[p];
+    for (size_t r = 0; r < k; ++r) yi[r] -= l * yj[r];
+  }
+}
+
 /* The solve for a compile-time k (the dispatcher below passes constants:
- * the loops over right-hand sides unroll into vector registers). */
-static inline void solve_k(const df_ref_cholesky *c, const size_t k, const double *b, double *x, double *y) {
+ * the loops over right-hand sides unroll into vector registers); the
+ * forward solve over cols[0..ncols) ascending, or every column (cols NULL). */
+static inline void solve_k(const df_ref_cholesky *c, const size_t k, const double *b, double *x, double *y,
+                           const uint32_t *cols, size_t ncols) {
   const size_t n = c->n;
   const size_t *Lp = c->col_offsets;
   const uint32_t *Li = c->row_indices;
   const double *Lx = c->values;
   for (size_t i = 0; i < n; ++i) memcpy(y + k * i, b + k * (size_t)c->perm[i], sizeof(double) * k);
-  for (size_t j = 0; j < n; ++j) { /* L y' = y */
-    double *yj = y + k * j;
-    const double inv = 1.0 / Lx[Lp[j]];
-    for (size_t r = 0; r < k; ++r) yj[r] *= inv;
-    for (size_t p = Lp[j] + 1; p < Lp[j + 1]; ++p) {
-      double *yi = y + k * (size_t)Li[p];
-      const double l = Lx[p];
-      for (size_t r = 0; r < k; ++r) yi[r] -= l * yj[r];
-    }
-  }
+  for (size_t q = 0, nq = cols ? ncols : n; q < nq; ++q) forward_col(c, k, cols ? cols[q] : q, y);
   for (size_t j = n; j-- > 0;) { /* L^T z = y' */
     double *yj = y + k * j;
     for (size_t p = Lp[j] + 1; p < Lp[j + 1]; ++p) {
@@ -258,21 +266,47 @@ static inline void solve_k(const df_ref_cholesky *c, const size_t k, const doubl
   for (size_t i = 0; i < n; ++i) memcpy(x + k * (size_t)c->perm[i], y + k * i, sizeof(double) * k);
 }
 
-void df_ref_cholesky_solve(const df_ref_cholesky *c, size_t k, const double *b, double *x, double *y) {
+/* The solve's dispatch on k (constants for the common counts). */
+static void solve_any(const df_ref_cholesky *c, size_t k, const double *b, double *x, double *y, const uint32_t *cols,
+                      size_t ncols) {
   switch (k) {
-    case 1: solve_k(c, 1, b, x, y); break;
-    case 2: solve_k(c, 2, b, x, y); break;
-    case 3: solve_k(c, 3, b, x, y); break;
-    case 4: solve_k(c, 4, b, x, y); break;
-    case 5: solve_k(c, 5, b, x, y); break;
-    case 6: solve_k(c, 6, b, x, y); break;
-    case 7: solve_k(c, 7, b, x, y); break;
-    case 8: solve_k(c, 8, b, x, y); break;
-    case 9: solve_k(c, 9, b, x, y); break;
-    case 10: solve_k(c, 10, b, x, y); break;
-    case 11: solve_k(c, 11, b, x, y); break;
-    case 12: solve_k(c, 12, b, x, y); break;
-    case 16: solve_k(c, 16, b, x, y); break;
-    default: solve_k(c, k, b, x, y); break;
+    case 1: solve_k(c, 1, b, x, y, cols, ncols); break;
+    case 2: solve_k(c, 2, b, x, y, cols, ncols); break;
+    case 3: solve_k(c, 3, b, x, y, cols, ncols); break;
+    case 4: solve_k(c, 4, b, x, y, cols, ncols); break;
+    case 5: solve_k(c, 5, b, x, y, cols, ncols); break;
+    case 6: solve_k(c, 6, b, x, y, cols, ncols); break;
+    case 7: solve_k(c, 7, b, x, y, cols, ncols); break;
+    case 8: solve_k(c, 8, b, x, y, cols, ncols); break;
+    case 9: solve_k(c, 9, b, x, y, cols, ncols); break;
+    case 10: solve_k(c, 10, b, x, y, cols, ncols); break;
+    case 11: solve_k(c, 11, b, x, y, cols, ncols); break;
+    case 12: solve_k(c, 12, b, x, y, cols, ncols); break;
+    case 16: solve_k(c, 16, b, x, y, cols, ncols); break;
+    default: solve_k(c, k, b, x, y, cols, ncols); break;
   }
+}
+
+void df_ref_cholesky_solve(const df_ref_cholesky *c, size_t k, const double *b, double *x, double *y) {
+  solve_any(c, k, b, x, y, NULL, 0);
+}
+
+static int by_u32(const void *pa, const void *pb) {
+  const uint32_t a = *(const uint32_t *)pa, b = *(const uint32_t *)pb;
+  return (a > b) - (a < b);
+}
+
+void df_ref_cholesky_solve_sparse(const df_ref_cholesky *c, size_t k, const uint32_t *rows, size_t nrows,
+                                  const double *b, double *x, double *work, uint8_t *mark, uint32_t *cols) {
+  size_t nc = 0;
+  for (size_t q = 0; q < nrows; ++q) /* each row's tree path, up to where an earlier one went */
+    for (uint32_t j = c->pinv[rows[q]]; !mark[j];) {
+      mark[j] = 1, cols[nc++] = j;
+      const size_t p = c->col_offsets[j] + 1;
+      if (p == c->col_offsets[j + 1]) break; /* a root */
+      j = c->row_indices[p];
+    }
+  qsort(cols, nc, sizeof *cols, by_u32);
+  for (size_t q = 0; q < nc; ++q) mark[cols[q]] = 0;
+  solve_any(c, k, b, x, work, cols, nc);
 }

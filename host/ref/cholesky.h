@@ -20,6 +20,7 @@
 typedef struct df_ref_cholesky {
   size_t n;
   uint32_t *perm;        /* n: row k of L is row perm[k] of A */
+  uint32_t *pinv;        /* n: A's row r is L's row pinv[r] */
   size_t *col_offsets;   /* n + 1: L by columns, the diagonal first in each */
   uint32_t *row_indices; /* col_offsets[n] */
   double *values;        /* col_offsets[n] */
@@ -47,6 +48,15 @@ df_ref_code df_ref_cholesky_analyse(const df_ref_csr *a, const uint32_t *perm, d
  * right-hand side r; x may be b); work: k n doubles. One pass over L
  * serves all k, which is what a pass costs: it streams the factor. */
 void df_ref_cholesky_solve(const df_ref_cholesky *c, size_t k, const double *b, double *x, double *work);
+
+/* The same for a b that is 0 outside rows[0..nrows) in all its columns:
+ * L's first off-diagonal row in column j is j's parent in the elimination
+ * tree, and the forward solve's non-zeros are the tree paths from those
+ * rows (b's reach), so it visits only them; the backward solve is whole.
+ * The same x, bit for bit (the skipped entries stay exactly 0). mark: n
+ * bytes, all 0 on entry and on return; cols: n entries of scratch. */
+void df_ref_cholesky_solve_sparse(const df_ref_cholesky *c, size_t k, const uint32_t *rows, size_t nrows,
+                                  const double *b, double *x, double *work, uint8_t *mark, uint32_t *cols);
 
 void df_ref_cholesky_free(df_ref_cholesky *c);
 

@@ -285,16 +285,22 @@ typedef struct field_job {
   int *failed;       /* per group: out of memory */
 } field_job;
 
+/* A heat solve: b is 0 outside rows (the sources), so its forward solve
+ * visits only their elimination-tree paths. */
 typedef struct heat_job {
   const df_ref_cholesky *c;
   size_t k;
   const double *b;
   double *x, *work;
+  const uint32_t *rows;
+  size_t nrows;
+  uint8_t *mark;
+  uint32_t *cols;
 } heat_job;
 
 static void heat_solve(void *arg, size_t q) {
   const heat_job *h = (const heat_job *)arg + q;
-  df_ref_cholesky_solve(h->c, h->k, h->b, h->x, h->work);
+  df_ref_cholesky_solve_sparse(h->c, h->k, h->rows, h->nrows, h->b, h->x, h->work, h->mark, h->cols);
 }
 
 static void one_group(void *arg, size_t group) {
@@ -305,8 +311,10 @@ static void one_group(void *arg, size_t group) {
   double *u = calloc(nk, sizeof(double)), *ud = calloc(nk, sizeof(double)), *b = calloc(nk, sizeof(double)),
          *work = malloc(sizeof(double) * nk), *work2 = malloc(sizeof(double) * nk), *shift = calloc(ck, sizeof(double));
   size_t *count = calloc(ck, sizeof(size_t));
-  uint8_t *is_source = calloc(nk, 1);
-  if (!u || !ud || !b || !work || !work2 || !shift || !count || !is_source) {
+  uint8_t *is_source = calloc(nk, 1), *mark = calloc(2 * (n ? n : 1), 1);
+  const size_t ns = j->offsets[f0 + k] - j->offsets[f0];
+  uint32_t *rows = malloc(sizeof(uint32_t) * 2 * (ns ? ns : 1)), *cols = malloc(sizeof(uint32_t) * 2 * (n ? n : 1));
+  if (!u || !ud || !b || !work || !work2 || !shift || !count || !is_source || !mark || !rows || !cols) {
     j->failed[group] = 1;
     goto done;
   }
@@ -317,7 +325,13 @@ static void one_group(void *arg, size_t group) {
   if (g->inner) /* the mean with u = 0 on the boundary */
     for (size_t v = 0; v < n; ++v)
       if (g->inner[v] != UINT32_MAX) memcpy(ud + k * g->inner[v], b + k * v, sizeof(double) * k);
-  heat_job hj[2] = {{&g->heat, k, b, u, work}, {&g->heat_inner, k, ud, ud, work2}};
+  size_t nr = 0, ni = 0; /* the sources' rows in each system */
+  for (uint32_t s = j->offsets[f0]; s < j->offsets[f0 + k]; ++s) {
+    rows[nr++] = j->sources[s];
+    if (g->inner && g->inner[j->sources[s]] != UINT32_MAX) rows[ns + ni++] = g->inner[j->sources[s]];
+  }
+  heat_job hj[2] = {{&g->heat, k, b, u, work, rows, nr, mark, cols},
+                    {&g->heat_inner, k, ud, ud, work2, rows + ns, ni, mark + n, cols + n}};
   const size_t solves = g->inner ? 2 : 1;
   if (j->fields <= GROUP) /* one group alone: its two heat solves on two threads */
     df_parallel_blocks(solves, heat_solve, hj);
@@ -391,6 +405,7 @@ static void one_group(void *arg, size_t group) {
   }
 done:
   free(u), free(ud), free(b), free(work), free(work2), free(shift), free(count), free(is_source);
+  free(mark), free(rows), free(cols);
 }
 
 df_status df_geodesic_run(df_geodesic *g, uint32_t fields, const uint32_t *offsets, const uint32_t *sources,

@@ -20,19 +20,7 @@ import time
 import igl
 import numpy as np
 
-
-def read_obj(path):
-    v, f = [], []
-    with open(path) as fh:
-        for line in fh:
-            p = line.split()
-            if not p:
-                continue
-            if p[0] == "v":
-                v.append([float(x) for x in p[1:4]])
-            elif p[0] == "f":
-                f.append([int(x.split("/")[0]) - 1 for x in p[1:4]])
-    return np.array(v, dtype=np.float64), np.array(f, dtype=np.int64)
+from peer_bbw import read_obj  # the same OBJ reader (triangles, 0-based)
 
 
 def main():

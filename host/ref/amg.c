@@ -82,28 +82,30 @@ static double diag_of(const df_ref_csr *a, size_t i) {
  * 10% over the estimate (power iteration approaches rho from below). */
 static double spectral_radius(const df_ref_csr *a, const double *dinv) {
   const size_t n = a->rows;
-  double *v = malloc(sizeof(double) * n), *w = malloc(sizeof(double) * n), lam = 2.0;
-  if (!v || !w || n == 0) {
-    free(v), free(w);
+  double *v = malloc(sizeof(double) * n), *w = malloc(sizeof(double) * n), *r = malloc(sizeof(double) * n), lam = 2.0;
+  if (!v || !w || !r || n == 0) {
+    free(v), free(w), free(r);
     return lam;
   }
+  /* D^-1/2 A D^-1/2 as r_i a_ij r_j with r = sqrt(dinv) once (a square
+     root per entry and iteration was a fifth of an ARAP set-up) */
+  for (size_t i = 0; i < n; ++i) r[i] = sqrt(dinv[i]);
   for (size_t i = 0; i < n; ++i) v[i] = 1.0 + 0.37 * sin(1.7 * (double)i); /* not an eigenvector by accident */
   for (int it = 0; it < 20; ++it) {
     double nv = 0;
     for (size_t i = 0; i < n; ++i) nv += v[i] * v[i];
     nv = sqrt(nv);
-    for (size_t i = 0; i < n; ++i) v[i] /= nv;
+    for (size_t i = 0; i < n; ++i) v[i] /= nv, w[i] = r[i] * v[i];
     double dot = 0;
     for (size_t i = 0; i < n; ++i) {
       double s = 0;
-      for (uint32_t k = a->row_offsets[i]; k < a->row_offsets[i + 1]; ++k)
-        s += sqrt(dinv[i] * dinv[a->col_indices[k]]) * a->values[k] * v[a->col_indices[k]];
-      w[i] = s, dot += s * v[i];
+      for (uint32_t k = a->row_offsets[i]; k < a->row_offsets[i + 1]; ++k) s += a->values[k] * w[a->col_indices[k]];
+      s *= r[i];
+      dot += s * v[i], v[i] = s; /* v[i] is read by no later row: w holds the scaled copy */
     }
     lam = dot;
-    memcpy(v, w, sizeof(double) * n);
   }
-  free(v), free(w);
+  free(v), free(w), free(r);
   return 1.1 * lam;
 }
 

@@ -191,8 +191,8 @@ static void test_threads_do_not_change_it(void **state) {
  * double, where the device has doubles) are the reference's computations:
  * the two backends' fits agree after 60 iterations to the rounding of the
  * weights, which both keep as floats between steps (a 1e-16 difference
- * can move one by a float ulp, 6e-8; seen: weights 6e-8, transforms
- * 1.2e-7, solver rms 1e-8 relative). A wrong kernel moves them apart by
+ * can move one by a float ulp, 6e-8; seen over 7 seeds: weights to 1.2e-7,
+ * transforms to 7.2e-7, solver rms to 1.5e-7 relative). A wrong kernel moves them apart by
  * far more; the final rms is each backend's LBS, compared at float's level. */
 static void test_device_matches_reference(void **state) {
   (void)state;
@@ -223,6 +223,17 @@ static void test_device_matches_reference(void **state) {
   assert_int_equal(differ, 0);
   assert_true(wmax < 1e-5 && tmax < 1e-5 && srel < 1e-6);
   assert_true(fabs(a.report.rms - b.report.rms) < 1e-5 * b.report.rms + 1e-6 * a.report.extent);
+  /* examples larger than the device's largest buffer: the host's steps,
+     the same fit as the reference's, not a failure */
+  df_context *small = tu_context(DF_BACKEND_OPENCL, DF_CONTEXT_QUIET);
+  dfcl_set_max_alloc(small->cl, 16384); /* the examples are 69 kB, the skin's arrays below 16 kB */
+  fit h;
+  memset(&h, 0, sizeof h);
+  run_fit_with(small, &t, &h, 2 * BONES, 4);
+  assert_false(h.report.on_device);
+  assert_memory_equal(h.joints, b.joints, sizeof h.joints);
+  assert_memory_equal(h.weights, b.weights, sizeof h.weights);
+  df_context_destroy(small);
   free_truth(&t);
 }
 

@@ -108,7 +108,8 @@ static int fit_device_errors(void *user, const double *transforms, const uint16_
 }
 
 /* The device's buffers and kernels for this fit; DF_OK with f->ctx NULL
- * where the weight step stays on the host (no OpenCL, or no doubles). */
+ * where the weight step stays on the host (no OpenCL, no doubles, or the
+ * examples larger than the device's largest buffer). */
 static df_status fit_device_create(df_context *ctx, const df_fit_skin_desc *d, uint32_t k, uint32_t cand,
                                    fit_device *f) {
   memset(f, 0, sizeof *f);
@@ -132,10 +133,12 @@ static df_status fit_device_create(df_context *ctx, const df_fit_skin_desc *d, u
   f->sq = dfcl_buffer(rt, rw, sizeof(double) * E * f->blocks, NULL, &rc);
   f->mx = dfcl_buffer(rt, rw, sizeof(double) * E * f->blocks, NULL, &rc);
   df_status st = DF_OK;
+  if (rc == DFCL_TOO_LARGE) { /* examples beyond the device's largest buffer: the host's steps, as without doubles */
+    fit_device_free(f), memset(f, 0, sizeof *f);
+    return DF_OK;
+  }
   if (rc != CL_SUCCESS) {
-    st = rc == DFCL_TOO_LARGE ? df_fail(ctx, DF_ERR_LIMIT, "df_fit_skin: %zu vertices x %zu examples exceed the device's "
-                                                           "largest buffer", n, E)
-                              : df_cl_fail(ctx, rc, "df_fit_skin", "clCreateBuffer");
+    st = df_cl_fail(ctx, rc, "df_fit_skin", "clCreateBuffer");
   } else {
     char opts[96], err[DF_CL_ERR_CAPACITY];
     const char *names[1] = {"fitskin.cl"};

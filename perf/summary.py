@@ -71,8 +71,11 @@ def summary(d):
     add("arap_iter_100k", num(r, "arap_iter_wall_ms"), igl, num(ap, "igl_iter_ms"))
     add("arap_setup_100k", num(r, "arap_setup_ms"), igl, num(ap, "igl_setup_ms"))
     r = pick(rows_of(os.path.join(d, "body.csv")), batch=64)
-    bp = pick(rows_of(os.path.join(d, "body_peer.csv")), batch=64)
-    add("body_b64", num(r, "wall_ms"), "smplx" if bp else "smplx (not installed)", num(bp, "smplx_ms"))
+    peer_rows = rows_of(os.path.join(d, "body_peer.csv"))
+    bp = pick(peer_rows, batch=64)
+    add("body_b64", num(r, "wall_ms"),
+        "smplx" if bp else "smplx (not measured at batch 64)" if peer_rows else "smplx (not installed)",
+        num(bp, "smplx_ms"))
     # the families that landed after the issue: each its own row
     ffd = rows_of(os.path.join(d, "ffd.csv"))
     for case, name in (("bernstein-3x3x3", "ffd_bernstein3"), ("bspline-8x8x8", "ffd_bspline8")):

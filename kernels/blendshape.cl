@@ -1,9 +1,9 @@
 /* Blendshapes: X = X0 + sum_i beta_i B_i. The dense pass treats positions
- * (or normals) as one flat float array and each work-item one float8 of it:
- *   out[j] = base[j] + sum_{a < active} w[a] * deltas[target[a] * stride + j]
- * (stride = the padded length of one target in float8s), a pure streaming
- * sum whose SIMD width is the float8 (PoCL does not vectorise across
- * work-items). Only targets with a non-zero weight are in the active list.
+ * (or normals) as one flat float array and each work-item BLOCK float8s of
+ * it:
+ *   out[j] = base[j] + sum_{a < active} w[a] * D_target[a][j]
+ * a pure streaming sum whose SIMD width is the float8 (PoCL does not
+ * vectorise across work-items). Only targets with a non-zero weight are in the active list.
  * Sparse targets add their deltas afterwards, one launch per target (its
  * indices are unique, so no two work-items write the same vertex). Normals
  * are renormalised per vertex at the end. */
@@ -12,11 +12,12 @@
 #define BLOCK 32
 #endif
 
-/* Work-item j owns float8s [j BLOCK, (j + 1) BLOCK): per target it reads
- * BLOCK x 32 contiguous bytes, so the 52 targets of a face rig are not 52
- * interleaved 32-byte streams (3-4x the bandwidth floor with one float8 per
- * work-item; docs/perf.md). n8 and stride are multiples of BLOCK. */
-__kernel void blend_dense(uint n8, uint stride, uint active, __global const uint *restrict target,
+/* Work-item g owns float8s [g BLOCK, (g + 1) BLOCK). The deltas are stored
+ * by blocks, every dense target's block g after another
+ * (deltas[(g dense + t) BLOCK + b]), so a work-item reads one contiguous
+ * run of dense x BLOCK float8s, not one stream per target (52 for a face
+ * rig: docs/perf.md). n8 is a multiple of BLOCK. */
+__kernel void blend_dense(uint n8, uint dense, uint active, __global const uint *restrict target,
                           __global const float *restrict w, __global const float8 *restrict base,
                           __global const float8 *restrict deltas, __global float8 *restrict out) {
   const uint j0 = get_global_id(0) * BLOCK;
@@ -25,7 +26,7 @@ __kernel void blend_dense(uint n8, uint stride, uint active, __global const uint
   for (uint b = 0; b < BLOCK; ++b) acc[b] = base[j0 + b];
   for (uint a = 0; a < active; ++a) {
     const float8 wa = (float8)(w[a]);
-    __global const float8 *d = deltas + (size_t)target[a] * stride + j0;
+    __global const float8 *d = deltas + ((size_t)(j0 / BLOCK) * dense + target[a]) * BLOCK;
     for (uint b = 0; b < BLOCK; ++b) acc[b] = fma(wa, d[b], acc[b]);
   }
   for (uint b = 0; b < BLOCK; ++b) out[j0 + b] = acc[b];

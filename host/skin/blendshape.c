@@ -81,8 +81,19 @@ static df_status upload(df_blendshapes *b) {
   }
   free(tmp);
   b->c_out_p = dfcl_buffer(rt, CL_MEM_READ_WRITE, sizeof(float) * padded, NULL, &rc);
-  b->c_dp = dfcl_buffer(rt, CL_MEM_READ_ONLY, sizeof(float) * padded * b->dense_count, b->dp, &rc);
-  if (b->normals) b->c_dn = dfcl_buffer(rt, CL_MEM_READ_ONLY, sizeof(float) * padded * b->dense_count, b->dn, &rc);
+  /* the device's deltas by blocks of BLEND_BLOCK float8s, every target's
+     block g together (kernels/blendshape.cl) */
+  const size_t blk = 8 * BLEND_BLOCK, blocks = padded / blk, D = b->dense_count;
+  float *byblock = malloc(sizeof(float) * padded * (D ? D : 1));
+  if (!byblock) return df_fail(b->ctx, DF_ERR_OUT_OF_MEMORY, "df_blendshapes_create: out of memory");
+  for (int pass = 0; pass < (b->normals ? 2 : 1); ++pass) {
+    const float *src = pass ? b->dn : b->dp;
+    for (size_t g = 0; g < blocks; ++g)
+      for (size_t t = 0; t < D; ++t) memcpy(byblock + (g * D + t) * blk, src + t * padded + g * blk, sizeof(float) * blk);
+    cl_mem *dst = pass ? &b->c_dn : &b->c_dp;
+    *dst = dfcl_buffer(rt, CL_MEM_READ_ONLY, sizeof(float) * padded * D, D ? byblock : NULL, &rc);
+  }
+  free(byblock);
   b->c_target = dfcl_buffer(rt, CL_MEM_READ_ONLY, sizeof(uint32_t) * (b->targets ? b->targets : 1), NULL, &rc);
   b->c_w = dfcl_buffer(rt, CL_MEM_READ_ONLY, sizeof(float) * (b->targets ? b->targets : 1), NULL, &rc);
   b->c_sp_idx = calloc(b->targets ? b->targets : 1, sizeof(cl_mem));
@@ -252,7 +263,7 @@ static df_status cl_run(df_blendshapes *b, const float *w, float *pos, float *nr
   double kms = 0;
   for (int pass = 0; pass < (nrm ? 2 : 1) && rc == CL_SUCCESS; ++pass) {
     cl_mem base = pass ? b->c_base_n : b->c_base_p, del = pass ? b->c_dn : b->c_dp, o = pass ? b->c_out_n : b->c_out_p;
-    DFCL_ARGS(b->k_dense, &rc, DFCL_UINT(b->stride8), DFCL_UINT(b->stride8), DFCL_UINT(active), DFCL_MEM(b->c_target),
+    DFCL_ARGS(b->k_dense, &rc, DFCL_UINT(b->stride8), DFCL_UINT(b->dense_count), DFCL_UINT(active), DFCL_MEM(b->c_target),
               DFCL_MEM(b->c_w), DFCL_MEM(base), DFCL_MEM(del), DFCL_MEM(o));
     cl_event ev = NULL;
     dfcl_launch(rt, b->k_dense, g, 0, &ev, &rc);

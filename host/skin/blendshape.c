@@ -9,9 +9,11 @@
 #include <stdlib.h>
 #include <string.h>
 
-/* float8s per work-item in blend_dense (kernels/blendshape.cl) */
+/* float8s per work-item in blend_dense (kernels/blendshape.cl). With the
+ * deltas stored by these blocks, 16 ran 1.75-3.19 ms at 100k x 52, 32
+ * 2.04-6.54 and 64 2.23-6.44 (six interleaved runs; docs/perf.md) */
 #ifndef BLEND_BLOCK
-#define BLEND_BLOCK 32
+#define BLEND_BLOCK 16
 #endif
 
 struct df_blendshapes {

@@ -181,6 +181,9 @@ if command -v oclgrind > /dev/null 2>&1; then
   # smoothing's csr_spmv3 stores are reported uninitialised although its
   # input is dm_pack's fully written rows (docs/reliability.md); on direct
   # delta mush's kernel (its SVD is ARAP's) the checker dies silently.
+  # Fit-skin's double kernels (test_fitskin's device test, 6 iterations
+  # under DF_TEST_SMALL: 10 s) likewise run the full pass only: the uninit
+  # checker exits with 255 at their first launch.
   # test_solve's test_host_threads (bit-identical answers for 1, 2 and 5
   # host threads) runs everywhere but here: its kernels are the other
   # tests', and under the simulator it cost 150 s (release) and about 300 s
@@ -196,7 +199,7 @@ if command -v oclgrind > /dev/null 2>&1; then
     "test_mls:full:test_kernel_vs_reference" "test_mls:uninit:test_kernel_vs_reference" \
     "test_ffd:full:test_kernel_vs_reference" "test_cage:full:test_kernels_vs_reference" \
     "test_cage:full:test_green" "test_cage:full:test_truncation" \
-    "test_weights:full:test_distance_kernel_vs_reference" \
+    "test_weights:full:test_distance_kernel_vs_reference" "test_fitskin:full:test_device_matches_reference" \
     "test_cor:full:test_centers_kernel_vs_reference" "test_cor:full:test_runtime_kernel_vs_reference" \
     "test_dmush:full:test_kernel_vs_reference" "test_dmush:full:test_rest_and_rigid" \
     "test_dmush:full:test_ddm_kernel_vs_reference" \

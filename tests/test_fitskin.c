@@ -80,12 +80,16 @@ typedef struct fit {
   df_fit_skin_report report;
 } fit;
 
-static void run_fit_with(df_context *ctx, const truth *t, fit *f, uint32_t bones, uint32_t influences) {
+static void run_fit_iterations(df_context *ctx, const truth *t, fit *f, uint32_t bones, uint32_t influences,
+                               uint32_t iterations) {
   df_fit_skin_desc d = {.vertex_count = t->n, .example_count = EXAMPLES, .rest = t->mesh.positions,
-                        .examples = t->examples, .bones = bones, .influences = influences, .iterations = 60};
+                        .examples = t->examples, .bones = bones, .influences = influences, .iterations = iterations};
   df_fit_skin_output o = {f->transforms, f->joints, f->weights, f->heads, f->rms, f->max};
   df_status st = df_fit_skin(ctx, &d, &o, &f->report);
   if (st) fail_msg("df_fit_skin: %s", df_last_error(ctx));
+}
+static void run_fit_with(df_context *ctx, const truth *t, fit *f, uint32_t bones, uint32_t influences) {
+  run_fit_iterations(ctx, t, f, bones, influences, 60);
 }
 static void run_fit(df_context *ctx, const truth *t, fit *f) { run_fit_with(ctx, t, f, BONES, 2); }
 
@@ -200,8 +204,9 @@ static void test_device_matches_reference(void **state) {
   make_truth(&t, 0, 60 * M_PI / 180);
   fit a, b;
   memset(&a, 0, sizeof a), memset(&b, 0, sizeof b);
-  run_fit_with(tu_cl_ctx, &t, &a, 2 * BONES, 4);
-  run_fit_with(tu_ref_ctx, &t, &b, 2 * BONES, 4);
+  const uint32_t its = tu_small() ? 6 : 60; /* DF_TEST_SMALL (Oclgrind's runs): the same kernels, fewer rounds */
+  run_fit_iterations(tu_cl_ctx, &t, &a, 2 * BONES, 4, its);
+  run_fit_iterations(tu_ref_ctx, &t, &b, 2 * BONES, 4, its);
   assert_false(b.report.on_device);
   if (!a.report.on_device) {
     free_truth(&t);
@@ -229,7 +234,7 @@ static void test_device_matches_reference(void **state) {
   dfcl_set_max_alloc(small->cl, 16384); /* the examples are 69 kB, the skin's arrays below 16 kB */
   fit h;
   memset(&h, 0, sizeof h);
-  run_fit_with(small, &t, &h, 2 * BONES, 4);
+  run_fit_iterations(small, &t, &h, 2 * BONES, 4, its);
   assert_false(h.report.on_device);
   assert_memory_equal(h.joints, b.joints, sizeof h.joints);
   assert_memory_equal(h.weights, b.weights, sizeof h.weights);
@@ -273,6 +278,7 @@ static void test_bad_input(void **state) {
 }
 
 int main(void) {
+  setenv("DF_POISON", "1", 1); /* device outputs filled with NaN before every kernel (cl/dfcl.h) */
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_recovers_lbs),
       cmocka_unit_test(test_non_lbs_examples),

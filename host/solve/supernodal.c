@@ -65,7 +65,7 @@ df_ref_code df_supernodal_factor_cut(const df_ref_csr *a, const uint32_t *perm, 
     goto done;
   }
   /* supernodes: column j joins j - 1's when j - 1's pattern is {j - 1} and j's */
-  size_t ns = 0, block = 1, rows_max = 1;
+  size_t ns = 0, block = 1, rows_max = 1, cols_max = 1;
   for (size_t j = 0; j < n; ++j) {
     const size_t cnt = Lp[j + 1] - Lp[j];
     if (!(j > 0 && parent[j - 1] == j && Lp[j] - Lp[j - 1] == cnt + 1 && j - first[ns - 1] < max_cols))
@@ -78,10 +78,12 @@ df_ref_code df_supernodal_factor_cut(const df_ref_csr *a, const uint32_t *perm, 
     const size_t m = Lp[first[s] + 1] - Lp[first[s]], nc = first[s + 1] - first[s];
     if (m * nc > block) block = m * nc;
     if (m > rows_max) rows_max = m;
+    if (nc > cols_max) cols_max = nc;
   }
   head = malloc(sizeof(uint32_t) * (ns ? ns : 1)), link = malloc(sizeof(uint32_t) * (ns ? ns : 1));
   pos = malloc(sizeof(size_t) * (ns ? ns : 1));
-  W = malloc(sizeof(double) * block), T = malloc(sizeof(double) * block), acc = malloc(sizeof(double) * rows_max * SN_MAX_COLS);
+  /* acc holds an update's C: a descendant's rows x the target's columns */
+  W = malloc(sizeof(double) * block), T = malloc(sizeof(double) * block), acc = malloc(sizeof(double) * rows_max * cols_max);
   if (!head || !link || !pos || !W || !T || !acc) {
     rc = DF_REF_OUT_OF_MEMORY;
     goto done;

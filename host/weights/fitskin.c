@@ -74,6 +74,8 @@ static int fit_device_weights(void *user, const double *transforms, uint16_t *jo
   dfcl_runtime *rt = f->ctx->cl;
   cl_int rc = CL_SUCCESS;
   dfcl_write(rt, f->T, 0, 0, sizeof(double) * 12 * f->E * f->B, transforms, &rc);
+  if (rc == CL_SUCCESS) rc = dfcl_poison(rt, f->joints, sizeof(uint16_t) * f->n * f->k); /* DF_POISON */
+  if (rc == CL_SUCCESS) rc = dfcl_poison(rt, f->weights, sizeof(float) * f->n * f->k);
   /* small work-groups: a work-item's private arrays are kilobytes at 32
      candidates (PoCL's own choice overflowed its work-item stack on such
      a kernel: host/space/cage.c) */
@@ -91,6 +93,8 @@ static int fit_device_errors(void *user, const double *transforms, const uint16_
   dfcl_write(rt, f->T, 0, 0, sizeof(double) * 12 * f->E * f->B, transforms, &rc);
   dfcl_write(rt, f->joints, 0, 0, sizeof(uint16_t) * f->n * f->k, joints, &rc);
   dfcl_write(rt, f->weights, 0, 0, sizeof(float) * f->n * f->k, weights, &rc);
+  if (rc == CL_SUCCESS) rc = dfcl_poison(rt, f->sq, sizeof(double) * f->E * f->blocks); /* DF_POISON */
+  if (rc == CL_SUCCESS) rc = dfcl_poison(rt, f->mx, sizeof(double) * f->E * f->blocks);
   const size_t global[2] = {f->blocks, f->E};
   dfcl_launch2(rt, f->ke, global, NULL, NULL, &rc);
   dfcl_read(rt, f->sq, 0, 0, sizeof(double) * f->E * f->blocks, f->sq_h, &rc);

@@ -10,42 +10,130 @@
  *   TWO_PHASE 1: joints carry scale/shear; x_s = (sum w_j S_j) x first
  *                (S_j as four float4 columns in `scales`, indexed like `dq`),
  *                then DQS of the rigid parts.
+ *   BLOCK     1: VB vertices per work-item, the tail in lanes (skin_common.clh).
  * dq entries: two float4s, (real xyzw, dual xyzw) of a unit dual quaternion. */
 #ifndef PAIRED
 #define PAIRED 0
 #endif
 #if TWO_PHASE
 #define SCALE_PARAM , __global const float4 *restrict scales
+#define SCALE_FN , __global const float4 *scales
+#define SCALE_ARG , scales
 #else
 #define SCALE_PARAM
+#define SCALE_FN
+#define SCALE_ARG
+#endif
+
+/* r, d: vertex v's blended dual quaternion (not normalised). */
+#if PAIRED
+#define DQS_BLEND(v, r, d)                                    \
+  do {                                                        \
+    SLOT_LOOP(k, v) {                                         \
+      __global const float4 *q_ = dq + 2 * (size_t)joints[k]; \
+      float w_ = weights[k];                                  \
+      r += w_ * q_[0];                                        \
+      d += w_ * q_[1];                                        \
+    }                                                         \
+  } while (0)
+#else
+/* Antipodality: blend in the hemisphere of the dominant influence. */
+#define DQS_BLEND(v, r, d)                                    \
+  do {                                                        \
+    float4 q0_ = dq[2 * (size_t)joints[SLOT_BEGIN(v)]];       \
+    SLOT_LOOP(k, v) {                                         \
+      __global const float4 *q_ = dq + 2 * (size_t)joints[k]; \
+      float w_ = weights[k];                                  \
+      float4 qr_ = q_[0];                                     \
+      w_ = dot(qr_, q0_) < 0.0f ? -w_ : w_;                   \
+      r += w_ * qr_;                                          \
+      d += w_ * q_[1];                                        \
+    }                                                         \
+  } while (0)
+#endif
+
+#if BLOCK
+/* Vertices v0 .. v0 + VB - 1, `full` when all of them exist (a constant
+ * after inlining: the last block clamps its reads and guards its stores).
+ * No restrict here (the kernel's own parameters have it): Oclgrind 21.10
+ * cannot run the noalias scopes that inlining a restrict parameter makes. */
+DF_INLINE void dqs_block(const int full, const uint v0, uint vertex_count, __global const float *rest_positions,
+                         __global const ushort *joints, __global const float *weights, __global const float4 *dq,
+                         __global float *out_positions OFFSETS_FN NORMALS_FN TANGENTS_FN SCALE_FN) {
+  float4 rb[VB], db[VB];
+#if TWO_PHASE
+  float4 xb[VB];
+#endif
+#if HAS_NORMALS
+  float4 nb[VB];
+#endif
+#if HAS_TANGENTS
+  float4 tb[VB];
+  float tw[VB];
+#endif
+  /* The lanes past the end repeat the last vertex and are not stored. */
+  _Pragma("unroll") for (uint i = 0; i < VB; ++i) {
+    const uint v = full ? v0 + i : min(v0 + i, vertex_count - 1u);
+    float4 r = (float4)(0.0f), d = (float4)(0.0f);
+    DQS_BLEND(v, r, d);
+    rb[i] = r;
+    db[i] = d;
+#if TWO_PHASE
+    cols4 s = cols_zero();
+    SLOT_LOOP(k, v) { s = cols_madd(s, weights[k], scales + 4 * (size_t)joints[k]); }
+    xb[i] = linear_apply(s, load_vec3(v, rest_positions));
+#endif
+#if HAS_NORMALS
+    nb[i] = SCALED_NORMAL(load_vec3(v, rest_normals));
+#endif
+#if HAS_TANGENTS
+    float4 tg = vload4(v, rest_tangents);
+    tb[i] = SCALED_TANGENT((float4)(tg.xyz, 0.0f));
+    tw[i] = tg.w;
+#endif
+  }
+#if TWO_PHASE
+  const vec8 x = vec8_of(xb);
+#else
+  vec8 x;
+  if (full) {
+    x = vec8_load24(rest_positions + 3 * (size_t)v0);
+  } else {
+    float4 xl[VB];
+    _Pragma("unroll") for (uint i = 0; i < VB; ++i) xl[i] = load_vec3(min(v0 + i, vertex_count - 1u), rest_positions);
+    x = vec8_of(xl);
+  }
+#endif
+  /* the tail of the vertex form, lane by lane */
+  quat8 r = quat8_of(rb), d = quat8_of(db);
+  const float8 inv = rsqrt(quat8_norm2(r));
+  r = quat8_scale(r, inv);
+  d = quat8_scale(d, inv);
+  const vec8 dv = {d.x, d.y, d.z};
+  vec8 t = {r.w * d.x - d.w * r.x, r.w * d.y - d.w * r.y, r.w * d.z - d.w * r.z};
+  t = vec8_add(t, cross8(r, dv));
+  const vec8 o = vec8_madd((float8)(2.0f), t, quat8_rotate(r, x));
+  if (full) {
+    vec8_store24(o, out_positions + 3 * (size_t)v0);
+  } else {
+    float4 ob[VB];
+    vec8_to(o, ob);
+    _Pragma("unroll") for (uint i = 0; i < VB; ++i) if (v0 + i < vertex_count) vstore3(ob[i].xyz, v0 + i, out_positions);
+  }
+  STORE_ROTATED_NORMALS8(r, v0);
+  STORE_ROTATED_TANGENTS8(r, v0);
+}
 #endif
 
 __kernel void skin_dqs(uint vertex_count, __global const float *restrict rest_positions,
                        __global const ushort *restrict joints, __global const float *restrict weights,
                        __global const float4 *restrict dq, __global float *restrict out_positions
                        OFFSETS_PARAM NORMALS_PARAM TANGENTS_PARAM SCALE_PARAM) {
+#if !BLOCK
   uint v = get_global_id(0);
   if (v >= vertex_count) return;
   float4 r = (float4)(0.0f), d = (float4)(0.0f);
-#if PAIRED
-  SLOT_LOOP(k, v) {
-    __global const float4 *q = dq + 2 * (size_t)joints[k];
-    float w = weights[k];
-    r += w * q[0];
-    d += w * q[1];
-  }
-#else
-  /* Antipodality: blend in the hemisphere of the dominant influence. */
-  float4 q0 = dq[2 * (size_t)joints[SLOT_BEGIN(v)]];
-  SLOT_LOOP(k, v) {
-    __global const float4 *q = dq + 2 * (size_t)joints[k];
-    float w = weights[k];
-    float4 qr = q[0];
-    w = dot(qr, q0) < 0.0f ? -w : w;
-    r += w * qr;
-    d += w * q[1];
-  }
-#endif
+  DQS_BLEND(v, r, d);
   /* r . q_dominant >= w_dominant > 0, so the norm never vanishes. The
    * translation 2 vec(d r*) = 2 (rw dv - dw rv + rv x dv) ignores the part
    * of d along r, so dividing by |r| is the whole unit normalisation here. */
@@ -62,4 +150,12 @@ __kernel void skin_dqs(uint vertex_count, __global const float *restrict rest_po
 #endif
   vstore3((quat_rotate(r, x) + t).xyz, v, out_positions);
   STORE_ROTATED_FRAME(r, v);
+#else
+  const uint v0 = get_global_id(0) * VB;
+  if (v0 >= vertex_count) return;
+#define DQS_BLOCK_ARGS \
+  vertex_count, rest_positions, joints, weights, dq, out_positions OFFSETS_ARG NORMALS_ARG TANGENTS_ARG SCALE_ARG
+  if (v0 + VB <= vertex_count) dqs_block(1, v0, DQS_BLOCK_ARGS);
+  else dqs_block(0, v0, DQS_BLOCK_ARGS);
+#endif
 }

@@ -26,6 +26,18 @@ static int setup(void **state) {
   return cl_ctx && ref_ctx ? 0 : -1;
 }
 
+/* DQS has two kernel shapes (DF_SKIN_KERNEL: block, a CPU device's, and
+ * vertex); the context reads the switch when made. NULL: the default. */
+static void switch_shape(const char *shape) {
+  if (shape) setenv("DF_SKIN_KERNEL", shape, 1);
+  else unsetenv("DF_SKIN_KERNEL");
+  df_context_destroy(cl_ctx);
+  cl_ctx = tu_context(DF_BACKEND_OPENCL, 0);
+  assert_non_null(cl_ctx);
+}
+
+static const char *const dqs_shapes[] = {"block", "vertex"};
+
 static int teardown(void **state) {
   (void)state;
   df_context_destroy(cl_ctx);
@@ -146,13 +158,23 @@ static void test_lbs_kernel_vs_reference_scaled(void **state) {
   (void)state;
   sweep(DF_SKIN_LBS, 1);
 }
+/* Both shapes, with sizes that leave the block kernel a partial block
+ * (1, 7, 100003) and none (1000). */
 static void test_dqs_kernel_vs_reference(void **state) {
   (void)state;
-  sweep(DF_SKIN_DQS, 0);
+  for (int i = 0; i < 2; ++i) {
+    switch_shape(dqs_shapes[i]);
+    sweep(DF_SKIN_DQS, 0);
+  }
+  switch_shape(NULL);
 }
 static void test_dqs_two_phase_kernel_vs_reference(void **state) {
   (void)state;
-  sweep(DF_SKIN_DQS, 1);
+  for (int i = 0; i < 2; ++i) {
+    switch_shape(dqs_shapes[i]);
+    sweep(DF_SKIN_DQS, 1);
+  }
+  switch_shape(NULL);
 }
 
 /* DQS with more than 65536 distinct (dominant, joint) pairs: the kernel
@@ -163,7 +185,9 @@ static void test_dqs_unpaired_kernel_vs_reference(void **state) {
   const size_t n = tu_small() ? 24000 : 60000;
   const uint32_t J = 1000;
   df_skin_method m = DF_SKIN_DQS;
-  for (int scale = 0; scale < 2; ++scale) {
+  for (int run = 0; run < 4; ++run) {
+    const int scale = run % 2;
+    if (scale == 0) switch_shape(dqs_shapes[run / 2]);
     tu_rig rig;
     tu_rig_random(&rig, n, 4, J);
     float *mats = malloc(sizeof(float) * 12 * J);
@@ -188,6 +212,7 @@ static void test_dqs_unpaired_kernel_vs_reference(void **state) {
     free(mats);
     tu_rig_free(&rig);
   }
+  switch_shape(NULL);
   /* and the small random rigs of the sweeps do use the pair table */
   tu_rig rig;
   tu_rig_random(&rig, 100, 3, 7);

@@ -81,7 +81,8 @@ static int env_flag(const char *name) {
  * reach a context made before them. */
 static void read_switches(df_context *ctx) {
   static const char *const names[DF_SHAPE_COUNT_] = {"DF_ARAP_KERNEL", "DF_RBF_KERNEL", "DF_RIG_KERNEL",
-                                                     "DF_SPARSE_KERNEL", "DF_FFD_KERNEL",  "DF_COR_KERNEL"};
+                                                     "DF_SPARSE_KERNEL", "DF_FFD_KERNEL",  "DF_COR_KERNEL",
+                                                     "DF_SKIN_KERNEL"};
   for (int i = 0; i < DF_SHAPE_COUNT_; ++i) {
     const char *v = getenv(names[i]);
     snprintf(ctx->shape[i], sizeof ctx->shape[i], "%s", v ? v : "");

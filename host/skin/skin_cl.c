@@ -172,6 +172,15 @@ static df_status ensure_buffer(df_skin *s, cl_mem *buf, size_t *cap, size_t byte
   return DF_OK;
 }
 
+/* DQS on CPU devices: VB (8) vertices per work-item, the quaternion tail
+ * in float8 lanes (kernels/skin_common.clh, docs/perf.md); elsewhere, or
+ * with DF_SKIN_KERNEL=vertex, a vertex per work-item. The context's shape
+ * never changes, so the kernel slots need no key for it. */
+static int block_of(const df_skin *s, int variant) {
+  const int dqs = variant == VARIANT_DQS || variant == VARIANT_DQS_TWO_PHASE;
+  return dqs && df_use_cpu_kernel(s->ctx, DF_SHAPE_SKIN, "vertex");
+}
+
 static df_status get_kernel(df_skin *s, int variant, int normals, int tangents, cl_kernel *out) {
   cl_kernel *slot = &s->kernels[variant][normals][tangents];
   if (*slot) {
@@ -180,10 +189,10 @@ static df_status get_kernel(df_skin *s, int variant, int normals, int tangents, 
   }
   char opts[256];
   snprintf(opts, sizeof opts,
-           "-cl-std=CL1.2 -DINFLUENCES=%u -DHAS_NORMALS=%d -DHAS_TANGENTS=%d -DTWO_PHASE=%d -DPAIRED=%d",
+           "-cl-std=CL1.2 -DINFLUENCES=%u -DHAS_NORMALS=%d -DHAS_TANGENTS=%d -DTWO_PHASE=%d -DPAIRED=%d -DBLOCK=%d",
            s->csr ? 0u : s->influences, normals, tangents,
            variant == VARIANT_DQS_TWO_PHASE || variant == VARIANT_COR_TWO_PHASE,
-           variant != VARIANT_LBS && s->pairs_state == 1);
+           variant != VARIANT_LBS && s->pairs_state == 1, block_of(s, variant));
   const char *file = variant == VARIANT_LBS ? "skin_lbs.cl" : VARIANT_IS_COR(variant) ? "skin_cor.cl" : "skin_dqs.cl";
   const char *names[2] = {"skin_common.clh", file};
   char err[DF_CL_ERR_CAPACITY];
@@ -243,7 +252,7 @@ df_status df_skin_launch(df_skin *s, int variant, const float *mats, int normals
   if (s->ctx->local_size_bad)
     return df_fail(s->ctx, DF_ERR_INVALID_ARGUMENT, "DF_LOCAL_SIZE='%s': expected a work-group size 0..%d",
                    s->ctx->local_size_text, DF_MAX_LOCAL_SIZE);
-  dfcl_launch(rt, k, s->n, s->ctx->local_size, ev, &rc);
+  dfcl_launch(rt, k, block_of(s, variant) ? (s->n + 7) / 8 : s->n, s->ctx->local_size, ev, &rc);
   if (rc != CL_SUCCESS) return df_skin_cl_fail(s, rc, "launching the skin kernel");
   return DF_OK;
 }

@@ -13,7 +13,7 @@
  *
  * Every helper is always_inline and has no `restrict` parameters (Oclgrind
  * 21.10; see sparse.cl and skin_common.clh). */
-/* rotation.clh comes first (mat3, closest_rotation). */
+/* lanes.clh and rotation.clh come first (mat3, closest_rotation, closest_rotation8). */
 
 /* For tests: the closest rotation of each of n 3x3 matrices (3 float4 rows each). */
 __kernel void closest_rotations(uint n, __global const float4 *restrict S, __global float4 *restrict R) {
@@ -202,131 +202,9 @@ __kernel void arap_rhs_rims(uint nfree, __global const uint *restrict free_list,
  * The local step with 8 vertices per work-item in the lanes of float8 (CPU
  * devices; host/arap.c picks it, DF_ARAP_KERNEL=lanes|vertex overrides):
  * PoCL does not vectorise code written in float4 across work-items, so the
- * SIMD width has to be in the code. The same one-sided Jacobi SVD as
- * closest_rotation, with every branch a select. A 3-vector is three
- * float8s (x, y, z components of 8 vertices). */
-typedef struct vec8 {
-  float8 x, y, z;
-} vec8;
-
-DF_INLINE float8 dot8(vec8 a, vec8 b) { return a.x * b.x + a.y * b.y + a.z * b.z; }
-DF_INLINE vec8 lin8(float8 a, vec8 u, float8 b, vec8 v) {
-  vec8 r = {a * u.x + b * v.x, a * u.y + b * v.y, a * u.z + b * v.z};
-  return r;
-}
-DF_INLINE vec8 sel8(vec8 a, vec8 b, int8 m) { /* m ? b : a, per lane */
-  vec8 r = {select(a.x, b.x, m), select(a.y, b.y, m), select(a.z, b.z, m)};
-  return r;
-}
-DF_INLINE vec8 cross8(vec8 a, vec8 b) {
-  vec8 r = {a.y * b.z - a.z * b.y, a.z * b.x - a.x * b.z, a.x * b.y - a.y * b.x};
-  return r;
-}
-
-#define HESTENES_ROT8(bp, bq, vp, vq)                                                           \
-  do {                                                                                          \
-    float8 alpha = dot8(bp, bp), beta = dot8(bq, bq), gamma = dot8(bp, bq);                     \
-    int8 on = fabs(gamma) > (float8)(1e-30f) && fabs(gamma) > (float8)(1e-8f) * sqrt(alpha * beta); \
-    float8 g = select((float8)(1.0f), gamma, on);                                               \
-    float8 zeta = (beta - alpha) / (2.0f * g);                                                  \
-    float8 t = select(sign(zeta) / (fabs(zeta) + sqrt(1.0f + zeta * zeta)), (float8)(1.0f), zeta == (float8)(0.0f)); \
-    float8 c = rsqrt(1.0f + t * t), s = t * c;                                                  \
-    c = select((float8)(1.0f), c, on), s = select((float8)(0.0f), s, on);                       \
-    vec8 b1_ = bp, v1_ = vp;                                                                    \
-    bp = lin8(c, b1_, -s, bq), bq = lin8(s, b1_, c, bq);                                        \
-    vp = lin8(c, v1_, -s, vq), vq = lin8(s, v1_, c, vq);                                        \
-  } while (0)
-
-/* r (3 rows x 3 columns, each a float8 of 8 vertices) = the closest
- * rotation of s, as closest_rotation computes it. */
-DF_INLINE void closest_rotation8(const float8 s[9], float8 r[9]) {
-  float8 scale = fabs(s[0]);
-  for (int k = 1; k < 9; ++k) scale = fmax(scale, fabs(s[k]));
-  const int8 zero = !(scale > (float8)(1e-30f));
-  const float8 inv = 1.0f / select(scale, (float8)(1.0f), zero);
-  const float8 o = (float8)(1.0f), z = (float8)(0.0f);
-  vec8 b0 = {s[0] * inv, s[3] * inv, s[6] * inv}, b1 = {s[1] * inv, s[4] * inv, s[7] * inv},
-       b2 = {s[2] * inv, s[5] * inv, s[8] * inv};
-  vec8 v0 = {o, z, z}, v1 = {z, o, z}, v2 = {z, z, o};
-  for (int sweep = 0; sweep < 6; ++sweep) {
-    HESTENES_ROT8(b0, b1, v0, v1);
-    HESTENES_ROT8(b0, b2, v0, v2);
-    HESTENES_ROT8(b1, b2, v1, v2);
-  }
-  float8 n0 = dot8(b0, b0), n1 = dot8(b1, b1), n2 = dot8(b2, b2), tn;
-  vec8 tb, tv;
-  int8 m = n0 < n1; /* sort descending, with selects */
-  tn = n0, n0 = select(n0, n1, m), n1 = select(n1, tn, m);
-  tb = b0, b0 = sel8(b0, b1, m), b1 = sel8(b1, tb, m);
-  tv = v0, v0 = sel8(v0, v1, m), v1 = sel8(v1, tv, m);
-  m = n0 < n2;
-  tn = n0, n0 = select(n0, n2, m), n2 = select(n2, tn, m);
-  tb = b0, b0 = sel8(b0, b2, m), b2 = sel8(b2, tb, m);
-  tv = v0, v0 = sel8(v0, v2, m), v2 = sel8(v2, tv, m);
-  m = n1 < n2;
-  tn = n1, n1 = select(n1, n2, m), n2 = select(n2, tn, m);
-  tb = b1, b1 = sel8(b1, b2, m), b2 = sel8(b2, tb, m);
-  tv = v1, v1 = sel8(v1, v2, m), v2 = sel8(v2, tv, m);
-  const vec8 mv2 = {-v2.x, -v2.y, -v2.z};
-  v2 = sel8(v2, mv2, dot8(cross8(v0, v1), v2) < z);
-  const float8 l0 = sqrt(n0);
-  const int8 big0 = l0 > (float8)(1e-12f);
-  const float8 il0 = 1.0f / select(o, l0, big0);
-  const vec8 u0 = sel8(v0, lin8(il0, b0, z, b0), big0);
-  const vec8 w1 = lin8(o, b1, -dot8(u0, b1), u0);
-  const float8 l1 = sqrt(dot8(w1, w1));
-  const int8 big1 = l1 > (float8)(1e-6f) * l0;
-  const vec8 ex = {o, z, z}, ey = {z, o, z};
-  const vec8 e = sel8(ey, ex, fabs(u0.x) < (float8)(0.9f));
-  const vec8 f = lin8(o, e, -dot8(e, u0), u0);
-  const float8 lf = sqrt(dot8(f, f));
-  const vec8 u1 = sel8(lin8(1.0f / lf, f, z, f), lin8(1.0f / select(o, l1, big1), w1, z, w1), big1);
-  const vec8 u2 = cross8(u0, u1);
-  /* R = V U^T; identity where S = 0 */
-  r[0] = select(v0.x * u0.x + v1.x * u1.x + v2.x * u2.x, o, zero);
-  r[1] = select(v0.x * u0.y + v1.x * u1.y + v2.x * u2.y, z, zero);
-  r[2] = select(v0.x * u0.z + v1.x * u1.z + v2.x * u2.z, z, zero);
-  r[3] = select(v0.y * u0.x + v1.y * u1.x + v2.y * u2.x, z, zero);
-  r[4] = select(v0.y * u0.y + v1.y * u1.y + v2.y * u2.y, o, zero);
-  r[5] = select(v0.y * u0.z + v1.y * u1.z + v2.y * u2.z, z, zero);
-  r[6] = select(v0.z * u0.x + v1.z * u1.x + v2.z * u2.x, z, zero);
-  r[7] = select(v0.z * u0.y + v1.z * u1.y + v2.z * u2.y, z, zero);
-  r[8] = select(v0.z * u0.z + v1.z * u1.z + v2.z * u2.z, o, zero);
-}
-
-/* Column l of sv (9 x 8) <- the 3x3 matrix m (rows r0 r1 r2); the lanes
- * are then loaded as float8s. */
-DF_INLINE void put_lane(float sv[9][8], uint l, mat3 m) {
-  sv[0][l] = m.r0.x, sv[1][l] = m.r0.y, sv[2][l] = m.r0.z;
-  sv[3][l] = m.r1.x, sv[4][l] = m.r1.y, sv[5][l] = m.r1.z;
-  sv[6][l] = m.r2.x, sv[7][l] = m.r2.y, sv[8][l] = m.r2.z;
-}
-
-DF_INLINE void zero_lanes(float sv[9][8]) {
-  for (int k = 0; k < 9; ++k)
-    for (int l = 0; l < 8; ++l) sv[k][l] = 0.0f;
-}
-
-DF_INLINE void store_lanes(__global float4 *R, uint i0, uint n, const float8 r[9]) {
-  float v[9][8];
-  for (int k = 0; k < 9; ++k) vstore8(r[k], 0, v[k]);
-  for (uint l = 0; l < 8; ++l) {
-    if (i0 + l >= n) break;
-    R[3 * (i0 + l)] = (float4)(v[0][l], v[1][l], v[2][l], 0.0f);
-    R[3 * (i0 + l) + 1] = (float4)(v[3][l], v[4][l], v[5][l], 0.0f);
-    R[3 * (i0 + l) + 2] = (float4)(v[6][l], v[7][l], v[8][l], 0.0f);
-  }
-}
-
-/* The 8 covariances in sv -> their closest rotations, stored for the
- * vertices i0 .. i0 + 7 below n. */
-DF_INLINE void rotations_of_lanes(float sv[9][8], __global float4 *R, uint i0, uint n) {
-  float8 s[9], r[9];
-  for (int k = 0; k < 9; ++k) s[k] = vload8(0, sv[k]);
-  closest_rotation8(s, r);
-  store_lanes(R, i0, n, r);
-}
-
+ * SIMD width has to be in the code. closest_rotation8 (rotation.clh) is the
+ * same one-sided Jacobi SVD as closest_rotation, with every branch a
+ * select. */
 /* closest_rotations with 8 matrices per work-item (for the tests). */
 __kernel void closest_rotations8(uint n, __global const float4 *restrict S, __global float4 *restrict R) {
   const uint i0 = get_global_id(0) * 8;

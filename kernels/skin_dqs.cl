@@ -109,9 +109,8 @@ DF_INLINE void dqs_block(const int full, const uint v0, uint vertex_count, __glo
   const float8 inv = rsqrt(quat8_norm2(r));
   r = quat8_scale(r, inv);
   d = quat8_scale(d, inv);
-  const vec8 dv = {d.x, d.y, d.z};
   vec8 t = {r.w * d.x - d.w * r.x, r.w * d.y - d.w * r.y, r.w * d.z - d.w * r.z};
-  t = vec8_add(t, cross8(r, dv));
+  t = vec8_add(t, cross8(quat8_vec(r), quat8_vec(d)));
   const vec8 o = vec8_madd((float8)(2.0f), t, quat8_rotate(r, x));
   if (full) {
     vec8_store24(o, out_positions + 3 * (size_t)v0);

@@ -205,11 +205,15 @@ static void test_ddm_kernel_vs_reference(void **state) {
   (void)state;
   const struct {
     double alpha;
-    uint32_t keep;
-  } cases[] = {{0, 0}, {0.5, 4}, {0.9, 8}};
-  for (size_t i = 0; i < sizeof cases / sizeof cases[0]; ++i) {
+    uint32_t keep, rings, segments;
+  } cases[] = {{0, 0, 30, 16}, {0.5, 4, 29, 15}, {0.9, 8, 31, 13}};
+  /* both kernel shapes (DF_SKIN_KERNEL: block, 8 vertices a work-item, and
+     vertex); 435 and 403 vertices leave the block kernel a partial block */
+  for (size_t pass = 0; pass < 2 * sizeof cases / sizeof cases[0]; ++pass) {
+    const size_t i = pass % (sizeof cases / sizeof cases[0]);
+    if (i == 0) tu_cl_ctx_switch("DF_SKIN_KERNEL", pass == 0 ? "block" : "vertex");
     tube t;
-    tube_make(&t, 30, 16, 10, 4);
+    tube_make(&t, cases[i].rings, cases[i].segments, 10, 4);
     size_t n = t.c.vertex_count;
     float *mats = malloc(48 * t.J), *out[2][3];
     bend_pose(&t, 0.6, mats);
@@ -228,6 +232,7 @@ static void test_ddm_kernel_vs_reference(void **state) {
     free(mats);
     tube_free(&t);
   }
+  tu_cl_ctx_switch("DF_SKIN_KERNEL", NULL);
 }
 
 /* The precompute smooths joints on several host threads: 1, 2 and 3 give

@@ -20,7 +20,7 @@ typedef enum df_shape_switch {
   DF_SHAPE_SPARSE,   /* DF_SPARSE_KERNEL: chunks | groups */
   DF_SHAPE_FFD,      /* DF_FFD_KERNEL: lanes | point */
   DF_SHAPE_COR,      /* DF_COR_KERNEL: lanes16 | lanes4 */
-  DF_SHAPE_SKIN,     /* DF_SKIN_KERNEL: block | vertex (DQS) */
+  DF_SHAPE_SKIN,     /* DF_SKIN_KERNEL: block | vertex (DQS, direct delta mush) */
   DF_SHAPE_COUNT_
 } df_shape_switch;
 #define DF_SWITCH_CAPACITY 32

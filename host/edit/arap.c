@@ -173,14 +173,14 @@ static df_status upload_static(df_arap *a) {
   free(w), free(t4), free(tw4);
   if (rc != CL_SUCCESS) return cl_err(a, rc, "clCreateBuffer");
   char err[DF_CL_ERR_CAPACITY];
-  const char *names[] = {"rotation.clh", "arap.cl"};
+  const char *names[] = {"lanes.clh", "rotation.clh", "arap.cl"};
   const int rims = a->data.rims;
   a->lanes = use_lanes(a->ctx);
   const char *kernels[] = {rims ? (a->lanes ? "arap_local_rims8" : "arap_local_rims")
                                 : (a->lanes ? "arap_local_spokes8" : "arap_local_spokes"),
                            rims ? "arap_rhs_rims" : "arap_rhs_spokes"};
   cl_kernel *slots[] = {&a->k_local, &a->k_rhs};
-  rc = dfcl_kernels(rt, names, 2, "-cl-std=CL1.2", kernels, 2, slots, err, sizeof err);
+  rc = dfcl_kernels(rt, names, 3, "-cl-std=CL1.2", kernels, 2, slots, err, sizeof err);
   if (rc != CL_SUCCESS) return df_cl_fail_err(a->ctx, rc, "arap", err);
   /* arguments: n, then the buffers in the kernels' order (arap.cl) */
   cl_mem *tri[] = {&a->c_vt_off, &a->c_vt, &a->c_tris, &a->c_tw}, *ring[] = {&a->c_ring_off, &a->c_ring_cols, &a->c_ring_w};
@@ -592,10 +592,10 @@ const df_arap_data *df_arap_tables(const df_arap *a, const uint8_t **fixed) {
 df_status df_closest_rotations_cl(df_context *ctx, const float *S, float *R, size_t count) {
   if (!ctx || ctx->backend != DF_BACKEND_OPENCL) return df_fail(ctx, DF_ERR_INVALID_ARGUMENT, "needs OpenCL");
   char err[DF_CL_ERR_CAPACITY];
-  const char *names[] = {"rotation.clh", "arap.cl"};
+  const char *names[] = {"lanes.clh", "rotation.clh", "arap.cl"};
   const int lanes = use_lanes(ctx);
   cl_kernel k = NULL;
-  cl_int rc = dfcl_kernel(ctx->cl, names, 2, "-cl-std=CL1.2", lanes ? "closest_rotations8" : "closest_rotations", &k,
+  cl_int rc = dfcl_kernel(ctx->cl, names, 3, "-cl-std=CL1.2", lanes ? "closest_rotations8" : "closest_rotations", &k,
                           err, sizeof err);
   if (rc != CL_SUCCESS) return df_cl_fail_err(ctx, rc, "arap", err);
   float *buf = calloc(12 * (count ? count : 1), sizeof(float));

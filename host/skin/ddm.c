@@ -134,12 +134,15 @@ df_status df_skin_run_ddm(df_skin *s, const float *mats, int normals, int tangen
   df_skin_ddm *d = s->ddm;
   dfcl_runtime *rt = s->ctx->cl;
   cl_kernel *k = &d->kernels[normals][tangents];
+  /* CPU devices: 8 vertices per work-item, their SVDs in float8 lanes
+     (kernels/ddm.cl); the context's shape never changes */
+  const int lanes = df_use_cpu_kernel(s->ctx, DF_SHAPE_SKIN, "vertex");
   if (!*k) {
     char opts[128], err[DF_CL_ERR_CAPACITY];
     snprintf(opts, sizeof opts, "-cl-std=CL1.2 -DKEEP=%u -DHAS_NORMALS=%d -DHAS_TANGENTS=%d", d->desc.influences,
              normals, tangents);
-    const char *src[2] = {"rotation.clh", "ddm.cl"};
-    cl_int rc = dfcl_kernel(rt, src, 2, opts, "ddm_skin", k, err, sizeof err);
+    const char *src[3] = {"lanes.clh", "rotation.clh", "ddm.cl"};
+    cl_int rc = dfcl_kernel(rt, src, 3, opts, lanes ? "ddm_skin8" : "ddm_skin", k, err, sizeof err);
     if (rc != CL_SUCCESS) return df_cl_fail_err(s->ctx, rc, "direct delta mush", err);
   }
   cl_int rc = CL_SUCCESS;
@@ -158,7 +161,7 @@ df_status df_skin_run_ddm(df_skin *s, const float *mats, int normals, int tangen
   if (tangents) args[na++] = DFCL_MEM(s->b_tan), args[na++] = DFCL_MEM(out[2].mem);
   if (rc == CL_SUCCESS) dfcl_set_args(*k, args, na, &rc);
   cl_event ev = NULL;
-  if (rc == CL_SUCCESS) dfcl_launch(rt, *k, s->n, s->ctx->local_size, &ev, &rc);
+  if (rc == CL_SUCCESS) dfcl_launch(rt, *k, lanes ? (s->n + 7) / 8 : s->n, s->ctx->local_size, &ev, &rc);
   dfcl_outs_finish(rt, out, 3, &rc);
   if (rc == CL_SUCCESS) s->info.last_kernel_ms = dfcl_event_ms(ev);
   dfcl_event_release(&ev);

@@ -97,35 +97,49 @@ __kernel void morph_skin_block(uint vertex_count, uint batch, uint active, uint 
 #if HAS_NORMALS
   float8 nacc[BODIES][VB8];
 #endif
-  if (nv == VBLOCK) {
-    for (uint i = 0; i < VB8; ++i) {
+  /* A whole block sums in acc, which only constant indices reach (the
+   * loops unrolled), so a one-body block keeps it in registers; each body's
+   * sums then go to a private array for the skinning loop. A last,
+   * partial block sums there directly. */
+  const int whole = nv == VBLOCK;
+  if (whole) {
+    _Pragma("unroll") for (uint i = 0; i < VB8; ++i) {
       const float8 x = vload8(i, rest_positions + o0);
-      for (uint j = 0; j < BODIES; ++j) acc[j][i] = x;
+      _Pragma("unroll") for (uint j = 0; j < BODIES; ++j) acc[j][i] = x;
 #if HAS_NORMALS
       const float8 y = vload8(i, rest_normals + o0);
-      for (uint j = 0; j < BODIES; ++j) nacc[j][i] = y;
+      _Pragma("unroll") for (uint j = 0; j < BODIES; ++j) nacc[j][i] = y;
 #endif
     }
     for (uint a = 0; a < active; ++a) {
       const size_t t = target[a] * tstride + o0;
       __global const float *wa = w + (size_t)a * batch + b0;
       float8 wj[BODIES];
-      for (uint j = 0; j < BODIES; ++j) wj[j] = (float8)(j < nb ? wa[j] : 0.0f);
-      for (uint i = 0; i < VB8; ++i) {
+      _Pragma("unroll") for (uint j = 0; j < BODIES; ++j) wj[j] = (float8)(j < nb ? wa[j] : 0.0f);
+      _Pragma("unroll") for (uint i = 0; i < VB8; ++i) {
         const float8 d = vload8(i, deltas + t);
-        for (uint j = 0; j < BODIES; ++j) acc[j][i] = fma(wj[j], d, acc[j][i]);
+        _Pragma("unroll") for (uint j = 0; j < BODIES; ++j) acc[j][i] = fma(wj[j], d, acc[j][i]);
 #if HAS_NORMALS
         const float8 dn = vload8(i, ndeltas + t);
-        for (uint j = 0; j < BODIES; ++j) nacc[j][i] = fma(wj[j], dn, nacc[j][i]);
+        _Pragma("unroll") for (uint j = 0; j < BODIES; ++j) nacc[j][i] = fma(wj[j], dn, nacc[j][i]);
 #endif
       }
     }
-  } else {
-    for (uint j = 0; j < nb; ++j) {
-      float *s = (float *)acc[j];
+  }
+  _Pragma("unroll") for (uint j = 0; j < BODIES; ++j) {
+    if (j >= nb) break;
+    float s[3 * VBLOCK];
+#if HAS_NORMALS
+    float sn[3 * VBLOCK];
+#endif
+    if (whole) {
+      _Pragma("unroll") for (uint i = 0; i < VB8; ++i) vstore8(acc[j][i], i, s);
+#if HAS_NORMALS
+      _Pragma("unroll") for (uint i = 0; i < VB8; ++i) vstore8(nacc[j][i], i, sn);
+#endif
+    } else {
       for (uint i = 0; i < 3 * nv; ++i) s[i] = rest_positions[o0 + i];
 #if HAS_NORMALS
-      float *sn = (float *)nacc[j];
       for (uint i = 0; i < 3 * nv; ++i) sn[i] = rest_normals[o0 + i];
 #endif
       for (uint a = 0; a < active; ++a) {
@@ -137,14 +151,10 @@ __kernel void morph_skin_block(uint vertex_count, uint batch, uint active, uint 
 #endif
       }
     }
-  }
-  for (uint j = 0; j < nb; ++j) {
     __global const float4 *mb = mats + 4 * (size_t)joint_count * (b0 + j);
     __global float *op = out_positions + (b0 + j) * tstride;
-    const float *s = (const float *)acc[j];
 #if HAS_NORMALS
     __global float *on = out_normals + (b0 + j) * tstride;
-    const float *sn = (const float *)nacc[j];
 #endif
     for (uint i = 0; i < nv; ++i) {
       const uint v = v0 + i;

@@ -152,64 +152,76 @@ static void test_subdivision(void **state) {
 
 /* Random centers, rigs and poses (rigid and scaled): the runtime kernel
  * against the reference, positions, normals and tangents. */
+/* One comparison of the runtime kernel with the reference: n random
+ * vertices of K influences over J joints, rigid or scaled (two-phase). */
+static void runtime_case(size_t n, uint32_t K, uint32_t J, int scale, int unpaired) {
+  tu_rig rig;
+  tu_rig_random(&rig, n, K, J);
+  float *centers = malloc(sizeof(float) * 3 * n), *mats = malloc(sizeof(float) * 12 * J);
+  for (size_t i = 0; i < 3 * n; ++i) centers[i] = (float)tu_uniform(-1, 1);
+  tu_random_pose(mats, J, scale);
+  df_skin_desc d = tu_rig_desc(&rig, DF_SKIN_COR, 1, 1);
+  d.centers = (df_view){centers, 12 * n, 0};
+  float *out[2][3];
+  df_context *ctxs[2] = {tu_cl_ctx, tu_ref_ctx};
+  for (int b = 0; b < 2; ++b) {
+    df_skin *s = NULL;
+    assert_int_equal(df_skin_create(ctxs[b], &d, &s), DF_OK);
+    for (int a = 0; a < 3; ++a) out[b][a] = tu_poisoned((a == 2 ? 4 : 3) * n);
+    df_skin_output o = {{out[b][0], 12 * n, 0}, {out[b][1], 12 * n, 0}, {out[b][2], 16 * n, 0}};
+    df_status st = df_skin_run(s, &(df_skin_input){DF_VIEW(mats, 12 * J)}, &o);
+    if (st) print_error("run: %s\n", df_last_error(ctxs[b]));
+    assert_int_equal(st, DF_OK);
+    df_skin_info info;
+    df_skin_get_info(s, &info);
+    assert_int_equal(info.last_run_two_phase, scale);
+    if (b == 0 && unpaired) assert_int_equal(info.dqs_pairs, 0); /* over 65536 pairs */
+    if (b == 0 && !unpaired) assert_true(info.dqs_pairs > 0);
+    df_skin_destroy(s);
+  }
+  /* vertices whose hemisphere is undecidable in float are not compared */
+  const df_ref_skin_data rd = {n, K, NULL, rig.joints, rig.weights, rig.positions, NULL, NULL};
+  double *q = malloc(sizeof(double) * 4 * J);
+  df_ref_dqs_rotations(mats, J, q);
+  double worst = 0, worst_unit = 0;
+  size_t skipped = 0;
+  for (size_t v = 0; v < n; ++v) {
+    if (df_ref_dqs_margin(&rd, q, v) < DF_REF_DQS_SIGN_UNDEFINED) {
+      ++skipped;
+      continue;
+    }
+    for (int i = 0; i < 3; ++i) {
+      worst = tu_max(worst, fabs((double)out[0][0][3 * v + i] - out[1][0][3 * v + i]));
+      worst_unit = tu_max(worst_unit, fabs((double)out[0][1][3 * v + i] - out[1][1][3 * v + i]));
+      worst_unit = tu_max(worst_unit, fabs((double)out[0][2][4 * v + i] - out[1][2][4 * v + i]));
+    }
+    assert_true(out[0][2][4 * v + 3] == out[1][2][4 * v + 3]);
+  }
+  if (skipped) printf("K=%u: %zu vertices with an undecidable hemisphere not compared\n", K, skipped);
+  /* positions are O(10) here (random translations); 1e-5 relative */
+  assert_true(worst <= 1e-4);
+  assert_true(worst_unit <= 1e-4);
+  free(q);
+  for (int b = 0; b < 2; ++b)
+    for (int a = 0; a < 3; ++a) free(out[b][a]);
+  free(centers);
+  free(mats);
+  tu_rig_free(&rig);
+}
+
 static void test_runtime_kernel_vs_reference(void **state) {
   (void)state;
   const uint32_t Ks[] = {1, 2, 4, 8, 12};
   const size_t n = tu_small() ? 300 : 5000;
   for (size_t ki = 0; ki < sizeof Ks / sizeof Ks[0]; ++ki)
-    for (int scale = 0; scale < 2; ++scale) {
-      uint32_t K = Ks[ki], J = 20;
-      tu_rig rig;
-      tu_rig_random(&rig, n, K, J);
-      float *centers = malloc(sizeof(float) * 3 * n), *mats = malloc(sizeof(float) * 12 * J);
-      for (size_t i = 0; i < 3 * n; ++i) centers[i] = (float)tu_uniform(-1, 1);
-      tu_random_pose(mats, J, scale);
-      df_skin_desc d = tu_rig_desc(&rig, DF_SKIN_COR, 1, 1);
-      d.centers = (df_view){centers, 12 * n, 0};
-      float *out[2][3];
-      df_context *ctxs[2] = {tu_cl_ctx, tu_ref_ctx};
-      for (int b = 0; b < 2; ++b) {
-        df_skin *s = NULL;
-        assert_int_equal(df_skin_create(ctxs[b], &d, &s), DF_OK);
-        for (int a = 0; a < 3; ++a) out[b][a] = tu_poisoned((a == 2 ? 4 : 3) * n);
-        df_skin_output o = {{out[b][0], 12 * n, 0}, {out[b][1], 12 * n, 0}, {out[b][2], 16 * n, 0}};
-        df_status st = df_skin_run(s, &(df_skin_input){DF_VIEW(mats, 12 * J)}, &o);
-        if (st) print_error("run: %s\n", df_last_error(ctxs[b]));
-        assert_int_equal(st, DF_OK);
-        df_skin_info info;
-        df_skin_get_info(s, &info);
-        assert_int_equal(info.last_run_two_phase, scale);
-        df_skin_destroy(s);
-      }
-      /* vertices whose hemisphere is undecidable in float are not compared */
-      const df_ref_skin_data rd = {n, K, NULL, rig.joints, rig.weights, rig.positions, NULL, NULL};
-      double *q = malloc(sizeof(double) * 4 * J);
-      df_ref_dqs_rotations(mats, J, q);
-      double worst = 0, worst_unit = 0;
-      size_t skipped = 0;
-      for (size_t v = 0; v < n; ++v) {
-        if (df_ref_dqs_margin(&rd, q, v) < DF_REF_DQS_SIGN_UNDEFINED) {
-          ++skipped;
-          continue;
-        }
-        for (int i = 0; i < 3; ++i) {
-          worst = tu_max(worst, fabs((double)out[0][0][3 * v + i] - out[1][0][3 * v + i]));
-          worst_unit = tu_max(worst_unit, fabs((double)out[0][1][3 * v + i] - out[1][1][3 * v + i]));
-          worst_unit = tu_max(worst_unit, fabs((double)out[0][2][4 * v + i] - out[1][2][4 * v + i]));
-        }
-        assert_true(out[0][2][4 * v + 3] == out[1][2][4 * v + 3]);
-      }
-      if (skipped) printf("K=%u: %zu vertices with an undecidable hemisphere not compared\n", K, skipped);
-      /* positions are O(10) here (random translations); 1e-5 relative */
-      assert_true(worst <= 1e-4);
-      assert_true(worst_unit <= 1e-4);
-      free(q);
-      for (int b = 0; b < 2; ++b)
-        for (int a = 0; a < 3; ++a) free(out[b][a]);
-      free(centers);
-      free(mats);
-      tu_rig_free(&rig);
-    }
+    for (int scale = 0; scale < 2; ++scale) runtime_case(n, Ks[ki], 20, scale, 0);
+}
+
+/* Over 65536 distinct (dominant, joint) pairs the kernel picks each
+ * quaternion's hemisphere itself (kernels/skin_cor.cl, !PAIRED). */
+static void test_runtime_unpaired_vs_reference(void **state) {
+  (void)state;
+  for (int scale = 0; scale < 2; ++scale) runtime_case(tu_small() ? 24000 : 60000, 4, 1000, scale, 1);
 }
 
 /* One influence per vertex: CoR is exactly LBS (the center's translation
@@ -505,7 +517,7 @@ int main(void) {
   const struct CMUnitTest tests[] = {
       cmocka_unit_test(test_centers_kernel_vs_reference),
       cmocka_unit_test(test_subdivision),
-      cmocka_unit_test(test_runtime_kernel_vs_reference),
+      cmocka_unit_test(test_runtime_kernel_vs_reference), cmocka_unit_test(test_runtime_unpaired_vs_reference),
       cmocka_unit_test(test_one_bone_is_lbs),
       cmocka_unit_test(test_candy_wrapper),
       cmocka_unit_test(test_bend_volume),

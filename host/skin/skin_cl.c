@@ -97,12 +97,13 @@ static double entry_sign(const df_skin *s, uint32_t p, const double *q) {
   return q0[0] * q[0] + q0[1] * q[1] + q0[2] * q[2] + q0[3] * q[3] < 0.0 ? -1.0 : 1.0;
 }
 
-/* CoR's table (kernels/skin_cor.cl): per entry the quaternion in its
- * pair's hemisphere, the joint's matrix and, two-phase, its scale/shear. */
+/* CoR's table (kernels/skin_cor.cl): per entry the joint's matrix as four
+ * float4 columns whose w lanes hold the quaternion in its pair's
+ * hemisphere (x y z w), then, two-phase, its scale/shear's columns. */
 static uint32_t prepare_cor_table(df_skin *s, int variant, const float *mats) {
   const uint32_t J = s->joint_count;
   const int two_phase = variant == VARIANT_COR_TWO_PHASE;
-  const size_t stride = two_phase ? 32 : 20;
+  const size_t stride = two_phase ? 28 : 16;
   for (uint32_t j = 0; j < J; ++j) {
     double a[9], t[3], r[9];
     df_affine_split(mats + 12 * (size_t)j, a, t);
@@ -116,14 +117,14 @@ static uint32_t prepare_cor_table(df_skin *s, int variant, const float *mats) {
     const double *q = s->frame_dq + 8 * (size_t)j;
     const double sign = entry_sign(s, p, q);
     float *e = s->table + stride * p;
-    for (int i = 0; i < 4; ++i) e[i] = (float)(sign * q[i]);
     double a[9], t[3];
     df_affine_split(mats + 12 * (size_t)j, a, t);
-    store_columns(e + 4, a, t);
+    store_columns(e, a, t);
+    for (int i = 0; i < 4; ++i) e[4 * i + 3] = (float)(sign * q[i]);
     if (two_phase) {
       float cols[16];
       store_columns(cols, s->frame_scale + 9 * (size_t)j, NULL);
-      memcpy(e + 20, cols, sizeof(float) * 12);
+      memcpy(e + 16, cols, sizeof(float) * 12);
     }
   }
   return entries;
@@ -224,7 +225,7 @@ df_status df_skin_launch(df_skin *s, int variant, const float *mats, int normals
     s->table_floats = need;
   }
   uint32_t entries = prepare_tables(s, variant, mats);
-  size_t per = variant == VARIANT_LBS ? 64 : variant == VARIANT_COR ? 80 : variant == VARIANT_COR_TWO_PHASE ? 128 : 32;
+  size_t per = variant == VARIANT_LBS ? 64 : variant == VARIANT_COR ? 64 : variant == VARIANT_COR_TWO_PHASE ? 112 : 32;
   size_t tbytes = (size_t)entries * per, sbytes = (size_t)entries * 64;
   if ((st = ensure_buffer(s, &s->b_table, &s->b_table_size, tbytes))) return st;
   if (variant == VARIANT_DQS_TWO_PHASE && (st = ensure_buffer(s, &s->b_scale, &s->b_scale_size, sbytes))) return st;

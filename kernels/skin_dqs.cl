@@ -25,6 +25,105 @@
 #define SCALE_ARG
 #endif
 
+/* The block form (BLOCK 1, CPU devices): a work-item takes VB
+ * vertices, blends each one's tables in float4 as above, then runs the
+ * quaternion tail (normalisation, rotation, the stores' normalisations) on
+ * all VB at once in float8 lanes, one lane per vertex. One vertex's tail is
+ * a chain of dependent shuffles and a square root that the out-of-order
+ * window overlaps for only a few vertices (docs/perf.md); in lanes it is
+ * plain full-width arithmetic. */
+#ifndef BLOCK
+#define BLOCK 0
+#endif
+#define VB 8
+/* lanes.clh (concatenated before skin_common.clh) has vec8 and its arithmetic */
+typedef struct quat8 {
+  float8 x, y, z, w;
+} quat8;
+
+#define LANES8(a, c) (float8)(a[0].c, a[1].c, a[2].c, a[3].c, a[4].c, a[5].c, a[6].c, a[7].c)
+DF_INLINE vec8 vec8_of(const float4 a[VB]) {
+  vec8 r = {LANES8(a, x), LANES8(a, y), LANES8(a, z)};
+  return r;
+}
+DF_INLINE quat8 quat8_of(const float4 a[VB]) {
+  quat8 r = {LANES8(a, x), LANES8(a, y), LANES8(a, z), LANES8(a, w)};
+  return r;
+}
+/* lane i of a back into a[i].xyz (w = 0) */
+#define UNLANE8(a, o, i) a[i] = (float4)((o).x.s##i, (o).y.s##i, (o).z.s##i, 0.0f)
+DF_INLINE void vec8_to(vec8 o, float4 a[VB]) {
+  UNLANE8(a, o, 0);
+  UNLANE8(a, o, 1);
+  UNLANE8(a, o, 2);
+  UNLANE8(a, o, 3);
+  UNLANE8(a, o, 4);
+  UNLANE8(a, o, 5);
+  UNLANE8(a, o, 6);
+  UNLANE8(a, o, 7);
+}
+/* the vector part */
+DF_INLINE vec8 quat8_vec(quat8 q) {
+  vec8 r = {q.x, q.y, q.z};
+  return r;
+}
+/* quat_rotate in lanes: x + 2 r x (r x x + r.w x) */
+DF_INLINE vec8 quat8_rotate(quat8 r, vec8 x) {
+  const vec8 rv = quat8_vec(r);
+  vec8 c = vec8_madd(r.w, x, cross8(rv, x));
+  return vec8_madd((float8)(2.0f), cross8(rv, c), x);
+}
+DF_INLINE quat8 quat8_scale(quat8 q, float8 s) {
+  quat8 r = {q.x * s, q.y * s, q.z * s, q.w * s};
+  return r;
+}
+DF_INLINE float8 quat8_norm2(quat8 q) { return q.x * q.x + q.y * q.y + q.z * q.z + q.w * q.w; }
+
+/* 8 consecutive vertices' xyz (24 floats from p) as lanes, and back. */
+DF_INLINE vec8 vec8_load24(__global const float *p) {
+  const float8 a = vload8(0, p), b = vload8(1, p), c = vload8(2, p);
+  vec8 r = {shuffle2(shuffle2(a, b, (uint8)(0, 3, 6, 9, 12, 15, 0, 0)), c, (uint8)(0, 1, 2, 3, 4, 5, 10, 13)),
+            shuffle2(shuffle2(a, b, (uint8)(1, 4, 7, 10, 13, 0, 0, 0)), c, (uint8)(0, 1, 2, 3, 4, 8, 11, 14)),
+            shuffle2(shuffle2(a, b, (uint8)(2, 5, 8, 11, 14, 0, 0, 0)), c, (uint8)(0, 1, 2, 3, 4, 9, 12, 15))};
+  return r;
+}
+DF_INLINE void vec8_store24(vec8 o, __global float *p) {
+  /* a = x0 y0 z0 x1 y1 z1 x2 y2, b = z2 x3 y3 z3 x4 y4 z4 x5, c = y5 z5 x6 y6 z6 x7 y7 z7 */
+  const float8 xy = shuffle2(o.x, o.y, (uint8)(0, 8, 1, 9, 2, 10, 3, 11));  /* x0 y0 x1 y1 x2 y2 x3 y3 */
+  const float8 xy2 = shuffle2(o.x, o.y, (uint8)(4, 12, 5, 13, 6, 14, 7, 15)); /* x4 y4 .. x7 y7 */
+  vstore8(shuffle2(xy, o.z, (uint8)(0, 1, 8, 2, 3, 9, 4, 5)), 0, p);
+  vstore8(shuffle2(shuffle2(xy, o.z, (uint8)(10, 6, 7, 11, 12, 0, 0, 0)), xy2, (uint8)(0, 1, 2, 3, 8, 9, 4, 10)), 1, p);
+  vstore8(shuffle2(xy2, o.z, (uint8)(3, 13, 4, 5, 14, 6, 7, 15)), 2, p);
+}
+
+/* Block form: the stores of the rotated frame from the lanes' unit
+ * quaternion q and the per-vertex inputs nb[] / tb[] (already scaled when
+ * TWO_PHASE), tw[] the tangents' handedness. */
+#if HAS_NORMALS
+#define STORE_ROTATED_NORMALS8(q, v0)                                                      \
+  do {                                                                                    \
+    float4 o_[VB];                                                                        \
+    vec8_to(vec8_safe_normalize(quat8_rotate((q), vec8_of(nb))), o_);                     \
+    _Pragma("unroll") for (uint i_ = 0; i_ < VB; ++i_) if ((v0) + i_ < vertex_count)      \
+        vstore3(o_[i_].xyz, (v0) + i_, out_normals);                                      \
+  } while (0)
+#else
+#define STORE_ROTATED_NORMALS8(q, v0) (void)0
+#endif
+#if HAS_TANGENTS
+#define STORE_ROTATED_TANGENTS8(q, v0)                                                     \
+  do {                                                                                    \
+    float4 o_[VB];                                                                        \
+    vec8_to(vec8_safe_normalize(quat8_rotate((q), vec8_of(tb))), o_);                     \
+    _Pragma("unroll") for (uint i_ = 0; i_ < VB; ++i_) if ((v0) + i_ < vertex_count) {    \
+      o_[i_].w = tw[i_];                                                                  \
+      vstore4(o_[i_], (v0) + i_, out_tangents);                                           \
+    }                                                                                     \
+  } while (0)
+#else
+#define STORE_ROTATED_TANGENTS8(q, v0) (void)0
+#endif
+
 /* r, d: vertex v's blended dual quaternion (not normalised). */
 #if PAIRED
 #define DQS_BLEND(v, r, d)                                    \

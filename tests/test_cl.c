@@ -110,19 +110,19 @@ static void test_program_cache_and_build_log(void **state) {
   dfcl_device_desc d;
   char err[8192];
   dfcl_runtime *rt = default_runtime(&d);
-  const char *names[3] = {"lanes.clh", "skin_common.clh", "skin_lbs.cl"};
+  const char *names[2] = {"skin_common.clh", "skin_lbs.cl"};
   cl_program a, b, c;
-  assert_int_equal(dfcl_program(rt, names, 3, "-DINFLUENCES=3", &a, err, sizeof err), CL_SUCCESS);
-  assert_int_equal(dfcl_program(rt, names, 3, "-DINFLUENCES=3", &b, err, sizeof err), CL_SUCCESS);
+  assert_int_equal(dfcl_program(rt, names, 2, "-DINFLUENCES=3", &a, err, sizeof err), CL_SUCCESS);
+  assert_int_equal(dfcl_program(rt, names, 2, "-DINFLUENCES=3", &b, err, sizeof err), CL_SUCCESS);
   assert_ptr_equal(a, b);
-  assert_int_equal(dfcl_program(rt, names, 3, "-DINFLUENCES=5", &c, err, sizeof err), CL_SUCCESS);
+  assert_int_equal(dfcl_program(rt, names, 2, "-DINFLUENCES=5", &c, err, sizeof err), CL_SUCCESS);
   assert_ptr_not_equal(a, c);
   unsigned builds, hits;
   dfcl_program_cache_stats(rt, &builds, &hits);
   assert_int_equal(builds, 2);
   assert_int_equal(hits, 1);
   /* A build failure names the options and carries the log. */
-  assert_int_equal(dfcl_program(rt, names, 3, "-DINFLUENCES=4+", &c, err, sizeof err), CL_BUILD_PROGRAM_FAILURE);
+  assert_int_equal(dfcl_program(rt, names, 2, "-DINFLUENCES=4+", &c, err, sizeof err), CL_BUILD_PROGRAM_FAILURE);
   assert_non_null(strstr(err, "options \"-DINFLUENCES=4+\""));
   assert_non_null(strstr(err, "error")); /* the compiler's own words, from the build log */
   const char *missing[1] = {"no_such_kernel.cl"};

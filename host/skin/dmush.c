@@ -186,8 +186,8 @@ static df_status kernels(df_skin *s, df_skin_dm *dm, int normals, int tangents) 
   dfcl_runtime *rt = s->ctx->cl;
   char err[DF_CL_ERR_CAPACITY];
   cl_int rc = CL_SUCCESS;
-  const char *dmsrc[3] = {"lanes.clh", "skin_common.clh", "delta_mush.cl"}, *spsrc[1] = {"sparse.cl"};
-  if (!dm->k_pack && (rc = dfcl_kernel(rt, dmsrc, 3, "-cl-std=CL1.2", "dm_pack", &dm->k_pack, err, sizeof err)))
+  const char *dmsrc[2] = {"skin_common.clh", "delta_mush.cl"}, *spsrc[1] = {"sparse.cl"};
+  if (!dm->k_pack && (rc = dfcl_kernel(rt, dmsrc, 2, "-cl-std=CL1.2", "dm_pack", &dm->k_pack, err, sizeof err)))
     return df_cl_fail_err(s->ctx, rc, "delta mush", err);
   if (!dm->k_spmv && (rc = dfcl_kernel(rt, spsrc, 1, "-cl-std=CL1.2", "csr_spmv3", &dm->k_spmv, err, sizeof err)))
     return df_cl_fail_err(s->ctx, rc, "delta mush", err);
@@ -196,8 +196,8 @@ static df_status kernels(df_skin *s, df_skin_dm *dm, int normals, int tangents) 
     char opts[160];
     snprintf(opts, sizeof opts, "-cl-std=CL1.2 -DINFLUENCES=%u -DHAS_NORMALS=%d -DHAS_TANGENTS=%d",
              s->csr ? 0u : s->influences, normals, tangents);
-    const char *apply_src[3] = {"lanes.clh", "skin_common.clh", "delta_mush.cl"};
-    if ((rc = dfcl_kernel(rt, apply_src, 3, opts, "dm_apply", k, err, sizeof err)))
+    const char *apply_src[2] = {"skin_common.clh", "delta_mush.cl"};
+    if ((rc = dfcl_kernel(rt, apply_src, 2, opts, "dm_apply", k, err, sizeof err)))
       return df_cl_fail_err(s->ctx, rc, "delta mush", err);
   }
   return DF_OK;

@@ -112,8 +112,8 @@ df_status df_mls_create(df_context *ctx, const df_mls_desc *d, df_mls **out) {
     }
     char opts[96], err[DF_CL_ERR_CAPACITY];
     snprintf(opts, sizeof opts, "-cl-std=CL1.2 -DINFLUENCES=%u -DMODEL=%d", m->K, m->model == DF_MLS_MWE);
-    const char *names[3] = {"lanes.clh", "skin_common.clh", "multilinear.cl"};
-    rc = dfcl_kernel(ctx->cl, names, 3, opts, "skin_multilinear", &m->k, err, sizeof err);
+    const char *names[2] = {"skin_common.clh", "multilinear.cl"};
+    rc = dfcl_kernel(ctx->cl, names, 2, opts, "skin_multilinear", &m->k, err, sizeof err);
     if (rc != CL_SUCCESS) {
       st = df_cl_fail_err(ctx, rc, "multilinear", err);
       goto fail;

@@ -232,9 +232,9 @@ static df_status get_kernel(df_rig *r, int normals, int variant, cl_kernel *out)
   const int bodies = variant == 1 ? RIG_BODIES : variant == 3 ? RIG_BLOCK_BODIES : 1;
   snprintf(opts, sizeof opts, "-cl-std=CL1.2 -DINFLUENCES=%u -DHAS_NORMALS=%d -DHAS_TANGENTS=0 -DBODIES=%d -DVBLOCK=%d",
            r->csr ? 0u : r->ref.influences, normals, bodies, variant == 3 ? RIG_VBLOCK_WIDE : RIG_VBLOCK);
-  const char *names[3] = {"lanes.clh", "skin_common.clh", "morph_skin.cl"};
+  const char *names[2] = {"skin_common.clh", "morph_skin.cl"};
   char err[DF_CL_ERR_CAPACITY];
-  cl_int rc = dfcl_kernel(r->ctx->cl, names, 3, opts, variant >= 2 ? "morph_skin_block" : "morph_skin_lbs", slot, err,
+  cl_int rc = dfcl_kernel(r->ctx->cl, names, 2, opts, variant >= 2 ? "morph_skin_block" : "morph_skin_lbs", slot, err,
                           sizeof err);
   if (rc != CL_SUCCESS) return df_cl_fail_err(r->ctx, rc, "rig", err);
   *out = *slot;

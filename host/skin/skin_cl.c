@@ -195,7 +195,7 @@ static df_status get_kernel(df_skin *s, int variant, int normals, int tangents, 
            variant == VARIANT_DQS_TWO_PHASE || variant == VARIANT_COR_TWO_PHASE,
            variant != VARIANT_LBS && s->pairs_state == 1, block_of(s, variant));
   const char *file = variant == VARIANT_LBS ? "skin_lbs.cl" : VARIANT_IS_COR(variant) ? "skin_cor.cl" : "skin_dqs.cl";
-  const char *names[3] = {"lanes.clh", "skin_common.clh", file};
+  const char *names[3] = {"lanes.clh", "skin_common.clh", file}; /* lanes.clh: DQS's block form */
   char err[DF_CL_ERR_CAPACITY];
   cl_int rc = dfcl_kernel(s->ctx->cl, names, 3, opts,
                           variant == VARIANT_LBS ? "skin_lbs" : VARIANT_IS_COR(variant) ? "skin_cor" : "skin_dqs", slot,
